@@ -1,0 +1,199 @@
+"""Campaign manifest ``raw_logs/<campaign>/campaign.toml`` (schema_version 1), validated with pydantic.
+
+Every path is relative to the campaign folder and may not leave it. Errors name the field and say what
+was expected. See README "Campaign manifest" for a full example.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from hhvalid.errors import ManifestError
+
+SCHEMA_VERSION = 1
+MANIFEST_NAME = "campaign.toml"
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Dyno(_Strict):
+    """Dyno road-load coefficients F = f0 + f1·v + f2·v² (v in m/s) and the test mass."""
+
+    f0_n: float = Field(gt=0)
+    f1_n_per_m_per_s: float = 0.0
+    f2_n_per_m2_per_s2: float = Field(ge=0)
+    test_mass_kg: float = Field(gt=500, lt=40000)
+
+
+class Logger(_Strict):
+    """The datalogger's electrical load, powered from the alternator."""
+
+    nominal_power_w: float = Field(ge=0, le=5000)
+    alternator_efficiency: float = Field(0.55, gt=0.2, le=1.0)
+    belt_efficiency: float = Field(0.98, gt=0.5, le=1.0)
+
+
+class Fuel(_Strict):
+    density_kg_per_m3: float = Field(832.0, gt=700, lt=900)
+    density_temp_coeff_kg_per_m3_per_k: float | None = None
+    reference_temp_k: float = 288.15
+    lhv_j_per_kg: float = 43.0e6
+
+
+class Uncertainty(_Strict):
+    """Standard uncertainties of the inputs (1 σ)."""
+
+    mass_kg: float = Field(30.0, ge=0)
+    road_load_pct: float = Field(2.0, ge=0)
+    scale_resolution_g: float = Field(1.0, ge=0)
+    dispensed_g: float = Field(3.0, ge=0)
+
+
+class ChannelRef(_Strict):
+    """Where a canonical signal comes from: a logger channel name or a DBC ``Message.Signal``."""
+
+    source: Literal["logger", "can"]
+    name: str = Field(min_length=1)
+    unit: str | None = None
+    scale: float = 1.0
+
+
+class CsvFormat(_Strict):
+    """Dewesoft CSV export settings."""
+
+    delimiter: str = ";"
+    decimal: str = ","
+    header_rows: int = Field(1, ge=1, le=5)
+    unit_row: int | None = 2
+    time_column: str = "Time"
+
+
+class Exclusion(_Strict):
+    cycle: int = Field(ge=0)
+    reason: str = Field(min_length=3)
+
+
+class Session(_Strict):
+    id: str = Field(min_length=1, pattern=r"^[A-Za-z0-9_.\-]+$")
+    configuration: Literal["baseline", "hybrid"]
+    logger_file: str
+    can_file: str | None = None
+    cycles: int = Field(ge=1, le=50, description="cycles after the warm-up")
+    warmup: bool = True
+    exclude: tuple[Exclusion, ...] = ()
+
+
+class Manifest(_Strict):
+    schema_version: int
+    campaign: str = Field(min_length=1, pattern=r"^[A-Za-z0-9_.\-]+$")
+    description: str = ""
+    test_date: str | None = None
+    vehicle: str = "paper-truck"
+    cycle: str = "je05-midtown"
+    analysis_window_s: tuple[float, float] | None = None
+    dbc: str | None = None
+    fuel_sheet: str
+    dyno: Dyno
+    logger: Logger
+    fuel: Fuel = Fuel()
+    uncertainty: Uncertainty = Uncertainty()
+    csv: CsvFormat = CsvFormat()
+    channels: dict[str, ChannelRef]
+    sessions: tuple[Session, ...] = Field(min_length=1)
+
+    @field_validator("schema_version")
+    @classmethod
+    def _version(cls, v: int) -> int:
+        if v != SCHEMA_VERSION:
+            raise ValueError(f"schema_version {v} is not supported, expected {SCHEMA_VERSION}")
+        return v
+
+    @field_validator("channels")
+    @classmethod
+    def _canonical(cls, v: dict[str, ChannelRef]) -> dict[str, ChannelRef]:
+        from hhvalid.signals import SIGNALS
+
+        import difflib
+
+        for name, ref in v.items():
+            if name not in SIGNALS:
+                close = difflib.get_close_matches(name, SIGNALS, n=3)
+                raise ValueError(f"{name!r} is not a canonical signal" +
+                                 (f"; did you mean {', '.join(close)}?" if close else ""))
+            if ref.source == "can" and "." not in ref.name:
+                raise ValueError(f"{name}: a CAN channel is written 'Message.Signal', got {ref.name!r}")
+        return v
+
+    @model_validator(mode="after")
+    def _unique_sessions(self) -> Manifest:
+        seen: set[str] = set()
+        for s in self.sessions:
+            if s.id in seen:
+                raise ValueError(f"duplicate session id {s.id!r}: session ids must be unique")
+            seen.add(s.id)
+        if any(s.can_file for s in self.sessions) or any(c.source == "can" for c in self.channels.values()):
+            if not self.dbc:
+                raise ValueError("CAN channels are mapped but no 'dbc' is given")
+        return self
+
+    # -- helpers ---------------------------------------------------------------------------------
+    def session(self, session_id: str) -> Session:
+        for s in self.sessions:
+            if s.id == session_id:
+                return s
+        raise KeyError(session_id)
+
+
+def _err_loc(loc: tuple) -> str:
+    return ".".join(str(x) for x in loc) if loc else "<root>"
+
+
+def resolve_path(campaign_dir: Path, rel: str, field: str) -> Path:
+    """Resolve ``rel`` inside ``campaign_dir``; refuse absolute paths and paths that leave it."""
+    p = Path(rel)
+    manifest_file = campaign_dir / MANIFEST_NAME
+    if p.is_absolute():
+        raise ManifestError(f"path {rel!r} is absolute", file=manifest_file, field=field,
+                            hint="give paths relative to the campaign folder")
+    full = (campaign_dir / p).resolve()
+    root = campaign_dir.resolve()
+    if root != full and root not in full.parents:
+        raise ManifestError(f"path {rel!r} leaves the campaign folder", file=manifest_file, field=field,
+                            hint="copy the file into the campaign folder")
+    return full
+
+
+def load_manifest(campaign_dir: str | Path) -> Manifest:
+    """Read and validate ``campaign_dir/campaign.toml``; check every path stays inside the folder."""
+    campaign_dir = Path(campaign_dir)
+    path = campaign_dir / MANIFEST_NAME
+    if not path.is_file():
+        raise ManifestError("no campaign manifest", file=path, hint=f"create {MANIFEST_NAME} (see README)")
+    try:
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise ManifestError(f"not valid TOML: {exc}", file=path) from None
+    try:
+        m = Manifest.model_validate(raw)
+    except ValidationError as exc:
+        e = exc.errors()[0]
+        raise ManifestError(e["msg"], file=path, field=_err_loc(e["loc"]),
+                            hint=f"{len(exc.errors())} problem(s) in all" if len(exc.errors()) > 1 else None) from None
+    resolve_path(campaign_dir, m.fuel_sheet, "fuel_sheet")
+    if m.dbc:
+        resolve_path(campaign_dir, m.dbc, "dbc")
+    for i, s in enumerate(m.sessions):
+        resolve_path(campaign_dir, s.logger_file, f"sessions.{i}.logger_file")
+        if s.can_file:
+            resolve_path(campaign_dir, s.can_file, f"sessions.{i}.can_file")
+    if m.vehicle.endswith(".toml"):
+        resolve_path(campaign_dir, m.vehicle, "vehicle")
+    if m.cycle.endswith(".csv"):
+        resolve_path(campaign_dir, m.cycle, "cycle")
+    return m

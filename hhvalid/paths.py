@@ -1,0 +1,69 @@
+"""Where derived files go. The pipeline never writes under ``raw_logs/``."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+
+def reports_root(campaign_dir: str | Path, root: str | Path | None = None) -> Path:
+    """``reports/`` beside ``raw_logs/`` (or ``root`` when given, or ``$HHVALID_REPORTS``)."""
+    if root is not None:
+        return Path(root)
+    env = os.environ.get("HHVALID_REPORTS")
+    if env:
+        return Path(env)
+    campaign_dir = Path(campaign_dir).resolve()
+    if campaign_dir.parent.name == "raw_logs":
+        return campaign_dir.parent.parent / "reports"
+    return Path.cwd() / "reports"
+
+
+def campaign_reports_dir(campaign_dir: str | Path, root: str | Path | None = None) -> Path:
+    return reports_root(campaign_dir, root) / Path(campaign_dir).resolve().name
+
+
+def cache_dir(campaign_dir: str | Path, root: str | Path | None = None) -> Path:
+    """Decoded-session cache (Parquet), outside the campaign folder."""
+    env = os.environ.get("HHVALID_CACHE")
+    if env:
+        return Path(env) / Path(campaign_dir).resolve().name
+    return reports_root(campaign_dir, root) / ".cache" / Path(campaign_dir).resolve().name
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` so that a killed run leaves the previous file intact."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def assert_not_under_raw(path: Path) -> None:
+    """Guard for writers: refuse any path inside a ``raw_logs`` folder."""
+    if "raw_logs" in Path(path).resolve().parts:
+        raise PermissionError(f"{path}: hhvalid never writes under raw_logs/")
