@@ -117,9 +117,9 @@ class Manifest(_Strict):
     @field_validator("channels")
     @classmethod
     def _canonical(cls, v: dict[str, ChannelRef]) -> dict[str, ChannelRef]:
-        from hhvalid.signals import SIGNALS
-
         import difflib
+
+        from hhvalid.signals import SIGNALS
 
         for name, ref in v.items():
             if name not in SIGNALS:

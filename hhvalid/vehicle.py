@@ -195,7 +195,7 @@ class Vehicle(_Section):
 
 
 def parameter_names(vehicle: Vehicle) -> list[str]:
-    out = []
+    out: list[str] = []
     for section, value in vehicle.model_dump(exclude={"base_dir", "schema_version", "vehicle"}).items():
         if isinstance(value, dict):
             out.extend(f"{section}.{k}" for k in value)
