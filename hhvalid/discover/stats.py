@@ -1,0 +1,347 @@
+"""Statistics for discovery: superposed epochs, placebos, HAC regression, Holm, n_eff, VIF.
+
+Everything here is a pure function over numpy arrays. Time series are sampled on a uniform raster
+(``dt_s``); several cycles are passed as a list of arrays and are never concatenated across a cycle
+boundary (a window, a lag or a shift never reaches from one cycle into the next).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = [
+    "SeaResult",
+    "excess_kernel",
+    "superposed_epoch",
+    "matched_placebo_draws",
+    "holm",
+    "HacFit",
+    "hac_ols",
+    "newey_west_lags",
+    "effective_sample_size",
+    "variance_inflation",
+    "circular_shift_placebo",
+]
+
+
+@dataclass(frozen=True)
+class SeaResult:
+    """Superposed-epoch analysis of a residual around events.
+
+    ``excess`` is ``∫₀^T2 R̄ dτ − (T2/T1)∫_{−T1}^0 R̄ dτ`` in [residual unit · s] per event (for a fuel-rate
+    residual in kg/s it is kg per event). ``placebo_excess`` holds the same statistic at placebo times,
+    ``p_value`` the two-sided share of placebo draws at least as extreme (with the +1 correction).
+    """
+
+    lags_s: np.ndarray
+    mean: np.ndarray
+    n_events: int
+    excess: float
+    excess_ci: tuple[float, float]
+    placebo_excess: np.ndarray
+    placebo_band: tuple[np.ndarray, np.ndarray]
+    p_value: float
+
+
+def excess_kernel(residual: np.ndarray, dt_s: float, pre_s: float, post_s: float) -> np.ndarray:
+    """Excess ``a(t)`` an event at every sample would have (NaN where the window leaves the array).
+
+    Computed with cumulative sums, so evaluating thousands of placebo draws costs one fancy index.
+    """
+    r = np.asarray(residual, dtype=float)
+    n1 = max(int(round(pre_s / dt_s)), 1)
+    n2 = max(int(round(post_s / dt_s)), 1)
+    c = np.concatenate([[0.0], np.cumsum(np.nan_to_num(r))])
+    bad = np.concatenate([[0], np.cumsum(~np.isfinite(r))])
+    out = np.full(r.size, np.nan)
+    idx = np.arange(n1, r.size - n2 + 1)
+    if idx.size == 0:
+        return out
+    post = c[idx + n2] - c[idx]
+    pre = c[idx] - c[idx - n1]
+    nbad = bad[idx + n2] - bad[idx - n1]
+    val = (post - (n2 / n1) * pre) * dt_s
+    val[nbad > 0] = np.nan
+    out[idx] = val
+    return out
+
+
+def _epochs(residuals: Sequence[np.ndarray], events: Sequence[np.ndarray], n1: int, n2: int) -> np.ndarray:
+    rows = []
+    for r, ev in zip(residuals, events):
+        for j in np.asarray(ev, dtype=int):
+            if j - n1 >= 0 and j + n2 <= len(r):
+                rows.append(np.asarray(r[j - n1:j + n2], dtype=float))
+    return np.array(rows) if rows else np.empty((0, n1 + n2))
+
+
+def superposed_epoch(residuals: Sequence[np.ndarray], events: Sequence[np.ndarray], dt_s: float,
+                     pre_s: float, post_s: float, placebo_events: Sequence[np.ndarray] | None = None,
+                     n_boot: int = 999, seed: int = 0) -> SeaResult:
+    """Superposed-epoch analysis with a bootstrap CI over events and a placebo p-value.
+
+    Parameters
+    ----------
+    residuals : one residual array per cycle [any unit].
+    events : per cycle, sample indices of the events.
+    dt_s : raster [s].
+    pre_s, post_s : window before and after the event (T1, T2) [s].
+    placebo_events : per cycle, an array (n_draws, n_events_in_cycle) of placebo sample indices
+        (see :func:`matched_placebo_draws`); ``None`` skips the placebo (p = NaN).
+    """
+    n1 = max(int(round(pre_s / dt_s)), 1)
+    n2 = max(int(round(post_s / dt_s)), 1)
+    ep = _epochs(residuals, events, n1, n2)
+    lags = (np.arange(-n1, n2)) * dt_s
+    kern = [excess_kernel(r, dt_s, pre_s, post_s) for r in residuals]
+    a = np.concatenate([k[np.asarray(ev, dtype=int)] for k, ev in zip(kern, events)]) if events else np.empty(0)
+    a = a[np.isfinite(a)]
+    if a.size == 0:
+        nan2 = (np.full(lags.size, np.nan), np.full(lags.size, np.nan))
+        return SeaResult(lags, np.full(lags.size, np.nan), 0, float("nan"), (float("nan"),) * 2,
+                         np.empty(0), nan2, float("nan"))
+    rng = np.random.default_rng(seed)
+    boot = a[rng.integers(0, a.size, size=(n_boot, a.size))].mean(axis=1)
+    ci = (float(np.quantile(boot, 0.025)), float(np.quantile(boot, 0.975)))
+    mean = np.nanmean(ep, axis=0) if len(ep) else np.full(lags.size, np.nan)
+    excess = float(a.mean())
+    placebo = np.empty(0)
+    band = (np.full(lags.size, np.nan), np.full(lags.size, np.nan))
+    p = float("nan")
+    if placebo_events is not None:
+        draws = [np.asarray(pe, dtype=int) for pe in placebo_events]
+        n_draws = max((d.shape[0] for d in draws if d.size), default=0)
+        if n_draws:
+            vals = np.concatenate([k[d] for k, d in zip(kern, draws) if d.size], axis=1)
+            placebo = np.nanmean(vals, axis=1)
+            centre = np.nanmean(placebo)
+            p = float((1 + np.sum(np.abs(placebo - centre) >= abs(excess - centre))) / (1 + placebo.size))
+            band = _placebo_band(residuals, draws, n1, n2)
+    return SeaResult(lags, mean, int(a.size), excess, ci, placebo, band, p)
+
+
+def _placebo_band(residuals: Sequence[np.ndarray], draws: Sequence[np.ndarray], n1: int, n2: int,
+                  max_draws: int = 200) -> tuple[np.ndarray, np.ndarray]:
+    """2.5–97.5 % band of the placebo mean response, for the report's SEA plot."""
+    means = []
+    for i in range(min(max_draws, max((d.shape[0] for d in draws if d.size), default=0))):
+        ep = _epochs(residuals, [d[i] if d.size else np.empty(0, int) for d in draws], n1, n2)
+        if len(ep):
+            means.append(np.nanmean(ep, axis=0))
+    if not means:
+        nan = np.full(n1 + n2, np.nan)
+        return nan, nan
+    m = np.array(means)
+    return np.quantile(m, 0.025, axis=0), np.quantile(m, 0.975, axis=0)
+
+
+def matched_placebo_draws(event_idx: np.ndarray, strata: np.ndarray, eligible: np.ndarray,
+                          n_draws: int, rng: np.random.Generator, min_pool: int = 5) -> np.ndarray:
+    """Placebo event times matched on operating condition.
+
+    For each event, draws ``n_draws`` sample indices among the ``eligible`` samples that share its
+    stratum label (e.g. speed band × gear); where fewer than ``min_pool`` samples share it, the whole
+    eligible pool is used. Returns an int array (n_draws, n_events).
+    """
+    event_idx = np.asarray(event_idx, dtype=int)
+    out = np.empty((n_draws, event_idx.size), dtype=int)
+    pool_all = np.flatnonzero(eligible)
+    if pool_all.size == 0:
+        return np.empty((0, event_idx.size), dtype=int)
+    for k, j in enumerate(event_idx):
+        pool = np.flatnonzero(eligible & (strata == strata[j]))
+        if pool.size < min_pool:
+            pool = pool_all
+        out[:, k] = pool[rng.integers(0, pool.size, size=n_draws)]
+    return out
+
+
+def holm(p_values: Sequence[float]) -> np.ndarray:
+    """Holm–Bonferroni step-down adjusted p-values (monotone, capped at 1; NaN stays NaN)."""
+    p = np.asarray(p_values, dtype=float)
+    adj = np.full(p.size, np.nan)
+    ok = np.flatnonzero(np.isfinite(p))
+    m = ok.size
+    if m == 0:
+        return adj
+    order = ok[np.argsort(p[ok], kind="stable")]
+    running = 0.0
+    for rank, i in enumerate(order):
+        running = max(running, min(1.0, (m - rank) * p[i]))
+        adj[i] = running
+    return adj
+
+
+def newey_west_lags(n: int, decorrelation_samples: float = 0.0) -> int:
+    """HAC truncation lag: Newey–West's ⌊4(n/100)^(2/9)⌋, at least the residual's decorrelation length.
+
+    At 10 Hz a fuel residual stays correlated over seconds, far longer than the textbook rule assumes.
+    """
+    nw = int(np.floor(4.0 * (max(n, 1) / 100.0) ** (2.0 / 9.0)))
+    return int(max(nw, np.ceil(decorrelation_samples), 1))
+
+
+def _decorrelation_samples(e: np.ndarray) -> float:
+    """Samples until the autocorrelation first drops below 1/e (AR(1): −1/ln ρ₁)."""
+    e = e - e.mean()
+    v = float(np.dot(e, e))
+    if v <= 0 or e.size < 4:
+        return 1.0
+    rho1 = float(np.dot(e[1:], e[:-1]) / v)
+    rho1 = min(max(rho1, 0.0), 0.999)
+    return 1.0 if rho1 <= 0.0 else -1.0 / np.log(rho1)
+
+
+@dataclass(frozen=True)
+class HacFit:
+    """OLS with a heteroskedasticity- and autocorrelation-consistent (Bartlett/Newey–West) covariance."""
+
+    beta: np.ndarray
+    se: np.ndarray
+    cov: np.ndarray
+    t: np.ndarray
+    p: np.ndarray
+    n: int
+    maxlags: int
+    resid: np.ndarray
+
+    def ci(self, level: float = 0.95) -> np.ndarray:
+        from scipy import stats
+
+        z = stats.norm.ppf(0.5 + level / 2)
+        return np.column_stack([self.beta - z * self.se, self.beta + z * self.se])
+
+    def wald_p(self, idx: Sequence[int] | None = None) -> float:
+        """Joint Wald test that the selected coefficients are all zero (χ² with len(idx) dof)."""
+        from scipy import stats
+
+        idx = list(range(self.beta.size)) if idx is None else list(idx)
+        b = self.beta[idx]
+        c = self.cov[np.ix_(idx, idx)]
+        try:
+            w = float(b @ np.linalg.solve(c, b))
+        except np.linalg.LinAlgError:
+            return float("nan")
+        return float(stats.chi2.sf(w, len(idx)))
+
+
+def hac_ols(y: np.ndarray, x: np.ndarray, groups: np.ndarray | None = None,
+            maxlags: int | None = None) -> HacFit:
+    """Least squares of ``y`` on the columns of ``x`` with Newey–West standard errors.
+
+    ``groups`` labels contiguous segments (cycles); autocovariances are summed within a group only,
+    so two cycles are never treated as one series (panel HAC). NaN rows are dropped.
+    """
+    from scipy import stats
+
+    y = np.asarray(y, dtype=float)
+    x = np.asarray(x, dtype=float)
+    if x.ndim == 1:
+        x = x[:, None]
+    g = np.zeros(y.size, dtype=int) if groups is None else np.asarray(groups)
+    ok = np.isfinite(y) & np.all(np.isfinite(x), axis=1)
+    y, x, g = y[ok], x[ok], g[ok]
+    n, k = x.shape
+    if n <= k:
+        nan = np.full(k, np.nan)
+        return HacFit(nan, nan, np.full((k, k), np.nan), nan, nan, n, 0, np.empty(0))
+    beta, *_ = np.linalg.lstsq(x, y, rcond=None)
+    e = y - x @ beta
+    if maxlags is None:
+        maxlags = newey_west_lags(n, _decorrelation_samples(e))
+    xtx_inv = np.linalg.pinv(x.T @ x)
+    meat = np.zeros((k, k))
+    for label in np.unique(g):
+        sel = g == label
+        u = x[sel] * e[sel, None]
+        meat += u.T @ u
+        for lag in range(1, min(maxlags, u.shape[0] - 1) + 1):
+            w = 1.0 - lag / (maxlags + 1.0)
+            gam = u[lag:].T @ u[:-lag]
+            meat += w * (gam + gam.T)
+    cov = xtx_inv @ meat @ xtx_inv
+    se = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = beta / se
+    p = 2.0 * stats.norm.sf(np.abs(t))
+    return HacFit(beta, se, cov, t, p, n, maxlags, e)
+
+
+def effective_sample_size(x: np.ndarray) -> float:
+    """AR(1) effective sample size ``n·(1−ρ₁)/(1+ρ₁)`` (ρ₁ clipped to [0, 1))."""
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    n = x.size
+    if n < 3:
+        return float(n)
+    d = x - x.mean()
+    v = float(np.dot(d, d))
+    if v == 0:
+        return float(n)
+    rho = float(np.clip(np.dot(d[1:], d[:-1]) / v, 0.0, 0.999999))
+    return float(n * (1 - rho) / (1 + rho))
+
+
+def variance_inflation(x: np.ndarray) -> np.ndarray:
+    """VIF of each column: 1/(1 − R²) of that column regressed on the others (with intercept)."""
+    x = np.asarray(x, dtype=float)
+    x = x[np.all(np.isfinite(x), axis=1)]
+    n, k = x.shape
+    out = np.full(k, np.nan)
+    if k == 1:
+        return np.ones(1)
+    for j in range(k):
+        yj = x[:, j]
+        others = np.column_stack([np.ones(n), np.delete(x, j, axis=1)])
+        b, *_ = np.linalg.lstsq(others, yj, rcond=None)
+        ss_res = float(np.sum((yj - others @ b) ** 2))
+        ss_tot = float(np.sum((yj - yj.mean()) ** 2))
+        r2 = 1.0 - ss_res / ss_tot if ss_tot > 0 else 1.0
+        out[j] = np.inf if r2 >= 1.0 else 1.0 / (1.0 - r2)
+    return out
+
+
+def circular_shift_placebo(ys: Sequence[np.ndarray], xs: Sequence[np.ndarray], n_draws: int,
+                           min_shift: int, rng: np.random.Generator,
+                           masks: Sequence[np.ndarray] | None = None) -> tuple[float, np.ndarray]:
+    """t-statistic of ``y ~ x`` (through the origin) and its distribution under circular shifts.
+
+    Each cycle's regressor (and its mask) is rotated by an independent random shift of at least
+    ``min_shift`` samples, which keeps each series' autocorrelation but breaks their alignment: the
+    placebo for continuous mechanisms. Returns (observed t, placebo t array).
+    """
+    def tstat(xl: list[np.ndarray], ml: list[np.ndarray]) -> float:
+        num = den = 0.0
+        for y, x, m in zip(ys, xl, ml):
+            s = m & np.isfinite(y) & np.isfinite(x)
+            num += float(np.dot(x[s], y[s]))
+            den += float(np.dot(x[s], x[s]))
+        if den <= 0:
+            return 0.0
+        b = num / den
+        resid2 = 0.0
+        nn = 0
+        for y, x, m in zip(ys, xl, ml):
+            s = m & np.isfinite(y) & np.isfinite(x)
+            resid2 += float(np.sum((y[s] - b * x[s]) ** 2))
+            nn += int(s.sum())
+        sig2 = resid2 / max(nn - 1, 1)
+        return b / np.sqrt(sig2 / den) if sig2 > 0 else 0.0
+
+    ms = [np.ones(len(y), bool) for y in ys] if masks is None else [np.asarray(m, bool) for m in masks]
+    xs = [np.asarray(x, float) for x in xs]
+    t_obs = tstat(list(xs), ms)
+    out = np.empty(n_draws)
+    for d in range(n_draws):
+        xl, ml = [], []
+        for x, m in zip(xs, ms):
+            n = x.size
+            hi = n - min_shift
+            s = int(rng.integers(min_shift, hi + 1)) if hi > min_shift else n // 2
+            xl.append(np.roll(x, s))
+            ml.append(np.roll(m, s))
+        out[d] = tstat(xl, ml)
+    return t_obs, out
