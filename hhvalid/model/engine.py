@@ -1,0 +1,203 @@
+"""Diesel engine: fuel map (speed × brake torque → fuel rate), full-load and motoring curves.
+
+The map is read from CSV (long format, one row per grid point; see ``hhvalid/data/engine/``):
+
+- ``<name>.fuelmap.csv``: ``engine_speed_rpm, torque_nm, fuel_rate_g_per_s`` on a full rectangular grid;
+- ``<name>.fullload.csv`` beside it: ``engine_speed_rpm, full_load_torque_nm, motoring_torque_nm``.
+
+Lines starting with ``#`` are comments. Units are converted to SI once, on load. Inside the model the
+map is evaluated by the numba functions :func:`interp2_fuel` and :func:`interp1` so that the compiled
+core loop can use it; the :class:`EngineMap` methods are the vectorised numpy equivalents.
+Fuel below the motoring torque is 0 (fuel cut); speeds and torques outside the grid are clamped to
+its edge (the model flags demands above full load separately, it never relies on extrapolation).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from numba import njit
+
+from hhvalid.errors import VehicleError
+
+RPM = 2.0 * math.pi / 60.0
+BUILTIN_PREFIX = "builtin:"
+
+
+@njit(cache=True)
+def _bracket(x: float, xg: np.ndarray) -> tuple[int, float]:
+    """Index i and weight w with x ≈ xg[i]·(1−w) + xg[i+1]·w, clamped to the grid."""
+    n = xg.shape[0]
+    if x <= xg[0]:
+        return 0, 0.0
+    if x >= xg[n - 1]:
+        return n - 2, 1.0
+    lo, hi = 0, n - 1
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if xg[mid] <= x:
+            lo = mid
+        else:
+            hi = mid
+    return lo, (x - xg[lo]) / (xg[lo + 1] - xg[lo])
+
+
+@njit(cache=True)
+def interp1(x: float, xg: np.ndarray, yg: np.ndarray) -> float:
+    """Linear interpolation of yg(xg) at x, clamped at the ends (scalar, numba)."""
+    i, w = _bracket(x, xg)
+    return yg[i] * (1.0 - w) + yg[i + 1] * w
+
+
+@njit(cache=True)
+def interp2_fuel(speed: float, torque: float, sg: np.ndarray, tg: np.ndarray, fg: np.ndarray) -> float:
+    """Bilinear fuel rate [kg/s] at (speed [rad/s], torque [N·m]) on grid fg[speed, torque] (numba)."""
+    i, wi = _bracket(speed, sg)
+    j, wj = _bracket(torque, tg)
+    f = ((fg[i, j] * (1.0 - wj) + fg[i, j + 1] * wj) * (1.0 - wi)
+         + (fg[i + 1, j] * (1.0 - wj) + fg[i + 1, j + 1] * wj) * wi)
+    return f if f > 0.0 else 0.0
+
+
+def _read_csv(path: Path, columns: tuple[str, ...]) -> pd.DataFrame:
+    if not path.is_file():
+        raise VehicleError("engine map file not found", file=path,
+                           hint="engine.map_file names the .fuelmap.csv; its .fullload.csv must be beside it")
+    try:
+        df = pd.read_csv(path, comment="#")
+    except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as exc:
+        raise VehicleError(f"not a readable CSV: {exc}", file=path) from None
+    df.columns = [str(c).strip() for c in df.columns]
+    missing = [c for c in columns if c not in df.columns]
+    if missing:
+        raise VehicleError(f"missing column(s) {', '.join(missing)}", file=path,
+                           field=missing[0], hint=f"expected columns: {', '.join(columns)}")
+    values = df[list(columns)].apply(pd.to_numeric, errors="coerce")
+    bad = values.isna().any(axis=1)
+    if bad.any():
+        row = int(np.flatnonzero(bad.to_numpy())[0])
+        raise VehicleError(f"non-numeric or empty value in data row {row + 1}", file=path,
+                           field=str(values.columns[values.iloc[row].isna().to_numpy()][0]))
+    return values
+
+
+def fullload_path_for(fuelmap_path: Path) -> Path:
+    """``x.fuelmap.csv`` → ``x.fullload.csv`` (the curves that go with a fuel map)."""
+    name = fuelmap_path.name
+    stem = name[: -len(".fuelmap.csv")] if name.endswith(".fuelmap.csv") else fuelmap_path.stem
+    return fuelmap_path.with_name(stem + ".fullload.csv")
+
+
+def builtin_map_path(name: str) -> Path:
+    folder = resources.files("hhvalid") / "data" / "engine"
+    path = Path(str(folder / f"{name}.fuelmap.csv"))
+    if not path.is_file():
+        known = sorted(p.name[: -len(".fuelmap.csv")] for p in Path(str(folder)).glob("*.fuelmap.csv"))
+        raise VehicleError(f"unknown built-in engine map {name!r}", field="engine.map_file",
+                           hint=f"built-in: {', '.join('builtin:' + k for k in known)}, or a CSV path")
+    return path
+
+
+@dataclass(frozen=True, eq=False)
+class EngineMap:
+    """Fuel map and torque curves in SI.
+
+    speed_grid_rad_per_s : (n,) ascending engine speeds [rad/s]
+    torque_grid_nm : (m,) ascending brake torques [N·m]
+    fuel_grid_kg_per_s : (n, m) fuel rate [kg/s], 0 at or below the motoring torque
+    full_load_torque_nm, motoring_torque_nm : (n,) on speed_grid_rad_per_s [N·m]; motoring < 0
+    """
+
+    speed_grid_rad_per_s: np.ndarray
+    torque_grid_nm: np.ndarray
+    fuel_grid_kg_per_s: np.ndarray
+    full_load_torque_nm: np.ndarray
+    motoring_torque_nm: np.ndarray
+    source: str = ""
+
+    @classmethod
+    def from_csv(cls, path: str | Path) -> EngineMap:
+        path = Path(path)
+        fm = _read_csv(path, ("engine_speed_rpm", "torque_nm", "fuel_rate_g_per_s"))
+        speeds = np.unique(fm["engine_speed_rpm"].to_numpy())
+        torques = np.unique(fm["torque_nm"].to_numpy())
+        if speeds.size < 2 or torques.size < 2 or len(fm) != speeds.size * torques.size:
+            raise VehicleError(f"fuel map is not a full rectangular grid ({len(fm)} rows for "
+                               f"{speeds.size} speeds × {torques.size} torques)", file=path,
+                               hint="give one row per (engine_speed_rpm, torque_nm) grid point")
+        grid = (fm.pivot_table(index="engine_speed_rpm", columns="torque_nm", values="fuel_rate_g_per_s")
+                .reindex(index=speeds, columns=torques))
+        if grid.isna().to_numpy().any():
+            raise VehicleError("fuel map has duplicate or missing grid points", file=path)
+        fuel = grid.to_numpy() * 1e-3
+        if (fuel < 0).any():
+            raise VehicleError("negative fuel rate in the map", file=path, field="fuel_rate_g_per_s")
+        fl_path = fullload_path_for(path)
+        fl = _read_csv(fl_path, ("engine_speed_rpm", "full_load_torque_nm", "motoring_torque_nm"))
+        fl = fl.sort_values("engine_speed_rpm")
+        if (fl["motoring_torque_nm"] > 0).any():
+            raise VehicleError("motoring torque must be negative (drag)", file=fl_path, field="motoring_torque_nm")
+        sg = speeds * RPM
+        fl_speed = fl["engine_speed_rpm"].to_numpy() * RPM
+        full = np.interp(sg, fl_speed, fl["full_load_torque_nm"].to_numpy())
+        motoring = np.interp(sg, fl_speed, fl["motoring_torque_nm"].to_numpy())
+        # fuel cut below the motoring curve, whatever the table says there
+        fuel = np.where(torques[None, :] < motoring[:, None], 0.0, fuel)
+        return cls(sg, torques.astype(float), np.ascontiguousarray(fuel), full, motoring, source=str(path))
+
+    @classmethod
+    def for_vehicle(cls, vehicle) -> EngineMap:  # noqa: ANN001 - hhvalid.vehicle.Vehicle
+        mp = vehicle.map_path()
+        if isinstance(mp, str) and mp.startswith(BUILTIN_PREFIX):
+            return _cached(str(builtin_map_path(mp[len(BUILTIN_PREFIX):])))
+        return _cached(str(Path(mp).resolve()))
+
+    def fuel_rate_kg_per_s(self, speed_rad_per_s, torque_nm) -> np.ndarray:  # noqa: ANN001
+        s = np.clip(np.asarray(speed_rad_per_s, float), self.speed_grid_rad_per_s[0], self.speed_grid_rad_per_s[-1])
+        t = np.clip(np.asarray(torque_nm, float), self.torque_grid_nm[0], self.torque_grid_nm[-1])
+        s, t = np.broadcast_arrays(s, t)
+        i = np.clip(np.searchsorted(self.speed_grid_rad_per_s, s, side="right") - 1, 0, len(self.speed_grid_rad_per_s) - 2)
+        j = np.clip(np.searchsorted(self.torque_grid_nm, t, side="right") - 1, 0, len(self.torque_grid_nm) - 2)
+        sg, tg, fg = self.speed_grid_rad_per_s, self.torque_grid_nm, self.fuel_grid_kg_per_s
+        wi = (s - sg[i]) / (sg[i + 1] - sg[i])
+        wj = (t - tg[j]) / (tg[j + 1] - tg[j])
+        f = ((fg[i, j] * (1 - wj) + fg[i, j + 1] * wj) * (1 - wi) + (fg[i + 1, j] * (1 - wj) + fg[i + 1, j + 1] * wj) * wi)
+        # fuel cut below motoring, evaluated on the curve itself (not just the grid nodes)
+        f = np.where(np.asarray(torque_nm, float) < self.motoring_torque_nm_at(speed_rad_per_s), 0.0, f)
+        return np.maximum(f, 0.0)
+
+    def max_torque_nm(self, speed_rad_per_s) -> np.ndarray:  # noqa: ANN001
+        return np.interp(np.asarray(speed_rad_per_s, float), self.speed_grid_rad_per_s, self.full_load_torque_nm)
+
+    def motoring_torque_nm_at(self, speed_rad_per_s) -> np.ndarray:  # noqa: ANN001
+        return np.interp(np.asarray(speed_rad_per_s, float), self.speed_grid_rad_per_s, self.motoring_torque_nm)
+
+    def bsfc_g_per_kwh(self, speed_rad_per_s, torque_nm) -> np.ndarray:  # noqa: ANN001
+        """Brake-specific fuel consumption [g/kWh]; NaN where the brake power is not positive."""
+        p_kw = np.asarray(speed_rad_per_s, float) * np.asarray(torque_nm, float) / 1e3
+        fuel_g_per_h = self.fuel_rate_kg_per_s(speed_rad_per_s, torque_nm) * 3.6e6
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(p_kw > 0, fuel_g_per_h / p_kw, np.nan)
+
+    def best_efficiency(self, lhv_j_per_kg: float) -> float:
+        """Best brake thermal efficiency on the map within the full-load curve."""
+        s, t = np.meshgrid(self.speed_grid_rad_per_s, self.torque_grid_nm, indexing="ij")
+        ok = (t > 0) & (t <= self.full_load_torque_nm[:, None])
+        fuel = self.fuel_grid_kg_per_s
+        eff = np.where(ok & (fuel > 0), s * t / np.where(fuel > 0, fuel * lhv_j_per_kg, 1.0), 0.0)
+        return float(eff.max())
+
+
+_CACHE: dict[str, EngineMap] = {}
+
+
+def _cached(path: str) -> EngineMap:
+    key = f"{path}:{Path(path).stat().st_mtime_ns if Path(path).exists() else 0}"
+    if key not in _CACHE:
+        _CACHE[key] = EngineMap.from_csv(path)
+    return _CACHE[key]
