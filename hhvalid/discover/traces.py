@@ -1,0 +1,135 @@
+"""Measured and simulated traces of one cycle on one raster, and the residuals discovery analyses.
+
+A :class:`CycleTrace` pairs a cycle's measured canonical signals with the model's series interpolated
+onto the same time grid (held signals such as gear by zero-order hold). Residuals are measured −
+simulated, in SI: fuel rate [kg/s], cumulative fuel [kg], accumulator pressure [Pa] and stored energy
+[J], gear [-]. Operating-condition masks (standstill, cruise, engine on, ...) come from the *logs*, never
+from the model, so a mechanism's "where" is a property of the test, not of the hypothesis.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+#: model series columns held (zero-order) rather than interpolated when resampled
+HELD_SIM = ("gear", "engine_on", "clutch_engaged", "mode", "downshift")
+
+STANDSTILL_M_PER_S = 0.1       # roller speed below which the truck stands
+CRUISE_ACCEL_M_PER_S2 = 0.10   # |a| below which a moving sample counts as cruise
+CRUISE_MIN_M_PER_S = 3.0       # cruise only above this speed (launch and creep excluded)
+
+
+@dataclass(frozen=True)
+class CycleTrace:
+    key: str
+    session_id: str
+    configuration: str
+    index: int
+    dt_s: float
+    time_s: np.ndarray
+    meas: dict[str, np.ndarray]
+    sim: dict[str, np.ndarray]
+    measured_fuel_kg: float | None = None
+    sim_summary: dict[str, Any] = field(default_factory=dict)
+
+    # -- residuals --------------------------------------------------------------------------------
+    def fuel_residual(self) -> np.ndarray:
+        """Measured − simulated fuel rate [kg/s]."""
+        return self.meas["fuel_rate_kg_per_s"] - self.sim["fuel_rate_kg_per_s"]
+
+    def cumulative_fuel_residual(self) -> np.ndarray:
+        """Measured − simulated cumulative fuel [kg]."""
+        return np.nancumsum(self.fuel_residual()) * self.dt_s
+
+    def pressure_residual(self) -> np.ndarray | None:
+        """Measured − simulated accumulator pressure [Pa] (None without a logged pressure)."""
+        if "hp_pressure_pa" not in self.meas or "hp_pressure_pa" not in self.sim:
+            return None
+        return self.meas["hp_pressure_pa"] - self.sim["hp_pressure_pa"]
+
+    def gear_residual(self) -> np.ndarray | None:
+        if "gear" not in self.meas or "gear" not in self.sim:
+            return None
+        return self.meas["gear"] - self.sim["gear"]
+
+    # -- conditions from the logs -----------------------------------------------------------------
+    def speed(self) -> np.ndarray:
+        return self.meas["vehicle_speed_m_per_s"]
+
+    def accel(self) -> np.ndarray:
+        v = self.speed()
+        # 1 s centred difference: the roller speed's noise would dominate a sample-to-sample slope
+        k = max(int(round(0.5 / self.dt_s)), 1)
+        a = np.full(v.size, np.nan)
+        a[k:-k] = (v[2 * k:] - v[:-2 * k]) / (2 * k * self.dt_s)
+        return np.nan_to_num(a)
+
+    def standstill(self) -> np.ndarray:
+        return self.speed() < STANDSTILL_M_PER_S
+
+    def engine_on(self, idle_rad_per_s: float) -> np.ndarray:
+        if "engine_speed_rad_per_s" in self.meas:
+            return self.meas["engine_speed_rad_per_s"] > 0.5 * idle_rad_per_s
+        return np.ones(self.time_s.size, bool)
+
+    def cruise(self) -> np.ndarray:
+        return (self.speed() > CRUISE_MIN_M_PER_S) & (np.abs(self.accel()) < CRUISE_ACCEL_M_PER_S2)
+
+    def braking(self) -> np.ndarray:
+        if "brake" in self.meas:
+            return self.meas["brake"] > 0.5
+        return self.accel() < -0.3
+
+    def measured_downshifts(self) -> np.ndarray:
+        """Sample indices where the logged gear drops by one or more while moving (into gear ≥ 1)."""
+        if "gear" not in self.meas:
+            return np.empty(0, int)
+        g = np.round(np.nan_to_num(self.meas["gear"])).astype(int)
+        idx = np.flatnonzero((np.diff(g) < 0) & (g[1:] >= 1)) + 1
+        return idx[self.speed()[idx] > STANDSTILL_M_PER_S]
+
+    def gear_changes(self) -> np.ndarray:
+        if "gear" not in self.meas:
+            return np.empty(0, int)
+        g = np.round(np.nan_to_num(self.meas["gear"])).astype(int)
+        return np.flatnonzero(np.diff(g) != 0) + 1
+
+
+def _resample(series: pd.DataFrame, time_s: np.ndarray) -> dict[str, np.ndarray]:
+    t = series.index.to_numpy(float)
+    out: dict[str, np.ndarray] = {}
+    for col in series.columns:
+        y = series[col].to_numpy()
+        if y.dtype == bool or col in HELD_SIM:
+            j = np.clip(np.searchsorted(t, time_s, side="right") - 1, 0, t.size - 1)
+            out[col] = y.astype(float)[j]
+        elif np.issubdtype(y.dtype, np.number):
+            out[col] = np.interp(time_s, t, y.astype(float))
+    return out
+
+
+def series_of(result: Any) -> pd.DataFrame:
+    """The model's time series from a simulation result (``.series``) or a DataFrame itself."""
+    s = getattr(result, "series", result)
+    if not isinstance(s, pd.DataFrame):
+        raise TypeError(f"expected a simulation result with .series, got {type(result).__name__}")
+    return s
+
+
+def make_trace(cycle: Any, sim_result: Any, dt_s: float | None = None) -> CycleTrace:
+    """Pair a :class:`~hhvalid.contracts.CycleData` with its simulation on the cycle's raster."""
+    frame = cycle.frame
+    t = frame.index.to_numpy(float)
+    dt = float(dt_s if dt_s is not None else np.median(np.diff(t)))
+    meas = {c: frame[c].to_numpy(float) for c in frame.columns if np.issubdtype(frame[c].dtype, np.number)
+            or frame[c].dtype == bool}
+    series = series_of(sim_result)
+    sim = _resample(series, t)
+    summary = dict(getattr(sim_result, "summary", {}) or {})
+    return CycleTrace(key=cycle.key, session_id=cycle.session_id, configuration=cycle.configuration,
+                      index=cycle.index, dt_s=dt, time_s=t, meas=meas, sim=sim,
+                      measured_fuel_kg=cycle.measured_fuel_kg, sim_summary=summary)

@@ -1,0 +1,131 @@
+"""Residual structure that no catalogue mechanism explains, and where it concentrates.
+
+For each residual metric (fuel rate, accumulator pressure) and each operating condition read from the
+logs (gear shifts, standstill, braking, engine on/off, pressure level, speed band, coolant temperature,
+time in the cycle), the mean residual inside the condition is compared with zero using Newey–West
+standard errors (panel: cycles are separate series). A condition is reported when
+
+- its Holm-adjusted p-value (across all metric × condition pairs) is below ``alpha``, and
+- it concentrates the residual: its share of the squared residual exceeds its share of the time by
+  ``min_concentration`` (1.5×), and its mean is at least ``min_size`` of the metric's overall RMS.
+
+The size is the mean residual inside the condition, in SI (kg/s, Pa).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from functools import partial
+from typing import Any
+
+import numpy as np
+
+from hhvalid.discover.stats import hac_ols, holm
+from hhvalid.discover.traces import CycleTrace
+
+ConditionFn = Callable[[CycleTrace], "np.ndarray | None"]
+
+SPEED_BANDS_M_PER_S = ((0.1, 15 / 3.6), (15 / 3.6, 30 / 3.6), (30 / 3.6, 50 / 3.6), (50 / 3.6, 1e3))
+
+
+def _near(idx: np.ndarray, n: int, half_width: int) -> np.ndarray:
+    m = np.zeros(n, bool)
+    for j in idx:
+        m[max(j - half_width, 0):min(j + half_width + 1, n)] = True
+    return m
+
+
+def _band(signal: str, lo: float, hi: float, tr: CycleTrace) -> np.ndarray | None:
+    if signal not in tr.meas:
+        return None
+    x = tr.meas[signal]
+    return (x >= lo) & (x < hi)
+
+
+def _third(k: int, tr: CycleTrace) -> np.ndarray:
+    return (np.arange(tr.time_s.size) * 3 // max(tr.time_s.size, 1)) == k
+
+
+def conditions(traces: Sequence[CycleTrace], idle_rad_per_s: float) -> dict[str, ConditionFn]:
+    """Named condition masks; quantile bands use thresholds pooled over all traces."""
+    conds: dict[str, ConditionFn] = {
+        "gear shift (±2 s)": lambda tr: _near(tr.gear_changes(), tr.time_s.size, int(round(2 / tr.dt_s)))
+        if "gear" in tr.meas else None,
+        "standstill": lambda tr: tr.standstill(),
+        "braking": lambda tr: tr.braking(),
+        "engine on": lambda tr: tr.engine_on(idle_rad_per_s) if "engine_speed_rad_per_s" in tr.meas else None,
+        "engine off": lambda tr: ~tr.engine_on(idle_rad_per_s) if "engine_speed_rad_per_s" in tr.meas else None,
+    }
+    for lo, hi in SPEED_BANDS_M_PER_S:
+        label = f"speed {lo * 3.6:.0f}–{hi * 3.6:.0f} km/h" if hi < 100 else f"speed > {lo * 3.6:.0f} km/h"
+        conds[label] = partial(_band, "vehicle_speed_m_per_s", lo, hi)
+    for sig, name, unit_fmt in (("hp_pressure_pa", "pressure", lambda x: f"{x / 1e5:.0f} bar"),
+                                ("coolant_temp_k", "coolant temperature", lambda x: f"{x - 273.15:.0f} °C")):
+        arrs = [tr.meas[sig] for tr in traces if sig in tr.meas]
+        vals = np.concatenate(arrs) if arrs else np.empty(0)
+        vals = vals[np.isfinite(vals)]
+        if vals.size < 30 or np.ptp(vals) <= 0:
+            continue
+        q1, q2 = np.quantile(vals, [1 / 3, 2 / 3])
+        for lo, hi, tag in ((-np.inf, q1, f"< {unit_fmt(q1)}"), (q1, q2, f"{unit_fmt(q1)}–{unit_fmt(q2)}"),
+                            (q2, np.inf, f"> {unit_fmt(q2)}")):
+            conds[f"{name} {tag}"] = partial(_band, sig, lo, hi)
+    for k, tag in enumerate(("first", "middle", "last")):
+        conds[f"time: {tag} third of the cycle"] = partial(_third, k)
+    return conds
+
+
+def _metrics(tr: CycleTrace) -> dict[str, np.ndarray | None]:
+    return {"fuel_rate_kg_per_s": tr.fuel_residual(), "hp_pressure_pa": tr.pressure_residual()}
+
+
+def scan(traces: Sequence[CycleTrace], idle_rad_per_s: float, alpha: float = 0.01,
+         min_concentration: float = 1.5, min_size: float = 0.1) -> list[dict[str, Any]]:
+    """Conditions where the residual concentrates (see the module docstring)."""
+    conds = conditions(traces, idle_rad_per_s)
+    rows: list[dict[str, Any]] = []
+    for metric in ("fuel_rate_kg_per_s", "hp_pressure_pa"):
+        per = [(tr, _metrics(tr)[metric]) for tr in traces]
+        per = [(tr, r) for tr, r in per if r is not None]
+        if not per:
+            continue
+        allr = np.concatenate([r for _, r in per])
+        allr = allr[np.isfinite(allr)]
+        if allr.size < 30:
+            continue
+        rms = float(np.sqrt(np.mean(allr**2)))
+        ss_total = float(np.sum(allr**2))
+        for name, fn in conds.items():
+            ys, gs = [], []
+            for g, (tr, r) in enumerate(per):
+                m = fn(tr)
+                if m is None:
+                    continue
+                sel = np.asarray(m, bool) & np.isfinite(r)
+                ys.append(r[sel])
+                gs.append(np.full(int(sel.sum()), g))
+            if not ys:
+                continue
+            y = np.concatenate(ys)
+            if y.size < 30 or y.size > 0.95 * allr.size:
+                continue
+            fit = hac_ols(y, np.ones((y.size, 1)), groups=np.concatenate(gs))
+            share = float(np.sum(y**2) / ss_total) if ss_total > 0 else 0.0
+            time_share = y.size / allr.size
+            rows.append({"metric": metric, "condition": name, "size": float(fit.beta[0]),
+                         "se": float(fit.se[0]), "p": float(fit.p[0]), "share_of_squared_residual": share,
+                         "time_share": float(time_share), "rms": rms})
+    if not rows:
+        return []
+    adj = holm([r["p"] for r in rows])
+    out = []
+    for r, pa in zip(rows, adj):
+        conc = r["share_of_squared_residual"] / max(r["time_share"], 1e-12)
+        if pa < alpha and conc >= min_concentration and abs(r["size"]) >= min_size * r["rms"]:
+            out.append({"metric": r["metric"], "condition": r["condition"], "size": r["size"],
+                        "size_ci": [r["size"] - 1.96 * r["se"], r["size"] + 1.96 * r["se"]],
+                        "p_value_holm": float(pa), "concentration": float(conc),
+                        "time_share": r["time_share"],
+                        "statement": f"unexplained residual, concentrated in {r['condition']}"})
+    out.sort(key=lambda d: -d["concentration"])
+    return out

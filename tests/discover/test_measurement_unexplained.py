@@ -1,0 +1,77 @@
+"""Measurement-chain section and the unexplained-residual scan on synthetic inputs with a known answer."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from hhvalid.contracts import ClockOffset, FuelFit, SessionData
+from hhvalid.discover import measurement, unexplained
+from hhvalid.discover.traces import CycleTrace
+
+
+def _session(sid, offset=None, power_w=None, rng=None, n=6000):
+    idx = pd.Index(np.arange(n) * 0.1, name="time_s")
+    frame = pd.DataFrame(index=idx)
+    if power_w is not None:
+        frame["logger_voltage_v"] = 27.5 + rng.normal(0, 0.05, n)
+        frame["logger_current_a"] = power_w / 27.5 + rng.normal(0, 0.3, n)
+    return SessionData("c", sid, "hybrid", 0.1, frame, pd.DataFrame(index=idx), (), offset)
+
+
+def test_pooled_offset_inflates_by_birge_ratio():
+    offs = [ClockOffset(0.30, 0.01, "xcorr"), ClockOffset(0.40, 0.01, "xcorr")]
+    mean, se, birge = measurement.pooled_offset(offs)
+    assert mean == pytest.approx(0.35)
+    # chi² = 2·(0.05/0.01)² = 50 on 1 dof → Birge ratio √50
+    assert birge == pytest.approx(np.sqrt(50.0))
+    assert se == pytest.approx(0.01 / np.sqrt(2) * np.sqrt(50.0))
+
+
+def test_can_time_offset_significance():
+    s = [_session("a", ClockOffset(0.35, 0.01, "xcorr")), _session("b", ClockOffset(0.34, 0.012, "xcorr"))]
+    e = measurement.can_time_offset(s)
+    assert e["significant"] and e["ci"][0] < 0.345 < e["ci"][1]
+    s0 = [_session("a", ClockOffset(0.004, 0.01, "xcorr")), _session("b", ClockOffset(-0.003, 0.01, "xcorr"))]
+    assert not measurement.can_time_offset(s0)["significant"]
+    assert measurement.can_time_offset([_session("a")])["estimate"] is None
+
+
+def test_logger_power_against_stated():
+    rng = np.random.default_rng(0)
+    stated = 300.0
+    hi = measurement.logger_power([_session("a", power_w=500.0, rng=rng), _session("b", power_w=500.0, rng=rng)],
+                                  stated)
+    assert hi["significant"] and hi["estimate"] == pytest.approx(500.0, rel=0.01)
+    ok = measurement.logger_power([_session("a", power_w=300.0, rng=rng), _session("b", power_w=300.0, rng=rng)],
+                                  stated)
+    assert not ok["significant"] and ok["ci"][0] < stated < ok["ci"][1]
+
+
+def test_can_fuel_gain_from_fit():
+    pts = pd.DataFrame()
+    fit = FuelFit(1.08, 0.01, 0.0, 0.0, False, "F-test p=0.6", 6, 5, 0.002, pts, a_ci=(1.055, 1.105))
+    e = measurement.can_fuel_gain(fit)
+    assert e["significant"] and e["estimate"] == 1.08
+    fit1 = FuelFit(1.004, 0.01, 0.0, 0.0, False, "F-test p=0.6", 6, 5, 0.002, pts)
+    e1 = measurement.can_fuel_gain(fit1)  # CI from a_se with Student t on 5 dof
+    assert not e1["significant"] and e1["ci"][1] - e1["ci"][0] == pytest.approx(2 * 2.5706 * 0.01, rel=1e-3)
+
+
+def _trace(rng, n=6000, offset_at_standstill=0.0):
+    t = np.arange(n) * 0.1
+    v = np.where((t % 120) < 30, 0.0, 8.0 + 4 * np.sin(t / 7))
+    fuel_m = 1e-3 + rng.normal(0, 2e-4, n)
+    fuel_m = fuel_m + np.where(v < 0.1, offset_at_standstill, 0.0)
+    meas = {"vehicle_speed_m_per_s": v, "fuel_rate_kg_per_s": fuel_m,
+            "engine_speed_rad_per_s": np.full(n, 90.0)}
+    sim = {"fuel_rate_kg_per_s": np.full(n, 1e-3)}
+    return CycleTrace("s#1", "s", "hybrid", 1, 0.1, t, meas, sim)
+
+
+def test_unexplained_finds_standstill_offset_and_nothing_on_noise():
+    rng = np.random.default_rng(1)
+    hit = unexplained.scan([_trace(rng, offset_at_standstill=2e-4), _trace(rng, offset_at_standstill=2e-4)],
+                           idle_rad_per_s=80.0)
+    assert hit and hit[0]["condition"] == "standstill"
+    assert hit[0]["size_ci"][0] < 2e-4 < hit[0]["size_ci"][1]
+    assert unexplained.scan([_trace(rng), _trace(rng)], idle_rad_per_s=80.0) == []
