@@ -85,8 +85,11 @@ def scan(traces: Sequence[CycleTrace], idle_rad_per_s: float, alpha: float = 0.0
     conds = conditions(traces, idle_rad_per_s)
     rows: list[dict[str, Any]] = []
     for metric in ("fuel_rate_kg_per_s", "hp_pressure_pa"):
-        per = [(tr, _metrics(tr)[metric]) for tr in traces]
-        per = [(tr, r) for tr, r in per if r is not None]
+        per: list[tuple[CycleTrace, np.ndarray]] = []
+        for tr in traces:
+            res = _metrics(tr)[metric]
+            if res is not None:
+                per.append((tr, res))
         if not per:
             continue
         allr = np.concatenate([r for _, r in per])
@@ -119,13 +122,13 @@ def scan(traces: Sequence[CycleTrace], idle_rad_per_s: float, alpha: float = 0.0
         return []
     adj = holm([r["p"] for r in rows])
     out = []
-    for r, pa in zip(rows, adj):
-        conc = r["share_of_squared_residual"] / max(r["time_share"], 1e-12)
-        if pa < alpha and conc >= min_concentration and abs(r["size"]) >= min_size * r["rms"]:
-            out.append({"metric": r["metric"], "condition": r["condition"], "size": r["size"],
-                        "size_ci": [r["size"] - 1.96 * r["se"], r["size"] + 1.96 * r["se"]],
+    for row, pa in zip(rows, adj):
+        conc = row["share_of_squared_residual"] / max(row["time_share"], 1e-12)
+        if pa < alpha and conc >= min_concentration and abs(row["size"]) >= min_size * row["rms"]:
+            out.append({"metric": row["metric"], "condition": row["condition"], "size": row["size"],
+                        "size_ci": [row["size"] - 1.96 * row["se"], row["size"] + 1.96 * row["se"]],
                         "p_value_holm": float(pa), "concentration": float(conc),
-                        "time_share": r["time_share"],
-                        "statement": f"unexplained residual, concentrated in {r['condition']}"})
+                        "time_share": row["time_share"],
+                        "statement": f"unexplained residual, concentrated in {row['condition']}"})
     out.sort(key=lambda d: -d["concentration"])
     return out
