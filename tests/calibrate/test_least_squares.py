@@ -39,7 +39,7 @@ def test_ci_coverage_is_near_nominal():
     for _ in range(n):
         y = 1.0 + 2.0 * x + rng.normal(0, 0.3, x.size)
         # unknown sigma: residuals in data units, s² estimated from the fit
-        fit = solve(lambda th: th["a"] + th["b"] * x - y, specs, diff_step=1e-3)
+        fit = solve(lambda th, y=y: th["a"] + th["b"] * x - y, specs, diff_step=1e-3)
         hits += fit.ci["a"][0] < 1.0 < fit.ci["a"][1]
     assert 0.90 <= hits / n <= 0.99
 
