@@ -1,0 +1,41 @@
+"""Road load at the wheel and the equivalent (rotating) mass (physics.md §5).
+
+    F = F0 + F1·v + F2·v² + m·g·sin θ      (F0 only while moving: no rolling resistance at rest)
+    m_eq = m + (J_wheels + J_driveline)/r² + J_engine·(i_gear·i_final)²/r²
+
+The dyno coefficients F0, F1, F2 come from the vehicle file (road_load.*), with the mechanism scales
+``road_load.f0_scale`` and ``road_load.f2_scale`` applied by :func:`coefficients`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+G_M_PER_S2 = 9.80665  # standard gravity (CGPM 1901)
+MOVING_SPEED_M_PER_S = 1.0e-3
+
+
+def road_load_force_n(speed_m_per_s, f0_n: float, f1: float, f2: float, grade_rad=0.0,  # noqa: ANN001
+                      mass_kg: float = 0.0) -> np.ndarray:
+    """Resistive force at the wheel [N]: dyno road load plus grade, for speeds ≥ 0 [m/s].
+
+    f1 [N/(m/s)], f2 [N/(m/s)²]; grade [rad] (uphill positive) needs ``mass_kg``.
+    """
+    v = np.asarray(speed_m_per_s, dtype=float)
+    moving = v > MOVING_SPEED_M_PER_S
+    force = np.where(moving, f0_n + f1 * v + f2 * v * v, 0.0)
+    return force + mass_kg * G_M_PER_S2 * np.sin(np.asarray(grade_rad, dtype=float))
+
+
+def coefficients(vehicle) -> tuple[float, float, float]:  # noqa: ANN001
+    """(F0 [N], F1 [N/(m/s)], F2 [N/(m/s)²]) with the mechanism scales applied."""
+    rl = vehicle.road_load
+    return rl.f0_n * rl.f0_scale, rl.f1_n_per_m_per_s, rl.f2_n_per_m2_per_s2 * rl.f2_scale
+
+
+def equivalent_mass_kg(vehicle, gear_ratio_total) -> np.ndarray:  # noqa: ANN001
+    """Translational equivalent mass [kg]; ``gear_ratio_total`` = gearbox × final drive (0 = declutched)."""
+    r = vehicle.driveline.wheel_radius_m
+    base = vehicle.mass.test_mass_kg + (vehicle.mass.wheel_inertia_kg_m2 + vehicle.mass.driveline_inertia_kg_m2) / r**2
+    i = np.asarray(gear_ratio_total, dtype=float)
+    return base + vehicle.engine.inertia_kg_m2 * i * i / r**2
