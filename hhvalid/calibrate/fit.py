@@ -1,0 +1,243 @@
+"""Least-squares calibration of named model parameters shared across measured cycles.
+
+``fit_parameters`` simulates every given cycle (measured speed, campaign dyno, measured start pressure:
+:func:`hhvalid.validate.simulation.simulate_cycle`) for candidate values of the dotted parameters and
+minimises the weighted residuals with scipy ``least_squares`` inside the bounds
+(:mod:`hhvalid.calibrate.least_squares`).
+
+Default residual blocks per cycle (weights in :data:`DEFAULT_WEIGHTS`):
+
+=================  ====================================================  ==================  =====
+block              residual                                              scale σ             level
+=================  ====================================================  ==================  =====
+``fuel``           (model − measured) cycle fuel [kg]                    u_D of the cycle    1
+``cumulative_fuel``model − test cumulative fuel every TRACE_STEP_S [kg]  u_D of the cycle    2
+``pressure``       model − measured HP pressure every TRACE_STEP_S [Pa]  PRESSURE_SCALE_PA   2 (3)
+=================  ====================================================  ==================  =====
+
+A trace block is divided by √(number of points), so it weighs as one RMS observation: trace samples are
+strongly autocorrelated, and counting each as independent would make the intervals far too narrow.
+The intervals therefore use ``n_eff`` = number of blocks. FASTSim's calibration level is 1 with the
+fuel block alone, 2 with time-resolved traces, 3 when a thermal parameter (accumulator τ) is fitted on
+the pressure trace. An optional bootstrap over cycles re-fits on resampled cycle sets and reports
+percentile intervals.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from hhvalid.calibrate.least_squares import CoreFit, ParamSpec, solve
+from hhvalid.contracts import CycleData, PreparedCampaign
+from hhvalid.errors import HhvalidError
+from hhvalid.validate.simulation import cumulative_fuel_kg, simulate_cycle
+from hhvalid.validate.uncertainty import fuel_measurement_u_kg
+from hhvalid.vehicle import Vehicle
+
+TRACE_STEP_S = 5.0
+#: pressure residual scale: of the order of the pressure swing of one moderate braking [Pa]
+PRESSURE_SCALE_PA = 10.0e5
+DEFAULT_WEIGHTS: dict[str, float] = {"fuel": 1.0, "cumulative_fuel": 1.0, "pressure": 1.0}
+THERMAL_PARAMETERS = ("accumulator.tau_s", "accumulator.tau_pressure_exponent")
+
+#: residual_fn(cycle, sim_result, prep) -> list of residual blocks (each counts as one observation)
+ResidualFn = Callable[[CycleData, Any, PreparedCampaign], list[np.ndarray]]
+
+
+@dataclass(frozen=True)
+class FitResult:
+    """Fitted values, 95 % intervals, covariance and per-cycle residuals of a calibration."""
+
+    names: tuple[str, ...]
+    values: dict[str, float]
+    ci: dict[str, tuple[float, float]]
+    se: dict[str, float]
+    cov: np.ndarray
+    level: int
+    cycles: tuple[str, ...]
+    residuals: dict[str, dict[str, float]]
+    success: bool
+    message: str
+    nfev: int
+    n_eff: float
+    s2: float
+    at_bound: tuple[str, ...] = ()
+    identifiable: dict[str, bool] = field(default_factory=dict)
+    ci_method: str = "jacobian"
+    bootstrap_values: dict[str, list[float]] = field(default_factory=dict)
+
+    def to_json(self) -> dict[str, Any]:
+        return {"parameters": {n: {"value": self.values[n], "ci": list(self.ci[n]), "se": self.se[n],
+                                   "at_bound": n in self.at_bound,
+                                   "identifiable": self.identifiable.get(n, True)} for n in self.names},
+                "cov": self.cov.tolist(), "level": self.level, "cycles": list(self.cycles),
+                "residuals": self.residuals, "success": self.success, "message": self.message,
+                "nfev": self.nfev, "n_eff": self.n_eff, "s2": self.s2, "ci_method": self.ci_method}
+
+
+def _sample(frame_t: np.ndarray, y: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    ok = np.isfinite(y)
+    return np.interp(grid, frame_t[ok], y[ok]) if ok.sum() >= 2 else np.full(grid.size, np.nan)
+
+
+def trace_errors(cycle: CycleData, sim: Any, prep: PreparedCampaign) -> dict[str, np.ndarray]:
+    """Model − test on the TRACE_STEP_S grid: cumulative fuel [kg] and HP pressure [Pa] (when hybrid).
+
+    The test cumulative fuel has the shape of the calibrated CAN fuel rate and ends at the cycle's
+    measured (dispensed, logger-corrected) fuel.
+    """
+    t_test = cycle.frame.index.to_numpy(float)
+    t_test = t_test - t_test[0]
+    series = sim.series
+    t_model = series.index.to_numpy(float)
+    grid = np.arange(0.0, min(t_test[-1], t_model[-1]) + 1e-9, TRACE_STEP_S)
+    out: dict[str, np.ndarray] = {}
+    if "fuel_rate_kg_per_s" in cycle.frame.columns:
+        cum_test = cumulative_fuel_kg(cycle.frame)
+        if cycle.measured_fuel_kg is not None and cum_test[-1] > 0:
+            cum_test = cum_test * (cycle.measured_fuel_kg / cum_test[-1])
+        cum_model = cumulative_fuel_kg(series)
+        out["cumulative_fuel"] = _sample(t_model, cum_model, grid) - _sample(t_test, cum_test, grid)
+    if cycle.configuration == "hybrid" and "hp_pressure_pa" in cycle.frame.columns:
+        out["pressure"] = (_sample(t_model, series["hp_pressure_pa"].to_numpy(float), grid)
+                           - _sample(t_test, cycle.frame["hp_pressure_pa"].to_numpy(float), grid))
+    return out
+
+
+def default_residuals(weights: dict[str, float] | None = None) -> ResidualFn:
+    """The default residual blocks (module docstring) with ``weights`` per block name."""
+    w = {**DEFAULT_WEIGHTS, **(weights or {})}
+
+    def fn(cycle: CycleData, sim: Any, prep: PreparedCampaign) -> list[np.ndarray]:
+        if cycle.measured_fuel_kg is None:
+            raise HhvalidError(f"cycle {cycle.key} has no measured fuel", field="fuel_sheet",
+                               hint="the fuel stage must run before calibration")
+        u_d = fuel_measurement_u_kg(prep, cycle)
+        blocks = []
+        if w["fuel"] > 0:
+            blocks.append(np.array([w["fuel"] * (sim.summary["fuel_kg"] - cycle.measured_fuel_kg) / u_d]))
+        tr = trace_errors(cycle, sim, prep)
+        for name, scale in (("cumulative_fuel", u_d), ("pressure", PRESSURE_SCALE_PA)):
+            if w[name] > 0 and name in tr:
+                e = np.nan_to_num(tr[name])
+                blocks.append(w[name] * e / scale / np.sqrt(max(e.size, 1)))
+        return blocks
+
+    return fn
+
+
+def calibration_level(names: Sequence[str], weights: dict[str, float] | None = None,
+                      residual_fn: ResidualFn | None = None) -> int:
+    """FASTSim calibration level: 0 nothing fitted, 1 aggregates, 2 time-resolved, 3 with thermal."""
+    if not names:
+        return 0
+    if residual_fn is not None:
+        return 2  # custom residuals are time-resolved by convention (discovery's)
+    w = {**DEFAULT_WEIGHTS, **(weights or {})}
+    if w["cumulative_fuel"] <= 0 and w["pressure"] <= 0:
+        return 1
+    if w["pressure"] > 0 and any(n in THERMAL_PARAMETERS for n in names):
+        return 3
+    return 2
+
+
+def _cycle_summary(cycle: CycleData, sim: Any, prep: PreparedCampaign) -> dict[str, float]:
+    out = {"model_fuel_kg": float(sim.summary["fuel_kg"])}
+    if cycle.measured_fuel_kg is not None:
+        out["measured_fuel_kg"] = float(cycle.measured_fuel_kg)
+        out["fuel_error_pct"] = 100.0 * (out["model_fuel_kg"] / cycle.measured_fuel_kg - 1.0)
+    for k, e in trace_errors(cycle, sim, prep).items():
+        out[f"rms_{k}"] = float(np.sqrt(np.nanmean(e**2)))
+    return out
+
+
+def fit_parameters(prep: PreparedCampaign, cycles: Sequence[CycleData], params: dict[str, tuple[float, float]],
+                   base_vehicles: dict[str, Vehicle], residual_fn: ResidualFn | None = None, *,
+                   x0: dict[str, float] | None = None, weights: dict[str, float] | None = None,
+                   bootstrap: int = 0, seed: int = 0, max_nfev: int = 40,
+                   diff_step: float = 0.03) -> FitResult:
+    """Fit ``params`` (dotted name → (lo, hi)) shared by ``cycles``.
+
+    Parameters
+    ----------
+    prep : the prepared campaign (for u_D and the manifest).
+    cycles : the calibration cycles (usable, with measured fuel).
+    params : parameters and their bounds; positive bounds spanning > 10× are fitted in log space.
+    base_vehicles : model vehicle per configuration (``"baseline"``, ``"hybrid"``), e.g. from
+        :func:`hhvalid.validate.simulation.cycle_vehicle`; hydraulic parameters are applied to hybrid
+        cycles only.
+    residual_fn : residual blocks per cycle (default :func:`default_residuals` with ``weights``).
+    x0 : start values (default: the base vehicle's values, clipped into the bounds).
+    bootstrap : number of bootstrap re-fits over cycles (0: Jacobian intervals only).
+    """
+    cycles = list(cycles)
+    if not cycles:
+        raise HhvalidError("no cycles to calibrate on", hint="check the split and the quarantine")
+    for c in cycles:
+        if c.configuration not in base_vehicles:
+            raise HhvalidError(f"no base vehicle for {c.configuration} cycle {c.key}", field="base_vehicles")
+    specs = [ParamSpec.auto(n, lo, hi) for n, (lo, hi) in params.items()]
+    fn = residual_fn or default_residuals(weights)
+    ref = next(iter(base_vehicles.values()))
+    start = {s.name: float(np.clip(float((x0 or {}).get(s.name, ref.get(s.name))), s.lo, s.hi)) for s in specs}
+
+    def vehicles_for(theta: dict[str, float]) -> dict[str, Vehicle]:
+        out = {}
+        for cfg, veh in base_vehicles.items():
+            th = theta if cfg == "hybrid" else {k: v for k, v in theta.items()
+                                               if k.split(".")[0] not in ("ddpm", "accumulator", "controller")}
+            out[cfg] = veh.with_overrides(th) if th else veh
+        return out
+
+    def blocks_for(theta: dict[str, float], subset: Sequence[CycleData]) -> list[np.ndarray]:
+        vehs = vehicles_for(theta)
+        blocks: list[np.ndarray] = []
+        for c in subset:
+            blocks.extend(fn(c, simulate_cycle(vehs[c.configuration], c), prep))
+        return blocks
+
+    def residual(theta: dict[str, float]) -> np.ndarray:
+        return np.concatenate(blocks_for(theta, cycles))
+
+    n_blocks = len(blocks_for(start, cycles))
+    core = solve(residual, specs, start, n_eff=float(n_blocks), diff_step=diff_step, max_nfev=max_nfev)
+    vehs = vehicles_for(core.values)
+    per_cycle = {c.key: _cycle_summary(c, simulate_cycle(vehs[c.configuration], c), prep) for c in cycles}
+    ci, method = core.ci, "jacobian"
+    boot: dict[str, list[float]] = {}
+    if bootstrap > 0:
+        ci, boot = _bootstrap(core, specs, cycles, blocks_for, bootstrap, seed, diff_step)
+        method = f"bootstrap over cycles ({bootstrap} re-fits, percentile) widened by the Jacobian interval"
+    return FitResult(names=core.names, values=core.values, ci=ci, se=core.se, cov=core.cov,
+                     level=calibration_level(core.names, weights, residual_fn),
+                     cycles=tuple(c.key for c in cycles), residuals=per_cycle, success=core.success,
+                     message=core.message, nfev=core.nfev, n_eff=core.n_eff, s2=core.s2,
+                     at_bound=core.at_bound, identifiable=core.identifiable, ci_method=method,
+                     bootstrap_values=boot)
+
+
+def _bootstrap(core: CoreFit, specs: list[ParamSpec], cycles: list[CycleData],
+               blocks_for: Callable[[dict[str, float], Sequence[CycleData]], list[np.ndarray]], n: int,
+               seed: int, diff_step: float) -> tuple[dict[str, tuple[float, float]], dict[str, list[float]]]:
+    """Percentile intervals from re-fits on cycle sets drawn with replacement (each started at the optimum)."""
+    rng = np.random.default_rng(seed)
+    draws: dict[str, list[float]] = {s.name: [] for s in specs}
+    for _ in range(n):
+        idx = rng.integers(0, len(cycles), len(cycles))
+        subset = [cycles[i] for i in idx]
+        def resid(th: dict[str, float], sub: list[CycleData] = subset) -> np.ndarray:
+            return np.concatenate(blocks_for(th, sub))
+
+        fit = solve(resid, specs, core.values, n_eff=None, diff_step=diff_step, max_nfev=15)
+        for s in specs:
+            draws[s.name].append(fit.values[s.name])
+    ci = {}
+    for s in specs:
+        lo, hi = np.percentile(draws[s.name], [2.5, 97.5])
+        jl, jh = core.ci[s.name]
+        ci[s.name] = (float(min(lo, jl)), float(max(hi, jh)))
+    return ci, draws

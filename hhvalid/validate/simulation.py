@@ -1,0 +1,135 @@
+"""Simulating a measured cycle the way validation needs it (design.md §2 "simulate").
+
+A cycle is simulated on its *measured* roller speed (driver error is not model error), on the
+campaign's dyno coefficients and test mass, with the model's own gear strategy (the measured gear is
+not imposed), starting from the measured accumulator pressure at the cycle start (hybrid). Not
+charge-sustaining: the net change in stored energy is corrected afterwards, for test and model alike
+(:mod:`hhvalid.validate.energy`).
+
+Calibrated vehicle files (``reports/<campaign>/calibrated-vehicle.toml``) mark each fitted parameter
+in ``vehicle.sources`` with a value starting ``"calibrated"``; :func:`cycle_vehicle` re-applies those
+after the variant preset, so a calibrated value is never overwritten by the preset it was fitted on.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from hhvalid.contracts import Configuration, CycleData, PreparedCampaign
+from hhvalid.errors import HhvalidError
+from hhvalid.vehicle import Vehicle
+
+#: the pressure at the cycle start is the median over this first stretch (sensor noise) [s]
+START_PRESSURE_WINDOW_S = 1.0
+CALIBRATED_TAG = "calibrated"
+
+
+def campaign_vehicle(prep: PreparedCampaign, vehicle: Vehicle | None = None) -> Vehicle:
+    """The vehicle to validate: ``prep.vehicle``, or ``vehicle`` with the campaign's dyno applied.
+
+    A user-given vehicle file keeps its own parameters, but the road load and test mass of the
+    campaign are those of the dyno (manifest), and the logger load is zero because the measured fuel
+    is logger-corrected.
+    """
+    if vehicle is None:
+        return prep.vehicle
+    dyno = prep.manifest.dyno
+    return vehicle.with_overrides({
+        "road_load.f0_n": dyno.f0_n, "road_load.f1_n_per_m_per_s": dyno.f1_n_per_m_per_s,
+        "road_load.f2_n_per_m2_per_s2": dyno.f2_n_per_m2_per_s2, "mass.test_mass_kg": dyno.test_mass_kg,
+        "auxiliary.logger_power_w": 0.0})
+
+
+def calibrated_overrides(vehicle: Vehicle) -> dict[str, Any]:
+    """Dotted parameters that a calibration fixed in this vehicle (their ``sources`` say so)."""
+    return {k: vehicle.get(k) for k, v in vehicle.vehicle.sources.items()
+            if isinstance(v, str) and v.startswith(CALIBRATED_TAG) and "." in k}
+
+
+def cycle_vehicle(prep: PreparedCampaign, configuration: Configuration, variant: str = "hybrid-improved",
+                  vehicle: Vehicle | None = None) -> Vehicle:
+    """The model vehicle for a cycle: the ``baseline`` preset for baseline cycles, ``variant`` for hybrid.
+
+    Calibrated parameters of ``vehicle`` (see module docstring) are applied after the preset.
+    """
+    from hhvalid.model import apply_variant
+
+    base = campaign_vehicle(prep, vehicle)
+    name = "baseline" if configuration == "baseline" else variant
+    if configuration == "hybrid" and variant == "baseline":
+        raise HhvalidError("the baseline variant has no hybrid system to validate hybrid cycles with",
+                           field="variant", hint="choose hybrid-initial, hybrid-improved, ...")
+    out = apply_variant(base, name)
+    cal = calibrated_overrides(base)
+    if configuration == "baseline":
+        # hydraulic parameters mean nothing with the DDPM disengaged; keep the rest
+        cal = {k: v for k, v in cal.items() if k.split(".")[0] not in ("ddpm", "accumulator", "controller")}
+    return out.with_overrides(cal) if cal else out
+
+
+def measured_speed(cycle: CycleData) -> tuple[np.ndarray, np.ndarray]:
+    """(time_s, speed_m_per_s) of the roller, gaps bridged linearly and tiny negatives (noise) clipped."""
+    frame = cycle.frame
+    if "vehicle_speed_m_per_s" not in frame.columns:
+        raise HhvalidError("the roller speed is needed to simulate the cycle", field="vehicle_speed_m_per_s",
+                           hint=f"map vehicle_speed_m_per_s in the manifest (cycle {cycle.key})")
+    v = frame["vehicle_speed_m_per_s"].astype(float)
+    if v.isna().mean() > 0.05:
+        raise HhvalidError(f"{v.isna().mean():.0%} of the roller speed is missing in cycle {cycle.key}",
+                           field="vehicle_speed_m_per_s", hint="check the logger file or exclude the cycle")
+    v = v.interpolate(limit_direction="both")
+    t = frame.index.to_numpy(dtype=float)
+    return t - t[0], np.clip(v.to_numpy(), 0.0, None)
+
+
+def start_pressure_pa(cycle: CycleData) -> float | None:
+    """Median HP pressure over the first START_PRESSURE_WINDOW_S of the cycle [Pa] (None if not logged)."""
+    frame = cycle.frame
+    if "hp_pressure_pa" not in frame.columns:
+        return None
+    t = frame.index.to_numpy(dtype=float)
+    p = frame["hp_pressure_pa"].to_numpy(dtype=float)[t <= t[0] + START_PRESSURE_WINDOW_S]
+    p = p[np.isfinite(p)]
+    return float(np.median(p)) if p.size else None
+
+
+def simulate_cycle(vehicle: Vehicle, cycle: CycleData, *, raster_s: float | None = None) -> Any:
+    """Simulate ``cycle`` on its measured speed with ``vehicle`` (from :func:`cycle_vehicle`).
+
+    Parameters
+    ----------
+    vehicle : the model vehicle (dyno coefficients applied).
+    cycle : a measured cycle.
+    raster_s : simulate on this step instead of the cycle's own raster [s] (the measured speed is
+        interpolated linearly); used by the step-halving estimate of the numerical uncertainty.
+
+    Returns
+    -------
+    The model's ``SimResult`` (``summary`` dict, ``series`` frame indexed by cycle time [s]).
+    """
+    from hhvalid.model import simulate
+
+    t, v = measured_speed(cycle)
+    if raster_s is not None:
+        tt = np.arange(0.0, t[-1] + 1e-9, raster_s)
+        v = np.interp(tt, t, v)
+        t = tt
+    p0 = None
+    if cycle.configuration == "hybrid" and vehicle.ddpm.enabled:
+        p0 = start_pressure_pa(cycle)
+        if p0 is None:
+            raise HhvalidError(f"hybrid cycle {cycle.key} has no HP pressure for the initial state",
+                               field="hp_pressure_pa", hint="map hp_pressure_pa in the manifest")
+    return simulate(vehicle, t, v, initial_pressure_pa=p0)
+
+
+def cumulative_fuel_kg(frame: pd.DataFrame) -> np.ndarray:
+    """∫ fuel_rate dt [kg] by the trapezoid rule over the frame's time index."""
+    t = frame.index.to_numpy(dtype=float)
+    q = np.nan_to_num(frame["fuel_rate_kg_per_s"].to_numpy(dtype=float))
+    out = np.zeros_like(t)
+    out[1:] = np.cumsum(0.5 * (q[1:] + q[:-1]) * np.diff(t))
+    return out
