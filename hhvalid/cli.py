@@ -1,0 +1,370 @@
+"""The ``hhvalid`` command line: check, report, validate, calibrate, discover, simulate, paper, sweep,
+synth, export.
+
+Each command is a thin shell over one stage function that returns a JSON-able dict. ``--json`` prints
+that dict on stdout; otherwise a short human summary is printed. Every :class:`HhvalidError` becomes one
+line on stderr and exit code 2; ``-v`` adds tracebacks and debug logging.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import logging
+import math
+import sys
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Annotated, Any, TypeVar
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from hhvalid.errors import HhvalidError
+from hhvalid.report.jsonutil import jsonable
+from hhvalid.report.stages import stage_function
+
+app = typer.Typer(
+    name="hhvalid",
+    help="Rolling-road test logs of a parallel hydraulic hybrid truck turned into validated answers.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+out = Console()
+err = Console(stderr=True, highlight=False)
+log = logging.getLogger("hhvalid")
+
+_STATE = {"verbose": False}
+EXIT_ERROR = 2
+EXIT_NOT_OK = 1
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+@app.callback()
+def _main(verbose: Annotated[bool, typer.Option("--verbose", "-v", help="Show detail (tracebacks).")] = False
+          ) -> None:
+    _STATE["verbose"] = verbose
+    logging.basicConfig(level=logging.DEBUG if verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr)
+
+
+def _one_line_errors(func: F) -> F:
+    """Turn every failure into one line on stderr and a non-zero exit (a traceback with ``-v``)."""
+
+    @functools.wraps(func)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return func(*args, **kwargs)
+        except typer.Exit:
+            raise
+        except HhvalidError as exc:
+            _fail(exc.one_line(), exc)
+        except (PermissionError, FileNotFoundError, NotADirectoryError) as exc:
+            _fail(str(exc), exc)
+        except KeyboardInterrupt:
+            err.print("interrupted", markup=False)
+            raise typer.Exit(130) from None
+        except Exception as exc:  # a bug: still one line, the traceback with -v
+            _fail(f"internal error: {type(exc).__name__}: {exc}".splitlines()[0]
+                  + ("" if _STATE["verbose"] else " (run with -v for the traceback)"), exc)
+
+    return wrapper  # type: ignore[return-value]
+
+
+def _fail(line: str, exc: BaseException) -> None:
+    if _STATE["verbose"]:
+        err.print_exception(show_locals=False)
+    err.print(f"error: {line}", markup=False, soft_wrap=True)
+    raise typer.Exit(EXIT_ERROR) from exc
+
+
+# -- output -----------------------------------------------------------------------------------------
+def _emit(result: dict[str, Any], as_json: bool, title: str) -> None:
+    if as_json:
+        sys.stdout.write(json.dumps(jsonable(result), indent=2, allow_nan=False) + "\n")
+        return
+    table = Table(title=title, show_header=True, header_style="bold")
+    table.add_column("key")
+    table.add_column("value", overflow="fold")
+    for key, value in _flatten(result):
+        table.add_row(key, value)
+    out.print(table)
+
+
+def _flatten(d: Any, prefix: str = "", depth: int = 0) -> Iterator[tuple[str, str]]:
+    """Scalars of a nested result as dotted keys; long lists are summarised, not dumped."""
+    if isinstance(d, dict) and depth < 3:
+        for k, v in d.items():
+            yield from _flatten(v, f"{prefix}.{k}" if prefix else str(k), depth + 1)
+    elif isinstance(d, list | tuple):
+        if all(not isinstance(x, dict | list | tuple) for x in d) and len(d) <= 8:
+            yield prefix, ", ".join(_fmt(x) for x in d)
+        else:
+            yield prefix, f"[{len(d)} items]"
+    else:
+        yield prefix, _fmt(d)
+
+
+def _fmt(x: Any) -> str:
+    if isinstance(x, float):
+        return f"{x:.4g}"
+    return str(x)
+
+
+@contextmanager
+def _spinner(what: str) -> Iterator[None]:
+    """A progress indicator on stderr for work whose length we do not know."""
+    with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),
+                  console=err, transient=True) as progress:
+        progress.add_task(what, total=None)
+        yield
+
+
+def _progress_bar() -> Progress:
+    return Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
+                    TimeElapsedColumn(), console=err, transient=True)
+
+
+ReportsDir = Annotated[Path | None, typer.Option("--reports-dir", help="Where reports go "
+                                                  "(default: reports/ beside raw_logs/, or $HHVALID_REPORTS).")]
+JsonFlag = Annotated[bool, typer.Option("--json", help="Print the JSON result on stdout.")]
+VehicleOpt = Annotated[str | None, typer.Option("--vehicle", help="Vehicle: built-in id or a vehicle .toml file "
+                                                  "(default: the campaign's).")]
+Campaign = Annotated[Path, typer.Argument(help="Campaign folder, e.g. raw_logs/<campaign>.", exists=False)]
+
+
+def _campaign(path: Path) -> Path:
+    if not path.is_dir():
+        raise HhvalidError("campaign folder not found", file=path, hint="give raw_logs/<campaign>")
+    return path
+
+
+# -- commands ---------------------------------------------------------------------------------------
+@app.command()
+@_one_line_errors
+def check(campaign: Campaign, as_json: JsonFlag = False) -> None:
+    """Can this campaign be reported? Manifest, channels, files, flags, clock offsets, fuel fit."""
+    func = stage_function("check")
+    with _spinner(f"checking {campaign}"):
+        result = func(_campaign(campaign))
+    _emit(result, as_json, f"check {campaign.name}")
+    if not result.get("ok", False):
+        for reason in result.get("reasons", []):
+            err.print(f"not reportable: {reason}", markup=False, soft_wrap=True)
+        raise typer.Exit(EXIT_NOT_OK)
+
+
+@app.command()
+@_one_line_errors
+def report(
+    target: Annotated[Path, typer.Argument(help="raw_logs/<campaign>, or raw_logs/ for every campaign.")],
+    vehicle: VehicleOpt = None,
+    variant: Annotated[str, typer.Option(help="Model variant validated against the test.")] = "hybrid-improved",
+    reports_dir: ReportsDir = None,
+    as_json: JsonFlag = False,
+) -> None:
+    """Write the HTML report(s): reports/<campaign>/index.html, one page per session, JSON results."""
+    from hhvalid.report.build import build_all_reports, build_campaign_report, is_campaign
+
+    if not target.is_dir():
+        raise HhvalidError("folder not found", file=target, hint="give raw_logs/<campaign> or raw_logs/")
+    with _progress_bar() as progress:
+        task = progress.add_task(f"report {target.name}", total=None)
+
+        def tick(what: str, done: int, total: int) -> None:
+            progress.update(task, description=what, completed=done, total=total)
+
+        if is_campaign(target):
+            result = build_campaign_report(target, vehicle=vehicle, variant=variant, reports_root=reports_dir,
+                                           progress=tick)
+        else:
+            result = build_all_reports(target, vehicle=vehicle, variant=variant, reports_root=reports_dir,
+                                       progress=tick)
+    if as_json:
+        _emit(result, True, "")
+    else:
+        out.print(f"wrote {result['index']}", markup=False, soft_wrap=True)
+        for line in result.get("problems", []):
+            err.print(f"section not available: {line}", markup=False, soft_wrap=True)
+
+
+@app.command()
+@_one_line_errors
+def validate(campaign: Campaign, variant: str = "hybrid-improved", vehicle: VehicleOpt = None,
+             reports_dir: ReportsDir = None, as_json: JsonFlag = False) -> None:
+    """The paper's validation tables (test vs model, with ASME V&V 20 uncertainty) → validation.json."""
+    func = stage_function("validate_command")
+    with _spinner(f"validating {campaign.name} against {variant}"):
+        result = func(_campaign(campaign), variant, vehicle, reports_dir)
+    _emit(result, as_json, f"validation {campaign.name} ({variant})")
+
+
+@app.command()
+@_one_line_errors
+def calibrate(
+    campaign: Campaign,
+    param: Annotated[list[str] | None, typer.Option("--param", help="NAME[=lo:hi], repeatable "
+                                                     "(default: the documented set).")] = None,
+    variant: str = "hybrid-improved", vehicle: VehicleOpt = None, reports_dir: ReportsDir = None,
+    as_json: JsonFlag = False,
+) -> None:
+    """Least-squares calibration of named parameters, with CIs → calibration.json + calibrated vehicle."""
+    func = stage_function("calibrate_command")
+    with _spinner(f"calibrating {campaign.name}"):
+        result = func(_campaign(campaign), list(param or []), variant, vehicle, reports_dir)
+    _emit(result, as_json, f"calibration {campaign.name}")
+
+
+@app.command()
+@_one_line_errors
+def discover(
+    campaign: Campaign,
+    from_variant: Annotated[str, typer.Option("--from-variant", help="Model the search starts from.")
+                            ] = "hybrid-initial",
+    vehicle: VehicleOpt = None,
+    detectability: Annotated[bool, typer.Option("--detectability", help="Smallest detectable amplitude "
+                                                "per mechanism for this campaign's design.")] = False,
+    reports_dir: ReportsDir = None, as_json: JsonFlag = False,
+) -> None:
+    """What the model gets wrong, the named cause, and the held-out gain of each fix → findings.json."""
+    func = stage_function("discover_command")
+    with _spinner(f"discovering on {campaign.name}"):
+        result = func(_campaign(campaign), from_variant, vehicle, detectability, reports_dir)
+    _emit(result, as_json, f"findings {campaign.name}")
+
+
+@app.command()
+@_one_line_errors
+def simulate(
+    cycle: Annotated[str, typer.Option(help="Built-in cycle id or a cycle CSV.")] = "je05-midtown",
+    vehicle: Annotated[str, typer.Option(help="Built-in vehicle id or a vehicle .toml file.")] = "paper-truck",
+    variant: str = "hybrid-improved",
+    stop_start: Annotated[bool, typer.Option("--stop-start", help="Engine stop-start.")] = False,
+    out_file: Annotated[Path | None, typer.Option("--out", help="Write the time series (.parquet or .csv).")
+                        ] = None,
+    as_json: JsonFlag = False,
+) -> None:
+    """Charge-sustaining simulation of one cycle: km/l, fuel, accumulator energy, trace misses."""
+    func = stage_function("simulate_command")
+    result = func(cycle, vehicle, variant, stop_start, out_file)
+    _emit(result, as_json, f"simulate {cycle} {variant}")
+
+
+@app.command()
+@_one_line_errors
+def paper(as_json: JsonFlag = False) -> None:
+    """The paper's modelled numbers beside this model's, with the gap."""
+    func = stage_function("paper_command")
+    with _spinner("reproducing the paper's modelled results"):
+        result = func()
+    if as_json:
+        _emit(result, True, "")
+        return
+    table = Table(title="paper vs model", header_style="bold")
+    for col in ("id", "paper", "model", "unit", "description"):
+        table.add_column(col, overflow="fold")
+    for row in result.get("rows", []):
+        table.add_row(*(_fmt(row.get(c, "")) for c in ("id", "paper", "model", "unit", "description")))
+    out.print(table)
+
+
+@app.command()
+@_one_line_errors
+def sweep(
+    cycle: Annotated[str, typer.Option(help="Built-in cycle id or a cycle CSV.")] = "je05",
+    precharge_bar: Annotated[str, typer.Option("--precharge-bar", help="a:b:step [bar], both ends included.")
+                             ] = "150:300:10",
+    volume_l: Annotated[str, typer.Option("--volume-l", help="a:b:step [l], both ends included.")] = "20:50:5",
+    displacement_cc: Annotated[str, typer.Option("--displacement-cc", help="comma list [cc/rev].")
+                               ] = "60,80,96",
+    scheduler: Annotated[str | None, typer.Option(help="Dask scheduler address (default: local processes).")
+                         ] = None,
+    out_dir: Annotated[Path | None, typer.Option("--out-dir", help="Where the table and plot go.")] = None,
+    as_json: JsonFlag = False,
+) -> None:
+    """The paper's Figure 7: fuel saving vs pre-charge and volume, per displacement (charge-sustaining)."""
+    func = stage_function("sweep_command")
+    parse_range(precharge_bar, "--precharge-bar")  # fail fast with a clear message
+    parse_range(volume_l, "--volume-l")
+    parse_list(displacement_cc, "--displacement-cc")
+    with _spinner("sweeping"):
+        result = func(cycle, precharge_bar, volume_l, displacement_cc, scheduler, out_dir)
+    _emit(result, as_json, f"sweep {cycle}")
+
+
+@app.command()
+@_one_line_errors
+def synth(
+    out_dir: Annotated[Path, typer.Argument(help="Folder for the new campaign.")],
+    seed: int = 0,
+    effect: Annotated[list[str] | None, typer.Option("--effect", help="ID[:k=v,...], repeatable.")] = None,
+    rate_hz: Annotated[float, typer.Option("--rate-hz", help="Logger sample rate [Hz].")] = 100.0,
+    can_format: Annotated[str, typer.Option("--can-format", help="blf | asc | mf4")] = "blf",
+    sessions: Annotated[str, typer.Option(help="Comma list of configurations.")] = "baseline,hybrid",
+    cycles: Annotated[int, typer.Option(help="Cycles per session after the warm-up.")] = 2,
+    cycle: Annotated[str, typer.Option(help="je05-midtown or a cycle CSV.")] = "je05-midtown",
+    truth: Annotated[Path | None, typer.Option(help="Truth JSON (default beside OUT_DIR).")] = None,
+    as_json: JsonFlag = False,
+) -> None:
+    """A realistic virtual campaign from the rig, optionally with hidden effects."""
+    if can_format not in ("blf", "asc", "mf4"):
+        raise HhvalidError(f"unknown CAN format {can_format!r}", field="--can-format", hint="use blf, asc or mf4")
+    func = stage_function("synth_command")
+    with _spinner(f"driving the virtual rolling road into {out_dir}"):
+        result = func(out_dir, seed, list(effect or []), rate_hz, can_format, sessions, cycles, cycle, truth)
+    _emit(result, as_json, f"synth {out_dir}")
+
+
+@app.command()
+@_one_line_errors
+def export(campaign: Campaign,
+           out_dir: Annotated[Path, typer.Option("--out", help="Folder for the Parquet and CSV files.")],
+           as_json: JsonFlag = False) -> None:
+    """The aligned cycles (canonical signals, SI, flags) as Parquet and CSV."""
+    from hhvalid.export import export_campaign
+
+    with _spinner(f"exporting {campaign.name}"):
+        result = export_campaign(_campaign(campaign), out_dir)
+    _emit(result, as_json, f"export {campaign.name}")
+
+
+# -- argument grammar --------------------------------------------------------------------------------
+def parse_range(text: str, flag: str) -> list[float]:
+    """``a:b:step`` → [a, a+step, ..., b] with both ends included (design.md §1)."""
+    parts = text.split(":")
+    try:
+        if len(parts) == 1:
+            return [float(parts[0])]
+        if len(parts) != 3:
+            raise ValueError
+        a, b, step = (float(p) for p in parts)
+    except ValueError:
+        raise HhvalidError(f"{text!r} is not a range", field=flag, hint="write a:b:step, e.g. 150:300:10") from None
+    if step <= 0 or b < a:
+        raise HhvalidError(f"{text!r}: need a <= b and step > 0", field=flag)
+    n = int(math.floor((b - a) / step + 1e-9))
+    values = [a + i * step for i in range(n + 1)]
+    if not math.isclose(values[-1], b, rel_tol=0, abs_tol=1e-9 * max(1.0, abs(b))):
+        values.append(b)  # both ends are always included, even when step does not divide the span
+    return values
+
+
+def parse_list(text: str, flag: str) -> list[float]:
+    try:
+        return [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise HhvalidError(f"{text!r} is not a comma list of numbers", field=flag,
+                           hint="e.g. 60,80,96") from None
+
+
+def main() -> None:  # pragma: no cover - console entry for python -m
+    app()
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

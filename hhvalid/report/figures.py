@@ -1,0 +1,168 @@
+"""Plotly figures for the reports: data in, ``go.Figure`` out, no I/O.
+
+Long traces are decimated with min-max LTTB (tsdownsample) before they reach a figure, so a page stays
+light, and every trace is an SVG ``Scatter`` (``Scattergl`` renders ~15× slower in headless chromium
+with a software GPU; formats.md §0.12).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import plotly.graph_objects as go
+from plotly.subplots import make_subplots
+from tsdownsample import MinMaxLTTBDownsampler
+
+#: points per decimated trace; ~2 000 keeps a 765 s cycle's shape at the pixel level of an 1100 px plot
+MAX_POINTS = 2000
+
+TEST_COLOUR = "#1f77b4"
+MODEL_COLOUR = "#d62728"
+DEMAND_COLOUR = "#7f7f7f"
+
+
+def decimate(x: np.ndarray, y: np.ndarray, n_out: int = MAX_POINTS) -> tuple[np.ndarray, np.ndarray]:
+    """Min-max LTTB decimation keeping peaks; NaNs are dropped first (the downsampler needs finite y)."""
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    keep = np.isfinite(x) & np.isfinite(y)
+    x, y = x[keep], y[keep]
+    if x.size <= n_out:
+        return x, y
+    idx = MinMaxLTTBDownsampler().downsample(x, y, n_out=n_out)
+    return x[idx], y[idx]
+
+
+def _layout(fig: go.Figure, title: str, x_title: str, y_title: str, height: int = 380) -> go.Figure:
+    fig.update_layout(title=title, xaxis_title=x_title, yaxis_title=y_title, height=height,
+                      margin={"l": 60, "r": 20, "t": 50, "b": 50}, template="plotly_white",
+                      legend={"orientation": "h", "y": -0.2})
+    return fig
+
+
+def line(x: np.ndarray, y: np.ndarray, name: str, colour: str | None = None, dash: str | None = None,
+         n_out: int = MAX_POINTS) -> go.Scatter:
+    xd, yd = decimate(x, y, n_out)
+    return go.Scatter(x=xd, y=yd, name=name, mode="lines",
+                      line={"color": colour, "dash": dash, "width": 1.4})
+
+
+def overlay(series: Sequence[tuple[str, np.ndarray, np.ndarray, str | None]], title: str, x_title: str,
+            y_title: str) -> go.Figure:
+    """Several lines on one axis, each (name, x, y, colour), decimated."""
+    n_out = max(400, MAX_POINTS // max(1, len(series) // 2))
+    fig = go.Figure([line(x, y, name, colour, n_out=n_out) for name, x, y, colour in series])
+    return _layout(fig, title, x_title, y_title)
+
+
+def speed_trace(time_s: np.ndarray, demand_m_per_s: np.ndarray, measured_m_per_s: np.ndarray,
+                title: str) -> go.Figure:
+    """Speed demand vs measured (roller) [km/h on the axis for the reader; data SI in]."""
+    from hhvalid.units import KMH
+
+    return overlay([("demand", time_s, demand_m_per_s / KMH, DEMAND_COLOUR),
+                    ("measured", time_s, measured_m_per_s / KMH, TEST_COLOUR)],
+                   title, "time [s]", "speed [km/h]")
+
+
+def fuel_fit(can_integral_kg: np.ndarray, dispensed_kg: np.ndarray, fitted_kg: np.ndarray,
+             labels: Sequence[str], a: float, a_ci: tuple[float, float], title: str) -> go.Figure:
+    """Dispensed vs CAN-integrated fuel per cycle: points, the fitted slope with its CI band, residuals."""
+    x = np.asarray(can_integral_kg, float) * 1e3
+    d = np.asarray(dispensed_kg, float) * 1e3
+    f = np.asarray(fitted_kg, float) * 1e3
+    fig = make_subplots(rows=2, cols=1, shared_xaxes=True, row_heights=[0.7, 0.3], vertical_spacing=0.06)
+    order = np.argsort(x)
+    xs = np.linspace(0.0, float(np.nanmax(x)) * 1.05 if x.size else 1.0, 50)
+    lo, hi = (a_ci if all(np.isfinite(a_ci)) else (a, a))
+    fig.add_trace(go.Scatter(x=np.concatenate([xs, xs[::-1]]), y=np.concatenate([xs * hi, (xs * lo)[::-1]]),
+                             fill="toself", fillcolor="rgba(214,39,40,0.15)", line={"width": 0},
+                             name="95% CI of the slope", hoverinfo="skip"), row=1, col=1)
+    fig.add_trace(go.Scatter(x=xs, y=a * xs, mode="lines", name=f"slope a = {a:.4f}",
+                             line={"color": MODEL_COLOUR}), row=1, col=1)
+    fig.add_trace(go.Scatter(x=x[order], y=f[order], mode="markers", name="fitted (a·∫CAN + b·T)",
+                             marker={"symbol": "x", "color": MODEL_COLOUR}), row=1, col=1)
+    fig.add_trace(go.Scatter(x=x, y=d, mode="markers", name="dispensed", text=list(labels),
+                             marker={"color": TEST_COLOUR, "size": 9}), row=1, col=1)
+    fig.add_trace(go.Scatter(x=x, y=d - f, mode="markers", name="residual", text=list(labels),
+                             marker={"color": TEST_COLOUR}, showlegend=False), row=2, col=1)
+    fig.add_hline(y=0.0, line={"color": DEMAND_COLOUR, "width": 1}, row=2, col=1)  # type: ignore[arg-type]
+    fig.update_yaxes(title_text="dispensed [g]", row=1, col=1)
+    fig.update_yaxes(title_text="residual [g]", row=2, col=1)
+    fig.update_xaxes(title_text="∫ CAN fuel rate dt [g]", row=2, col=1)
+    return _layout(fig, title, "", "", height=480)
+
+
+def bars_test_model(labels: Sequence[str], test: Sequence[float], model: Sequence[float],
+                    test_err: Sequence[float] | None, title: str, y_title: str) -> go.Figure:
+    """Grouped bars, test with its uncertainty as error bars, model beside it."""
+    err = None if test_err is None else {"type": "data", "array": list(test_err), "visible": True}
+    fig = go.Figure([go.Bar(x=list(labels), y=list(test), name="test", marker_color=TEST_COLOUR, error_y=err),
+                     go.Bar(x=list(labels), y=list(model), name="model", marker_color=MODEL_COLOUR)])
+    fig.update_layout(barmode="group")
+    return _layout(fig, title, "", y_title)
+
+
+def scatter_points(x: np.ndarray, y: np.ndarray, name: str, title: str, x_title: str, y_title: str,
+                   background: tuple[np.ndarray, np.ndarray, np.ndarray, str] | None = None,
+                   n_out: int = 3000) -> go.Figure:
+    """Operating points (decimated by stride: a cloud has no time order to keep) over an optional map."""
+    x = np.asarray(x, float)
+    y = np.asarray(y, float)
+    keep = np.isfinite(x) & np.isfinite(y)
+    x, y = x[keep], y[keep]
+    if x.size > n_out:
+        idx = np.linspace(0, x.size - 1, n_out).astype(int)
+        x, y = x[idx], y[idx]
+    traces: list[go.BaseTraceType] = []
+    if background is not None:
+        gx, gy, gz, label = background
+        traces.append(go.Contour(x=gx, y=gy, z=gz, colorscale="Viridis", opacity=0.75, name=label,
+                                 colorbar={"title": {"text": label}}, contours={"showlabels": True}))
+    traces.append(go.Scatter(x=x, y=y, mode="markers", name=name,
+                             marker={"size": 3, "color": "rgba(0,0,0,0.45)"}))
+    return _layout(go.Figure(traces), title, x_title, y_title, height=440)
+
+
+def sankey(nodes: Sequence[str], links: Sequence[tuple[int, int, float]], title: str, unit: str) -> go.Figure:
+    """An energy-flow diagram; link values in ``unit`` (already converted for reading)."""
+    src, dst, val = zip(*links, strict=True) if links else ((), (), ())
+    fig = go.Figure(go.Sankey(
+        valueformat=".3f", valuesuffix=f" {unit}",
+        node={"label": list(nodes), "pad": 18, "thickness": 16},
+        link={"source": list(src), "target": list(dst), "value": list(val)},
+    ))
+    fig.update_layout(title=title, height=380, margin={"l": 20, "r": 20, "t": 50, "b": 20})
+    return fig
+
+
+def epoch_band(lag_s: np.ndarray, mean: np.ndarray, band_lo: np.ndarray | None, band_hi: np.ndarray | None,
+               title: str, y_title: str) -> go.Figure:
+    """A superposed-epoch residual around events, with the placebo band where the stage gives one."""
+    traces: list[go.BaseTraceType] = []
+    if band_lo is not None and band_hi is not None:
+        traces.append(go.Scatter(x=np.concatenate([lag_s, lag_s[::-1]]),
+                                 y=np.concatenate([band_hi, band_lo[::-1]]), fill="toself",
+                                 fillcolor="rgba(127,127,127,0.25)", line={"width": 0}, name="placebo band"))
+    traces.append(go.Scatter(x=lag_s, y=mean, mode="lines+markers", name="residual at events",
+                             line={"color": MODEL_COLOUR}))
+    fig = go.Figure(traces)
+    fig.add_vline(x=0.0, line={"color": DEMAND_COLOUR, "dash": "dot"})
+    return _layout(fig, title, "time from event [s]", y_title)
+
+
+def heat_sag(time_s: np.ndarray, test_pa: np.ndarray, model_pa: np.ndarray | None, title: str) -> go.Figure:
+    from hhvalid.units import BAR
+
+    series = [("test", time_s, np.asarray(test_pa) / BAR, TEST_COLOUR)]
+    if model_pa is not None:
+        series.append(("model", time_s, np.asarray(model_pa) / BAR, MODEL_COLOUR))
+    return overlay(series, title, "time since standstill [s]", "HP pressure [bar]")
+
+
+def timeline(x: Sequence[str], series: dict[str, Sequence[float | None]], title: str, y_title: str
+             ) -> go.Figure:
+    """One marker line per series over an ordinal x (campaign dates) for the cross-campaign page."""
+    fig = go.Figure([go.Scatter(x=list(x), y=list(v), mode="lines+markers", name=k) for k, v in series.items()])
+    return _layout(fig, title, "", y_title)

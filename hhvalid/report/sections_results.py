@@ -1,0 +1,239 @@
+"""Report sections built from the JSON results of validate, calibrate and discover (and sweep).
+
+The keys read here are the documented ones (docs/architecture.md and README "Results"); anything else a
+stage adds is still shown, flattened, in a generic table, so a richer result never breaks the report.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from hhvalid.report import figures
+from hhvalid.report.render import Block, FigureBlock, KeyValues, Section, Text, records_table, scalars, table
+from hhvalid.report.results import CampaignResults, StageValue
+from hhvalid.report.stages import StageOutcome
+from hhvalid.units import BAR
+
+
+def _value(outcome: StageOutcome, id: str, title: str) -> tuple[StageValue | None, Section | None]:
+    if outcome.ok:
+        return outcome.value, None
+    return None, Section.not_available(id, title, outcome.status, f"{outcome.stage}: {outcome.reason}")
+
+
+# -- validation -------------------------------------------------------------------------------------
+def validation_tables(res: CampaignResults) -> Section:
+    title = "Validation: test vs model (ASME V&V 20)"
+    val, miss = _value(res.validation, "validation", title)
+    if miss:
+        return miss
+    assert val is not None
+    j = val.json
+    blocks: list[Block] = [Text(f"Model variant: {j.get('variant', '?')}. E = S − D; u_val combines the fuel "
+                                "fit, the stated input uncertainties and the numerics.")]
+    confs: Mapping[str, Any] = j.get("configurations", {})
+    rows = []
+    for conf, c in confs.items():
+        rows.append((conf, c.get("test_km_per_l"), c.get("model_km_per_l"), c.get("error_pct"),
+                     c.get("u_val_pct"), _resolved(c.get("error_pct"), c.get("u_val_pct"))))
+    if rows:
+        blocks.append(table("fuel_economy", "Fuel economy", ("configuration", "test [km/l]", "model [km/l]",
+                                                             "E [%]", "u_val [%]", "|E| > 2·u_val"), rows))
+        blocks.append(FigureBlock("fuel-economy", figures.bars_test_model(
+            [r[0] for r in rows], [r[1] for r in rows], [r[2] for r in rows],
+            [_times(r[1], r[4]) for r in rows], "Fuel economy, test (±2·u_val) vs model", "km/l")))
+    for key, label in (("improvement", "Hybrid improvement"), ("accumulator_energy", "Accumulator energy")):
+        if isinstance(j.get(key), dict):
+            blocks.append(KeyValues(scalars(j[key]), title=label))
+    for conf, c in confs.items():
+        if c.get("cycles"):
+            blocks.append(records_table(f"cycles_{conf}", f"{conf}: per cycle", c["cycles"],
+                                        first=("key", "cycle", "test_km_per_l", "model_km_per_l", "error_pct")))
+    known = {"schema_version", "variant", "configurations", "improvement", "accumulator_energy", "cooling"}
+    rest = {k: v for k, v in j.items() if k not in known}
+    if rest:
+        blocks.append(KeyValues(scalars(rest), title="Other results"))
+    return Section("validation", title, blocks=tuple(blocks))
+
+
+def _resolved(e: Any, u: Any) -> bool | None:
+    if isinstance(e, int | float) and isinstance(u, int | float) and np.isfinite(e) and np.isfinite(u):
+        return bool(abs(e) > 2.0 * u)
+    return None
+
+
+def _times(km_per_l: Any, u_pct: Any) -> float:
+    if isinstance(km_per_l, int | float) and isinstance(u_pct, int | float):
+        return 2.0 * float(km_per_l) * float(u_pct) / 100.0
+    return 0.0
+
+
+def _trace_frames(traces: Any) -> dict[str, pd.DataFrame]:
+    """The validation traces as {cycle key: frame}; accepts a mapping or a long frame with a 'key' column."""
+    if traces is None:
+        return {}
+    if isinstance(traces, Mapping):
+        return {str(k): v for k, v in traces.items() if isinstance(v, pd.DataFrame)}
+    if isinstance(traces, pd.DataFrame) and "key" in traces.columns:
+        return {str(k): g.drop(columns="key") for k, g in traces.groupby("key")}
+    return {}
+
+
+#: (title, y label, scale, test column, model column)
+TRACE_PLOTS = (
+    ("Cumulative fuel", "fuel [g]", 1e3, "test_fuel_kg", "model_fuel_kg"),
+    ("Accumulator pressure", "HP pressure [bar]", 1.0 / BAR, "test_hp_pressure_pa", "model_hp_pressure_pa"),
+    ("Gear", "gear", 1.0, "test_gear", "model_gear"),
+)
+
+
+def validation_traces(res: CampaignResults) -> Section:
+    title = "Test vs model over the cycle"
+    val, miss = _value(res.validation, "traces", title)
+    if miss:
+        return miss
+    assert val is not None
+    frames = _trace_frames(val.traces)
+    if not frames:
+        return Section.not_available("traces", title, "empty", "validate gave no time traces")
+    blocks: list[Block] = []
+    for key, f in frames.items():
+        t = np.asarray(f["time_s"] if "time_s" in f.columns else f.index, float)
+        for name, ylab, k, tc, mc in TRACE_PLOTS:
+            if tc in f.columns and mc in f.columns:
+                blocks.append(FigureBlock(f"{key}-{tc}", figures.overlay(
+                    [("test", t, f[tc].to_numpy() * k, figures.TEST_COLOUR),
+                     ("model", t, f[mc].to_numpy() * k, figures.MODEL_COLOUR)],
+                    f"{key}: {name.lower()}", "time [s]", ylab)))
+    if not blocks:
+        return Section.not_available("traces", title, "empty",
+                                     f"validate's traces have none of the columns {[p[3] for p in TRACE_PLOTS]}")
+    return Section("traces", title, blocks=tuple(blocks))
+
+
+def cooling(res: CampaignResults) -> Section:
+    title = "Accumulator cooling"
+    val, miss = _value(res.validation, "cooling", title)
+    if miss:
+        return miss
+    assert val is not None
+    c = val.json.get("cooling")
+    if not isinstance(c, dict):
+        return Section.not_available("cooling", title, "empty", "validation.json has no 'cooling'")
+    blocks: list[Block] = [KeyValues(scalars(c, skip=("sessions", "windows")), title="Pooled over hybrid sessions")]
+    if c.get("sessions"):
+        blocks.append(records_table("cooling_sessions", "Per session", c["sessions"],
+                                    first=("session", "tau_s", "tau_ci_s", "n_windows")))
+    for i, w in enumerate(c.get("windows", []) or []):
+        if isinstance(w, dict) and "time_s" in w and "test_pa" in w:
+            blocks.append(FigureBlock(f"cooling-{i}", figures.heat_sag(
+                np.asarray(w["time_s"]), np.asarray(w["test_pa"]),
+                np.asarray(w["model_pa"]) if w.get("model_pa") is not None else None,
+                f"Standstill sag {w.get('session', '')} {w.get('t_start_s', '')}")))
+    return Section("cooling", title, blocks=tuple(blocks))
+
+
+# -- discovery --------------------------------------------------------------------------------------
+def findings(res: CampaignResults) -> Section:
+    title = "Findings: what the model gets wrong, and the gain of each fix"
+    dis, miss = _value(res.discovery, "findings", title)
+    if miss:
+        return miss
+    assert dis is not None
+    j = dis.json
+    blocks: list[Block] = [Text(f"Starting from {j.get('from_variant', 'the model')}; a mechanism is accepted "
+                                "only if it improves held-out cycles, has the physical sign, beats its "
+                                "placebo and survives the multiple-testing correction.")]
+    acc = j.get("findings", [])
+    if acc:
+        blocks.append(records_table("findings", "Accepted mechanisms", acc,
+                                    first=("mechanism", "parameter.name", "parameter.value", "parameter.ci")))
+        for f in acc:
+            blocks.extend(_evidence_plot(f))
+    else:
+        blocks.append(Text("No mechanism was accepted."))
+    if j.get("rejected"):
+        blocks.append(records_table("rejected", "Rejected candidates", j["rejected"], first=("candidate", "why")))
+    if j.get("unexplained"):
+        blocks.append(records_table("unexplained", "Unexplained residual", j["unexplained"],
+                                    first=("metric", "condition", "size")))
+    if j.get("detectability"):
+        det = j["detectability"]
+        rows = det if isinstance(det, list) else [{"mechanism": k, **(v if isinstance(v, dict) else {"value": v})}
+                                                  for k, v in det.items()]
+        blocks.append(records_table("detectability", "Detectability (≥ 80% power)", rows))
+    return Section("findings", title, blocks=tuple(blocks))
+
+
+def _evidence_plot(finding: dict[str, Any]) -> list[Block]:
+    """A superposed-epoch plot when the stage gives the arrays (evidence.epoch: lag_s, mean, band)."""
+    ev = finding.get("evidence", {})
+    ep = ev.get("epoch") if isinstance(ev, dict) else None
+    if not isinstance(ep, dict) or "lag_s" not in ep or "mean" not in ep:
+        return []
+    lo, hi = ep.get("placebo_lo"), ep.get("placebo_hi")
+    return [FigureBlock(f"evidence-{finding.get('mechanism', 'x')}", figures.epoch_band(
+        np.asarray(ep["lag_s"], float), np.asarray(ep["mean"], float),
+        None if lo is None else np.asarray(lo, float), None if hi is None else np.asarray(hi, float),
+        f"{finding.get('mechanism')}: residual around its events", ep.get("unit", "residual")))]
+
+
+def measurement_chain(res: CampaignResults) -> Section:
+    title = "Measurement chain"
+    dis, miss = _value(res.discovery, "measurement", title)
+    if miss:
+        return miss
+    assert dis is not None
+    rows = dis.json.get("measurement", [])
+    if not rows:
+        return Section.not_available("measurement", title, "empty", "discover reported no measurement results")
+    return Section("measurement", title, blocks=(
+        Text("CAN clock offset, CAN fuel gain/offset and logger power: estimate vs stated value."),
+        records_table("measurement", "Measurement-chain results", rows,
+                      first=("id", "estimate", "stated", "ci", "significant"))))
+
+
+# -- calibration ------------------------------------------------------------------------------------
+def calibration(res: CampaignResults) -> Section:
+    title = "Calibration"
+    cal, miss = _value(res.calibration, "calibration", title)
+    if miss:
+        return miss
+    assert cal is not None
+    j = cal.json
+    blocks: list[Block] = [KeyValues(scalars(j, skip=("parameters", "cycles", "split", "gain")))]
+    params = j.get("parameters", [])
+    if isinstance(params, dict):
+        params = [{"name": k, **(v if isinstance(v, dict) else {"value": v})} for k, v in params.items()]
+    if params:
+        blocks.append(records_table("parameters", "Fitted parameters", params,
+                                    first=("name", "value", "ci", "lo", "hi", "initial")))
+    split = j.get("split")
+    if isinstance(split, dict):
+        blocks.append(KeyValues(tuple((k, ", ".join(map(str, v)) if isinstance(v, list) else v)
+                                      for k, v in split.items()), title="Calibration / validation split"))
+    for key in ("gain", "cycles"):
+        v = j.get(key)
+        if isinstance(v, list) and v:
+            blocks.append(records_table(f"cal_{key}", key.capitalize(), v))
+        elif isinstance(v, dict):
+            blocks.append(KeyValues(scalars(v), title=key.capitalize()))
+    return Section("calibration", title, blocks=tuple(blocks))
+
+
+# -- sweep ------------------------------------------------------------------------------------------
+def sweep(res: CampaignResults) -> Section | None:
+    if res.sweep is None:
+        return None
+    title = "Figure 7 sweep"
+    sw, miss = _value(res.sweep, "sweep", title)
+    if miss:
+        return miss
+    assert sw is not None
+    rows = sw.json.get("rows") or sw.json.get("results") or []
+    return Section("sweep", title, blocks=(KeyValues(scalars(sw.json, skip=("rows", "results"))),
+                                           records_table("sweep", "Sweep results", rows)))

@@ -1,0 +1,81 @@
+"""One page per session: files, clock offset, flags, its cycles with J2951, and its traces."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from hhvalid import __version__
+from hhvalid.contracts import SessionData
+from hhvalid.report import figures
+from hhvalid.report.render import Block, FigureBlock, KeyValues, Page, Section, Text, table
+from hhvalid.report.results import CampaignResults
+from hhvalid.report.sections import flag_counts, j2951_rows, session_files
+from hhvalid.units import BAR, KMH, RPM
+
+#: (column, label, scale to the axis unit)
+SESSION_TRACES = (
+    ("hp_pressure_pa", "HP pressure [bar]", 1.0 / BAR),
+    ("engine_speed_rad_per_s", "engine speed [rpm]", 1.0 / RPM),
+    ("fuel_rate_kg_per_s", "fuel rate [g/s]", 1e3),
+    ("pm_torque_nm", "DDPM torque [N·m]", 1.0),
+    ("gear", "gear", 1.0),
+)
+
+
+def session_page(res: CampaignResults, session: SessionData) -> tuple[Page, str]:
+    sid = session.session_id
+    prep = res.prepared.value
+    cycles = [c for c in prep.cycles if c.session_id == sid]
+    co = session.clock_offset
+    info = KeyValues((("configuration", session.configuration), ("raster [s]", session.raster_s),
+                      ("start (UTC)", session.start_time_utc),
+                      ("CAN clock offset [s]", None if co is None else co.offset_s),
+                      ("offset uncertainty [s]", None if co is None else co.u_s),
+                      ("offset method", None if co is None else co.method),
+                      ("samples", len(session.frame)), ("notes", "; ".join(session.notes) or "none")))
+    flags = flag_counts(session)
+    quality: list[Block] = [info, session_files(session),
+                            table(f"flags-{sid}", "Quality flags", ("signal", "reason", "samples", "share [%]"), flags,
+                                  note="no flag fired" if not flags else "")]
+    cols, rows = j2951_rows(cycles)
+    cycle_rows = [(c.key, c.t_start_logger_s, c.t_end_logger_s, c.dispensed_fuel_kg, c.logger_fuel_kg,
+                   c.measured_fuel_kg, c.logger_power_w, c.quarantined or "", c.excluded or "") for c in cycles]
+    cyc: list[Block] = [
+        table(f"cycles-{sid}", "Cycles (index 0 is the warm-up)",
+              ("cycle", "start [s]", "end [s]", "dispensed [kg]", "logger share [kg]", "measured [kg]",
+               "logger power [W]", "quarantined", "excluded"), cycle_rows),
+        table(f"j2951-{sid}", "SAE J2951 indices", cols, rows)]
+    sections = [Section("session", "Session", blocks=tuple(quality)),
+                Section("cycles", "Cycles", blocks=tuple(cyc)),
+                Section("traces", "Traces", blocks=tuple(_trace_blocks(session, cycles)))]
+    page = Page(title=f"{res.campaign_id} · session {sid}", subtitle=f"{session.configuration} session",
+                sections=tuple(sections), links=(("campaign report", "index.html"), ("all campaigns", "../index.html")),
+                footer=f"hhvalid {__version__} · {res.provenance.get('generated_utc', '')}")
+    return page, sid
+
+
+def _trace_blocks(session: SessionData, cycles: list[Any]) -> list[Block]:
+    f = session.frame
+    t = np.asarray(f.index, float)
+    blocks: list[Block] = []
+    if {"demand_speed_m_per_s", "vehicle_speed_m_per_s"} <= set(f.columns):
+        blocks.append(FigureBlock(f"speed-{session.session_id}", figures.speed_trace(
+            t, f["demand_speed_m_per_s"].to_numpy(), f["vehicle_speed_m_per_s"].to_numpy(),
+            "Whole session: speed demand vs measured"),
+            caption="Cycle boundaries: " + ", ".join(f"{c.index}: {c.t_start_logger_s:.0f}–{c.t_end_logger_s:.0f} s"
+                                                     for c in cycles)))
+        if "wheel_speed_can_m_per_s" in f.columns:
+            blocks.append(FigureBlock(f"canspeed-{session.session_id}", figures.overlay(
+                [("roller", t, f["vehicle_speed_m_per_s"].to_numpy() / KMH, figures.TEST_COLOUR),
+                 ("CAN wheel speed (offset applied)", t, f["wheel_speed_can_m_per_s"].to_numpy() / KMH,
+                  figures.MODEL_COLOUR)], "Roller vs CAN wheel speed", "time [s]", "speed [km/h]")))
+    for col, label, k in SESSION_TRACES:
+        if col in f.columns:
+            blocks.append(FigureBlock(f"{col}-{session.session_id}", figures.overlay(
+                [(label, t, f[col].to_numpy(dtype=float) * k, figures.TEST_COLOUR)],
+                label.split(" [")[0].capitalize(), "time [s]", label)))
+    if not blocks:
+        blocks.append(Text("No plottable signal in this session."))
+    return blocks
