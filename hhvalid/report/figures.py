@@ -21,6 +21,14 @@ TEST_COLOUR = "#1f77b4"
 MODEL_COLOUR = "#d62728"
 DEMAND_COLOUR = "#7f7f7f"
 
+#: a lean layout template: plotly's built-in ones embed ~10 kB of styling for every trace type per figure
+TEMPLATE = go.layout.Template(layout={
+    "paper_bgcolor": "white", "plot_bgcolor": "white", "font": {"size": 12},
+    "colorway": [TEST_COLOUR, MODEL_COLOUR, "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", DEMAND_COLOUR],
+    "xaxis": {"gridcolor": "#e5e9ee", "zerolinecolor": "#c9d1d9", "automargin": True},
+    "yaxis": {"gridcolor": "#e5e9ee", "zerolinecolor": "#c9d1d9", "automargin": True},
+})
+
 
 def decimate(x: np.ndarray, y: np.ndarray, n_out: int = MAX_POINTS) -> tuple[np.ndarray, np.ndarray]:
     """Min-max LTTB decimation keeping peaks; NaNs are dropped first (the downsampler needs finite y)."""
@@ -36,7 +44,7 @@ def decimate(x: np.ndarray, y: np.ndarray, n_out: int = MAX_POINTS) -> tuple[np.
 
 def _layout(fig: go.Figure, title: str, x_title: str, y_title: str, height: int = 380) -> go.Figure:
     fig.update_layout(title=title, xaxis_title=x_title, yaxis_title=y_title, height=height,
-                      margin={"l": 60, "r": 20, "t": 50, "b": 50}, template="plotly_white",
+                      margin={"l": 60, "r": 20, "t": 50, "b": 50}, template=TEMPLATE,
                       legend={"orientation": "h", "y": -0.2})
     return fig
 
@@ -133,7 +141,7 @@ def sankey(nodes: Sequence[str], links: Sequence[tuple[int, int, float]], title:
         node={"label": list(nodes), "pad": 18, "thickness": 16},
         link={"source": list(src), "target": list(dst), "value": list(val)},
     ))
-    fig.update_layout(title=title, height=380, margin={"l": 20, "r": 20, "t": 50, "b": 20})
+    fig.update_layout(title=title, height=380, margin={"l": 20, "r": 20, "t": 50, "b": 20}, template=TEMPLATE)
     return fig
 
 
