@@ -1,0 +1,267 @@
+"""``synth_campaign``: drive the rig's truck through a test campaign and write exactly its files.
+
+Per session an MF4 (Dewesoft-like channel groups), a CAN log (BLF, ASC, or bus logging inside the
+MF4); once per campaign the DBC, the fuel sheet, the vehicle file (nominal values: what the test team
+believes) and the manifest. The truth goes to a JSON file outside the campaign folder.
+Same arguments and seed → byte-identical files: every time stamp comes from ``test_date``.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from datetime import UTC, datetime, timedelta
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hhvalid import units as u
+from hhvalid.cycles import DriveCycle, load_cycle
+from hhvalid.errors import HhvalidError
+from hhvalid.rig import canbus, logger, plant, session
+from hhvalid.rig import effects as fx
+from hhvalid.rig import truck as T
+from hhvalid.vehicle import MECHANISM_PARAMETERS, Vehicle, load_vehicle, save_vehicle
+
+CAN_FORMATS = ("blf", "asc", "mf4")
+LOGGER_STATED_W = 300.0          # the manifest's logger power [W] (Dewesoft SIRIUS + sensors, assumed)
+LOGGER_SUPPLY_V = 27.6           # 24 V truck system with the alternator charging [V]
+CAN_GAIN_SPREAD = 0.03           # always-present ECU fuel-rate gain error: uniform ±3 %
+CAN_OFFSET_L_PER_H = 0.1         # always-present offset: uniform ±0.1 l/h
+CAN_DELAY_S = (0.15, 0.35)       # ECU fuel-rate delay range [s]
+CAN_FILTER_S = 0.2               # ECU fuel-rate smoothing (first-order) [s]
+FUEL_SHEET_ML = 3.0              # fuel sheet noise, 1 σ [ml]
+SESSION_SPACING_H = 3.0
+
+
+def _check_args(rate_hz: float, can_format: str, sessions: tuple[str, ...], cycles: int, step_s: float) -> None:
+    if can_format not in CAN_FORMATS:
+        raise HhvalidError(f"unknown CAN format {can_format!r}", field="can_format",
+                           hint=f"use one of {', '.join(CAN_FORMATS)}")
+    if not 0 < rate_hz <= 5000:
+        raise HhvalidError(f"logging rate {rate_hz} Hz outside 0 … 5000 Hz", field="rate_hz")
+    if not 1e-3 <= step_s <= 1e-2:
+        raise HhvalidError(f"plant step {step_s} s outside 1 … 10 ms", field="step_s",
+                           hint="the shift and clutch transients need a step of 1-10 ms")
+    bad = [s for s in sessions if s not in ("baseline", "hybrid")]
+    if bad or not sessions:
+        raise HhvalidError(f"unknown session configuration {bad[0] if bad else '(none)'!r}", field="sessions",
+                           hint="sessions are 'baseline' and/or 'hybrid'")
+    if not 1 <= cycles <= 20:
+        raise HhvalidError(f"{cycles} cycles per session outside 1 … 20", field="cycles")
+
+
+def _start_time(test_date: str, k: int) -> datetime:
+    try:
+        day = datetime.strptime(test_date, "%Y-%m-%d").replace(tzinfo=UTC)
+    except ValueError:
+        raise HhvalidError(f"test date {test_date!r} is not YYYY-MM-DD", field="test_date") from None
+    return day + timedelta(hours=9.0 + SESSION_SPACING_H * k)
+
+
+def _session_vehicle(nominal: Vehicle, configuration: str) -> Vehicle:
+    from hhvalid.model.variants import apply_variant
+
+    return apply_variant(nominal, "hybrid-improved" if configuration == "hybrid" else "baseline")
+
+
+def _ecu_fuel_l_per_h(t: np.ndarray, fuel_kg_per_s: np.ndarray, density: float, gain: float,
+                      offset_l_per_h: float, delay_s: float, dt: float) -> np.ndarray:
+    """The ECU's fuel-rate estimate: smoothed, delayed, with a gain and an offset [l/h]."""
+    q = fuel_kg_per_s / density / u.L_PER_H
+    a = dt / (CAN_FILTER_S + dt)
+    filt = np.empty_like(q)
+    acc = q[0]
+    # first-order smoothing (the ECU integrates injection quantities over its task period)
+    for i in range(q.size):
+        acc += a * (q[i] - acc)
+        filt[i] = acc
+    delayed = np.interp(t - delay_s, t, filt, left=filt[0])
+    return np.maximum(gain * delayed + offset_l_per_h, 0.0)
+
+
+def _oil_temp_k(t: np.ndarray, wall_k: float) -> np.ndarray:
+    # the hydraulic oil warms during the warm-up towards the accumulator wall temperature
+    return wall_k - 12.0 * np.exp(-t / 900.0)
+
+
+def _session_truths(run: session.SessionRun, configuration: str, logger_w: float, rng: np.random.Generator
+                    ) -> dict[str, np.ndarray]:
+    s = run.states
+    n = s.shape[0]
+    p = run.truck.params
+    hybrid = configuration == "hybrid"
+    q = s[:, plant.O_Q_PM]
+    volt = LOGGER_SUPPLY_V + 0.15 * np.sin(2 * np.pi * run.time_s / 37.0)
+    return {
+        "vehicle_speed_m_per_s": s[:, plant.O_V],
+        "demand_speed_m_per_s": run.demand_m_per_s,
+        "hp_pressure_pa": s[:, plant.O_P_HP],
+        "lp_pressure_pa": p[T.P_P_LP] + 2.0e9 * np.abs(q) * 1e-3,   # line loss ∝ flow, ≈0.2 bar at 100 l/min
+        "pm_shaft_speed_rad_per_s": s[:, plant.O_W_PM],
+        "pm_torque_nm": s[:, plant.O_T_PM],
+        "pm_displacement_fraction": s[:, plant.O_X_PM],
+        "pto_engaged": np.full(n, 1.0 if hybrid else 0.0),
+        "logger_voltage_v": volt,
+        "logger_current_a": logger_w / volt,
+        "oil_temp_k": _oil_temp_k(run.time_s, p[T.P_T_WALL]),
+    }
+
+
+def _manifest(campaign: str, cycle: str, test_date: str, nominal: Vehicle, logger_w: float,
+              sessions: list[dict[str, Any]], can_format: str) -> dict[str, Any]:
+    channels: dict[str, Any] = {s.canonical: {"source": "logger", "name": s.name} for s in logger.SENSORS}
+    for canon, (name, unit) in canbus.CAN_CHANNELS.items():
+        channels[canon] = {"source": "can", "name": name, **({"unit": unit} if unit else {})}
+    return {
+        "schema_version": 1,
+        "campaign": campaign,
+        "description": "rolling-road campaign, JE05 midtown, baseline (PTO disengaged) and hybrid sessions",
+        "test_date": test_date,
+        "vehicle": "vehicle.toml",
+        "cycle": cycle,
+        "dbc": "j1939.dbc",
+        "fuel_sheet": "fuel_sheet.csv",
+        "dyno": {"f0_n": nominal.road_load.f0_n, "f1_n_per_m_per_s": nominal.road_load.f1_n_per_m_per_s,
+                 "f2_n_per_m2_per_s2": nominal.road_load.f2_n_per_m2_per_s2,
+                 "test_mass_kg": nominal.mass.test_mass_kg},
+        "logger": {"nominal_power_w": logger_w, "alternator_efficiency": nominal.auxiliary.alternator_efficiency,
+                   "belt_efficiency": nominal.auxiliary.belt_efficiency},
+        "fuel": {"density_kg_per_m3": nominal.engine.fuel_density_kg_per_m3,
+                 "lhv_j_per_kg": nominal.engine.lhv_j_per_kg},
+        "uncertainty": {"mass_kg": 30.0, "road_load_pct": 2.0, "scale_resolution_g": 1.0,
+                        "dispensed_g": FUEL_SHEET_ML * nominal.engine.fuel_density_kg_per_m3 * 1e-3},
+        "channels": channels,
+        "sessions": sessions,
+    }
+
+
+def _campaign_id(out_dir: Path) -> str:
+    cid = re.sub(r"[^A-Za-z0-9_.\-]", "-", out_dir.name).strip("-")
+    return cid or "rig-campaign"
+
+
+def _load_cycle(cycle: str | DriveCycle) -> DriveCycle:
+    return cycle if isinstance(cycle, DriveCycle) else load_cycle(cycle)
+
+
+def synth_campaign(out_dir: str | Path, seed: int = 0, effects: dict[str, dict] | None = None,
+                   rate_hz: float = 100, can_format: str = "blf",
+                   sessions: tuple[str, ...] | list[str] = ("baseline", "hybrid"), cycles: int = 2,
+                   cycle: str = "je05-midtown", truth_path: str | Path | None = None, step_s: float = 0.005,
+                   vehicle: str = "paper-truck", test_date: str = "2026-06-01",
+                   logger_stated_w: float = LOGGER_STATED_W) -> Path:
+    """Write a campaign folder made by the rig and its truth JSON; returns the campaign folder.
+
+    ``effects``: ``{id: {param: value}}`` of :data:`hhvalid.rig.EFFECTS` (default: a clean truck).
+    ``cycle``: a built-in cycle id or a ``time_s,speed_kmh`` CSV (copied into the campaign).
+    """
+    sessions = tuple(sessions)
+    _check_args(rate_hz, can_format, sessions, cycles, step_s)
+    out_dir = Path(out_dir)
+    truth_path = Path(truth_path) if truth_path else out_dir.parent / (out_dir.name + ".truth.json")
+    if truth_path.resolve().parent == out_dir.resolve() or out_dir.resolve() in truth_path.resolve().parents:
+        raise HhvalidError("the truth file may not live inside the campaign folder", field="truth_path",
+                           hint="the pipeline must never see it; put it beside the folder")
+    eff = fx.make_effects(effects)
+    nominal = load_vehicle(vehicle)
+    drive_cycle = _load_cycle(cycle)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    manifest_cycle = cycle
+    if str(cycle).endswith(".csv"):
+        manifest_cycle = "cycle.csv"
+        (out_dir / manifest_cycle).write_bytes(Path(cycle).read_bytes())
+    ss = np.random.SeedSequence(seed)
+    rng_meas = np.random.default_rng(ss.spawn(1)[0])
+    # the measurement chain: always a real ECU's fuel-rate error; effects make it worse
+    can_gain = 1.0 + rng_meas.uniform(-CAN_GAIN_SPREAD, CAN_GAIN_SPREAD)
+    can_offset = rng_meas.uniform(-CAN_OFFSET_L_PER_H, CAN_OFFSET_L_PER_H)
+    can_delay = rng_meas.uniform(*CAN_DELAY_S)
+    if "can_fuel_gain" in eff:
+        e = eff["can_fuel_gain"]
+        assert isinstance(e, fx.CanFuelGain)
+        can_gain, can_offset = e.gain, can_offset + e.offset_l_per_h
+    clock_offset = eff["can_time_offset"].offset_s if "can_time_offset" in eff else 0.0  # type: ignore[attr-defined]
+    lp = eff.get("logger_power")
+    logger_true_w = lp.true_power_w(logger_stated_w) if isinstance(lp, fx.LoggerPower) else logger_stated_w
+    dbc_bytes = canbus.DBC_TEXT.encode("ascii")
+    (out_dir / "j1939.dbc").write_bytes(dbc_bytes)
+    save_vehicle(nominal, out_dir / "vehicle.toml")
+    density = nominal.engine.fuel_density_kg_per_m3
+    counts: dict[str, int] = {}
+    manifest_sessions: list[dict[str, Any]] = []
+    sheet = ["session,cycle,start_s,end_s,dispensed_g"]
+    truth_sessions: dict[str, Any] = {}
+    vehicle_truth: dict[str, Any] = {}
+    for k, conf in enumerate(sessions):
+        counts[conf] = counts.get(conf, 0) + 1
+        sid = f"{conf}-{counts[conf]}"
+        rng = np.random.default_rng(ss.spawn(1)[0])
+        veh_true = fx.true_vehicle(_session_vehicle(nominal, conf), eff)
+        tr = T.build_truck(veh_true, conf, logger_power_w=logger_true_w)
+        run = session.run_session(tr, drive_cycle, cycles, step_s, rng)
+        truths = _session_truths(run, conf, logger_true_w, rng)
+        start = _start_time(test_date, k)
+        epoch = start.timestamp()
+        s = run.states
+        can_truth = canbus.CanTruth(
+            engine_speed_rpm=s[:, plant.O_W_ENG] / u.RPM,
+            torque_pct=s[:, plant.O_T_ENG] / veh_true.engine.reference_torque_nm * 100.0,
+            fuel_rate_l_per_h=_ecu_fuel_l_per_h(run.time_s, s[:, plant.O_FUEL], density, can_gain, can_offset,
+                                                can_delay, step_s),
+            gear=s[:, plant.O_GEAR], speed_kmh=s[:, plant.O_V] / u.KMH, brake=s[:, plant.O_BRAKE])
+        t_can, ids, data = canbus.build_frames(run.time_s, can_truth, tr.gear_ratios, clock_offset, rng)
+        mf4 = out_dir / f"{sid}.mf4"
+        comment = (f"Rolling-road test, session {sid} ({conf}), cycle {drive_cycle.id}: warm-up + {cycles}")
+        bus = canbus.mdf_bus_frames(t_can, ids, data) if can_format == "mf4" else None
+        logger.write_mdf(mf4, start, run.time_s, truths, rate_hz, rng, comment=comment, can_frames=bus,
+                         can_times_s=t_can if bus is not None else None,
+                         dbc_bytes=dbc_bytes if bus is not None else None)
+        entry: dict[str, Any] = {"id": sid, "configuration": conf, "logger_file": mf4.name, "cycles": cycles}
+        if can_format == "blf":
+            canbus.write_blf(out_dir / f"{sid}.blf", epoch, t_can, ids, data)
+            entry["can_file"] = f"{sid}.blf"
+        elif can_format == "asc":
+            canbus.write_asc(out_dir / f"{sid}.asc", epoch, t_can, ids, data)
+            entry["can_file"] = f"{sid}.asc"
+        manifest_sessions.append(entry)
+        ctruth = session.cycle_truth(run, density)
+        for c in ctruth:
+            noise_g = FUEL_SHEET_ML * density * 1e-3 * rng.standard_normal()
+            sheet.append(f"{sid},{c['index']},{c['t_start_s']:.2f},{c['t_end_s']:.2f},"
+                         f"{round(c['fuel_kg'] * 1e3 + noise_g):.0f}")
+        truth_sessions[sid] = {"configuration": conf, "start_time_utc": start.isoformat(),
+                               "initial_pressure_pa": run.initial_pressure_pa, "cycles": ctruth}
+        if conf == "hybrid" or not vehicle_truth:
+            vehicle_truth = {d: veh_true.get(d) for ds in MECHANISM_PARAMETERS.values() for d in ds}
+            vehicle_truth.update({"road_load.f0_n": veh_true.road_load.f0_n,
+                                  "road_load.f2_n_per_m2_per_s2": veh_true.road_load.f2_n_per_m2_per_s2,
+                                  "auxiliary.logger_power_w": logger_true_w})
+    (out_dir / "fuel_sheet.csv").write_text("\n".join(sheet) + "\n", encoding="utf-8")
+    import tomli_w
+
+    man = _manifest(_campaign_id(out_dir), manifest_cycle, test_date, nominal, logger_stated_w,
+                    manifest_sessions, can_format)
+    (out_dir / "campaign.toml").write_text(tomli_w.dumps(man), encoding="utf-8")
+    truth = {
+        "seed": seed, "effects": fx.effect_params(eff), "vehicle_truth": vehicle_truth,
+        "measurement": {"can_time_offset_s": clock_offset, "can_fuel_gain": can_gain,
+                        "can_fuel_offset_m3_per_s": can_offset * u.L_PER_H, "can_fuel_delay_s": can_delay,
+                        "logger_power_w": logger_true_w, "logger_power_stated_w": logger_stated_w},
+        "rig": {"step_s": step_s, "rate_hz": rate_hz, "can_format": can_format, "cycle": drive_cycle.id,
+                "cycles": cycles, "vehicle": vehicle, "test_date": test_date},
+        "sessions": truth_sessions,
+    }
+    truth_path.parent.mkdir(parents=True, exist_ok=True)
+    truth_path.write_text(json.dumps(truth, indent=1, sort_keys=True, default=_json_default) + "\n",
+                          encoding="utf-8")
+    return out_dir
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, tuple):
+        return list(o)
+    raise TypeError(type(o).__name__)

@@ -1,0 +1,380 @@
+"""The forward-facing plant: driver, truck, AMT, DDPM and accumulator, one explicit step at a time.
+
+One compiled loop (numba) over a fixed step ``dt`` (1–10 ms). Its dynamics are the rig's own — the
+quasi-static model (:mod:`hhvalid.model`) never sees them — while the component physics is shared:
+engine map (:func:`hhvalid.model.engine.interp2_fuel`), DDPM losses and leakage
+(:mod:`hhvalid.model.ddpm`) and the BWR nitrogen equations (:mod:`hhvalid.model.gas`).
+
+What happens each step:
+
+* **Driver**: PI on the speed error seen through a reaction delay, plus feed-forward of the previewed
+  demand's acceleration and the road load; brake pedal when the force request is below coasting.
+* **AMT**: shift map with hysteresis (``realistic``: downshift at the braking downshift speed; ``initial``:
+  downshift as far as possible as soon as braking is requested); every shift has a torque ramp-down,
+  a neutral phase with the clutch open in which the engine rev-matches (fuel at downshifts, fuel cut at
+  upshifts), then a ramp-up. The ECU's extra downshift fuel is injected during the neutral phase. Launch
+  through a slipping clutch from standstill.
+* **Engine**: locked to the gearbox input when clutched in, else its own inertia under an idle governor;
+  loads of auxiliaries, alternator (datalogger) and the idle extra; fuel from the map, 0 in overrun.
+* **DDPM** (hybrid sessions, PTO engaged): greedy controller with torque dead-band, pressure hysteresis
+  and minimum mode time; torque limited by pressure, the PTO limit and shaft speed; displacement from the
+  affine loss model; leakage whenever the PTO is engaged and HP is pressurised.
+* **Accumulator**: gas volume and temperature with the thermal time constant (physics.md §1.5).
+* **Vehicle**: m_eff·dv/dt = drive − road load − friction brake on the dyno.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from hhvalid.model import ddpm as _ddpm
+from hhvalid.model import gas as _gas
+from hhvalid.model.engine import interp1, interp2_fuel
+from hhvalid.rig import truck as T
+
+_leak = _ddpm.leakage_flow_m3_per_s
+_loss = _ddpm.loss_power_w
+_p_gas = _gas.pressure_pa_scalar
+_dpdt = _gas.dpdt_v_scalar
+_cv = _gas.cv_scalar
+
+# ---- output columns ----------------------------------------------------------------------------
+(O_V, O_A, O_GEAR, O_CLUTCH, O_W_ENG, O_T_ENG, O_FUEL, O_LOGGER_FUEL, O_W_PM, O_X_PM, O_T_PM, O_P_HP,
+ O_T_GAS, O_V_GAS, O_MODE, O_BRAKE, O_F_BRAKE, O_DOWNSHIFT, O_SHIFTING, O_Q_PM, O_E_DELIVERED,
+ O_E_ABSORBED, O_FUEL_CUM, O_LOGGER_FUEL_CUM, O_DIST, O_F_CMD) = range(26)
+N_OUT = 26
+
+CLUTCH_OPEN, CLUTCH_LOCKED, CLUTCH_SLIP = 0, 1, 2
+MODE_IDLE, MODE_REGEN, MODE_MOTOR = 0, 1, 2
+G_M_PER_S2 = 9.80665
+
+
+@njit(cache=True)
+def _road_load_n(p: np.ndarray, v: float) -> float:
+    # rolling resistance fades in over the first 0.1 m/s so the truck can stand still
+    roll = p[T.P_F0] * min(v / 0.1, 1.0)
+    return roll + p[T.P_F1] * v + p[T.P_F2] * v * v
+
+
+@njit(cache=True)
+def _fuel(w: float, t_ind: float, sg: np.ndarray, tg: np.ndarray, fg: np.ndarray) -> float:
+    return interp2_fuel(w, t_ind, sg, tg, fg)
+
+
+@njit(cache=True)
+def _select_gear(p: np.ndarray, ratios: np.ndarray, gear: int, v: float, f_cmd: float, t_req_in: float,
+                 t_full: float) -> int:
+    """The AMT's target gear from the current state (shift map with hysteresis by speed bands)."""
+    n = ratios.shape[0]
+    k = p[T.P_FINAL] / p[T.P_R_WHEEL]
+    w_in = v * k * ratios[gear - 1]
+    if f_cmd >= 0.0:
+        if gear < n and w_in > p[T.P_UP_W] and v * k * ratios[gear] > p[T.P_DOWN_W] * 1.1:
+            return gear + 1
+        if gear > 1 and w_in < p[T.P_DOWN_W]:
+            return gear - 1
+        # kick-down: a power demand the current gear cannot give, if the lower gear stays below upshift speed
+        if gear > 1 and t_req_in > 0.95 * t_full and v * k * ratios[gear - 2] < 0.9 * p[T.P_UP_W]:
+            return gear - 1
+        return gear
+    if p[T.P_INITIAL_STRATEGY] > 0.5:
+        g = gear
+        while g > 1 and v * k * ratios[g - 2] < 0.95 * p[T.P_UP_W]:
+            g -= 1
+        return g
+    if gear > 1 and w_in < p[T.P_BRAKE_DOWN_W]:
+        return gear - 1
+    return gear
+
+
+@njit(cache=True)
+def run(p: np.ndarray, ratios: np.ndarray, sg: np.ndarray, tg: np.ndarray, fg: np.ndarray,
+        full_nm: np.ndarray, mot_nm: np.ndarray, pm_kind: int, pm_coeffs: np.ndarray,
+        dt: float, v_target: np.ndarray, a_ff: np.ndarray, v_gas0: float, t_gas0: float) -> np.ndarray:
+    """Integrate the plant over ``len(v_target)`` steps; returns an (n, N_OUT) array of true states."""
+    n = v_target.shape[0]
+    out = np.zeros((n, N_OUT))
+    k_ratio = p[T.P_FINAL] / p[T.P_R_WHEEL]
+    eta_dl = p[T.P_ETA_GB] * p[T.P_ETA_FD]
+    m = p[T.P_MASS]
+    m_wheels = m + p[T.P_WHEEL_INERTIA] / (p[T.P_R_WHEEL] ** 2)
+    j_e = p[T.P_J_ENGINE]
+    w_idle = p[T.P_IDLE_W]
+    hybrid = p[T.P_HYBRID] > 0.5
+    disp = p[T.P_DISP]
+    gas_m = p[T.P_GAS_MASS]
+    n_delay = max(int(p[T.P_REACTION_S] / dt + 0.5), 1)
+    t1 = 0.25 * p[T.P_SHIFT_TIME]   # torque ramp-down
+    t2 = 0.55 * p[T.P_SHIFT_TIME]   # neutral, clutch open, rev-match
+    t3 = 0.20 * p[T.P_SHIFT_TIME]   # clutch closed, torque ramp-up
+    v = 0.0
+    gear = 1
+    clutch = CLUTCH_OPEN
+    w_e = w_idle
+    v_gas = v_gas0
+    t_gas = t_gas0
+    integ = 0.0
+    mode = MODE_IDLE
+    mode_time = 0.0
+    shift_phase = 0
+    shift_time = 0.0
+    since_shift = 10.0
+    gear_new = 1
+    fuel_cum = 0.0
+    log_fuel_cum = 0.0
+    e_del = 0.0
+    e_abs = 0.0
+    dist = 0.0
+    extra_left = 0.0
+    p_hp = _p_gas(v_gas / gas_m, t_gas)
+    for i in range(n):
+        # ---------------- driver ----------------
+        v_seen = out[i - n_delay, O_V] if i >= n_delay else 0.0
+        err = v_target[i] - v_seen
+        m_eff_nom = m_wheels + (j_e * (k_ratio * ratios[gear - 1]) ** 2 if clutch == CLUTCH_LOCKED else 0.0)
+        stopping = v_target[i] < 0.05 and v_seen < 0.4
+        if stopping:
+            integ = 0.0
+            f_cmd = -1500.0
+        else:
+            integ += err * dt
+            integ = min(max(integ, -2.0), 2.0)
+            f_cmd = (p[T.P_DRIVER_GAIN] * m_eff_nom * a_ff[i] + _road_load_n(p, v_seen)
+                     + m * (p[T.P_DRIVER_KP] * err + p[T.P_DRIVER_KI] * integ))
+        brake_pedal = f_cmd < -50.0
+        # ---------------- gearbox state ----------------
+        w_wheel_in = v * k_ratio  # input speed per unit gear ratio
+        downshift = 0.0
+        since_shift += dt
+        if clutch == CLUTCH_LOCKED and shift_phase == 0 and since_shift > 1.5 and v > p[T.P_LAUNCH_V]:
+            t_full_now = interp1(w_e, sg, full_nm)
+            t_req = f_cmd / (k_ratio * ratios[gear - 1] * eta_dl) if f_cmd > 0 else 0.0
+            g = _select_gear(p, ratios, gear, v, f_cmd, t_req, t_full_now)
+            if g != gear:
+                gear_new = g
+                shift_phase = 1
+                shift_time = 0.0
+                if g < gear:
+                    downshift = 1.0
+        # declutch when the input shaft falls to idle while slowing down
+        if clutch == CLUTCH_LOCKED and shift_phase == 0 and w_wheel_in * ratios[gear - 1] < 0.97 * w_idle \
+                and f_cmd <= 0.0:
+            clutch = CLUTCH_OPEN
+        if clutch == CLUTCH_OPEN and shift_phase == 0 and v < p[T.P_LAUNCH_V] and gear != 1:
+            # pre-select the launch gear while declutched
+            if gear > 1:
+                downshift = 1.0
+            gear = 1
+        if shift_phase > 0:
+            shift_time += dt
+            if shift_phase == 1 and shift_time >= t1:
+                shift_phase = 2
+                shift_time = 0.0
+                clutch = CLUTCH_OPEN
+                gear = gear_new
+            elif shift_phase == 2 and shift_time >= t2:
+                shift_phase = 3
+                shift_time = 0.0
+                clutch = CLUTCH_LOCKED
+                w_e = w_wheel_in * ratios[gear - 1]
+            elif shift_phase == 3 and shift_time >= t3:
+                shift_phase = 0
+                since_shift = 0.0
+        if clutch == CLUTCH_OPEN and shift_phase == 0 and f_cmd > 0.0 and not stopping:
+            clutch = CLUTCH_SLIP
+        ratio = ratios[gear - 1]
+        w_in = w_wheel_in * ratio
+        torque_scale = 1.0
+        if shift_phase == 1:
+            torque_scale = max(1.0 - shift_time / t1, 0.0)
+        elif shift_phase == 3:
+            torque_scale = min(shift_time / t3, 1.0)
+        # torque request at the gearbox input [N·m], driveline losses by direction of power flow
+        if f_cmd >= 0.0:
+            t_req_in = f_cmd / (k_ratio * ratio * eta_dl)
+        else:
+            t_req_in = f_cmd * eta_dl / (k_ratio * ratio)
+        # ---------------- engine limits and loads ----------------
+        w_eng_for_load = max(w_e, 0.5 * w_idle)
+        p_load = p[T.P_AUX_W] + p[T.P_LOGGER_MECH_W] + (p[T.P_IDLE_EXTRA_W] if v < 0.1 else 0.0)
+        t_load = p_load / w_eng_for_load
+        t_log = p[T.P_LOGGER_MECH_W] / w_eng_for_load
+        t_full = interp1(w_e, sg, full_nm)
+        t_mot = interp1(w_e, sg, mot_nm)
+        # ---------------- DDPM controller ----------------
+        pto_on = hybrid
+        w_pm = (w_e if clutch == CLUTCH_LOCKED else w_in) * p[T.P_PTO_RATIO]
+        dp = p_hp - p[T.P_P_LP]
+        mode_time += dt
+        in_gear_drive = shift_phase == 0 or shift_phase == 3 or shift_phase == 1
+        can_motor = (pto_on and in_gear_drive and clutch != CLUTCH_OPEN
+                     and (clutch == CLUTCH_LOCKED or p[T.P_CLUTCHED_MOTORING] < 0.5)
+                     and w_pm > 5.0 and w_pm < p[T.P_PM_MAX_W])
+        can_regen = (pto_on and in_gear_drive and clutch == CLUTCH_LOCKED and v > p[T.P_REGEN_MIN_V]
+                     and w_pm > 5.0 and w_pm < p[T.P_PM_MAX_W])
+        p_min_on = p[T.P_P_MIN] + (0.0 if mode == MODE_MOTOR else p[T.P_P_BAND])
+        p_max_on = p[T.P_P_MAX] - (0.0 if mode == MODE_REGEN else p[T.P_P_BAND])
+        want_regen = can_regen and t_req_in < -p[T.P_BAND_NM] and p_hp < p_max_on
+        want_motor = can_motor and t_req_in > p[T.P_BAND_NM] and p_hp > p_min_on
+        new_mode = MODE_REGEN if want_regen else (MODE_MOTOR if want_motor else MODE_IDLE)
+        if new_mode != mode:
+            hold = mode != MODE_IDLE and mode_time < p[T.P_MIN_MODE_S]
+            # the dwell guards against chattering, never against a physical limit
+            forced = (mode == MODE_REGEN and not can_regen) or (mode == MODE_MOTOR and not can_motor) \
+                or (mode == MODE_REGEN and p_hp >= p[T.P_P_MAX]) or (mode == MODE_MOTOR and p_hp <= p[T.P_P_MIN])
+            if not hold or forced:
+                mode = new_mode
+                mode_time = 0.0
+        # DDPM shaft torque (+ motoring) and displacement
+        t_pm = 0.0
+        x = 0.0
+        w_abs = max(w_pm, 1e-3)
+        ideal_full = disp * max(dp, 0.0) / (2.0 * math.pi)
+        p_idle = _loss(pm_kind, 0.0, w_pm, dp, disp, pm_coeffs, p[T.P_LOSS_SCALE]) if pto_on else 0.0
+        p_act = (_loss(pm_kind, 1.0, w_pm, dp, disp, pm_coeffs, p[T.P_LOSS_SCALE]) - p_idle) if pto_on else 0.0
+        lim_shaft = p[T.P_PTO_LIMIT] / p[T.P_PTO_RATIO]
+        e_drag_in = (t_mot - t_load) if clutch == CLUTCH_LOCKED else 0.0
+        if mode == MODE_MOTOR and ideal_full > 0.0:
+            t_max = ideal_full - (p_idle + p_act) / w_abs
+            want = (t_req_in / (p[T.P_PTO_RATIO] * p[T.P_PTO_ETA])) * torque_scale
+            t_pm = max(min(want, t_max, lim_shaft), 0.0)
+            x = (t_pm + p_idle / w_abs) / max(ideal_full - p_act / w_abs, 1e-6)
+        elif mode == MODE_REGEN and ideal_full > 0.0:
+            t_max = ideal_full + (p_idle + p_act) / w_abs
+            need_in = min(t_req_in - e_drag_in, 0.0)
+            want = need_in * p[T.P_PTO_ETA] / p[T.P_PTO_RATIO] * torque_scale
+            t_pm = min(max(want, -t_max, -lim_shaft), 0.0)
+            x = (-t_pm - p_idle / w_abs) / max(ideal_full + p_act / w_abs, 1e-6)
+        elif pto_on and w_pm > 1.0:
+            t_pm = -p_idle / w_abs  # idling cylinders still drag
+        x = min(max(x, 0.0), 1.0)
+        if pto_on and mode != MODE_IDLE and x <= 0.0:
+            t_pm = -p_idle / w_abs if w_pm > 1.0 else 0.0
+        # torque at the gearbox input from the DDPM
+        if t_pm >= 0.0:
+            t_pm_in = t_pm * p[T.P_PTO_RATIO] * p[T.P_PTO_ETA]
+        else:
+            t_pm_in = t_pm * p[T.P_PTO_RATIO] / p[T.P_PTO_ETA]
+        # ---------------- engine and clutch ----------------
+        t_clutch = 0.0
+        if clutch == CLUTCH_LOCKED:
+            t_e_cmd = (t_req_in - t_pm_in) * torque_scale if f_cmd >= 0.0 else t_mot - t_load
+            t_ind = t_e_cmd + t_load
+            if t_ind > t_full:
+                t_ind = t_full
+            if t_ind < t_mot or (f_cmd < 0.0 and w_e > 1.05 * w_idle):
+                t_ind = t_mot  # overrun: fuel cut, the engine drags
+            t_e_out = t_ind - t_load
+            t_drive_in = t_e_out + t_pm_in
+            w_e = w_in
+        else:
+            if shift_phase == 2:
+                w_goal = w_wheel_in * ratio  # rev-match to the new gear
+            elif clutch == CLUTCH_SLIP:
+                w_goal = max(1.15 * w_idle, w_in)
+            else:
+                w_goal = w_idle
+            if clutch == CLUTCH_SLIP:
+                # the clutch passes what the driver asks, up to what the engine can give at this speed
+                t_motor_part = t_pm_in if t_pm_in > 0.0 else 0.0
+                t_clutch = min(max(t_req_in - t_motor_part, 0.0), 0.9 * t_full - t_load)
+            t_ind = t_load + t_clutch + j_e * 12.0 * (w_goal - w_e)
+            if shift_phase == 2 and p[T.P_REV_MATCH] < 0.5 and t_ind > t_load:
+                t_ind = t_load  # an engine that does not rev-match waits for the synchroniser
+            t_ind = min(max(t_ind, t_mot), t_full)
+            w_e += (t_ind - t_load - t_clutch) / j_e * dt
+            w_e = max(w_e, 0.3 * w_idle)
+            if clutch == CLUTCH_SLIP and w_in >= w_e - 1.0:
+                clutch = CLUTCH_LOCKED
+                w_e = w_in
+            t_e_out = t_ind - t_load
+            t_drive_in = t_clutch + (t_pm_in if shift_phase != 2 else 0.0)
+        fuel = _fuel(w_e, t_ind, sg, tg, fg)
+        if t_ind > t_mot and t_ind - t_log > t_mot:
+            log_fuel = fuel - _fuel(w_e, t_ind - t_log, sg, tg, fg)
+        else:
+            log_fuel = 0.0
+        # ---------------- vehicle ----------------
+        if clutch == CLUTCH_OPEN and shift_phase != 2 and t_pm_in > 0.0 and p[T.P_CLUTCHED_MOTORING] < 0.5:
+            t_drive_in = t_pm_in
+        if t_drive_in >= 0.0:
+            f_drive = t_drive_in * k_ratio * ratio * eta_dl
+        else:
+            f_drive = t_drive_in * k_ratio * ratio / eta_dl
+        f_road = _road_load_n(p, v)
+        f_brake = 0.0
+        if f_cmd < 0.0:
+            f_brake = max(-f_cmd - max(-f_drive, 0.0), 0.0)
+        m_eff = m_wheels + (j_e * (k_ratio * ratio) ** 2 if clutch == CLUTCH_LOCKED else 0.0)
+        acc = (f_drive - f_road - f_brake) / m_eff
+        if v <= 0.0 and acc < 0.0:
+            acc = 0.0
+        v_next = v + acc * dt
+        if v_next < 0.0:
+            v_next = 0.0
+            acc = -v / dt
+        # ---------------- accumulator ----------------
+        q_ideal = x * disp * w_pm / (2.0 * math.pi)
+        q_in = q_ideal if mode == MODE_REGEN else (-q_ideal if mode == MODE_MOTOR else 0.0)
+        leak = 0.0
+        if pto_on and dp > 0.0 and v_gas < p[T.P_V0] and (pm_coeffs[9] > 0.5 or x > 0.0):
+            leak = _leak(dp, pm_coeffs, p[T.P_LEAK_SCALE])
+        q_net = q_in - leak
+        if mode == MODE_REGEN:
+            e_abs += dp * q_ideal * dt
+        elif mode == MODE_MOTOR:
+            e_del += dp * q_ideal * dt
+        dv_gas = -q_net * dt
+        if v_gas + dv_gas > p[T.P_V0]:
+            dv_gas = p[T.P_V0] - v_gas
+        vs = v_gas / gas_m
+        dvs = dv_gas / gas_m
+        tau = p[T.P_TAU]
+        if p[T.P_TAU_EXP] > 0.0:
+            tau = tau * ((1.0 / vs) / p[T.P_RHO_PRE]) ** p[T.P_TAU_EXP]
+        dtemp = (p[T.P_T_WALL] - t_gas) / tau * dt - t_gas / _cv(vs, t_gas) * _dpdt(vs, t_gas) * dvs
+        t_gas += dtemp
+        v_gas += dv_gas
+        p_hp = _p_gas(v_gas / gas_m, t_gas)
+        # ---------------- fuel, bookkeeping ----------------
+        if downshift > 0.5:
+            # the ECU's synchronisation fuelling, spread over the ramp-down and neutral phases
+            extra_left += p[T.P_DOWNSHIFT_FUEL_KG]
+        extra = min(p[T.P_DOWNSHIFT_FUEL_KG] / (t1 + t2) * dt, extra_left)
+        extra_left -= extra
+        fuel_rate = fuel + extra / dt
+        fuel_cum += fuel_rate * dt
+        log_fuel_cum += log_fuel * dt
+        dist += v * dt
+        o = out[i]
+        o[O_V] = v
+        o[O_A] = acc
+        o[O_GEAR] = gear
+        o[O_CLUTCH] = clutch
+        o[O_W_ENG] = w_e
+        o[O_T_ENG] = t_ind
+        o[O_FUEL] = fuel_rate
+        o[O_LOGGER_FUEL] = log_fuel
+        o[O_W_PM] = w_pm if pto_on else 0.0
+        o[O_X_PM] = x if mode == MODE_MOTOR else -x
+        o[O_T_PM] = t_pm
+        o[O_P_HP] = p_hp
+        o[O_T_GAS] = t_gas
+        o[O_V_GAS] = v_gas
+        o[O_MODE] = mode
+        o[O_BRAKE] = 1.0 if brake_pedal else 0.0
+        o[O_F_BRAKE] = f_brake
+        o[O_DOWNSHIFT] = downshift
+        o[O_SHIFTING] = shift_phase
+        o[O_Q_PM] = q_net
+        o[O_E_DELIVERED] = e_del
+        o[O_E_ABSORBED] = e_abs
+        o[O_FUEL_CUM] = fuel_cum
+        o[O_LOGGER_FUEL_CUM] = log_fuel_cum
+        o[O_DIST] = dist
+        o[O_F_CMD] = f_cmd
+        v = v_next
+    return out

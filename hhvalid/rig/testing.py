@@ -1,0 +1,77 @@
+"""Cached rig campaigns for tests: each distinct campaign is built once and reused.
+
+``cached_campaign(effects, seed, **kw)`` keys a campaign by its arguments *and* by a hash of the
+sources that make it (``hhvalid/rig``, ``hhvalid/model``, the built-in data), so a code change
+rebuilds. It builds in a temporary folder beside the cache entry and renames it into place, so
+parallel test workers (pytest-xdist) never see a half-written campaign: the first rename wins and
+the others discard their copy.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import tempfile
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+import hhvalid
+
+#: small, fast test campaigns: coarse plant step, ≤ 100 Hz logging, 2 cycles after the warm-up
+TEST_DEFAULTS: dict[str, Any] = {"rate_hz": 50, "step_s": 0.005, "cycles": 2}
+
+
+def cache_root() -> Path:
+    env = os.environ.get("HHVALID_TEST_CACHE")
+    return Path(env) if env else Path.home() / ".cache" / "hhvalid-tests"
+
+
+@lru_cache(maxsize=1)
+def source_hash() -> str:
+    """SHA-256 over the rig's and the model's sources and the built-in data they read."""
+    root = Path(hhvalid.__file__).parent
+    h = hashlib.sha256()
+    for sub, pattern in (("rig", "*.py"), ("model", "*.py"), ("data", "*"), (".", "cycles.py"),
+                         (".", "vehicle.py")):
+        for p in sorted((root / sub).rglob(pattern) if sub != "." else (root / pattern,)):
+            if p.is_file() and "__pycache__" not in p.parts:
+                h.update(str(p.relative_to(root)).encode())
+                h.update(p.read_bytes())
+    return h.hexdigest()
+
+
+def campaign_key(effects: dict[str, dict] | None, seed: int, kw: dict[str, Any]) -> str:
+    spec = {"effects": effects or {}, "seed": seed, "kw": kw, "src": source_hash()}
+    return hashlib.sha256(json.dumps(spec, sort_keys=True, default=str).encode()).hexdigest()[:20]
+
+
+def cached_campaign(effects: dict[str, dict] | None = None, seed: int = 0, **kw: Any) -> tuple[Path, dict]:
+    """(campaign folder, truth dict) of a rig campaign, built on first use and cached.
+
+    ``kw`` are :func:`hhvalid.rig.synth_campaign` arguments; unset ones take :data:`TEST_DEFAULTS`.
+    """
+    from hhvalid.rig.campaign import synth_campaign
+
+    args = {**TEST_DEFAULTS, **kw}
+    key = campaign_key(effects, seed, args)
+    root = cache_root() / "rig"
+    final = root / key
+    name = f"rig-{key[:12]}"
+    if not (final / "truth.json").is_file():
+        root.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{key}.", dir=root))
+        try:
+            synth_campaign(tmp / name, seed=seed, effects=effects, truth_path=tmp / "truth.json", **args)
+            try:
+                os.rename(tmp, final)
+            except OSError:
+                if not (final / "truth.json").is_file():
+                    raise
+        finally:
+            if tmp.exists():
+                shutil.rmtree(tmp, ignore_errors=True)
+    truth = json.loads((final / "truth.json").read_text(encoding="utf-8"))
+    return final / name, truth
