@@ -1,0 +1,156 @@
+"""What the worker does with one file: read, map, convert to SI, flag, resample, write Parquet.
+
+A *logger job* reads the mapped logger channels and writes them on the raster (``logger.parquet``:
+``time_s``, one column per canonical signal, one boolean column per ``"<signal>:<reason>"`` flag that
+occurs). A *CAN job* decodes the mapped CAN signals and writes them on their own timebase in long form
+(``can.parquet``: ``signal``, ``t_abs_s``, ``value``, ``not_available``), because the CAN clock offset is
+only known once both files are read. Both write ``meta.json`` (units, start time, counts, provenance).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import threading
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from hhvalid.ingest import can as canmod
+from hhvalid.ingest import raw as rawmod
+from hhvalid.ingest.mdf import SourceSamples, read_mdf_can_frames, read_mdf_channels
+from hhvalid.paths import atomic_write_text
+
+MDF_SUFFIXES = (".mf4", ".mdf", ".dat")
+DEWESOFT_SUFFIXES = (".dxd", ".d7d")
+
+
+def sha256_of(path: Path, out: dict[str, str]) -> None:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 22), b""):
+            h.update(block)
+    out["sha256"] = h.hexdigest()
+
+
+def _hash_in_background(path: Path) -> tuple[threading.Thread, dict[str, str]]:
+    """hashlib releases the GIL on large blocks, so the hash overlaps the read on a second core."""
+    box: dict[str, str] = {}
+    th = threading.Thread(target=sha256_of, args=(path, box), daemon=True)
+    th.start()
+    return th, box
+
+
+def run_job(job: dict[str, Any]) -> dict[str, Any]:
+    path = Path(job["path"])
+    th, box = _hash_in_background(path)
+    meta = _run_logger(job, path) if job["kind"] == "logger" else _run_can(job, path)
+    th.join()
+    st = path.stat()
+    meta["file"] = {"path": str(path), "size": st.st_size, "mtime_ns": st.st_mtime_ns,
+                    "sha256": box.get("sha256", "")}
+    out = Path(job["out_dir"])
+    atomic_write_text(out / "meta.json", json.dumps(meta))
+    return meta
+
+
+def _read_logger(job: dict[str, Any], path: Path, names: dict[str, str], missing: dict[str, str]
+                 ) -> tuple[dict[str, SourceSamples], str | None]:
+    from hhvalid.ingest import dewesoft
+
+    suffix = path.suffix.lower()
+    opt = frozenset(job.get("optional", ()))
+    if suffix in MDF_SUFFIXES:
+        return read_mdf_channels(path, names, opt, missing)
+    if suffix in DEWESOFT_SUFFIXES:
+        return dewesoft.read_dewesoft_native(path, names, opt, missing)
+    if suffix == ".csv":
+        c = job["csv"]
+        return dewesoft.read_dewesoft_csv(path, names, delimiter=c["delimiter"], decimal=c["decimal"],
+                                          header_rows=c["header_rows"], unit_row=c["unit_row"],
+                                          time_column=c["time_column"], optional=opt, missing=missing)
+    from hhvalid.errors import IngestError
+
+    raise IngestError(f"unsupported logger file type {suffix!r}", file=path, field="logger_file",
+                      hint="use .mf4, .dxd/.d7d or a Dewesoft .csv export")
+
+
+def to_raw_channel(signal: str, s: SourceSamples, ref: dict[str, Any], *, file: str,
+                   reference_torque_nm: float | None) -> rawmod.RawChannel:
+    unit = rawmod.resolve_unit(signal, s.unit, ref.get("unit"), file=file, source_name=s.name)
+    vals = s.values * float(ref.get("scale", 1.0))
+    si = rawmod.to_si_checked(signal, vals, unit, file=file, source_name=s.name,
+                              reference_torque_nm=reference_torque_nm)
+    ch = rawmod.RawChannel(signal, s.t_s, si, s.name, unit)
+    if s.invalid is not None and s.invalid.any():
+        ch.masks["not_available"] = s.invalid
+        ch.values = np.where(s.invalid, np.nan, si)
+    return ch
+
+
+def _run_logger(job: dict[str, Any], path: Path) -> dict[str, Any]:
+    refs: dict[str, dict[str, Any]] = job["refs"]
+    missing: dict[str, str] = {}
+    samples, start = _read_logger(job, path, {k: r["name"] for k, r in refs.items()}, missing)
+    raster_s = float(job["raster_s"])
+    chans = {k: to_raw_channel(k, s, refs[k], file=str(path), reference_torque_nm=job.get("reference_torque_nm"))
+             for k, s in samples.items()}
+    t_end = max((float(np.nanmax(c.t_s)) for c in chans.values() if c.t_s.size), default=0.0)
+    t_grid = rawmod.grid(t_end, raster_s)
+    cols: dict[str, np.ndarray] = {"time_s": t_grid}
+    counts: dict[str, dict[str, int]] = {}
+    for k, ch in chans.items():
+        rawmod.raw_masks(ch, raster_s, check_stale=k != "demand_speed_m_per_s")
+        vals, masks = rawmod.resample(ch, t_grid, raster_s)
+        cols[k] = vals
+        counts[k] = {r: int(m.sum()) for r, m in ch.masks.items() if m.any()}
+        for reason, m in masks.items():
+            if m.any():
+                cols[f"{k}:{reason}"] = m
+    out = Path(job["out_dir"])
+    out.mkdir(parents=True, exist_ok=True)
+    pd.DataFrame(cols).to_parquet(out / "logger.parquet", index=False)
+    return {"kind": "logger", "start_time_utc": start, "raster_s": raster_s, "missing": missing,
+            "units": {k: c.unit for k, c in chans.items()},
+            "sources": {k: c.source_name for k, c in chans.items()},
+            "raw_counts": counts, "n_raw": {k: int(c.t_s.size) for k, c in chans.items()},
+            "nominal_rate_hz": {k: (1.0 / d if np.isfinite(d := _step(c.t_s)) and d > 0 else None)
+                                for k, c in chans.items()}}
+
+
+def _step(t: np.ndarray) -> float:
+    from hhvalid.ingest.flags import nominal_step_s
+
+    return nominal_step_s(t)
+
+
+def _run_can(job: dict[str, Any], path: Path) -> dict[str, Any]:
+    refs: dict[str, dict[str, Any]] = job["refs"]
+    dbc = Path(job["dbc"])
+    db = canmod.load_dbc(dbc)
+    frames = read_mdf_can_frames(path) if path.suffix.lower() in MDF_SUFFIXES else canmod.read_can_log(path)
+    missing: dict[str, str] = {}
+    decoded, report = canmod.decode(frames, db, {k: r["name"] for k, r in refs.items()},
+                                    can_file=str(path), dbc_file=str(dbc),
+                                    optional=frozenset(job.get("optional", ())), missing=missing)
+    parts = []
+    units = {}
+    for k, d in decoded.items():
+        s = SourceSamples(d.name, d.t_abs_s, d.values, d.unit)
+        ch = to_raw_channel(k, s, refs[k], file=str(path), reference_torque_nm=job.get("reference_torque_nm"))
+        units[k] = ch.unit
+        parts.append(pd.DataFrame({"signal": k, "t_abs_s": d.t_abs_s, "value": ch.values,
+                                   "not_available": d.not_available}))
+    out = Path(job["out_dir"])
+    out.mkdir(parents=True, exist_ok=True)
+    df = pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(
+        {"signal": [], "t_abs_s": [], "value": [], "not_available": []})
+    df.to_parquet(out / "can.parquet", index=False)
+    return {"kind": "can", "units": units, "missing": missing, "sources": {k: d.name for k, d in decoded.items()},
+            "t0_abs_s": float(frames.t_abs_s.min()) if frames.t_abs_s.size else None,
+            "frames": {"n": report.n_frames, "error": report.n_error_frames, "remote": report.n_remote_frames,
+                       "unknown": report.n_unknown_frames, "unknown_ids": report.unknown_ids,
+                       "matched": report.matched},
+            "not_available": {k: int(d.not_available.sum()) for k, d in decoded.items()}}
