@@ -120,16 +120,47 @@ def series_of(result: Any) -> pd.DataFrame:
     return s
 
 
-def make_trace(cycle: Any, sim_result: Any, dt_s: float | None = None) -> CycleTrace:
-    """Pair a :class:`~hhvalid.contracts.CycleData` with its simulation on the cycle's raster."""
+def make_trace(cycle: Any, sim_result: Any, dt_s: float | None = None,
+               logger_efficiency: float | None = None, meas: dict[str, np.ndarray] | None = None) -> CycleTrace:
+    """Pair a :class:`~hhvalid.contracts.CycleData` with its simulation on the cycle's raster.
+
+    The model runs without the datalogger's load (its fuel is logger-corrected). When the cycle's
+    calibrated fuel rate still contains the logger's share (its integral matches the dispensed fuel
+    rather than the logger-corrected one), that share — ``P_logger / (η_alt·η_belt·e·H_l)`` while the
+    engine runs — is removed here, so the fuel residual compares like with like.
+    """
     frame = cycle.frame
     t = frame.index.to_numpy(float)
     dt = float(dt_s if dt_s is not None else np.median(np.diff(t)))
-    meas = {c: frame[c].to_numpy(float) for c in frame.columns if np.issubdtype(frame[c].dtype, np.number)
-            or frame[c].dtype == bool}
+    if meas is None:
+        meas = measured_signals(cycle, dt, logger_efficiency)
     series = series_of(sim_result)
-    sim = _resample(series, t)
+    sim = _resample(series, t - t[0])
     summary = dict(getattr(sim_result, "summary", {}) or {})
     return CycleTrace(key=cycle.key, session_id=cycle.session_id, configuration=cycle.configuration,
                       index=cycle.index, dt_s=dt, time_s=t, meas=meas, sim=sim,
                       measured_fuel_kg=cycle.measured_fuel_kg, sim_summary=summary)
+
+
+def measured_signals(cycle: Any, dt_s: float, logger_efficiency: float | None) -> dict[str, np.ndarray]:
+    """The cycle's numeric canonical signals as float arrays, fuel rate logger-corrected."""
+    frame = cycle.frame
+    meas = {c: frame[c].to_numpy(float) for c in frame.columns if np.issubdtype(frame[c].dtype, np.number)
+            or frame[c].dtype == bool}
+    if "fuel_rate_kg_per_s" in meas:
+        meas["fuel_rate_kg_per_s"] = _logger_corrected(meas, cycle, dt_s, logger_efficiency)
+    return meas
+
+
+def _logger_corrected(meas: dict[str, np.ndarray], cycle: Any, dt: float,
+                      logger_efficiency: float | None) -> np.ndarray:
+    q = meas["fuel_rate_kg_per_s"]
+    p_w = getattr(cycle, "logger_power_w", None)
+    disp, corr = getattr(cycle, "dispensed_fuel_kg", None), getattr(cycle, "measured_fuel_kg", None)
+    if not p_w or not logger_efficiency or disp is None or corr is None or disp <= corr:
+        return q
+    total = float(np.nansum(q) * dt)
+    if abs(total - disp) >= abs(total - corr):
+        return q  # already logger-corrected upstream
+    on = meas["engine_speed_rad_per_s"] > 1.0 if "engine_speed_rad_per_s" in meas else np.ones(q.size, bool)
+    return q - np.where(on, p_w / logger_efficiency, 0.0)

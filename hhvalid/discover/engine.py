@@ -1,0 +1,251 @@
+"""``discover_campaign``: find what the from-variant model gets wrong, name it, extend, measure the gain.
+
+Forward stepwise over the catalogue (methods.md §2.2). Each round screens every remaining mechanism on
+the residuals of the current model; a mechanism is *accepted* only if all of these hold:
+
+1. **significant**: its signature test beats its placebo and Newey–West test, Holm-adjusted across the
+   mechanisms screened in the round, at ``ALPHA`` (family-wise 5 %);
+2. **physical sign**: the amplitude has the catalogue's sign and its 95 % interval excludes zero
+   (structural: the alternative setting agrees better with the logs);
+3. **held-out gain**: leave-one-cycle-out (:mod:`hhvalid.discover.fitting`), the metric of its channel
+   improves by ≥ ``MIN_GAIN`` (1 %) on average and on ≥ ``MIN_SHARE_IMPROVED`` (2/3) of the folds;
+4. **stable**: fold estimates share the sign of the change, with a coefficient of variation < 0.5;
+5. **separable**: a collinear candidate (VIF > ``VIF_LIMIT`` on a shared channel) that also passes
+   makes both "not separable with these runs" unless a joint regression keeps only one significant.
+
+The best accepted mechanism (largest held-out gain) is added as a parameter override, and the next
+round screens the rest against the extended model. At the end the accepted continuous parameters are
+re-fitted jointly on the calibration cycles (calibrate's ``fit_parameters``) and the gain is measured
+on the held-out cycles (the last usable cycle of each session).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from hhvalid.contracts import CycleData, PreparedCampaign
+from hhvalid.discover import signatures as sig
+from hhvalid.discover.catalogue import CATALOGUE, Mechanism
+from hhvalid.discover.fitting import Loco, fit_mechanisms, loco
+from hhvalid.discover.measurement import measurement_section
+from hhvalid.discover.result import DiscoveryResult
+from hhvalid.discover.runner import METRIC_NAMES, CampaignModel, channel_metric
+from hhvalid.discover.stats import hac_ols, holm, variance_inflation
+from hhvalid.discover.unexplained import scan
+from hhvalid.errors import HhvalidError
+from hhvalid.vehicle import Vehicle
+
+ALPHA = 0.05
+MIN_GAIN = 0.01
+MIN_SHARE_IMPROVED = 2.0 / 3.0
+VIF_LIMIT = 10.0
+MAX_ROUNDS = 5
+
+Progress = Callable[[str], None]
+
+
+def split_cycles(cycles: list[CycleData]) -> tuple[list[CycleData], list[CycleData]]:
+    """Calibration / held-out split by cycle: the last usable cycle of each session is held out."""
+    held, cal = [], []
+    by_session: dict[str, list[CycleData]] = {}
+    for c in cycles:
+        by_session.setdefault(c.session_id, []).append(c)
+    for cs in by_session.values():
+        cs = sorted(cs, key=lambda c: c.index)
+        if len(cs) >= 2:
+            held.append(cs[-1])
+            cal.extend(cs[:-1])
+        else:
+            cal.extend(cs)
+    if not held and len(cal) >= 2:  # one cycle per session: hold out the last session's cycle
+        held, cal = [cal[-1]], cal[:-1]
+    return cal, held
+
+
+def _screen(m: Mechanism, model: CampaignModel, overrides: dict[str, Any], rng: np.random.Generator
+            ) -> sig.Screen:
+    cycles = model.relevant(m.configurations, m.needs)
+    if not cycles:
+        return sig._untestable(m, f"needs {', '.join(m.needs) or 'cycles'} of {'/'.join(m.configurations)}")
+    if m.kind == "event":
+        return sig.screen_downshift(m, model.traces(overrides, cycles), rng)
+    if m.kind == "structural":
+        return sig.screen_structural(m, model, overrides, cycles)
+    return sig.screen_continuous(m, model, overrides, cycles, rng)
+
+
+def _ci_excludes_zero(s: sig.Screen) -> bool:
+    if not s.amplitude_ci:
+        return True  # structural: judged on the direction of the agreement
+    return any(lo > 0 or hi < 0 for lo, hi in s.amplitude_ci.values())
+
+
+def _judge(m: Mechanism, s: sig.Screen, p_holm: float, model: CampaignModel, overrides: dict[str, Any]
+           ) -> tuple[str | None, Loco | None]:
+    """None when accepted, else the reason; with the fold results when they were computed."""
+    if not s.testable:
+        return f"not testable: {s.note}", None
+    if not p_holm < ALPHA:
+        return f"signature not significant (p = {s.p_value:.3g}, Holm-adjusted {p_holm:.3g})", None
+    if not s.sign_ok:
+        return "amplitude has the wrong physical sign", None
+    if not _ci_excludes_zero(s):
+        return "amplitude CI includes zero", None
+    cycles = model.relevant(m.configurations, m.needs)
+    lc = loco(model, m, overrides, cycles, alternative=s.alternative or None)
+    if not lc.folds:
+        return f"held-out gain not measurable ({'; '.join(lc.notes)})", lc
+    if not (lc.mean_gain >= MIN_GAIN and lc.share_improved >= MIN_SHARE_IMPROVED - 1e-9):
+        return (f"no held-out gain: mean {100 * lc.mean_gain:.1f} % on {METRIC_NAMES[lc.metric]}, "
+                f"improved in {100 * lc.share_improved:.0f} % of {len(lc.folds)} folds"), lc
+    if m.kind != "structural":
+        full = {p: model.value(p, overrides) + s.amplitude[p] for p in m.parameters}
+        ok, cv = lc.stability(full)
+        if not ok:
+            return f"unstable across folds (CV of the change {cv:.2f})", lc
+    return None, lc
+
+
+def _separable(a: sig.Screen, b: sig.Screen, model: CampaignModel, m_a: Mechanism, m_b: Mechanism,
+               overrides: dict[str, Any]) -> tuple[bool, str | None]:
+    """(separable, the one to keep when the joint fit keeps only one)."""
+    if m_a.channel != m_b.channel or not a.regressors or not b.regressors:
+        return True, None
+    common = [k for k in a.cycle_keys if k in b.cycle_keys]
+    if not common:
+        return True, None
+    xa = np.concatenate([a.regressors[a.cycle_keys.index(k)] for k in common])
+    xb = np.concatenate([b.regressors[b.cycle_keys.index(k)] for k in common])
+    sel = (xa != 0) | (xb != 0)
+    if sel.sum() < 20 or variance_inflation(np.column_stack([xa[sel], xb[sel]]))[0] < VIF_LIMIT:
+        return True, None
+    from hhvalid.discover.runner import channel_residual
+
+    ys: list[np.ndarray] = []
+    for k in common:
+        c = next(c for c in model.cycles if c.key == k)
+        r = channel_residual(model.trace(c, overrides), m_a.channel)
+        if r is None:
+            return True, None
+        ys.append(r)
+    y = np.concatenate(ys)[sel]
+    fit = hac_ols(y, np.column_stack([xa[sel], xb[sel]]))
+    keep = [i for i in (0, 1) if fit.p[i] < ALPHA]
+    if len(keep) == 1:
+        return True, (m_a.id, m_b.id)[keep[0]]
+    return False, None
+
+
+def discover_campaign(prep: PreparedCampaign, from_variant: str = "hybrid-improved",
+                      vehicle: Vehicle | None = None, *, seed: int = 0,
+                      progress: Progress | None = None) -> DiscoveryResult:
+    """Discovery on a prepared campaign (module docstring); ``vehicle`` replaces the campaign's file."""
+    say = progress or (lambda _msg: None)
+    model = CampaignModel(prep, from_variant, vehicle)
+    if not model.cycles:
+        raise HhvalidError("no usable cycle to analyse", file=prep.campaign_dir,
+                           hint="run `hhvalid check` and look at the quarantine")
+    rng = np.random.default_rng(seed)
+    overrides: dict[str, Any] = {}
+    accepted: list[tuple[Mechanism, sig.Screen, Loco]] = []
+    last: dict[str, tuple[sig.Screen, str]] = {}
+    pool = [m for m in CATALOGUE.values()]
+    for rnd in range(1, MAX_ROUNDS + 1):
+        say(f"round {rnd}: screening {len(pool)} mechanisms")
+        screens = {m.id: _screen(m, model, overrides, rng) for m in pool}
+        adj = dict(zip(screens, holm([s.p_value for s in screens.values()])))
+        passing: list[tuple[Mechanism, sig.Screen, Loco]] = []
+        for m in pool:
+            s = screens[m.id]
+            why, lc = _judge(m, s, adj[m.id], model, overrides)
+            last[m.id] = (s, why or "")
+            if why is None and lc is not None:
+                passing.append((m, s, lc))
+        passing = _resolve_collinear(passing, model, last, overrides)
+        if not passing:
+            break
+        m, s, lc = max(passing, key=lambda x: x[2].mean_gain)
+        say(f"round {rnd}: accepted {m.id}")
+        if m.kind == "structural":
+            overrides.update(s.alternative)
+        else:
+            fit = fit_mechanisms(model, [m], overrides, model.relevant(m.configurations, m.needs))
+            overrides.update({p: fit.values[p] for p in m.parameters} if fit else {})
+        accepted.append((m, s, lc))
+        last.pop(m.id, None)
+        pool = [x for x in pool if x.id != m.id]
+        if not pool:
+            break
+    return _finish(prep, model, from_variant, accepted, overrides, last, say)
+
+
+def _resolve_collinear(passing: list[tuple[Mechanism, sig.Screen, Loco]], model: CampaignModel,
+                       last: dict[str, tuple[sig.Screen, str]], overrides: dict[str, Any]
+                       ) -> list[tuple[Mechanism, sig.Screen, Loco]]:
+    drop: set[str] = set()
+    for i in range(len(passing)):
+        for j in range(i + 1, len(passing)):
+            (ma, sa, _), (mb, sb, _) = passing[i], passing[j]
+            ok, keep = _separable(sa, sb, model, ma, mb, overrides)
+            if keep is not None:
+                other = mb.id if keep == ma.id else ma.id
+                drop.add(other)
+                last[other] = (last[other][0], f"explained by {keep} in a joint regression")
+            elif not ok:
+                drop.update((ma.id, mb.id))
+                for a, b in ((ma.id, mb.id), (mb.id, ma.id)):
+                    last[a] = (last[a][0], f"not separable from {b} with these runs (VIF > {VIF_LIMIT:g})")
+    return [x for x in passing if x[0].id not in drop]
+
+
+def _finish(prep: PreparedCampaign, model: CampaignModel, from_variant: str,
+            accepted: list[tuple[Mechanism, sig.Screen, Loco]], overrides: dict[str, Any],
+            last: dict[str, tuple[sig.Screen, str]], say: Progress) -> DiscoveryResult:
+    from hhvalid.discover.final import final_findings
+
+    cal, held = split_cycles(model.cycles)
+    say("re-fitting the extended model on the calibration cycles")
+    findings, gain, final_overrides, refit = final_findings(model, accepted, overrides, cal, held)
+    idle = float(next(iter(model.base.values())).engine.idle_speed_rad_per_s)
+    unexplained = scan(model.traces(final_overrides), idle)
+    rejected = [{"mechanism": mid, "why": why, "statistic": s.statistic, "p_value": s.p_value,
+                 "where": s.where} for mid, (s, why) in last.items()]
+    meas = measurement_section(prep.sessions, prep.fuel_fit, float(prep.manifest.logger.nominal_power_w))
+    evidence = {m.id: s.evidence for m, s, _ in accepted}
+    evidence.update({mid: s.evidence for mid, (s, _) in last.items() if s.evidence})
+    return DiscoveryResult(campaign=str(prep.manifest.campaign), from_variant=from_variant,
+                           findings=findings, measurement=meas, rejected=rejected, unexplained=unexplained,
+                           gain=gain, overrides=final_overrides, evidence=evidence,
+                           calibration_cycles=[c.key for c in cal], held_out_cycles=[c.key for c in held],
+                           n_simulations=model.n_simulations, refit=refit,
+                           metric_definitions=dict(METRIC_NAMES), fit_note=_FIT_NOTE,
+                           acceptance=_ACCEPTANCE, extended_vehicle=_extended(model, final_overrides))
+
+
+def _extended(model: CampaignModel, overrides: dict[str, Any]) -> Vehicle | None:
+    base = model.base.get("hybrid") or next(iter(model.base.values()))
+    return base.with_overrides(overrides) if overrides else base
+
+
+_FIT_NOTE = ("parameters fitted with hhvalid.calibrate.fit_parameters (time-resolved residuals of the "
+             "mechanism's channel, FASTSim level 2); intervals from the Newey–West sensitivity regression "
+             "on the calibration cycles, widened to the least-squares interval where that is wider")
+_ACCEPTANCE = {"alpha_family": ALPHA, "multiple_testing": "Holm across the mechanisms screened per round",
+               "min_held_out_gain": MIN_GAIN, "min_share_of_folds_improved": MIN_SHARE_IMPROVED,
+               "folds": "leave one cycle out (each cycle starts from its measured state)",
+               "stability": "fold changes share the sign, CV < 0.5", "vif_limit": VIF_LIMIT,
+               "placebo_draws": sig.N_PLACEBO}
+
+
+def metric_table(model: CampaignModel, overrides: dict[str, Any], cycles: list[CycleData]) -> dict[str, float]:
+    """Mean per-cycle metric of every channel on ``cycles``."""
+    out: dict[str, float] = {}
+    for ch in ("fuel", "cumulative_fuel", "pressure", "gear"):
+        vals = [channel_metric(model.trace(c, overrides), ch) for c in cycles]
+        vals = [v for v in vals if np.isfinite(v)]
+        if vals:
+            out[METRIC_NAMES[ch]] = float(np.mean(vals))
+    return out

@@ -1,0 +1,105 @@
+"""The extended model: accepted mechanisms re-fitted jointly on the calibration cycles, gain on held-out ones."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from hhvalid.contracts import CycleData
+from hhvalid.discover import signatures as sig
+from hhvalid.discover.catalogue import Mechanism
+from hhvalid.discover.fitting import Loco, fit_mechanisms
+from hhvalid.discover.runner import METRIC_NAMES, CampaignModel, channel_metric
+
+
+def _among(model: CampaignModel, m: Mechanism, cycles: list[CycleData]) -> list[CycleData]:
+    keys = {c.key for c in model.relevant(m.configurations, m.needs)}
+    return [c for c in cycles if c.key in keys]
+
+
+def _mean_metric(model: CampaignModel, overrides: dict[str, Any], cycles: list[CycleData], channel: str) -> float:
+    vals = [channel_metric(model.trace(c, overrides), channel) for c in cycles]
+    vals = [v for v in vals if np.isfinite(v)]
+    return float(np.mean(vals)) if vals else float("nan")
+
+
+def _parameter_ci(m: Mechanism, model: CampaignModel, overrides: dict[str, Any], cycles: list[CycleData]
+                  ) -> dict[str, tuple[float, float]]:
+    """95 % interval of each parameter at its fitted value: the Newey–West sensitivity regression
+    (event: the SEA bootstrap over events) of the remaining residual, around the fitted value."""
+    rel = _among(model, m, cycles)
+    if not rel:
+        return {}
+    rng = np.random.default_rng(0)
+    if m.kind == "event":
+        s = sig.screen_downshift(m, model.traces(overrides, rel), rng)
+    else:
+        s = sig.screen_continuous(m, model, overrides, rel, rng)
+    out = {}
+    for p in m.parameters:
+        if p in s.amplitude_ci:
+            v = float(model.value(p, overrides))
+            lo, hi = s.amplitude_ci[p]
+            out[p] = (v + lo, v + hi)
+    return out
+
+
+def final_findings(model: CampaignModel, accepted: list[tuple[Mechanism, sig.Screen, Loco]],
+                   overrides: dict[str, Any], cal: list[CycleData], held: list[CycleData]
+                   ) -> tuple[list[dict[str, Any]], dict[str, Any], dict[str, Any], dict[str, Any] | None]:
+    """Findings, overall gain, final overrides and the joint re-fit (JSON) of the extended model."""
+    structural = {k: v for m, s, _ in accepted if m.kind == "structural" for k, v in s.alternative.items()}
+    fitted = [m for m, _, _ in accepted if m.kind != "structural"]
+    final = dict(overrides)
+    refit_json = None
+    fit_ci: dict[str, tuple[float, float]] = {}
+    cal_cycles = cal or list(model.cycles)
+    if fitted:
+        start = {**structural, **{p: overrides[p] for m in fitted for p in m.parameters if p in overrides}}
+        keys = {c.key for m in fitted for c in _among(model, m, cal_cycles)}
+        rel = [c for c in cal_cycles if c.key in keys]
+        fit = fit_mechanisms(model, fitted, start, rel or cal_cycles) if rel or cal_cycles else None
+        if fit is not None:
+            final = {**structural, **fit.values}
+            fit_ci = dict(fit.ci)
+            refit_json = fit.to_json()
+    findings = []
+    for m, s, lc in accepted:
+        params = [p for p in m.parameters]
+        ci = _parameter_ci(m, model, final, cal_cycles) if m.kind != "structural" else {}
+        plist = []
+        for p in params:
+            v = final.get(p, model.value(p, {}))
+            entry: dict[str, Any] = {"name": p, "value": v, "from_value": model.value(p, {})}
+            if p in ci:
+                entry["ci"] = [float(ci[p][0]), float(ci[p][1])]
+                entry["ci_method"] = ("SEA bootstrap over events" if m.kind == "event"
+                                      else "Newey–West sensitivity regression")
+            else:
+                entry["ci"] = None
+            if p in fit_ci:
+                entry["ci_least_squares"] = [float(fit_ci[p][0]), float(fit_ci[p][1])]
+            plist.append(entry)
+        rel_held = _among(model, m, held)
+        channel = lc.metric
+        alone = {p: final[p] for p in params if p in final}
+        gain = {"metric": METRIC_NAMES[channel],
+                "before": _mean_metric(model, {}, rel_held, channel) if rel_held else None,
+                "after": _mean_metric(model, alone, rel_held, channel) if rel_held else None,
+                "after_extended": _mean_metric(model, final, rel_held, channel) if rel_held else None,
+                "held_out": [c.key for c in rel_held],
+                "loco": {"mean_gain": lc.mean_gain, "share_improved": lc.share_improved,
+                         "folds": [{"held_out": f.held_out, "before": f.before, "after": f.after,
+                                    "gain": f.gain, "estimate": f.estimate} for f in lc.folds]}}
+        findings.append({"mechanism": m.id, "kind": m.kind, "story": m.story,
+                         "evidence": {"statistic": s.statistic_name, "value": s.statistic,
+                                      "p_value": s.p_value, "p_placebo": s.p_placebo, "p_hac": s.p_hac,
+                                      "where": s.where, "n": s.n},
+                         "parameter": plist[0], "parameters": plist, "gain": gain})
+    overall: dict[str, Any] = {"held_out": [c.key for c in held], "metrics": {}}
+    for ch in ("fuel", "cumulative_fuel", "pressure", "gear"):
+        b, a = _mean_metric(model, {}, held, ch), _mean_metric(model, final, held, ch)
+        if np.isfinite(b):
+            overall["metrics"][METRIC_NAMES[ch]] = {"before": b, "after": a}
+    return findings, overall, final, refit_json

@@ -1,0 +1,154 @@
+"""Fitting mechanisms with calibrate's machinery, and their held-out gain.
+
+Held-out protocol: leave one *cycle* out. Every cycle is simulated from its own measured start
+pressure on its own measured speed, so no simulated state carries from one cycle to the next and
+cycles are exchangeable folds (samples are never split). A mechanism's parameters are fitted on the
+other cycles and the metric of its residual channel is measured on the left-out one:
+``gain = 1 − metric_after / metric_before``. Structural switches have nothing to fit: each cycle is
+its own fold.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from hhvalid.calibrate.fit import FitResult, fit_parameters
+from hhvalid.contracts import CycleData
+from hhvalid.discover.catalogue import Mechanism
+from hhvalid.discover.runner import CampaignModel, channel_metric, channel_residual
+from hhvalid.discover.traces import make_trace
+
+FIT_STEP_S = 1.0  # residual samples fed to least squares (the 2 s fuel mean is not thinner than this)
+
+
+@dataclass(frozen=True)
+class Fold:
+    held_out: str
+    before: float
+    after: float
+    estimate: dict[str, Any]
+
+    @property
+    def gain(self) -> float:
+        return 1.0 - self.after / self.before if self.before > 0 else float("nan")
+
+
+@dataclass(frozen=True)
+class Loco:
+    metric: str
+    folds: tuple[Fold, ...]
+    notes: tuple[str, ...] = ()
+    values: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def gains(self) -> np.ndarray:
+        return np.array([f.gain for f in self.folds], dtype=float)
+
+    @property
+    def mean_gain(self) -> float:
+        g = self.gains
+        return float(np.nanmean(g)) if g.size else float("nan")
+
+    @property
+    def share_improved(self) -> float:
+        g = self.gains
+        return float(np.mean(g > 0)) if g.size else 0.0
+
+    def stability(self, reference: dict[str, float]) -> tuple[bool, float]:
+        """Fold estimates share the sign of the change and scatter < half its size (CV < 0.5)."""
+        worst = 0.0
+        for name, ref in reference.items():
+            vals = np.array([float(f.estimate[name]) for f in self.folds if name in f.estimate])
+            if vals.size < 2:
+                return False, float("inf")
+            d = vals - float(self.values.get(f"{name}:start", 0.0))
+            dref = ref - float(self.values.get(f"{name}:start", 0.0))
+            if dref == 0 or np.any(np.sign(d) != np.sign(dref)):
+                return False, float("inf")
+            worst = max(worst, float(np.std(d, ddof=1) / abs(np.mean(d))))
+        return worst < 0.5, worst
+
+
+def _block(tr: Any, channel: str) -> np.ndarray | None:
+    """A channel's residual every FIT_STEP_S, divided by √n so the block weighs as one RMS value."""
+    r = channel_residual(tr, channel)
+    if r is None:
+        return None
+    step = max(int(round(FIT_STEP_S / tr.dt_s)), 1)
+    e = np.nan_to_num(r[::step])
+    return e / np.sqrt(max(e.size, 1))
+
+
+def fit_mechanisms(model: CampaignModel, mechs: Sequence[Mechanism], overrides: dict[str, Any],
+                   cycles: Sequence[CycleData], max_nfev: int = 30) -> FitResult | None:
+    """Fit the parameters of ``mechs`` (continuous/event) on ``cycles`` with calibrate's least squares.
+
+    One residual block per cycle and channel, divided by its RMS under the start values, so cycles and
+    channels weigh alike.
+    """
+    from hhvalid.discover.runner import HYDRAULIC_SECTIONS, _logger_eff
+
+    channels = sorted({m.channel for m in mechs})
+    veh0 = {}
+    for cfg, v in model.base.items():
+        ov = {k: x for k, x in overrides.items() if cfg == "hybrid" or k.split(".")[0] not in HYDRAULIC_SECTIONS}
+        veh0[cfg] = v.with_overrides(ov) if ov else v
+    ref = veh0.get("hybrid", next(iter(veh0.values())))
+    params: dict[str, tuple[float, float]] = {}
+    for m in mechs:
+        for p, (lo, hi) in zip(m.parameters, m.bounds(ref)):
+            params[p] = (lo, hi)
+    if not params or not cycles:
+        return None
+    eff = {cfg: _logger_eff(v) for cfg, v in veh0.items()}
+    scales: dict[tuple[str, str], float] = {}
+    for c in cycles:
+        tr = model.trace(c, overrides)
+        for ch in channels:
+            blk = _block(tr, ch)
+            if blk is not None:
+                scales[(c.key, ch)] = 1.0 / max(float(np.sqrt(np.sum(blk**2))), 1e-30)
+
+    def residual_fn(cycle: CycleData, sim: Any, prep: Any) -> list[np.ndarray]:
+        tr = make_trace(cycle, sim, logger_efficiency=eff.get(cycle.configuration))
+        out = []
+        for ch in channels:
+            blk = _block(tr, ch)
+            if blk is not None and (cycle.key, ch) in scales:
+                out.append(blk * scales[(cycle.key, ch)])
+        return out
+
+    x0 = {p: float(np.clip(float(ref.get(p)), *params[p])) for p in params}
+    return fit_parameters(model.prep, cycles, params, veh0, residual_fn, x0=x0, max_nfev=max_nfev)
+
+
+def loco(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], cycles: Sequence[CycleData],
+         alternative: dict[str, Any] | None = None) -> Loco:
+    """Leave-one-cycle-out held-out gain of mechanism ``m`` on its channel."""
+    metric_channel = "fuel" if m.channel == "gear" else m.channel
+    folds = []
+    start = {p: model.value(p, overrides) for p in m.parameters}
+    values: dict[str, Any] = {f"{p}:start": v for p, v in start.items() if isinstance(v, (int, float))}
+    if m.kind == "structural":
+        assert alternative is not None
+        for c in cycles:
+            before = channel_metric(model.trace(c, overrides), metric_channel)
+            after = channel_metric(model.trace(c, {**overrides, **alternative}), metric_channel)
+            folds.append(Fold(c.key, before, after, dict(alternative)))
+        return Loco(metric_channel, tuple(folds), values=values)
+    if len(cycles) < 2:
+        return Loco(metric_channel, (), ("fewer than two cycles: no held-out cycle",), values)
+    for c in cycles:
+        train = [x for x in cycles if x.key != c.key]
+        fit = fit_mechanisms(model, [m], overrides, train)
+        if fit is None:
+            continue
+        est = {p: fit.values[p] for p in m.parameters}
+        before = channel_metric(model.trace(c, overrides), metric_channel)
+        after = channel_metric(model.trace(c, {**overrides, **est}), metric_channel)
+        folds.append(Fold(c.key, before, after, est))
+    return Loco(metric_channel, tuple(folds), values=values)

@@ -1,0 +1,70 @@
+"""The result of discovery and its JSON form (``findings.json``, schema_version 1)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+SCHEMA_VERSION = 1
+
+
+def jsonable(x: Any) -> Any:
+    """Plain JSON types; non-finite floats become null."""
+    if isinstance(x, dict):
+        return {str(k): jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return jsonable(x.tolist())
+    if isinstance(x, (np.bool_, bool)):
+        return bool(x)
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, (float, np.floating)):
+        return float(x) if math.isfinite(float(x)) else None
+    return x
+
+
+@dataclass(frozen=True)
+class DiscoveryResult:
+    """Accepted mechanisms, measurement chain, rejected candidates, unexplained residual, gains."""
+
+    campaign: str
+    from_variant: str
+    findings: list[dict[str, Any]]
+    measurement: list[dict[str, Any]]
+    rejected: list[dict[str, Any]]
+    unexplained: list[dict[str, Any]]
+    gain: dict[str, Any]
+    overrides: dict[str, Any]
+    evidence: dict[str, Any] = field(default_factory=dict)
+    calibration_cycles: list[str] = field(default_factory=list)
+    held_out_cycles: list[str] = field(default_factory=list)
+    n_simulations: int = 0
+    refit: dict[str, Any] | None = None
+    metric_definitions: dict[str, str] = field(default_factory=dict)
+    fit_note: str = ""
+    acceptance: dict[str, Any] = field(default_factory=dict)
+    extended_vehicle: Any = None
+    detectability: list[dict[str, Any]] | None = None
+
+    @property
+    def mechanisms(self) -> list[str]:
+        return [f["mechanism"] for f in self.findings]
+
+    def measurement_entry(self, mid: str) -> dict[str, Any]:
+        return next(e for e in self.measurement if e["id"] == mid)
+
+    def to_json(self) -> dict[str, Any]:
+        out = {"schema_version": SCHEMA_VERSION, "campaign": self.campaign, "from_variant": self.from_variant,
+               "findings": self.findings, "measurement": self.measurement, "rejected": self.rejected,
+               "unexplained": self.unexplained, "gain": self.gain, "extended_overrides": self.overrides,
+               "calibration_cycles": self.calibration_cycles, "held_out_cycles": self.held_out_cycles,
+               "acceptance": self.acceptance, "metrics": self.metric_definitions, "fit": self.fit_note,
+               "refit": self.refit, "n_simulations": self.n_simulations, "evidence": self.evidence}
+        if self.detectability is not None:
+            out["detectability"] = self.detectability
+        return jsonable(out)

@@ -1,0 +1,138 @@
+"""The from-variant model of a campaign, driven by each cycle's measured speed, with parameter overrides.
+
+Simulations are cached by (cycle, overrides), so the signature screens, the fold fits and the final
+gain reuse every run. Overrides are applied *after* the variant preset (a discovered value is never
+overwritten by the preset it was found against); baseline cycles ignore the hydraulic sections.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from hhvalid.contracts import CycleData, PreparedCampaign
+from hhvalid.discover.traces import CycleTrace, make_trace, measured_signals
+from hhvalid.vehicle import Vehicle
+
+HYDRAULIC_SECTIONS = ("ddpm", "accumulator", "controller")
+MAX_CACHED = 96  # simulated traces kept (least recently used dropped): ~1 MB each at 10 Hz
+MOVING_AVERAGE_S = 2.0  # fuel residual metric: 2 s mean (CAN fuel rate delay and jitter ≈ 0.1–0.5 s)
+
+
+def _key(overrides: dict[str, Any]) -> tuple:
+    return tuple(sorted((k, round(v, 12) if isinstance(v, float) else v) for k, v in overrides.items()))
+
+
+class CampaignModel:
+    """Simulate a campaign's usable cycles with the from-variant model and optional overrides."""
+
+    def __init__(self, prep: PreparedCampaign, from_variant: str, vehicle: Vehicle | None = None) -> None:
+        from hhvalid.validate.simulation import cycle_vehicle
+
+        self.prep = prep
+        self.from_variant = from_variant
+        self.cycles: list[CycleData] = list(prep.usable_cycles())
+        configs = sorted({c.configuration for c in self.cycles})
+        self.base: dict[str, Vehicle] = {cfg: cycle_vehicle(prep, cfg, from_variant, vehicle)  # type: ignore[arg-type]
+                                         for cfg in configs}
+        self._cache: OrderedDict[tuple, CycleTrace] = OrderedDict()
+        self._meas: dict[str, dict[str, np.ndarray]] = {}
+        self.n_simulations = 0
+
+    def vehicle_for(self, cycle: CycleData, overrides: dict[str, Any]) -> Vehicle:
+        ov = dict(overrides)
+        if cycle.configuration == "baseline":
+            ov = {k: v for k, v in ov.items() if k.split(".")[0] not in HYDRAULIC_SECTIONS}
+        base = self.base[cycle.configuration]
+        return base.with_overrides(ov) if ov else base
+
+    def value(self, name: str, overrides: dict[str, Any], configuration: str = "hybrid") -> Any:
+        if name in overrides:
+            return overrides[name]
+        cfg = configuration if configuration in self.base else next(iter(self.base))
+        return self.base[cfg].get(name)
+
+    def trace(self, cycle: CycleData, overrides: dict[str, Any]) -> CycleTrace:
+        from hhvalid.validate.simulation import simulate_cycle
+
+        ov = dict(overrides)
+        if cycle.configuration == "baseline":
+            ov = {k: v for k, v in ov.items() if k.split(".")[0] not in HYDRAULIC_SECTIONS}
+        key = (cycle.key, _key(ov))
+        tr = self._cache.get(key)
+        if tr is not None:
+            self._cache.move_to_end(key)
+            return tr
+        veh = self.vehicle_for(cycle, ov)
+        eff = _logger_eff(veh)
+        if cycle.key not in self._meas:
+            t = cycle.frame.index.to_numpy(float)
+            self._meas[cycle.key] = measured_signals(cycle, float(np.median(np.diff(t))), eff)
+        tr = make_trace(cycle, simulate_cycle(veh, cycle), logger_efficiency=eff, meas=self._meas[cycle.key])
+        self.n_simulations += 1
+        self._cache[key] = tr
+        while len(self._cache) > MAX_CACHED:
+            self._cache.popitem(last=False)
+        return tr
+
+    def traces(self, overrides: dict[str, Any], cycles: Sequence[CycleData] | None = None) -> list[CycleTrace]:
+        return [self.trace(c, overrides) for c in (self.cycles if cycles is None else cycles)]
+
+    def relevant(self, configurations: Sequence[str], needs: Sequence[str] = ()) -> list[CycleData]:
+        """Usable cycles of the given configurations that log every needed signal."""
+        return [c for c in self.cycles if c.configuration in configurations
+                and all(n in c.frame.columns and c.frame[n].notna().mean() > 0.5 for n in needs)]
+
+
+def _logger_eff(vehicle: Vehicle) -> float:
+    a = vehicle.auxiliary
+    return float(a.alternator_efficiency * a.belt_efficiency * vehicle.engine.willans_slope *
+                 vehicle.engine.lhv_j_per_kg)
+
+
+# -- residual channels and metrics -------------------------------------------------------------------
+
+def moving_average(x: np.ndarray, n: int) -> np.ndarray:
+    if n <= 1:
+        return x
+    k = np.ones(n) / n
+    return np.convolve(np.nan_to_num(x), k, mode="same")
+
+
+def channel_residual(tr: CycleTrace, channel: str) -> np.ndarray | None:
+    """Residual of a channel (measured − model), SI; ``fuel`` is the 2 s moving mean."""
+    if channel == "fuel":
+        return moving_average(tr.fuel_residual(), max(int(round(MOVING_AVERAGE_S / tr.dt_s)), 1))
+    if channel == "pressure":
+        return tr.pressure_residual()
+    if channel == "pm_torque":
+        if "pm_torque_nm" in tr.meas and "pm_torque_nm" in tr.sim:
+            return tr.meas["pm_torque_nm"] - tr.sim["pm_torque_nm"]
+        return None
+    if channel == "gear":
+        g = tr.gear_residual()
+        if g is None:
+            return None
+        return np.where(tr.speed() > 0.1, (np.abs(g) > 0.5).astype(float), np.nan)
+    raise ValueError(channel)
+
+
+METRIC_NAMES = {"fuel": "fuel_rate_rmse_kg_per_s (2 s mean)", "pressure": "hp_pressure_rmse_pa",
+                "pm_torque": "pm_torque_rmse_nm", "gear": "gear_mismatch_fraction (moving)",
+                "cumulative_fuel": "cycle_fuel_error_kg"}
+
+
+def channel_metric(tr: CycleTrace, channel: str) -> float:
+    """RMS of the channel residual over the cycle (gear: share of moving time in another gear)."""
+    if channel == "cumulative_fuel":
+        return float(abs(tr.cumulative_fuel_residual()[-1]))
+    r = channel_residual(tr, channel)
+    if r is None:
+        return float("nan")
+    r = r[np.isfinite(r)]
+    if channel == "gear":
+        return float(r.mean()) if r.size else float("nan")
+    return float(np.sqrt(np.mean(r**2))) if r.size else float("nan")

@@ -1,0 +1,295 @@
+"""Signature tests: does the residual carry a mechanism's fingerprint, beyond what a placebo gives?
+
+Each screen returns a :class:`Screen`: the test statistic, its p-value (the larger of the placebo's
+and the Newey–West one, so both must reject), where it was evaluated, the linearised amplitude with
+its 95 % interval, whether the amplitude has the physical sign, and evidence arrays for the report.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from hhvalid.discover import stats
+from hhvalid.discover.catalogue import Mechanism
+from hhvalid.discover.runner import CampaignModel, channel_residual
+from hhvalid.discover.traces import STANDSTILL_M_PER_S, CycleTrace
+
+N_PLACEBO = 999
+SEA_PRE_S = 3.0
+SEA_POST_S = 3.0
+MIN_SHIFT_S = 30.0       # circular placebo shifts at least this far (longer than any residual memory)
+GEAR_GUARD_S = 4.0       # placebo event times keep this far from any logged gear change
+SPEED_BIN_M_PER_S = 2.0  # placebo matching: speed band width
+
+
+@dataclass
+class Screen:
+    mechanism: str
+    statistic_name: str
+    statistic: float
+    p_value: float
+    where: str
+    amplitude: dict[str, float] = field(default_factory=dict)      # parameter → linearised change
+    amplitude_ci: dict[str, tuple[float, float]] = field(default_factory=dict)
+    sign_ok: bool = False
+    n: int = 0
+    p_placebo: float = float("nan")
+    p_hac: float = float("nan")
+    note: str = ""
+    evidence: dict[str, Any] = field(default_factory=dict)
+    regressors: list[np.ndarray] = field(default_factory=list)     # per relevant cycle, for VIF
+    cycle_keys: list[str] = field(default_factory=list)
+    alternative: dict[str, Any] = field(default_factory=dict)      # structural: the other setting
+
+    @property
+    def testable(self) -> bool:
+        return bool(np.isfinite(self.p_value))
+
+
+def _untestable(m: Mechanism, why: str) -> Screen:
+    return Screen(m.id, "", float("nan"), float("nan"), m.where, note=why)
+
+
+# -- event: downshift fuelling ---------------------------------------------------------------------
+
+def _strata(tr: CycleTrace) -> np.ndarray:
+    g = np.round(np.nan_to_num(tr.meas.get("gear", np.zeros(tr.time_s.size)))).astype(int)
+    vb = np.floor(tr.speed() / SPEED_BIN_M_PER_S).astype(int)
+    return vb * 100 + np.clip(g, 0, 99)
+
+
+def screen_downshift(m: Mechanism, traces: Sequence[CycleTrace], rng: np.random.Generator) -> Screen:
+    """SEA of the fuel-rate residual around logged downshifts, placebo matched on speed band × gear."""
+    residuals, events, draws, keys = [], [], [], []
+    for tr in traces:
+        ev = tr.measured_downshifts()
+        r = tr.fuel_residual()
+        if ev.size == 0:
+            continue
+        guard = np.zeros(r.size, bool)
+        half = int(round(GEAR_GUARD_S / tr.dt_s))
+        for j in tr.gear_changes():
+            guard[max(j - half, 0):j + half + 1] = True
+        eligible = (~guard) & (tr.speed() > STANDSTILL_M_PER_S)
+        # the sample *before* the shift carries the gear the event is matched on
+        strata = _strata(tr)
+        ev_strata = strata.copy()
+        ev_strata[ev] = strata[np.maximum(ev - 1, 0)]
+        d = stats.matched_placebo_draws(ev, ev_strata, eligible, N_PLACEBO, rng)
+        residuals.append(r)
+        events.append(ev)
+        draws.append(d)
+        keys.append(tr.key)
+    if not events:
+        return _untestable(m, "no logged downshifts")
+    dt = traces[0].dt_s
+    sea = stats.superposed_epoch(residuals, events, dt, SEA_PRE_S, SEA_POST_S, placebo_events=draws,
+                                 seed=int(rng.integers(1 << 31)))
+    if sea.n_events < 5:
+        return _untestable(m, f"only {sea.n_events} downshifts with a full window")
+    # Newey–West check on the per-event excesses (events are near-independent once 6 s apart)
+    kern = [stats.excess_kernel(r, dt, SEA_PRE_S, SEA_POST_S) for r in residuals]
+    a = np.concatenate([k[e] for k, e in zip(kern, events)])
+    a = a[np.isfinite(a)]
+    hac = stats.hac_ols(a, np.ones((a.size, 1)))
+    p = float(max(sea.p_value, hac.p[0]))
+    name = m.parameters[0]
+    g = 1000.0  # kg → g per shift
+    sign_ok = bool(sea.excess * m.sign > 0) if m.sign else True
+    return Screen(m.id, "SEA excess fuel per downshift [kg]", sea.excess, p,
+                  f"{m.where}, {sea.n_events} events, window −{SEA_PRE_S:g}…+{SEA_POST_S:g} s",
+                  amplitude={name: sea.excess * g}, amplitude_ci={name: (sea.excess_ci[0] * g, sea.excess_ci[1] * g)},
+                  sign_ok=sign_ok, n=sea.n_events, p_placebo=sea.p_value, p_hac=float(hac.p[0]),
+                  evidence={"kind": "sea", "lags_s": sea.lags_s.tolist(), "mean_kg_per_s": sea.mean.tolist(),
+                            "placebo_lo_kg_per_s": sea.placebo_band[0].tolist(),
+                            "placebo_hi_kg_per_s": sea.placebo_band[1].tolist(),
+                            "n_placebo": int(sea.placebo_excess.size)},
+                  cycle_keys=keys)
+
+
+# -- continuous: sensitivity regressors --------------------------------------------------------------
+
+def where_mask(m: Mechanism, tr: CycleTrace, vehicle: Any, phi: np.ndarray) -> np.ndarray:
+    """The operating condition (from the logs) in which mechanism ``m`` is tested."""
+    idle = float(vehicle.engine.idle_speed_rad_per_s)
+    still = tr.standstill()
+    if m.id == "idle_fuel_offset":
+        return still & tr.engine_on(idle)
+    if m.id == "road_load_error":
+        return tr.cruise()
+    if m.id in ("accumulator_heat_loss", "pump_leakage"):
+        if "pm_displacement_fraction" in tr.meas:
+            still = still & (np.abs(np.nan_to_num(tr.meas["pm_displacement_fraction"])) < 0.05)
+        return still
+    if m.id == "precharge_loss":
+        p0 = float(vehicle.accumulator.precharge_pa)
+        return np.nan_to_num(tr.meas.get("hp_pressure_pa", np.zeros(tr.time_s.size))) > 1.05 * p0
+    if m.id == "pto_torque_limit":
+        return np.abs(phi) > 1.0  # [N·m]: where lowering the limit changes the model's torque
+    return np.ones(tr.time_s.size, bool)
+
+
+def _sim_channel(tr: CycleTrace, channel: str) -> np.ndarray:
+    key = {"fuel": "fuel_rate_kg_per_s", "pressure": "hp_pressure_pa", "pm_torque": "pm_torque_nm"}[channel]
+    x = tr.sim[key]
+    if channel == "fuel":
+        from hhvalid.discover.runner import MOVING_AVERAGE_S, moving_average
+
+        x = moving_average(x, max(int(round(MOVING_AVERAGE_S / tr.dt_s)), 1))
+    return x
+
+
+def sensitivity(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], cycles: Sequence[Any]
+                ) -> list[tuple[CycleTrace, list[np.ndarray]]]:
+    """Per cycle: the base trace and, per parameter, ``ŝ(θ + step) − ŝ(θ)`` on the mechanism's channel."""
+    out = []
+    for c in cycles:
+        base = model.trace(c, overrides)
+        phis = []
+        veh = model.vehicle_for(c, overrides)
+        for p, s, lg in zip(m.parameters, m.step, m.log):
+            v = float(veh.get(p))
+            pert = model.trace(c, {**overrides, p: v * s if lg else v + s})
+            phis.append(_sim_channel(pert, m.channel) - _sim_channel(base, m.channel))
+        out.append((base, phis))
+    return out
+
+
+def screen_continuous(m: Mechanism, model: CampaignModel, overrides: dict[str, Any], cycles: Sequence[Any],
+                      rng: np.random.Generator) -> Screen:
+    """Regress the channel residual on the model's sensitivity inside the mechanism's condition."""
+    sens = sensitivity(model, m, overrides, cycles)
+    ys, xs, gs, masks, keys = [], [], [], [], []
+    for g, (tr, phis) in enumerate(sens):
+        r = channel_residual(tr, m.channel)
+        if r is None:
+            continue
+        veh = model.vehicle_for(model.cycles[[c.key for c in model.cycles].index(tr.key)], overrides)
+        mask = where_mask(m, tr, veh, phis[0]) & np.isfinite(r)
+        x = np.column_stack(phis)
+        mask &= np.all(np.isfinite(x), axis=1) & (np.abs(x).sum(axis=1) > 0)
+        if mask.sum() < 20:
+            continue
+        ys.append(r[mask])
+        xs.append(x[mask])
+        gs.append(np.full(int(mask.sum()), g))
+        masks.append((r, x, mask))
+        keys.append(tr.key)
+    if not ys:
+        return _untestable(m, "the model does not respond to the parameter where the mechanism shows")
+    y, x, groups = np.concatenate(ys), np.vstack(xs), np.concatenate(gs)
+    fit = stats.hac_ols(y, x, groups=groups)
+    if not np.all(np.isfinite(fit.beta)):
+        return _untestable(m, "sensitivity regression is singular")
+    p_hac = fit.wald_p()
+    # placebo on the fitted combination of regressors, rotated within each cycle
+    comb = [xm @ fit.beta for _, xm, _ in masks]
+    t_obs, t_pl = stats.circular_shift_placebo(
+        [r for r, _, _ in masks], [np.where(mk, cb, 0.0) for (_, _, mk), cb in zip(masks, comb)],
+        N_PLACEBO, max(int(round(MIN_SHIFT_S / sens[0][0].dt_s)), 1), rng, masks=[mk for _, _, mk in masks])
+    p_pl = float((1 + np.sum(np.abs(t_pl) >= abs(t_obs))) / (1 + t_pl.size))
+    amp, amp_ci = {}, {}
+    ci = fit.ci()
+    veh0 = model.vehicle_for(model.cycles[[c.key for c in model.cycles].index(keys[0])], overrides)
+    for i, (p, s, lg) in enumerate(zip(m.parameters, m.step, m.log)):
+        v0 = float(veh0.get(p))
+        conv = (lambda b, v0=v0, s=s: v0 * (s ** b - 1.0)) if lg else (lambda b, s=s: b * s)
+        amp[p] = float(conv(fit.beta[i]))
+        lo, hi = sorted((float(conv(ci[i, 0])), float(conv(ci[i, 1]))))
+        amp_ci[p] = (lo, hi)
+    sign_ok = True
+    if m.sign:
+        sign_ok = all(np.sign(a) == m.sign for a in amp.values())
+    return Screen(m.id, f"t of the sensitivity regression ({'Wald χ²' if len(m.parameters) > 1 else 'HAC'})",
+                  float(t_obs), float(max(p_pl, p_hac)), f"{m.where}, {int(y.size)} samples",
+                  amplitude=amp, amplitude_ci=amp_ci, sign_ok=sign_ok, n=int(y.size), p_placebo=p_pl,
+                  p_hac=p_hac, regressors=[np.where(mk, cb, 0.0) for (_, _, mk), cb in zip(masks, comb)],
+                  cycle_keys=keys,
+                  evidence={"kind": "regression", "beta": fit.beta.tolist(), "se": fit.se.tolist(),
+                            "t_placebo_q": np.quantile(t_pl, [0.025, 0.5, 0.975]).tolist(), "t": float(t_obs)})
+
+
+# -- structural: direct signatures -------------------------------------------------------------------
+
+def alternative(m: Mechanism, model: CampaignModel, overrides: dict[str, Any]) -> dict[str, Any]:
+    name = m.parameters[0]
+    cur = model.value(name, overrides)
+    if m.id == "gear_strategy":
+        return {name: "realistic" if cur == "initial" else "initial"}
+    return {name: not bool(cur)}
+
+
+def _motoring_declutched_meas(tr: CycleTrace, vehicle: Any) -> np.ndarray | None:
+    """Logged DDPM motoring while the engine is not clutched to the wheels."""
+    if "pm_torque_nm" in tr.meas:
+        motoring = np.nan_to_num(tr.meas["pm_torque_nm"]) > 10.0
+    elif "pm_displacement_fraction" in tr.meas:
+        motoring = np.nan_to_num(tr.meas["pm_displacement_fraction"]) > 0.05
+    else:
+        return None
+    if "clutch_engaged" in tr.meas:
+        declutched = np.nan_to_num(tr.meas["clutch_engaged"]) < 0.5
+    elif "gear" in tr.meas and "engine_speed_rad_per_s" in tr.meas:
+        dl = vehicle.driveline
+        g = np.round(np.nan_to_num(tr.meas["gear"])).astype(int)
+        ratios = np.asarray(dl.gear_ratios, float)
+        ratio = np.where(g >= 1, ratios[np.clip(g - 1, 0, ratios.size - 1)], 0.0)
+        w_drive = tr.speed() / dl.wheel_radius_m * dl.final_drive_ratio * ratio
+        w_e = np.nan_to_num(tr.meas["engine_speed_rad_per_s"])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            slip = np.abs(w_e / np.where(w_drive > 1.0, w_drive, np.nan) - 1.0)
+        declutched = (g < 1) | ~(slip < 0.2)
+    else:
+        return None
+    return motoring & declutched & (tr.speed() > STANDSTILL_M_PER_S)
+
+
+def _motoring_declutched_sim(tr: CycleTrace) -> np.ndarray:
+    mode = np.nan_to_num(tr.sim.get("mode", np.zeros(tr.time_s.size)))
+    clutch = np.nan_to_num(tr.sim.get("clutch_engaged", np.ones(tr.time_s.size)))
+    return (mode == 2) & (clutch < 0.5) & (tr.speed() > STANDSTILL_M_PER_S)
+
+
+def screen_structural(m: Mechanism, model: CampaignModel, overrides: dict[str, Any], cycles: Sequence[Any]
+                      ) -> Screen:
+    """Agreement of the direct signature with the logs: alternative setting vs current setting."""
+    alt = alternative(m, model, overrides)
+    ys, gs, keys = [], [], []
+    differs = False
+    for g, c in enumerate(cycles):
+        base, other = model.trace(c, overrides), model.trace(c, {**overrides, **alt})
+        if m.id == "gear_strategy":
+            if "gear" not in base.meas:
+                continue
+            gm = np.round(np.nan_to_num(base.meas["gear"]))
+            moving = base.speed() > STANDSTILL_M_PER_S
+            d = ((np.round(other.sim["gear"]) == gm).astype(float) - (np.round(base.sim["gear"]) == gm))[moving]
+            differs |= bool(np.any(np.round(other.sim["gear"]) != np.round(base.sim["gear"])))
+        else:
+            meas = _motoring_declutched_meas(base, model.vehicle_for(c, overrides))
+            if meas is None:
+                continue
+            mb, mo = _motoring_declutched_sim(base), _motoring_declutched_sim(other)
+            differs |= bool(np.any(mb != mo))
+            moving = base.speed() > STANDSTILL_M_PER_S
+            d = ((mo == meas).astype(float) - (mb == meas))[moving]
+        ys.append(d)
+        gs.append(np.full(d.size, g))
+        keys.append(c.key)
+    if not ys:
+        return _untestable(m, "the logs lack the signals of its direct signature")
+    if not differs:
+        return _untestable(m, f"{alt} does not change the model on these cycles")
+    y = np.concatenate(ys)
+    fit = stats.hac_ols(y, np.ones((y.size, 1)), groups=np.concatenate(gs))
+    stat = float(fit.beta[0])
+    name = m.parameters[0]
+    return Screen(m.id, "gain in agreement with the logs [share of moving time]", stat, float(fit.p[0]),
+                  m.where, sign_ok=stat > 0, n=int(y.size), p_hac=float(fit.p[0]),
+                  note="structural: judged by its direct signature and the held-out gain (no placebo)",
+                  amplitude={name: alt[name]}, cycle_keys=keys, alternative=alt,
+                  evidence={"kind": "agreement", "mean": stat, "se": float(fit.se[0])})
