@@ -26,7 +26,7 @@ import numpy as np
 
 V_D_M3 = 3.0e-3
 LHV_J_PER_KG = 43.0e6
-WILLANS_SLOPE = 0.455
+WILLANS_SLOPE = 0.46
 HIGH_LOAD_DROP = 0.07
 FULL_LOAD_RPM = np.array([600, 800, 1000, 1200, 1400, 1600, 2000, 2600, 2900, 3200, 3500], float)
 FULL_LOAD_NM = np.array([150, 200, 270, 340, 400, 430, 430, 430, 415, 388, 330], float)
@@ -34,7 +34,7 @@ RPM = 2.0 * math.pi / 60.0
 
 
 def friction_mep_pa(speed_rpm: np.ndarray) -> np.ndarray:
-    return 1.2e5 + 0.15e5 * (np.asarray(speed_rpm) / 1000.0) ** 2
+    return 1.0e5 + 0.12e5 * (np.asarray(speed_rpm) / 1000.0) ** 2
 
 
 def fuel_rate_kg_per_s(speed_rpm: np.ndarray, torque_nm: np.ndarray) -> np.ndarray:

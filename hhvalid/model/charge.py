@@ -1,0 +1,93 @@
+"""Charge-sustaining predictive runs: start and end at the same stored energy (design.md §4).
+
+The initial pressure is iterated by the secant method (a few runs) on
+f(p0) = E_end(p0) − E_start(p0), with E the stored energy of :func:`accumulator.stored_energy_j`.
+Where that fails (no root inside [p_min, p_max], or no convergence), the run whose |f| is smallest is
+kept and its fuel corrected by the equivalent fuel of the stored-energy change,
+Δm = −ΔE / (η_path · e · H_l), with e the engine's Willans (marginal) slope and η_path the DDPM and
+driveline efficiency at which stored energy replaces engine work; the method is reported.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from hhvalid.model import accumulator
+from hhvalid.model.simulate import SimResult, simulate
+from hhvalid.vehicle import Vehicle
+
+MAX_RUNS = 8
+# stored energy replaces engine work through the DDPM (~0.93) and the PTO (~0.97): assumed path efficiency
+PATH_EFFICIENCY = 0.9
+
+
+def _imbalance(res: SimResult) -> float:
+    s = res.summary
+    return float(s["stored_energy_end_j"] - s["stored_energy_start_j"])
+
+
+def simulate_charge_sustaining(vehicle: Vehicle, time_s, speed_m_per_s, grade_rad=None,  # noqa: ANN001
+                               tolerance_j: float | None = None, *, with_series: bool = True) -> SimResult:
+    """:func:`simulate` with the initial pressure chosen so the stored energy ends where it started.
+
+    ``summary["charge_sustaining"]``: method ("secant", "equivalent_fuel" or "not_hybrid"), runs,
+    converged, initial_pressure_pa, delta_stored_energy_j, fuel_correction_kg.
+    """
+    if not vehicle.ddpm.enabled:
+        res = simulate(vehicle, time_s, speed_m_per_s, grade_rad, with_series=with_series)
+        res.summary["charge_sustaining"] = {"method": "not_hybrid", "runs": 1, "converged": True,
+                                            "initial_pressure_pa": None, "delta_stored_energy_j": 0.0,
+                                            "fuel_correction_kg": 0.0}
+        return res
+    p_min, p_max = accumulator.pressure_limits_pa(vehicle)
+    lo, hi = p_min, p_max
+
+    def run(p0: float) -> tuple[SimResult, float]:
+        r = simulate(vehicle, time_s, speed_m_per_s, grade_rad, initial_pressure_pa=p0, with_series=False)
+        return r, _imbalance(r)
+
+    x0, x1 = lo + 0.35 * (hi - lo), lo + 0.65 * (hi - lo)
+    (r0, f0), (r1, f1) = run(x0), run(x1)
+    tried = [(abs(f0), x0, r0, f0), (abs(f1), x1, r1, f1)]
+    runs = 2
+    tol = tolerance_j
+    converged = False
+    while runs < MAX_RUNS:
+        scale = max(r1.summary["acc_delivered_j"], 1e5)
+        tol = tolerance_j if tolerance_j is not None else 2e-3 * scale
+        if abs(f1) <= tol:
+            converged = True
+            break
+        if f1 == f0:
+            break
+        x2 = float(np.clip(x1 - f1 * (x1 - x0) / (f1 - f0), lo, hi))
+        if x2 == x1:
+            break
+        x0, f0 = x1, f1
+        r1, f1 = run(x2)
+        x1 = x2
+        runs += 1
+        tried.append((abs(f1), x1, r1, f1))
+    if not converged and abs(f1) <= (tol if tol is not None else 0.0):
+        converged = True
+    if converged:
+        p0, delta, corr, method = x1, f1, 0.0, "secant"
+    else:
+        _, p0, _, delta = min(tried, key=lambda item: item[0])
+        e = vehicle.engine
+        corr = -delta / (PATH_EFFICIENCY * e.willans_slope * e.lhv_j_per_kg)
+        method = "equivalent_fuel"
+    final = simulate(vehicle, time_s, speed_m_per_s, grade_rad, initial_pressure_pa=p0, with_series=with_series)
+    runs += 1
+    s: dict[str, Any] = final.summary
+    if corr:
+        s["fuel_kg_uncorrected"] = s["fuel_kg"]
+        s["fuel_kg"] = s["fuel_kg"] + corr
+        s["fuel_l"] = s["fuel_kg"] / vehicle.engine.fuel_density_kg_per_m3 * 1e3
+        s["km_per_l"] = (s["distance_m"] / 1e3) / s["fuel_l"]
+    s["charge_sustaining"] = {"method": method, "runs": runs, "converged": converged,
+                              "initial_pressure_pa": float(p0), "delta_stored_energy_j": float(delta),
+                              "fuel_correction_kg": float(corr)}
+    return final

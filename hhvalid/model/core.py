@@ -1,0 +1,283 @@
+"""The stateful core of the backward model: gear hysteresis + controller + accumulator, one numba loop.
+
+Everything that does not carry state between steps is prepared vectorised by
+:mod:`hhvalid.model.simulate`; this loop receives plain arrays (never objects, so numba compiles it
+once per process and caches it on disk) and, for each interval of the trace, runs the fixed order
+
+    limits  → gear (hysteresis, shift timer), clutch, engine speed, DDPM capacity, pressure limits
+    demand  → torque at the gearbox input / DDPM reference shaft (catch-up after a torque interruption)
+    split   → greedy controller with hysteresis bands and minimum time in mode (physics.md §6)
+    solve   → DDPM displacement, engine torque (full load: trace miss; below motoring: friction brakes), fuel
+    integrate → accumulator gas (T, V), timers, energy counters
+
+Sign conventions: pm torque/displacement > 0 motoring (accumulator → shaft); mode 0 idle, 1 regen, 2 motor.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from hhvalid.model import gas
+from hhvalid.model.accumulator import step_gas
+from hhvalid.model.ddpm import leakage_flow_m3_per_s, loss_power_w
+from hhvalid.model.engine import interp1, interp2_fuel
+from hhvalid.model.gearbox import input_torque_nm, rev_match_energy_j, select_gear
+
+PARAM_NAMES = (
+    "wheel_radius", "eta_gearbox", "eta_final", "mass_base", "engine_inertia", "upshift", "downshift",
+    "braking_downshift", "engine_max_speed", "launch_speed", "strategy", "shift_time", "idle_speed",
+    "willans", "lhv", "downshift_fuel_kg", "rev_match", "idle_extra_w", "stop_start", "restart_fuel_kg",
+    "hybrid", "kind", "displacement", "pto_ratio", "pto_output", "pto_limit", "pto_eff", "pm_max_speed",
+    "loss_scale", "leakage_scale", "p_lp", "shift_assist", "gas_mass", "v_empty", "t_wall", "tau",
+    "tau_exp", "rho_pre", "p_min", "p_max", "torque_band", "pressure_band", "min_mode_time",
+    "regen_min_speed", "clutched_motoring", "aux_power_w", "logger_power_w", "alt_eff", "belt_eff",
+    "final_ratio",
+)
+IX = {n: i for i, n in enumerate(PARAM_NAMES)}
+OUT_NAMES = ("gear", "engine_speed", "engine_torque", "engine_on", "clutch", "fuel_rate", "pm_torque",
+             "pm_speed", "pm_x", "mode", "friction_brake_force", "trace_miss_n", "downshift", "q_pm",
+             "dp", "shifting")
+STANDSTILL_M_PER_S = 0.05
+
+
+@njit(cache=True)
+def _pm_affine(kind, w, dp, disp, coeffs, loss_scale):  # noqa: ANN001, ANN202
+    """Loss power as P0 + x·P1 at (ω, Δp) (both loss models are affine in x)."""
+    p0 = loss_power_w(kind, 0.0, w, dp, disp, coeffs, loss_scale)
+    p1 = loss_power_w(kind, 1.0, w, dp, disp, coeffs, loss_scale) - p0
+    return p0, p1
+
+
+@njit(cache=True)
+def _pm_solve(req_shaft_nm, w, dp, disp, p0, p1, x_cap):  # noqa: ANN001, ANN202
+    """Displacement fraction x ≥ 0 and the shaft torque it gives for a requested shaft torque
+    (> 0 motoring, < 0 pumping), capped at x_cap."""
+    k = disp * dp / (2.0 * math.pi)
+    if req_shaft_nm > 0.0:
+        slope = k - p1 / w
+        if slope <= 0.0:
+            return 0.0, 0.0
+        x = (req_shaft_nm + p0 / w) / slope
+        x = min(max(x, 0.0), x_cap)
+        return x, x * slope - p0 / w
+    slope = k + p1 / w
+    x = (-req_shaft_nm - p0 / w) / slope
+    x = min(max(x, 0.0), x_cap)
+    return x, -(x * slope + p0 / w)
+
+
+@njit(cache=True)
+def _launch_slip_speed(t_e, w_e, sg, full_load):  # noqa: ANN001, ANN202
+    """Lowest engine speed ≥ w_e whose full-load torque covers t_e (launch clutch slip)."""
+    for i in range(sg.shape[0]):
+        if sg[i] > w_e and full_load[i] >= t_e:
+            return sg[i]
+    return w_e
+
+
+@njit(cache=True)
+def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motoring, coeffs, prm,
+             p0_pa, t0_k):  # noqa: ANN001, ANN201
+    """Run the loop over n intervals. Returns (out[16, n], state[3, n+1] = p, T, V_gas, totals[8])."""
+    n = dt.shape[0]
+    ng = ratios.shape[0]
+    out = np.zeros((16, n))
+    state = np.zeros((3, n + 1))
+    r = prm[0]
+    eta_g, eta_fd = prm[1], prm[2]
+    m_base, j_e = prm[3], prm[4]
+    hybrid = prm[20] > 0.5
+    kind = int(prm[21])
+    disp, pto_ratio, pto_out = prm[22], prm[23], prm[24] > 0.5
+    pto_limit, pto_eff, pm_wmax = prm[25], prm[26], prm[27]
+    mass, v_empty = prm[32], prm[33]
+    p_min, p_max, band_t, band_p = prm[38], prm[39], prm[40], prm[41]
+    leak_idle = coeffs[9] > 0.5
+    idle_w = prm[12]
+    el_factor = 1.0 / (prm[47] * prm[48])
+    t_gas = t0_k
+    v_gas = min(mass * gas.specific_volume_scalar(p0_pa, t0_k), v_empty)
+    p = gas.pressure_pa_scalar(v_gas / mass, t_gas)
+    gear, mode, engine_on = 1, 0, True
+    mode_timer, shift_timer = 1e9, 0.0
+    deficit_j, shift_fuel_rate = 0.0, 0.0
+    tot = np.zeros(8)  # fuel, delivered, absorbed, n_down, restarts, shift_fuel, rev_match_fuel, deficit_lost
+    omega_in = np.empty(ng)
+    for k in range(n):
+        state[0, k], state[1, k], state[2, k] = p, t_gas, v_gas
+        vk, h = v[k], dt[k]
+        moving = vk > STANDSTILL_M_PER_S
+        for g in range(ng):
+            omega_in[g] = vk / r * ratios[g]
+        braking = f_wheel_static[k] < 0.0
+        # ---- limits: gear, shift timer, clutch, engine speed
+        new_gear = select_gear(gear, vk, braking, omega_in, prm[5], prm[6], prm[7], prm[8], prm[9], int(prm[10]))
+        if new_gear != gear and vk >= prm[9]:
+            st = prm[11] * (0.5 if (hybrid and prm[31] > 0.5 and not pto_out) else 1.0)
+            shift_timer = st
+            shift_fuel_rate = 0.0
+            if new_gear < gear:
+                tot[3] += 1.0
+                out[12, k] = 1.0
+                extra = 0.0
+                if engine_on:
+                    extra = prm[15]
+                    tot[5] += prm[15]
+                    if prm[16] > 0.5:
+                        rm = rev_match_energy_j(j_e, omega_in[gear - 1], omega_in[new_gear - 1]) / (prm[13] * prm[14])
+                        extra += rm
+                        tot[6] += rm
+                shift_fuel_rate = extra / max(st, h)
+        gear = new_gear
+        shifting = shift_timer > 1e-9
+        launch = vk < prm[9]
+        clutch = moving and not launch and not shifting
+        i_tot = ratios[gear - 1]
+        w_in = omega_in[gear - 1]
+        w_e = max(w_in, idle_w) if (clutch or launch or shifting) else idle_w
+        if shifting:
+            w_e = max(w_in, idle_w)
+        # ---- demand: wheel force with the engine inertia when it is coupled, catch-up after interruption
+        f_w = f_wheel_static[k] + (j_e * i_tot * i_tot / (r * r) * accel[k] if clutch else 0.0)
+        t_wheel = f_w * r
+        if pto_out:
+            ref_ratio, ref_eta = prm[49], eta_fd
+        else:
+            ref_ratio, ref_eta = i_tot, eta_g * eta_fd
+        t_ref = input_torque_nm(t_wheel, ref_ratio, ref_eta) if moving else 0.0
+        w_ref = vk / r * ref_ratio
+        # ---- split: controller
+        w_pm = w_ref * pto_ratio
+        dp = max(p - prm[30], 0.0)
+        pm_avail = hybrid and moving and w_pm > 1.0 and w_pm <= pm_wmax and (pto_out or not shifting)
+        req_pm = t_ref / pto_ratio
+        want = 0
+        if pm_avail:
+            if req_pm < -band_t and vk > prm[43] and p < p_max and (mode == 1 or p < p_max - band_p):
+                want = 1
+            motor_ok = clutch or prm[44] < 0.5
+            if req_pm > band_t and motor_ok and p > p_min and (mode == 2 or p > p_min + band_p):
+                want = 2
+        if want != mode:
+            if want == 0 or mode_timer >= prm[42]:
+                mode = want
+                mode_timer = 0.0
+            elif mode != 0:
+                mode = 0
+                mode_timer = 0.0
+        # ---- solve: DDPM
+        x, t_pm, q_pm = 0.0, 0.0, 0.0
+        if hybrid and w_pm > 1.0:
+            if mode == 0:
+                p0l, p1l = _pm_affine(kind, w_pm, 0.0, disp, coeffs, prm[28])
+                t_pm = -p0l / w_pm
+            else:
+                p0l, p1l = _pm_affine(kind, w_pm, dp, disp, coeffs, prm[28])
+                x_cap = 1.0
+                q_full = disp * w_pm / (2.0 * math.pi)
+                if mode == 1:  # do not pass p_max within the step
+                    v_at = mass * gas.specific_volume_scalar(p_max, t_gas)
+                    x_cap = min(x_cap, max(v_gas - v_at, 0.0) / (q_full * h))
+                else:
+                    v_at = min(mass * gas.specific_volume_scalar(p_min, t_gas), v_empty)
+                    x_cap = min(x_cap, max(v_at - v_gas, 0.0) / (q_full * h))
+                lim = pto_limit / pto_ratio
+                req = max(min(req_pm, lim), -lim)
+                x, t_pm = _pm_solve(req, w_pm, dp, disp, p0l, p1l, x_cap)
+                q_pm = x * q_full
+                if mode == 2:
+                    tot[1] += dp * q_pm * h
+                else:
+                    tot[2] += dp * q_pm * h
+        t_pm_ref = t_pm * pto_ratio * (pto_eff if t_pm > 0.0 else 1.0 / pto_eff)
+        t_rem_ref = t_ref - t_pm_ref if moving else 0.0
+        # ---- solve: engine
+        if pto_out:
+            t_e_in = input_torque_nm(t_rem_ref, ratios[gear - 1] / prm[49], eta_g) if moving else 0.0
+        else:
+            t_e_in = t_rem_ref
+        if shifting or not moving:
+            if t_e_in > 0.0 and moving:
+                # traction not delivered during the interruption, at wheel level; caught up afterwards
+                deficit_j += t_e_in * w_in * h * eta_g * eta_fd
+            t_e_in = 0.0
+        if launch and t_e_in < 0.0:
+            t_e_in = 0.0  # clutch open when braking to a stop
+        if stop_start_off(prm, engine_on, moving, p):
+            engine_on = False
+        fuel = 0.0
+        if not engine_on and t_e_in > band_t:
+            engine_on = True  # the DDPM can no longer meet the demand: restart
+            tot[4] += 1.0
+            fuel += prm[19] / h
+        t_e = 0.0
+        fb = 0.0
+        miss = 0.0
+        if engine_on:
+            load_w = prm[45] + prm[46] * el_factor + (prm[17] if not moving else 0.0)
+            t_e = t_e_in + load_w / w_e
+            if launch and moving and t_e > interp1(w_e, sg, full_load):
+                w_e = _launch_slip_speed(t_e, w_e, sg, full_load)  # the clutch slips at a higher speed
+            t_mot = interp1(w_e, sg, motoring)
+            t_max = interp1(w_e, sg, full_load)
+            if t_e < t_mot:
+                if t_e_in < 0.0:
+                    fb = (t_mot - t_e) * max(i_tot, 1e-9) / (eta_g * eta_fd) / r if clutch else 0.0
+                t_e = t_mot
+            if t_e > t_max:
+                miss = (t_e - t_max) * i_tot * eta_g * eta_fd / r
+                t_e = t_max
+            if w_in > prm[8] and clutch:
+                miss = max(miss, f_w)  # beyond the governor in top gear: the truck cannot go this fast
+            if clutch and deficit_j > 0.0 and not shifting and t_e < t_max:
+                # catch up the traction missed during a shift with the engine's spare torque
+                eta = eta_g * eta_fd
+                extra = min(t_max - t_e, deficit_j / (w_e * h * eta))
+                t_e += extra
+                deficit_j -= extra * w_e * h * eta
+            fuel += interp2_fuel(w_e, t_e, sg, tg, fg)
+        if (not clutch or not engine_on) and t_rem_ref < 0.0 and moving:
+            fb = -t_rem_ref * ref_ratio / ref_eta / r
+        if shifting:
+            fuel += shift_fuel_rate * min(h, shift_timer) / h
+        tot[0] += fuel * h
+        # ---- integrate
+        q_leak = 0.0
+        if hybrid and (leak_idle or mode != 0):
+            q_leak = leakage_flow_m3_per_s(dp, coeffs, prm[29])
+        q_in = (q_pm if mode == 1 else -q_pm) - q_leak
+        t_gas, v_gas = step_gas(t_gas, v_gas, q_in, h, mass, v_empty, prm[34], prm[35], prm[36], prm[37])
+        p = gas.pressure_pa_scalar(v_gas / mass, t_gas)
+        shift_timer = max(shift_timer - h, 0.0)
+        if not moving and deficit_j > 0.0:
+            tot[7] += deficit_j
+            deficit_j = 0.0
+        mode_timer += h
+        out[0, k] = gear
+        out[1, k] = w_e if engine_on else 0.0
+        out[2, k] = t_e
+        out[3, k] = 1.0 if engine_on else 0.0
+        out[4, k] = 1.0 if clutch else 0.0
+        out[5, k] = fuel
+        out[6, k] = t_pm
+        out[7, k] = w_pm if hybrid else 0.0
+        out[8, k] = x if mode == 2 else -x
+        out[9, k] = mode
+        out[10, k] = fb
+        out[11, k] = miss
+        out[13, k] = q_pm
+        out[14, k] = dp
+        out[15, k] = 1.0 if shifting else 0.0
+    state[0, n], state[1, n], state[2, n] = p, t_gas, v_gas
+    return out, state, tot
+
+
+@njit(cache=True)
+def stop_start_off(prm, engine_on, moving, p):  # noqa: ANN001, ANN201
+    """Stop-start: the engine goes off at standstill when the accumulator holds enough for a launch."""
+    if prm[18] < 0.5 or not engine_on or moving:
+        return False
+    return p > prm[38] + prm[41]

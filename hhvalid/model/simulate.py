@@ -1,0 +1,185 @@
+"""Backward-facing quasi-static simulation of the truck over a speed trace (the orchestrator).
+
+This module holds no physics: it prepares the vectorised, state-free quantities (interval speeds and
+accelerations, road load, equivalent mass) with the component modules, packs the vehicle into arrays
+for the compiled core (:mod:`hhvalid.model.core`), runs it, and assembles :class:`SimResult`.
+
+Intervals: sample i holds from ``time_s[i]`` to ``time_s[i+1]`` at the mean speed of its ends, with
+the acceleration Δv/Δt, so kinetic-energy changes are exact. Series columns are interval values
+stamped at the start of their interval (the last row repeats the last interval); integrate them with
+the left-rectangle rule to reproduce the summary totals. State columns (``hp_pressure_pa``,
+``gas_temp_k``) are the state at each sample.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from hhvalid.errors import HhvalidError
+from hhvalid.model import accumulator, ddpm, gearbox, roadload
+from hhvalid.model.core import IX, PARAM_NAMES, run_core
+from hhvalid.model.engine import EngineMap
+from hhvalid.vehicle import Vehicle
+
+
+@dataclass(frozen=True)
+class SimResult:
+    """summary: totals (SI, see docs/architecture.md "Model API"); series: DataFrame indexed by time_s."""
+
+    summary: dict[str, Any]
+    series: pd.DataFrame | None
+
+
+def pack_parameters(vehicle: Vehicle) -> np.ndarray:
+    """The vehicle as the core's parameter vector (names in ``core.PARAM_NAMES``)."""
+    d, e, pm, acc, c, aux = (vehicle.driveline, vehicle.engine, vehicle.ddpm, vehicle.accumulator,
+                             vehicle.controller, vehicle.auxiliary)
+    mass, v_pre = accumulator.precharge_state(vehicle)
+    p_min, p_max = accumulator.pressure_limits_pa(vehicle)
+    values = {
+        "wheel_radius": d.wheel_radius_m, "eta_gearbox": d.gearbox_efficiency,
+        "eta_final": d.final_drive_efficiency, "mass_base": float(roadload.equivalent_mass_kg(vehicle, 0.0)),
+        "engine_inertia": e.inertia_kg_m2, "upshift": d.upshift_engine_speed_rad_per_s,
+        "downshift": d.downshift_engine_speed_rad_per_s,
+        "braking_downshift": d.braking_downshift_engine_speed_rad_per_s, "engine_max_speed": e.max_speed_rad_per_s,
+        "launch_speed": d.launch_speed_m_per_s, "strategy": gearbox.STRATEGY_CODES[d.gear_strategy],
+        "shift_time": d.shift_time_s, "idle_speed": e.idle_speed_rad_per_s, "willans": e.willans_slope,
+        "lhv": e.lhv_j_per_kg, "downshift_fuel_kg": e.downshift_fuel_g * 1e-3, "rev_match": float(e.rev_match_fuel),
+        "idle_extra_w": e.idle_extra_power_w, "stop_start": float(e.stop_start),
+        "restart_fuel_kg": e.restart_fuel_g * 1e-3, "hybrid": float(pm.enabled), "kind": ddpm.KIND_CODES[pm.kind],
+        "displacement": pm.displacement_m3_per_rev, "pto_ratio": pm.pto_ratio,
+        "pto_output": float(pm.pto_position == "gearbox_output"), "pto_limit": pm.pto_torque_limit_nm,
+        "pto_eff": pm.pto_efficiency, "pm_max_speed": pm.max_speed_rad_per_s, "loss_scale": pm.loss_scale,
+        "leakage_scale": pm.leakage_scale, "p_lp": pm.lp_pressure_pa, "shift_assist": float(pm.shift_assist),
+        "gas_mass": mass, "v_empty": accumulator.effective_volume_m3(vehicle), "t_wall": acc.wall_temp_k,
+        "tau": acc.tau_s, "tau_exp": acc.tau_pressure_exponent, "rho_pre": 1.0 / v_pre, "p_min": p_min,
+        "p_max": p_max, "torque_band": c.torque_band_nm, "pressure_band": c.pressure_band_pa,
+        "min_mode_time": c.min_mode_time_s, "regen_min_speed": c.regen_min_speed_m_per_s,
+        "clutched_motoring": float(c.clutched_motoring), "aux_power_w": aux.power_w,
+        "logger_power_w": aux.logger_power_w, "alt_eff": aux.alternator_efficiency,
+        "belt_eff": aux.belt_efficiency, "final_ratio": d.final_drive_ratio,
+    }
+    prm = np.array([float(values[n]) for n in PARAM_NAMES])
+    assert prm.shape[0] == len(IX)
+    return prm
+
+
+def _check_trace(time_s: np.ndarray, speed: np.ndarray, grade: np.ndarray) -> None:
+    if time_s.ndim != 1 or time_s.size < 2:
+        raise HhvalidError("need at least two samples", field="time_s")
+    if speed.shape != time_s.shape or grade.shape != time_s.shape:
+        raise HhvalidError(f"time_s has {time_s.size} samples but speed/grade have {speed.size}/{grade.size}",
+                           field="speed_m_per_s", hint="pass arrays of equal length")
+    for name, a in (("time_s", time_s), ("speed_m_per_s", speed), ("grade_rad", grade)):
+        if not np.all(np.isfinite(a)):
+            raise HhvalidError(f"non-finite value at sample {int(np.flatnonzero(~np.isfinite(a))[0])}", field=name)
+    bad = np.flatnonzero(np.diff(time_s) <= 0)
+    if bad.size:
+        raise HhvalidError(f"time is not strictly increasing at sample {int(bad[0]) + 1}", field="time_s")
+    if (speed < 0).any():
+        raise HhvalidError(f"negative speed at sample {int(np.flatnonzero(speed < 0)[0])}", field="speed_m_per_s",
+                           hint="the model drives forward only; clip reverse creep to 0 before simulating")
+
+
+def _trace_miss(t_start: np.ndarray, dt: np.ndarray, miss: np.ndarray) -> dict[str, Any]:
+    on = miss > 0
+    episodes = []
+    if on.any():
+        edges = np.diff(np.r_[0, on.astype(np.int8), 0])
+        for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)):
+            episodes.append({"t_start_s": float(t_start[a]), "t_end_s": float(t_start[b - 1] + dt[b - 1]),
+                             "max_shortfall_n": float(miss[a:b].max())})
+    return {"n_samples": int(on.sum()), "duration_s": float(dt[on].sum()),
+            "max_shortfall_n": float(miss.max()) if miss.size else 0.0,
+            "times_s": [ep["t_start_s"] for ep in episodes], "episodes": episodes}
+
+
+def simulate(vehicle: Vehicle, time_s, speed_m_per_s, grade_rad=None,  # noqa: ANN001
+             initial_pressure_pa: float | None = None, *, with_series: bool = True) -> SimResult:
+    """Run the model over a speed trace [s, m/s] (grade [rad], default 0).
+
+    ``initial_pressure_pa`` defaults to p_min (the accumulator's usable-empty point); the gas starts
+    at the wall temperature. ``with_series=False`` skips the time-series frame (for fitting loops).
+    """
+    t = np.ascontiguousarray(time_s, dtype=float)
+    v = np.ascontiguousarray(speed_m_per_s, dtype=float)
+    grade = np.zeros_like(t) if grade_rad is None else np.broadcast_to(np.asarray(grade_rad, float), t.shape).copy()
+    _check_trace(t, v, grade)
+    p_min, p_max = accumulator.pressure_limits_pa(vehicle)
+    p0 = p_min if initial_pressure_pa is None else float(initial_pressure_pa)
+    if not np.isfinite(p0) or p0 <= 0:
+        raise HhvalidError(f"initial pressure {p0!r} Pa is not a positive number", field="initial_pressure_pa")
+    emap = EngineMap.for_vehicle(vehicle)
+    dt = np.diff(t)
+    v_mid = 0.5 * (v[:-1] + v[1:])
+    accel = np.diff(v) / dt
+    f0, f1, f2 = roadload.coefficients(vehicle)
+    mass_base = float(roadload.equivalent_mass_kg(vehicle, 0.0))
+    g_mid = 0.5 * (grade[:-1] + grade[1:])
+    f_static = (roadload.road_load_force_n(v_mid, f0, f1, f2, g_mid, vehicle.mass.test_mass_kg)
+                + mass_base * accel)
+    prm = pack_parameters(vehicle)
+    t_wall = vehicle.accumulator.wall_temp_k
+    out, state, tot = run_core(dt, v_mid, f_static, accel, gearbox.total_ratios(vehicle),
+                               emap.speed_grid_rad_per_s, emap.torque_grid_nm, emap.fuel_grid_kg_per_s,
+                               emap.full_load_torque_nm, emap.motoring_torque_nm,
+                               ddpm.coefficients_for(vehicle), prm, p0, t_wall)
+    summary = _summary(vehicle, t, dt, v_mid, out, state, tot, p0)
+    series = _series(t, v, out, state) if with_series else None
+    return SimResult(summary, series)
+
+
+def _summary(vehicle: Vehicle, t, dt, v_mid, out, state, tot, p0: float) -> dict[str, Any]:  # noqa: ANN001
+    distance = float(np.sum(v_mid * dt))
+    fuel_kg = float(np.sum(out[5] * dt))
+    fuel_l = fuel_kg / vehicle.engine.fuel_density_kg_per_m3 * 1e3
+    t_wall = vehicle.accumulator.wall_temp_k
+    hybrid = vehicle.ddpm.enabled
+    e_start = float(accumulator.stored_energy_j(vehicle, state[0, 0], t_wall)) if hybrid else 0.0
+    e_end = float(accumulator.stored_energy_j(vehicle, state[0, -1], state[1, -1])) if hybrid else 0.0
+    wheel_pos = float(np.sum(np.maximum(out[6] * 0, 0)))  # placeholder removed below
+    del wheel_pos
+    return {
+        "distance_m": distance, "duration_s": float(t[-1] - t[0]), "fuel_kg": fuel_kg, "fuel_l": fuel_l,
+        "km_per_l": (distance / 1e3) / fuel_l if fuel_l > 0 else float("inf"),
+        "acc_delivered_j": float(tot[1]), "acc_absorbed_j": float(tot[2]),
+        "stored_energy_start_j": e_start, "stored_energy_end_j": e_end,
+        "n_downshifts": int(tot[3]), "n_restarts": int(tot[4]),
+        "downshift_fuel_kg": float(tot[5]), "rev_match_fuel_kg": float(tot[6]),
+        "initial_pressure_pa": float(state[0, 0]) if hybrid else p0,
+        "final_pressure_pa": float(state[0, -1]), "final_gas_temp_k": float(state[1, -1]),
+        "trace_miss": _trace_miss(t[:-1], dt, out[11]),
+        "friction_brake_energy_j": float(np.sum(out[10] * v_mid * dt)),
+        "engine_on_time_s": float(np.sum(out[3] * dt)),
+    }
+
+
+def _series(t: np.ndarray, v: np.ndarray, out: np.ndarray, state: np.ndarray) -> pd.DataFrame:
+    def pad(a: np.ndarray) -> np.ndarray:
+        return np.r_[a, a[-1:]]
+
+    frame = pd.DataFrame({
+        "vehicle_speed_m_per_s": v,
+        "gear": pad(out[0]).astype(np.int64),
+        "engine_speed_rad_per_s": pad(out[1]),
+        "engine_torque_nm": pad(out[2]),
+        "engine_on": pad(out[3]).astype(bool),
+        "clutch_engaged": pad(out[4]).astype(bool),
+        "fuel_rate_kg_per_s": pad(out[5]),
+        "hp_pressure_pa": state[0],
+        "gas_temp_k": state[1],
+        "pm_torque_nm": pad(out[6]),
+        "pm_shaft_speed_rad_per_s": pad(out[7]),
+        "pm_displacement_fraction": pad(out[8]),
+        "mode": pad(out[9]).astype(np.int8),
+        "friction_brake_force_n": pad(out[10]),
+        "trace_miss_n": pad(out[11]),
+        "downshift": np.r_[out[12] > 0, False],
+        "pm_flow_m3_per_s": pad(out[13]),
+        "shifting": pad(out[15]).astype(bool),
+    }, index=pd.Index(t, name="time_s"))
+    return frame
