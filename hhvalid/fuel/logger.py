@@ -13,6 +13,9 @@ import pandas as pd
 #: engine speed above which the engine (and so the alternator) is taken to be running [rad/s] (~290 rpm,
 #: below any idle speed and above cranking noise)
 ENGINE_RUNNING_RAD_PER_S = 30.0
+#: CAN fuel rate below which the engine is in overrun fuel cut-off [m³/s] (0.2 l/h; idle is ≈ 1 l/h):
+#: the alternator load is then carried by the vehicle's kinetic energy and costs no fuel
+FUEL_CUT_M3_PER_S = 0.2e-3 / 3600.0
 
 
 def mean_logged_power_w(frame: pd.DataFrame, flags: pd.DataFrame | None = None) -> float | None:
@@ -31,14 +34,20 @@ def mean_logged_power_w(frame: pd.DataFrame, flags: pd.DataFrame | None = None) 
 
 
 def engine_running_s(frame: pd.DataFrame, raster_s: float) -> float:
-    """Time with the engine running [s]; the whole span when engine speed is not logged."""
+    """Time the engine runs *fuelled* [s]: engine speed above cranking and, where the CAN fuel rate is
+    logged, not in overrun fuel cut-off. The whole span when neither is logged."""
     span = float(frame.index[-1] - frame.index[0]) if len(frame) > 1 else 0.0
-    if "engine_speed_rad_per_s" not in frame:
-        return span
-    w = frame["engine_speed_rad_per_s"].to_numpy(float)
-    if not np.isfinite(w).any():
-        return span
-    return float(np.count_nonzero(np.nan_to_num(w) > ENGINE_RUNNING_RAD_PER_S) * raster_s)
+    on = np.ones(len(frame), dtype=bool)
+    known = False
+    if "engine_speed_rad_per_s" in frame and np.isfinite(frame["engine_speed_rad_per_s"].to_numpy(float)).any():
+        w = frame["engine_speed_rad_per_s"].to_numpy(float)
+        on &= ~(np.nan_to_num(w, nan=np.inf) <= ENGINE_RUNNING_RAD_PER_S)
+        known = True
+    if "can_fuel_rate_m3_per_s" in frame and np.isfinite(frame["can_fuel_rate_m3_per_s"].to_numpy(float)).any():
+        q = frame["can_fuel_rate_m3_per_s"].to_numpy(float)
+        on &= ~(np.nan_to_num(q, nan=np.inf) <= FUEL_CUT_M3_PER_S)   # unknown samples count as fuelled
+        known = True
+    return float(np.count_nonzero(on) * raster_s) if known else span
 
 
 def logger_fuel_kg(power_w: float, running_s: float, *, alternator_efficiency: float, belt_efficiency: float,
