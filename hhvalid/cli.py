@@ -316,7 +316,8 @@ def synth(
         raise HhvalidError(f"unknown CAN format {can_format!r}", field="--can-format", hint="use blf, asc or mf4")
     func = stage_function("synth_command")
     with _spinner(f"driving the virtual rolling road into {out_dir}"):
-        result = func(out_dir, seed, list(effect or []), rate_hz, can_format, sessions, cycles, cycle, truth)
+        result = func(out_dir, seed, list(effect or []), rate_hz, can_format,
+                      [x.strip() for x in sessions.split(",") if x.strip()], cycles, cycle, truth)
     _emit(result, as_json, f"synth {out_dir}")
 
 

@@ -118,7 +118,7 @@ def test_calibrate_and_synth_pass_repeated_options(tmp_path: Path, monkeypatch: 
                                   "--effect", "can_time_offset", "--can-format", "asc", "--cycles", "1"])
     assert res.exit_code == 0, res.stderr
     a = got["synth"]
-    assert a[1] == 3 and a[2] == ["downshift_fuelling:fuel_g=0.8", "can_time_offset"] and a[4] == "asc" and a[6] == 1
+    assert a[1] == 3 and a[2] == ["downshift_fuelling:fuel_g=0.8", "can_time_offset"] and a[4] == "asc" and a[5] == ["baseline", "hybrid"] and a[6] == 1
     res = runner.invoke(cli.app, ["synth", str(tmp_path / "d"), "--can-format", "xls"])
     assert res.exit_code == cli.EXIT_ERROR and "--can-format" in res.stderr
 

@@ -152,15 +152,20 @@ def findings(res: CampaignResults) -> Section:
     if acc:
         blocks.append(records_table("findings", "Accepted mechanisms", acc,
                                     first=("mechanism", "parameter.name", "parameter.value", "parameter.ci")))
-        for f in acc:
-            blocks.extend(_evidence_plot(f))
     else:
         blocks.append(Text("No mechanism was accepted."))
+    if j.get("calibration_cycles") or j.get("held_out_cycles"):
+        blocks.append(KeyValues((("fitted on", ", ".join(map(str, j.get("calibration_cycles", [])))),
+                                 ("held out", ", ".join(map(str, j.get("held_out_cycles", [])))))))
+    blocks.extend(_gain_blocks(j.get("gain")))
+    accepted = {str(f.get("mechanism")) for f in acc}
+    blocks.extend(_evidence_blocks(j.get("evidence"), accepted))
     if j.get("rejected"):
-        blocks.append(records_table("rejected", "Rejected candidates", j["rejected"], first=("candidate", "why")))
+        blocks.append(records_table("rejected", "Rejected candidates", j["rejected"],
+                                    first=("mechanism", "candidate", "why")))
     if j.get("unexplained"):
         blocks.append(records_table("unexplained", "Unexplained residual", j["unexplained"],
-                                    first=("metric", "condition", "size")))
+                                    first=("statement", "metric", "condition", "size")))
     if j.get("detectability"):
         det = j["detectability"]
         rows = det if isinstance(det, list) else [{"mechanism": k, **(v if isinstance(v, dict) else {"value": v})}
@@ -169,17 +174,52 @@ def findings(res: CampaignResults) -> Section:
     return Section("findings", title, blocks=tuple(blocks))
 
 
-def _evidence_plot(finding: dict[str, Any]) -> list[Block]:
-    """A superposed-epoch plot when the stage gives the arrays (evidence.epoch: lag_s, mean, band)."""
-    ev = finding.get("evidence", {})
-    ep = ev.get("epoch") if isinstance(ev, dict) else None
-    if not isinstance(ep, dict) or "lag_s" not in ep or "mean" not in ep:
+def _gain_blocks(gain: Any) -> list[Block]:
+    """Held-out error before → after the accepted mechanisms, per metric."""
+    if not isinstance(gain, dict) or not isinstance(gain.get("metrics"), dict):
         return []
-    lo, hi = ep.get("placebo_lo"), ep.get("placebo_hi")
-    return [FigureBlock(f"evidence-{finding.get('mechanism', 'x')}", figures.epoch_band(
-        np.asarray(ep["lag_s"], float), np.asarray(ep["mean"], float),
-        None if lo is None else np.asarray(lo, float), None if hi is None else np.asarray(hi, float),
-        f"{finding.get('mechanism')}: residual around its events", ep.get("unit", "residual")))]
+    rows = []
+    for metric, v in gain["metrics"].items():
+        before, after = v.get("before"), v.get("after")
+        change = (100.0 * (after - before) / before if isinstance(before, int | float) and before
+                  and isinstance(after, int | float) else None)
+        rows.append((metric, before, after, change))
+    return [table("gain", "Held-out error before → after the extended model",
+                  ("metric", "before", "after", "change [%]"), rows,
+                  note="held-out cycles: " + ", ".join(map(str, gain.get("held_out", []))))]
+
+
+_FLOW_UNIT = (("_kg_per_s", 1e3, "g/s"), ("_pa", 1.0 / BAR, "bar"), ("_nm", 1.0, "N·m"))
+
+
+def _evidence_blocks(evidence: Any, accepted: set[str]) -> list[Block]:
+    """Each screened mechanism's signature: epoch plots for event mechanisms, a table for the rest."""
+    if not isinstance(evidence, dict):
+        return []
+    blocks: list[Block] = []
+    rows = []
+    for mech, ev in evidence.items():
+        if not isinstance(ev, dict):
+            continue
+        tag = "accepted" if mech in accepted else "not accepted"
+        mean_key = next((k for k in ev if k.startswith("mean_")), None)
+        if ev.get("kind") == "sea" and mean_key and "lags_s" in ev:
+            suffix = mean_key[len("mean"):]
+            k, unit = next(((k, u) for sfx, k, u in _FLOW_UNIT if suffix.endswith(sfx)), (1.0, suffix.strip("_")))
+            lo, hi = ev.get(f"placebo_lo{suffix}"), ev.get(f"placebo_hi{suffix}")
+            blocks.append(FigureBlock(f"evidence-{mech}", figures.epoch_band(
+                np.asarray(ev["lags_s"], float), np.asarray(ev[mean_key], float) * k,
+                None if lo is None else np.asarray(lo, float) * k, None if hi is None else np.asarray(hi, float) * k,
+                f"{mech} ({tag}): superposed-epoch residual vs placebo ({ev.get('n_placebo', '?')} draws)",
+                f"residual [{unit}]")))
+        else:
+            rows.append((mech, tag, ev.get("kind"), ev.get("t", ev.get("mean")), ev.get("se"),
+                         ev.get("t_placebo_q"), ev.get("beta")))
+    if rows:
+        blocks.append(table("signatures", "Signature statistics of the other candidates",
+                            ("mechanism", "status", "kind", "statistic (t or mean)", "se", "placebo quantiles of t",
+                             "coefficients"), rows))
+    return blocks
 
 
 def measurement_chain(res: CampaignResults) -> Section:

@@ -47,6 +47,7 @@ def test_campaign_report_files_and_content(tmp_path: Path) -> None:
                   "Findings", "Measurement chain", "Calibration", "Operating points", "Energy flow", "Provenance"):
         assert title in html, title
     assert summary["problems"] == []
+    assert 'id="fig-evidence-downshift_fuelling"' in html  # the epoch plot with its placebo band
     assert json.loads((out / "validation.json").read_text())["configurations"]["hybrid"]["test_km_per_l"] == 7.47
 
 
