@@ -88,7 +88,7 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
     state = np.zeros((3, n + 1))
     r = prm[0]
     eta_g, eta_fd = prm[1], prm[2]
-    m_base, j_e = prm[3], prm[4]
+    j_e = prm[4]
     hybrid = prm[20] > 0.5
     kind = int(prm[21])
     disp, pto_ratio, pto_out = prm[22], prm[23], prm[24] > 0.5
