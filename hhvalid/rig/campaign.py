@@ -198,8 +198,10 @@ def synth_campaign(out_dir: str | Path, seed: int = 0, effects: dict[str, dict] 
         counts[conf] = counts.get(conf, 0) + 1
         sid = f"{conf}-{counts[conf]}"
         rng = np.random.default_rng(ss.spawn(1)[0])
-        veh_true = fx.true_vehicle(_session_vehicle(nominal, conf), eff)
-        tr = T.build_truck(veh_true, conf, logger_power_w=logger_true_w)
+        veh_stated = _session_vehicle(nominal, conf)
+        veh_true = fx.true_vehicle(veh_stated, eff)
+        tr = T.build_truck(veh_true, conf, logger_power_w=logger_true_w,
+                           controller_p_min_pa=veh_stated.accumulator.p_min_factor * veh_stated.accumulator.precharge_pa)
         run = session.run_session(tr, drive_cycle, cycles, step_s, rng)
         truths = _session_truths(run, conf, logger_true_w, rng)
         start = _start_time(test_date, k)

@@ -205,19 +205,29 @@ def write_blf(path: Path, epoch_s: float, t: np.ndarray, ids: np.ndarray, data: 
             w.on_message_received(msg)
 
 
+def _asc_date(epoch_s: float) -> str:
+    """CANoe's header date with a 3-digit millisecond field (python-can 4.6 writes ``.3`` for 3 ms, which
+    its own reader takes for 300 ms)."""
+    import can
+
+    dt = datetime.fromtimestamp(epoch_s)
+    return dt.strftime(can.ASCWriter.FORMAT_DATE.format(f"{dt.microsecond // 1000:03d}"))
+
+
 def write_asc(path: Path, epoch_s: float, t: np.ndarray, ids: np.ndarray, data: np.ndarray) -> None:
-    """ASC through python-can, with the header's ``date`` line set from the log's own start (python-can
-    writes the wall clock there, which would make the file differ at every run)."""
+    """ASC through python-can, with the header dates written from the log's own times (python-can puts
+    the wall clock in the ``date`` line, which would make every run differ)."""
     import can
 
     buf = io.StringIO()
     w = can.ASCWriter(buf)
     for msg in _messages(epoch_s, t, ids, data):
         w.on_message_received(msg)
-    text = buf.getvalue()
-    _, _, rest = text.partition("\n")
-    date = w._format_header_datetime(datetime.fromtimestamp(epoch_s))
-    path.write_text(f"date {date}\n" + rest + "End TriggerBlock\n", encoding="utf-8")
+    lines = buf.getvalue().split("\n")
+    lines[0] = f"date {_asc_date(epoch_s)}"
+    k = next(i for i, line in enumerate(lines) if line.startswith("Begin Triggerblock"))
+    lines[k] = f"Begin Triggerblock {_asc_date(epoch_s + float(t[0]))}"
+    path.write_text("\n".join(lines) + "End TriggerBlock\n", encoding="utf-8")
 
 
 def mdf_bus_frames(t: np.ndarray, ids: np.ndarray, data: np.ndarray) -> np.ndarray:

@@ -41,8 +41,11 @@ class Truck:
 
 def build_truck(vehicle: Vehicle, configuration: str, *, logger_power_w: float,
                 driver_kp: float = 0.9, driver_ki: float = 0.08, reaction_s: float = 0.3,
-                driver_gain: float = 1.0) -> Truck:
-    """Pack ``vehicle`` (the *true* truck) for the plant; ``configuration`` is "baseline" or "hybrid"."""
+                driver_gain: float = 1.0, controller_p_min_pa: float | None = None) -> Truck:
+    """Pack ``vehicle`` (the *true* truck) for the plant; ``configuration`` is "baseline" or "hybrid".
+
+    ``controller_p_min_pa``: the hybrid controller's lower pressure threshold, calibrated from the
+    *stated* pre-charge (default: from ``vehicle``) — a truck that lost pre-charge keeps its settings."""
     v = vehicle
     p = np.zeros(N_PARAMS)
     p[P_MASS] = v.mass.test_mass_kg
@@ -87,7 +90,7 @@ def build_truck(vehicle: Vehicle, configuration: str, *, logger_power_w: float,
     p[P_V0] = v0
     p[P_GAS_MASS] = v0 / spec_v
     p[P_RHO_PRE] = 1.0 / spec_v
-    p[P_P_MIN] = acc.p_min_factor * acc.precharge_pa
+    p[P_P_MIN] = controller_p_min_pa if controller_p_min_pa is not None else acc.p_min_factor * acc.precharge_pa
     p[P_P_MAX] = acc.p_max_pa
     p[P_TAU] = acc.tau_s
     p[P_TAU_EXP] = acc.tau_pressure_exponent
