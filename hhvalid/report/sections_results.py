@@ -159,7 +159,7 @@ def findings(res: CampaignResults) -> Section:
                                  ("held out", ", ".join(map(str, j.get("held_out_cycles", [])))))))
     blocks.extend(_gain_blocks(j.get("gain")))
     accepted = {str(f.get("mechanism")) for f in acc}
-    blocks.extend(_evidence_blocks(j.get("evidence"), accepted))
+    blocks.extend(evidence_blocks(j.get("evidence"), accepted))
     if j.get("rejected"):
         blocks.append(records_table("rejected", "Rejected candidates", j["rejected"],
                                     first=("mechanism", "candidate", "why")))
@@ -192,7 +192,7 @@ def _gain_blocks(gain: Any) -> list[Block]:
 _FLOW_UNIT = (("_kg_per_s", 1e3, "g/s"), ("_pa", 1.0 / BAR, "bar"), ("_nm", 1.0, "N·m"))
 
 
-def _evidence_blocks(evidence: Any, accepted: set[str]) -> list[Block]:
+def evidence_blocks(evidence: Any, accepted: set[str]) -> list[Block]:
     """Each screened mechanism's signature: epoch plots for event mechanisms, a table for the rest."""
     if not isinstance(evidence, dict):
         return []
