@@ -15,13 +15,10 @@ import signal
 import subprocess
 import sys
 import threading
-import time
-import traceback
 from pathlib import Path
 from typing import Any
 
-from hhvalid.errors import ChannelError, HhvalidError, IngestError
-from hhvalid.paths import atomic_write_text
+from hhvalid.errors import ChannelError, IngestError
 
 DEFAULT_TIMEOUT_S = 300.0
 
@@ -31,7 +28,7 @@ class _Server:
 
     It is ``multiprocessing``'s forkserver idea without re-importing the caller's ``__main__`` in every
     child (which breaks scripts and notebooks): the helper is ``python -m hhvalid.ingest.worker`` and
-    speaks one JSON line per job on stdin/stdout.
+    speaks one JSON line per job on stdin/stdout (hhvalid.ingest.server).
     """
 
     def __init__(self) -> None:
@@ -40,7 +37,7 @@ class _Server:
 
     def _start(self) -> subprocess.Popen[str]:
         if self.proc is None or self.proc.poll() is not None:
-            self.proc = subprocess.Popen([sys.executable, "-m", "hhvalid.ingest.worker"], stdin=subprocess.PIPE,
+            self.proc = subprocess.Popen([sys.executable, "-m", "hhvalid.ingest.server"], stdin=subprocess.PIPE,
                                          stdout=subprocess.PIPE, text=True, bufsize=1)
             atexit.register(self.close)
         return self.proc
@@ -76,22 +73,6 @@ class _Server:
 _SERVER = _Server()
 
 
-def _child(job: dict[str, Any], result_path: str) -> None:
-    from hhvalid.ingest.decode import run_job
-
-    try:
-        meta = run_job(job)
-        res: dict[str, Any] = {"status": "ok", "meta": meta}
-    except HhvalidError as exc:
-        res = {"status": "error", "kind": type(exc).__name__, "message": exc.message, "file": exc.file,
-               "field": exc.field, "hint": exc.hint}
-    except Exception as exc:  # a reader bug or an unforeseen corruption: still one clear line
-        res = {"status": "error", "kind": "IngestError", "message": f"{type(exc).__name__}: {str(exc)[:200]}",
-               "file": job.get("path"), "field": job.get("field"), "hint": "the file is probably corrupt",
-               "traceback": traceback.format_exc(limit=5)}
-    atomic_write_text(Path(result_path), json.dumps(res))
-
-
 def run_in_worker(job: dict[str, Any], result_path: Path, timeout_s: float = DEFAULT_TIMEOUT_S) -> dict[str, Any]:
     """Run ``job`` in a child process; return the child's metadata or raise a clean :class:`IngestError`."""
     result_path.parent.mkdir(parents=True, exist_ok=True)
@@ -114,48 +95,3 @@ def run_in_worker(job: dict[str, Any], result_path: Path, timeout_s: float = DEF
         raise cls(res["message"], file=res.get("file"), field=res.get("field"), hint=res.get("hint"))
     meta: dict[str, Any] = res["meta"]
     return meta
-
-
-def _fork_one(job: dict[str, Any], result_path: str, timeout_s: float) -> dict[str, Any]:
-    pid = os.fork()
-    if pid == 0:  # child: never return into the server loop
-        code = 1
-        try:
-            devnull = os.open(os.devnull, os.O_WRONLY)
-            os.dup2(devnull, 1)
-            _child(job, result_path)
-            code = 0
-        finally:
-            os._exit(code)
-    deadline = time.monotonic() + timeout_s
-    delay = 0.002
-    while True:
-        done, status = os.waitpid(pid, os.WNOHANG)
-        if done:
-            return {"exitcode": os.waitstatus_to_exitcode(status), "timed_out": False}
-        if time.monotonic() > deadline:
-            os.kill(pid, signal.SIGKILL)
-            os.waitpid(pid, 0)
-            return {"exitcode": -9, "timed_out": True}
-        time.sleep(delay)
-        delay = min(delay * 2, 0.05)
-
-
-def serve() -> None:
-    """The helper's loop: one JSON job per stdin line, one JSON reply per stdout line."""
-    import asammdf  # noqa: F401  (preload the readers once; children inherit them)
-    import can  # noqa: F401
-    import cantools  # noqa: F401
-    import pyarrow.parquet  # noqa: F401
-
-    import hhvalid.ingest.decode  # noqa: F401
-
-    for line in sys.stdin:
-        req = json.loads(line)
-        reply = _fork_one(req["job"], req["result"], float(req["timeout"]))
-        sys.stdout.write(json.dumps(reply) + "\n")
-        sys.stdout.flush()
-
-
-if __name__ == "__main__":
-    serve()
