@@ -187,6 +187,17 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
                 lim = pto_limit / pto_ratio
                 req = max(min(req_pm, lim), -lim)
                 x, t_pm = _pm_solve(req, w_pm, dp, disp, p0l, p1l, x_cap)
+                # the gas heats on compression (cools on expansion): trim x so the step ends inside the limits
+                for _ in range(4):
+                    q_try = x * q_full if mode == 1 else -x * q_full
+                    tt, vt = step_gas(t_gas, v_gas, q_try, h, mass, v_empty, prm[34], prm[35], prm[36], prm[37])
+                    p_try = gas.pressure_pa_scalar(vt / mass, tt)
+                    target = p_max if mode == 1 else p_min
+                    over = p_try - target if mode == 1 else target - p_try
+                    if over <= 0.0 or x <= 0.0:
+                        break
+                    x_cap = x * max(abs(target - p) / max(abs(p_try - p), 1.0), 0.0) * 0.999
+                    x, t_pm = _pm_solve(req, w_pm, dp, disp, p0l, p1l, x_cap)
                 q_pm = x * q_full
                 if mode == 2:
                     tot[1] += dp * q_pm * h

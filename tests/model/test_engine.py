@@ -1,0 +1,106 @@
+"""Engine map: the shipped default against the Willans model it was built from, and CSV errors."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hhvalid.errors import VehicleError
+from hhvalid.model.engine import RPM, EngineMap, interp1, interp2_fuel
+
+LHV = 43.0e6  # physics.md §4.4 (IPCC 2006)
+
+
+@pytest.fixture(scope="module")
+def emap(truck) -> EngineMap:  # noqa: ANN001
+    return EngineMap.for_vehicle(truck)
+
+
+def test_grids_in_si(emap: EngineMap) -> None:
+    assert emap.fuel_grid_kg_per_s.shape == (emap.speed_grid_rad_per_s.size, emap.torque_grid_nm.size)
+    assert emap.speed_grid_rad_per_s[0] == pytest.approx(600 * RPM)
+    assert emap.speed_grid_rad_per_s[-1] == pytest.approx(3500 * RPM)
+    # rated point of the assumed full-load curve: 388 N·m at 3200 rpm = 130 kW
+    assert float(emap.max_torque_nm(3200 * RPM)) * 3200 * RPM / 1e3 == pytest.approx(130.0, abs=0.5)
+    assert (emap.motoring_torque_nm < 0).all()
+
+
+def test_fuel_cut_below_motoring(emap: EngineMap) -> None:
+    w = np.array([800, 1500, 2500]) * RPM
+    t_mot = emap.motoring_torque_nm_at(w)
+    assert np.all(emap.fuel_rate_kg_per_s(w, t_mot - 1.0) == 0.0)
+    assert np.all(emap.fuel_rate_kg_per_s(w, t_mot + 20.0) > 0.0)
+
+
+def test_idle_fuel_is_willans_friction(emap: EngineMap) -> None:
+    # physics.md §4.3: at T = 0 the Willans model gives P0/(e·H) with P0 = p_me0·V_d·ω/(4π);
+    # the default map uses p_me0 = 0.9 bar + 0.12 bar·(n/1000)², e = 0.44, V_d = 3.0 l (make_default_map.py)
+    w = 700 * RPM
+    p0 = (0.9e5 + 0.12e5 * 0.7**2) * 3.0e-3 * w / (4 * math.pi)
+    assert float(emap.fuel_rate_kg_per_s(w, 0.0)) == pytest.approx(p0 / (0.44 * LHV), rel=0.01)
+    # ≈0.38 L/h bare engine: below physics.md §4.3's 0.6-1.2 L/h, which includes accessories
+    assert float(emap.fuel_rate_kg_per_s(w, 0.0)) * 3600 / 0.832 == pytest.approx(0.38, abs=0.05)
+
+
+def test_bsfc_shape_matches_physics(emap: EngineMap) -> None:
+    # physics.md §4.2: best 205-215 g/kWh at 1400-2000 rpm and 60-85 % load; ~250 at 30 %; 300-400+ below 15 %
+    w = np.array([1400, 1600, 2000]) * RPM
+    full = emap.max_torque_nm(w)
+    best = emap.bsfc_g_per_kwh(w, 0.75 * full)
+    assert np.all((best > 205) & (best < 222))
+    assert np.all(np.abs(emap.bsfc_g_per_kwh(w, 0.3 * full) - 245) < 15)
+    assert np.all(emap.bsfc_g_per_kwh(w, 0.1 * full) > 300)
+    assert 0.38 < emap.best_efficiency(LHV) < 0.41
+
+
+def test_numba_and_numpy_agree(emap: EngineMap) -> None:
+    rng = np.random.default_rng(3)
+    w = rng.uniform(60, 380, 200)
+    t = rng.uniform(-90, 460, 200)
+    jit = np.array([interp2_fuel(a, b, emap.speed_grid_rad_per_s, emap.torque_grid_nm, emap.fuel_grid_kg_per_s)
+                    for a, b in zip(w, t)])
+    vec = emap.fuel_rate_kg_per_s(w, t)
+    # they differ only within one torque cell of the motoring curve (numpy cuts on the curve itself)
+    near_cut = np.abs(t - emap.motoring_torque_nm_at(w)) < 10.0
+    np.testing.assert_allclose(jit[~near_cut], vec[~near_cut], rtol=1e-12, atol=1e-15)
+    assert interp1(1000 * RPM, emap.speed_grid_rad_per_s, emap.full_load_torque_nm) == pytest.approx(270.0)
+
+
+def _write_map(folder: Path, rows: str, fullload: str | None = "engine_speed_rpm,full_load_torque_nm,motoring_torque_nm\n"
+               "1000,300,-30\n2000,300,-40\n") -> Path:
+    p = folder / "m.fuelmap.csv"
+    p.write_text(rows, encoding="utf-8")
+    if fullload is not None:
+        (folder / "m.fullload.csv").write_text(fullload, encoding="utf-8")
+    return p
+
+
+def test_csv_round_trip(tmp_path: Path) -> None:
+    rows = "# comment\nengine_speed_rpm,torque_nm,fuel_rate_g_per_s\n" + "".join(
+        f"{n},{t},{(t * n * RPM + 3000) / (0.42 * LHV) * 1e3 if t >= -30 else 0}\n"
+        for n in (1000, 2000) for t in (-50, 0, 100, 300))
+    m = EngineMap.from_csv(_write_map(tmp_path, rows))
+    # linear in torque at a grid speed → exact; 150 N·m at 1000 rpm
+    assert float(m.fuel_rate_kg_per_s(1000 * RPM, 150.0)) == pytest.approx((150 * 1000 * RPM + 3000) / (0.42 * LHV))
+
+
+@pytest.mark.parametrize(("rows", "match"), [
+    ("engine_speed_rpm,torque_nm\n1000,0\n", "fuel_rate_g_per_s"),
+    ("engine_speed_rpm,torque_nm,fuel_rate_g_per_s\n1000,0,1\n1000,100,2\n2000,0,1\n", "rectangular"),
+    ("engine_speed_rpm,torque_nm,fuel_rate_g_per_s\n1000,0,1\n1000,100,abc\n2000,0,1\n2000,100,2\n",
+     "non-numeric"),
+])
+def test_csv_errors_name_the_problem(tmp_path: Path, rows: str, match: str) -> None:
+    p = _write_map(tmp_path, rows)
+    with pytest.raises(VehicleError, match=match) as exc:
+        EngineMap.from_csv(p)
+    assert "m.fuelmap.csv" in str(exc.value)
+
+
+def test_missing_fullload_file(tmp_path: Path) -> None:
+    rows = "engine_speed_rpm,torque_nm,fuel_rate_g_per_s\n1000,0,1\n1000,100,2\n2000,0,1\n2000,100,2\n"
+    with pytest.raises(VehicleError, match="fullload"):
+        EngineMap.from_csv(_write_map(tmp_path, rows, None))
