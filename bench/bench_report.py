@@ -1,0 +1,106 @@
+"""Report bench: the sample campaign cold, then re-run with one new session dropped in; page weight.
+
+Works on a copy in a temporary folder (never on raw_logs/). Uses raw_logs/sample-je05-midtown when it
+exists, else a rig campaign of the same design. Prints its headline last:
+
+    report_cold: value=X s
+    report_new_session: value=X s
+    report_page_max: value=X MB
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import shutil
+import tempfile
+import time
+import tomllib
+from pathlib import Path
+
+from hhvalid.report.build import build_campaign_report
+
+REPO = Path(__file__).resolve().parents[1]
+SAMPLE = REPO / "raw_logs" / "sample-je05-midtown"
+
+
+def _campaign(work: Path) -> Path:
+    dst = work / "raw_logs" / "campaign"
+    if (SAMPLE / "campaign.toml").is_file():
+        shutil.copytree(SAMPLE, dst)
+        return dst
+    from hhvalid.rig import synth_campaign
+
+    print("sample campaign not found: building a rig campaign (warm-up + 3 cycles per session)")
+    return Path(synth_campaign(dst, seed=0, cycles=3, rate_hz=100))
+
+
+def drop_in_session(campaign: Path) -> str:
+    """Add a copy of the last session under a new id (files, manifest entry, fuel-sheet rows)."""
+    manifest_path = campaign / "campaign.toml"
+    text = manifest_path.read_text(encoding="utf-8")
+    m = tomllib.loads(text)
+    last = m["sessions"][-1]
+    new_id = f"{last['id']}-rerun"
+    entry = dict(last, id=new_id)
+    for key in ("logger_file", "can_file"):
+        if last.get(key):
+            src = campaign / last[key]
+            dst = src.with_name(src.name.replace(last["id"], new_id, 1) if last["id"] in src.name
+                                else f"{new_id}-{src.name}")
+            shutil.copyfile(src, dst)
+            entry[key] = dst.name
+    lines = ["", "[[sessions]]"]
+    for k, v in entry.items():
+        if k == "exclude":
+            continue
+        lines.append(f"{k} = {v!r}".replace("'", '"') if isinstance(v, str) else f"{k} = {str(v).lower()}"
+                     if isinstance(v, bool) else f"{k} = {v}")
+    manifest_path.write_text(text.rstrip() + "\n" + "\n".join(lines) + "\n", encoding="utf-8")
+    sheet = campaign / m["fuel_sheet"]
+    rows = [ln for ln in sheet.read_text(encoding="utf-8").splitlines()
+            if re.match(rf"^{re.escape(last['id'])},", ln)]
+    with sheet.open("a", encoding="utf-8") as f:
+        for ln in rows:
+            f.write(new_id + ln[len(last["id"]):] + "\n")
+    return new_id
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--keep", action="store_true", help="keep the temporary folder")
+    args = ap.parse_args()
+    work = Path(tempfile.mkdtemp(prefix="hhvalid-bench-report-"))
+    try:
+        campaign = _campaign(work)
+        reports = work / "reports"
+        t0 = time.perf_counter()
+        s1 = build_campaign_report(campaign, reports_root=reports)
+        cold = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        build_campaign_report(campaign, reports_root=reports)
+        warm = time.perf_counter() - t0
+        new_id = drop_in_session(campaign)
+        t0 = time.perf_counter()
+        s2 = build_campaign_report(campaign, reports_root=reports)
+        new = time.perf_counter() - t0
+        pages = sorted((reports / campaign.name).glob("*.html"))
+        biggest = max(pages, key=lambda p: p.stat().st_size)
+        for name, s in (("cold", s1), ("new session", s2)):
+            print(f"{name}: stages", {k: (v["status"], round(v["seconds"] or 0, 1)) for k, v in s["stages"].items()})
+        print(f"unchanged re-run: {warm:.1f} s; new session {new_id!r} in the report: "
+              f"{('session-' + new_id + '.html') in {p.name for p in pages}}")
+        print(f"pages: {len(pages)}, largest {biggest.name} {biggest.stat().st_size / 1e6:.2f} MB "
+              f"(plotly.js shared: {(reports / 'plotly.min.js').stat().st_size / 1e6:.2f} MB)")
+        print(f"report_cold: value={cold:.1f} s")
+        print(f"report_new_session: value={new:.1f} s")
+        print(f"report_page_max: value={biggest.stat().st_size / 1e6:.2f} MB")
+    finally:
+        if args.keep:
+            print("kept", work)
+        else:
+            shutil.rmtree(work, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()
