@@ -51,6 +51,16 @@ def test_campaign_report_files_and_content(tmp_path: Path) -> None:
     assert json.loads((out / "validation.json").read_text())["configurations"]["hybrid"]["test_km_per_l"] == 7.47
 
 
+def test_report_files_get_the_usual_permissions(tmp_path: Path) -> None:
+    import os
+
+    mask = os.umask(0o022)
+    os.umask(mask)
+    write_campaign_report(results(), tmp_path)
+    for p in (tmp_path / "fixture-campaign" / "index.html", tmp_path / render.PLOTLY_JS):
+        assert p.stat().st_mode & 0o777 == 0o666 & ~mask  # as open() would create it, not mkstemp's 0600
+
+
 def test_tables_are_also_csv(tmp_path: Path) -> None:
     write_campaign_report(results(), tmp_path)
     path = tmp_path / "fixture-campaign" / "tables" / "index--fuel_economy.csv"
