@@ -1,0 +1,149 @@
+"""The model's commands as plain functions returning JSON-able dicts (the CLI calls these).
+
+* :func:`simulate_command` — ``hhvalid simulate``: one charge-sustaining predictive run;
+* :func:`paper_command` — ``hhvalid paper``: :func:`hhvalid.model.paper.paper_table`;
+* :func:`sweep_command` — ``hhvalid sweep``: Figure 7 as a table (and ``sweep.csv``/``sweep.html``).
+
+Results are in the units users read (km/l, l, km, MJ), each key naming its unit.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from hhvalid import units
+from hhvalid.errors import HhvalidError
+from hhvalid.model.paper import paper_table
+from hhvalid.model.sweep import STEP_S, run_sweep, sim_inputs, sweep_figure, variant_vehicle
+from hhvalid.paths import assert_not_under_raw, atomic_write_bytes, atomic_write_text
+
+SCHEMA_VERSION = 1
+
+
+def _checked_out_path(path: Path, suffixes: tuple[str, ...], field: str) -> Path:
+    path = Path(path)
+    if path.suffix.lower() not in suffixes:
+        raise HhvalidError(f"unsupported file type {path.suffix or '(none)'!r}", file=path, field=field,
+                           hint=f"use one of {', '.join(suffixes)}")
+    try:
+        assert_not_under_raw(path)
+    except PermissionError:
+        raise HhvalidError("refusing to write under raw_logs/", file=path, field=field,
+                           hint="write results elsewhere, e.g. reports/") from None
+    return path
+
+
+def write_series(series: pd.DataFrame, path: Path) -> Path:
+    """Write a model time series as Parquet or CSV (by suffix), atomically."""
+    path = _checked_out_path(path, (".parquet", ".csv"), "out")
+    frame = series.reset_index() if series.index.name else series
+    if path.suffix.lower() == ".csv":
+        atomic_write_text(path, frame.to_csv(index=False))
+    else:
+        atomic_write_bytes(path, frame.to_parquet(index=False))
+    return path
+
+
+def _trace_miss(summary: dict[str, Any]) -> dict[str, Any]:
+    tm = dict(summary.get("trace_miss") or {})
+    times = [float(x) for x in tm.get("times_s", [])]
+    return {"n_samples": int(tm.get("n_samples", 0)), "duration_s": float(tm.get("duration_s", 0.0)),
+            "max_shortfall_n": float(tm.get("max_shortfall_n", 0.0)), "times_s": times}
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.generic):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    return x
+
+
+def simulate_command(cycle: str, vehicle: str, variant: str, stop_start: bool = False,
+                     out: Path | None = None, step_s: float = STEP_S) -> dict[str, Any]:
+    """One predictive run (charge-sustaining for hybrids) of ``variant`` over ``cycle``.
+
+    Returns fuel economy [km/l], fuel [l], distance [km], accumulator energy delivered and
+    absorbed [MJ], the trace misses (where the powertrain could not deliver the demand) and how
+    charge sustenance was reached. ``out`` (``.parquet`` or ``.csv``) receives the time series.
+    """
+    from hhvalid.model import simulate_charge_sustaining
+
+    cyc, t, v = sim_inputs(cycle, step_s)
+    veh = variant_vehicle(vehicle, variant, stop_start)
+    if out is not None:
+        out = _checked_out_path(Path(out), (".parquet", ".csv"), "out")
+    res = simulate_charge_sustaining(veh, t, v, with_series=out is not None)
+    s = dict(res.summary)
+    result = {
+        "schema_version": SCHEMA_VERSION,
+        "cycle": {"id": cyc.id, "stand_in": cyc.stand_in, "description": cyc.description,
+                  "duration_s": cyc.duration_s},
+        "vehicle": veh.vehicle.id, "variant": variant, "stop_start": stop_start, "step_s": step_s,
+        "km_per_l": float(s["km_per_l"]),
+        "fuel_l": float(s["fuel_l"]),
+        "fuel_kg": float(s["fuel_kg"]),
+        "distance_km": float(units.from_si(s["distance_m"], "km", units.LENGTH)),
+        "acc_delivered_mj": float(units.from_si(s["acc_delivered_j"], "mj", units.ENERGY)),
+        "acc_absorbed_mj": float(units.from_si(s["acc_absorbed_j"], "mj", units.ENERGY)),
+        "n_downshifts": int(s.get("n_downshifts", 0)),
+        "trace_miss": _trace_miss(s),
+        "charge_sustaining": _jsonable(s.get("charge_sustaining") or {}),
+        "out": None,
+    }
+    if out is not None and res.series is not None:
+        result["out"] = str(write_series(res.series, out))
+    return result
+
+
+def paper_command(progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """The paper's modelled numbers beside the model's (see :mod:`hhvalid.model.paper`)."""
+    return _jsonable(paper_table(progress=progress))
+
+
+def sweep_command(cycle: str, precharge: str, volume: str, displacement: str, scheduler: str | None = None,
+                  out_dir: Path | None = None, vehicle: str = "paper-truck",
+                  variant: str = "hybrid-initial") -> dict[str, Any]:
+    """Figure 7: fuel saving vs pre-charge, volume and displacement (charge-sustaining).
+
+    ``precharge``, ``volume``, ``displacement`` use the range grammar (``150:300:10`` includes both
+    ends; ``60,80,96`` is a list). With ``out_dir``, ``sweep.csv`` and ``sweep.html`` are written there.
+    """
+    df = run_sweep(cycle, precharge, volume, displacement, vehicle=vehicle, variant=variant,
+                   scheduler=scheduler)
+    ok = df[df["error"].eq("")]
+    best = ok.loc[ok["fuel_saving_pct"].idxmax()] if len(ok) else None
+    result: dict[str, Any] = {
+        "schema_version": SCHEMA_VERSION,
+        "cycle": df.attrs["cycle"], "stand_in": df.attrs["stand_in"], "vehicle": df.attrs["vehicle"],
+        "variant": variant, "n_configurations": int(len(df)), "n_failed": int(len(df) - len(ok)),
+        "baseline_km_per_l": float(df.attrs["baseline_km_per_l"]),
+        "best": None if best is None else {k: float(best[k]) for k in
+                                           ("precharge_bar", "volume_l", "displacement_cc",
+                                            "fuel_saving_pct", "economy_gain_pct", "km_per_l")},
+        "rows": _jsonable(df.replace({np.nan: None}).to_dict(orient="records")),
+        "files": {},
+    }
+    if out_dir is not None:
+        out_dir = Path(out_dir)
+        csv_path = _checked_out_path(out_dir / "sweep.csv", (".csv",), "out_dir")
+        html_path = _checked_out_path(out_dir / "sweep.html", (".html",), "out_dir")
+        atomic_write_text(csv_path, df.to_csv(index=False))
+        # offline: plotly.js written once beside the page (no CDN), as the reports do
+        atomic_write_text(html_path, sweep_figure(df).to_html(include_plotlyjs="directory", full_html=True))
+        js = out_dir / "plotly.min.js"
+        if not js.is_file():
+            from plotly.offline import get_plotlyjs
+
+            atomic_write_text(js, get_plotlyjs())
+        result["files"] = {"csv": str(csv_path), "html": str(html_path), "plotly_js": str(js)}
+    return result

@@ -1,0 +1,70 @@
+import json
+
+import pytest
+
+from hhvalid.model.paper import ROWS, gap, paper_table
+
+# the row ids and paper values of the issue (the paper's modelled results, doi 10.1177/09544070211026196)
+PAPER_VALUES = {
+    "baseline_je05_midtown_km_per_l": 6.14, "improved_je05_midtown_km_per_l": 7.63,
+    "improved_je05_midtown_gain_pct": 24.3, "improved_je05_midtown_accumulator_mj": 1.435,
+    "spec_je05_gain_pct": 28, "optimised_je05_midtown_km_per_l": 8.76, "optimised_je05_midtown_gain_pct": 43,
+    "optimised_ss_je05_midtown_km_per_l": 11.99, "optimised_ss_je05_midtown_gain_pct": 95.2,
+    "wltp_gain_pct": 24, "wltp_ss_gain_pct": 29.2, "swashplate_gain_reduction_pct": [30, 75],
+}
+
+
+def test_gap_of_values_and_ranges():
+    assert gap(7.0, 6.14) == pytest.approx(0.86)
+    assert gap(50.0, (30.0, 75.0)) == 0.0
+    assert gap(30.0, (30.0, 75.0)) == 0.0
+    assert gap(20.0, (30.0, 75.0)) == pytest.approx(-10.0)
+    assert gap(80.0, (30.0, 75.0)) == pytest.approx(5.0)
+
+
+def test_paper_values_are_the_papers():
+    by_id = {r.id: r.paper for r in ROWS}
+    for rid, val in PAPER_VALUES.items():
+        assert by_id[rid] == (tuple(val) if isinstance(val, list) else val)
+    # the paper's own gains follow from its km/l (8.76 / 6.14 = +43 %, 7.63 / 6.14 = +24.3 %)
+    assert 100 * (by_id["improved_je05_midtown_km_per_l"] / by_id["baseline_je05_midtown_km_per_l"] - 1) == \
+        pytest.approx(by_id["improved_je05_midtown_gain_pct"], abs=0.05)
+    assert 100 * (by_id["optimised_ss_je05_midtown_km_per_l"] / by_id["baseline_je05_midtown_km_per_l"] - 1) == \
+        pytest.approx(by_id["optimised_ss_je05_midtown_gain_pct"], abs=0.1)
+
+
+@pytest.fixture(scope="module")
+def table():
+    return paper_table(step_s=0.2)
+
+
+def test_paper_table_structure(table):
+    assert table["schema_version"] == 1
+    json.dumps(table)                                   # JSON-able as it is
+    ids = [r["id"] for r in table["rows"]]
+    assert set(PAPER_VALUES) <= set(ids)
+    for r in table["rows"]:
+        assert set(r) >= {"id", "description", "paper", "model", "gap", "unit", "notes"}
+        assert isinstance(r["model"], float)
+        assert r["gap"] == pytest.approx(gap(r["model"], tuple(r["paper"]) if isinstance(r["paper"], list)
+                                             else r["paper"]))
+    assert "STAND-IN" in table["cycle_note"]
+    assumed = {a["what"] for a in table["assumed"]}
+    assert "WLTP cycle" in assumed and "accumulator.tau_s" in assumed
+
+
+def test_variants_order_as_physics_says(table):
+    m = {r["id"]: r["model"] for r in table["rows"]}
+    base = m["baseline_je05_midtown_km_per_l"]
+    assert 4.0 < base < 9.0                                       # a laden 6.6 t diesel truck in town
+    assert m["improved_je05_midtown_km_per_l"] > base
+    assert m["optimised_je05_midtown_km_per_l"] >= m["improved_je05_midtown_km_per_l"]
+    assert m["optimised_ss_je05_midtown_km_per_l"] > m["optimised_je05_midtown_km_per_l"]   # stop-start adds
+    assert m["optimised_ss_je05_midtown_gain_pct"] > m["optimised_je05_midtown_gain_pct"]
+    assert m["wltp_ss_gain_pct"] > m["wltp_gain_pct"] > 0
+    assert m["spec_je05_gain_pct"] > 0
+    assert m["improved_je05_midtown_accumulator_mj"] > 0
+    assert 0 < m["swashplate_gain_reduction_pct"] < 100           # swashplate gains less than the DDPM
+    # gains are against the model's own baseline on the same cycle
+    assert m["improved_je05_midtown_gain_pct"] == pytest.approx(
+        100 * (m["improved_je05_midtown_km_per_l"] / base - 1), rel=1e-9)

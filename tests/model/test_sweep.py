@@ -1,0 +1,117 @@
+import numpy as np
+import pytest
+
+from hhvalid.cycles import load_cycle, window
+from hhvalid.errors import HhvalidError
+from hhvalid.model.sweep import (
+    fuel_saving_pct,
+    parse_range,
+    predictive_summary,
+    run_sweep,
+    sim_inputs,
+    sweep_figure,
+    variant_vehicle,
+)
+
+
+@pytest.mark.parametrize(
+    "text, expected",
+    [
+        ("150:300:10", [150.0 + 10 * i for i in range(16)]),     # both ends included (design.md §1)
+        ("20:50:5", [20, 25, 30, 35, 40, 45, 50]),
+        ("60,80,96", [60, 80, 96]),
+        (" 60, 80 ,96 ", [60, 80, 96]),
+        ("200", [200]),
+        ("0.5:1.5:0.25", [0.5, 0.75, 1.0, 1.25, 1.5]),
+        ("0.1:0.3:0.1", [0.1, 0.2, 0.3]),                        # float steps: end still included
+        ("35:35:5", [35]),
+    ],
+)
+def test_parse_range(text, expected):
+    got = parse_range(text)
+    assert got == pytest.approx(expected, abs=1e-12)
+    assert len(got) == len(expected)
+
+
+@pytest.mark.parametrize(
+    "text, match",
+    [("150:300:40", "not reached"), ("300:150:10", "b ≥ a"), ("150:300:0", "step > 0"),
+     ("150:300", "a:b:step"), ("a,b", "not a number"), ("", "empty"), ("1:nan:1", "finite")],
+)
+def test_parse_range_errors(text, match):
+    with pytest.raises(HhvalidError, match=match) as exc:
+        parse_range(text, name="precharge_bar")
+    assert exc.value.field == "precharge_bar"
+
+
+def test_parse_range_passes_lists_through():
+    assert parse_range([60, 80.5]) == [60.0, 80.5]
+
+
+def test_fuel_saving_definition():
+    assert fuel_saving_pct(0.8, 1.0) == pytest.approx(20.0)
+
+
+# a short stop-and-go excerpt keeps the sweep tests fast (three launches and stops)
+@pytest.fixture(scope="module")
+def short_cycle():
+    return window(load_cycle("je05-midtown"), 0.0, 180.0)
+
+
+@pytest.fixture(scope="module")
+def local_sweep(short_cycle):
+    return run_sweep(short_cycle, "180:220:40", [35], "60,96", workers=2, step_s=0.2)
+
+
+def test_tiny_sweep_local(local_sweep, short_cycle):
+    df = local_sweep
+    assert len(df) == 4
+    assert set(map(tuple, df[["precharge_bar", "volume_l", "displacement_cc"]].to_numpy())) == {
+        (180, 35, 60), (220, 35, 60), (180, 35, 96), (220, 35, 96)}
+    assert (df["error"] == "").all()
+    assert np.isfinite(df["fuel_saving_pct"]).all()
+    assert df.attrs["cycle"] == short_cycle.id and df.attrs["stand_in"]
+    # the sweep's numbers are exactly those of a direct charge-sustaining run of that configuration
+    _, t, v = sim_inputs(short_cycle, 0.2)
+    base = predictive_summary(variant_vehicle("paper-truck", "baseline"), t, v)
+    veh = variant_vehicle("paper-truck", "hybrid-initial").with_overrides(
+        {"accumulator.precharge_pa": 220e5, "accumulator.volume_m3": 35e-3,
+         "ddpm.displacement_m3_per_rev": 96e-6})
+    direct = predictive_summary(veh, t, v)
+    row = df[(df.precharge_bar == 220) & (df.displacement_cc == 96)].iloc[0]
+    assert row["fuel_kg"] == pytest.approx(direct["fuel_kg"], rel=1e-12)
+    assert row["fuel_saving_pct"] == pytest.approx(fuel_saving_pct(direct["fuel_kg"], base["fuel_kg"]),
+                                                   rel=1e-12)
+    # the overrides reach the model: the displacement changes the result
+    a = df[(df.precharge_bar == 220) & (df.displacement_cc == 60)].iloc[0]
+    assert a["fuel_kg"] != row["fuel_kg"]
+
+
+def test_sweep_in_process_equals_processes(local_sweep, short_cycle):
+    serial = run_sweep(short_cycle, "180:220:40", [35], "60,96", workers=1, step_s=0.2)
+    np.testing.assert_allclose(serial["fuel_kg"], local_sweep["fuel_kg"], rtol=1e-12)
+
+
+def test_sweep_on_dask_local_cluster(local_sweep, short_cycle):
+    distributed = pytest.importorskip("dask.distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        df = run_sweep(short_cycle, "180:220:40", [35], "60,96", scheduler=cluster.scheduler_address,
+                       step_s=0.2)
+    np.testing.assert_allclose(df["fuel_kg"], local_sweep["fuel_kg"], rtol=1e-12)
+    np.testing.assert_allclose(df["fuel_saving_pct"], local_sweep["fuel_saving_pct"], rtol=1e-12)
+
+
+def test_unreachable_scheduler_is_a_clear_error(short_cycle):
+    with pytest.raises(HhvalidError, match="cannot reach the Dask scheduler"):
+        run_sweep(short_cycle, "200", [35], "80", scheduler="tcp://127.0.0.1:9", step_s=0.5,
+                  connect_timeout_s=1.0)
+
+
+def test_sweep_figure_lines_and_facets(local_sweep):
+    fig = sweep_figure(local_sweep)
+    assert len(fig.data) == 2                       # 1 volume × 2 displacement panels
+    titles = [a.text for a in fig.layout.annotations]
+    assert titles == ["60 cc/rev", "96 cc/rev"]
+    assert list(fig.data[0].x) == [180.0, 220.0]
+    assert "stand-in" in fig.layout.title.text
