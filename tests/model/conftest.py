@@ -29,3 +29,9 @@ def ramp_trace(v_max: float = 10.0, accel: float = 0.5, cruise_s: float = 30.0, 
     t_brake = t_acc + cruise_s
     v = np.where(t > t_brake, np.clip(v_max - (t - t_brake) * accel, 0.0, None), v)
     return t, v
+
+
+@pytest.fixture(scope="session")
+def make_ramp():  # noqa: ANN201
+    """The :func:`ramp_trace` builder (test modules are not a package, so it is handed over as a fixture)."""
+    return ramp_trace
