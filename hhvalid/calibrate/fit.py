@@ -100,7 +100,7 @@ def trace_errors(cycle: CycleData, sim: Any, prep: PreparedCampaign) -> dict[str
         cum_test = cumulative_fuel_kg(cycle.frame)
         if cycle.measured_fuel_kg is not None and cum_test[-1] > 0:
             cum_test = cum_test * (cycle.measured_fuel_kg / cum_test[-1])
-        cum_model = cumulative_fuel_kg(series)
+        cum_model = cumulative_fuel_kg(series, rule="left")
         out["cumulative_fuel"] = _sample(t_model, cum_model, grid) - _sample(t_test, cum_test, grid)
     if cycle.configuration == "hybrid" and "hp_pressure_pa" in cycle.frame.columns:
         out["pressure"] = (_sample(t_model, series["hp_pressure_pa"].to_numpy(float), grid)

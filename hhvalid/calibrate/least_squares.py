@@ -160,7 +160,8 @@ def _summarise(u: np.ndarray, r: np.ndarray, jac_u: np.ndarray, specs: Sequence[
             span = np.log(s.hi) - np.log(s.lo)
             se_log = se_u * span
             se[s.name] = float(v * se_log)
-            ci[s.name] = (float(v * np.exp(-tq * se_log)), float(v * np.exp(tq * se_log)))
+            z = min(tq * se_log, 700.0)  # an unidentified parameter: an (almost) unbounded interval
+            ci[s.name] = (float(v * np.exp(-z)), float(v * np.exp(z)))
         else:
             se[s.name] = float(se_u * (s.hi - s.lo))
             ci[s.name] = (v - tq * se[s.name], v + tq * se[s.name])

@@ -20,11 +20,11 @@ standstill, and a free P∞ would trade off against τ. One τ is fitted per ses
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pandas as pd
 from numba import njit
-from scipy import stats
 
 from hhvalid.calibrate.least_squares import ParamSpec, effective_n, solve
 from hhvalid.errors import HhvalidError
@@ -41,6 +41,8 @@ SETTLE_S = 1.0
 #: the window must follow a charge: pressure rose by at least this much in the preceding LOOKBACK_S [Pa]
 MIN_CHARGE_PA = 5.0e5
 LOOKBACK_S = 30.0
+#: floor on a window's residual scatter (the resolution of a logged pressure) [Pa]
+PRESSURE_RESOLUTION_PA = 1.0e3
 #: the pressure at the window start is the mean over this long (sensor noise) [s]
 ANCHOR_S = 1.0
 
@@ -168,26 +170,60 @@ def standstill_windows(frame: pd.DataFrame, *, min_window_s: float = MIN_WINDOW_
     return out
 
 
-def _window_prediction(tw: np.ndarray, t_anchor: float, v_w: float, temp_s: float, tau: float,
-                       t_wall: float, tau_exp: float, v_pre: float) -> np.ndarray:
-    tau_eff = tau * (v_pre / v_w) ** tau_exp
-    temp = t_wall + (temp_s - t_wall) * np.exp(-(tw - t_anchor) / tau_eff)
-    return np.asarray(gas.pressure_pa(np.full_like(temp, v_w), temp))
+@njit(cache=True)
+def _window_ode(tw: np.ndarray, v0: float, temp0: float, tau: float, t_wall: float, tau_exp: float, v_pre: float,
+                leak_per_mass: float, n_leak: float, p_lp: float) -> np.ndarray:
+    """p(t) [Pa] of the closed gas relaxing to the wall while the DDPM leaks oil out of the HP side.
+
+    ``leak_per_mass`` = k_leak / m_gas, so dv/dt = k_leak·Δp^n / m (the gas expands as oil leaks out).
+    """
+    n = tw.size
+    out = np.empty(n)
+    v, temp = v0, temp0
+    out[0] = gas.pressure_pa_scalar(v, temp)
+    for k in range(n - 1):
+        h = (tw[k + 1] - tw[k]) / 4.0
+        for _ in range(4):
+            p = gas.pressure_pa_scalar(v, temp)
+            dp = p - p_lp
+            dv = leak_per_mass * dp ** n_leak * h if dp > 0.0 else 0.0
+            tau_eff = tau * (v_pre / v) ** tau_exp
+            temp += (t_wall - temp) / tau_eff * h - temp / gas.cv_scalar(v, temp) * gas.dpdt_v_scalar(v, temp) * dv
+            v = min(v + dv, v_pre)
+        out[k + 1] = gas.pressure_pa_scalar(v, temp)
+    return out
 
 
-def fit_session_tau(session_id: str, frame: pd.DataFrame, accumulator: object, *,
+def _leakage(vehicle: Any, frame: pd.DataFrame, mask: np.ndarray) -> tuple[float, float]:
+    """(k_leak·scale [m³/s/Pa^n], n) of the vehicle's stated DDPM leakage in a window; 0 when isolated."""
+    from hhvalid.model import ddpm
+
+    if not vehicle.ddpm.enabled:
+        return 0.0, 1.0
+    c = ddpm.coefficients_for(vehicle)
+    ix = ddpm.COEFF_INDEX
+    if c[ix["leak_when_idle"]] < 0.5:
+        return 0.0, 1.0
+    if "pto_engaged" in frame.columns and not np.nanmean(frame["pto_engaged"].to_numpy(float)[mask]) > 0.5:
+        return 0.0, 1.0
+    return float(c[ix["k_leak"]] * vehicle.ddpm.leakage_scale), float(c[ix["n_leak"]])
+
+
+def fit_session_tau(session_id: str, frame: pd.DataFrame, vehicle: Any, *,
                     tau_bounds_s: tuple[float, float] = (5.0, 3.0e4), wall_temp_k: float | None = None,
                     windows: list[tuple[float, float]] | None = None) -> CoolingFit | None:
     """One τ [s] for a session, fitted across its standstill-after-charge windows (None: no window).
 
-    ``accumulator`` is the vehicle's ``accumulator`` section (pre-charge, its temperature, wall
-    temperature, τ(p) exponent). Residuals are pressure errors in Pa; the interval counts each window's
-    samples as ``effective_n`` independent ones (the residual is autocorrelated).
+    ``vehicle`` gives the accumulator (pre-charge, its temperature, volume, wall temperature, τ(p)
+    exponent) and the DDPM's stated leakage, which drains the accumulator at standstill too (a DD
+    machine's poppet valves are its only isolation) and would otherwise be read as cooling. Residuals
+    are pressure errors in Pa; the interval counts each window's samples as ``effective_n`` independent
+    ones (the residual is autocorrelated).
     """
     wins = standstill_windows(frame) if windows is None else windows
     if not wins:
         return None
-    acc = accumulator
+    acc = vehicle.accumulator
     t_wall = float(wall_temp_k if wall_temp_k is not None else acc.wall_temp_k)  # type: ignore[attr-defined]
     p_pre, t_pre = float(acc.precharge_pa), float(acc.precharge_temp_k)  # type: ignore[attr-defined]
     n_exp = float(acc.tau_pressure_exponent)  # type: ignore[attr-defined]
@@ -195,11 +231,14 @@ def fit_session_tau(session_id: str, frame: pd.DataFrame, accumulator: object, *
     time_s = frame.index.to_numpy(dtype=float)
     p_all = frame["hp_pressure_pa"].to_numpy(float)
     masks = [(time_s >= a) & (time_s <= b) & np.isfinite(p_all) for a, b in wins]
+    gas_mass = acc.volume_m3 * (1.0 - acc.foam_solid_fraction) / v_pre
+    leaks = [_leakage(vehicle, frame, m) for m in masks]
+    p_lp = float(vehicle.ddpm.lp_pressure_pa)
 
     def per_window(tau: float) -> list[tuple[np.ndarray, np.ndarray, float, float, float]]:
         temp = gas_temperature_k(time_s, p_all, tau, t_wall, p_pre, t_pre, tau_pressure_exponent=n_exp)
         res = []
-        for m in masks:
+        for m, (k_leak, n_leak) in zip(masks, leaks):
             tw, pw = time_s[m], p_all[m]
             anchor = tw < tw[0] + ANCHOR_S
             # the reconstructed T follows the pressure noise sample by sample: read the start state as
@@ -208,7 +247,9 @@ def fit_session_tau(session_id: str, frame: pd.DataFrame, accumulator: object, *
             temp_s = float(np.mean(temp[m][anchor]))
             t_anchor = float(np.mean(tw[anchor]))
             v_w = min(float(gas.specific_volume_scalar(p_s, temp_s)), v_pre)
-            pred = _window_prediction(tw, t_anchor, v_w, temp_s, tau, t_wall, n_exp, v_pre)
+            tau_eff = tau * (v_pre / v_w) ** n_exp
+            temp0 = t_wall + (temp_s - t_wall) * float(np.exp((t_anchor - tw[0]) / tau_eff))
+            pred = _window_ode(tw, v_w, temp0, tau, t_wall, n_exp, v_pre, k_leak / gas_mass, n_leak, p_lp)
             # the level of each window is a nuisance (eliminated in closed form): anchoring it on a noisy
             # start sample would bias τ; the sag *shape and size* carry τ
             pred += float(np.mean(pw - pred))
@@ -238,18 +279,44 @@ def fit_session_tau(session_id: str, frame: pd.DataFrame, accumulator: object, *
         windows_out.append(CoolingWindow(session_id, a, b, p_s, p_e, temp_s, p_inf, p_s - p_e, sag_fit))
     rms = float(np.sqrt(np.mean(fit.residuals**2)))
     ci, se = fit.ci["tau_s"], fit.se["tau_s"]
-    if len(wins) >= 3 and windows is None:
-        # the start state of each window (T_s read from noisy pressure) is not in the Jacobian interval;
-        # the spread of per-window τ is, so the wider of the two intervals is reported
-        taus = [fit_session_tau(session_id, frame, accumulator, tau_bounds_s=tau_bounds_s, wall_temp_k=t_wall,
-                                windows=[w]) for w in wins]
-        logs = np.log([f.tau_s for f in taus if f is not None])
-        se_log = float(np.std(logs, ddof=1) / np.sqrt(logs.size))
-        if se_log * tau > se:
-            tq = float(stats.t.ppf(0.975, logs.size - 1))
-            se = se_log * tau
-            ci = (tau * float(np.exp(-tq * se_log)), tau * float(np.exp(tq * se_log)))
+    if len(wins) >= 3:
+        birge = _birge_ratio(per_window, tau, [int(m.sum()) for m in masks])
+        if birge > 1.0:
+            # the windows scatter more than their own noise explains (the start state T_s is read from a
+            # noisy pressure and is not in the Jacobian interval): inflate by the Birge ratio
+            lo, hi = ci
+            se *= birge
+            z = min(birge * float(np.log(hi / tau)), 700.0), min(birge * float(np.log(tau / lo)), 700.0)
+            ci = (tau * float(np.exp(-z[1])), tau * float(np.exp(z[0])))
     return CoolingFit(session_id, tau, ci, se, t_wall, len(wins), rms, tuple(windows_out))
+
+
+def _birge_ratio(per_window: Any, tau: float, sizes: list[int]) -> float:
+    """√(χ²/(n−1)) of per-window log τ about ``tau``, each window's τ and se from a parabola in log τ.
+
+    Per-window sums of squares are tabulated on a log grid around ``tau`` (one temperature
+    reconstruction per grid point serves every window).
+    """
+    grid = tau * np.exp(np.linspace(-1.2, 1.2, 25))
+    sse = np.array([[float(np.sum(r**2)) for _, r, *_ in per_window(g)] for g in grid])  # (grid, window)
+    lg = np.log(grid)
+    est, var = [], []
+    for j, n in enumerate(sizes):
+        k = int(np.clip(np.argmin(sse[:, j]), 1, lg.size - 2))
+        a, b_, c = np.polyfit(lg[k - 1:k + 2], sse[k - 1:k + 2, j], 2)
+        if a <= 0 or n < 3:
+            continue
+        l0 = -b_ / (2 * a)
+        # floor: a 500 bar transducer read by a 16-bit converter resolves ~0.01 bar
+        s2 = max(float(c - b_**2 / (4 * a)) / (n - 2), PRESSURE_RESOLUTION_PA**2)
+        est.append(float(np.clip(l0, lg[0], lg[-1])))
+        var.append(s2 / a)
+    if len(est) < 3:
+        return 1.0
+    e, w = np.array(est), 1.0 / np.array(var)
+    mean = float(np.sum(w * e) / np.sum(w))
+    chi2 = float(np.sum(w * (e - mean) ** 2))
+    return float(np.sqrt(chi2 / (len(est) - 1)))
 
 
 def pooled_tau(fits: list[CoolingFit]) -> tuple[float, tuple[float, float]]:

@@ -55,7 +55,7 @@ def cycle_vehicle(prep: PreparedCampaign, configuration: Configuration, variant:
 
     Calibrated parameters of ``vehicle`` (see module docstring) are applied after the preset.
     """
-    from hhvalid.model import apply_variant
+    from hhvalid.model.variants import apply_variant
 
     base = campaign_vehicle(prep, vehicle)
     name = "baseline" if configuration == "baseline" else variant
@@ -110,7 +110,7 @@ def simulate_cycle(vehicle: Vehicle, cycle: CycleData, *, raster_s: float | None
     -------
     The model's ``SimResult`` (``summary`` dict, ``series`` frame indexed by cycle time [s]).
     """
-    from hhvalid.model import simulate
+    from hhvalid.model.simulate import simulate
 
     t, v = measured_speed(cycle)
     if raster_s is not None:
@@ -126,10 +126,16 @@ def simulate_cycle(vehicle: Vehicle, cycle: CycleData, *, raster_s: float | None
     return simulate(vehicle, t, v, initial_pressure_pa=p0)
 
 
-def cumulative_fuel_kg(frame: pd.DataFrame) -> np.ndarray:
-    """∫ fuel_rate dt [kg] by the trapezoid rule over the frame's time index."""
+def cumulative_fuel_kg(frame: pd.DataFrame, rule: str = "trapezoid") -> np.ndarray:
+    """∫ fuel_rate dt [kg] over the frame's time index.
+
+    ``rule="trapezoid"`` for measured (sampled) rates; ``"left"`` for the model's series, whose rows
+    are interval values stamped at the interval start (hhvalid.model.simulate), so the last value is
+    the model's total.
+    """
     t = frame.index.to_numpy(dtype=float)
     q = np.nan_to_num(frame["fuel_rate_kg_per_s"].to_numpy(dtype=float))
     out = np.zeros_like(t)
-    out[1:] = np.cumsum(0.5 * (q[1:] + q[:-1]) * np.diff(t))
+    inc = q[:-1] * np.diff(t) if rule == "left" else 0.5 * (q[1:] + q[:-1]) * np.diff(t)
+    out[1:] = np.cumsum(inc)
     return out

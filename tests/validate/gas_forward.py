@@ -16,7 +16,7 @@ class Acc:
     tau_pressure_exponent = 0.0
 
 
-def forward(tau_s, flows, dt=0.1, volume_m3=0.035, seed=0, noise_pa=0.3e5):
+def forward(tau_s, flows, dt=0.1, volume_m3=0.035, seed=0, noise_pa=0.3e5, leak_m3_per_s_per_pa=0.0):
     """Forward (T, V_gas) integration of physics.md §1.5 driven by the oil flow [m³/s] into the accumulator.
 
     Returns a session frame with roller speed (0 while no flow), DDPM displacement fraction and shaft
@@ -38,10 +38,11 @@ def forward(tau_s, flows, dt=0.1, volume_m3=0.035, seed=0, noise_pa=0.3e5):
         h = dt / 20  # fine explicit sub-steps so the reference is accurate to well below the fit's CI
         for _ in range(20):
             v = v_gas / m
-            dv = -q * h / m
+            q_net = q - leak_m3_per_s_per_pa * (gas.pressure_pa_scalar(v, temp) - 3e5)  # leak to the 3 bar LP side
+            dv = -q_net * h / m
             temp += ((acc.wall_temp_k - temp) / tau_s * h
                      - temp / gas.cv_scalar(v, temp) * gas.dpdt_v_scalar(v, temp) * dv)
-            v_gas -= q * h
+            v_gas -= q_net * h
     rng = np.random.default_rng(seed)
     t = np.arange(len(flows)) * dt
     shaft = np.where(np.array(disp) != 0, SHAFT_SPEED_RAD_PER_S, 0.0)

@@ -5,7 +5,16 @@ import pytest
 from hhvalid.model import gas
 from hhvalid.validate.cooling import fit_session_tau, gas_temperature_k, pooled_tau, standstill_windows
 
+from hhvalid.vehicle import load_vehicle
+
 from .gas_forward import Acc, forward, schedule
+
+
+def _truck(leakage_scale=0.0):
+    """The forward model's accumulator on the paper truck (35 l, no foam, 200 bar at 20 °C, wall 30 °C)."""
+    return load_vehicle("paper-truck").with_overrides({"accumulator.foam_solid_fraction": 0.0,
+                                                       "accumulator.precharge_pa": 200e5,
+                                                       "ddpm.leakage_scale": leakage_scale})
 
 
 def test_reconstructed_temperature_matches_forward_model():
@@ -36,7 +45,7 @@ def test_fitted_tau_covers_truth(tau_true):
     frame = forward(tau_true, schedule(), seed=int(tau_true))
     wins = standstill_windows(frame)
     assert len(wins) == 4
-    fit = fit_session_tau("s1", frame, Acc())
+    fit = fit_session_tau("s1", frame, _truck())
     assert fit is not None and fit.n_windows == 4
     lo, hi = fit.tau_ci_s
     assert lo < tau_true < hi, fit.tau_ci_s
@@ -48,8 +57,8 @@ def test_fitted_tau_covers_truth(tau_true):
 
 
 def test_pooled_tau_is_between_sessions():
-    f1 = fit_session_tau("a", forward(300.0, schedule(), seed=1), Acc())
-    f2 = fit_session_tau("b", forward(300.0, schedule(), seed=2), Acc())
+    f1 = fit_session_tau("a", forward(300.0, schedule(), seed=1), _truck())
+    f2 = fit_session_tau("b", forward(300.0, schedule(), seed=2), _truck())
     tau, (lo, hi) = pooled_tau([f1, f2])
     assert min(f1.tau_s, f2.tau_s) <= tau <= max(f1.tau_s, f2.tau_s)
     assert lo < 300.0 < hi
@@ -58,4 +67,16 @@ def test_pooled_tau_is_between_sessions():
 def test_no_window_without_a_charge():
     frame = forward(300.0, [0.0] * 1000)
     assert standstill_windows(frame) == []
-    assert fit_session_tau("s", frame, Acc()) is None
+    assert fit_session_tau("s", frame, _truck()) is None
+
+
+def test_stated_leakage_is_not_read_as_cooling():
+    # the DD machine leaks k·Δp out of the HP side even at standstill (hhvalid.model.ddpm); here 4× the
+    # default 1.1e-14 m³/(s·Pa) (≈ 0.1 l/min at 380 bar), which drops the pressure by a few bar a
+    # minute, as much as the cooling does at τ = 600 s
+    k = 4 * 1.1e-14
+    frame = forward(600.0, schedule(), seed=5, leak_m3_per_s_per_pa=k)
+    stated = fit_session_tau("s", frame, _truck(leakage_scale=4.0))
+    assert stated.tau_ci_s[0] < 600.0 < stated.tau_ci_s[1]
+    ignored = fit_session_tau("s", frame, _truck(leakage_scale=0.0))
+    assert ignored.tau_ci_s[1] < 600.0  # leakage read as cooling: τ biased low

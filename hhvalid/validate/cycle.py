@@ -1,0 +1,177 @@
+"""Validation of one measured cycle: fuel economy and accumulator energy, test vs model, with V&V 20 parts.
+
+Per cycle the model runs four times on the measured speed: nominal; test mass + u(mass); road load
+× (1 + u(road load)) (F0, F1, F2 together: a dyno's coefficients come from one coast-down and move
+together); and on half the time step (numerical uncertainty by step halving, ``u_num = |S(Δt) − S(Δt/2)|``).
+``u_input`` adds the mass and road-load sensitivities in quadrature (GUM 5.1.2).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from hhvalid.contracts import CycleData, PreparedCampaign
+from hhvalid.errors import HhvalidError
+from hhvalid.validate.energy import (
+    FLOW_ENERGY_REL_U,
+    AccumulatorEnergy,
+    accumulator_energy,
+    closure_pct,
+    corrected_fuel_kg,
+)
+from hhvalid.validate.simulation import cumulative_fuel_kg, simulate_cycle
+from hhvalid.validate.uncertainty import fuel_measurement_u_kg, km_per_l
+from hhvalid.vehicle import Vehicle
+
+TRACE_STEP_S = 0.5  # traces kept for the report (the report decimates further)
+
+
+@dataclass(frozen=True)
+class CycleValidation:
+    cycle: CycleData
+    record: dict[str, Any]           # the JSON row (validation.json configurations.<c>.cycles[])
+    trace: pd.DataFrame              # test vs model traces for the report
+    sim: Any                         # the nominal SimResult
+    sensitivity: dict[str, Any]      # name → SimResult summary of the perturbed runs
+
+
+def _distance_m(cycle: CycleData) -> float:
+    t = cycle.frame.index.to_numpy(float)
+    v = np.clip(cycle.frame["vehicle_speed_m_per_s"].interpolate(limit_direction="both").to_numpy(float), 0, None)
+    return float(np.sum(0.5 * (v[1:] + v[:-1]) * np.diff(t)))
+
+
+def sensitivity_vehicles(prep: PreparedCampaign, veh: Vehicle) -> dict[str, Vehicle]:
+    """The perturbed vehicles of the input-uncertainty runs (module docstring)."""
+    unc = prep.manifest.uncertainty
+    k = 1.0 + unc.road_load_pct / 100.0
+    rl = veh.road_load
+    return {"mass": veh.with_overrides({"mass.test_mass_kg": veh.mass.test_mass_kg + unc.mass_kg}),
+            "road_load": veh.with_overrides({"road_load.f0_n": rl.f0_n * k,
+                                             "road_load.f1_n_per_m_per_s": rl.f1_n_per_m_per_s * k,
+                                             "road_load.f2_n_per_m2_per_s2": rl.f2_n_per_m2_per_s2 * k})}
+
+
+def _stored_test_j(veh: Vehicle, cycle: CycleData, gas_temp: tuple[float, float] | None) -> tuple[float, float]:
+    """Stored energy at the cycle start and end from the measured pressure [J] (gas T reconstructed)."""
+    from hhvalid.model.accumulator import stored_energy_j
+
+    p = cycle.frame["hp_pressure_pa"].interpolate(limit_direction="both").to_numpy(float)
+    n = max(1, int(round(1.0 / max(float(np.median(np.diff(cycle.frame.index.to_numpy(float)))), 1e-3))))
+    p0, p1 = float(np.median(p[:n])), float(np.median(p[-n:]))
+    t0, t1 = gas_temp if gas_temp is not None else (None, None)
+    return float(stored_energy_j(veh, p0, t0)), float(stored_energy_j(veh, p1, t1))
+
+
+def validate_cycle(prep: PreparedCampaign, cycle: CycleData, veh: Vehicle, *, sensitivity: bool = True,
+                   gas_temp_k: tuple[float, float] | None = None) -> CycleValidation:
+    """Test vs model for one cycle. ``gas_temp_k``: reconstructed gas temperature at start and end [K]."""
+    if cycle.measured_fuel_kg is None or not cycle.measured_fuel_kg > 0:
+        raise HhvalidError(f"cycle {cycle.key} has no measured fuel", field="fuel_sheet",
+                           hint="check the fuel sheet row of this cycle")
+    rho = prep.manifest.fuel.density_kg_per_m3
+    sim = simulate_cycle(veh, cycle)
+    s = sim.summary
+    dist = _distance_m(cycle)
+    d_kg = float(cycle.measured_fuel_kg)
+    fe_t = float(km_per_l(dist, d_kg, rho))
+    fe_m = float(km_per_l(s["distance_m"], s["fuel_kg"], rho))
+    u_d_kg = fuel_measurement_u_kg(prep, cycle)
+    sens: dict[str, Any] = {}
+    u_in_fe = u_num_fe = 0.0
+    if sensitivity:
+        for name, v in sensitivity_vehicles(prep, veh).items():
+            sens[name] = simulate_cycle(v, cycle).summary
+        raster = float(np.median(np.diff(cycle.frame.index.to_numpy(float))))
+        sens["half_step"] = simulate_cycle(veh, cycle, raster_s=raster / 2).summary
+        fe_of = {k: float(km_per_l(v["distance_m"], v["fuel_kg"], rho)) for k, v in sens.items()}
+        u_in_fe = math.hypot(fe_of["mass"] - fe_m, fe_of["road_load"] - fe_m)
+        u_num_fe = abs(fe_of["half_step"] - fe_m)
+    rec: dict[str, Any] = {
+        "key": cycle.key, "session": cycle.session_id, "cycle": cycle.index, "distance_m": dist,
+        "test_fuel_kg": d_kg, "model_fuel_kg": s["fuel_kg"], "test_km_per_l": fe_t, "model_km_per_l": fe_m,
+        "error_pct": 100.0 * (fe_m / fe_t - 1.0),
+        "u_D_pct": 100.0 * u_d_kg / d_kg, "u_input_pct": 100.0 * u_in_fe / fe_t, "u_num_pct": 100.0 * u_num_fe / fe_t,
+        "model_downshifts": s["n_downshifts"], "trace_miss_s": s["trace_miss"]["duration_s"],
+        "j2951": dict(cycle.j2951)}
+    rec["u_val_pct"] = math.sqrt(rec["u_D_pct"] ** 2 + rec["u_input_pct"] ** 2 + rec["u_num_pct"] ** 2)
+    rec["resolved"] = bool(abs(rec["error_pct"]) > 2.0 * rec["u_val_pct"])
+    if "gear" in cycle.frame.columns:
+        g = cycle.frame["gear"].to_numpy(float)
+        rec["test_downshifts"] = int(np.sum(np.diff(g[np.isfinite(g)]) < 0))
+    if cycle.configuration == "hybrid" and veh.ddpm.enabled:
+        rec.update(_hybrid_part(prep, cycle, veh, sim, sens, gas_temp_k, d_kg, dist, rho))
+    return CycleValidation(cycle, rec, _trace(cycle, sim), sim, sens)
+
+
+def _hybrid_part(prep: PreparedCampaign, cycle: CycleData, veh: Vehicle, sim: Any, sens: dict[str, Any],
+                 gas_temp_k: tuple[float, float] | None, d_kg: float, dist: float, rho: float) -> dict[str, Any]:
+    s = sim.summary
+    out: dict[str, Any] = {}
+    e_t0, e_t1 = _stored_test_j(veh, cycle, gas_temp_k)
+    e_m0, e_m1 = float(s["stored_energy_start_j"]), float(s["stored_energy_end_j"])
+    d_corr = corrected_fuel_kg(d_kg, e_t0, e_t1, veh)
+    s_corr = corrected_fuel_kg(s["fuel_kg"], e_m0, e_m1, veh)
+    fe_tc, fe_mc = float(km_per_l(dist, d_corr, rho)), float(km_per_l(s["distance_m"], s_corr, rho))
+    out["corrected"] = {"test_km_per_l": fe_tc, "model_km_per_l": fe_mc, "error_pct": 100.0 * (fe_mc / fe_tc - 1),
+                        "test_stored_change_j": e_t1 - e_t0, "model_stored_change_j": e_m1 - e_m0,
+                        "test_fuel_kg": d_corr, "model_fuel_kg": s_corr}
+    try:
+        e_test: AccumulatorEnergy | None = accumulator_energy(cycle.frame, veh)
+    except HhvalidError:
+        e_test = None
+    if e_test is not None:
+        u_in = u_num = 0.0
+        if sens:
+            u_in = math.hypot(sens["mass"]["acc_delivered_j"] - s["acc_delivered_j"],
+                              sens["road_load"]["acc_delivered_j"] - s["acc_delivered_j"])
+            u_num = abs(sens["half_step"]["acc_delivered_j"] - s["acc_delivered_j"])
+        u_d = FLOW_ENERGY_REL_U * e_test.delivered_j
+        out["accumulator"] = {
+            "method": e_test.method, "test_delivered_j": e_test.delivered_j, "model_delivered_j": s["acc_delivered_j"],
+            "test_absorbed_j": e_test.absorbed_j, "model_absorbed_j": s["acc_absorbed_j"],
+            "u_D_j": u_d, "u_input_j": u_in, "u_num_j": u_num,
+            "test_closure_pct": closure_pct(e_test, e_t0, e_t1),
+            "model_closure_pct": closure_pct(AccumulatorEnergy(s["acc_delivered_j"], s["acc_absorbed_j"], "model"),
+                                             e_m0, e_m1)}
+    return out
+
+
+def _trace(cycle: CycleData, sim: Any) -> pd.DataFrame:
+    """Test vs model on a TRACE_STEP_S grid: cumulative fuel [kg], HP pressure [Pa], gear, speed [m/s]."""
+    ser = sim.series
+    t_m = ser.index.to_numpy(float)
+    t_t = cycle.frame.index.to_numpy(float)
+    t_t = t_t - t_t[0]
+    grid = np.arange(0.0, min(t_m[-1], t_t[-1]) + 1e-9, TRACE_STEP_S)
+    out = {"time_s": grid}
+
+    def samp(t: np.ndarray, y: np.ndarray, held: bool = False) -> np.ndarray:
+        ok = np.isfinite(y)
+        if ok.sum() < 2:
+            return np.full(grid.size, np.nan)
+        if held:
+            idx = np.clip(np.searchsorted(t[ok], grid, side="right") - 1, 0, ok.sum() - 1)
+            return y[ok][idx]
+        return np.interp(grid, t[ok], y[ok])
+
+    if "fuel_rate_kg_per_s" in cycle.frame.columns:
+        cum = cumulative_fuel_kg(cycle.frame)
+        if cycle.measured_fuel_kg and cum[-1] > 0:
+            cum = cum * (cycle.measured_fuel_kg / cum[-1])  # shape from calibrated CAN, total = D
+        out["test_fuel_kg"] = samp(t_t, cum)
+    out["model_fuel_kg"] = samp(t_m, cumulative_fuel_kg(ser, rule="left"))
+    out["test_speed_m_per_s"] = samp(t_t, cycle.frame["vehicle_speed_m_per_s"].to_numpy(float))
+    if "hp_pressure_pa" in cycle.frame.columns:
+        out["test_hp_pressure_pa"] = samp(t_t, cycle.frame["hp_pressure_pa"].to_numpy(float))
+    if cycle.configuration == "hybrid":
+        out["model_hp_pressure_pa"] = samp(t_m, ser["hp_pressure_pa"].to_numpy(float))
+    if "gear" in cycle.frame.columns:
+        out["test_gear"] = samp(t_t, cycle.frame["gear"].to_numpy(float), held=True)
+    out["model_gear"] = samp(t_m, ser["gear"].to_numpy(float), held=True)
+    return pd.DataFrame(out)
