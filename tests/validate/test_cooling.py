@@ -4,7 +4,6 @@ import pytest
 
 from hhvalid.model import gas
 from hhvalid.validate.cooling import fit_session_tau, gas_temperature_k, pooled_tau, standstill_windows
-
 from hhvalid.vehicle import load_vehicle
 
 from .gas_forward import Acc, forward, schedule
