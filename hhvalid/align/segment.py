@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import fftconvolve
 
-from hhvalid.ingest.clock import xcorr_peak
+from hhvalid.ingest.clock import highpass, xcorr_peak
 
 #: a demand trace matching the cycle template worse than this is not a cycle
 MIN_MATCH = 0.8
@@ -95,5 +95,7 @@ def driver_lag_s(t_s: np.ndarray, demand_m_per_s: np.ndarray, measured_m_per_s: 
     b = np.nan_to_num(np.asarray(measured_m_per_s, float))
     if a.std() == 0 or b.std() == 0:
         return float("nan")
-    lag, _ = xcorr_peak(a - a.mean(), b - b.mean(), int(round(MAX_DRIVER_LAG_S / raster_s)))
+    # correlate accelerations (smoothed over ~0.5 s): a sharp peak, unlike the broad one of the speeds
+    n = max(int(round(0.5 / raster_s)), 1)
+    lag, _ = xcorr_peak(highpass(a, n), highpass(b, n), int(round(MAX_DRIVER_LAG_S / raster_s)))
     return float(lag * raster_s)

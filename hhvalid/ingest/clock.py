@@ -26,7 +26,7 @@ def _finite_interp(t_grid: np.ndarray, t: np.ndarray, x: np.ndarray) -> np.ndarr
     return np.interp(t_grid, t[ok][order], x[ok][order])
 
 
-def _highpass(x: np.ndarray, smooth_n: int) -> np.ndarray:
+def highpass(x: np.ndarray, smooth_n: int) -> np.ndarray:
     y = np.gradient(uniform_filter1d(x, max(smooth_n, 1), mode="nearest"))
     return (y - y.mean()) / (y.std() or 1.0)
 
@@ -74,7 +74,7 @@ def estimate_clock_offset(t_logger_s: np.ndarray, x_logger: np.ndarray, t_can_s:
     if not (np.isfinite(a).all() and np.isfinite(b).all()) or a.std() == 0 or b.std() == 0:
         return None
     smooth = int(round(0.2 / step_s))
-    ha, hb = _highpass(a, smooth), _highpass(b, smooth)
+    ha, hb = highpass(a, smooth), highpass(b, smooth)
     max_lag = int(round(max_lag_s / step_s))
     lag, ratio = xcorr_peak(ha, hb, max_lag)
     # per-block estimates around the global peak give the uncertainty

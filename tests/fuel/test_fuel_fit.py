@@ -1,0 +1,85 @@
+"""Fuel fit round trips (known a, b → recovered within their CIs), the b decision, logger correction."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from hhvalid.fuel.fit import calibrated_rate_kg_per_s, fit_fuel, integral
+from hhvalid.fuel.logger import engine_running_s, logger_fuel_kg, mean_logged_power_w
+
+
+def _points(a: float, b: float, n: int, noise_kg: float, seed: int) -> pd.DataFrame:
+    rng = np.random.default_rng(seed)
+    can = rng.uniform(0.35, 0.6, n)                   # kg per cycle (JE05-midtown scale, ~0.45 kg)
+    dur = rng.uniform(700, 1500, n)                   # s: cycles of different lengths make b identifiable
+    disp = a * can + b * dur + noise_kg * rng.standard_normal(n)
+    return pd.DataFrame({"key": [f"s#{i}" for i in range(n)], "can_integral_kg": can, "duration_s": dur,
+                         "dispensed_kg": disp})
+
+
+def test_round_trip_gain_only() -> None:
+    # one campaign, a 99 % interval (the 95 % coverage over many campaigns is tested below)
+    fit = fit_fuel(_points(1.06, 0.0, 6, 0.002, 0), alpha=0.01)
+    assert fit is not None and not fit.b_kept and fit.b_kg_per_s == 0.0
+    assert fit.a_ci[0] < 1.06 < fit.a_ci[1]
+    assert fit.a == pytest.approx(1.06, abs=0.02)
+    assert "p =" in fit.b_test and "not kept" in fit.b_test
+    assert fit.points["residual_kg"].abs().max() < 0.01
+
+
+def test_round_trip_gain_and_offset_keeps_b() -> None:
+    b = 2.0e-5                                        # 20 mg/s: a 0.07 l/h ECU offset
+    fit = fit_fuel(_points(0.97, b, 12, 0.001, 1))
+    assert fit is not None and fit.b_kept
+    assert fit.b_ci[0] < b < fit.b_ci[1] and fit.a_ci[0] < 0.97 < fit.a_ci[1]
+    assert fit.dof == 10
+
+
+def test_coverage_of_the_gain_ci_over_many_campaigns() -> None:
+    hits = 0
+    for seed in range(200):
+        fit = fit_fuel(_points(1.03, 0.0, 6, 0.003, 100 + seed))
+        assert fit is not None
+        hits += fit.a_ci[0] < 1.03 < fit.a_ci[1]
+    # a 95 % interval: 190 of 200 expected, binomial sd ≈ 3; the one-parameter fit is used when b is dropped
+    assert 178 <= hits <= 200
+
+
+def test_small_samples() -> None:
+    one = fit_fuel(_points(1.1, 0.0, 1, 0.0, 2))
+    assert one is not None and one.a == pytest.approx(1.1) and one.dof == 0
+    two = fit_fuel(_points(1.1, 0.0, 2, 0.001, 2))
+    assert two is not None and "n = 2" in two.b_test
+    assert fit_fuel(_points(1.0, 0.0, 0, 0.0, 0)) is None
+
+
+def test_calibrated_rate_and_integral() -> None:
+    fit = fit_fuel(_points(1.05, 0.0, 5, 0.0, 3))
+    assert fit is not None
+    q = np.full(101, 5.0e-3 / 3600)                   # 5 l/h
+    r = calibrated_rate_kg_per_s(q, fit, 832.0)
+    assert r[0] == pytest.approx(1.05 * 832.0 * 5.0e-3 / 3600, rel=1e-6)
+    t = np.arange(101.0)
+    x = np.ones(101)
+    x[40:45] = np.nan                                  # a flagged gap is bridged, not zero
+    assert integral(t, x) == pytest.approx(100.0)
+
+
+def test_logger_fuel_matches_physics_reference() -> None:
+    # physics.md §4.5: 500 W with η_alt 0.55, η_belt 0.98, e 0.42, H_l 42.8 MJ/kg costs ≈ 0.052 g/s
+    kg = logger_fuel_kg(500.0, 1.0, alternator_efficiency=0.55, belt_efficiency=0.98, willans_slope=0.42,
+                        lhv_j_per_kg=42.8e6)
+    assert kg * 1e3 == pytest.approx(0.052, abs=0.001)
+
+
+def test_logged_power_and_fuelled_time() -> None:
+    idx = pd.Index(np.arange(0, 100, 0.1), name="time_s")
+    fr = pd.DataFrame({"logger_voltage_v": 27.6, "logger_current_a": 10.0,
+                       "engine_speed_rad_per_s": 75.0, "can_fuel_rate_m3_per_s": 1.0e-3 / 3600}, index=idx)
+    fr.loc[50:60, "can_fuel_rate_m3_per_s"] = 0.0      # overrun fuel cut: the logger costs nothing
+    fr.loc[80:, "engine_speed_rad_per_s"] = 0.0        # engine off
+    assert mean_logged_power_w(fr) == pytest.approx(276.0)
+    assert engine_running_s(fr, 0.1) == pytest.approx(100 - 10.1 - 20, abs=0.15)
+    assert mean_logged_power_w(fr.drop(columns=["logger_current_a"])) is None
