@@ -67,14 +67,7 @@ def split_cycles(cycles: list[CycleData]) -> tuple[list[CycleData], list[CycleDa
 
 def _screen(m: Mechanism, model: CampaignModel, overrides: dict[str, Any], rng: np.random.Generator
             ) -> sig.Screen:
-    cycles = model.relevant(m.configurations, m.needs)
-    if not cycles:
-        return sig._untestable(m, f"needs {', '.join(m.needs) or 'cycles'} of {'/'.join(m.configurations)}")
-    if m.kind == "event":
-        return sig.screen_downshift(m, model.traces(overrides, cycles), rng)
-    if m.kind == "structural":
-        return sig.screen_structural(m, model, overrides, cycles)
-    return sig.screen_continuous(m, model, overrides, cycles, rng)
+    return sig.screen(m, model, overrides, model.relevant(m.configurations, m.needs), rng)
 
 
 def _ci_excludes_zero(s: sig.Screen) -> bool:

@@ -31,11 +31,7 @@ def _parameter_ci(m: Mechanism, model: CampaignModel, overrides: dict[str, Any],
     rel = _among(model, m, cycles)
     if not rel:
         return {}
-    rng = np.random.default_rng(0)
-    if m.kind == "event":
-        s = sig.screen_downshift(m, model.traces(overrides, rel), rng)
-    else:
-        s = sig.screen_continuous(m, model, overrides, rel, rng)
+    s = sig.screen(m, model, overrides, rel, np.random.default_rng(0))
     out = {}
     for p in m.parameters:
         if p in s.amplitude_ci:
@@ -74,7 +70,8 @@ def final_findings(model: CampaignModel, accepted: list[tuple[Mechanism, sig.Scr
             entry: dict[str, Any] = {"name": p, "value": v, "from_value": model.value(p, {})}
             if p in ci:
                 entry["ci"] = [float(ci[p][0]), float(ci[p][1])]
-                entry["ci_method"] = ("SEA bootstrap over events" if m.kind == "event"
+                entry["ci_method"] = ("SEA bootstrap over events" if m.kind == "event" else
+                                      "Student t over charging events (p–V)" if m.id == "precharge_loss"
                                       else "Newey–West sensitivity regression")
             else:
                 entry["ci"] = None

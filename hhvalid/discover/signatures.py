@@ -19,8 +19,9 @@ from hhvalid.discover.runner import CampaignModel, channel_residual
 from hhvalid.discover.traces import STANDSTILL_M_PER_S, CycleTrace
 
 N_PLACEBO = 999
-SEA_PRE_S = 3.0
-SEA_POST_S = 3.0
+SEA_PRE_S = 3.0   # baseline window before the response window
+SEA_POST_S = 3.0  # response after the logged downshift (CAN gear and fuel-rate latency ≈ 0.3 s)
+SEA_LEAD_S = 1.5  # response window opens before the logged shift: the model may shift up to ~1 s earlier
 MIN_SHIFT_S = 30.0       # circular placebo shifts at least this far (longer than any residual memory)
 GEAR_GUARD_S = 4.0       # placebo event times keep this far from any logged gear change
 SPEED_BIN_M_PER_S = 2.0  # placebo matching: speed band width
@@ -88,11 +89,11 @@ def screen_downshift(m: Mechanism, traces: Sequence[CycleTrace], rng: np.random.
         return _untestable(m, "no logged downshifts")
     dt = traces[0].dt_s
     sea = stats.superposed_epoch(residuals, events, dt, SEA_PRE_S, SEA_POST_S, placebo_events=draws,
-                                 seed=int(rng.integers(1 << 31)))
+                                 seed=int(rng.integers(1 << 31)), lead_s=SEA_LEAD_S)
     if sea.n_events < 5:
         return _untestable(m, f"only {sea.n_events} downshifts with a full window")
     # Newey–West check on the per-event excesses (events are near-independent once 6 s apart)
-    kern = [stats.excess_kernel(r, dt, SEA_PRE_S, SEA_POST_S) for r in residuals]
+    kern = [stats.excess_kernel(r, dt, SEA_PRE_S, SEA_POST_S, SEA_LEAD_S) for r in residuals]
     a = np.concatenate([k[e] for k, e in zip(kern, events)])
     a = a[np.isfinite(a)]
     hac = stats.hac_ols(a, np.ones((a.size, 1)))
@@ -101,7 +102,7 @@ def screen_downshift(m: Mechanism, traces: Sequence[CycleTrace], rng: np.random.
     g = 1000.0  # kg → g per shift
     sign_ok = bool(sea.excess * m.sign > 0) if m.sign else True
     return Screen(m.id, "SEA excess fuel per downshift [kg]", sea.excess, p,
-                  f"{m.where}, {sea.n_events} events, window −{SEA_PRE_S:g}…+{SEA_POST_S:g} s",
+                  f"{m.where}, {sea.n_events} events, response −{SEA_LEAD_S:g}…+{SEA_POST_S:g} s",
                   amplitude={name: sea.excess * g}, amplitude_ci={name: (sea.excess_ci[0] * g, sea.excess_ci[1] * g)},
                   sign_ok=sign_ok, n=sea.n_events, p_placebo=sea.p_value, p_hac=float(hac.p[0]),
                   evidence={"kind": "sea", "lags_s": sea.lags_s.tolist(), "mean_kg_per_s": sea.mean.tolist(),
@@ -131,6 +132,28 @@ def where_mask(m: Mechanism, tr: CycleTrace, vehicle: Any, phi: np.ndarray) -> n
     if m.id == "pto_torque_limit":
         return np.abs(phi) > 1.0  # [N·m]: where lowering the limit changes the model's torque
     return np.ones(tr.time_s.size, bool)
+
+
+WINDOWED = ("accumulator_heat_loss", "pump_leakage")
+MIN_WINDOW_S = 10.0  # standstill windows shorter than this carry no dwell-time information
+
+
+def _within_windows(r: np.ndarray, x: np.ndarray, mask: np.ndarray, min_len: int
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Residual and regressors referenced to the first sample of each condition window.
+
+    The sag *during* a standstill is the signature (dwell-time dependence); a pressure level carried
+    in from the driving before it belongs to other mechanisms and is removed by the reference.
+    """
+    r2, x2, m2 = np.zeros_like(r), np.zeros_like(x), np.zeros_like(mask)
+    edges = np.flatnonzero(np.diff(np.r_[0, mask.astype(np.int8), 0]))
+    for a, b in zip(edges[::2], edges[1::2]):
+        if b - a < min_len:
+            continue
+        r2[a:b] = r[a:b] - r[a]
+        x2[a:b] = x[a:b] - x[a]
+        m2[a + 1:b] = True
+    return r2, x2, m2
 
 
 def _sim_channel(tr: CycleTrace, channel: str) -> np.ndarray:
@@ -171,6 +194,8 @@ def screen_continuous(m: Mechanism, model: CampaignModel, overrides: dict[str, A
         veh = model.vehicle_for(model.cycles[[c.key for c in model.cycles].index(tr.key)], overrides)
         mask = where_mask(m, tr, veh, phis[0]) & np.isfinite(r)
         x = np.column_stack(phis)
+        if m.id in WINDOWED:
+            r, x, mask = _within_windows(r, x, mask, int(round(MIN_WINDOW_S / tr.dt_s)))
         mask &= np.all(np.isfinite(x), axis=1) & (np.abs(x).sum(axis=1) > 0)
         if mask.sum() < 20:
             continue
@@ -293,3 +318,66 @@ def screen_structural(m: Mechanism, model: CampaignModel, overrides: dict[str, A
                   note="structural: judged by its direct signature and the held-out gain (no placebo)",
                   amplitude={name: alt[name]}, cycle_keys=keys, alternative=alt,
                   evidence={"kind": "agreement", "mean": stat, "se": float(fit.se[0])})
+
+
+# -- p–V: pre-charge from charging events -----------------------------------------------------------
+
+def screen_precharge(m: Mechanism, model: CampaignModel, overrides: dict[str, Any], cycles: Sequence[Any]
+                     ) -> Screen:
+    """Pre-charge from the logged p–V of charging events (validate's check) against the model's value.
+
+    Each regeneration event gives one estimate (oil added from the logged displacement and shaft
+    speed, gas state from the logged pressure); the events are treated as independent repeats
+    (Student t). This signature uses the logs only, so a mis-modelled regeneration torque or
+    controller cannot imitate it.
+    """
+    from scipy import stats as sps
+
+    from hhvalid.validate.cooling import gas_temperature_k
+    from hhvalid.validate.energy import precharge_check
+
+    est: list[float] = []
+    keys = []
+    p0 = float(model.value(m.parameters[0], overrides))
+    for c in cycles:
+        veh = model.vehicle_for(c, overrides)
+        f = c.frame
+        if "hp_pressure_pa" not in f:
+            continue
+        acc = veh.accumulator
+        t = f.index.to_numpy(float)
+        temp = gas_temperature_k(t, f["hp_pressure_pa"].to_numpy(float), acc.tau_s, acc.wall_temp_k,
+                                 acc.precharge_pa, acc.precharge_temp_k,
+                                 tau_pressure_exponent=acc.tau_pressure_exponent)
+        chk = precharge_check(f, temp, veh)
+        if chk is not None:
+            est.extend(chk.per_event_pa)
+            keys.append(c.key)
+    if len(est) < 5:
+        return _untestable(m, f"only {len(est)} charging events with a p–V estimate")
+    a = np.asarray(est) - p0
+    mean = float(a.mean())
+    se = float(a.std(ddof=1) / np.sqrt(a.size))
+    tq = float(sps.t.ppf(0.975, a.size - 1))
+    p = float(2 * sps.t.sf(abs(mean / se), a.size - 1)) if se > 0 else 0.0
+    name = m.parameters[0]
+    return Screen(m.id, "pre-charge from p–V minus the model's [Pa]", mean, p,
+                  f"{m.where}: {a.size} charging events", amplitude={name: mean},
+                  amplitude_ci={name: (mean - tq * se, mean + tq * se)}, sign_ok=bool(np.sign(mean) == m.sign),
+                  n=int(a.size), p_hac=p, note="direct signature (p–V), events as independent repeats",
+                  cycle_keys=keys, evidence={"kind": "pv", "per_event_pa": [float(x) for x in est],
+                                             "model_pa": p0})
+
+
+def screen(m: Mechanism, model: CampaignModel, overrides: dict[str, Any], cycles: Sequence[Any],
+           rng: np.random.Generator) -> Screen:
+    """The signature test of mechanism ``m`` on ``cycles`` under the model with ``overrides``."""
+    if not cycles:
+        return _untestable(m, f"needs {', '.join(m.needs) or 'cycles'} of {'/'.join(m.configurations)}")
+    if m.kind == "event":
+        return screen_downshift(m, model.traces(overrides, cycles), rng)
+    if m.kind == "structural":
+        return screen_structural(m, model, overrides, cycles)
+    if m.id == "precharge_loss":
+        return screen_precharge(m, model, overrides, cycles)
+    return screen_continuous(m, model, overrides, cycles, rng)

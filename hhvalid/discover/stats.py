@@ -46,24 +46,30 @@ class SeaResult:
     p_value: float
 
 
-def excess_kernel(residual: np.ndarray, dt_s: float, pre_s: float, post_s: float) -> np.ndarray:
+def excess_kernel(residual: np.ndarray, dt_s: float, pre_s: float, post_s: float,
+                  lead_s: float = 0.0) -> np.ndarray:
     """Excess ``a(t)`` an event at every sample would have (NaN where the window leaves the array).
 
+    Response window ``[t − lead, t + post]``, baseline window ``[t − lead − pre, t − lead]`` scaled to
+    the response window's length. ``lead = 0`` is the textbook excess ``∫₀^T2 r − (T2/T1)∫_{−T1}^0 r``;
+    a lead keeps a response that may come slightly *before* the logged event time (the model's own
+    event, a logging latency) inside the response window instead of in the baseline.
     Computed with cumulative sums, so evaluating thousands of placebo draws costs one fancy index.
     """
     r = np.asarray(residual, dtype=float)
     n1 = max(int(round(pre_s / dt_s)), 1)
     n2 = max(int(round(post_s / dt_s)), 1)
+    nl = max(int(round(lead_s / dt_s)), 0)
     c = np.concatenate([[0.0], np.cumsum(np.nan_to_num(r))])
     bad = np.concatenate([[0], np.cumsum(~np.isfinite(r))])
     out = np.full(r.size, np.nan)
-    idx = np.arange(n1, r.size - n2 + 1)
+    idx = np.arange(n1 + nl, r.size - n2 + 1)
     if idx.size == 0:
         return out
-    post = c[idx + n2] - c[idx]
-    pre = c[idx] - c[idx - n1]
-    nbad = bad[idx + n2] - bad[idx - n1]
-    val = (post - (n2 / n1) * pre) * dt_s
+    post = c[idx + n2] - c[idx - nl]
+    pre = c[idx - nl] - c[idx - nl - n1]
+    nbad = bad[idx + n2] - bad[idx - nl - n1]
+    val = (post - ((n2 + nl) / n1) * pre) * dt_s
     val[nbad > 0] = np.nan
     out[idx] = val
     return out
@@ -80,7 +86,7 @@ def _epochs(residuals: Sequence[np.ndarray], events: Sequence[np.ndarray], n1: i
 
 def superposed_epoch(residuals: Sequence[np.ndarray], events: Sequence[np.ndarray], dt_s: float,
                      pre_s: float, post_s: float, placebo_events: Sequence[np.ndarray] | None = None,
-                     n_boot: int = 999, seed: int = 0) -> SeaResult:
+                     n_boot: int = 999, seed: int = 0, lead_s: float = 0.0) -> SeaResult:
     """Superposed-epoch analysis with a bootstrap CI over events and a placebo p-value.
 
     Parameters
@@ -89,14 +95,15 @@ def superposed_epoch(residuals: Sequence[np.ndarray], events: Sequence[np.ndarra
     events : per cycle, sample indices of the events.
     dt_s : raster [s].
     pre_s, post_s : window before and after the event (T1, T2) [s].
+    lead_s : the response window starts this long before the event (see :func:`excess_kernel`) [s].
     placebo_events : per cycle, an array (n_draws, n_events_in_cycle) of placebo sample indices
         (see :func:`matched_placebo_draws`); ``None`` skips the placebo (p = NaN).
     """
-    n1 = max(int(round(pre_s / dt_s)), 1)
+    n1 = max(int(round((pre_s + lead_s) / dt_s)), 1)
     n2 = max(int(round(post_s / dt_s)), 1)
     ep = _epochs(residuals, events, n1, n2)
     lags = (np.arange(-n1, n2)) * dt_s
-    kern = [excess_kernel(r, dt_s, pre_s, post_s) for r in residuals]
+    kern = [excess_kernel(r, dt_s, pre_s, post_s, lead_s) for r in residuals]
     a = np.concatenate([k[np.asarray(ev, dtype=int)] for k, ev in zip(kern, events)]) if events else np.empty(0)
     a = a[np.isfinite(a)]
     if a.size == 0:
