@@ -95,8 +95,10 @@ def step_gas(t_k: float, v_gas_m3: float, q_in_m3_per_s: float, dt_s: float, mas
     v0 = v_gas_m3 / mass_kg
     v1 = v_new_gas / mass_kg
     dv = v1 - v0
-    t_mid = t_k + 0.5 * dv * _dtdv(v0, t_k)
-    t1 = t_k + dv * _dtdv(0.5 * (v0 + v1), t_mid)
+    t1 = t_k
+    if abs(dv) > 1e-9 * v0:  # below that (leakage at rest) the adiabatic temperature change is < 1 µK
+        t_mid = t_k + 0.5 * dv * _dtdv(v0, t_k)
+        t1 = t_k + dv * _dtdv(0.5 * (v0 + v1), t_mid)
     tau = tau_s
     if tau_exponent != 0.0:
         tau = tau_s * ((1.0 / v1) / rho_precharge) ** tau_exponent

@@ -170,34 +170,37 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
                 mode_timer = 0.0
         # ---- solve: DDPM
         x, t_pm, q_pm = 0.0, 0.0, 0.0
+        q_leak = 0.0
+        if hybrid and (leak_idle or mode != 0):
+            q_leak = leakage_flow_m3_per_s(dp, coeffs, prm[29])
+        stepped = False
+        t_next, v_next = t_gas, v_gas
         if hybrid and w_pm > 1.0:
             if mode == 0:
                 p0l, p1l = _pm_affine(kind, w_pm, 0.0, disp, coeffs, prm[28])
                 t_pm = -p0l / w_pm
             else:
                 p0l, p1l = _pm_affine(kind, w_pm, dp, disp, coeffs, prm[28])
-                x_cap = 1.0
                 q_full = disp * w_pm / (2.0 * math.pi)
-                if mode == 1:  # do not pass p_max within the step
-                    v_at = mass * gas.specific_volume_scalar(p_max, t_gas)
-                    x_cap = min(x_cap, max(v_gas - v_at, 0.0) / (q_full * h))
-                else:
-                    v_at = min(mass * gas.specific_volume_scalar(p_min, t_gas), v_empty)
-                    x_cap = min(x_cap, max(v_at - v_gas, 0.0) / (q_full * h))
                 lim = pto_limit / pto_ratio
                 req = max(min(req_pm, lim), -lim)
-                x, t_pm = _pm_solve(req, w_pm, dp, disp, p0l, p1l, x_cap)
-                # the gas heats on compression (cools on expansion): trim x so the step ends inside the limits
-                for _ in range(4):
-                    q_try = x * q_full if mode == 1 else -x * q_full
-                    tt, vt = step_gas(t_gas, v_gas, q_try, h, mass, v_empty, prm[34], prm[35], prm[36], prm[37])
-                    p_try = gas.pressure_pa_scalar(vt / mass, tt)
-                    target = p_max if mode == 1 else p_min
+                x, t_pm = _pm_solve(req, w_pm, dp, disp, p0l, p1l, 1.0)
+                # trim x so that the step ends inside [p_min, p_max]; the trial step is the real one when it fits
+                target = p_max if mode == 1 else p_min
+                for _ in range(6):
+                    q_try = (x * q_full if mode == 1 else -x * q_full) - q_leak
+                    t_next, v_next = step_gas(t_gas, v_gas, q_try, h, mass, v_empty, prm[34], prm[35], prm[36],
+                                              prm[37])
+                    p_try = gas.pressure_pa_scalar(v_next / mass, t_next)
                     over = p_try - target if mode == 1 else target - p_try
+                    stepped = True
                     if over <= 0.0 or x <= 0.0:
                         break
                     x_cap = x * max(abs(target - p) / max(abs(p_try - p), 1.0), 0.0) * 0.999
+                    if x_cap < 1e-6:
+                        x_cap = 0.0
                     x, t_pm = _pm_solve(req, w_pm, dp, disp, p0l, p1l, x_cap)
+                    stepped = False
                 q_pm = x * q_full
                 if mode == 2:
                     tot[1] += dp * q_pm * h
@@ -256,11 +259,11 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
             fuel += shift_fuel_rate * min(h, shift_timer) / h
         tot[0] += fuel * h
         # ---- integrate
-        q_leak = 0.0
-        if hybrid and (leak_idle or mode != 0):
-            q_leak = leakage_flow_m3_per_s(dp, coeffs, prm[29])
-        q_in = (q_pm if mode == 1 else -q_pm) - q_leak
-        t_gas, v_gas = step_gas(t_gas, v_gas, q_in, h, mass, v_empty, prm[34], prm[35], prm[36], prm[37])
+        if stepped:
+            t_gas, v_gas = t_next, v_next
+        else:
+            q_in = (q_pm if mode == 1 else -q_pm) - q_leak
+            t_gas, v_gas = step_gas(t_gas, v_gas, q_in, h, mass, v_empty, prm[34], prm[35], prm[36], prm[37])
         p = gas.pressure_pa_scalar(v_gas / mass, t_gas)
         shift_timer = max(shift_timer - h, 0.0)
         if not moving and deficit_j > 0.0:
