@@ -8,8 +8,9 @@ Class-4 diesel truck over the *same* speed trace (same number of steps). FASTSim
 Class-4 truck among its resources (only light-duty vehicles), so the bench builds one from FASTSim's
 own conventional-vehicle template (``2012_Ford_Fusion.yaml``) with Class-4 parameters: 6.6 t,
 C_d·A = 0.8 × 4.5 m², C_rr 0.0078, six 0.36 m wheels, a 130 kW fuel converter with a diesel efficiency
-curve (peak 42 %). Its speed does not depend on those values; FASTSim records its full history each
-step (its default), as hhvalid records its series.
+curve (peak 42 %). Its speed does not depend on those values. Both keep every step's outputs:
+FASTSim its history vectors (its default), hhvalid its output arrays (``with_series=False`` skips only
+building the pandas frame, whose cost is printed too). The headline compares those two.
 
 FASTSim is an optional extra (``pip install fastsim``; ``pip install -e .[bench]``). It pins
 ``plotly~=6``, so it may live in a separate environment: point ``HHVALID_FASTSIM_PYTHON`` at that
@@ -58,13 +59,12 @@ def fastsim_steps_per_s(time_s: list[float], speed_m_per_s: list[float], repeats
     veh = fs.Vehicle.from_pydict(d)
     cyc = fs.Cycle.from_pydict({"time_seconds": time_s, "speed_meters_per_second": speed_m_per_s})
     best = float("inf")
-    sd = None
+    sd = fs.SimDrive(veh, cyc)
     for _ in range(repeats):
-        sd = fs.SimDrive(veh, cyc)
+        sd = fs.SimDrive(veh, cyc)       # a fresh drive each time (walk() consumes it)
         t0 = time.perf_counter()
         sd.walk()
         best = min(best, time.perf_counter() - t0)
-    assert sd is not None
     fuel_j = float(sd.to_dataframe()["veh.pt_type.Conv.fc.history.energy_fuel_joules"].iloc[-1])
     return {"version": getattr(fs, "__version__", "?"), "steps": len(time_s), "best_s": best,
             "steps_per_s": len(time_s) / best, "fuel_mj": fuel_j / 1e6}
@@ -90,6 +90,15 @@ def _fastsim_side(t: np.ndarray, v: np.ndarray, repeats: int) -> tuple[dict | No
     return json.loads(proc.stdout.strip().splitlines()[-1]), python
 
 
+def _best_time(fn, repeats: int) -> float:  # noqa: ANN001
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
 def _hhvalid_side(cycle: str, step_s: float, repeats: int) -> dict:
     from hhvalid.model import simulate
     from hhvalid.model.sweep import sim_inputs, variant_vehicle
@@ -97,15 +106,13 @@ def _hhvalid_side(cycle: str, step_s: float, repeats: int) -> dict:
     _, t, v = sim_inputs(cycle, step_s)
     veh = variant_vehicle("paper-truck", "hybrid-improved")
     t0 = time.perf_counter()
-    res = simulate(veh, t, v)                      # first call: numba compile or cache load
+    res = simulate(veh, t, v, with_series=False)     # first call: numba compile or cache load
     first = time.perf_counter() - t0
-    best = float("inf")
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        res = simulate(veh, t, v)
-        best = min(best, time.perf_counter() - t0)
-    return {"steps": len(t), "first_call_s": first, "best_s": best, "steps_per_s": len(t) / best,
-            "km_per_l": float(res.summary["km_per_l"]), "t": t, "v": v}
+    # per-step outputs are kept in arrays either way; with_series also builds the pandas frame
+    core = _best_time(lambda: simulate(veh, t, v, with_series=False), repeats)
+    framed = _best_time(lambda: simulate(veh, t, v), repeats)
+    return {"steps": len(t), "first_call_s": first, "best_s": core, "framed_s": framed,
+            "steps_per_s": len(t) / core, "km_per_l": float(res.summary["km_per_l"]), "t": t, "v": v}
 
 
 def main() -> None:
@@ -120,10 +127,12 @@ def main() -> None:
         print(json.dumps(fastsim_steps_per_s(job["t"], job["v"], job["repeats"])))
         return
     hh = _hhvalid_side(args.cycle, args.step, args.repeats)
-    print(f"cycle {args.cycle} at {1 / args.step:g} Hz: {hh['steps']} steps")
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"cycle {args.cycle} at {1 / args.step:g} Hz: {hh['steps']} steps; best of {args.repeats}; "
+          f"load average {load:.1f} on {os.cpu_count()} CPUs")
     print(f"hhvalid  paper-truck hybrid-improved: first call {hh['first_call_s'] * 1e3:8.1f} ms "
           f"(compile or cache load), run {hh['best_s'] * 1e3:7.2f} ms, {hh['steps_per_s']:12.0f} steps/s "
-          f"({hh['km_per_l']:.2f} km/l)")
+          f"({hh['km_per_l']:.2f} km/l); with the pandas series frame {hh['framed_s'] * 1e3:.2f} ms")
     fs, where = _fastsim_side(hh["t"], hh["v"], args.repeats)
     if fs is None:
         print(f"FASTSim 3 NOT RUN: {where}. Install it (pip install fastsim, or in a separate venv and set "

@@ -1,8 +1,13 @@
+import json
+
 import numpy as np
+import pandas as pd
 import pytest
 
+from hhvalid import units
 from hhvalid.cycles import load_cycle, window
 from hhvalid.errors import HhvalidError
+from hhvalid.model.commands import simulate_command, sweep_command
 from hhvalid.model.sweep import (
     fuel_saving_pct,
     parse_range,
@@ -115,3 +120,62 @@ def test_sweep_figure_lines_and_facets(local_sweep):
     assert titles == ["60 cc/rev", "96 cc/rev"]
     assert list(fig.data[0].x) == [180.0, 220.0]
     assert "stand-in" in fig.layout.title.text
+
+
+# ----------------------------------------------------------------------------- command functions
+
+def _write_cycle_csv(path, cycle):
+    lines = ["time_s,speed_kmh"] + [f"{t:g},{v / units.KMH:.4f}" for t, v in zip(cycle.time_s, cycle.speed_m_per_s)]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_simulate_command_numbers_and_series_files(tmp_path):
+    out = simulate_command("je05-midtown", "paper-truck", "hybrid-improved", out=tmp_path / "run.parquet")
+    json.dumps(out)
+    assert out["cycle"]["stand_in"] and out["cycle"]["id"] == "je05-midtown"
+    # km/l is distance over fuel; MJ are the summary's joules / 1e6
+    assert out["km_per_l"] == pytest.approx(out["distance_km"] / out["fuel_l"], rel=1e-9)
+    assert out["distance_km"] == pytest.approx(load_cycle("je05-midtown").distance_m / 1e3, rel=1e-6)
+    assert out["acc_delivered_mj"] > 0 and out["acc_absorbed_mj"] > 0
+    assert out["charge_sustaining"]["method"] in ("secant", "equivalent_fuel")
+    series = pd.read_parquet(out["out"])
+    assert series["time_s"].iloc[-1] == pytest.approx(765.0) and len(series) == 7651
+    assert {"fuel_rate_kg_per_s", "hp_pressure_pa", "gear"} <= set(series.columns)
+    csv = simulate_command("je05-midtown", "paper-truck", "baseline", out=tmp_path / "base.csv")
+    assert pd.read_csv(csv["out"]).shape[0] == 7651
+    assert csv["acc_delivered_mj"] == 0.0
+
+
+def test_simulate_command_flags_trace_misses(tmp_path):
+    # 0 → 120 km/h in 12 s (2.8 m/s²): far beyond a laden 6.6 t truck with 130 kW
+    p = tmp_path / "drag_race.csv"
+    p.write_text("time_s,speed_kmh\n0,0\n12,120\n30,120\n60,0\n")
+    out = simulate_command(str(p), "paper-truck", "baseline")
+    assert out["trace_miss"]["n_samples"] > 0
+    assert out["trace_miss"]["duration_s"] > 1.0
+    assert out["trace_miss"]["max_shortfall_n"] > 1000.0
+    assert 0.0 <= out["trace_miss"]["times_s"][0] < 12.0
+
+
+def test_simulate_command_errors(tmp_path):
+    with pytest.raises(HhvalidError, match="unsupported file type"):
+        simulate_command("je05-midtown", "paper-truck", "baseline", out=tmp_path / "run.xlsx")
+    raw = tmp_path / "raw_logs" / "c1"
+    with pytest.raises(HhvalidError, match="raw_logs"):
+        simulate_command("je05-midtown", "paper-truck", "baseline", out=raw / "run.csv")
+    assert not raw.exists()
+    with pytest.raises(HhvalidError, match="stop-start"):       # clutched motoring cannot launch
+        simulate_command("je05-midtown", "paper-truck", "hybrid-improved", stop_start=True)
+
+
+def test_sweep_command_writes_table_and_figure(tmp_path, short_cycle):
+    cyc = _write_cycle_csv(tmp_path / "short.csv", short_cycle)
+    out = sweep_command(str(cyc), "180:220:40", "35", "60,96", out_dir=tmp_path / "out")
+    json.dumps(out)
+    assert out["n_configurations"] == 4 and out["n_failed"] == 0
+    table = pd.read_csv(out["files"]["csv"])
+    assert len(table) == 4
+    assert out["best"]["fuel_saving_pct"] == pytest.approx(table["fuel_saving_pct"].max())
+    html = (tmp_path / "out" / "sweep.html").read_text()
+    assert 'src="plotly.min.js"' in html and (tmp_path / "out" / "plotly.min.js").stat().st_size > 1e6
