@@ -1,0 +1,183 @@
+"""``calibrate_campaign``: fit named parameters on calibration cycles, check them on held-out cycles.
+
+Default parameter set (:data:`DEFAULT_PARAMETERS`, bounds chosen wide around the physical "nominal"):
+
+===============================  =============  ==========================================================
+parameter                        bounds         why
+===============================  =============  ==========================================================
+road_load.f0_scale               0.7 : 1.3      dyno F0 as applied vs as stated (road_load_error)
+road_load.f2_scale               0.6 : 1.4      dyno F2 (speed² term)
+engine.downshift_fuel_g          0 : 3 g        ECU synchronisation fuel per downshift (downshift_fuelling)
+accumulator.tau_s                30 : 5000 s    gas thermal time constant (foam: hundreds of s)
+ddpm.loss_scale                  0.3 : 3        DDPM mechanical losses vs the loss model
+engine.idle_extra_power_w        −1000 : 3000 W auxiliary load at idle (idle_fuel_offset)
+===============================  =============  ==========================================================
+
+Split (FASTSim holds out 25–33 %): by default the last usable cycle of every session with at least
+two is held out for validation, the others calibrate; ``split`` may name the validation cycles
+(``{"validation": [keys]}``) or both sets. The held-out cycles are scored before (the variant as
+given) and after calibration with the same residual blocks, and by their fuel error.
+The calibrated vehicle is the campaign vehicle with the fitted values; each carries
+``vehicle.sources[name] = "calibrated on <campaign> ..."`` so ``--vehicle FILE`` re-applies it on top of
+any variant preset (hhvalid.validate.simulation.cycle_vehicle).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from hhvalid.calibrate.fit import FitResult, default_residuals, fit_parameters
+from hhvalid.contracts import CycleData, PreparedCampaign
+from hhvalid.errors import HhvalidError
+from hhvalid.validate.simulation import CALIBRATED_TAG, campaign_vehicle, cycle_vehicle, simulate_cycle
+from hhvalid.vehicle import Vehicle
+
+SCHEMA_VERSION = 1
+DEFAULT_PARAMETERS: dict[str, tuple[float, float]] = {
+    "road_load.f0_scale": (0.7, 1.3),
+    "road_load.f2_scale": (0.6, 1.4),
+    "engine.downshift_fuel_g": (0.0, 3.0),
+    "accumulator.tau_s": (30.0, 5000.0),
+    "ddpm.loss_scale": (0.3, 3.0),
+    "engine.idle_extra_power_w": (-1000.0, 3000.0),
+}
+HYBRID_ONLY = ("ddpm", "accumulator", "controller")
+LEVEL_TEXT = {0: "0: parameters only (nothing fitted)", 1: "1: cycle aggregates (fuel per cycle)",
+              2: "2: time-resolved traces (cumulative fuel, HP pressure)",
+              3: "3: time-resolved with thermal (accumulator τ on the pressure trace)"}
+
+
+@dataclass(frozen=True)
+class CalibrationResult:
+    campaign: str
+    variant: str
+    fit: FitResult | None
+    vehicle: Vehicle
+    calibration_cycles: tuple[str, ...]
+    validation_cycles: tuple[str, ...]
+    holdout: dict[str, Any]
+    stated: dict[str, float]
+    bounds: dict[str, tuple[float, float]]
+    notes: tuple[str, ...] = ()
+
+    @property
+    def level(self) -> int:
+        return self.fit.level if self.fit is not None else 0
+
+    def to_json(self) -> dict[str, Any]:
+        params = {}
+        if self.fit is not None:
+            pj = self.fit.to_json()["parameters"]
+            for n in self.fit.names:
+                params[n] = {**pj[n], "stated": self.stated[n], "bounds": list(self.bounds[n])}
+        return {"schema_version": SCHEMA_VERSION, "campaign": self.campaign, "variant": self.variant,
+                "calibration_level": self.level, "calibration_level_text": LEVEL_TEXT[self.level],
+                "parameters": params,
+                "split": {"calibration": list(self.calibration_cycles), "validation": list(self.validation_cycles)},
+                "holdout": self.holdout,
+                "fit": None if self.fit is None else {k: v for k, v in self.fit.to_json().items()
+                                                       if k not in ("parameters",)},
+                "notes": list(self.notes)}
+
+
+def resolve_parameters(params: dict[str, tuple[float, float] | None] | None) -> dict[str, tuple[float, float]]:
+    """Bounds for each named parameter (None → the default bounds of that name)."""
+    if not params:
+        return dict(DEFAULT_PARAMETERS)
+    out = {}
+    for name, b in params.items():
+        if b is None:
+            if name not in DEFAULT_PARAMETERS:
+                raise HhvalidError(f"no default bounds for {name!r}", field=name,
+                                   hint=f"give NAME=lo:hi; defaults exist for {', '.join(DEFAULT_PARAMETERS)}")
+            b = DEFAULT_PARAMETERS[name]
+        out[name] = (float(b[0]), float(b[1]))
+    return out
+
+
+def split_cycles(cycles: Sequence[CycleData], split: dict[str, Sequence[str]] | Sequence[str] | None
+                 ) -> tuple[list[CycleData], list[CycleData]]:
+    """(calibration, validation) cycles (module docstring)."""
+    by_key = {c.key: c for c in cycles}
+    if split is None:
+        val = []
+        for sid in dict.fromkeys(c.session_id for c in cycles):
+            mine = sorted((c for c in cycles if c.session_id == sid), key=lambda c: c.index)
+            if len(mine) >= 2:
+                val.append(mine[-1].key)
+    elif isinstance(split, dict):
+        val = list(split.get("validation", []))
+    else:
+        val = list(split)
+    unknown = [k for k in val if k not in by_key]
+    if unknown:
+        raise HhvalidError(f"validation cycle(s) {', '.join(unknown)} are not usable cycles", field="split",
+                           hint=f"usable: {', '.join(by_key)}")
+    cal_keys = list(split["calibration"]) if isinstance(split, dict) and "calibration" in split else \
+        [k for k in by_key if k not in val]
+    if set(cal_keys) & set(val):
+        raise HhvalidError("a cycle is in both the calibration and the validation set", field="split")
+    if not cal_keys:
+        raise HhvalidError("no calibration cycle left after the split", field="split")
+    return [by_key[k] for k in cal_keys], [by_key[k] for k in val]
+
+
+def _score(prep: PreparedCampaign, cycles: list[CycleData], vehs: dict[str, Vehicle]) -> dict[str, Any]:
+    """Held-out score: mean residual cost per cycle (the calibration's blocks) and fuel errors."""
+    fn = default_residuals()
+    cost, errs = [], []
+    for c in cycles:
+        sim = simulate_cycle(vehs[c.configuration], c)
+        cost.append(float(sum(np.sum(b**2) for b in fn(c, sim, prep))))
+        errs.append(100.0 * (sim.summary["fuel_kg"] / float(c.measured_fuel_kg) - 1.0))  # type: ignore[arg-type]
+    return {"cost_per_cycle": float(np.mean(cost)), "fuel_rms_error_pct": float(np.sqrt(np.mean(np.square(errs)))),
+            "fuel_error_pct": dict(zip([c.key for c in cycles], errs))}
+
+
+def calibrate_campaign(prep: PreparedCampaign, params: dict[str, tuple[float, float] | None] | None = None,
+                       variant: str = "hybrid-improved", split: Any = None, vehicle: Vehicle | None = None, *,
+                       bootstrap: int = 0, weights: dict[str, float] | None = None,
+                       max_nfev: int = 40) -> CalibrationResult:
+    """Fit ``params`` (default :data:`DEFAULT_PARAMETERS`) on the calibration cycles of ``prep``."""
+    cycles = [c for c in prep.usable_cycles() if c.measured_fuel_kg is not None]
+    if not cycles:
+        raise HhvalidError("no usable cycle with measured fuel to calibrate on", file=prep.campaign_dir)
+    bounds = resolve_parameters(params)
+    cal, val = split_cycles(cycles, split)
+    notes = []
+    if not any(c.configuration == "hybrid" for c in cal):
+        dropped = [n for n in bounds if n.split(".")[0] in HYBRID_ONLY]
+        if dropped:
+            notes.append(f"no hybrid calibration cycle: {', '.join(dropped)} not fitted")
+        bounds = {n: b for n, b in bounds.items() if n not in dropped}
+    base = campaign_vehicle(prep, vehicle)
+    vehs = {cfg: cycle_vehicle(prep, cfg, variant, vehicle) for cfg in ("baseline", "hybrid")
+            if any(c.configuration == cfg for c in cycles) and not (cfg == "hybrid" and variant == "baseline")}
+    stated = {n: float(vehs.get("hybrid", next(iter(vehs.values()))).get(n)) for n in bounds}
+    fit = fit_parameters(prep, cal, bounds, vehs, x0=stated, weights=weights, bootstrap=bootstrap,
+                         max_nfev=max_nfev) if bounds else None
+    calibrated = base
+    after = vehs
+    if fit is not None:
+        sources = dict(base.vehicle.sources)
+        for n in fit.names:
+            lo, hi = fit.ci[n]
+            sources[n] = (f"{CALIBRATED_TAG} on {prep.manifest.campaign} ({variant}, level {fit.level}, "
+                          f"cycles {', '.join(fit.cycles)}): {fit.values[n]:.6g}, 95 % CI [{lo:.6g}, {hi:.6g}]")
+        calibrated = base.with_overrides(dict(fit.values)).model_copy(
+            update={"vehicle": base.vehicle.model_copy(update={"sources": sources})})
+        after = {cfg: cycle_vehicle(prep, cfg, variant, calibrated) for cfg in vehs}  # type: ignore[arg-type]
+    holdout: dict[str, Any] = {"cycles": [c.key for c in val]}
+    if val:
+        holdout["before"] = _score(prep, val, vehs)
+        holdout["after"] = _score(prep, val, after)
+        holdout["improved"] = bool(holdout["after"]["cost_per_cycle"] < holdout["before"]["cost_per_cycle"])
+    else:
+        notes.append("no held-out cycle (every session has a single usable cycle)")
+    return CalibrationResult(campaign=prep.manifest.campaign, variant=variant, fit=fit, vehicle=calibrated,
+                             calibration_cycles=tuple(c.key for c in cal), validation_cycles=tuple(c.key for c in val),
+                             holdout=holdout, stated=stated, bounds=bounds, notes=tuple(notes))
