@@ -14,11 +14,13 @@ from pathlib import Path
 import numpy as np
 
 from hhvalid.cycles import load_cycle
+from hhvalid.vehicle import load_vehicle
 
 START = dt.datetime(2026, 3, 12, 9, 0, 0, tzinfo=dt.UTC)
 RHO = 832.0
 LHV = 43.0e6
-ETA = 0.55 * 0.98 * 0.455           # alternator · belt · Willans slope of paper-truck
+# alternator · belt (manifest defaults) · Willans slope of the paper-truck vehicle file
+ETA = 0.55 * 0.98 * load_vehicle("paper-truck").engine.willans_slope
 F0, F2, MASS = 505.0, 2.18, 6600.0
 
 DBC = """VERSION ""

@@ -6,10 +6,10 @@ from pathlib import Path
 
 import can
 import cantools
+import minicampaign as mc
 import numpy as np
 import pytest
 
-import minicampaign as mc
 from hhvalid.errors import ChannelError, IngestError
 from hhvalid.ingest import read_can
 from hhvalid.ingest.can import CanFrames, decode, j1939_invalid, load_dbc, read_can_log

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import minicampaign as mc
 import numpy as np
 import pytest
 
-import minicampaign as mc
 from hhvalid.errors import ChannelError, IngestError
 from hhvalid.ingest import read_logger
 
