@@ -29,7 +29,7 @@ import numpy as np
 from hhvalid.contracts import CycleData, PreparedCampaign
 from hhvalid.discover import signatures as sig
 from hhvalid.discover.catalogue import CATALOGUE, Mechanism
-from hhvalid.discover.fitting import Loco, fit_mechanisms, loco
+from hhvalid.discover.fitting import Loco, estimate, loco
 from hhvalid.discover.measurement import measurement_section
 from hhvalid.discover.result import DiscoveryResult
 from hhvalid.discover.runner import METRIC_NAMES, CampaignModel, channel_metric
@@ -165,8 +165,7 @@ def discover_campaign(prep: PreparedCampaign, from_variant: str = "hybrid-improv
         if m.kind == "structural":
             overrides.update(s.alternative)
         else:
-            fit = fit_mechanisms(model, [m], overrides, model.relevant(m.configurations, m.needs))
-            overrides.update({p: fit.values[p] for p in m.parameters} if fit else {})
+            overrides.update(estimate(model, m, overrides, model.relevant(m.configurations, m.needs)) or {})
         accepted.append((m, s, lc))
         last.pop(m.id, None)
         pool = [x for x in pool if x.id != m.id]

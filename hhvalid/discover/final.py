@@ -9,7 +9,7 @@ import numpy as np
 from hhvalid.contracts import CycleData
 from hhvalid.discover import signatures as sig
 from hhvalid.discover.catalogue import Mechanism
-from hhvalid.discover.fitting import Loco, fit_mechanisms
+from hhvalid.discover.fitting import Loco, estimate, fit_mechanisms
 from hhvalid.discover.runner import METRIC_NAMES, CampaignModel, channel_metric
 
 
@@ -46,20 +46,25 @@ def final_findings(model: CampaignModel, accepted: list[tuple[Mechanism, sig.Scr
                    ) -> tuple[list[dict[str, Any]], dict[str, Any], dict[str, Any], dict[str, Any] | None]:
     """Findings, overall gain, final overrides and the joint re-fit (JSON) of the extended model."""
     structural = {k: v for m, s, _ in accepted if m.kind == "structural" for k, v in s.alternative.items()}
-    fitted = [m for m, _, _ in accepted if m.kind != "structural"]
+    fitted = [m for m, _, _ in accepted if m.kind == "continuous"]
+    events = [m for m, _, _ in accepted if m.kind == "event"]
     final = dict(overrides)
     refit_json = None
     fit_ci: dict[str, tuple[float, float]] = {}
     cal_cycles = cal or list(model.cycles)
     if fitted:
-        start = {**structural, **{p: overrides[p] for m in fitted for p in m.parameters if p in overrides}}
+        start = {**structural, **{p: overrides[p] for m in fitted + events for p in m.parameters if p in overrides}}
         keys = {c.key for m in fitted for c in _among(model, m, cal_cycles)}
         rel = [c for c in cal_cycles if c.key in keys]
         fit = fit_mechanisms(model, fitted, start, rel or cal_cycles) if rel or cal_cycles else None
         if fit is not None:
-            final = {**structural, **fit.values}
+            final = {**start, **fit.values}
             fit_ci = dict(fit.ci)
             refit_json = fit.to_json()
+    for m in events:  # event mechanisms: the per-event excess estimator (fitting.estimate)
+        est = estimate(model, m, final, _among(model, m, cal_cycles) or _among(model, m, list(model.cycles)))
+        if est:
+            final.update(est)
     findings = []
     for m, s, lc in accepted:
         params = [p for p in m.parameters]

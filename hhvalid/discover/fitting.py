@@ -126,10 +126,33 @@ def fit_mechanisms(model: CampaignModel, mechs: Sequence[Mechanism], overrides: 
     return fit_parameters(model.prep, cycles, params, veh0, residual_fn, x0=x0, max_nfev=max_nfev)
 
 
+def estimate(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], cycles: Sequence[CycleData],
+             max_nfev: int = 15) -> dict[str, float] | None:
+    """Parameter values of ``m`` fitted on ``cycles``.
+
+    Event mechanisms use the superposed-epoch excess per event as the estimator (value = current +
+    excess, iterated twice): least squares on the whole trace would spread the per-event fuel over the
+    model's *own* events, which differ in number and timing from the truck's.
+    """
+    if m.kind == "event":
+        from hhvalid.discover.signatures import screen_downshift
+
+        cur = dict(overrides)
+        rng = np.random.default_rng(0)
+        for _ in range(2):
+            s = screen_downshift(m, model.traces(cur, cycles), rng, n_placebo=0)
+            if not s.amplitude:
+                return None
+            cur = {**cur, **{p: max(float(model.value(p, cur)) + s.amplitude[p], 0.0) for p in m.parameters}}
+        return {p: cur[p] for p in m.parameters}
+    fit = fit_mechanisms(model, [m], overrides, cycles, max_nfev=max_nfev)
+    return None if fit is None else {p: fit.values[p] for p in m.parameters}
+
+
 def loco(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], cycles: Sequence[CycleData],
          alternative: dict[str, Any] | None = None) -> Loco:
     """Leave-one-cycle-out held-out gain of mechanism ``m`` on its channel."""
-    metric_channel = "fuel" if m.channel == "gear" else m.channel
+    metric_channel = m.channel
     folds = []
     start = {p: model.value(p, overrides) for p in m.parameters}
     values: dict[str, Any] = {f"{p}:start": v for p, v in start.items() if isinstance(v, (int, float))}
@@ -144,10 +167,9 @@ def loco(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], cycles: 
         return Loco(metric_channel, (), ("fewer than two cycles: no held-out cycle",), values)
     for c in cycles:
         train = [x for x in cycles if x.key != c.key]
-        fit = fit_mechanisms(model, [m], overrides, train)
-        if fit is None:
+        est = estimate(model, m, overrides, train)
+        if est is None:
             continue
-        est = {p: fit.values[p] for p in m.parameters}
         before = channel_metric(model.trace(c, overrides), metric_channel)
         after = channel_metric(model.trace(c, {**overrides, **est}), metric_channel)
         folds.append(Fold(c.key, before, after, est))

@@ -63,7 +63,8 @@ def _strata(tr: CycleTrace) -> np.ndarray:
     return vb * 100 + np.clip(g, 0, 99)
 
 
-def screen_downshift(m: Mechanism, traces: Sequence[CycleTrace], rng: np.random.Generator) -> Screen:
+def screen_downshift(m: Mechanism, traces: Sequence[CycleTrace], rng: np.random.Generator,
+                     n_placebo: int = N_PLACEBO) -> Screen:
     """SEA of the fuel-rate residual around logged downshifts, placebo matched on speed band × gear."""
     residuals, events, draws, keys = [], [], [], []
     for tr in traces:
@@ -80,7 +81,8 @@ def screen_downshift(m: Mechanism, traces: Sequence[CycleTrace], rng: np.random.
         strata = _strata(tr)
         ev_strata = strata.copy()
         ev_strata[ev] = strata[np.maximum(ev - 1, 0)]
-        d = stats.matched_placebo_draws(ev, ev_strata, eligible, N_PLACEBO, rng)
+        d = (stats.matched_placebo_draws(ev, ev_strata, eligible, n_placebo, rng) if n_placebo
+             else np.empty((0, ev.size), int))
         residuals.append(r)
         events.append(ev)
         draws.append(d)
@@ -88,7 +90,8 @@ def screen_downshift(m: Mechanism, traces: Sequence[CycleTrace], rng: np.random.
     if not events:
         return _untestable(m, "no logged downshifts")
     dt = traces[0].dt_s
-    sea = stats.superposed_epoch(residuals, events, dt, SEA_PRE_S, SEA_POST_S, placebo_events=draws,
+    sea = stats.superposed_epoch(residuals, events, dt, SEA_PRE_S, SEA_POST_S,
+                                 placebo_events=draws if n_placebo else None,
                                  seed=int(rng.integers(1 << 31)), lead_s=SEA_LEAD_S)
     if sea.n_events < 5:
         return _untestable(m, f"only {sea.n_events} downshifts with a full window")
@@ -97,7 +100,7 @@ def screen_downshift(m: Mechanism, traces: Sequence[CycleTrace], rng: np.random.
     a = np.concatenate([k[e] for k, e in zip(kern, events)])
     a = a[np.isfinite(a)]
     hac = stats.hac_ols(a, np.ones((a.size, 1)))
-    p = float(max(sea.p_value, hac.p[0]))
+    p = float(max(sea.p_value, hac.p[0])) if n_placebo else float(hac.p[0])
     name = m.parameters[0]
     g = 1000.0  # kg → g per shift
     sign_ok = bool(sea.excess * m.sign > 0) if m.sign else True
