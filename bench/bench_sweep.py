@@ -14,6 +14,8 @@ Last line: ``sweep_300: value=X s``.
 from __future__ import annotations
 
 import argparse
+import os
+import resource
 import time
 
 
@@ -43,10 +45,18 @@ def main() -> None:
     t0 = time.perf_counter()
     predictive_summary(variant_vehicle("paper-truck", "hybrid-initial"), t, v)   # warm the numba cache
     warm = time.perf_counter() - t0
+    load = os.getloadavg()[0]
+    children0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    self0 = resource.getrusage(resource.RUSAGE_SELF)
     t0 = time.perf_counter()
     df = run_sweep(args.cycle, args.precharge_bar, args.volume_l, args.displacement_cc,
                    workers=args.workers, scheduler=args.scheduler, step_s=args.step)
     wall = time.perf_counter() - t0
+    children1, self1 = resource.getrusage(resource.RUSAGE_CHILDREN), resource.getrusage(resource.RUSAGE_SELF)
+    # CPU seconds of this process and its (finished) worker processes: on a busy machine, cpu / workers
+    # estimates the wall time the same sweep takes on idle cores
+    cpu = sum(b.ru_utime + b.ru_stime - a.ru_utime - a.ru_stime
+              for a, b in ((children0, children1), (self0, self1)))
     ok = df[df["error"] == ""]
     best = ok.loc[ok["fuel_saving_pct"].idxmax()]
     methods = ok["cs_method"].value_counts().to_dict()
@@ -54,6 +64,8 @@ def main() -> None:
           f"{len(t)} steps each, {args.workers} workers{' on ' + args.scheduler if args.scheduler else ''}")
     print(f"warm-up run {warm:.2f} s; sweep {wall:.2f} s = {1e3 * wall / n:.1f} ms per configuration "
           f"(charge-sustaining: {methods}; failed: {len(df) - len(ok)})")
+    print(f"CPU {cpu:.2f} s over {args.workers} workers → {cpu / args.workers:.2f} s on idle cores "
+          f"(load average at start {load:.1f} on {os.cpu_count()} CPUs)")
     print(f"baseline {df.attrs['baseline_km_per_l']:.3f} km/l; best saving {best['fuel_saving_pct']:.1f} % at "
           f"{best['precharge_bar']:g} bar, {best['volume_l']:g} l, {best['displacement_cc']:g} cc/rev")
     print(f"sweep_300: value={wall:.2f} s")

@@ -99,7 +99,7 @@ def test_sweep_in_process_equals_processes(local_sweep, short_cycle):
 
 def test_sweep_on_dask_local_cluster(local_sweep, short_cycle):
     distributed = pytest.importorskip("dask.distributed")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=True,
                                   dashboard_address=None) as cluster:
         df = run_sweep(short_cycle, "180:220:40", [35], "60,96", scheduler=cluster.scheduler_address,
                        step_s=0.2)
