@@ -13,17 +13,18 @@ from typer.testing import CliRunner
 from hhvalid import cli
 from hhvalid.errors import HhvalidError, ManifestError
 from hhvalid.report import build, stages
-from tests.report.fixtures import prepared_campaign
+from tests.report.fixtures import calibration_value, findings_value, prepared_campaign, validation_value
 
 runner = CliRunner()
 COMMANDS = ("check", "report", "validate", "calibrate", "discover", "simulate", "paper", "sweep", "synth", "export")
 
 
-def _patch_stage(monkeypatch: pytest.MonkeyPatch, name: str, func: Any) -> None:
+def _patch_stage(monkeypatch: pytest.MonkeyPatch, name: str, func: Any, **more: Any) -> None:
     real = stages.stage_function
+    table = {name: func, **more}
 
     def fake(n: str) -> Any:
-        return func if n == name else real(n)
+        return table[n] if n in table else real(n)
 
     monkeypatch.setattr(cli, "stage_function", fake)
     monkeypatch.setattr(build, "stage_function", fake)
@@ -128,7 +129,10 @@ def test_export_and_report_commands(tmp_path: Path, monkeypatch: pytest.MonkeyPa
     campaign.mkdir(parents=True)
     (campaign / "campaign.toml").write_text("schema_version = 1\n")  # prepare is replaced below
     prep = prepared_campaign()
-    _patch_stage(monkeypatch, "prepare", lambda d, **kw: prep)
+    # the stages are replaced by fixtures: this tests the command, not the stages
+    _patch_stage(monkeypatch, "prepare", lambda d, **kw: prep, check=lambda d, **kw: {"ok": True, "reasons": []},
+                 validate=lambda p, **kw: validation_value(p).json, calibrate=lambda p, *a, **kw: calibration_value().json,
+                 discover=lambda p, **kw: findings_value().json)
     res = runner.invoke(cli.app, ["export", str(campaign), "--out", str(tmp_path / "exp"), "--json"])
     assert res.exit_code == 0, res.stderr
     assert json.loads(res.stdout)["n_cycles"] == len(prep.cycles)

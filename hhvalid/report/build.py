@@ -67,9 +67,10 @@ def collect(campaign_dir: Path, *, vehicle: str | None = None, variant: str = "h
     """Run check → prepare → validate → calibrate → discover, each guarded; nothing is written here."""
     steps = 5
     progress("check", 0, steps)
-    check = run_stage("check", lambda: stage_function("check")(campaign_dir))
+    cache = cache_dir(campaign_dir, root)  # shared: the second reader of a session gets it from the cache
+    check = run_stage("check", lambda: stage_function("check")(campaign_dir, cache_dir=cache))
     progress("ingest, align, fuel", 1, steps)
-    prep_outcome = run_stage("prepare", lambda: _prepare(campaign_dir, vehicle, root))
+    prep_outcome = run_stage("prepare", lambda: _prepare(campaign_dir, vehicle, root, progress))
     prep = prep_outcome.value
     if prep_outcome.ok:
         progress("validate", 2, steps)
@@ -93,12 +94,14 @@ def collect(campaign_dir: Path, *, vehicle: str | None = None, variant: str = "h
     )
 
 
-def _prepare(campaign_dir: Path, vehicle: str | None, root: Path | None) -> Any:
-    prep = stage_function("prepare")(campaign_dir, cache_dir=cache_dir(campaign_dir, root))
+def _prepare(campaign_dir: Path, vehicle: str | None, root: Path | None, progress: Progress) -> Any:
+    prep = stage_function("prepare")(campaign_dir, cache_dir=cache_dir(campaign_dir, root), progress=progress)
     if vehicle is not None:
-        from hhvalid.vehicle import load_vehicle
+        # the given vehicle on this campaign's dyno: the manifest's road load and test mass applied
+        from hhvalid.pipeline import campaign_vehicle
 
-        veh = load_vehicle(vehicle).with_overrides({"auxiliary.logger_power_w": 0.0})  # fuel is logger-corrected
+        ref = str(Path(vehicle).resolve()) if vehicle.endswith(".toml") else vehicle
+        veh = campaign_vehicle(prep.manifest.model_copy(update={"vehicle": ref}), Path(campaign_dir))
         prep = dataclasses.replace(prep, vehicle=veh)
     return prep
 

@@ -83,6 +83,14 @@ def data_quality(res: CampaignResults) -> Section:
         chk = res.check.value
         blocks.append(KeyValues((("reportable", bool(chk.get("ok"))),
                                  ("reasons", "; ".join(map(str, chk.get("reasons", []))) or "none"))))
+        if chk.get("warnings"):
+            blocks.append(table("warnings", "Warnings", ("warning",), [(w,) for w in chk["warnings"]]))
+        rep = chk.get("distance_repeatability")
+        if isinstance(rep, dict) and rep:
+            blocks.append(records_table("repeatability", "Distance repeatability across cycles",
+                                        [{"configuration": k, **(v if isinstance(v, dict) else {"value": v})}
+                                         for k, v in rep.items()]))
+
     else:
         blocks.append(Text(f"check: {res.check.status}: {res.check.reason}", "warning"))
     if res.prepared.ok:
