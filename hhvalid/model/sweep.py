@@ -35,8 +35,8 @@ SWEEP_COLUMNS = ("precharge_bar", "volume_l", "displacement_cc")
 def parse_range(text: str | Sequence[float], *, name: str = "range") -> list[float]:
     """``"150:300:10"`` → [150, 160, …, 300] (both ends included); ``"60,80,96"`` → [60, 80, 96].
 
-    A single number is a one-element list. The end of a range must lie on the step grid (to 1e-9
-    of the step): ``150:300:40`` is refused rather than silently changed.
+    A single number is a one-element list. Both ends are always included: when the step does not
+    divide the span, ``b`` is appended (``150:300:40`` → 150, 190, 230, 270, 300), as the CLI does.
     """
     if not isinstance(text, str):
         return [float(x) for x in text]
@@ -59,11 +59,11 @@ def parse_range(text: str | Sequence[float], *, name: str = "range") -> list[flo
         a, b, step = (num(p) for p in parts)
         if step <= 0 or b < a:
             raise HhvalidError(f"{text!r}: need step > 0 and b ≥ a", field=name, hint="e.g. 150:300:10")
-        n = round((b - a) / step)
-        if abs(a + n * step - b) > 1e-9 * step:
-            raise HhvalidError(f"{text!r}: {b:g} is not reached from {a:g} in steps of {step:g}",
-                               field=name, hint="ranges include both ends; adjust b or the step")
-        return [round(a + i * step, 12) for i in range(n + 1)]
+        n = int(math.floor((b - a) / step + 1e-9))
+        values = [round(a + i * step, 12) for i in range(n + 1)]
+        if abs(values[-1] - b) > 1e-9 * max(step, abs(b)):
+            values.append(b)
+        return values
     if not s:
         raise HhvalidError("empty", field=name, hint="use a:b:step or a list a,b,c")
     return [num(p) for p in s.split(",") if p.strip()]

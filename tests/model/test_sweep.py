@@ -30,6 +30,7 @@ from hhvalid.model.sweep import (
         ("0.5:1.5:0.25", [0.5, 0.75, 1.0, 1.25, 1.5]),
         ("0.1:0.3:0.1", [0.1, 0.2, 0.3]),                        # float steps: end still included
         ("35:35:5", [35]),
+        ("150:300:40", [150, 190, 230, 270, 300]),               # b appended: both ends always included
     ],
 )
 def test_parse_range(text, expected):
@@ -40,7 +41,7 @@ def test_parse_range(text, expected):
 
 @pytest.mark.parametrize(
     "text, match",
-    [("150:300:40", "not reached"), ("300:150:10", "b ≥ a"), ("150:300:0", "step > 0"),
+    [("300:150:10", "b ≥ a"), ("150:300:0", "step > 0"),
      ("150:300", "a:b:step"), ("a,b", "not a number"), ("", "empty"), ("1:nan:1", "finite")],
 )
 def test_parse_range_errors(text, match):
