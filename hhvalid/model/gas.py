@@ -3,8 +3,8 @@
 Constants: Cooper & Goldfrank (1967) molar BWR constants for N2 converted exactly to the SI mass basis
 (M = 28.0134 g/mol), as tabulated in physics.md §1.2; ideal-gas cp0 fit of Younglove (1982) (coefficients
 as in pychemqt ``lib/mEoS/N2.py``, dict ``CP1``). Real-gas cv: cv0 + ∫ T (∂²P/∂T²)_v dv done
-analytically (physics.md §1.4). All functions are numba-compiled scalars usable inside compiled loops
-and vectorise over numpy arrays through :func:`numpy.vectorize`-free ufunc broadcasting.
+analytically (physics.md §1.4). The ``*_scalar`` functions are numba-compiled, usable inside compiled
+loops; ``pressure_pa``, ``dpdt_v``, ``cv`` and ``specific_volume`` broadcast them over numpy arrays.
 
 Units: specific volume v [m³/kg], temperature T [K], pressure [Pa], cv [J/(kg·K)].
 """
@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, vectorize
+from numba import njit
 
 M_KG_PER_MOL = 0.0280134
 R_J_PER_KG_K = 8.314462618 / M_KG_PER_MOL  # 296.80
@@ -89,25 +89,43 @@ def specific_volume_scalar(p: float, t: float) -> float:
     return v
 
 
-@vectorize(["float64(float64, float64)"], cache=True)
-def pressure_pa(v: float, t: float) -> float:  # type: ignore[misc]
-    """P(v, T) [Pa], broadcasting over arrays."""
-    return pressure_pa_scalar(v, t)
+@njit(cache=True)
+def _apply(kind: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    out = np.empty(a.shape[0])
+    for i in range(a.shape[0]):
+        if kind == 0:
+            out[i] = pressure_pa_scalar(a[i], b[i])
+        elif kind == 1:
+            out[i] = dpdt_v_scalar(a[i], b[i])
+        elif kind == 2:
+            out[i] = cv_scalar(a[i], b[i])
+        else:
+            out[i] = specific_volume_scalar(a[i], b[i])
+    return out
 
 
-@vectorize(["float64(float64, float64)"], cache=True)
-def dpdt_v(v: float, t: float) -> float:  # type: ignore[misc]
-    return dpdt_v_scalar(v, t)
+def _broadcast(kind: int, a, b):  # noqa: ANN001, ANN202
+    # compiled lazily on first use (and loaded from the numba cache), so importing the module stays cheap
+    aa, bb = np.broadcast_arrays(np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64))
+    out = _apply(kind, np.ascontiguousarray(aa).ravel(), np.ascontiguousarray(bb).ravel()).reshape(aa.shape)
+    return float(out) if out.ndim == 0 else out
 
 
-@vectorize(["float64(float64, float64)"], cache=True)
-def cv(v: float, t: float) -> float:  # type: ignore[misc]
-    return cv_scalar(v, t)
+def pressure_pa(v, t):  # noqa: ANN001, ANN201
+    """P(v, T) [Pa], broadcasting over arrays (a float for scalar input)."""
+    return _broadcast(0, v, t)
 
 
-@vectorize(["float64(float64, float64)"], cache=True)
-def specific_volume(p: float, t: float) -> float:  # type: ignore[misc]
-    return specific_volume_scalar(p, t)
+def dpdt_v(v, t):  # noqa: ANN001, ANN201
+    return _broadcast(1, v, t)
+
+
+def cv(v, t):  # noqa: ANN001, ANN201
+    return _broadcast(2, v, t)
+
+
+def specific_volume(p, t):  # noqa: ANN001, ANN201
+    return _broadcast(3, p, t)
 
 
 def density_kg_per_m3(pressure_pa_: float | np.ndarray, temp_k: float | np.ndarray) -> np.ndarray:
