@@ -133,6 +133,7 @@ def _run_chunk(task: _Task) -> list[dict[str, Any]]:
         row: dict[str, Any] = {"precharge_bar": pre, "volume_l": vol, "displacement_cc": disp}
         try:
             veh = base.with_overrides(_overrides(pre, vol, disp))
+            _check_pressure_window(veh)
             s = predictive_summary(veh, task.time_s, task.speed_m_per_s)
         except HhvalidError as exc:      # an infeasible configuration (e.g. pre-charge ≥ p_max)
             row["error"] = exc.one_line()
@@ -141,6 +142,17 @@ def _run_chunk(task: _Task) -> list[dict[str, Any]]:
         row.update(_row_values(s))
         rows.append(row)
     return rows
+
+
+def _check_pressure_window(veh: Vehicle) -> None:
+    from hhvalid.model import pressure_limits_pa
+
+    p_min, p_max = pressure_limits_pa(veh)
+    if p_min >= p_max:
+        bar = float(units.from_si(1.0, "bar", units.PRESSURE))
+        raise HhvalidError(f"p_min {p_min * bar:.0f} bar (= {veh.accumulator.p_min_factor:g} × pre-charge) ≥ "
+                           f"p_max {p_max * bar:.0f} bar: no usable pressure range",
+                           field="accumulator.precharge_pa", hint="lower the pre-charge or raise p_max")
 
 
 def _row_values(s: dict[str, Any]) -> dict[str, Any]:

@@ -180,3 +180,13 @@ def test_sweep_command_writes_table_and_figure(tmp_path, short_cycle):
     assert out["best"]["fuel_saving_pct"] == pytest.approx(table["fuel_saving_pct"].max())
     html = (tmp_path / "out" / "sweep.html").read_text()
     assert 'src="plotly.min.js"' in html and (tmp_path / "out" / "plotly.min.js").stat().st_size > 1e6
+
+
+def test_infeasible_configuration_is_a_row_with_its_reason(short_cycle):
+    # paper-truck p_max 380 bar: a 360 bar pre-charge gives p_min = 1.1 × 360 = 396 bar > p_max
+    df = run_sweep(short_cycle, "200,360", [35], "80", workers=1, step_s=0.5)
+    bad = df[df.precharge_bar == 360].iloc[0]
+    assert "no usable pressure range" in bad["error"]
+    assert np.isnan(bad["fuel_saving_pct"])
+    good = df[df.precharge_bar == 200].iloc[0]
+    assert good["error"] == "" and np.isfinite(good["fuel_saving_pct"])
