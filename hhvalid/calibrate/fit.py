@@ -11,7 +11,9 @@ Default residual blocks per cycle (weights in :data:`DEFAULT_WEIGHTS`):
 block              residual                                              scale σ             level
 =================  ====================================================  ==================  =====
 ``fuel``           (model − measured) cycle fuel [kg]                    u_D of the cycle    1
-``cumulative_fuel``model − test cumulative fuel every TRACE_STEP_S [kg]  u_D of the cycle    2
+``cumulative_fuel``shape of the cumulative fuel, model − test, every     u_D of the cycle    2
+                   TRACE_STEP_S (each as a fraction of its own total,
+                   times the measured total) [kg]
 ``pressure``       model − measured HP pressure every TRACE_STEP_S [Pa]  PRESSURE_SCALE_PA   2 (3)
 =================  ====================================================  ==================  =====
 
@@ -87,8 +89,7 @@ def _sample(frame_t: np.ndarray, y: np.ndarray, grid: np.ndarray) -> np.ndarray:
 def trace_errors(cycle: CycleData, sim: Any, prep: PreparedCampaign) -> dict[str, np.ndarray]:
     """Model − test on the TRACE_STEP_S grid: cumulative fuel [kg] and HP pressure [Pa] (when hybrid).
 
-    The test cumulative fuel has the shape of the calibrated CAN fuel rate and ends at the cycle's
-    measured (dispensed, logger-corrected) fuel.
+    The cumulative fuel compares shapes (module docstring): the total is the ``fuel`` block's.
     """
     t_test = cycle.frame.index.to_numpy(float)
     t_test = t_test - t_test[0]
@@ -97,11 +98,14 @@ def trace_errors(cycle: CycleData, sim: Any, prep: PreparedCampaign) -> dict[str
     grid = np.arange(0.0, min(t_test[-1], t_model[-1]) + 1e-9, TRACE_STEP_S)
     out: dict[str, np.ndarray] = {}
     if "fuel_rate_kg_per_s" in cycle.frame.columns:
+        # shape only: both traces as fractions of their own total, times the measured total; the
+        # total itself is the ``fuel`` block, so the two blocks carry independent information
         cum_test = cumulative_fuel_kg(cycle.frame)
-        if cycle.measured_fuel_kg is not None and cum_test[-1] > 0:
-            cum_test = cum_test * (cycle.measured_fuel_kg / cum_test[-1])
         cum_model = cumulative_fuel_kg(series, rule="left")
-        out["cumulative_fuel"] = _sample(t_model, cum_model, grid) - _sample(t_test, cum_test, grid)
+        total = float(cycle.measured_fuel_kg) if cycle.measured_fuel_kg else float(cum_test[-1])
+        if cum_test[-1] > 0 and cum_model[-1] > 0:
+            out["cumulative_fuel"] = total * (_sample(t_model, cum_model / cum_model[-1], grid)
+                                              - _sample(t_test, cum_test / cum_test[-1], grid))
     if cycle.configuration == "hybrid" and "hp_pressure_pa" in cycle.frame.columns:
         out["pressure"] = (_sample(t_model, series["hp_pressure_pa"].to_numpy(float), grid)
                            - _sample(t_test, cycle.frame["hp_pressure_pa"].to_numpy(float), grid))
