@@ -24,7 +24,7 @@ from typing import Any, Literal
 from hhvalid.vehicle import MECHANISM_PARAMETERS, Vehicle
 
 Kind = Literal["event", "continuous", "structural"]
-Channel = Literal["fuel", "pressure", "pm_torque", "gear"]
+Channel = Literal["fuel", "pressure", "pm_torque", "gear", "pv"]
 
 
 @dataclass(frozen=True)
@@ -88,7 +88,7 @@ CATALOGUE: dict[str, Mechanism] = {m.id: m for m in (
     Mechanism("pto_torque_limit", "continuous", MECHANISM_PARAMETERS["pto_torque_limit"], "pm_torque", -1,
               "the DDPM torque is clipped lower than modelled", "DDPM torque where the model is at its limit",
               configurations=("hybrid",), step=(0.75,), log=(True,), needs=("pm_torque_nm",)),
-    Mechanism("precharge_loss", "continuous", MECHANISM_PARAMETERS["precharge_loss"], "pressure", -1,
+    Mechanism("precharge_loss", "continuous", MECHANISM_PARAMETERS["precharge_loss"], "pv", -1,
               "accumulator pre-charge lower than stated", "pressure vs stored volume (all charged samples)",
               configurations=("hybrid",), step=(0.9,), log=(True,),
               needs=("hp_pressure_pa", "pm_displacement_fraction", "pm_shaft_speed_rad_per_s")),

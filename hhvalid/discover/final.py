@@ -9,8 +9,11 @@ import numpy as np
 from hhvalid.contracts import CycleData
 from hhvalid.discover import signatures as sig
 from hhvalid.discover.catalogue import Mechanism
-from hhvalid.discover.fitting import Loco, estimate, fit_mechanisms
+from hhvalid.discover.fitting import Loco, _pv_metric, estimate, fit_mechanisms
 from hhvalid.discover.runner import METRIC_NAMES, CampaignModel, channel_metric
+
+#: mechanisms whose value comes from their signature's own estimator rather than trace least squares
+DIRECT_ESTIMATORS = ("precharge_loss",)
 
 
 def _among(model: CampaignModel, m: Mechanism, cycles: list[CycleData]) -> list[CycleData]:
@@ -46,8 +49,8 @@ def final_findings(model: CampaignModel, accepted: list[tuple[Mechanism, sig.Scr
                    ) -> tuple[list[dict[str, Any]], dict[str, Any], dict[str, Any], dict[str, Any] | None]:
     """Findings, overall gain, final overrides and the joint re-fit (JSON) of the extended model."""
     structural = {k: v for m, s, _ in accepted if m.kind == "structural" for k, v in s.alternative.items()}
-    fitted = [m for m, _, _ in accepted if m.kind == "continuous"]
-    events = [m for m, _, _ in accepted if m.kind == "event"]
+    fitted = [m for m, _, _ in accepted if m.kind == "continuous" and m.id not in DIRECT_ESTIMATORS]
+    events = [m for m, _, _ in accepted if m.kind == "event" or m.id in DIRECT_ESTIMATORS]
     final = dict(overrides)
     refit_json = None
     fit_ci: dict[str, tuple[float, float]] = {}
@@ -86,10 +89,16 @@ def final_findings(model: CampaignModel, accepted: list[tuple[Mechanism, sig.Scr
         rel_held = _among(model, m, held)
         channel = lc.metric
         alone = {p: final[p] for p in params if p in final}
-        gain = {"metric": METRIC_NAMES[channel],
-                "before": _mean_metric(model, {}, rel_held, channel) if rel_held else None,
-                "after": _mean_metric(model, alone, rel_held, channel) if rel_held else None,
-                "after_extended": _mean_metric(model, final, rel_held, channel) if rel_held else None,
+        if channel == "pv":
+            pv = [_pv_metric(model, m, {}, c, alone) for c in rel_held]
+            pv = [x for x in pv if np.all(np.isfinite(x))]
+            before = float(np.mean([x[0] for x in pv])) if pv else None
+            after = after_ext = float(np.mean([x[1] for x in pv])) if pv else None
+        else:
+            before = _mean_metric(model, {}, rel_held, channel) if rel_held else None
+            after = _mean_metric(model, alone, rel_held, channel) if rel_held else None
+            after_ext = _mean_metric(model, final, rel_held, channel) if rel_held else None
+        gain = {"metric": METRIC_NAMES[channel], "before": before, "after": after, "after_extended": after_ext,
                 "held_out": [c.key for c in rel_held],
                 "loco": {"mean_gain": lc.mean_gain, "share_improved": lc.share_improved,
                          "folds": [{"held_out": f.held_out, "before": f.before, "after": f.after,

@@ -73,26 +73,50 @@ class Loco:
         return worst < 0.5, worst
 
 
-def _block(tr: Any, channel: str) -> np.ndarray | None:
-    """A channel's residual every FIT_STEP_S, divided by √n so the block weighs as one RMS value."""
+def _masks(model: CampaignModel, mechs: Sequence[Mechanism], overrides: dict[str, Any],
+           cycles: Sequence[CycleData]) -> dict[tuple[str, str], tuple[np.ndarray, bool]]:
+    """Per (cycle, channel): the union of the mechanisms' conditions and whether it is windowed."""
+    from hhvalid.discover.signatures import WINDOWED, sensitivity, where_mask
+
+    out: dict[tuple[str, str], tuple[np.ndarray, bool]] = {}
+    for m in mechs:
+        rel = {c.key for c in model.relevant(m.configurations, m.needs)}
+        cyc = [c for c in cycles if c.key in rel]
+        for c, (tr, phis) in zip(cyc, sensitivity(model, m, overrides, cyc)):
+            mk = where_mask(m, tr, model.vehicle_for(c, overrides), phis[0])
+            key = (c.key, m.channel)
+            prev = out.get(key)
+            out[key] = (mk | prev[0], prev[1] and m.id in WINDOWED) if prev else (mk, m.id in WINDOWED)
+    return out
+
+
+def _block(tr: Any, channel: str, mask: np.ndarray, windowed: bool) -> np.ndarray | None:
+    """The channel residual inside the mechanisms' condition every FIT_STEP_S, divided by √n so the
+    block weighs as one RMS value (windowed: referenced to each window's first sample)."""
+    from hhvalid.discover.signatures import MIN_WINDOW_S, _within_windows
+
     r = channel_residual(tr, channel)
     if r is None:
         return None
+    r = np.nan_to_num(r)
+    m = mask.copy()
+    if windowed:
+        r, _, m = _within_windows(r, r[:, None], m, int(round(MIN_WINDOW_S / tr.dt_s)))
     step = max(int(round(FIT_STEP_S / tr.dt_s)), 1)
-    e = np.nan_to_num(r[::step])
-    return e / np.sqrt(max(e.size, 1))
+    e = r[m][::step]
+    return e / np.sqrt(max(e.size, 1)) if e.size else None
 
 
 def fit_mechanisms(model: CampaignModel, mechs: Sequence[Mechanism], overrides: dict[str, Any],
                    cycles: Sequence[CycleData], max_nfev: int = 30) -> FitResult | None:
-    """Fit the parameters of ``mechs`` (continuous/event) on ``cycles`` with calibrate's least squares.
+    """Fit the parameters of ``mechs`` on ``cycles`` with calibrate's ``fit_parameters``.
 
-    One residual block per cycle and channel, divided by its RMS under the start values, so cycles and
+    The residual is each mechanism's channel *inside its condition* (the samples its signature test
+    uses), one block per cycle and channel, scaled by its RMS under the start values so cycles and
     channels weigh alike.
     """
     from hhvalid.discover.runner import HYDRAULIC_SECTIONS, _logger_eff
 
-    channels = sorted({m.channel for m in mechs})
     veh0 = {}
     for cfg, v in model.base.items():
         ov = {k: x for k, x in overrides.items() if cfg == "hybrid" or k.split(".")[0] not in HYDRAULIC_SECTIONS}
@@ -104,26 +128,33 @@ def fit_mechanisms(model: CampaignModel, mechs: Sequence[Mechanism], overrides: 
             params[p] = (lo, hi)
     if not params or not cycles:
         return None
+    masks = _masks(model, mechs, overrides, cycles)
     eff = {cfg: _logger_eff(v) for cfg, v in veh0.items()}
     scales: dict[tuple[str, str], float] = {}
     for c in cycles:
         tr = model.trace(c, overrides)
-        for ch in channels:
-            blk = _block(tr, ch)
-            if blk is not None:
-                scales[(c.key, ch)] = 1.0 / max(float(np.sqrt(np.sum(blk**2))), 1e-30)
+        for (key, ch), (mk, win) in masks.items():
+            if key == c.key:
+                blk = _block(tr, ch, mk, win)
+                if blk is not None:
+                    scales[(key, ch)] = 1.0 / max(float(np.sqrt(np.sum(blk**2))), 1e-30)
+    if not scales:
+        return None
+    fit_cycles = [c for c in cycles if any(k == c.key for k, _ in scales)]
 
     def residual_fn(cycle: CycleData, sim: Any, prep: Any) -> list[np.ndarray]:
-        tr = make_trace(cycle, sim, logger_efficiency=eff.get(cycle.configuration))
+        tr = make_trace(cycle, sim, logger_efficiency=eff.get(cycle.configuration),
+                        meas=model.measured(cycle))
         out = []
-        for ch in channels:
-            blk = _block(tr, ch)
-            if blk is not None and (cycle.key, ch) in scales:
-                out.append(blk * scales[(cycle.key, ch)])
+        for (key, ch), (mk, win) in masks.items():
+            if key == cycle.key and (key, ch) in scales:
+                blk = _block(tr, ch, mk, win)
+                if blk is not None:
+                    out.append(blk * scales[(key, ch)])
         return out
 
     x0 = {p: float(np.clip(float(ref.get(p)), *params[p])) for p in params}
-    return fit_parameters(model.prep, cycles, params, veh0, residual_fn, x0=x0, max_nfev=max_nfev)
+    return fit_parameters(model.prep, fit_cycles, params, veh0, residual_fn, x0=x0, max_nfev=max_nfev)
 
 
 def estimate(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], cycles: Sequence[CycleData],
@@ -134,6 +165,13 @@ def estimate(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], cycl
     excess, iterated twice): least squares on the whole trace would spread the per-event fuel over the
     model's *own* events, which differ in number and timing from the truck's.
     """
+    if m.id == "precharge_loss":  # the p–V estimate is the estimator (logs only)
+        from hhvalid.discover.signatures import screen_precharge
+
+        s0 = screen_precharge(m, model, overrides, cycles)
+        if not s0.amplitude:
+            return None
+        return {p: float(model.value(p, overrides)) + s0.amplitude[p] for p in m.parameters}
     if m.kind == "event":
         from hhvalid.discover.signatures import screen_downshift
 
@@ -147,6 +185,19 @@ def estimate(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], cycl
         return {p: cur[p] for p in m.parameters}
     fit = fit_mechanisms(model, [m], overrides, cycles, max_nfev=max_nfev)
     return None if fit is None else {p: fit.values[p] for p in m.parameters}
+
+
+def _pv_metric(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], held: CycleData,
+               est: dict[str, float]) -> tuple[float, float]:
+    """|pre-charge from the held-out cycle's p–V − the model's| before and after [Pa]."""
+    from hhvalid.discover.signatures import screen_precharge
+
+    name = m.parameters[0]
+    s = screen_precharge(m, model, overrides, [held], min_events=2)
+    if not s.amplitude:
+        return float("nan"), float("nan")
+    p_hat = float(model.value(name, overrides)) + s.amplitude[name]
+    return abs(p_hat - float(model.value(name, overrides))), abs(p_hat - est[name])
 
 
 def loco(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], cycles: Sequence[CycleData],
@@ -170,7 +221,10 @@ def loco(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], cycles: 
         est = estimate(model, m, overrides, train)
         if est is None:
             continue
-        before = channel_metric(model.trace(c, overrides), metric_channel)
-        after = channel_metric(model.trace(c, {**overrides, **est}), metric_channel)
+        if m.id == "precharge_loss":
+            before, after = _pv_metric(model, m, overrides, c, est)
+        else:
+            before = channel_metric(model.trace(c, overrides), metric_channel)
+            after = channel_metric(model.trace(c, {**overrides, **est}), metric_channel)
         folds.append(Fold(c.key, before, after, est))
     return Loco(metric_channel, tuple(folds), values=values)

@@ -67,16 +67,21 @@ class CampaignModel:
             self._cache.move_to_end(key)
             return tr
         veh = self.vehicle_for(cycle, ov)
-        eff = _logger_eff(veh)
-        if cycle.key not in self._meas:
-            t = cycle.frame.index.to_numpy(float)
-            self._meas[cycle.key] = measured_signals(cycle, float(np.median(np.diff(t))), eff)
-        tr = make_trace(cycle, simulate_cycle(veh, cycle), logger_efficiency=eff, meas=self._meas[cycle.key])
+        tr = make_trace(cycle, simulate_cycle(veh, cycle), logger_efficiency=_logger_eff(veh),
+                        meas=self.measured(cycle))
         self.n_simulations += 1
         self._cache[key] = tr
         while len(self._cache) > MAX_CACHED:
             self._cache.popitem(last=False)
         return tr
+
+    def measured(self, cycle: CycleData) -> dict[str, np.ndarray]:
+        """The cycle's measured signals (cached; fuel logger-corrected)."""
+        if cycle.key not in self._meas:
+            t = cycle.frame.index.to_numpy(float)
+            veh = self.vehicle_for(cycle, {})
+            self._meas[cycle.key] = measured_signals(cycle, float(np.median(np.diff(t))), _logger_eff(veh))
+        return self._meas[cycle.key]
 
     def traces(self, overrides: dict[str, Any], cycles: Sequence[CycleData] | None = None) -> list[CycleTrace]:
         return [self.trace(c, overrides) for c in (self.cycles if cycles is None else cycles)]
@@ -122,7 +127,8 @@ def channel_residual(tr: CycleTrace, channel: str) -> np.ndarray | None:
 
 METRIC_NAMES = {"fuel": "fuel_rate_rmse_kg_per_s (2 s mean)", "pressure": "hp_pressure_rmse_pa",
                 "pm_torque": "pm_torque_rmse_nm", "gear": "gear_mismatch_fraction (moving)",
-                "cumulative_fuel": "cycle_fuel_error_kg"}
+                "cumulative_fuel": "cycle_fuel_error_kg",
+                "pv": "|pre-charge from the held-out p–V − model|_pa"}
 
 
 def channel_metric(tr: CycleTrace, channel: str) -> float:

@@ -325,8 +325,8 @@ def screen_structural(m: Mechanism, model: CampaignModel, overrides: dict[str, A
 
 # -- p–V: pre-charge from charging events -----------------------------------------------------------
 
-def screen_precharge(m: Mechanism, model: CampaignModel, overrides: dict[str, Any], cycles: Sequence[Any]
-                     ) -> Screen:
+def screen_precharge(m: Mechanism, model: CampaignModel, overrides: dict[str, Any], cycles: Sequence[Any],
+                     min_events: int = 5) -> Screen:
     """Pre-charge from the logged p–V of charging events (validate's check) against the model's value.
 
     Each regeneration event gives one estimate (oil added from the logged displacement and shaft
@@ -356,7 +356,7 @@ def screen_precharge(m: Mechanism, model: CampaignModel, overrides: dict[str, An
         if chk is not None:
             est.extend(chk.per_event_pa)
             keys.append(c.key)
-    if len(est) < 5:
+    if len(est) < min_events:
         return _untestable(m, f"only {len(est)} charging events with a p–V estimate")
     a = np.asarray(est) - p0
     mean = float(a.mean())
