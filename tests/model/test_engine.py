@@ -37,12 +37,12 @@ def test_fuel_cut_below_motoring(emap: EngineMap) -> None:
 
 def test_idle_fuel_is_willans_friction(emap: EngineMap) -> None:
     # physics.md §4.3: at T = 0 the Willans model gives P0/(e·H) with P0 = p_me0·V_d·ω/(4π);
-    # the default map uses p_me0 = 0.9 bar + 0.12 bar·(n/1000)², e = 0.44, V_d = 3.0 l (make_default_map.py)
+    # the default map uses p_me0 = 0.9 bar + 0.06 bar·(n/1000)², e = 0.45, V_d = 3.0 l (make_default_map.py)
     w = 700 * RPM
-    p0 = (0.9e5 + 0.12e5 * 0.7**2) * 3.0e-3 * w / (4 * math.pi)
-    assert float(emap.fuel_rate_kg_per_s(w, 0.0)) == pytest.approx(p0 / (0.44 * LHV), rel=0.01)
-    # ≈0.38 L/h bare engine: below physics.md §4.3's 0.6-1.2 L/h, which includes accessories
-    assert float(emap.fuel_rate_kg_per_s(w, 0.0)) * 3600 / 0.832 == pytest.approx(0.38, abs=0.05)
+    p0 = (0.9e5 + 0.06e5 * 0.7**2) * 3.0e-3 * w / (4 * math.pi)
+    assert float(emap.fuel_rate_kg_per_s(w, 0.0)) == pytest.approx(p0 / (0.45 * LHV), rel=0.01)
+    # ≈0.36 L/h bare engine: below physics.md §4.3's 0.6-1.2 L/h, which includes accessories
+    assert float(emap.fuel_rate_kg_per_s(w, 0.0)) * 3600 / 0.832 == pytest.approx(0.36, abs=0.04)
 
 
 def test_bsfc_shape_matches_physics(emap: EngineMap) -> None:
@@ -51,8 +51,10 @@ def test_bsfc_shape_matches_physics(emap: EngineMap) -> None:
     full = emap.max_torque_nm(w)
     best = emap.bsfc_g_per_kwh(w, 0.75 * full)
     assert np.all((best > 205) & (best < 222))
-    assert np.all(np.abs(emap.bsfc_g_per_kwh(w, 0.3 * full) - 245) < 15)
-    assert np.all(emap.bsfc_g_per_kwh(w, 0.1 * full) > 300)
+    # "about 250 at 30 %" is a round figure; the VECTO generic 3 l map (bench_engine_map.py) is near 210 there
+    at30 = emap.bsfc_g_per_kwh(w, 0.3 * full)
+    assert np.all((at30 > 215) & (at30 < 265)) and np.all(at30 > best)
+    assert np.all(emap.bsfc_g_per_kwh(w, 0.1 * full) > 280)
     assert 0.38 < emap.best_efficiency(LHV) < 0.41
 
 

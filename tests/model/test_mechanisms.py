@@ -44,16 +44,16 @@ def test_idle_extra_power_only_at_standstill(hybrid, midtown) -> None:  # noqa: 
     diff = (b["fuel_rate_kg_per_s"] - a["fuel_rate_kg_per_s"]).to_numpy()[:-1]
     still = (0.5 * (v[:-1] + v[1:])) <= 0.05
     assert np.allclose(diff[~still], 0.0, atol=1e-12)
-    # marginal (Willans) cost of 2 kW: P/(e·H), e = 0.44 of the default map
-    assert diff[still].mean() == pytest.approx(2000.0 / (0.44 * LHV), rel=0.03)
+    # marginal (Willans) cost of 2 kW: P/(e·H), e = 0.45 of the default map
+    assert diff[still].mean() == pytest.approx(2000.0 / (0.45 * LHV), rel=0.03)
 
 
 def test_logger_power_is_an_alternator_load(hybrid, midtown) -> None:  # noqa: ANN001
     t, v = midtown
     a = _run(hybrid, t, v).summary
     b = _run(hybrid, t, v, **{"auxiliary.logger_power_w": 500.0}).summary
-    # physics.md §4.5: P_el/(η_alt·η_belt·e·H) while the engine runs (0.055 g/s for 500 W at e = 0.44)
-    expected = 500.0 / (0.55 * 0.98 * 0.44 * LHV) * a["engine_on_time_s"]
+    # physics.md §4.5: P_el/(η_alt·η_belt·e·H) while the engine runs (0.054 g/s for 500 W at e = 0.45)
+    expected = 500.0 / (0.55 * 0.98 * 0.45 * LHV) * a["engine_on_time_s"]
     assert b["fuel_kg"] - a["fuel_kg"] == pytest.approx(expected, rel=0.05)
 
 
