@@ -51,6 +51,13 @@ class PaperRow:
     unit: str
     notes: str = ""
 
+    @property
+    def cycle(self) -> str:
+        """The cycle the row is computed on (from its id)."""
+        if self.id.startswith("wltp"):
+            return WLTP
+        return FULL_JE05 if self.id == "spec_je05_gain_pct" else MIDTOWN
+
 
 ROWS = (
     PaperRow("baseline_je05_midtown_km_per_l", "Baseline (diesel only) fuel economy, JE05 midtown", 6.14,
@@ -214,14 +221,16 @@ def paper_table(vehicle: Vehicle | str = "paper-truck", step_s: float = STEP_S, 
     veh = load_vehicle(vehicle) if isinstance(vehicle, str) else vehicle
     runs = paper_runs(veh, step_s, workers, progress)
     values, extra = model_values(runs)
+    stand_in = {cid: load_cycle(cid).stand_in for cid in (MIDTOWN, FULL_JE05, WLTP)}
     rows = []
     for r in ROWS:
         m = float(values[r.id])
-        notes = "; ".join(x for x in (r.notes, extra.get(r.id, "")) if x)
+        label = "STAND-IN cycle" if stand_in[r.cycle] else ""
+        notes = "; ".join(x for x in (label, r.notes, extra.get(r.id, "")) if x)
         rows.append({"id": r.id, "description": r.description,
                      "paper": list(r.paper) if isinstance(r.paper, tuple) else r.paper,
-                     "model": m, "gap": gap(m, r.paper), "unit": r.unit, "notes": notes})
-    stand_in = load_cycle(MIDTOWN).stand_in
-    note = (CYCLE_NOTE if stand_in else "JE05 rows use the official trace.") + _charge_sustaining_notes(runs)
+                     "model": m, "gap": gap(m, r.paper), "unit": r.unit, "notes": notes,
+                     "cycle": r.cycle, "stand_in": stand_in[r.cycle]})
+    note = CYCLE_NOTE + _charge_sustaining_notes(runs)
     return {"schema_version": SCHEMA_VERSION, "source": PAPER, "vehicle": veh.vehicle.id, "rows": rows,
             "cycle_note": note, "assumed": assumed_values(veh)}

@@ -3,6 +3,7 @@ import json
 import pytest
 
 from hhvalid.model.paper import ROWS, gap, paper_table
+from hhvalid.vehicle import load_vehicle
 
 # the row ids and paper values of the issue (the paper's modelled results, doi 10.1177/09544070211026196)
 PAPER_VALUES = {
@@ -49,8 +50,16 @@ def test_paper_table_structure(table):
         assert r["gap"] == pytest.approx(gap(r["model"], tuple(r["paper"]) if isinstance(r["paper"], list)
                                              else r["paper"]))
     assert "STAND-IN" in table["cycle_note"]
+    by_id = {r["id"]: r for r in table["rows"]}
+    assert by_id["spec_je05_gain_pct"]["cycle"] == "je05" and by_id["spec_je05_gain_pct"]["stand_in"]
+    assert by_id["wltp_gain_pct"]["cycle"] == "wltc-3b-no-xh" and not by_id["wltp_gain_pct"]["stand_in"]
+    assert all("STAND-IN" in r["notes"] for r in table["rows"] if r["stand_in"])
+    # every value the vehicle file marks assumed (or tuned) is listed, with the table's own assumptions
     assumed = {a["what"] for a in table["assumed"]}
-    assert "WLTP cycle" in assumed and "accumulator.tau_s" in assumed
+    veh = load_vehicle("paper-truck")
+    marked = {k for k, v in veh.vehicle.sources.items() if v.startswith(("assumed", "chosen"))}
+    assert marked and marked <= assumed
+    assert "WLTP cycle" in assumed
 
 
 def test_variants_order_as_physics_says(table):
