@@ -125,7 +125,7 @@ class PtoTorqueLimit(Effect):
     story: ClassVar[str] = "the PTO (or the DDPM controller) limits torque below the stated value"
     shows: ClassVar[str] = "DDPM torque plateaus at the true limit during hard regen and motoring"
     limit_nm: float | None = None  # true limit at the PTO shaft [N·m]; None: scale × stated
-    scale: float = 0.6             # used when limit_nm is None [-]
+    scale: float = 0.5             # used when limit_nm is None [-]
 
     def validate(self, vehicle: Vehicle) -> None:
         lim = self._limit(vehicle)
@@ -168,7 +168,7 @@ class PumpLeakage(Effect):
 
     story: ClassVar[str] = "worn valves or seals: the DDPM leaks more HP oil to tank than the loss model"
     shows: ClassVar[str] = "pressure decays at standstill beyond cooling; energy loss ∝ p"
-    k: float = 5.0  # multiplier on the nominal leakage [-]
+    k: float = 20.0  # multiplier on the nominal leakage [-] (0.02 → 0.4 l/min at 300 bar)
 
     def validate(self, vehicle: Vehicle) -> None:
         _positive("k", self.k, "pump_leakage")

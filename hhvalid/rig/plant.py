@@ -32,6 +32,7 @@ from numba import njit
 
 from hhvalid.model import ddpm as _ddpm
 from hhvalid.model import gas as _gas
+from hhvalid.model import gearbox as _gb
 from hhvalid.model.engine import interp1, interp2_fuel
 from hhvalid.rig import truck as T
 
@@ -49,7 +50,7 @@ N_OUT = 26
 
 CLUTCH_OPEN, CLUTCH_LOCKED, CLUTCH_SLIP = 0, 1, 2
 MODE_IDLE, MODE_REGEN, MODE_MOTOR = 0, 1, 2
-G_M_PER_S2 = 9.80665
+MIN_GEAR_TIME_S = 0.3  # the TCU re-evaluates the map this long after a shift has completed
 
 
 @njit(cache=True)
@@ -65,29 +66,14 @@ def _fuel(w: float, t_ind: float, sg: np.ndarray, tg: np.ndarray, fg: np.ndarray
 
 
 @njit(cache=True)
-def _select_gear(p: np.ndarray, ratios: np.ndarray, gear: int, v: float, f_cmd: float, t_req_in: float,
-                 t_full: float) -> int:
-    """The AMT's target gear from the current state (shift map with hysteresis by speed bands)."""
-    n = ratios.shape[0]
+def _select_gear(p: np.ndarray, ratios: np.ndarray, gear: int, v: float, braking: bool) -> int:
+    """The AMT's target gear: the vehicle file's shift map (the model's :func:`select_gear`), evaluated on
+    the truck's own speed and pedal state."""
     k = p[T.P_FINAL] / p[T.P_R_WHEEL]
-    w_in = v * k * ratios[gear - 1]
-    if f_cmd >= 0.0:
-        if gear < n and w_in > p[T.P_UP_W] and v * k * ratios[gear] > p[T.P_DOWN_W] * 1.1:
-            return gear + 1
-        if gear > 1 and w_in < p[T.P_DOWN_W]:
-            return gear - 1
-        # kick-down: a power demand the current gear cannot give, if the lower gear stays below upshift speed
-        if gear > 1 and t_req_in > 0.95 * t_full and v * k * ratios[gear - 2] < 0.9 * p[T.P_UP_W]:
-            return gear - 1
-        return gear
-    if p[T.P_INITIAL_STRATEGY] > 0.5:
-        g = gear
-        while g > 1 and v * k * ratios[g - 2] < 0.95 * p[T.P_UP_W]:
-            g -= 1
-        return g
-    if gear > 1 and w_in < p[T.P_BRAKE_DOWN_W]:
-        return gear - 1
-    return gear
+    w_in = v * k * ratios
+    strategy = _gb.INITIAL if p[T.P_INITIAL_STRATEGY] > 0.5 else _gb.REALISTIC
+    return _gb.select_gear(gear, v, braking, w_in, p[T.P_UP_W], p[T.P_DOWN_W], p[T.P_BRAKE_DOWN_W],
+                           p[T.P_MAX_W], p[T.P_LAUNCH_V], strategy)
 
 
 @njit(cache=True)
@@ -107,9 +93,11 @@ def run(p: np.ndarray, ratios: np.ndarray, sg: np.ndarray, tg: np.ndarray, fg: n
     disp = p[T.P_DISP]
     gas_m = p[T.P_GAS_MASS]
     n_delay = max(int(p[T.P_REACTION_S] / dt + 0.5), 1)
-    t1 = 0.25 * p[T.P_SHIFT_TIME]   # torque ramp-down
-    t2 = 0.55 * p[T.P_SHIFT_TIME]   # neutral, clutch open, rev-match
-    t3 = 0.20 * p[T.P_SHIFT_TIME]   # clutch closed, torque ramp-up
+    # the DDPM on the gearbox input speeds the engine up or down during shifts: half the interruption
+    shift_s = p[T.P_SHIFT_TIME] * (0.5 if p[T.P_SHIFT_ASSIST] > 0.5 else 1.0)
+    t1 = 0.25 * shift_s   # torque ramp-down
+    t2 = 0.55 * shift_s   # neutral, clutch open, rev-match
+    t3 = 0.20 * shift_s   # clutch closed, torque ramp-up
     v = 0.0
     gear = 1
     clutch = CLUTCH_OPEN
@@ -149,10 +137,8 @@ def run(p: np.ndarray, ratios: np.ndarray, sg: np.ndarray, tg: np.ndarray, fg: n
         w_wheel_in = v * k_ratio  # input speed per unit gear ratio
         downshift = 0.0
         since_shift += dt
-        if clutch == CLUTCH_LOCKED and shift_phase == 0 and since_shift > 1.5 and v > p[T.P_LAUNCH_V]:
-            t_full_now = interp1(w_e, sg, full_nm)
-            t_req = f_cmd / (k_ratio * ratios[gear - 1] * eta_dl) if f_cmd > 0 else 0.0
-            g = _select_gear(p, ratios, gear, v, f_cmd, t_req, t_full_now)
+        if clutch == CLUTCH_LOCKED and shift_phase == 0 and since_shift > MIN_GEAR_TIME_S and v >= p[T.P_LAUNCH_V]:
+            g = _select_gear(p, ratios, gear, v, f_cmd < 0.0)
             if g != gear:
                 gear_new = g
                 shift_phase = 1
@@ -213,7 +199,8 @@ def run(p: np.ndarray, ratios: np.ndarray, sg: np.ndarray, tg: np.ndarray, fg: n
         can_motor = (pto_on and in_gear_drive and clutch != CLUTCH_OPEN
                      and (clutch == CLUTCH_LOCKED or p[T.P_CLUTCHED_MOTORING] < 0.5)
                      and w_pm > 5.0 and w_pm < p[T.P_PM_MAX_W])
-        can_regen = (pto_on and in_gear_drive and clutch == CLUTCH_LOCKED and v > p[T.P_REGEN_MIN_V]
+        # the PTO sits behind the clutch: with a gear engaged the wheels turn the DDPM, clutched in or not
+        can_regen = (pto_on and in_gear_drive and v > p[T.P_REGEN_MIN_V]
                      and w_pm > 5.0 and w_pm < p[T.P_PM_MAX_W])
         p_min_on = p[T.P_P_MIN] + (0.0 if mode == MODE_MOTOR else p[T.P_P_BAND])
         p_max_on = p[T.P_P_MAX] - (0.0 if mode == MODE_REGEN else p[T.P_P_BAND])
@@ -298,8 +285,6 @@ def run(p: np.ndarray, ratios: np.ndarray, sg: np.ndarray, tg: np.ndarray, fg: n
         else:
             log_fuel = 0.0
         # ---------------- vehicle ----------------
-        if clutch == CLUTCH_OPEN and shift_phase != 2 and t_pm_in > 0.0 and p[T.P_CLUTCHED_MOTORING] < 0.5:
-            t_drive_in = t_pm_in
         if t_drive_in >= 0.0:
             f_drive = t_drive_in * k_ratio * ratio * eta_dl
         else:

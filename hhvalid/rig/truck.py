@@ -25,8 +25,8 @@ from hhvalid.vehicle import Vehicle
  P_LOGGER_MECH_W, P_HYBRID, P_DISP, P_PTO_RATIO, P_PTO_LIMIT, P_PTO_ETA, P_PM_MAX_W, P_LOSS_SCALE,
  P_LEAK_SCALE, P_P_LP, P_V0, P_GAS_MASS, P_P_MIN, P_P_MAX, P_TAU, P_TAU_EXP, P_RHO_PRE, P_T_WALL,
  P_BAND_NM, P_P_BAND, P_MIN_MODE_S, P_REGEN_MIN_V, P_CLUTCHED_MOTORING, P_DRIVER_KP, P_DRIVER_KI,
- P_REACTION_S, P_DRIVER_GAIN, P_LOGGER_ELEC_W, P_ALT_ETA, P_BELT_ETA) = range(52)
-N_PARAMS = 52
+ P_REACTION_S, P_DRIVER_GAIN, P_LOGGER_ELEC_W, P_ALT_ETA, P_BELT_ETA, P_SHIFT_ASSIST) = range(53)
+N_PARAMS = 53
 
 @dataclass(frozen=True, eq=False)
 class Truck:
@@ -84,6 +84,7 @@ def build_truck(vehicle: Vehicle, configuration: str, *, logger_power_w: float,
     p[P_LOSS_SCALE] = v.ddpm.loss_scale
     p[P_LEAK_SCALE] = v.ddpm.leakage_scale
     p[P_P_LP] = v.ddpm.lp_pressure_pa
+    p[P_SHIFT_ASSIST] = 1.0 if hybrid and v.ddpm.shift_assist else 0.0
     acc = v.accumulator
     v0 = acc.volume_m3 * (1.0 - acc.foam_solid_fraction)
     spec_v = float(gas.specific_volume(acc.precharge_pa, acc.precharge_temp_k))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -23,20 +24,26 @@ def fuel_sheet(folder: Path) -> dict[tuple[str, int], dict[str, float]]:
                 for r in csv.DictReader(f)}
 
 
-def can_signals(log: Path, dbc: Path, message: str, signal: str, epoch_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """Decode one signal from a BLF/ASC log with python-can + cantools; time from the logger's start."""
+@lru_cache(maxsize=64)
+def _decoded(log: Path, dbc: Path, message: str) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     import can
     import cantools
 
     db = cantools.database.load_file(str(dbc), frame_id_mask=0x03FFFF00)
     msg = db.get_message_by_name(message)
     reader = can.ASCReader(str(log), relative_timestamp=False) if log.suffix == ".asc" else can.BLFReader(str(log))
-    t, v = [], []
+    t, rows = [], []
     for m in reader:
         if (m.arbitration_id & 0x03FFFF00) == (msg.frame_id & 0x03FFFF00):
-            t.append(m.timestamp - epoch_s)
-            v.append(msg.decode(bytes(m.data), decode_choices=False)[signal])
-    return np.asarray(t), np.asarray(v, float)
+            t.append(m.timestamp)
+            rows.append(msg.decode(bytes(m.data), decode_choices=False))
+    return np.asarray(t), {s.name: np.asarray([r[s.name] for r in rows], float) for s in msg.signals}
+
+
+def can_signals(log: Path, dbc: Path, message: str, signal: str, epoch_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Decode one signal from a BLF/ASC log with python-can + cantools; time from the logger's start."""
+    t, sig = _decoded(Path(log), Path(dbc), message)
+    return t - epoch_s, sig[signal]
 
 
 def session_epoch(truth: dict, sid: str) -> float:
