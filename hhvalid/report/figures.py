@@ -169,6 +169,27 @@ def heat_sag(time_s: np.ndarray, test_pa: np.ndarray, model_pa: np.ndarray | Non
     return overlay(series, title, "time since standstill [s]", "HP pressure [bar]")
 
 
+def sags(windows: Sequence[dict], title: str, max_windows: int = 60) -> go.Figure:
+    """Standstill windows overlaid: pressure change from the window start [bar] vs time in the window."""
+    from hhvalid.units import BAR
+
+    traces: list[go.BaseTraceType] = []
+    for i, w in enumerate(windows[:max_windows]):
+        t = np.asarray(w["time_s"], float)
+        p = np.asarray(w["test_pa"], float)
+        t0, p0 = t[0], p[0]
+        name = f"{w.get('session', '')} {w.get('t_start_s', '')}"
+        traces.append(go.Scatter(x=t - t0, y=(p - p0) / BAR, mode="lines", name=name, legendgroup="test",
+                                 showlegend=i == 0, line={"color": TEST_COLOUR, "width": 1}, opacity=0.6))
+        if w.get("model_pa") is not None:
+            traces.append(go.Scatter(x=t - t0, y=(np.asarray(w["model_pa"], float) - p0) / BAR, mode="lines",
+                                     name="model", legendgroup="model", showlegend=i == 0,
+                                     line={"color": MODEL_COLOUR, "width": 1, "dash": "dash"}))
+    if traces:
+        traces[0].name = "test"
+    return _layout(go.Figure(traces), title, "time since standstill [s]", "pressure change [bar]")
+
+
 def timeline(x: Sequence[str], series: dict[str, Sequence[float | None]], title: str, y_title: str
              ) -> go.Figure:
     """One marker line per series over an ordinal x (campaign dates) for the cross-campaign page."""

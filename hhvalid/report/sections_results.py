@@ -124,16 +124,23 @@ def cooling(res: CampaignResults) -> Section:
     c = val.json.get("cooling")
     if not isinstance(c, dict):
         return Section.not_available("cooling", title, "empty", "validation.json has no 'cooling'")
-    blocks: list[Block] = [KeyValues(scalars(c, skip=("sessions", "windows")), title="Pooled over hybrid sessions")]
-    if c.get("sessions"):
-        blocks.append(records_table("cooling_sessions", "Per session", c["sessions"],
+    blocks: list[Block] = [KeyValues(scalars(c, skip=("sessions", "windows", "precharge")),
+                                     title="Pooled over hybrid sessions")]
+    sessions = c.get("sessions") or []
+    if sessions:
+        blocks.append(records_table("cooling_sessions", "Per session", sessions,
                                     first=("session", "tau_s", "tau_ci_s", "n_windows")))
-    for i, w in enumerate(c.get("windows", []) or []):
-        if isinstance(w, dict) and "time_s" in w and "test_pa" in w:
-            blocks.append(FigureBlock(f"cooling-{i}", figures.heat_sag(
-                np.asarray(w["time_s"]), np.asarray(w["test_pa"]),
-                np.asarray(w["model_pa"]) if w.get("model_pa") is not None else None,
-                f"Standstill sag {w.get('session', '')} {w.get('t_start_s', '')}")))
+        windows = [dict(w, session=s.get("session")) for s in sessions for w in (s.get("windows") or [])
+                   if isinstance(w, dict)]
+        if windows:
+            blocks.append(records_table("cooling_windows", "Standstill-after-charge windows", windows,
+                                        first=("session", "t_start_s", "t_end_s", "p_start_bar", "sag_test_bar",
+                                               "sag_fit_bar")))
+    traces = [w for w in (c.get("windows") or []) if isinstance(w, dict) and "time_s" in w and "test_pa" in w]
+    if traces:
+        blocks.append(FigureBlock("cooling-sags", figures.sags(traces, "Pressure sag at standstill, every window")))
+    if isinstance(c.get("precharge"), dict):
+        blocks.append(KeyValues(scalars(c["precharge"]), title="Pre-charge check (p–V of charging events)"))
     return Section("cooling", title, blocks=tuple(blocks))
 
 
@@ -245,7 +252,8 @@ def calibration(res: CampaignResults) -> Section:
         return miss
     assert cal is not None
     j = cal.json
-    blocks: list[Block] = [KeyValues(scalars(j, skip=("parameters", "cycles", "split", "gain")))]
+    blocks: list[Block] = [KeyValues(scalars(j, skip=("parameters", "cycles", "split", "gain", "holdout", "fit",
+                                                      "notes")))]
     params = j.get("parameters", [])
     if isinstance(params, dict):
         params = [{"name": k, **(v if isinstance(v, dict) else {"value": v})} for k, v in params.items()]
@@ -256,12 +264,16 @@ def calibration(res: CampaignResults) -> Section:
     if isinstance(split, dict):
         blocks.append(KeyValues(tuple((k, ", ".join(map(str, v)) if isinstance(v, list) else v)
                                       for k, v in split.items()), title="Calibration / validation split"))
+    holdout = j.get("holdout")
+    if isinstance(holdout, dict):
+        blocks.append(KeyValues(scalars(holdout), title="Held-out cycles before → after calibration"))
     for key in ("gain", "cycles"):
         v = j.get(key)
         if isinstance(v, list) and v:
             blocks.append(records_table(f"cal_{key}", key.capitalize(), v))
         elif isinstance(v, dict):
             blocks.append(KeyValues(scalars(v), title=key.capitalize()))
+    blocks.extend(Text(str(n), "note") for n in (j.get("notes") or []))
     return Section("calibration", title, blocks=tuple(blocks))
 
 

@@ -124,7 +124,11 @@ def validation_value(prep: PreparedCampaign) -> StageValue:
                          "u_val_pct": 1.7},
          "accumulator_energy": {"test_mj": 1.30, "model_mj": 1.43, "error_pct": 10.0, "u_val_pct": 4.0},
          "cooling": {"tau_s": 480.0, "tau_ci_s": [400.0, 560.0],
-                     "sessions": [{"session": "hyb1", "tau_s": 480.0, "tau_ci_s": [400.0, 560.0], "n_windows": 3}]}}
+                     "sessions": [{"session": "hyb1", "tau_s": 480.0, "tau_ci_s": [400.0, 560.0], "n_windows": 2,
+                                   "windows": [{"t_start_s": 50.0, "t_end_s": 60.0, "p_start_bar": 300.0,
+                                                "sag_test_bar": 2.0, "sag_fit_bar": 1.9}]}],
+                     "windows": [{"session": "hyb1", "t_start_s": 50.0, "time_s": [50.0, 55.0, 60.0],
+                                  "test_pa": [3.0e7, 2.9e7, 2.8e7], "model_pa": None}]}}
     return StageValue(json=j, traces=traces)
 
 

@@ -48,6 +48,7 @@ def test_campaign_report_files_and_content(tmp_path: Path) -> None:
         assert title in html, title
     assert summary["problems"] == []
     assert 'id="fig-evidence-downshift_fuelling"' in html  # the epoch plot with its placebo band
+    assert 'id="fig-cooling-sags"' in html and 'id="table-cooling_windows"' in html
     assert json.loads((out / "validation.json").read_text())["configurations"]["hybrid"]["test_km_per_l"] == 7.47
 
 
