@@ -88,7 +88,7 @@ def _judge(m: Mechanism, s: sig.Screen, p_holm: float, model: CampaignModel, ove
     if not _ci_excludes_zero(s):
         return "amplitude CI includes zero", None
     cycles = model.relevant(m.configurations, m.needs)
-    lc = loco(model, m, overrides, cycles, alternative=s.alternative or None)
+    lc = loco(model, m, overrides, cycles, alternative=s.alternative or None, screen=s)
     if not lc.folds:
         return f"held-out gain not measurable ({'; '.join(lc.notes)})", lc
     if not (lc.mean_gain >= MIN_GAIN and lc.share_improved >= MIN_SHARE_IMPROVED - 1e-9):

@@ -187,6 +187,13 @@ def estimate(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], cycl
     return None if fit is None else {p: fit.values[p] for p in m.parameters}
 
 
+def _clip(m: Mechanism, model: CampaignModel, overrides: dict[str, Any], name: str, value: float) -> float:
+    """Keep a linearised estimate inside the mechanism's physical bounds (around the model's value)."""
+    ref = model.base.get("hybrid") or next(iter(model.base.values()))
+    lo, hi = m.bounds(ref)[m.parameters.index(name)]
+    return float(np.clip(value, lo, hi))
+
+
 def _pv_metric(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], held: CycleData,
                est: dict[str, float]) -> tuple[float, float]:
     """|pre-charge from the held-out cycle's p–V − the model's| before and after [Pa]."""
@@ -201,8 +208,13 @@ def _pv_metric(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], he
 
 
 def loco(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], cycles: Sequence[CycleData],
-         alternative: dict[str, Any] | None = None) -> Loco:
-    """Leave-one-cycle-out held-out gain of mechanism ``m`` on its channel."""
+         alternative: dict[str, Any] | None = None, screen: Any = None) -> Loco:
+    """Leave-one-cycle-out held-out gain of mechanism ``m`` on its channel.
+
+    Continuous mechanisms screened by a sensitivity regression are fitted on the training cycles by
+    one Gauss–Newton step of that regression (the same residual, condition and regressors); the
+    held-out cycle is then simulated with the nonlinear model at the fitted value.
+    """
     metric_channel = m.channel
     folds = []
     start = {p: model.value(p, overrides) for p in m.parameters}
@@ -218,7 +230,11 @@ def loco(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], cycles: 
         return Loco(metric_channel, (), ("fewer than two cycles: no held-out cycle",), values)
     for c in cycles:
         train = [x for x in cycles if x.key != c.key]
-        est = estimate(model, m, overrides, train)
+        if screen is not None and getattr(screen, "design", None):
+            d = screen.linearised_change(m, [x.key for x in train])
+            est = None if d is None else {p: _clip(m, model, overrides, p, screen.start[p] + d[p]) for p in d}
+        else:
+            est = estimate(model, m, overrides, train)
         if est is None:
             continue
         if m.id == "precharge_loss":

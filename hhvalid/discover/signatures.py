@@ -45,10 +45,28 @@ class Screen:
     regressors: list[np.ndarray] = field(default_factory=list)     # per relevant cycle, for VIF
     cycle_keys: list[str] = field(default_factory=list)
     alternative: dict[str, Any] = field(default_factory=dict)      # structural: the other setting
+    design: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)  # cycle → (y, X)
+    start: dict[str, float] = field(default_factory=dict)          # parameter values screened at
+
+    def linearised_change(self, m: Mechanism, keys: Sequence[str]) -> dict[str, float] | None:
+        """Gauss–Newton step (OLS of y on X) using only the cycles ``keys``: parameter → change."""
+        parts = [self.design[k] for k in keys if k in self.design]
+        if not parts:
+            return None
+        y = np.concatenate([p[0] for p in parts])
+        x = np.vstack([p[1] for p in parts])
+        beta, *_ = np.linalg.lstsq(x, y, rcond=None)
+        return {p: float(_convert(b, self.start[p], st, lg))
+                for p, b, st, lg in zip(m.parameters, beta, m.step, m.log)}
 
     @property
     def testable(self) -> bool:
         return bool(np.isfinite(self.p_value))
+
+
+def _convert(beta: float, value: float, step: float, log: bool) -> float:
+    """Sensitivity-regression coefficient → parameter change (log parameters: multiplicative step)."""
+    return value * (step ** beta - 1.0) if log else beta * step
 
 
 def _untestable(m: Mechanism, why: str) -> Screen:
@@ -190,6 +208,7 @@ def screen_continuous(m: Mechanism, model: CampaignModel, overrides: dict[str, A
     """Regress the channel residual on the model's sensitivity inside the mechanism's condition."""
     sens = sensitivity(model, m, overrides, cycles)
     ys, xs, gs, masks, keys = [], [], [], [], []
+    design: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     for g, (tr, phis) in enumerate(sens):
         r = channel_residual(tr, m.channel)
         if r is None:
@@ -207,6 +226,7 @@ def screen_continuous(m: Mechanism, model: CampaignModel, overrides: dict[str, A
         gs.append(np.full(int(mask.sum()), g))
         masks.append((r, x, mask))
         keys.append(tr.key)
+        design[tr.key] = (r[mask], x[mask])
     if not ys:
         return _untestable(m, "the model does not respond to the parameter where the mechanism shows")
     y, x, groups = np.concatenate(ys), np.vstack(xs), np.concatenate(gs)
@@ -220,14 +240,14 @@ def screen_continuous(m: Mechanism, model: CampaignModel, overrides: dict[str, A
         [r for r, _, _ in masks], [np.where(mk, cb, 0.0) for (_, _, mk), cb in zip(masks, comb)],
         N_PLACEBO, max(int(round(MIN_SHIFT_S / sens[0][0].dt_s)), 1), rng, masks=[mk for _, _, mk in masks])
     p_pl = float((1 + np.sum(np.abs(t_pl) >= abs(t_obs))) / (1 + t_pl.size))
-    amp, amp_ci = {}, {}
+    amp, amp_ci, start = {}, {}, {}
     ci = fit.ci()
     veh0 = model.vehicle_for(model.cycles[[c.key for c in model.cycles].index(keys[0])], overrides)
     for i, (p, s, lg) in enumerate(zip(m.parameters, m.step, m.log)):
         v0 = float(veh0.get(p))
-        conv = (lambda b, v0=v0, s=s: v0 * (s ** b - 1.0)) if lg else (lambda b, s=s: b * s)
-        amp[p] = float(conv(fit.beta[i]))
-        lo, hi = sorted((float(conv(ci[i, 0])), float(conv(ci[i, 1]))))
+        start[p] = v0
+        amp[p] = _convert(fit.beta[i], v0, s, lg)
+        lo, hi = sorted((_convert(ci[i, 0], v0, s, lg), _convert(ci[i, 1], v0, s, lg)))
         amp_ci[p] = (lo, hi)
     sign_ok = True
     if m.sign:
@@ -236,7 +256,7 @@ def screen_continuous(m: Mechanism, model: CampaignModel, overrides: dict[str, A
                   float(t_obs), float(max(p_pl, p_hac)), f"{m.where}, {int(y.size)} samples",
                   amplitude=amp, amplitude_ci=amp_ci, sign_ok=sign_ok, n=int(y.size), p_placebo=p_pl,
                   p_hac=p_hac, regressors=[np.where(mk, cb, 0.0) for (_, _, mk), cb in zip(masks, comb)],
-                  cycle_keys=keys,
+                  cycle_keys=keys, design=design, start=start,
                   evidence={"kind": "regression", "beta": fit.beta.tolist(), "se": fit.se.tolist(),
                             "t_placebo_q": np.quantile(t_pl, [0.025, 0.5, 0.975]).tolist(), "t": float(t_obs)})
 
