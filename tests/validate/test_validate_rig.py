@@ -1,0 +1,103 @@
+"""validate through the rig and the real ingest path: test numbers vs the rig's truth, τ, pre-charge."""
+
+import json
+
+import numpy as np
+import pytest
+
+from hhvalid.pipeline import prepare_campaign
+from hhvalid.validate import validate_campaign
+from hhvalid.validate.commands import validate_command
+
+
+@pytest.fixture(scope="module")
+def clean_validation(clean_prep):
+    prep, truth = clean_prep
+    return validate_campaign(prep), truth
+
+
+def _truth_cycles(truth):
+    return {f"{sid}#{c['index']}": c for sid, s in truth["sessions"].items() for c in s["cycles"]}
+
+
+def test_fuel_economy_agrees_with_truth_within_stated_uncertainty(clean_validation):
+    res, truth = clean_validation
+    tc = _truth_cycles(truth)
+    rows = [r for c in res.to_json()["configurations"].values() for r in c["cycles"]]
+    assert len(rows) == 4
+    for r in rows:
+        # truth km_per_l is the truck's own fuel without the logger's share (the D validate compares to)
+        t = tc[r["key"]]["km_per_l"]
+        u = r["u_D_pct"] / 100 * r["test_km_per_l"]
+        assert abs(r["test_km_per_l"] - t) < 2.0 * u, (r["key"], r["test_km_per_l"], t, u)
+
+
+def test_accumulator_energy_agrees_with_truth_within_stated_uncertainty(clean_validation):
+    res, truth = clean_validation
+    tc = _truth_cycles(truth)
+    for r in res.to_json()["configurations"]["hybrid"]["cycles"]:
+        a = r["accumulator"]
+        assert a["method"].startswith("hydraulic")
+        t = tc[r["key"]]
+        assert abs(a["test_delivered_j"] - t["acc_delivered_j"]) < 2.0 * a["u_D_j"]
+        assert a["test_absorbed_j"] == pytest.approx(t["acc_absorbed_j"], rel=2 * 0.03)
+
+
+def test_cooling_tau_and_precharge_cover_the_rig(clean_validation):
+    res, truth = clean_validation
+    c = res.to_json()["cooling"]
+    tau = truth["vehicle_truth"]["accumulator.tau_s"]
+    assert c["tau_ci_s"][0] < tau < c["tau_ci_s"][1]
+    assert c["sessions"][0]["n_windows"] >= 3
+    pc = c["precharge"][0]
+    p0 = truth["vehicle_truth"]["accumulator.precharge_pa"] / 1e5
+    assert pc["ci_bar"][0] < p0 < pc["ci_bar"][1] and not pc["differs"]
+
+
+def test_fast_cooling_is_measured(rig_campaign, tmp_path):
+    # a foam-less accumulator: τ = 120 s (physics.md §2.2: 20–120 s without foam)
+    folder, truth = rig_campaign({"accumulator_heat_loss": {"tau_s": 120.0}}, sessions=("hybrid",), cycles=1)
+    prep = prepare_campaign(folder, cache_dir=tmp_path)
+    from hhvalid.validate.cooling import fit_session_tau
+
+    fit = fit_session_tau(prep.sessions[0].session_id, prep.sessions[0].frame, prep.vehicle)
+    assert fit.tau_ci_s[0] < 120.0 < fit.tau_ci_s[1], fit.tau_ci_s
+    assert fit.tau_ci_s[1] < prep.vehicle.accumulator.tau_s  # the stated 600 s is excluded
+
+
+def test_traces_and_stored_energy_correction(clean_validation):
+    res, _ = clean_validation
+    j = res.to_json()
+    for key, tr in res.traces.items():
+        for col in ("time_s", "test_fuel_kg", "model_fuel_kg", "test_gear", "model_gear"):
+            assert col in tr.columns, (key, col)
+        # cumulative test fuel ends at the measured fuel (a shape from CAN, a total from the sheet)
+        row = next(r for c in j["configurations"].values() for r in c["cycles"] if r["key"] == key)
+        assert tr["test_fuel_kg"].iloc[-1] == pytest.approx(row["test_fuel_kg"], rel=0.01)
+        assert tr["model_fuel_kg"].iloc[-1] == pytest.approx(row["model_fuel_kg"], rel=0.01)
+    hyb = j["configurations"]["hybrid"]
+    for r in hyb["cycles"]:
+        c = r["corrected"]
+        # a cycle that ends with more stored energy than it started with gets its fuel reduced
+        assert np.sign(r["test_fuel_kg"] - c["test_fuel_kg"]) == np.sign(c["test_stored_change_j"])
+    imp = j["improvement"]
+    assert imp["test_ci_pct"][0] < imp["test_pct"] < imp["test_ci_pct"][1]
+    assert imp["error_points"] == pytest.approx(imp["model_pct"] - imp["test_pct"])
+
+
+def test_validate_command_writes_documented_json(rig_clean, tmp_path):
+    folder, _ = rig_clean
+    out = validate_command(folder, reports_root=tmp_path)
+    written = json.loads((tmp_path / folder.name / "validation.json").read_text())
+    assert written == out
+    assert written["schema_version"] == 1 and written["variant"] == "hybrid-improved"
+    for cfg in ("baseline", "hybrid"):
+        c = written["configurations"][cfg]
+        for k in ("test_km_per_l", "model_km_per_l", "error_pct", "u_val_pct", "cycles"):
+            assert k in c
+    for k in ("test_pct", "model_pct", "error_rel_pct", "error_points", "u_val_pct"):
+        assert k in written["improvement"]
+    for k in ("test_mj", "model_mj", "error_pct", "u_val_pct"):
+        assert k in written["accumulator_energy"]
+    for k in ("tau_s", "tau_ci_s", "sessions"):
+        assert k in written["cooling"]
