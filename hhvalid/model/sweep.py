@@ -13,6 +13,7 @@ by forked workers from the parent, which runs the baseline first); with ``schedu
 from __future__ import annotations
 
 import math
+import multiprocessing
 import os
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
@@ -229,7 +230,9 @@ def _execute(tasks: list[_Task], scheduler: Any, workers: int, timeout_s: float)
         return _execute_dask(tasks, scheduler, timeout_s)
     if workers <= 1 or len(tasks) <= 1:
         return [row for task in tasks for row in _run_chunk(task)]
-    with ProcessPoolExecutor(max_workers=min(workers, len(tasks))) as pool:
+    # fork (where available) hands the workers the parent's compiled core loop: no compile, no cache load
+    ctx = multiprocessing.get_context("fork") if "fork" in multiprocessing.get_all_start_methods() else None
+    with ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=ctx) as pool:
         return [row for rows in pool.map(_run_chunk, tasks) for row in rows]
 
 
