@@ -81,7 +81,10 @@ def test_committed_standin_is_what_the_script_builds():
     t, v_kmh = mod.build()
     c = load_cycle("je05")
     np.testing.assert_array_equal(c.time_s, t)
-    np.testing.assert_allclose(c.speed_m_per_s / KMH, v_kmh, atol=1e-9)
+    # to one 0.01 km/h rounding step: a root-finder's last digit may differ between scipy versions,
+    # an edit of the script changes far more
+    np.testing.assert_allclose(c.speed_m_per_s / KMH, v_kmh, atol=0.01 + 1e-9)
+    assert np.mean(np.abs(c.speed_m_per_s / KMH - v_kmh) > 1e-9) < 0.01
 
 
 def test_window_rebased_and_interpolated():
