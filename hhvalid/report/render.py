@@ -101,9 +101,14 @@ def fmt(value: Any, digits: int = 4) -> str:
         if not math.isfinite(value):
             return "–"
         return f"{value:.{digits}g}"
-    if isinstance(value, list | tuple) and len(value) == 2 and all(isinstance(v, int | float) for v in value):
-        return f"[{fmt(value[0], digits)}, {fmt(value[1], digits)}]"
+    if isinstance(value, list | tuple) and all(isinstance(v, int | float | None) for v in value):
+        shown = ", ".join(fmt(v, digits) for v in value[:8])
+        return f"[{shown}{', …' if len(value) > 8 else ''}]"
     return str(value)
+
+
+def is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
 
 
 def _env() -> jinja2.Environment:
@@ -114,6 +119,7 @@ def _env() -> jinja2.Environment:
         trim_blocks=True, lstrip_blocks=True,
     )
     env.filters["fmt"] = fmt
+    env.tests["num"] = is_number
     env.tests["text_block"] = lambda b: isinstance(b, Text)
     env.tests["kv_block"] = lambda b: isinstance(b, KeyValues)
     env.tests["table_block"] = lambda b: isinstance(b, TableBlock)

@@ -232,8 +232,11 @@ def configuration_flows(prep: PreparedCampaign) -> dict[str, tuple[EnergyFlow, i
         for c in prep.usable_cycles(conf):  # type: ignore[arg-type]
             fuel = c.measured_fuel_kg if c.measured_fuel_kg is not None else float(np.trapezoid(
                 c.frame.get("fuel_rate_kg_per_s", pd.Series(0.0, index=c.frame.index)), c.frame.index))
+            # baseline: the PTO is disengaged, so the DDPM channels hold sensor noise, not energy
+            frame = c.frame.drop(columns=["pm_torque_nm", "pm_displacement_fraction"], errors="ignore") \
+                if conf == "baseline" else c.frame
             flows.append(cycle_energy_flow(
-                c.frame, mass_eff_kg=m_eff, f0_n=rl.f0_n * rl.f0_scale, f1_n_per_m_per_s=rl.f1_n_per_m_per_s,
+                frame, mass_eff_kg=m_eff, f0_n=rl.f0_n * rl.f0_scale, f1_n_per_m_per_s=rl.f1_n_per_m_per_s,
                 f2_n_per_m2_per_s2=rl.f2_n_per_m2_per_s2 * rl.f2_scale, fuel_kg=fuel,
                 lhv_j_per_kg=prep.manifest.fuel.lhv_j_per_kg,
                 ddpm_displacement_m3_per_rev=veh.ddpm.displacement_m3_per_rev if conf == "hybrid" else None))

@@ -151,6 +151,7 @@ def test_fmt() -> None:
     assert render.fmt(float("nan")) == "–"
     assert render.fmt(1.234567) == "1.235"
     assert render.fmt((1.0, 2.5)) == "[1, 2.5]"
+    assert render.fmt([0.123456, None, 3]) == "[0.1235, –, 3]"
     assert render.fmt(True) == "yes"
 
 
