@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import resource
 import threading
 from pathlib import Path
 from typing import Any
@@ -51,6 +52,8 @@ def run_job(job: dict[str, Any]) -> dict[str, Any]:
     st = path.stat()
     meta["file"] = {"path": str(path), "size": st.st_size, "mtime_ns": st.st_mtime_ns,
                     "sha256": box.get("sha256", "")}
+    # peak resident memory of the reading process (Linux reports KiB), for the ingest benchmark
+    meta["worker_peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     out = Path(job["out_dir"])
     atomic_write_text(out / "meta.json", json.dumps(meta))
     return meta
@@ -79,14 +82,17 @@ def _read_logger(job: dict[str, Any], path: Path, names: dict[str, str], missing
 
 def to_raw_channel(signal: str, s: SourceSamples, ref: dict[str, Any], *, file: str,
                    reference_torque_nm: float | None) -> rawmod.RawChannel:
+    """Map a source channel to a canonical signal: unit resolved and checked, J1939/MDF invalid samples masked."""
     unit = rawmod.resolve_unit(signal, s.unit, ref.get("unit"), file=file, source_name=s.name)
-    vals = s.values * float(ref.get("scale", 1.0))
-    si = rawmod.to_si_checked(signal, vals, unit, file=file, source_name=s.name,
-                              reference_torque_nm=reference_torque_nm)
-    ch = rawmod.RawChannel(signal, s.t_s, si, s.name, unit)
+    factor, offset = rawmod.si_conversion(signal, unit, file=file, source_name=s.name,
+                                          reference_torque_nm=reference_torque_nm)
+    scale = float(ref.get("scale", 1.0))
+    vals = s.values if s.values.dtype.kind == "f" else s.values.astype(float)
+    ch = rawmod.RawChannel(signal, s.t_s, vals, s.name, unit, factor=factor * scale, offset=offset)
+    rawmod.check_plausible(ch, file=file)
     if s.invalid is not None and s.invalid.any():
         ch.masks["not_available"] = s.invalid
-        ch.values = np.where(s.invalid, np.nan, si)
+        ch.values = np.where(s.invalid, np.nan, vals)
     return ch
 
 
@@ -102,28 +108,27 @@ def _run_logger(job: dict[str, Any], path: Path) -> dict[str, Any]:
     cols: dict[str, np.ndarray] = {"time_s": t_grid}
     counts: dict[str, dict[str, int]] = {}
     for k, ch in chans.items():
-        rawmod.raw_masks(ch, raster_s, check_stale=k != "demand_speed_m_per_s")
-        vals, masks = rawmod.resample(ch, t_grid, raster_s)
+        check_stale = k != "demand_speed_m_per_s"
+        if rawmod.timebase(ch.t_s).increasing and "not_available" not in ch.masks:
+            vals, masks, counts[k] = rawmod.resample_fast(ch, t_grid, raster_s, check_stale=check_stale)
+        else:
+            rawmod.raw_masks(ch, raster_s, check_stale=check_stale)
+            vals, masks = rawmod.resample(ch, t_grid, raster_s)
+            counts[k] = {r: int(m.sum()) for r, m in ch.masks.items() if m.any()}
         cols[k] = vals
-        counts[k] = {r: int(m.sum()) for r, m in ch.masks.items() if m.any()}
         for reason, m in masks.items():
             if m.any():
                 cols[f"{k}:{reason}"] = m
     out = Path(job["out_dir"])
     out.mkdir(parents=True, exist_ok=True)
     pd.DataFrame(cols).to_parquet(out / "logger.parquet", index=False)
+    rawmod.clear_timebases()
     return {"kind": "logger", "start_time_utc": start, "raster_s": raster_s, "missing": missing,
             "units": {k: c.unit for k, c in chans.items()},
             "sources": {k: c.source_name for k, c in chans.items()},
             "raw_counts": counts, "n_raw": {k: int(c.t_s.size) for k, c in chans.items()},
-            "nominal_rate_hz": {k: (1.0 / d if np.isfinite(d := _step(c.t_s)) and d > 0 else None)
+            "nominal_rate_hz": {k: (1.0 / d if np.isfinite(d := rawmod.timebase(c.t_s).step_s) and d > 0 else None)
                                 for k, c in chans.items()}}
-
-
-def _step(t: np.ndarray) -> float:
-    from hhvalid.ingest.flags import nominal_step_s
-
-    return nominal_step_s(t)
 
 
 def _run_can(job: dict[str, Any], path: Path) -> dict[str, Any]:
@@ -141,7 +146,7 @@ def _run_can(job: dict[str, Any], path: Path) -> dict[str, Any]:
         s = SourceSamples(d.name, d.t_abs_s, d.values, d.unit)
         ch = to_raw_channel(k, s, refs[k], file=str(path), reference_torque_nm=job.get("reference_torque_nm"))
         units[k] = ch.unit
-        parts.append(pd.DataFrame({"signal": k, "t_abs_s": d.t_abs_s, "value": ch.values,
+        parts.append(pd.DataFrame({"signal": k, "t_abs_s": d.t_abs_s, "value": ch.values * ch.factor + ch.offset,
                                    "not_available": d.not_available}))
     out = Path(job["out_dir"])
     out.mkdir(parents=True, exist_ok=True)

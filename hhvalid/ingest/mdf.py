@@ -84,7 +84,8 @@ def read_mdf_channels(path: Path, names: dict[str, str], optional: frozenset[str
             raise IngestError(f"cannot read channel data ({type(exc).__name__}: {str(exc)[:120]}); the file is "
                               "corrupt", file=path, field="logger_file", hint="copy the log off the rig again") from None
         out: dict[str, SourceSamples] = {}
-        for k, s in zip(keys, sigs):
+        shared: dict[int, np.ndarray] = {}   # one time array per channel group (see raw.timebase)
+        for k, s, (g, _) in zip(keys, sigs, where):
             vals = np.asarray(s.samples)
             if vals.dtype.kind not in "fiub":
                 raise ChannelError(f"channel {names[k]!r} is not numeric ({vals.dtype})", file=path,
@@ -92,8 +93,10 @@ def read_mdf_channels(path: Path, names: dict[str, str], optional: frozenset[str
             inv = None
             if getattr(s, "invalidation_bits", None) is not None:
                 inv = np.asarray(s.invalidation_bits, dtype=bool)
-            out[k] = SourceSamples(names[k], np.asarray(s.timestamps, dtype=float), vals.astype(float),
-                                   str(s.unit or ""), inv)
+            t = shared.get(g)
+            if t is None or t.size != len(s.timestamps):
+                t = shared[g] = np.asarray(s.timestamps, dtype=float)
+            out[k] = SourceSamples(names[k], t, vals, str(s.unit or ""), inv)
         start = _start_iso(mdf)
         return out, start
     finally:

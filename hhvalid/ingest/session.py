@@ -160,3 +160,4 @@ def _add_can(frame: pd.DataFrame, flags: pd.DataFrame, can: pd.DataFrame, shift_
         for reason, m in masks.items():
             if m.any():
                 flags[f"{sig}:{reason}"] = m
+    rawmod.clear_timebases()
