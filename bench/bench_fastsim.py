@@ -10,7 +10,9 @@ own conventional-vehicle template (``2012_Ford_Fusion.yaml``) with Class-4 param
 C_d·A = 0.8 × 4.5 m², C_rr 0.0078, six 0.36 m wheels, a 130 kW fuel converter with a diesel efficiency
 curve (peak 42 %). Its speed does not depend on those values. Both keep every step's outputs:
 FASTSim its history vectors (its default), hhvalid its output arrays (``with_series=False`` skips only
-building the pandas frame, whose cost is printed too). The headline compares those two.
+building the pandas frame, whose cost is printed too). The headline compares those two. Times are
+the best of ``--repeats`` runs in *CPU* time of the process (``time.process_time``), so that other
+work on a shared machine disturbs the ratio less than it would wall-clock times.
 
 FASTSim is an optional extra (``pip install fastsim``; ``pip install -e .[bench]``). It pins
 ``plotly~=6``, so it may live in a separate environment: point ``HHVALID_FASTSIM_PYTHON`` at that
@@ -62,9 +64,9 @@ def fastsim_steps_per_s(time_s: list[float], speed_m_per_s: list[float], repeats
     sd = fs.SimDrive(veh, cyc)
     for _ in range(repeats):
         sd = fs.SimDrive(veh, cyc)       # a fresh drive each time (walk() consumes it)
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         sd.walk()
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, time.process_time() - t0)
     fuel_j = float(sd.to_dataframe()["veh.pt_type.Conv.fc.history.energy_fuel_joules"].iloc[-1])
     return {"version": getattr(fs, "__version__", "?"), "steps": len(time_s), "best_s": best,
             "steps_per_s": len(time_s) / best, "fuel_mj": fuel_j / 1e6}
@@ -93,9 +95,9 @@ def _fastsim_side(t: np.ndarray, v: np.ndarray, repeats: int) -> tuple[dict | No
 def _best_time(fn, repeats: int) -> float:  # noqa: ANN001
     best = float("inf")
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         fn()
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, time.process_time() - t0)
     return best
 
 
