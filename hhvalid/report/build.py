@@ -85,10 +85,13 @@ def collect(campaign_dir: Path, *, vehicle: str | None = None, variant: str = "h
     else:
         validation, calibration, discovery = (skipped(s, prep_outcome) for s in ("validate", "calibrate", "discover"))
     progress("maps", 5, steps)
+    sweep_csv = (root if root is not None else reports_root_fn(campaign_dir)) / Path(campaign_dir).resolve().name \
+        / "sweep" / "sweep.csv"
     return CampaignResults(
         campaign_id=Path(campaign_dir).resolve().name, campaign_dir=str(campaign_dir), check=check,
         prepared=prep_outcome, validation=validation, calibration=calibration, discovery=discovery,
         maps=_maps(prep.vehicle if prep_outcome.ok else None),
+        sweep=run_stage("sweep", lambda: _load_sweep(sweep_csv)) if sweep_csv.is_file() else None,
         provenance=_provenance(campaign_dir, prep if prep_outcome.ok else None,
                                {"variant": variant, "from_variant": from_variant, "vehicle": vehicle or "campaign's"}),
     )
@@ -104,6 +107,15 @@ def _prepare(campaign_dir: Path, vehicle: str | None, root: Path | None, progres
         veh = campaign_vehicle(prep.manifest.model_copy(update={"vehicle": ref}), Path(campaign_dir))
         prep = dataclasses.replace(prep, vehicle=veh)
     return prep
+
+
+def _load_sweep(path: Path) -> StageValue:
+    """A Figure 7 sweep run for this campaign (``hhvalid sweep ... --out-dir reports/<campaign>/sweep``)."""
+    import pandas as pd
+
+    df = pd.read_csv(path, keep_default_na=False, na_values=[""])
+    return StageValue(json={"source": str(path), "n_configurations": len(df),
+                            "rows": df.to_dict(orient="records")}, raw=df)
 
 
 def _maps(vehicle: Any) -> dict[str, Any]:

@@ -279,6 +279,7 @@ def calibration(res: CampaignResults) -> Section:
 
 # -- sweep ------------------------------------------------------------------------------------------
 def sweep(res: CampaignResults) -> Section | None:
+    """The Figure 7 sweep, where one was run into reports/<campaign>/sweep/."""
     if res.sweep is None:
         return None
     title = "Figure 7 sweep"
@@ -286,6 +287,18 @@ def sweep(res: CampaignResults) -> Section | None:
     if miss:
         return miss
     assert sw is not None
-    rows = sw.json.get("rows") or sw.json.get("results") or []
-    return Section("sweep", title, blocks=(KeyValues(scalars(sw.json, skip=("rows", "results"))),
-                                           records_table("sweep", "Sweep results", rows)))
+    rows = sw.json.get("rows") or []
+    blocks: list[Block] = [KeyValues(scalars(sw.json, skip=("rows",)))]
+    df = sw.raw if isinstance(sw.raw, pd.DataFrame) else pd.DataFrame(rows)
+    ok = df[df["error"].fillna("").eq("")] if "error" in df.columns else df
+    if len(ok) and {"fuel_saving_pct", "precharge_bar", "volume_l", "displacement_cc"} <= set(ok.columns):
+        from hhvalid.model.sweep import sweep_figure
+
+        best = ok.loc[ok["fuel_saving_pct"].idxmax()]
+        blocks.append(KeyValues(tuple((k, best[k]) for k in ("precharge_bar", "volume_l", "displacement_cc",
+                                                                "fuel_saving_pct")), title="Best configuration"))
+        fig = sweep_figure(ok)
+        fig.update_layout(template=figures.TEMPLATE)
+        blocks.append(FigureBlock("sweep", fig))
+    blocks.append(records_table("sweep", "Sweep results", rows))
+    return Section("sweep", title, blocks=tuple(blocks))

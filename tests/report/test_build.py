@@ -161,3 +161,24 @@ def test_results_are_not_mutated(tmp_path: Path) -> None:
     write_campaign_report(res, tmp_path)
     assert res.prepared.value.cycles[1].frame.equals(frame_before)
     assert dataclasses.is_dataclass(res)
+
+
+def test_sweep_section_where_run(tmp_path: Path) -> None:
+    import pandas as pd
+
+    from hhvalid.report.results import StageValue
+    from hhvalid.report.stages import StageOutcome
+
+    grid = [(p, v, d) for p in (150.0, 200.0, 250.0) for v in (20.0, 35.0) for d in (80.0, 96.0)]
+    df = pd.DataFrame(grid, columns=["precharge_bar", "volume_l", "displacement_cc"])
+    df["fuel_saving_pct"] = 20.0 - (df["precharge_bar"] - 200.0) ** 2 / 1000.0 + df["volume_l"] / 10.0
+    df["error"] = ""
+    value = StageValue(json={"source": "sweep.csv", "rows": df.to_dict(orient="records")}, raw=df)
+    res = dataclasses.replace(results(), sweep=StageOutcome("sweep", "ok", value=value))
+    write_campaign_report(res, tmp_path)
+    html = (tmp_path / "fixture-campaign" / "index.html").read_text(encoding="utf-8")
+    assert 'id="sweep" data-status="ok"' in html and 'id="fig-sweep"' in html
+    rows = list(csv.reader((tmp_path / "fixture-campaign" / "tables" / "index--sweep.csv").open()))
+    assert len(rows) == 1 + len(grid)
+    assert 'id="sweep"' not in (write_campaign_report(results(), tmp_path / "b") and
+                                (tmp_path / "b" / "fixture-campaign" / "index.html").read_text())
