@@ -11,6 +11,10 @@ once per process and caches it on disk) and, for each interval of the trace, run
     integrate → accumulator gas (T, V), timers, energy counters
 
 Sign conventions: pm torque/displacement > 0 motoring (accumulator → shaft); mode 0 idle, 1 regen, 2 motor.
+
+Development note: numba's on-disk cache is keyed on this file only. After editing a jitted function this
+loop calls in another module (gearbox, ddpm, engine, accumulator, gas), touch this file (or delete
+``__pycache__/core.*.nb*``) so the loop is recompiled; installed releases are not affected.
 """
 
 from __future__ import annotations
@@ -24,7 +28,7 @@ from hhvalid.model import gas
 from hhvalid.model.accumulator import step_gas
 from hhvalid.model.ddpm import leakage_flow_m3_per_s, loss_power_w
 from hhvalid.model.engine import interp1, interp2_fuel
-from hhvalid.model.gearbox import input_torque_nm, rev_match_energy_j, select_gear
+from hhvalid.model.gearbox import input_torque_nm, load_limited_gear, rev_match_energy_j, select_gear
 
 PARAM_NAMES = (
     "wheel_radius", "eta_gearbox", "eta_final", "mass_base", "engine_inertia", "upshift", "downshift",
@@ -101,7 +105,7 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
     t_gas = t0_k
     v_gas = min(mass * gas.specific_volume_scalar(p0_pa, t0_k), v_empty)
     p = gas.pressure_pa_scalar(v_gas / mass, t_gas)
-    gear, mode, engine_on = 1, 0, True
+    gear, mode, ctrl, engine_on = 1, 0, 0, True
     mode_timer, shift_timer = 1e9, 0.0
     deficit_j, shift_fuel_rate = 0.0, 0.0
     tot = np.zeros(8)  # fuel, delivered, absorbed, n_down, restarts, shift_fuel, rev_match_fuel, deficit_lost
@@ -115,6 +119,9 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
         braking = f_wheel_static[k] < 0.0
         # ---- limits: gear, shift timer, clutch, engine speed
         new_gear = select_gear(gear, vk, braking, omega_in, prm[5], prm[6], prm[7], prm[8], prm[9], int(prm[10]))
+        if vk >= prm[9] and not braking:
+            p_in = f_wheel_static[k] * vk / (eta_g * eta_fd) + prm[45]
+            new_gear = load_limited_gear(gear, new_gear, p_in, omega_in, sg, full_load, prm[8], idle_w, 0.1)
         if new_gear != gear and vk >= prm[9]:
             st = prm[11] * (0.5 if (hybrid and prm[31] > 0.5 and not pto_out) else 1.0)
             shift_timer = st
@@ -152,22 +159,26 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
         # ---- split: controller
         w_pm = w_ref * pto_ratio
         dp = max(p - prm[30], 0.0)
-        pm_avail = hybrid and moving and w_pm > 1.0 and w_pm <= pm_wmax and (pto_out or not shifting)
+        pm_avail = hybrid and moving and w_pm > 1.0 and w_pm <= pm_wmax
         req_pm = t_ref / pto_ratio
-        want = 0
-        if pm_avail:
-            if req_pm < -band_t and vk > prm[43] and p < p_max and (mode == 1 or p < p_max - band_p):
-                want = 1
-            motor_ok = clutch or prm[44] < 0.5
-            if req_pm > band_t and motor_ok and p > p_min and (mode == 2 or p > p_min + band_p):
-                want = 2
-        if want != mode:
-            if want == 0 or mode_timer >= prm[42]:
-                mode = want
-                mode_timer = 0.0
-            elif mode != 0:
-                mode = 0
-                mode_timer = 0.0
+        if pm_avail and shifting and not pto_out:
+            mode = 0  # torque path open for the shift: the controller keeps its mode (and its hysteresis)
+        else:
+            want = 0
+            if pm_avail:
+                if req_pm < -band_t and vk > prm[43] and p < p_max and (ctrl == 1 or p < p_max - band_p):
+                    want = 1
+                motor_ok = clutch or prm[44] < 0.5
+                if req_pm > band_t and motor_ok and p > p_min and (ctrl == 2 or p > p_min + band_p):
+                    want = 2
+            if want != ctrl:
+                if want == 0 or mode_timer >= prm[42]:
+                    ctrl = want
+                    mode_timer = 0.0
+                elif ctrl != 0:
+                    ctrl = 0
+                    mode_timer = 0.0
+            mode = ctrl
         # ---- solve: DDPM
         x, t_pm, q_pm = 0.0, 0.0, 0.0
         q_leak = 0.0

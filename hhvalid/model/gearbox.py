@@ -22,6 +22,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from hhvalid.model.engine import interp1
+
 STRATEGY_CODES = {"initial": 0, "realistic": 1}
 INITIAL = 0
 REALISTIC = 1
@@ -72,6 +74,28 @@ def select_gear(gear: int, speed_m_per_s: float, braking: bool, omega_in: np.nda
             g += 1
         if g < n and omega_in[g - 1] > max_speed:
             g += 1
+    return g
+
+
+@njit(cache=True)
+def load_limited_gear(gear_prev: int, gear_new: int, power_in_w: float, omega_in: np.ndarray, sg: np.ndarray,
+                      full_load: np.ndarray, max_speed: float, idle_speed: float, reserve: float) -> int:
+    """Correct a shift-map gear for load: hold an upshift into a gear that could not pull the demand
+    with ``reserve`` (e.g. 0.1 = 10 %) torque to spare, and downshift while the gear lacks the torque
+    (a power downshift), as long as the lower gear stays below the maximum engine speed."""
+    g = gear_new
+    if power_in_w <= 0.0:
+        return g
+    while g > gear_prev and g > 1 and omega_in[g - 2] <= max_speed:
+        w = max(omega_in[g - 1], idle_speed)
+        if power_in_w / w <= (1.0 - reserve) * interp1(w, sg, full_load):
+            break
+        g -= 1
+    while g > 1 and omega_in[g - 2] <= max_speed:
+        w = max(omega_in[g - 1], idle_speed)
+        if power_in_w / w <= interp1(w, sg, full_load):
+            break
+        g -= 1
     return g
 
 
