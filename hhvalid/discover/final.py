@@ -13,7 +13,7 @@ from hhvalid.discover.fitting import Loco, _pv_metric, estimate, fit_mechanisms
 from hhvalid.discover.runner import METRIC_NAMES, CampaignModel, channel_metric
 
 #: mechanisms whose value comes from their signature's own estimator rather than trace least squares
-DIRECT_ESTIMATORS = ("precharge_loss",)
+DIRECT_ESTIMATORS = ("precharge_loss", "pto_torque_limit")
 
 
 def _among(model: CampaignModel, m: Mechanism, cycles: list[CycleData]) -> list[CycleData]:
@@ -36,11 +36,29 @@ def _parameter_ci(m: Mechanism, model: CampaignModel, overrides: dict[str, Any],
         return {}
     s = sig.screen(m, model, overrides, rel, np.random.default_rng(0))
     out = {}
+    per_cycle = _per_cycle_changes(m, s)
     for p in m.parameters:
         if p in s.amplitude_ci:
             v = float(model.value(p, overrides))
             lo, hi = s.amplitude_ci[p]
+            if p in per_cycle:  # between-cycle scatter: what one cycle's noise model cannot see
+                lo, hi = min(lo, per_cycle[p][0]), max(hi, per_cycle[p][1])
             out[p] = (v + lo, v + hi)
+    return out
+
+
+def _per_cycle_changes(m: Mechanism, s: sig.Screen) -> dict[str, tuple[float, float]]:
+    """Student-t interval of the parameter change estimated on each cycle alone (≥ 2 cycles)."""
+    from hhvalid.validate.uncertainty import t_interval
+
+    if not s.design or len(s.design) < 2:
+        return {}
+    per = [s.linearised_change(m, [k]) for k in s.design]
+    out = {}
+    for p in m.parameters:
+        vals = [d[p] for d in per if d is not None and np.isfinite(d[p])]
+        if len(vals) >= 2:
+            out[p] = t_interval(vals)
     return out
 
 
@@ -79,8 +97,9 @@ def final_findings(model: CampaignModel, accepted: list[tuple[Mechanism, sig.Scr
             if p in ci:
                 entry["ci"] = [float(ci[p][0]), float(ci[p][1])]
                 entry["ci_method"] = ("SEA bootstrap over events" if m.kind == "event" else
-                                      "Student t over charging events (p–V)" if m.id == "precharge_loss"
-                                      else "Newey–West sensitivity regression")
+                                      "Student t over charging events (p–V)" if m.id == "precharge_loss" else
+                                      "plateau level ± torque uncertainty" if m.id == "pto_torque_limit"
+                                      else "Newey–West sensitivity regression ∪ Student t over cycles")
             else:
                 entry["ci"] = None
             if p in fit_ci:

@@ -165,10 +165,10 @@ def estimate(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], cycl
     excess, iterated twice): least squares on the whole trace would spread the per-event fuel over the
     model's *own* events, which differ in number and timing from the truck's.
     """
-    if m.id == "precharge_loss":  # the p–V estimate is the estimator (logs only)
-        from hhvalid.discover.signatures import screen_precharge
+    if m.id in ("precharge_loss", "pto_torque_limit"):  # their direct signature is the estimator
+        from hhvalid.discover.signatures import screen
 
-        s0 = screen_precharge(m, model, overrides, cycles)
+        s0 = screen(m, model, overrides, cycles, np.random.default_rng(0))
         if not s0.amplitude:
             return None
         return {p: float(model.value(p, overrides)) + s0.amplitude[p] for p in m.parameters}

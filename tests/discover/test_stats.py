@@ -146,3 +146,13 @@ def test_circular_shift_placebo():
     t0, placebo0 = stats.circular_shift_placebo(ys0, xs, 299, 200, rng)
     p0 = (1 + np.sum(np.abs(placebo0) >= abs(t0))) / 300
     assert p0 > 0.05
+
+
+def test_excess_kernel_lead_keeps_early_response():
+    # a bump 1 s *before* the event: with no lead it lands in the baseline (negative excess),
+    # with a 1.5 s lead it is counted in full (1.0 unit·s)
+    dt = 0.1
+    r = np.zeros(400)
+    r[190:200] = 1.0
+    assert stats.excess_kernel(r, dt, 3.0, 3.0)[200] == pytest.approx(-1.0, rel=1e-12)
+    assert stats.excess_kernel(r, dt, 3.0, 3.0, lead_s=1.5)[200] == pytest.approx(1.0, rel=1e-12)

@@ -1,0 +1,130 @@
+"""Discovery on rig campaigns through the real ingest path: hidden effects must be named, and only they.
+
+Each campaign is a small cached rig campaign (baseline + hybrid session, warm-up + 2 cycles, 50 Hz,
+hhvalid.rig.testing.TEST_DEFAULTS); the effect amplitudes are the rig's documented defaults
+(hhvalid.rig.effects), and the truth comes from the rig's truth file, never read by the pipeline.
+Discovery results are computed once per campaign and shared by the tests below.
+"""
+
+from __future__ import annotations
+
+import json
+from functools import cache
+
+import pytest
+
+from hhvalid.discover.catalogue import CATALOGUE
+
+MODEL_MECHANISMS = tuple(CATALOGUE)
+
+
+@cache
+def _run(effects_json: str, seed: int = 0, from_variant: str = "hybrid-improved") -> tuple[dict, dict]:
+    from hhvalid.discover import discover_campaign
+    from hhvalid.pipeline import prepare_campaign
+    from hhvalid.rig.testing import cached_campaign
+
+    cdir, truth = cached_campaign(effects=json.loads(effects_json), seed=seed)
+    res = discover_campaign(prepare_campaign(cdir), from_variant=from_variant)
+    return res.to_json(), truth
+
+
+def run(effects: dict | None = None, seed: int = 0) -> tuple[dict, dict]:
+    return _run(json.dumps(effects or {}, sort_keys=True), seed)
+
+
+def named(j: dict) -> list[str]:
+    return [f["mechanism"] for f in j["findings"]]
+
+
+def _measurement(j: dict, mid: str) -> dict:
+    return next(e for e in j["measurement"] if e["id"] == mid)
+
+
+@pytest.mark.parametrize("mechanism", MODEL_MECHANISMS)
+def test_hidden_mechanism_is_named_alone_with_gain_and_truth_in_ci(mechanism):
+    j, truth = run({mechanism: {}})
+    assert named(j) == [mechanism], j["rejected"]
+    f = j["findings"][0]
+    g = f["gain"]
+    assert g["held_out"], "the gain must be measured on held-out cycles"
+    assert g["after"] < g["before"], g
+    for p in f["parameters"]:
+        true_value = truth["vehicle_truth"][p["name"]]
+        if isinstance(true_value, bool | str):
+            assert p["value"] == true_value
+        else:
+            lo, hi = p["ci"]
+            assert lo <= true_value <= hi, (p, true_value)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_clean_campaigns_accept_nothing_and_flag_no_measurement(seed):
+    j, _ = run({}, seed)
+    assert named(j) == [], j["findings"]
+    assert not _measurement(j, "can_time_offset")["significant"]
+    assert not _measurement(j, "logger_power")["significant"]
+    # every candidate is accounted for with a reason
+    assert {r["mechanism"] for r in j["rejected"]} == set(MODEL_MECHANISMS)
+    assert all(r["why"] for r in j["rejected"])
+
+
+def test_can_time_offset_is_measured():
+    j, truth = run({"can_time_offset": {}})
+    e = _measurement(j, "can_time_offset")
+    true_s = truth["measurement"]["can_time_offset_s"]
+    assert e["significant"]
+    # rig default 0.35 s; the estimate must be within 2 raster steps of the 0.1 s analysis grid or its CI
+    assert abs(e["estimate"] - true_s) <= max(0.02, e["ci"][1] - e["estimate"]), (e, true_s)
+    assert named(j) == []
+
+
+def test_logger_power_is_measured():
+    j, truth = run({"logger_power": {}})
+    e = _measurement(j, "logger_power")
+    assert e["significant"]
+    assert e["ci"][0] <= truth["measurement"]["logger_power_w"] <= e["ci"][1], (e, truth["measurement"])
+    assert e["stated"] == truth["measurement"]["logger_power_stated_w"]
+
+
+def test_two_mechanisms_at_once_are_both_named():
+    j, _ = run({"downshift_fuelling": {}, "idle_fuel_offset": {}})
+    assert sorted(named(j)) == ["downshift_fuelling", "idle_fuel_offset"], j["rejected"]
+
+
+def test_findings_json_contract(tmp_path):
+    from hhvalid.discover.commands import discover_command
+    from hhvalid.rig.testing import cached_campaign
+
+    cdir, _ = cached_campaign(effects={"idle_fuel_offset": {}}, seed=0)
+    out = discover_command(cdir, from_variant="hybrid-improved", reports_root=tmp_path)
+    written = json.loads((tmp_path / cdir.name / "findings.json").read_text(encoding="utf-8"))
+    assert written == out
+    assert written["schema_version"] == 1
+    for f in written["findings"]:
+        assert set(f["evidence"]) >= {"statistic", "p_value", "where"}
+        assert set(f["parameter"]) >= {"name", "value", "ci"}
+        assert set(f["gain"]) >= {"metric", "before", "after", "held_out"}
+    for m in written["measurement"]:
+        assert set(m) >= {"id", "estimate", "stated", "ci", "significant"}
+    assert {m["id"] for m in written["measurement"]} == {"can_time_offset", "can_fuel_gain", "logger_power"}
+    for r in written["rejected"]:
+        assert set(r) >= {"mechanism", "why"}
+    for u in written["unexplained"]:
+        assert set(u) >= {"metric", "condition", "size"}
+
+
+@pytest.mark.slow
+def test_sample_campaign_from_initial_names_the_papers_causes():
+    # the paper (doi 10.1177/09544070211026196, "Model improvement"): gear strategy, downshift
+    # fuelling and motoring only with the engine clutched in, and nothing else
+    from pathlib import Path
+
+    from hhvalid.discover import discover_campaign
+    from hhvalid.pipeline import prepare_campaign
+
+    sample = Path(__file__).resolve().parents[2] / "raw_logs" / "sample-je05-midtown"
+    if not (sample / "campaign.toml").is_file():
+        pytest.skip("the sample campaign is not in raw_logs/")
+    j = discover_campaign(prepare_campaign(sample), from_variant="hybrid-initial").to_json()
+    assert sorted(named(j)) == ["clutched_motoring", "downshift_fuelling", "gear_strategy"], j["rejected"]
