@@ -187,3 +187,20 @@ def test_stored_energy_export(truck) -> None:  # noqa: ANN001
     p_min, p_max = pressure_limits_pa(truck)
     e = stored_energy_j(truck, np.array([p_min, p_max]))
     assert 0 < e[0] < e[1]
+
+
+def test_pto_position(truck, midtown) -> None:  # noqa: ANN001
+    t, v = midtown
+    inp = simulate(apply_variant(truck, "hybrid-improved"), t, v, initial_pressure_pa=300e5).series
+    out_veh = apply_variant(truck, "hybrid-improved").with_overrides({"ddpm.pto_position": "gearbox_output"})
+    out = simulate(out_veh, t, v, initial_pressure_pa=300e5)
+    s = out.series
+    # on the gearbox input the DDPM cannot fill wheel torque while the box is in neutral; on the output it can
+    assert not ((inp["mode"] != 0) & inp["shifting"]).any()
+    assert ((s["mode"] != 0) & s["shifting"]).sum() > 10
+    # on the output side it turns at propshaft speed, independent of the gear
+    v_mid = 0.5 * (v[:-1] + v[1:])  # interval values (see hhvalid.model.simulate)
+    expected = v_mid / truck.driveline.wheel_radius_m * truck.driveline.final_drive_ratio
+    moving = v_mid > 1.0
+    np.testing.assert_allclose(s["pm_shaft_speed_rad_per_s"].to_numpy()[:-1][moving], expected[moving], rtol=1e-9)
+    assert out.summary["acc_absorbed_j"] > 0.5e6
