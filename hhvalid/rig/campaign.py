@@ -137,6 +137,15 @@ def _manifest(campaign: str, cycle: str, test_date: str, nominal: Vehicle, logge
     }
 
 
+def _with_dyno(vehicle: Vehicle, dyno: dict[str, float] | None) -> Vehicle:
+    names = {"f0_n": "road_load.f0_n", "f1_n_per_m_per_s": "road_load.f1_n_per_m_per_s",
+             "f2_n_per_m2_per_s2": "road_load.f2_n_per_m2_per_s2", "test_mass_kg": "mass.test_mass_kg"}
+    bad = [k for k in (dyno or {}) if k not in names]
+    if bad:
+        raise HhvalidError(f"unknown dyno setting {bad[0]!r}", field="dyno", hint=f"known: {', '.join(names)}")
+    return vehicle.with_overrides({names[k]: float(v) for k, v in (dyno or {}).items()}) if dyno else vehicle
+
+
 def _campaign_id(out_dir: Path) -> str:
     cid = re.sub(r"[^A-Za-z0-9_.\-]", "-", out_dir.name).strip("-")
     return cid or "rig-campaign"
@@ -151,11 +160,13 @@ def synth_campaign(out_dir: str | Path, seed: int = 0, effects: dict[str, dict] 
                    sessions: tuple[str, ...] | list[str] = ("baseline", "hybrid"), cycles: int = 2,
                    cycle: str = "je05-midtown", truth_path: str | Path | None = None, step_s: float = 0.005,
                    vehicle: str = "paper-truck", test_date: str = "2026-06-01",
-                   logger_stated_w: float = LOGGER_STATED_W) -> Path:
+                   logger_stated_w: float = LOGGER_STATED_W, dyno: dict[str, float] | None = None) -> Path:
     """Write a campaign folder made by the rig and its truth JSON; returns the campaign folder.
 
     ``effects``: ``{id: {param: value}}`` of :data:`hhvalid.rig.EFFECTS` (default: a clean truck).
     ``cycle``: a built-in cycle id or a ``time_s,speed_kmh`` CSV (copied into the campaign).
+    ``dyno``: the campaign's dyno settings (``f0_n``, ``f1_n_per_m_per_s``, ``f2_n_per_m2_per_s2``,
+    ``test_mass_kg``) instead of the vehicle file's; they go to the manifest and the vehicle file alike.
     """
     sessions = tuple(sessions)
     _check_args(rate_hz, can_format, sessions, cycles, step_s)
@@ -165,7 +176,7 @@ def synth_campaign(out_dir: str | Path, seed: int = 0, effects: dict[str, dict] 
         raise HhvalidError("the truth file may not live inside the campaign folder", field="truth_path",
                            hint="the pipeline must never see it; put it beside the folder")
     eff = fx.make_effects(effects)
-    nominal = load_vehicle(vehicle)
+    nominal = _with_dyno(load_vehicle(vehicle), dyno)
     drive_cycle = _load_cycle(cycle)
     out_dir.mkdir(parents=True, exist_ok=True)
     manifest_cycle = cycle
