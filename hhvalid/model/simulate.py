@@ -141,8 +141,6 @@ def _summary(vehicle: Vehicle, t, dt, v_mid, out, state, tot, p0: float) -> dict
     hybrid = vehicle.ddpm.enabled
     e_start = float(accumulator.stored_energy_j(vehicle, state[0, 0], t_wall)) if hybrid else 0.0
     e_end = float(accumulator.stored_energy_j(vehicle, state[0, -1], state[1, -1])) if hybrid else 0.0
-    wheel_pos = float(np.sum(np.maximum(out[6] * 0, 0)))  # placeholder removed below
-    del wheel_pos
     return {
         "distance_m": distance, "duration_s": float(t[-1] - t[0]), "fuel_kg": fuel_kg, "fuel_l": fuel_l,
         "km_per_l": (distance / 1e3) / fuel_l if fuel_l > 0 else float("inf"),
