@@ -47,7 +47,7 @@ def make_file(path: Path) -> None:
             "DDPM_Torque": 300 * np.sin(t / 7), "DDPM_Displacement": 80 * np.sin(t / 9), "Logger_U": 27.6 + 0 * t,
             "Logger_I": 11 + 0 * t, "Oil_Temp": 50 + t / 100}
     sigs = []
-    for canonical, (name, unit) in CHANNELS.items():
+    for name, unit in CHANNELS.values():
         if name in base:
             x = (base[name] + rng.normal(0, 0.05, n)).astype("f4")
         elif name == "Gear":

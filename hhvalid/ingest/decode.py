@@ -13,6 +13,7 @@ import hashlib
 import json
 import resource
 import threading
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -103,18 +104,24 @@ def _run_logger(job: dict[str, Any], path: Path) -> dict[str, Any]:
     raster_s = float(job["raster_s"])
     chans = {k: to_raw_channel(k, s, refs[k], file=str(path), reference_torque_nm=job.get("reference_torque_nm"))
              for k, s in samples.items()}
-    t_end = max((float(np.nanmax(c.t_s)) for c in chans.values() if c.t_s.size), default=0.0)
+    t_end = max((float(c.t_s[-1]) if rawmod.timebase(c.t_s).increasing else float(np.nanmax(c.t_s))
+                 for c in chans.values() if c.t_s.size), default=0.0)
     t_grid = rawmod.grid(t_end, raster_s)
     cols: dict[str, np.ndarray] = {"time_s": t_grid}
     counts: dict[str, dict[str, int]] = {}
-    for k, ch in chans.items():
+
+    def one(k: str) -> tuple[np.ndarray, dict[str, np.ndarray], dict[str, int]]:
+        ch = chans[k]
         check_stale = k != "demand_speed_m_per_s"
         if rawmod.timebase(ch.t_s).increasing and "not_available" not in ch.masks:
-            vals, masks, counts[k] = rawmod.resample_fast(ch, t_grid, raster_s, check_stale=check_stale)
-        else:
-            rawmod.raw_masks(ch, raster_s, check_stale=check_stale)
-            vals, masks = rawmod.resample(ch, t_grid, raster_s)
-            counts[k] = {r: int(m.sum()) for r, m in ch.masks.items() if m.any()}
+            return rawmod.resample_fast(ch, t_grid, raster_s, check_stale=check_stale)
+        rawmod.raw_masks(ch, raster_s, check_stale=check_stale)
+        vals, masks = rawmod.resample(ch, t_grid, raster_s)
+        return vals, masks, {r: int(m.sum()) for r, m in ch.masks.items() if m.any()}
+
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        results = dict(zip(chans, pool.map(one, list(chans))))
+    for k, (vals, masks, counts[k]) in results.items():
         cols[k] = vals
         for reason, m in masks.items():
             if m.any():

@@ -4,7 +4,8 @@ counted and carried straight onto the raster, without building ten full-length n
 Same rules as :mod:`hhvalid.ingest.flags` + :func:`hhvalid.ingest.flags.raster_flags`: a raster point
 is flagged when a flagged raw sample lies within half a raster step of it, or when it lies between the
 flagged sample's neighbours (the samples it is interpolated from). Used only when time is strictly
-increasing; otherwise the numpy path handles the broken time axis.
+increasing; otherwise the numpy path handles the broken time axis. Compiled without the GIL, so the
+channels of one file are flagged on both cores.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _mark(t, i, raster_s, out):  # pragma: no cover - compiled
     n_grid = out.size
     lo_t = t[i - 1] if i > 0 else t[i] - raster_s / 2
@@ -26,7 +27,7 @@ def _mark(t, i, raster_s, out):  # pragma: no cover - compiled
         out[k] = True
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def channel_flags(t, v, lo, hi, stale_s, raster_s, n_grid, check_stale):  # pragma: no cover - compiled
     """(nan, out_of_range, stale) raster masks and their raw-sample counts."""
     f_nan = np.zeros(n_grid, dtype=np.bool_)

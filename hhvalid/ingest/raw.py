@@ -79,7 +79,7 @@ def si_conversion(signal: str, unit: str, *, file: str, source_name: str,
 
 def check_plausible(ch: RawChannel, *, file: str) -> None:
     """Refuse a unit that puts most samples outside the signal's plausibility range (psi logged, bar stated)."""
-    v = ch.values[:: max(1, ch.values.size // 200_000)]     # a spread sample is enough to judge the unit
+    v = ch.values[:: max(1, ch.values.size // 20_000)]      # a spread sample is enough to judge the unit
     finite = np.isfinite(v)
     if finite.sum() < 10:
         return
@@ -195,14 +195,16 @@ def resample(ch: RawChannel, t_grid: np.ndarray, raster_s: float) -> tuple[np.nd
 
 def resample_fast(ch: RawChannel, t_grid: np.ndarray, raster_s: float, *, check_stale: bool
                   ) -> tuple[np.ndarray, dict[str, np.ndarray], dict[str, int]]:
-    """:func:`raw_masks` + :func:`resample` in one compiled pass, for channels with increasing time."""
+    """:func:`raw_masks` + :func:`resample` in one compiled pass, for channels with increasing time.
+
+    Thread-safe for distinct channels (the compiled pass releases the GIL)."""
     from hhvalid.ingest.kernels import channel_flags
 
     lo, hi = ch.limits_in_source_unit()
     stale_on = check_stale and not SIGNALS[ch.signal].held
     f_nan, f_oor, f_stale, n_nan, n_oor, n_stale = channel_flags(
         ch.t_s, ch.values, lo, hi, fl.STALE_S, raster_s, t_grid.size, stale_on)
-    ch.masks = {}
+    ch = RawChannel(ch.signal, ch.t_s, ch.values, ch.source_name, ch.unit, {}, ch.factor, ch.offset)
     out, masks = resample(ch, t_grid, raster_s)
     masks["nan"] = masks["nan"] | f_nan
     masks["out_of_range"] = f_oor
