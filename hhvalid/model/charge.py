@@ -41,46 +41,38 @@ def simulate_charge_sustaining(vehicle: Vehicle, time_s, speed_m_per_s, grade_ra
                                             "initial_pressure_pa": None, "delta_stored_energy_j": 0.0,
                                             "fuel_correction_kg": 0.0}
         return res
-    p_min, p_max = accumulator.pressure_limits_pa(vehicle)
-    lo, hi = p_min, p_max
+    lo, hi = accumulator.pressure_limits_pa(vehicle)
 
-    def run(p0: float) -> tuple[SimResult, float]:
+    def run(p0: float) -> tuple[float, SimResult, float]:
         r = simulate(vehicle, time_s, speed_m_per_s, grade_rad, initial_pressure_pa=p0, with_series=False)
-        return r, _imbalance(r)
+        return p0, r, _imbalance(r)
 
-    x0, x1 = lo + 0.35 * (hi - lo), lo + 0.65 * (hi - lo)
-    (r0, f0), (r1, f1) = run(x0), run(x1)
-    tried = [(abs(f0), x0, r0, f0), (abs(f1), x1, r1, f1)]
-    runs = 2
-    tol = tolerance_j
-    converged = False
-    while runs < MAX_RUNS:
-        scale = max(r1.summary["acc_delivered_j"], 1e5)
-        tol = tolerance_j if tolerance_j is not None else 2e-3 * scale
-        if abs(f1) <= tol:
-            converged = True
-            break
+    def tol(r: SimResult) -> float:
+        return tolerance_j if tolerance_j is not None else 2e-3 * max(r.summary["acc_delivered_j"], 1e5)
+
+    tried = [run(lo + 0.35 * (hi - lo)), run(lo + 0.65 * (hi - lo))]
+    converged = any(abs(f) <= tol(r) for _, r, f in tried)
+    while not converged and len(tried) < MAX_RUNS:
+        (x0, _, f0), (x1, _, f1) = tried[-2], tried[-1]
         if f1 == f0:
             break
         x2 = float(np.clip(x1 - f1 * (x1 - x0) / (f1 - f0), lo, hi))
         if x2 == x1:
             break
-        x0, f0 = x1, f1
-        r1, f1 = run(x2)
-        x1 = x2
-        runs += 1
-        tried.append((abs(f1), x1, r1, f1))
-    if not converged and abs(f1) <= (tol if tol is not None else 0.0):
-        converged = True
+        tried.append(run(x2))
+        converged = abs(tried[-1][2]) <= tol(tried[-1][1])
+    p0, best, delta = min(tried, key=lambda item: abs(item[2]))
+    runs = len(tried)
     if converged:
-        p0, delta, corr, method = x1, f1, 0.0, "secant"
+        corr, method = 0.0, "secant"
     else:
-        _, p0, _, delta = min(tried, key=lambda item: item[0])
         e = vehicle.engine
         corr = -delta / (PATH_EFFICIENCY * e.willans_slope * e.lhv_j_per_kg)
         method = "equivalent_fuel"
-    final = simulate(vehicle, time_s, speed_m_per_s, grade_rad, initial_pressure_pa=p0, with_series=with_series)
-    runs += 1
+    final = best
+    if with_series:
+        final = simulate(vehicle, time_s, speed_m_per_s, grade_rad, initial_pressure_pa=p0, with_series=True)
+        runs += 1
     s: dict[str, Any] = final.summary
     if corr:
         s["fuel_kg_uncorrected"] = s["fuel_kg"]
