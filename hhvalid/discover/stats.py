@@ -202,6 +202,27 @@ def _decorrelation_samples(e: np.ndarray) -> float:
     return 1.0 if rho1 <= 0.0 else -1.0 / np.log(rho1)
 
 
+def _xcorr(a: np.ndarray, b: np.ndarray, maxlag: int) -> np.ndarray:
+    """``c[l] = Σ_t a[t+l]·b[t]`` for l = 0..maxlag (FFT, zero-padded: no wrap-around)."""
+    n = a.size
+    m = 1 << int(np.ceil(np.log2(2 * n)))
+    c = np.fft.irfft(np.fft.rfft(a, m) * np.conj(np.fft.rfft(b, m)), m)
+    return c[:maxlag + 1]
+
+
+def _bartlett_meat(u: np.ndarray, maxlags: int) -> np.ndarray:
+    """Σ_l w_l (Γ_l + Γ_lᵀ) with Bartlett weights w_l = 1 − l/(L+1), Γ_l = Σ_t u_{t+l} u_tᵀ."""
+    n, k = u.shape
+    L = min(maxlags, n - 1)
+    w = 1.0 - np.arange(L + 1) / (maxlags + 1.0)
+    w[0] = 0.5  # Γ_0 is counted once: 0.5·(Γ_0 + Γ_0ᵀ)
+    meat = np.zeros((k, k))
+    for i in range(k):
+        for j in range(k):
+            meat[i, j] += float(np.dot(w, _xcorr(u[:, i], u[:, j], L)))
+    return meat + meat.T
+
+
 @dataclass(frozen=True)
 class HacFit:
     """OLS with a heteroskedasticity- and autocorrelation-consistent (Bartlett/Newey–West) covariance."""
@@ -263,12 +284,7 @@ def hac_ols(y: np.ndarray, x: np.ndarray, groups: np.ndarray | None = None,
     meat = np.zeros((k, k))
     for label in np.unique(g):
         sel = g == label
-        u = x[sel] * e[sel, None]
-        meat += u.T @ u
-        for lag in range(1, min(maxlags, u.shape[0] - 1) + 1):
-            w = 1.0 - lag / (maxlags + 1.0)
-            gam = u[lag:].T @ u[:-lag]
-            meat += w * (gam + gam.T)
+        meat += _bartlett_meat(x[sel] * e[sel, None], maxlags)
     cov = xtx_inv @ meat @ xtx_inv
     se = np.sqrt(np.maximum(np.diag(cov), 0.0))
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -318,37 +334,41 @@ def circular_shift_placebo(ys: Sequence[np.ndarray], xs: Sequence[np.ndarray], n
 
     Each cycle's regressor (and its mask) is rotated by an independent random shift of at least
     ``min_shift`` samples, which keeps each series' autocorrelation but breaks their alignment: the
-    placebo for continuous mechanisms. Returns (observed t, placebo t array).
+    placebo for continuous mechanisms. Returns (observed t, placebo t array). All shifts of a cycle
+    are evaluated at once by FFT circular correlation.
     """
-    def tstat(xl: list[np.ndarray], ml: list[np.ndarray]) -> float:
-        num = den = 0.0
-        for y, x, m in zip(ys, xl, ml):
-            s = m & np.isfinite(y) & np.isfinite(x)
-            num += float(np.dot(x[s], y[s]))
-            den += float(np.dot(x[s], x[s]))
-        if den <= 0:
-            return 0.0
-        b = num / den
-        resid2 = 0.0
-        nn = 0
-        for y, x, m in zip(ys, xl, ml):
-            s = m & np.isfinite(y) & np.isfinite(x)
-            resid2 += float(np.sum((y[s] - b * x[s]) ** 2))
-            nn += int(s.sum())
-        sig2 = resid2 / max(nn - 1, 1)
-        return b / np.sqrt(sig2 / den) if sig2 > 0 else 0.0
-
     ms = [np.ones(len(y), bool) for y in ys] if masks is None else [np.asarray(m, bool) for m in masks]
-    xs = [np.asarray(x, float) for x in xs]
-    t_obs = tstat(list(xs), ms)
-    out = np.empty(n_draws)
-    for d in range(n_draws):
-        xl, ml = [], []
-        for x, m in zip(xs, ms):
-            n = x.size
-            hi = n - min_shift
-            s = int(rng.integers(min_shift, hi + 1)) if hi > min_shift else n // 2
-            xl.append(np.roll(x, s))
-            ml.append(np.roll(m, s))
-        out[d] = tstat(xl, ml)
-    return t_obs, out
+    parts = []
+    for y, x, m in zip(ys, xs, ms):
+        y = np.asarray(y, float)
+        ok = np.isfinite(y)
+        y0 = np.where(ok, y, 0.0)
+        x0 = np.where(m & np.isfinite(x), np.asarray(x, float), 0.0)
+        mk = (m & np.isfinite(x)).astype(float)
+        n = y0.size
+        fy, fy2, fok = np.fft.rfft(y0), np.fft.rfft(y0**2), np.fft.rfft(ok.astype(float))
+        # rotating x by s: Σ_t x[t−s]·y[t] = circular correlation at lag s
+        cxy = np.fft.irfft(fy * np.conj(np.fft.rfft(x0)), n)
+        cmy2 = np.fft.irfft(fy2 * np.conj(np.fft.rfft(mk)), n)
+        cmn = np.fft.irfft(fok * np.conj(np.fft.rfft(mk)), n)
+        cxx = np.fft.irfft(fok * np.conj(np.fft.rfft(x0**2)), n)
+        parts.append((n, cxy, cmy2, np.rint(cmn), cxx))
+
+    def tstat(shifts: list[np.ndarray]) -> np.ndarray:
+        sxy = sum(p[1][s] for p, s in zip(parts, shifts))
+        sy2 = sum(p[2][s] for p, s in zip(parts, shifts))
+        nn = sum(p[3][s] for p, s in zip(parts, shifts))
+        sxx = sum(p[4][s] for p, s in zip(parts, shifts))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            b = np.where(sxx > 0, sxy / sxx, 0.0)
+            sig2 = (sy2 - 2 * b * sxy + b * b * sxx) / np.maximum(nn - 1, 1)
+            t = np.where((sxx > 0) & (sig2 > 0), b / np.sqrt(sig2 / sxx), 0.0)
+        return np.asarray(t, float)
+
+    t_obs = float(tstat([np.zeros(1, int) for _ in parts])[0])
+    shifts = []
+    for n, *_ in parts:
+        hi = n - min_shift
+        shifts.append(rng.integers(min_shift, hi + 1, size=n_draws) if hi > min_shift
+                      else np.full(n_draws, n // 2))
+    return t_obs, tstat(shifts)
