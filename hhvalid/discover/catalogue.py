@@ -81,7 +81,9 @@ CATALOGUE: dict[str, Mechanism] = {m.id: m for m in (
     Mechanism("accumulator_heat_loss", "continuous", MECHANISM_PARAMETERS["accumulator_heat_loss"],
               "pressure", 0, "the gas cools after a charge with another time constant than the model's",
               "pressure sag at standstill with the DDPM idle", configurations=("hybrid",),
-              step=(0.5,), log=(True,), needs=("hp_pressure_pa",)),
+              # a large step: the sag's *shape* over a dwell (fast, then levelling off) only appears
+              # for τ near the dwell length; a small step gives a near-linear sag like leakage's
+              step=(0.2,), log=(True,), needs=("hp_pressure_pa",)),
     Mechanism("road_load_error", "continuous", MECHANISM_PARAMETERS["road_load_error"], "fuel", 0,
               "the dyno's real coefficients differ from the stated ones",
               "fuel-rate residual during cruise, ∝ 1 and ∝ v²", step=(0.15, 0.15), log=(False, False)),

@@ -34,6 +34,8 @@ def _parameter_ci(m: Mechanism, model: CampaignModel, overrides: dict[str, Any],
     rel = _among(model, m, cycles)
     if not rel:
         return {}
+    if m.id in DIRECT_ESTIMATORS:  # logs-only estimators: screened without their own parameter
+        overrides = {k: v for k, v in overrides.items() if k not in m.parameters}
     s = sig.screen(m, model, overrides, rel, np.random.default_rng(0))
     out = {}
     per_cycle = _per_cycle_changes(m, s)
