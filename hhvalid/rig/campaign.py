@@ -160,7 +160,8 @@ def synth_campaign(out_dir: str | Path, seed: int = 0, effects: dict[str, dict] 
                    sessions: tuple[str, ...] | list[str] = ("baseline", "hybrid"), cycles: int = 2,
                    cycle: str = "je05-midtown", truth_path: str | Path | None = None, step_s: float = 0.005,
                    vehicle: str = "paper-truck", test_date: str = "2026-06-01",
-                   logger_stated_w: float = LOGGER_STATED_W, dyno: dict[str, float] | None = None) -> Path:
+                   logger_stated_w: float = LOGGER_STATED_W, dyno: dict[str, float] | None = None,
+                   warmup: bool = True) -> Path:
     """Write a campaign folder made by the rig and its truth JSON; returns the campaign folder.
 
     ``effects``: ``{id: {param: value}}`` of :data:`hhvalid.rig.EFFECTS` (default: a clean truck).
@@ -213,7 +214,7 @@ def synth_campaign(out_dir: str | Path, seed: int = 0, effects: dict[str, dict] 
         veh_true = fx.true_vehicle(veh_stated, eff)
         tr = T.build_truck(veh_true, conf, logger_power_w=logger_true_w,
                            controller_p_min_pa=veh_stated.accumulator.p_min_factor * veh_stated.accumulator.precharge_pa)
-        run = session.run_session(tr, drive_cycle, cycles, step_s, rng)
+        run = session.run_session(tr, drive_cycle, cycles, step_s, rng, warmup=warmup)
         truths = _session_truths(run, conf, logger_true_w, rng)
         start = _start_time(test_date, k)
         epoch = start.timestamp()
@@ -226,12 +227,14 @@ def synth_campaign(out_dir: str | Path, seed: int = 0, effects: dict[str, dict] 
             gear=s[:, plant.O_GEAR], speed_kmh=s[:, plant.O_V] / u.KMH, brake=s[:, plant.O_BRAKE])
         t_can, ids, data = canbus.build_frames(run.time_s, can_truth, tr.gear_ratios, clock_offset, rng)
         mf4 = out_dir / f"{sid}.mf4"
-        comment = (f"Rolling-road test, session {sid} ({conf}), cycle {drive_cycle.id}: warm-up + {cycles}")
+        comment = (f"Rolling-road test, session {sid} ({conf}), cycle {drive_cycle.id}: "
+                   f"{'warm-up + ' if warmup else ''}{cycles}")
         bus = canbus.mdf_bus_frames(t_can, ids, data) if can_format == "mf4" else None
         logger.write_mdf(mf4, start, run.time_s, truths, rate_hz, rng, comment=comment, can_frames=bus,
                          can_times_s=t_can if bus is not None else None,
                          dbc_bytes=dbc_bytes if bus is not None else None)
-        entry: dict[str, Any] = {"id": sid, "configuration": conf, "logger_file": mf4.name, "cycles": cycles}
+        entry: dict[str, Any] = {"id": sid, "configuration": conf, "logger_file": mf4.name, "cycles": cycles,
+                                 "warmup": warmup}
         if can_format == "blf":
             canbus.write_blf(out_dir / f"{sid}.blf", epoch, t_can, ids, data)
             entry["can_file"] = f"{sid}.blf"

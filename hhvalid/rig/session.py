@@ -38,12 +38,12 @@ class SessionRun:
     initial_pressure_pa: float
 
 
-def timeline(cycle: DriveCycle, cycles: int, dt: float) -> tuple[np.ndarray, np.ndarray, list]:
-    """Time axis, demand speed and cycle windows for warm-up + ``cycles`` cycles."""
+def timeline(cycle: DriveCycle, cycles: int, dt: float, warmup: bool = True) -> tuple[np.ndarray, np.ndarray, list]:
+    """Time axis, demand speed and cycle windows for (warm-up +) ``cycles`` cycles."""
     dur = cycle.duration_s
     windows = []
     t0 = LEAD_S
-    for k in range(cycles + 1):
+    for k in range(0 if warmup else 1, cycles + 1):
         windows.append((k, t0, t0 + dur))
         t0 += dur + SOAK_S
     total = windows[-1][2] + TAIL_S
@@ -84,9 +84,9 @@ def driver_target(t: np.ndarray, cycle: DriveCycle, windows: list, rng: np.rando
 
 
 def run_session(truck: T.Truck, cycle: DriveCycle, cycles: int, dt: float, rng: np.random.Generator,
-                initial_pressure_pa: float | None = None) -> SessionRun:
-    """Drive warm-up + ``cycles`` cycles; the accumulator starts at rest at wall temperature."""
-    t, demand, windows = timeline(cycle, cycles, dt)
+                initial_pressure_pa: float | None = None, warmup: bool = True) -> SessionRun:
+    """Drive (warm-up +) ``cycles`` cycles; the accumulator starts at rest at wall temperature."""
+    t, demand, windows = timeline(cycle, cycles, dt, warmup)
     target, accel = driver_target(t, cycle, windows, rng, dt)
     p = truck.params
     p0 = initial_pressure_pa if initial_pressure_pa is not None else p[T.P_P_MIN] + 2 * p[T.P_P_BAND]
