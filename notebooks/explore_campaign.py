@@ -32,6 +32,8 @@ from hhvalid.pipeline import prepare_campaign
 prep = prepare_campaign(CAMPAIGN)  # decoded sessions come from the Parquet cache after the first run
 print(f"campaign {prep.manifest.campaign}: {len(prep.sessions)} sessions, "
       f"{len(prep.usable_cycles())} usable cycles")
+for q in prep.quarantine:  # sessions or cycles left out, with the reason
+    print("left out:", q.what, q.reason)
 
 # %% [markdown]
 # ## Sessions, clock offsets and quality flags
