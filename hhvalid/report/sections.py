@@ -22,6 +22,7 @@ from hhvalid.report.render import (
     Section,
     TableBlock,
     Text,
+    fmt,
     records_table,
     scalars,
     table,
@@ -48,6 +49,9 @@ def prepared(res: CampaignResults) -> PreparedCampaign:
 def summary(res: CampaignResults) -> Section:
     rows = [(o.stage, o.status, o.seconds, o.reason or "") for o in res.outcomes()]
     blocks: list[Block] = []
+    key = key_results(res)
+    if key:
+        blocks.append(KeyValues(key, title="Key results"))
     if res.prepared.ok:
         prep = prepared(res)
         m = prep.manifest
@@ -58,9 +62,33 @@ def summary(res: CampaignResults) -> Section:
             ("cycles driven (excluding warm-ups)", len(cycles)),
             ("cycles used", sum(c.usable for c in cycles)),
             ("quarantined or excluded", sum(not c.usable for c in cycles)),
-        )))
+        ), title="Campaign"))
     blocks.append(table("stages", "Stages", ("stage", "status", "time [s]", "reason"), rows))
     return Section("summary", "Campaign summary", blocks=tuple(blocks))
+
+
+def key_results(res: CampaignResults) -> tuple[tuple[str, Any], ...]:
+    """The headline numbers: test vs model fuel economy and improvement, accumulator energy, findings."""
+    out: list[tuple[str, Any]] = []
+    if res.validation.ok:
+        j = res.validation.value.json
+        for conf, c in j.get("configurations", {}).items():
+            out.append((f"{conf} fuel economy, test / model [km/l]",
+                        f"{fmt(c.get('test_km_per_l'))} / {fmt(c.get('model_km_per_l'))} "
+                        f"(E {fmt(c.get('error_pct'), 3)} % ± {fmt(c.get('u_val_pct'), 2)} %)"))
+        imp = j.get("improvement", {})
+        if imp:
+            out.append(("hybrid improvement, test / model [%]",
+                        f"{fmt(imp.get('test_pct'), 3)} / {fmt(imp.get('model_pct'), 3)}"))
+        acc = j.get("accumulator_energy", {})
+        if acc:
+            out.append(("accumulator energy per cycle, test / model [MJ]",
+                        f"{fmt(acc.get('test_mj'), 3)} / {fmt(acc.get('model_mj'), 3)}"))
+        out.append(("model variant", j.get("variant")))
+    if res.discovery.ok:
+        acc_f = [str(f.get("mechanism")) for f in res.discovery.value.json.get("findings", [])]
+        out.append(("mechanisms found", ", ".join(acc_f) or "none"))
+    return tuple(out)
 
 
 # -- data quality -----------------------------------------------------------------------------------

@@ -57,7 +57,7 @@ def test_report_renders_in_chromium(tmp_path: Path) -> None:
         browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS, headless=True)
         try:
             for page_path in [index, *session_pages]:
-                page = browser.new_page(viewport={"width": 1280, "height": 900})
+                page = browser.new_page(viewport={"width": 1280, "height": 1500})
                 errors, failed = _open(page, page_path)
                 assert errors == [], f"{page_path.name}: JavaScript errors {errors}"
                 assert failed == [], f"{page_path.name}: failed requests {failed}"

@@ -47,6 +47,7 @@ def test_campaign_report_files_and_content(tmp_path: Path) -> None:
                   "Findings", "Measurement chain", "Calibration", "Operating points", "Energy flow", "Provenance"):
         assert title in html, title
     assert summary["problems"] == []
+    assert "hybrid fuel economy, test / model [km/l]</td><td>7.47 / 7.63 (E 2.1 % ± 1.3 %)" in html
     assert 'id="fig-evidence-downshift_fuelling"' in html  # the epoch plot with its placebo band
     assert 'id="fig-cooling-sags"' in html and 'id="table-cooling_windows"' in html
     assert json.loads((out / "validation.json").read_text())["configurations"]["hybrid"]["test_km_per_l"] == 7.47
