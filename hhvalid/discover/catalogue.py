@@ -96,7 +96,8 @@ CATALOGUE: dict[str, Mechanism] = {m.id: m for m in (
               needs=("hp_pressure_pa", "pm_displacement_fraction", "pm_shaft_speed_rad_per_s")),
     Mechanism("pump_leakage", "continuous", MECHANISM_PARAMETERS["pump_leakage"], "pressure", +1,
               "DDPM leakage higher than the loss model", "pressure decay ∝ p at standstill, PTO idle",
-              configurations=("hybrid",), step=(3.0,), log=(True,), needs=("hp_pressure_pa",)),
+              # linear step: the leakage flow (and the sag it causes) is proportional to the scale
+              configurations=("hybrid",), step=(3.0,), log=(False,), needs=("hp_pressure_pa",)),
     Mechanism("idle_fuel_offset", "continuous", MECHANISM_PARAMETERS["idle_fuel_offset"], "fuel", +1,
               "extra load at idle (auxiliaries)", "fuel-rate residual at standstill with the engine on",
               step=(1000.0,), log=(False,), needs=("engine_speed_rad_per_s",)),

@@ -9,11 +9,11 @@ import numpy as np
 from hhvalid.contracts import CycleData
 from hhvalid.discover import signatures as sig
 from hhvalid.discover.catalogue import Mechanism
-from hhvalid.discover.fitting import Loco, _pv_metric, estimate, fit_mechanisms
+from hhvalid.discover.fitting import SCREEN_ESTIMATORS, Loco, _pv_metric, estimate, fit_mechanisms
 from hhvalid.discover.runner import METRIC_NAMES, CampaignModel, channel_metric
 
 #: mechanisms whose value comes from their signature's own estimator rather than trace least squares
-DIRECT_ESTIMATORS = ("precharge_loss", "pto_torque_limit")
+DIRECT_ESTIMATORS = SCREEN_ESTIMATORS
 
 
 def _among(model: CampaignModel, m: Mechanism, cycles: list[CycleData]) -> list[CycleData]:

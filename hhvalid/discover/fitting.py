@@ -22,7 +22,9 @@ from hhvalid.discover.catalogue import Mechanism
 from hhvalid.discover.runner import CampaignModel, channel_metric, channel_residual
 from hhvalid.discover.traces import make_trace
 
-FIT_STEP_S = 1.0  # residual samples fed to least squares (the 2 s fuel mean is not thinner than this)
+FIT_STEP_S = 1.0
+#: mechanisms estimated by their signature test itself rather than by trace least squares
+SCREEN_ESTIMATORS = ("precharge_loss", "pto_torque_limit", "pump_leakage")  # residual samples fed to least squares (the 2 s fuel mean is not thinner than this)
 
 
 @dataclass(frozen=True)
@@ -165,7 +167,7 @@ def estimate(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], cycl
     excess, iterated twice): least squares on the whole trace would spread the per-event fuel over the
     model's *own* events, which differ in number and timing from the truck's.
     """
-    if m.id in ("precharge_loss", "pto_torque_limit"):  # their direct signature is the estimator
+    if m.id in SCREEN_ESTIMATORS:  # their signature's own estimate (see final.DIRECT_ESTIMATORS)
         from hhvalid.discover.signatures import screen
 
         s0 = screen(m, model, overrides, cycles, np.random.default_rng(0))

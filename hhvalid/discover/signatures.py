@@ -159,6 +159,27 @@ WINDOWED = ("accumulator_heat_loss", "pump_leakage")
 MIN_WINDOW_S = 10.0  # standstill windows shorter than this carry no dwell-time information
 
 
+GAS_STIFFNESS_EXPONENT = 1.7  # dp/dV of the gas ∝ p^(1 + 1/γ), γ ≈ 1.4 for a quick sag (physics.md §1)
+
+
+def _leak_level_factor(tr: CycleTrace, vehicle: Any) -> np.ndarray:
+    """Rescale the model's leakage sensitivity to the *logged* pressure level.
+
+    Leakage flow ∝ Δp^n and the sag it causes ∝ flow · dp/dV; where the model's pressure level is
+    off (a mis-modelled regeneration before the standstill), its sag per unit leakage would be too,
+    so the regressor is evaluated at the logged level: × (p_logged/p_model)^(n + 1.7).
+    """
+    from hhvalid.model.ddpm import coefficients_for
+
+    n = float(coefficients_for(vehicle)[8])
+    pm, ps = tr.meas.get("hp_pressure_pa"), tr.sim.get("hp_pressure_pa")
+    if pm is None or ps is None:
+        return np.ones(tr.time_s.size)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where((ps > 1e5) & np.isfinite(pm), pm / ps, 1.0)
+    return np.clip(ratio, 0.2, 5.0) ** (n + GAS_STIFFNESS_EXPONENT)
+
+
 def _within_windows(r: np.ndarray, x: np.ndarray, mask: np.ndarray, min_len: int
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Residual and regressors referenced to the first sample of each condition window.
@@ -216,6 +237,8 @@ def screen_continuous(m: Mechanism, model: CampaignModel, overrides: dict[str, A
         veh = model.vehicle_for(model.cycles[[c.key for c in model.cycles].index(tr.key)], overrides)
         mask = where_mask(m, tr, veh, phis[0]) & np.isfinite(r)
         x = np.column_stack(phis)
+        if m.id == "pump_leakage":
+            x = x * _leak_level_factor(tr, veh)[:, None]
         if m.id in WINDOWED:
             r, x, mask = _within_windows(r, x, mask, int(round(MIN_WINDOW_S / tr.dt_s)))
         mask &= np.all(np.isfinite(x), axis=1) & (np.abs(x).sum(axis=1) > 0)
