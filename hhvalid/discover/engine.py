@@ -204,7 +204,8 @@ def _finish(prep: PreparedCampaign, model: CampaignModel, from_variant: str,
     idle = float(next(iter(model.base.values())).engine.idle_speed_rad_per_s)
     unexplained = scan(model.traces(final_overrides), idle)
     rejected = [{"mechanism": mid, "why": why, "statistic": s.statistic, "p_value": s.p_value,
-                 "where": s.where} for mid, (s, why) in last.items()]
+                 "p_placebo": s.p_placebo, "p_hac": s.p_hac, "amplitude": s.amplitude,
+                 "amplitude_ci": s.amplitude_ci, "where": s.where} for mid, (s, why) in last.items()]
     meas = measurement_section(prep.sessions, prep.fuel_fit, float(prep.manifest.logger.nominal_power_w))
     evidence = {m.id: s.evidence for m, s, _ in accepted}
     evidence.update({mid: s.evidence for mid, (s, _) in last.items() if s.evidence})

@@ -156,6 +156,9 @@ def where_mask(m: Mechanism, tr: CycleTrace, vehicle: Any, phi: np.ndarray) -> n
 
 
 WINDOWED = ("accumulator_heat_loss", "pump_leakage")
+#: a regressor ∝ 1 over the whole drive has no null region for a circular shift to land in: its
+#: shifted copies still carry the effect, so only the Newey–West Wald test (and the held-out gain) decide
+NO_PLACEBO = ("road_load_error",)
 MIN_WINDOW_S = 10.0  # standstill windows shorter than this carry no dwell-time information
 
 
@@ -263,6 +266,8 @@ def screen_continuous(m: Mechanism, model: CampaignModel, overrides: dict[str, A
         [r for r, _, _ in masks], [np.where(mk, cb, 0.0) for (_, _, mk), cb in zip(masks, comb)],
         N_PLACEBO, max(int(round(MIN_SHIFT_S / sens[0][0].dt_s)), 1), rng, masks=[mk for _, _, mk in masks])
     p_pl = float((1 + np.sum(np.abs(t_pl) >= abs(t_obs))) / (1 + t_pl.size))
+    if m.id in NO_PLACEBO:
+        p_pl = float("nan")
     amp, amp_ci, start = {}, {}, {}
     ci = fit.ci()
     veh0 = model.vehicle_for(model.cycles[[c.key for c in model.cycles].index(keys[0])], overrides)
@@ -276,7 +281,7 @@ def screen_continuous(m: Mechanism, model: CampaignModel, overrides: dict[str, A
     if m.sign:
         sign_ok = all(np.sign(a) == m.sign for a in amp.values())
     return Screen(m.id, f"t of the sensitivity regression ({'Wald χ²' if len(m.parameters) > 1 else 'HAC'})",
-                  float(t_obs), float(max(p_pl, p_hac)), f"{m.where}, {int(y.size)} samples",
+                  float(t_obs), float(np.nanmax([p_pl, p_hac])), f"{m.where}, {int(y.size)} samples",
                   amplitude=amp, amplitude_ci=amp_ci, sign_ok=sign_ok, n=int(y.size), p_placebo=p_pl,
                   p_hac=p_hac, regressors=[np.where(mk, cb, 0.0) for (_, _, mk), cb in zip(masks, comb)],
                   cycle_keys=keys, design=design, start=start,
@@ -368,6 +373,11 @@ def screen_structural(m: Mechanism, model: CampaignModel, overrides: dict[str, A
 
 # -- p–V: pre-charge from charging events -----------------------------------------------------------
 
+#: relative standard uncertainty of the oil volume from commanded displacement × shaft speed: a
+#: Digital Displacement pump's volumetric efficiency is 97–99 % (physics.md §3.2), not measured here
+PV_FLOW_U_REL = 0.015
+
+
 def screen_precharge(m: Mechanism, model: CampaignModel, overrides: dict[str, Any], cycles: Sequence[Any],
                      min_events: int = 5) -> Screen:
     """Pre-charge from the logged p–V of charging events (validate's check) against the model's value.
@@ -404,12 +414,15 @@ def screen_precharge(m: Mechanism, model: CampaignModel, overrides: dict[str, An
     a = np.asarray(est) - p0
     mean = float(a.mean())
     se = float(a.std(ddof=1) / np.sqrt(a.size))
+    # the oil volume comes from the *commanded* flow: its error is shared by every event (Type B)
+    u = float(np.hypot(se, PV_FLOW_U_REL * (p0 + mean)))
     tq = float(sps.t.ppf(0.975, a.size - 1))
-    p = float(2 * sps.t.sf(abs(mean / se), a.size - 1)) if se > 0 else 0.0
+    p = float(2 * sps.norm.sf(abs(mean / u))) if u > 0 else 0.0
     name = m.parameters[0]
     return Screen(m.id, "pre-charge from p–V minus the model's [Pa]", mean, p,
                   f"{m.where}: {a.size} charging events", amplitude={name: mean},
-                  amplitude_ci={name: (mean - tq * se, mean + tq * se)}, sign_ok=bool(np.sign(mean) == m.sign),
+                  amplitude_ci={name: (mean - max(tq * se, 1.96 * u), mean + max(tq * se, 1.96 * u))},
+                  sign_ok=bool(np.sign(mean) == m.sign),
                   n=int(a.size), p_hac=p, note="direct signature (p–V), events as independent repeats",
                   cycle_keys=keys, evidence={"kind": "pv", "per_event_pa": [float(x) for x in est],
                                              "model_pa": p0})
