@@ -47,6 +47,16 @@ def build_truck(vehicle: Vehicle, configuration: str, *, logger_power_w: float,
     ``controller_p_min_pa``: the hybrid controller's lower pressure threshold, calibrated from the
     *stated* pre-charge (default: from ``vehicle``) — a truck that lost pre-charge keeps its settings."""
     v = vehicle
+    if v.ddpm.pto_position != "gearbox_input":
+        from hhvalid.errors import VehicleError
+
+        raise VehicleError(f"the rig drives a PTO on the gearbox input only, not {v.ddpm.pto_position!r}",
+                           field="ddpm.pto_position", hint="use the model (hhvalid simulate) for other layouts")
+    if v.engine.stop_start:
+        from hhvalid.errors import VehicleError
+
+        raise VehicleError("the rig's truck has no stop-start (the paper's test vehicle had none)",
+                           field="engine.stop_start", hint="set engine.stop_start = false for rig campaigns")
     p = np.zeros(N_PARAMS)
     p[P_MASS] = v.mass.test_mass_kg
     p[P_WHEEL_INERTIA] = v.mass.wheel_inertia_kg_m2 + v.mass.driveline_inertia_kg_m2

@@ -135,7 +135,7 @@ def _digest(folder: Path) -> dict[str, str]:
     return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(folder.iterdir())}
 
 
-@pytest.mark.parametrize("can_format", ["asc", "mf4"])
+@pytest.mark.parametrize("can_format", ["blf", "asc", "mf4"])
 def test_same_seed_same_bytes(tmp_path, can_format):
     kw = dict(seed=3, sessions=("hybrid",), cycles=1, rate_hz=20, step_s=0.01, can_format=can_format,
               effects={"downshift_fuelling": {"fuel_g": 0.5}})
@@ -151,7 +151,7 @@ def test_same_seed_same_bytes(tmp_path, can_format):
         first = next(iter(can.ASCReader(str(a / "hybrid-1.asc"), relative_timestamp=False)))
         start = datetime(2026, 6, 1, 9, 0, tzinfo=UTC).timestamp()
         assert 0.0 <= first.timestamp - start < 0.01  # absolute times survive the ASC header
-    else:
+    elif can_format == "mf4":
         from asammdf import MDF
 
         with MDF(str(a / "hybrid-1.mf4")) as m:
