@@ -45,8 +45,23 @@ def _parameter_ci(m: Mechanism, model: CampaignModel, overrides: dict[str, Any],
             lo, hi = s.amplitude_ci[p]
             if p in per_cycle:  # between-cycle scatter: what one cycle's noise model cannot see
                 lo, hi = min(lo, per_cycle[p][0]), max(hi, per_cycle[p][1])
+            if m.id in VIA_MARGINAL_EFFICIENCY:
+                lo, hi = _with_type_b(lo, hi, v - float(model.value(p, {})), WILLANS_U_REL)
             out[p] = (v + lo, v + hi)
     return out
+
+
+#: loads inferred from fuel through the engine's marginal (Willans) efficiency e
+VIA_MARGINAL_EFFICIENCY = ("idle_fuel_offset",)
+#: e within 0.40–0.46 for a diesel (physics.md §4.1), rectangular: u(e)/e = 0.03/√3/0.43 ≈ 4 %
+WILLANS_U_REL = 0.04
+
+
+def _with_type_b(lo: float, hi: float, change: float, u_rel: float) -> tuple[float, float]:
+    """Widen a 95 % interval of a change by a relative Type-B standard uncertainty of that change."""
+    mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    half = float(np.hypot(half, 1.96 * u_rel * abs(change)))
+    return mid - half, mid + half
 
 
 def _per_cycle_changes(m: Mechanism, s: sig.Screen) -> dict[str, tuple[float, float]]:
