@@ -130,3 +130,21 @@ def test_rig_campaign_clock_offset_and_measured_fuel(tmp_path: Path) -> None:
         assert c.measured_fuel_kg is not None
         # within the fuel sheet's noise (3 σ) plus 5 % of the logger share for its estimate
         assert abs(c.measured_fuel_kg - (t["fuel_kg"] - t["logger_fuel_kg"])) < 3 * u_sheet_kg + 0.05 * t["logger_fuel_kg"]
+
+
+def test_rig_campaign_with_can_inside_the_mf4(tmp_path: Path) -> None:
+    from hhvalid.rig.testing import cached_campaign
+
+    cdir, truth = cached_campaign(effects={}, seed=1, cycles=1, can_format="mf4")
+    prep = prepare_campaign(cdir, cache_dir=tmp_path / "cache")
+    assert not prep.quarantine and len(prep.sessions) == 2
+    for s in prep.sessions:
+        assert len(s.files) == 1                          # logger and CAN from the same MF4 (bus logging)
+        assert "can_fuel_rate_m3_per_s" in s.frame and "engine_speed_rad_per_s" in s.frame
+        co = s.clock_offset
+        assert co is not None and abs(co.offset_s - truth["measurement"]["can_time_offset_s"]) < 3 * co.u_s + 0.005
+    u_sheet_kg = prep.manifest.uncertainty.dispensed_g / 1e3
+    for c in prep.cycles:
+        t = next(r for r in truth["sessions"][c.session_id]["cycles"] if r["index"] == c.index)
+        assert c.measured_fuel_kg is not None
+        assert abs(c.measured_fuel_kg - (t["fuel_kg"] - t["logger_fuel_kg"])) < 3 * u_sheet_kg + 0.05 * t["logger_fuel_kg"]
