@@ -52,6 +52,15 @@ def summary(res: CampaignResults) -> Section:
     key = key_results(res)
     if key:
         blocks.append(KeyValues(key, title="Key results"))
+    if res.validation.ok and res.validation.value.json.get("configurations"):
+        confs = res.validation.value.json["configurations"]
+        labels = list(confs)
+        test = [confs[c].get("test_km_per_l") for c in labels]
+        err = [2.0 * (t or 0.0) * (confs[c].get("u_val_pct") or 0.0) / 100.0 for c, t in zip(labels, test, strict=True)]
+        fig = figures.bars_test_model(labels, test, [confs[c].get("model_km_per_l") for c in labels], err,
+                                      "Fuel economy, test (±2·u_val) vs model", "km/l")
+        fig.update_layout(height=300)
+        blocks.append(FigureBlock("summary-economy", fig))
     if res.prepared.ok:
         prep = prepared(res)
         m = prep.manifest
