@@ -85,3 +85,25 @@ def test_distance_repeatability_cov() -> None:
     rep = distance_repeatability(cycles)
     d = np.array([1.0, 1.003, 0.997])
     assert rep["n"] == 3 and rep["cov_pct"] == pytest.approx(100 * d.std(ddof=1) / d.mean(), rel=0.05)
+
+
+def test_analysis_window_cuts_the_midtown_part_of_a_full_je05() -> None:
+    full = load_cycle("je05")
+    r = 0.1
+    starts = [10.0, 10.0 + full.duration_s + 20.0]
+    t = np.arange(0, starts[-1] + full.duration_s + 20, r)
+    demand = np.zeros_like(t)
+    for s in starts:
+        inside = (t >= s) & (t <= s + full.duration_s)
+        demand[inside] = np.interp(t[inside] - s, full.time_s, full.speed_m_per_s)
+    fr = pd.DataFrame({"vehicle_speed_m_per_s": np.interp(t - 0.5, t, demand), "demand_speed_m_per_s": demand,
+                       "can_fuel_rate_m3_per_s": 1e-6}, index=pd.Index(t, name="time_s"))
+    s = SessionData("c", "s1", "baseline", r, fr, pd.DataFrame(index=fr.index), (), None)
+    cycles, _ = cut_session(s, template_t_s=full.time_s, template_m_per_s=full.speed_m_per_s, n_cycles=1,
+                            warmup=True, dyno=DYNO, window_s=(644.0, 1409.0))
+    # the paper analysed JE05's midtown part, 644–1409 s (765 s)
+    assert [c.t_start_logger_s for c in cycles] == pytest.approx([s0 + 644.0 for s0 in starts], abs=0.051)
+    assert cycles[1].frame.index[-1] == pytest.approx(765.0, abs=0.11)
+    mid = load_cycle("je05-midtown")
+    np.testing.assert_allclose(cycles[1].frame["demand_speed_m_per_s"].to_numpy(),
+                               np.interp(cycles[1].frame.index.to_numpy(), mid.time_s, mid.speed_m_per_s), atol=0.05)
