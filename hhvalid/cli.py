@@ -117,12 +117,12 @@ def _fmt(x: Any) -> str:
 
 
 @contextmanager
-def _spinner(what: str) -> Iterator[None]:
-    """A progress indicator on stderr for work whose length we do not know."""
+def _spinner(what: str) -> Iterator[Callable[[str], None]]:
+    """A progress indicator on stderr for work whose length we do not know; yields a describer."""
     with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),
                   console=err, transient=True) as progress:
-        progress.add_task(what, total=None)
-        yield
+        task = progress.add_task(what, total=None)
+        yield lambda text: progress.update(task, description=f"{what}: {text}")
 
 
 def _progress_bar() -> Progress:
@@ -260,17 +260,21 @@ def simulate(
 def paper(as_json: JsonFlag = False) -> None:
     """The paper's modelled numbers beside this model's, with the gap."""
     func = stage_function("paper_command")
-    with _spinner("reproducing the paper's modelled results"):
-        result = func()
+    with _spinner("reproducing the paper's modelled results") as describe:
+        result = func(progress=describe)
     if as_json:
         _emit(result, True, "")
         return
+    cols = ("id", "paper", "model", "gap", "unit", "notes")
     table = Table(title="paper vs model", header_style="bold")
-    for col in ("id", "paper", "model", "unit", "description"):
+    for col in cols:
         table.add_column(col, overflow="fold")
     for row in result.get("rows", []):
-        table.add_row(*(_fmt(row.get(c, "")) for c in ("id", "paper", "model", "unit", "description")))
+        table.add_row(*(_fmt(row.get(c, "")) for c in cols))
     out.print(table)
+    for key in ("cycle_note", "assumed"):
+        if result.get(key):
+            out.print(f"{key.replace('_', ' ')}: {result[key]}", markup=False, soft_wrap=True)
 
 
 @app.command()
