@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import resource
 import threading
 from concurrent.futures import ThreadPoolExecutor
@@ -43,6 +44,13 @@ def _hash_in_background(path: Path) -> tuple[threading.Thread, dict[str, str]]:
     th = threading.Thread(target=sha256_of, args=(path, box), daemon=True)
     th.start()
     return th, box
+
+
+def _write_parquet(df: pd.DataFrame, path: Path) -> None:
+    """Write beside the target, then rename: a concurrent run never reads a half-written file."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    df.to_parquet(tmp, index=False)
+    os.replace(tmp, path)
 
 
 def run_job(job: dict[str, Any]) -> dict[str, Any]:
@@ -128,7 +136,7 @@ def _run_logger(job: dict[str, Any], path: Path) -> dict[str, Any]:
                 cols[f"{k}:{reason}"] = m
     out = Path(job["out_dir"])
     out.mkdir(parents=True, exist_ok=True)
-    pd.DataFrame(cols).to_parquet(out / "logger.parquet", index=False)
+    _write_parquet(pd.DataFrame(cols), out / "logger.parquet")
     rawmod.clear_timebases()
     return {"kind": "logger", "start_time_utc": start, "raster_s": raster_s, "missing": missing,
             "units": {k: c.unit for k, c in chans.items()},
@@ -159,7 +167,7 @@ def _run_can(job: dict[str, Any], path: Path) -> dict[str, Any]:
     out.mkdir(parents=True, exist_ok=True)
     df = pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(
         {"signal": [], "t_abs_s": [], "value": [], "not_available": []})
-    df.to_parquet(out / "can.parquet", index=False)
+    _write_parquet(df, out / "can.parquet")
     return {"kind": "can", "units": units, "missing": missing, "sources": {k: d.name for k, d in decoded.items()},
             "t0_abs_s": float(frames.t_abs_s.min()) if frames.t_abs_s.size else None,
             "frames": {"n": report.n_frames, "error": report.n_error_frames, "remote": report.n_remote_frames,

@@ -132,6 +132,9 @@ def ingest_session(campaign_dir: Path, manifest: Manifest, index: int, *, cache_
         if start is None:
             notes.append("logger start time unknown: CAN time taken from its first frame before the offset fit")
         offset = _align_can(frame, can, t_shift)
+        if offset is None:
+            notes.append("CAN clock offset not estimated (needs vehicle_speed_m_per_s and wheel_speed_can_m_per_s "
+                         "overlapping ≥ 60 s): CAN time used as logged")
         if offset is not None and not (offset.peak_ratio >= MIN_PEAK_RATIO and np.isfinite(offset.u_s)):
             offset = ClockOffset(offset.offset_s, offset.u_s, offset.method, offset.peak_ratio, applied=False)
             notes.append("CAN clock offset ambiguous (weak correlation peak); not applied")
