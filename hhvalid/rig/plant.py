@@ -77,6 +77,52 @@ def _select_gear(p: np.ndarray, ratios: np.ndarray, gear: int, v: float, braking
 
 
 @njit(cache=True)
+def _ddpm_torque(p: np.ndarray, mode: int, want_nm: float, w_pm: float, dp: float, pm_kind: int,
+                 pm_coeffs: np.ndarray) -> tuple[float, float]:
+    """(shaft torque [N·m], + motoring; displacement fraction 0..1) for a wanted shaft torque.
+
+    The loss model is affine in x (hhvalid.model.ddpm), so x follows from the torque balance directly:
+    motor T = x·D·Δp/2π − (P_idle + x·P_active)/ω, pump |T| = x·D·Δp/2π + (P_idle + x·P_active)/ω.
+    Torque is limited by pressure (x ≤ 1) and the PTO; idling cylinders still drag."""
+    disp = p[T.P_DISP]
+    w_abs = max(w_pm, 1e-3)
+    ideal_full = disp * max(dp, 0.0) / (2.0 * math.pi)
+    p_idle = _loss(pm_kind, 0.0, w_pm, dp, disp, pm_coeffs, p[T.P_LOSS_SCALE])
+    p_act = _loss(pm_kind, 1.0, w_pm, dp, disp, pm_coeffs, p[T.P_LOSS_SCALE]) - p_idle
+    lim_shaft = p[T.P_PTO_LIMIT] / p[T.P_PTO_RATIO]
+    drag = -p_idle / w_abs if w_pm > 1.0 else 0.0
+    x = 0.0
+    t_pm = drag
+    if mode == MODE_MOTOR and ideal_full > 0.0:
+        t_max = ideal_full - (p_idle + p_act) / w_abs
+        t_pm = max(min(want_nm, t_max, lim_shaft), 0.0)
+        x = (t_pm + p_idle / w_abs) / max(ideal_full - p_act / w_abs, 1e-6)
+    elif mode == MODE_REGEN and ideal_full > 0.0:
+        t_max = ideal_full + (p_idle + p_act) / w_abs
+        t_pm = min(max(want_nm, -t_max, -lim_shaft), 0.0)
+        x = (-t_pm - p_idle / w_abs) / max(ideal_full + p_act / w_abs, 1e-6)
+    if x <= 0.0:
+        return drag, 0.0
+    return t_pm, min(x, 1.0)
+
+
+@njit(cache=True)
+def _gas_step(p: np.ndarray, v_gas: float, t_gas: float, q_net: float, dt: float) -> tuple[float, float]:
+    """Gas volume and temperature after one step with net oil inflow ``q_net`` [m³/s] (physics.md §1.5):
+    dT/dt = (T_w − T)/τ − T/cv·(∂P/∂T)_v·dv/dt; the bladder cannot expand beyond the empty volume."""
+    gas_m = p[T.P_GAS_MASS]
+    dv_gas = -q_net * dt
+    if v_gas + dv_gas > p[T.P_V0]:
+        dv_gas = p[T.P_V0] - v_gas
+    vs = v_gas / gas_m
+    tau = p[T.P_TAU]
+    if p[T.P_TAU_EXP] > 0.0:
+        tau = tau * ((1.0 / vs) / p[T.P_RHO_PRE]) ** p[T.P_TAU_EXP]
+    dtemp = (p[T.P_T_WALL] - t_gas) / tau * dt - t_gas / _cv(vs, t_gas) * _dpdt(vs, t_gas) * dv_gas / gas_m
+    return v_gas + dv_gas, t_gas + dtemp
+
+
+@njit(cache=True)
 def run(p: np.ndarray, ratios: np.ndarray, sg: np.ndarray, tg: np.ndarray, fg: np.ndarray,
         full_nm: np.ndarray, mot_nm: np.ndarray, pm_kind: int, pm_coeffs: np.ndarray,
         dt: float, v_target: np.ndarray, a_ff: np.ndarray, v_gas0: float, t_gas0: float) -> np.ndarray:
@@ -216,30 +262,14 @@ def run(p: np.ndarray, ratios: np.ndarray, sg: np.ndarray, tg: np.ndarray, fg: n
                 mode = new_mode
                 mode_time = 0.0
         # DDPM shaft torque (+ motoring) and displacement
-        t_pm = 0.0
-        x = 0.0
-        w_abs = max(w_pm, 1e-3)
-        ideal_full = disp * max(dp, 0.0) / (2.0 * math.pi)
-        p_idle = _loss(pm_kind, 0.0, w_pm, dp, disp, pm_coeffs, p[T.P_LOSS_SCALE]) if pto_on else 0.0
-        p_act = (_loss(pm_kind, 1.0, w_pm, dp, disp, pm_coeffs, p[T.P_LOSS_SCALE]) - p_idle) if pto_on else 0.0
-        lim_shaft = p[T.P_PTO_LIMIT] / p[T.P_PTO_RATIO]
         e_drag_in = (t_mot - t_load) if clutch == CLUTCH_LOCKED else 0.0
-        if mode == MODE_MOTOR and ideal_full > 0.0:
-            t_max = ideal_full - (p_idle + p_act) / w_abs
-            want = (t_req_in / (p[T.P_PTO_RATIO] * p[T.P_PTO_ETA])) * torque_scale
-            t_pm = max(min(want, t_max, lim_shaft), 0.0)
-            x = (t_pm + p_idle / w_abs) / max(ideal_full - p_act / w_abs, 1e-6)
-        elif mode == MODE_REGEN and ideal_full > 0.0:
-            t_max = ideal_full + (p_idle + p_act) / w_abs
-            need_in = min(t_req_in - e_drag_in, 0.0)
-            want = need_in * p[T.P_PTO_ETA] / p[T.P_PTO_RATIO] * torque_scale
-            t_pm = min(max(want, -t_max, -lim_shaft), 0.0)
-            x = (-t_pm - p_idle / w_abs) / max(ideal_full + p_act / w_abs, 1e-6)
-        elif pto_on and w_pm > 1.0:
-            t_pm = -p_idle / w_abs  # idling cylinders still drag
-        x = min(max(x, 0.0), 1.0)
-        if pto_on and mode != MODE_IDLE and x <= 0.0:
-            t_pm = -p_idle / w_abs if w_pm > 1.0 else 0.0
+        if mode == MODE_MOTOR:
+            want = t_req_in / (p[T.P_PTO_RATIO] * p[T.P_PTO_ETA]) * torque_scale
+        elif mode == MODE_REGEN:
+            want = min(t_req_in - e_drag_in, 0.0) * p[T.P_PTO_ETA] / p[T.P_PTO_RATIO] * torque_scale
+        else:
+            want = 0.0
+        t_pm, x = _ddpm_torque(p, mode, want, w_pm, dp, pm_kind, pm_coeffs) if pto_on else (0.0, 0.0)
         # torque at the gearbox input from the DDPM
         if t_pm >= 0.0:
             t_pm_in = t_pm * p[T.P_PTO_RATIO] * p[T.P_PTO_ETA]
@@ -248,7 +278,7 @@ def run(p: np.ndarray, ratios: np.ndarray, sg: np.ndarray, tg: np.ndarray, fg: n
         # ---------------- engine and clutch ----------------
         t_clutch = 0.0
         if clutch == CLUTCH_LOCKED:
-            t_e_cmd = (t_req_in - t_pm_in) * torque_scale if f_cmd >= 0.0 else t_mot - t_load
+            t_e_cmd = t_req_in * torque_scale - t_pm_in if f_cmd >= 0.0 else t_mot - t_load
             t_ind = t_e_cmd + t_load
             if t_ind > t_full:
                 t_ind = t_full
@@ -279,7 +309,9 @@ def run(p: np.ndarray, ratios: np.ndarray, sg: np.ndarray, tg: np.ndarray, fg: n
                 w_e = w_in
             t_e_out = t_ind - t_load
             t_drive_in = t_clutch + (t_pm_in if shift_phase != 2 else 0.0)
-        fuel = _fuel(w_e, t_ind, sg, tg, fg)
+        # on the motoring curve the injectors are shut; the map's bilinear cell across the fuel-cut edge
+        # would still give ≈ 0.01-0.02 g/s there
+        fuel = 0.0 if t_ind <= t_mot + 1e-6 else _fuel(w_e, t_ind, sg, tg, fg)
         if t_ind > t_mot and t_ind - t_log > t_mot:
             log_fuel = fuel - _fuel(w_e, t_ind - t_log, sg, tg, fg)
         else:
@@ -312,17 +344,7 @@ def run(p: np.ndarray, ratios: np.ndarray, sg: np.ndarray, tg: np.ndarray, fg: n
             e_abs += dp * q_ideal * dt
         elif mode == MODE_MOTOR:
             e_del += dp * q_ideal * dt
-        dv_gas = -q_net * dt
-        if v_gas + dv_gas > p[T.P_V0]:
-            dv_gas = p[T.P_V0] - v_gas
-        vs = v_gas / gas_m
-        dvs = dv_gas / gas_m
-        tau = p[T.P_TAU]
-        if p[T.P_TAU_EXP] > 0.0:
-            tau = tau * ((1.0 / vs) / p[T.P_RHO_PRE]) ** p[T.P_TAU_EXP]
-        dtemp = (p[T.P_T_WALL] - t_gas) / tau * dt - t_gas / _cv(vs, t_gas) * _dpdt(vs, t_gas) * dvs
-        t_gas += dtemp
-        v_gas += dv_gas
+        v_gas, t_gas = _gas_step(p, v_gas, t_gas, q_net, dt)
         p_hp = _p_gas(v_gas / gas_m, t_gas)
         # ---------------- fuel, bookkeeping ----------------
         if downshift > 0.5:
