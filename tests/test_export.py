@@ -42,3 +42,29 @@ def test_cycle_index_lists_status(tmp_path: Path) -> None:
 def test_refuses_raw_logs(tmp_path: Path) -> None:
     with pytest.raises(PermissionError, match="raw_logs"):
         export_prepared(prepared_campaign(), tmp_path / "raw_logs" / "x")
+
+
+@pytest.mark.slow
+def test_export_sample_campaign(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Through the real ingest path: every cycle of the shipped sample, SI values in physical ranges."""
+    from typer.testing import CliRunner
+
+    from hhvalid.cli import app
+    from hhvalid.rig.testing import cache_root
+    from hhvalid.signals import SIGNALS
+
+    sample = Path(__file__).resolve().parents[1] / "raw_logs" / "sample-je05-midtown"
+    if not (sample / "campaign.toml").is_file():
+        pytest.skip("the sample campaign is not in this checkout")
+    monkeypatch.setenv("HHVALID_CACHE", str(cache_root() / "ingest"))
+    res = CliRunner().invoke(app, ["export", str(sample), "--out", str(tmp_path), "--json"])
+    assert res.exit_code == 0, res.stderr
+    idx = pd.read_csv(tmp_path / "cycles.csv", keep_default_na=False)
+    assert len(idx) == 8 and idx["usable"].sum() == 6  # 2 sessions × (warm-up + 3 cycles)
+    df = pd.read_parquet(tmp_path / "hybrid-1_cycle1.parquet")
+    assert 700.0 < df["time_s"].iloc[-1] < 800.0  # the 765 s JE05-midtown cycle, time from its start
+    for col in ("vehicle_speed_m_per_s", "hp_pressure_pa", "engine_speed_rad_per_s"):
+        spec = SIGNALS[col]
+        ok = df[col].dropna()
+        assert ok.between(spec.lo, spec.hi).all(), col  # SI: a value in bar or rpm would fall outside
+    assert df["hp_pressure_pa"].max() > 1.0e7  # > 100 bar: pascals, not bar
