@@ -99,11 +99,13 @@ def _trace_miss(t_start: np.ndarray, dt: np.ndarray, miss: np.ndarray) -> dict[s
 
 
 def simulate(vehicle: Vehicle, time_s, speed_m_per_s, grade_rad=None,  # noqa: ANN001
-             initial_pressure_pa: float | None = None, *, with_series: bool = True) -> SimResult:
+             initial_pressure_pa: float | None = None, *, initial_gas_temp_k: float | None = None,
+             with_series: bool = True) -> SimResult:
     """Run the model over a speed trace [s, m/s] (grade [rad], default 0).
 
     ``initial_pressure_pa`` defaults to p_min (the accumulator's usable-empty point); the gas starts
-    at the wall temperature. ``with_series=False`` skips the time-series frame (for fitting loops).
+    at ``initial_gas_temp_k``, by default the wall temperature. ``with_series=False`` skips the
+    time-series frame (for fitting loops).
     """
     t = np.ascontiguousarray(time_s, dtype=float)
     v = np.ascontiguousarray(speed_m_per_s, dtype=float)
@@ -123,11 +125,13 @@ def simulate(vehicle: Vehicle, time_s, speed_m_per_s, grade_rad=None,  # noqa: A
     f_static = (roadload.road_load_force_n(v_mid, f0, f1, f2, g_mid, vehicle.mass.test_mass_kg)
                 + mass_base * accel)
     prm = pack_parameters(vehicle)
-    t_wall = vehicle.accumulator.wall_temp_k
+    t0_gas = vehicle.accumulator.wall_temp_k if initial_gas_temp_k is None else float(initial_gas_temp_k)
+    if not 150.0 < t0_gas < 600.0:
+        raise HhvalidError(f"initial gas temperature {t0_gas!r} K is not plausible", field="initial_gas_temp_k")
     out, state, tot = run_core(dt, v_mid, f_static, accel, gearbox.total_ratios(vehicle),
                                emap.speed_grid_rad_per_s, emap.torque_grid_nm, emap.fuel_grid_kg_per_s,
                                emap.full_load_torque_nm, emap.motoring_torque_nm,
-                               ddpm.coefficients_for(vehicle), prm, p0, t_wall)
+                               ddpm.coefficients_for(vehicle), prm, p0, t0_gas)
     summary = _summary(vehicle, t, dt, v_mid, out, state, tot, p0)
     series = _series(t, v, out, state) if with_series else None
     return SimResult(summary, series)
@@ -137,9 +141,8 @@ def _summary(vehicle: Vehicle, t, dt, v_mid, out, state, tot, p0: float) -> dict
     distance = float(np.sum(v_mid * dt))
     fuel_kg = float(np.sum(out[5] * dt))
     fuel_l = fuel_kg / vehicle.engine.fuel_density_kg_per_m3 * 1e3
-    t_wall = vehicle.accumulator.wall_temp_k
     hybrid = vehicle.ddpm.enabled
-    e_start = float(accumulator.stored_energy_j(vehicle, state[0, 0], t_wall)) if hybrid else 0.0
+    e_start = float(accumulator.stored_energy_j(vehicle, state[0, 0], state[1, 0])) if hybrid else 0.0
     e_end = float(accumulator.stored_energy_j(vehicle, state[0, -1], state[1, -1])) if hybrid else 0.0
     return {
         "distance_m": distance, "duration_s": float(t[-1] - t[0]), "fuel_kg": fuel_kg, "fuel_l": fuel_l,
