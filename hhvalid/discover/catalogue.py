@@ -24,7 +24,7 @@ from typing import Any, Literal
 from hhvalid.vehicle import MECHANISM_PARAMETERS, Vehicle
 
 Kind = Literal["event", "continuous", "structural"]
-Channel = Literal["fuel", "pressure", "pm_torque", "gear", "pv"]
+Channel = Literal["fuel", "pressure", "pm_torque", "gear", "pv", "sea", "declutched_motoring"]
 
 
 @dataclass(frozen=True)
@@ -67,14 +67,15 @@ _BOUNDS = {
 }
 
 CATALOGUE: dict[str, Mechanism] = {m.id: m for m in (
-    Mechanism("downshift_fuelling", "event", MECHANISM_PARAMETERS["downshift_fuelling"], "fuel", +1,
+    Mechanism("downshift_fuelling", "event", MECHANISM_PARAMETERS["downshift_fuelling"], "sea", +1,
               "the ECU adds fuel during downshifts to synchronise",
               "fuel-rate residual after measured downshifts (CAN gear decrements)",
               step=(1.0,), log=(False,), needs=("gear",)),
     Mechanism("gear_strategy", "structural", MECHANISM_PARAMETERS["gear_strategy"], "gear", 0,
               "the AMT shifts differently from the model's map",
               "gear trace of the model vs CAN gear while moving", needs=("gear",)),
-    Mechanism("clutched_motoring", "structural", MECHANISM_PARAMETERS["clutched_motoring"], "fuel", 0,
+    Mechanism("clutched_motoring", "structural", MECHANISM_PARAMETERS["clutched_motoring"],
+              "declutched_motoring", 0,
               "the DDPM can motor only with the engine clutched in (or also declutched)",
               "DDPM motoring while declutched during launches", configurations=("hybrid",),
               needs=("hp_pressure_pa",)),

@@ -67,7 +67,7 @@ def split_cycles(cycles: list[CycleData]) -> tuple[list[CycleData], list[CycleDa
 
 def _screen(m: Mechanism, model: CampaignModel, overrides: dict[str, Any], rng: np.random.Generator
             ) -> sig.Screen:
-    return sig.screen(m, model, overrides, model.relevant(m.configurations, m.needs), rng)
+    return sig.screen(m, model, overrides, model.relevant_for(m), rng)
 
 
 def _ci_excludes_zero(s: sig.Screen) -> bool:
@@ -87,7 +87,7 @@ def _judge(m: Mechanism, s: sig.Screen, p_holm: float, model: CampaignModel, ove
         return "amplitude has the wrong physical sign", None
     if not _ci_excludes_zero(s):
         return "amplitude CI includes zero", None
-    cycles = model.relevant(m.configurations, m.needs)
+    cycles = model.relevant_for(m)
     lc = loco(model, m, overrides, cycles, alternative=s.alternative or None, screen=s)
     if not lc.folds:
         return f"held-out gain not measurable ({'; '.join(lc.notes)})", lc
@@ -165,7 +165,7 @@ def discover_campaign(prep: PreparedCampaign, from_variant: str = "hybrid-improv
         if m.kind == "structural":
             overrides.update(s.alternative)
         else:
-            overrides.update(estimate(model, m, overrides, model.relevant(m.configurations, m.needs)) or {})
+            overrides.update(estimate(model, m, overrides, model.relevant_for(m)) or {})
         accepted.append((m, s, lc))
         last.pop(m.id, None)
         pool = [x for x in pool if x.id != m.id]

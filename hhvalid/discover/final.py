@@ -17,12 +17,12 @@ DIRECT_ESTIMATORS = SCREEN_ESTIMATORS
 
 
 def _among(model: CampaignModel, m: Mechanism, cycles: list[CycleData]) -> list[CycleData]:
-    keys = {c.key for c in model.relevant(m.configurations, m.needs)}
+    keys = {c.key for c in model.relevant_for(m)}
     return [c for c in cycles if c.key in keys]
 
 
 def _mean_metric(model: CampaignModel, overrides: dict[str, Any], cycles: list[CycleData], channel: str) -> float:
-    vals = [channel_metric(model.trace(c, overrides), channel) for c in cycles]
+    vals = [channel_metric(model.trace(c, overrides), channel, model.vehicle_for(c, overrides)) for c in cycles]
     vals = [v for v in vals if np.isfinite(v)]
     return float(np.mean(vals)) if vals else float("nan")
 
@@ -100,7 +100,8 @@ def final_findings(model: CampaignModel, accepted: list[tuple[Mechanism, sig.Scr
             fit_ci = dict(fit.ci)
             refit_json = fit.to_json()
     for m in events:  # event mechanisms: the per-event excess estimator (fitting.estimate)
-        est = estimate(model, m, final, _among(model, m, cal_cycles) or _among(model, m, list(model.cycles)))
+        ov = {k: v for k, v in final.items() if k not in m.parameters} if m.id in DIRECT_ESTIMATORS else final
+        est = estimate(model, m, ov, _among(model, m, cal_cycles) or _among(model, m, list(model.cycles)))
         if est:
             final.update(est)
     findings = []
@@ -124,17 +125,19 @@ def final_findings(model: CampaignModel, accepted: list[tuple[Mechanism, sig.Scr
             plist.append(entry)
         rel_held = _among(model, m, held)
         channel = lc.metric
-        alone = {p: final[p] for p in params if p in final}
+        without = {k: v for k, v in final.items() if k not in params}
+        # attribution: the extended model without this mechanism → the extended model
         if channel == "pv":
-            pv = [_pv_metric(model, m, {}, c, alone) for c in rel_held]
+            pv = [_pv_metric(model, m, without, c, {p: final[p] for p in params}) for c in rel_held]
             pv = [x for x in pv if np.all(np.isfinite(x))]
             before = float(np.mean([x[0] for x in pv])) if pv else None
-            after = after_ext = float(np.mean([x[1] for x in pv])) if pv else None
+            after = float(np.mean([x[1] for x in pv])) if pv else None
         else:
-            before = _mean_metric(model, {}, rel_held, channel) if rel_held else None
-            after = _mean_metric(model, alone, rel_held, channel) if rel_held else None
-            after_ext = _mean_metric(model, final, rel_held, channel) if rel_held else None
-        gain = {"metric": METRIC_NAMES[channel], "before": before, "after": after, "after_extended": after_ext,
+            before = _mean_metric(model, without, rel_held, channel) if rel_held else None
+            after = _mean_metric(model, final, rel_held, channel) if rel_held else None
+        from_variant = _mean_metric(model, {}, rel_held, channel) if rel_held and channel != "pv" else None
+        gain = {"metric": METRIC_NAMES[channel], "before": before, "after": after,
+                "from_variant": from_variant, "attribution": "extended model without → with this mechanism",
                 "held_out": [c.key for c in rel_held],
                 "loco": {"mean_gain": lc.mean_gain, "share_improved": lc.share_improved,
                          "folds": [{"held_out": f.held_out, "before": f.before, "after": f.after,

@@ -82,7 +82,7 @@ def _masks(model: CampaignModel, mechs: Sequence[Mechanism], overrides: dict[str
 
     out: dict[tuple[str, str], tuple[np.ndarray, bool]] = {}
     for m in mechs:
-        rel = {c.key for c in model.relevant(m.configurations, m.needs)}
+        rel = {c.key for c in model.relevant_for(m)}
         cyc = [c for c in cycles if c.key in rel]
         for c, (tr, phis) in zip(cyc, sensitivity(model, m, overrides, cyc)):
             mk = where_mask(m, tr, model.vehicle_for(c, overrides), phis[0])
@@ -117,11 +117,11 @@ def fit_mechanisms(model: CampaignModel, mechs: Sequence[Mechanism], overrides: 
     uses), one block per cycle and channel, scaled by its RMS under the start values so cycles and
     channels weigh alike.
     """
-    from hhvalid.discover.runner import HYDRAULIC_SECTIONS, _logger_eff
+    from hhvalid.discover.runner import _logger_eff
 
     veh0 = {}
     for cfg, v in model.base.items():
-        ov = {k: x for k, x in overrides.items() if cfg == "hybrid" or k.split(".")[0] not in HYDRAULIC_SECTIONS}
+        ov = model.for_configuration(cfg, overrides)
         veh0[cfg] = v.with_overrides(ov) if ov else v
     ref = veh0.get("hybrid", next(iter(veh0.values())))
     params: dict[str, tuple[float, float]] = {}
@@ -175,18 +175,14 @@ def estimate(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], cycl
             return None
         return {p: float(model.value(p, overrides)) + s0.amplitude[p] for p in m.parameters}
     if m.kind == "event":
-        from hhvalid.discover.signatures import screen_downshift
-
-        cur = dict(overrides)
-        rng = np.random.default_rng(0)
-        for _ in range(2):
-            s = screen_downshift(m, model.traces(cur, cycles), rng, n_placebo=0)
-            if not s.amplitude:
-                return None
-            cur = {**cur, **{p: max(float(model.value(p, cur)) + s.amplitude[p], 0.0) for p in m.parameters}}
-        return {p: cur[p] for p in m.parameters}
+        return _event_estimate(model, m, overrides, cycles)
     fit = fit_mechanisms(model, [m], overrides, cycles, max_nfev=max_nfev)
     return None if fit is None else {p: fit.values[p] for p in m.parameters}
+
+
+def _differs(a: Any, b: Any) -> bool:
+    return any(not np.array_equal(a.sim[k], b.sim[k]) for k in ("gear", "fuel_rate_kg_per_s", "mode")
+               if k in a.sim and k in b.sim)
 
 
 def _clip(m: Mechanism, model: CampaignModel, overrides: dict[str, Any], name: str, value: float) -> float:
@@ -209,6 +205,31 @@ def _pv_metric(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], he
     return abs(p_hat - float(model.value(name, overrides))), abs(p_hat - est[name])
 
 
+def _event_estimate(model: CampaignModel, m: Mechanism, overrides: dict[str, Any],
+                    cycles: Sequence[CycleData]) -> dict[str, float] | None:
+    """Per-event excess added to each configuration's current value, pooled by number of events
+    (the presets may start baseline and hybrid cycles from different values); iterated twice."""
+    from hhvalid.discover.signatures import screen_downshift
+
+    cur = dict(overrides)
+    rng = np.random.default_rng(0)
+    for _ in range(2):
+        num = {p: 0.0 for p in m.parameters}
+        den = 0
+        for cfg in sorted({c.configuration for c in cycles}):
+            sub = [c for c in cycles if c.configuration == cfg]
+            s = screen_downshift(m, model.traces(cur, sub), rng, n_placebo=0)
+            if not s.amplitude:
+                continue
+            for p in m.parameters:
+                num[p] += s.n * (float(model.value(p, cur, cfg)) + s.amplitude[p])
+            den += s.n
+        if den == 0:
+            return None
+        cur = {**cur, **{p: max(num[p] / den, 0.0) for p in m.parameters}}
+    return {p: cur[p] for p in m.parameters}
+
+
 def loco(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], cycles: Sequence[CycleData],
          alternative: dict[str, Any] | None = None, screen: Any = None) -> Loco:
     """Leave-one-cycle-out held-out gain of mechanism ``m`` on its channel.
@@ -224,8 +245,12 @@ def loco(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], cycles: 
     if m.kind == "structural":
         assert alternative is not None
         for c in cycles:
-            before = channel_metric(model.trace(c, overrides), metric_channel)
-            after = channel_metric(model.trace(c, {**overrides, **alternative}), metric_channel)
+            base, alt = model.trace(c, overrides), model.trace(c, {**overrides, **alternative})
+            if not _differs(base, alt):
+                continue  # e.g. the baseline preset already has the alternative gear strategy
+            veh = model.vehicle_for(c, overrides)
+            before = channel_metric(base, metric_channel, veh)
+            after = channel_metric(alt, metric_channel, veh)
             folds.append(Fold(c.key, before, after, dict(alternative)))
         return Loco(metric_channel, tuple(folds), values=values)
     if len(cycles) < 2:

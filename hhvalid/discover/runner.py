@@ -38,14 +38,24 @@ class CampaignModel:
         configs = sorted({c.configuration for c in self.cycles})
         self.base: dict[str, Vehicle] = {cfg: cycle_vehicle(prep, cfg, from_variant, vehicle)  # type: ignore[arg-type]
                                          for cfg in configs}
+        from hhvalid.model.variants import _presets
+
+        #: parameters the from-variant preset sets: properties of that model variant, so a discovered
+        #: value replaces them on the variant's (hybrid) cycles only, never on the baseline preset's
+        self.variant_keys = frozenset(_presets().get(from_variant, {}).get("overrides", {}))
         self._cache: OrderedDict[tuple, CycleTrace] = OrderedDict()
         self._meas: dict[str, dict[str, np.ndarray]] = {}
         self.n_simulations = 0
 
+    def for_configuration(self, configuration: str, overrides: dict[str, Any]) -> dict[str, Any]:
+        """The overrides that apply to cycles of ``configuration``."""
+        if configuration != "baseline":
+            return dict(overrides)
+        return {k: v for k, v in overrides.items()
+                if k.split(".")[0] not in HYDRAULIC_SECTIONS and k not in self.variant_keys}
+
     def vehicle_for(self, cycle: CycleData, overrides: dict[str, Any]) -> Vehicle:
-        ov = dict(overrides)
-        if cycle.configuration == "baseline":
-            ov = {k: v for k, v in ov.items() if k.split(".")[0] not in HYDRAULIC_SECTIONS}
+        ov = self.for_configuration(cycle.configuration, overrides)
         base = self.base[cycle.configuration]
         return base.with_overrides(ov) if ov else base
 
@@ -58,9 +68,7 @@ class CampaignModel:
     def trace(self, cycle: CycleData, overrides: dict[str, Any]) -> CycleTrace:
         from hhvalid.validate.simulation import simulate_cycle
 
-        ov = dict(overrides)
-        if cycle.configuration == "baseline":
-            ov = {k: v for k, v in ov.items() if k.split(".")[0] not in HYDRAULIC_SECTIONS}
+        ov = self.for_configuration(cycle.configuration, overrides)
         key = (cycle.key, _key(ov))
         tr = self._cache.get(key)
         if tr is not None:
@@ -85,6 +93,14 @@ class CampaignModel:
 
     def traces(self, overrides: dict[str, Any], cycles: Sequence[CycleData] | None = None) -> list[CycleTrace]:
         return [self.trace(c, overrides) for c in (self.cycles if cycles is None else cycles)]
+
+    def relevant_for(self, m: Any) -> list[CycleData]:
+        """Cycles that can show mechanism ``m`` (its configurations and signals; a parameter the
+        from-variant preset sets only on that variant's hybrid cycles)."""
+        cfgs = tuple(m.configurations)
+        if any(p in self.variant_keys for p in m.parameters):
+            cfgs = tuple(c for c in cfgs if c != "baseline")
+        return self.relevant(cfgs, m.needs)
 
     def relevant(self, configurations: Sequence[str], needs: Sequence[str] = ()) -> list[CycleData]:
         """Usable cycles of the given configurations that log every needed signal."""
@@ -128,13 +144,33 @@ def channel_residual(tr: CycleTrace, channel: str) -> np.ndarray | None:
 METRIC_NAMES = {"fuel": "fuel_rate_rmse_kg_per_s (2 s mean)", "pressure": "hp_pressure_rmse_pa",
                 "pm_torque": "pm_torque_rmse_nm", "gear": "gear_mismatch_fraction (moving)",
                 "cumulative_fuel": "cycle_fuel_error_kg",
-                "pv": "|pre-charge from the held-out p–V − model|_pa"}
+                "pv": "|pre-charge from the held-out p–V − model|_pa",
+                "sea": "|fuel excess per logged downshift|_kg (SEA)",
+                "declutched_motoring": "motoring-while-declutched disagreement (share of moving time)"}
 
 
-def channel_metric(tr: CycleTrace, channel: str) -> float:
-    """RMS of the channel residual over the cycle (gear: share of moving time in another gear)."""
+def channel_metric(tr: CycleTrace, channel: str, vehicle: Vehicle | None = None) -> float:
+    """RMS of the channel residual over the cycle (gear: share of moving time in another gear;
+    sea: |fuel excess per logged downshift|; declutched_motoring: share of moving time where the
+    model's motoring-while-declutched disagrees with the logs)."""
     if channel == "cumulative_fuel":
         return float(abs(tr.cumulative_fuel_residual()[-1]))
+    if channel == "sea":
+        from hhvalid.discover.signatures import SEA_LEAD_S, SEA_POST_S, SEA_PRE_S
+        from hhvalid.discover.stats import excess_kernel
+
+        ev = tr.measured_downshifts()
+        k = excess_kernel(tr.fuel_residual(), tr.dt_s, SEA_PRE_S, SEA_POST_S, SEA_LEAD_S)[ev]
+        k = k[np.isfinite(k)]
+        return float(abs(k.mean())) if k.size else float("nan")
+    if channel == "declutched_motoring":
+        from hhvalid.discover.signatures import _motoring_declutched_meas, _motoring_declutched_sim
+
+        meas = _motoring_declutched_meas(tr, vehicle) if vehicle is not None else None
+        if meas is None:
+            return float("nan")
+        moving = tr.speed() > 0.1
+        return float(np.mean((_motoring_declutched_sim(tr) != meas)[moving]))
     r = channel_residual(tr, channel)
     if r is None:
         return float("nan")
