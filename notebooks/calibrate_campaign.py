@@ -52,15 +52,24 @@ for p in params:
 print(result.get("split"))
 
 # %% [markdown]
-# ## Validation before and after calibration
+# ## Held-out cycles before and after calibration
+
+# %%
+hold = result.get("holdout", {})
+print("held out:", hold.get("cycles"))
+for cyc, before in hold.get("before", {}).get("fuel_error_pct", {}).items():
+    after = hold.get("after", {}).get("fuel_error_pct", {}).get(cyc)
+    print(f"{cyc}: model error {before:+.2f} % → {after:+.2f} %")
+
+# %% [markdown]
+# ## Validation with the calibrated vehicle
+# The calibrated vehicle is what `hhvalid validate --vehicle reports/<campaign>/calibrated-vehicle.toml` uses.
 
 # %%
 import dataclasses
 
 from hhvalid.validate import validate_campaign
 
-before = validate_campaign(prep, variant=VARIANT).to_json()
 after = validate_campaign(dataclasses.replace(prep, vehicle=cal.vehicle), variant=VARIANT).to_json()
-for conf in before["configurations"]:
-    b, a = before["configurations"][conf], after["configurations"][conf]
-    print(f"{conf}: model error {b['error_pct']:+.2f} % → {a['error_pct']:+.2f} % (u_val {a['u_val_pct']:.2f} %)")
+for conf, c in after["configurations"].items():
+    print(f"{conf}: calibrated model error {c['error_pct']:+.2f} % (u_val {c['u_val_pct']:.2f} %)")
