@@ -126,9 +126,10 @@ def split_cycles(cycles: Sequence[CycleData], split: dict[str, Sequence[str]] | 
     return [by_key[k] for k in cal_keys], [by_key[k] for k in val]
 
 
-def _score(prep: PreparedCampaign, cycles: list[CycleData], vehs: dict[str, Vehicle]) -> dict[str, Any]:
+def _score(prep: PreparedCampaign, cycles: list[CycleData], vehs: dict[str, Vehicle],
+           names: Sequence[str]) -> dict[str, Any]:
     """Held-out score: mean residual cost per cycle (the calibration's blocks) and fuel errors."""
-    fn = default_residuals()
+    fn = default_residuals(names=names)
     cost, errs = [], []
     for c in cycles:
         sim = simulate_cycle(vehs[c.configuration], c)
@@ -173,8 +174,8 @@ def calibrate_campaign(prep: PreparedCampaign, params: dict[str, tuple[float, fl
         after = {cfg: cycle_vehicle(prep, cfg, variant, calibrated) for cfg in vehs}  # type: ignore[arg-type]
     holdout: dict[str, Any] = {"cycles": [c.key for c in val]}
     if val:
-        holdout["before"] = _score(prep, val, vehs)
-        holdout["after"] = _score(prep, val, after)
+        holdout["before"] = _score(prep, val, vehs, list(bounds))
+        holdout["after"] = _score(prep, val, after, list(bounds))
         holdout["improved"] = bool(holdout["after"]["cost_per_cycle"] < holdout["before"]["cost_per_cycle"])
     else:
         notes.append("no held-out cycle (every session has a single usable cycle)")

@@ -15,6 +15,7 @@ block              residual                                              scale �
                    TRACE_STEP_S (each as a fraction of its own total,
                    times the measured total) [kg]
 ``pressure``       model − measured HP pressure every TRACE_STEP_S [Pa]  PRESSURE_SCALE_PA   2 (3)
+                   (only when a hydraulic parameter is fitted)
 =================  ====================================================  ==================  =====
 
 A trace block is divided by √(number of points), so it weighs as one RMS observation: trace samples are
@@ -41,10 +42,12 @@ from hhvalid.validate.uncertainty import fuel_measurement_u_kg
 from hhvalid.vehicle import Vehicle
 
 TRACE_STEP_S = 5.0
-#: pressure residual scale: of the order of the pressure swing of one moderate braking [Pa]
-PRESSURE_SCALE_PA = 10.0e5
+#: pressure residual scale [Pa]: the standstill sag of a foam accumulator over a minute or so (a few
+#: bar); trace errors below it say nothing the fuel does not, errors above it carry τ and losses
+PRESSURE_SCALE_PA = 2.0e5
 DEFAULT_WEIGHTS: dict[str, float] = {"fuel": 1.0, "cumulative_fuel": 1.0, "pressure": 1.0}
 THERMAL_PARAMETERS = ("accumulator.tau_s", "accumulator.tau_pressure_exponent")
+HYDRAULIC_SECTIONS = ("ddpm", "accumulator", "controller")
 
 #: residual_fn(cycle, sim_result, prep) -> list of residual blocks (each counts as one observation)
 ResidualFn = Callable[[CycleData, Any, PreparedCampaign], list[np.ndarray]]
@@ -112,9 +115,16 @@ def trace_errors(cycle: CycleData, sim: Any, prep: PreparedCampaign) -> dict[str
     return out
 
 
-def default_residuals(weights: dict[str, float] | None = None) -> ResidualFn:
-    """The default residual blocks (module docstring) with ``weights`` per block name."""
+def default_residuals(weights: dict[str, float] | None = None, names: Sequence[str] | None = None) -> ResidualFn:
+    """The default residual blocks (module docstring) with ``weights`` per block name.
+
+    The pressure block is used only when a hydraulic parameter (``ddpm.*``, ``accumulator.*``,
+    ``controller.*``) is among ``names`` (None: always): the pressure trace says nothing about road
+    load or engine parameters, and its structural model error would otherwise leak into them.
+    """
     w = {**DEFAULT_WEIGHTS, **(weights or {})}
+    if names is not None and not any(n.split(".")[0] in HYDRAULIC_SECTIONS for n in names):
+        w["pressure"] = 0.0
 
     def fn(cycle: CycleData, sim: Any, prep: PreparedCampaign) -> list[np.ndarray]:
         if cycle.measured_fuel_kg is None:
@@ -185,7 +195,7 @@ def fit_parameters(prep: PreparedCampaign, cycles: Sequence[CycleData], params: 
         if c.configuration not in base_vehicles:
             raise HhvalidError(f"no base vehicle for {c.configuration} cycle {c.key}", field="base_vehicles")
     specs = [ParamSpec.auto(n, lo, hi) for n, (lo, hi) in params.items()]
-    fn = residual_fn or default_residuals(weights)
+    fn = residual_fn or default_residuals(weights, list(params))
     ref = next(iter(base_vehicles.values()))
     start = {s.name: float(np.clip(float((x0 or {}).get(s.name, ref.get(s.name))), s.lo, s.hi)) for s in specs}
 

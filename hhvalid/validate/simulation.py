@@ -24,6 +24,8 @@ from hhvalid.vehicle import Vehicle
 
 #: the pressure at the cycle start is the median over this first stretch (sensor noise) [s]
 START_PRESSURE_WINDOW_S = 1.0
+#: centred moving-average window applied to the roller speed before it drives the model [s]
+SPEED_SMOOTHING_S = 1.0
 CALIBRATED_TAG = "calibrated"
 
 
@@ -71,7 +73,13 @@ def cycle_vehicle(prep: PreparedCampaign, configuration: Configuration, variant:
 
 
 def measured_speed(cycle: CycleData) -> tuple[np.ndarray, np.ndarray]:
-    """(time_s, speed_m_per_s) of the roller, gaps bridged linearly and tiny negatives (noise) clipped."""
+    """(time_s, speed_m_per_s) of the roller: gaps bridged linearly, smoothed, negatives clipped.
+
+    The roller speed is smoothed with a centred (zero-phase) moving average over SPEED_SMOOTHING_S:
+    a backward model differentiates speed into acceleration, and sensor noise would make it hunt
+    gears and burn fuel the truck did not (on a clean rig cycle at 50 Hz: 63 model downshifts against
+    the AMT's 39 unsmoothed, 40 smoothed; fuel 2 % high). A centred average keeps the distance.
+    """
     frame = cycle.frame
     if "vehicle_speed_m_per_s" not in frame.columns:
         raise HhvalidError("the roller speed is needed to simulate the cycle", field="vehicle_speed_m_per_s",
@@ -82,6 +90,10 @@ def measured_speed(cycle: CycleData) -> tuple[np.ndarray, np.ndarray]:
                            field="vehicle_speed_m_per_s", hint="check the logger file or exclude the cycle")
     v = v.interpolate(limit_direction="both")
     t = frame.index.to_numpy(dtype=float)
+    raster = float(np.median(np.diff(t))) if t.size > 1 else 1.0
+    n = max(1, int(round(SPEED_SMOOTHING_S / raster)) | 1)  # odd, so the window is centred
+    if n > 1:
+        v = v.rolling(n, center=True, min_periods=1).mean()
     return t - t[0], np.clip(v.to_numpy(), 0.0, None)
 
 

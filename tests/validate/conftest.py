@@ -4,7 +4,20 @@ from hhvalid.pipeline import prepare_campaign
 
 
 @pytest.fixture(scope="session")
-def clean_prep(rig_clean, tmp_path_factory):
+def ingest_cache(tmp_path_factory):
+    """One decoded-session cache for the prepared fixtures and the commands ($HHVALID_CACHE layout)."""
+    return tmp_path_factory.mktemp("ingest-cache")
+
+
+@pytest.fixture(scope="session")
+def clean_prep(rig_clean, ingest_cache):
     """The clean rig campaign through the real ingest path: (PreparedCampaign, truth)."""
     folder, truth = rig_clean
-    return prepare_campaign(folder, cache_dir=tmp_path_factory.mktemp("val-cache")), truth
+    return prepare_campaign(folder, cache_dir=ingest_cache / folder.name), truth
+
+
+@pytest.fixture
+def shared_cache(ingest_cache, monkeypatch):
+    """Commands (which find their cache through $HHVALID_CACHE) reuse the fixtures' decoded sessions."""
+    monkeypatch.setenv("HHVALID_CACHE", str(ingest_cache))
+    return ingest_cache

@@ -54,10 +54,10 @@ def test_cooling_tau_and_precharge_cover_the_rig(clean_validation):
     assert pc["ci_bar"][0] < p0 < pc["ci_bar"][1] and not pc["differs"]
 
 
-def test_fast_cooling_is_measured(rig_campaign, tmp_path):
+def test_fast_cooling_is_measured(rig_campaign, ingest_cache):
     # a foam-less accumulator: τ = 120 s (physics.md §2.2: 20–120 s without foam)
     folder, truth = rig_campaign({"accumulator_heat_loss": {"tau_s": 120.0}}, sessions=("hybrid",), cycles=1)
-    prep = prepare_campaign(folder, cache_dir=tmp_path)
+    prep = prepare_campaign(folder, cache_dir=ingest_cache / folder.name)
     from hhvalid.validate.cooling import fit_session_tau
 
     fit = fit_session_tau(prep.sessions[0].session_id, prep.sessions[0].frame, prep.vehicle)
@@ -85,7 +85,7 @@ def test_traces_and_stored_energy_correction(clean_validation):
     assert imp["error_points"] == pytest.approx(imp["model_pct"] - imp["test_pct"])
 
 
-def test_validate_command_writes_documented_json(rig_clean, tmp_path):
+def test_validate_command_writes_documented_json(rig_clean, clean_prep, shared_cache, tmp_path):
     folder, _ = rig_clean
     out = validate_command(folder, reports_root=tmp_path)
     written = json.loads((tmp_path / folder.name / "validation.json").read_text())
