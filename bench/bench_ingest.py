@@ -7,7 +7,8 @@ Side by side, on the same file in page cache:
   sample, resampling to the 0.1 s raster, SHA-256, Parquet written to a fresh cache), helper already running;
 * the same call again on the unchanged file (served from the Parquet cache).
 
-Prints a table and, last, ``ingest_vs_select: ratio=X`` (cold ingest time / select time; target ≤ 2).
+Prints a table and, last, ``ingest_vs_select: ratio=X`` (cold ingest time / the faster of asammdf's
+``select()`` with its default ``copy_master=True`` and with ``copy_master=False``; target ≤ 2).
 Run: ``python bench/bench_ingest.py [--keep] [--reps 3]``. The file (≈ 360 MB) goes to a temp folder.
 """
 
@@ -61,7 +62,7 @@ def make_file(path: Path) -> None:
     m.close()
 
 
-def select_once(path: str) -> dict[str, float]:
+def select_once(path: str, copy_master: bool) -> dict[str, float]:
     """Time asammdf's select of the 12 channels; run in a fresh process (see --select)."""
     import resource
 
@@ -69,7 +70,7 @@ def select_once(path: str) -> dict[str, float]:
 
     t0 = time.perf_counter()
     with MDF(path) as m:
-        sig = m.select([name for name, _ in CHANNELS.values()])
+        sig = m.select([name for name, _ in CHANNELS.values()], copy_master=copy_master)
         _ = [s.samples for s in sig]
     dt = time.perf_counter() - t0
     return {"s": dt, "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
@@ -80,9 +81,10 @@ def main() -> None:
     ap.add_argument("--reps", type=int, default=3)
     ap.add_argument("--keep", action="store_true", help="keep the generated file")
     ap.add_argument("--select", help=argparse.SUPPRESS)
+    ap.add_argument("--copy-master", type=int, default=1, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.select:
-        print(json.dumps(select_once(args.select)))
+        print(json.dumps(select_once(args.select, bool(args.copy_master))))
         return
     from hhvalid.ingest import read_logger
 
@@ -102,11 +104,12 @@ def main() -> None:
         m.save(str(tiny), overwrite=True)
     read_logger(tiny, {"logger_voltage_v": "x"}, cache_dir=work / "c0")
     helper_s = time.perf_counter() - t0
-    sel, ours, rss_ours = [], [], []
+    sel, sel_nc, ours, rss_ours = [], [], [], []
     for i in range(args.reps):
-        out = subprocess.run([sys.executable, __file__, "--select", str(f)], capture_output=True, text=True, check=True)
-        r = json.loads(out.stdout.strip().splitlines()[-1])
-        sel.append(r)
+        for cm, bucket in ((1, sel), (0, sel_nc)):
+            out = subprocess.run([sys.executable, __file__, "--select", str(f), "--copy-master", str(cm)],
+                                 capture_output=True, text=True, check=True)
+            bucket.append(json.loads(out.stdout.strip().splitlines()[-1]))
         t0 = time.perf_counter()
         _, _, meta = read_logger(f, chans, cache_dir=work / f"cold{i}", raster_s=0.1)
         ours.append(time.perf_counter() - t0)
@@ -117,11 +120,14 @@ def main() -> None:
         read_logger(f, chans, cache_dir=work / "cold0", raster_s=0.1)
         warm.append(time.perf_counter() - t0)
     s_sel = statistics.median(r["s"] for r in sel)
+    s_sel_nc = statistics.median(r["s"] for r in sel_nc)
     s_ours, s_warm = statistics.median(ours), statistics.median(warm)
     print(f"reader helper start (once per run): {helper_s:.2f} s")
     print(f"{'path':44} {'median s':>9} {'runs s':>24} {'peak RSS MB':>12}")
     print(f"{'asammdf MDF.select(12 ch)':44} {s_sel:9.2f} {str([round(r['s'], 2) for r in sel]):>24} "
           f"{statistics.median(r['peak_rss_mb'] for r in sel):12.0f}")
+    print(f"{'asammdf MDF.select(12 ch, copy_master=False)':44} {s_sel_nc:9.2f} "
+          f"{str([round(r['s'], 2) for r in sel_nc]):>24} {statistics.median(r['peak_rss_mb'] for r in sel_nc):12.0f}")
     print(f"{'hhvalid read_logger, cold (flags+raster+sha)':44} {s_ours:9.2f} {str([round(x, 2) for x in ours]):>24} "
           f"{statistics.median(rss_ours):12.0f}")
     print(f"{'hhvalid read_logger, from cache':44} {s_warm:9.3f} {str([round(x, 3) for x in warm]):>24} {'-':>12}")
@@ -131,7 +137,8 @@ def main() -> None:
         shutil.rmtree(work, ignore_errors=True)
     else:
         print(f"kept {work}")
-    print(f"ingest_vs_select: ratio={s_ours / s_sel:.2f}")
+    # against the faster of the two select() variants (hhvalid itself calls select with copy_master=False)
+    print(f"ingest_vs_select: ratio={s_ours / min(s_sel, s_sel_nc):.2f}")
 
 
 if __name__ == "__main__":
