@@ -96,4 +96,4 @@ def estimate_clock_offset(t_logger_s: np.ndarray, x_logger: np.ndarray, t_can_s:
     if len(est) >= 3:
         # floor: the resolution of a parabolic peak on quantised data, ~1 % of a grid step
         u_s = max(float(np.std(est, ddof=1) / np.sqrt(len(est))) * step_s, 0.01 * step_s)
-    return ClockOffset(offset_s=float(-lag * step_s), u_s=u_s, method=method, peak_ratio=ratio)
+    return ClockOffset(offset_s=float(-lag * step_s) + 0.0, u_s=u_s, method=method, peak_ratio=ratio)
