@@ -34,6 +34,11 @@ def _parameter_ci(m: Mechanism, model: CampaignModel, overrides: dict[str, Any],
     rel = _among(model, m, cycles)
     if not rel:
         return {}
+    if m.id == "accumulator_heat_loss":  # the cooling fit's own interval (pooled over cycles)
+        from hhvalid.discover.fitting import cooling_tau
+
+        _tau, ci = cooling_tau(model, {k: v for k, v in overrides.items() if k not in m.parameters}, rel)
+        return {m.parameters[0]: ci} if np.all(np.isfinite(ci)) else {}
     if m.id in DIRECT_ESTIMATORS:  # logs-only estimators: screened without their own parameter
         overrides = {k: v for k, v in overrides.items() if k not in m.parameters}
     s = sig.screen(m, model, overrides, rel, np.random.default_rng(0))
@@ -115,6 +120,8 @@ def final_findings(model: CampaignModel, accepted: list[tuple[Mechanism, sig.Scr
             if p in ci:
                 entry["ci"] = [float(ci[p][0]), float(ci[p][1])]
                 entry["ci_method"] = ("SEA bootstrap over events" if m.kind == "event" else
+                                      "validate's cooling fit of the standstill sags, pooled"
+                                      if m.id == "accumulator_heat_loss" else
                                       "Student t over charging events (p–V)" if m.id == "precharge_loss" else
                                       "plateau level ± torque uncertainty" if m.id == "pto_torque_limit"
                                       else "Newey–West sensitivity regression ∪ Student t over cycles")

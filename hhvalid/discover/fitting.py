@@ -24,7 +24,7 @@ from hhvalid.discover.traces import make_trace
 
 FIT_STEP_S = 1.0
 #: mechanisms estimated by their signature test itself rather than by trace least squares
-SCREEN_ESTIMATORS = ("precharge_loss", "pto_torque_limit", "pump_leakage")  # residual samples fed to least squares (the 2 s fuel mean is not thinner than this)
+SCREEN_ESTIMATORS = ("precharge_loss", "pto_torque_limit", "pump_leakage", "accumulator_heat_loss")  # residual samples fed to least squares (the 2 s fuel mean is not thinner than this)
 
 
 @dataclass(frozen=True)
@@ -167,6 +167,9 @@ def estimate(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], cycl
     excess, iterated twice): least squares on the whole trace would spread the per-event fuel over the
     model's *own* events, which differ in number and timing from the truck's.
     """
+    if m.id == "accumulator_heat_loss":
+        tau, _ci = cooling_tau(model, overrides, cycles)
+        return None if not np.isfinite(tau) else {m.parameters[0]: tau}
     if m.id in SCREEN_ESTIMATORS:  # their signature's own estimate (see final.DIRECT_ESTIMATORS)
         from hhvalid.discover.signatures import screen
 
@@ -203,6 +206,22 @@ def _pv_metric(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], he
         return float("nan"), float("nan")
     p_hat = float(model.value(name, overrides)) + s.amplitude[name]
     return abs(p_hat - float(model.value(name, overrides))), abs(p_hat - est[name])
+
+
+def cooling_tau(model: CampaignModel, overrides: dict[str, Any], cycles: Sequence[CycleData]
+                ) -> tuple[float, tuple[float, float]]:
+    """Thermal time constant from the logged standstill sags (validate's cooling fit, one τ per cycle,
+    pooled in log space): the gas law gives P∞, the model's leakage is accounted for."""
+    from hhvalid.validate.cooling import fit_session_tau, pooled_tau
+
+    fits = []
+    for c in cycles:
+        if "hp_pressure_pa" not in c.frame.columns:
+            continue
+        f = fit_session_tau(c.key, c.frame, model.vehicle_for(c, overrides))
+        if f is not None:
+            fits.append(f)
+    return pooled_tau(fits) if fits else (float("nan"), (float("nan"), float("nan")))
 
 
 def _event_estimate(model: CampaignModel, m: Mechanism, overrides: dict[str, Any],
@@ -257,7 +276,7 @@ def loco(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], cycles: 
         return Loco(metric_channel, (), ("fewer than two cycles: no held-out cycle",), values)
     for c in cycles:
         train = [x for x in cycles if x.key != c.key]
-        if screen is not None and getattr(screen, "design", None):
+        if screen is not None and getattr(screen, "design", None) and m.id not in SCREEN_ESTIMATORS:
             d = screen.linearised_change(m, [x.key for x in train])
             est = None if d is None else {p: _clip(m, model, overrides, p, screen.start[p] + d[p]) for p in d}
         else:
