@@ -3,8 +3,9 @@
 Forward stepwise over the catalogue (methods.md §2.2). Each round screens every remaining mechanism on
 the residuals of the current model; a mechanism is *accepted* only if all of these hold:
 
-1. **significant**: its signature test beats its placebo and Newey–West test, Holm-adjusted across the
-   mechanisms screened in the round, at ``ALPHA`` (family-wise 5 %);
+1. **significant**: its signature test (see :mod:`hhvalid.discover.signatures`) beats its placebo and
+   its Newey–West test, Holm-adjusted across the mechanisms screened in the round, at ``ALPHA``
+   (family-wise 5 %);
 2. **physical sign**: the amplitude has the catalogue's sign and its 95 % interval excludes zero
    (structural: the alternative setting agrees better with the logs);
 3. **held-out gain**: leave-one-cycle-out (:mod:`hhvalid.discover.fitting`), the metric of its channel
@@ -13,9 +14,25 @@ the residuals of the current model; a mechanism is *accepted* only if all of the
 5. **separable**: a collinear candidate (VIF > ``VIF_LIMIT`` on a shared channel) that also passes
    makes both "not separable with these runs" unless a joint regression keeps only one significant.
 
+Held-out metrics (one per mechanism, :data:`hhvalid.discover.runner.METRIC_NAMES`):
+
+=========================  ===========================================================================
+downshift_fuelling         |fuel-rate excess per logged downshift| (superposed epochs) [kg]
+gear_strategy              share of moving time in another gear than the CAN gear
+clutched_motoring          share of moving time where the model's motoring-while-declutched disagrees
+accumulator_heat_loss      RMS of the HP pressure residual [Pa]
+road_load_error            RMS of the 2 s mean fuel-rate residual [kg/s]
+pto_torque_limit           RMS of the DDPM torque residual [N·m]
+precharge_loss             |pre-charge from the held-out cycle's p–V − the model's| [Pa]
+pump_leakage               RMS of the HP pressure residual [Pa]
+idle_fuel_offset           RMS of the 2 s mean fuel-rate residual [kg/s]
+=========================  ===========================================================================
+
 The best accepted mechanism (largest held-out gain) is added as a parameter override, and the next
-round screens the rest against the extended model. At the end the accepted continuous parameters are
-re-fitted jointly on the calibration cycles (calibrate's ``fit_parameters``) and the gain is measured
+round screens the rest against the extended model. At the end the accepted trace-fitted parameters
+(road load, idle load) are re-fitted jointly on the calibration cycles with calibrate's
+``fit_parameters``; mechanisms with a direct estimator (per-event excess, p–V, torque plateau,
+leakage sag, validate's cooling fit) are re-estimated on the calibration cycles; the gain is measured
 on the held-out cycles (the last usable cycle of each session).
 """
 
@@ -223,9 +240,10 @@ def _extended(model: CampaignModel, overrides: dict[str, Any]) -> Vehicle | None
     return base.with_overrides(overrides) if overrides else base
 
 
-_FIT_NOTE = ("parameters fitted with hhvalid.calibrate.fit_parameters (time-resolved residuals of the "
-             "mechanism's channel, FASTSim level 2); intervals from the Newey–West sensitivity regression "
-             "on the calibration cycles, widened to the least-squares interval where that is wider")
+_FIT_NOTE = ("trace-fitted parameters: hhvalid.calibrate.fit_parameters on the mechanism's channel inside "
+             "its condition (FASTSim level 2), interval from the Newey–West sensitivity regression united "
+             "with the between-cycle Student-t interval (idle load: + Willans-slope Type B); direct "
+             "estimators carry their own interval (ci_method per parameter)")
 _ACCEPTANCE = {"alpha_family": ALPHA, "multiple_testing": "Holm across the mechanisms screened per round",
                "min_held_out_gain": MIN_GAIN, "min_share_of_folds_improved": MIN_SHARE_IMPROVED,
                "folds": "leave one cycle out (each cycle starts from its measured state)",
