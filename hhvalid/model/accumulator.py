@@ -73,12 +73,12 @@ def stored_energy_j(vehicle, pressure_pa, gas_temp_k=None) -> np.ndarray | float
     return float(out) if out.ndim == 0 else out
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _dtdv(v: float, t: float) -> float:
     return -t / gas.cv_scalar(v, t) * gas.dpdt_v_scalar(v, t)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def step_gas(t_k: float, v_gas_m3: float, q_in_m3_per_s: float, dt_s: float, mass_kg: float,
              v_empty_m3: float, t_wall_k: float, tau_s: float, tau_exponent: float,
              rho_precharge: float) -> tuple[float, float]:
@@ -95,10 +95,13 @@ def step_gas(t_k: float, v_gas_m3: float, q_in_m3_per_s: float, dt_s: float, mas
     v0 = v_gas_m3 / mass_kg
     v1 = v_new_gas / mass_kg
     dv = v1 - v0
-    t1 = t_k
-    if abs(dv) > 1e-9 * v0:  # below that (leakage at rest) the adiabatic temperature change is < 1 µK
+    if abs(dv) > 1e-4 * v0:
         t_mid = t_k + 0.5 * dv * _dtdv(v0, t_k)
         t1 = t_k + dv * _dtdv(0.5 * (v0 + v1), t_mid)
+    elif dv != 0.0:  # leakage-sized steps: Euler, its O(dv²) error is below 1e-8 K
+        t1 = t_k + dv * _dtdv(v0, t_k)
+    else:
+        t1 = t_k
     tau = tau_s
     if tau_exponent != 0.0:
         tau = tau_s * ((1.0 / v1) / rho_precharge) ** tau_exponent

@@ -47,7 +47,7 @@ OUT_NAMES = ("gear", "engine_speed", "engine_torque", "engine_on", "clutch", "fu
 STANDSTILL_M_PER_S = 0.05
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _pm_affine(kind, w, dp, disp, coeffs, loss_scale):  # noqa: ANN001, ANN202
     """Loss power as P0 + x·P1 at (ω, Δp) (both loss models are affine in x)."""
     p0 = loss_power_w(kind, 0.0, w, dp, disp, coeffs, loss_scale)
@@ -55,7 +55,7 @@ def _pm_affine(kind, w, dp, disp, coeffs, loss_scale):  # noqa: ANN001, ANN202
     return p0, p1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _pm_solve(req_shaft_nm, w, dp, disp, p0, p1, x_cap):  # noqa: ANN001, ANN202
     """Displacement fraction x ≥ 0 and the shaft torque it gives for a requested shaft torque
     (> 0 motoring, < 0 pumping), capped at x_cap."""
@@ -73,7 +73,7 @@ def _pm_solve(req_shaft_nm, w, dp, disp, p0, p1, x_cap):  # noqa: ANN001, ANN202
     return x, -(x * slope + p0 / w)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _launch_slip_speed(t_e, w_e, sg, full_load):  # noqa: ANN001, ANN202
     """Lowest engine speed ≥ w_e whose full-load torque covers t_e (launch clutch slip)."""
     for i in range(sg.shape[0]):
@@ -188,8 +188,7 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
         t_next, v_next = t_gas, v_gas
         if hybrid and w_pm > 1.0:
             if mode == 0:
-                p0l, p1l = _pm_affine(kind, w_pm, 0.0, disp, coeffs, prm[28])
-                t_pm = -p0l / w_pm
+                t_pm = -loss_power_w(kind, 0.0, w_pm, 0.0, disp, coeffs, prm[28]) / w_pm
             else:
                 p0l, p1l = _pm_affine(kind, w_pm, dp, disp, coeffs, prm[28])
                 q_full = disp * w_pm / (2.0 * math.pi)
@@ -300,7 +299,7 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
     return out, state, tot
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def stop_start_off(prm, engine_on, moving, p):  # noqa: ANN001, ANN201
     """Stop-start: the engine goes off at standstill when the accumulator holds enough for a launch."""
     if prm[18] < 0.5 or not engine_on or moving:

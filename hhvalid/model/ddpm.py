@@ -74,7 +74,7 @@ def coefficients_for(vehicle) -> np.ndarray:  # noqa: ANN001 - hhvalid.vehicle.V
     return np.array([c[n] for n in COEFF_NAMES], dtype=np.float64)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def loss_power_w(kind_code: int, x_abs: float, speed_rad_per_s: float, dp_pa: float,
                  displacement_m3_per_rev: float, coeffs_array: np.ndarray, loss_scale: float) -> float:
     """Shaft loss power [W] at displacement fraction x_abs (0..1), speed, pressure difference.
@@ -89,7 +89,8 @@ def loss_power_w(kind_code: int, x_abs: float, speed_rad_per_s: float, dp_pa: fl
     c = coeffs_array
     if kind_code == DIGITAL_DISPLACEMENT:
         p_idle = c[0] * w + c[1] * w * w
-        p_active = c[2] * dp * w + c[3] * w * w * w + c[4] * dp ** c[5] + c[6] * dp * dp * w
+        leak_term = c[4] * (dp if c[5] == 1.0 else dp ** c[5])
+        p_active = c[2] * dp * w + c[3] * w * w * w + leak_term + c[6] * dp * dp * w
         if w <= 0.0:
             p_active = 0.0
         return loss_scale * (p_idle + x * p_active)
@@ -99,12 +100,13 @@ def loss_power_w(kind_code: int, x_abs: float, speed_rad_per_s: float, dp_pa: fl
     return loss_scale * (t_loss * w + q_comp * dp)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def leakage_flow_m3_per_s(dp_pa: float, coeffs_array: np.ndarray, leakage_scale: float) -> float:
     """Leakage out of the HP side [m³/s], Q = k_leak·Δp^n_leak (0 when Δp ≤ 0)."""
     if dp_pa <= 0.0:
         return 0.0
-    return leakage_scale * coeffs_array[7] * dp_pa ** coeffs_array[8]
+    n = coeffs_array[8]
+    return leakage_scale * coeffs_array[7] * (dp_pa if n == 1.0 else dp_pa ** n)
 
 
 def efficiency(kind: str, mode: str, x: float, speed_rad_per_s: float, dp_pa: float, coeffs: np.ndarray,

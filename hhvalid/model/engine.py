@@ -29,7 +29,7 @@ RPM = 2.0 * math.pi / 60.0
 BUILTIN_PREFIX = "builtin:"
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _bracket(x: float, xg: np.ndarray) -> tuple[int, float]:
     """Index i and weight w with x ≈ xg[i]·(1−w) + xg[i+1]·w, clamped to the grid."""
     n = xg.shape[0]
@@ -37,6 +37,12 @@ def _bracket(x: float, xg: np.ndarray) -> tuple[int, float]:
         return 0, 0.0
     if x >= xg[n - 1]:
         return n - 2, 1.0
+    # uniform grids (the usual map) are indexed directly; the guess is verified, else bisection
+    g = int((x - xg[0]) / (xg[n - 1] - xg[0]) * (n - 1))
+    if g > n - 2:
+        g = n - 2
+    if xg[g] <= x < xg[g + 1]:
+        return g, (x - xg[g]) / (xg[g + 1] - xg[g])
     lo, hi = 0, n - 1
     while hi - lo > 1:
         mid = (lo + hi) // 2
@@ -47,14 +53,14 @@ def _bracket(x: float, xg: np.ndarray) -> tuple[int, float]:
     return lo, (x - xg[lo]) / (xg[lo + 1] - xg[lo])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def interp1(x: float, xg: np.ndarray, yg: np.ndarray) -> float:
     """Linear interpolation of yg(xg) at x, clamped at the ends (scalar, numba)."""
     i, w = _bracket(x, xg)
     return yg[i] * (1.0 - w) + yg[i + 1] * w
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def interp2_fuel(speed: float, torque: float, sg: np.ndarray, tg: np.ndarray, fg: np.ndarray) -> float:
     """Bilinear fuel rate [kg/s] at (speed [rad/s], torque [N·m]) on grid fg[speed, torque] (numba)."""
     i, wi = _bracket(speed, sg)
