@@ -26,6 +26,26 @@ def test_bwr_against_reference_eos(rho: float, t: float, p_bar: float) -> None:
     assert float(accumulator.gas.density_kg_per_m3(p_bar * 1e5, t)) == pytest.approx(rho, rel=0.005)
 
 
+# (T K, p bar, density kg/m³, cv J/(kg·K)): Span et al. (2000) nitrogen reference EOS, computed with
+# CoolProp 8.0.0 PropsSI('D'/'CVMASS', 'T', T, 'P', p, 'Nitrogen') and tabulated here (CoolProp is not a dependency)
+SPAN_2000_GRID = [
+    (250.0, 50.0, 69.544, 761.32), (250.0, 200.0, 268.096, 798.88), (250.0, 420.0, 442.354, 827.33),
+    (300.0, 50.0, 56.344, 754.66), (300.0, 200.0, 212.537, 781.13), (300.0, 420.0, 371.088, 806.48),
+    (350.0, 50.0, 47.668, 752.60), (350.0, 200.0, 178.031, 772.64), (350.0, 420.0, 319.938, 794.35),
+    (400.0, 50.0, 41.440, 753.58), (400.0, 200.0, 154.174, 769.59), (400.0, 420.0, 281.960, 788.23),
+]
+
+
+@pytest.mark.parametrize(("t", "p_bar", "rho", "cv"), SPAN_2000_GRID)
+def test_bwr_density_and_cv_on_a_grid(t: float, p_bar: float, rho: float, cv: float) -> None:
+    got_rho = float(gas.density_kg_per_m3(p_bar * 1e5, t))
+    # physics.md §1.2: ≤ 0.5 % for 250-400 K and 20-420 bar, except 1.7 % at 250 K / 420 bar
+    assert got_rho == pytest.approx(rho, rel=0.018 if (t == 250.0 and p_bar == 420.0) else 0.005)
+    # physics.md §1.4: the BWR real-gas cv under-predicts by up to 4.5 %
+    assert float(gas.cv(1.0 / got_rho, t)) == pytest.approx(cv, rel=0.045)
+    assert float(gas.cv(1.0 / got_rho, t)) <= cv * 1.001
+
+
 @pytest.mark.parametrize(("p0_bar", "mass_kg"), [(200.0, 7.65), (250.0, 9.21)])
 def test_precharge_mass(bare, p0_bar: float, mass_kg: float) -> None:  # noqa: ANN001
     veh = bare.with_overrides({"accumulator.precharge_pa": p0_bar * 1e5})
