@@ -132,6 +132,7 @@ def _manifest(campaign: str, cycle: str, test_date: str, nominal: Vehicle, logge
                  "lhv_j_per_kg": nominal.engine.lhv_j_per_kg},
         "uncertainty": {"mass_kg": 30.0, "road_load_pct": 2.0, "scale_resolution_g": 1.0,
                         "dispensed_g": FUEL_SHEET_ML * nominal.engine.fuel_density_kg_per_m3 * 1e-3},
+        "csv": {"delimiter": ";", "decimal": ",", "header_rows": 1, "unit_row": 2, "time_column": "Time"},
         "channels": channels,
         "sessions": sessions,
     }
@@ -161,16 +162,20 @@ def synth_campaign(out_dir: str | Path, seed: int = 0, effects: dict[str, dict] 
                    cycle: str = "je05-midtown", truth_path: str | Path | None = None, step_s: float = 0.005,
                    vehicle: str = "paper-truck", test_date: str = "2026-06-01",
                    logger_stated_w: float = LOGGER_STATED_W, dyno: dict[str, float] | None = None,
-                   warmup: bool = True) -> Path:
+                   warmup: bool = True, logger_format: str = "mf4") -> Path:
     """Write a campaign folder made by the rig and its truth JSON; returns the campaign folder.
 
     ``effects``: ``{id: {param: value}}`` of :data:`hhvalid.rig.EFFECTS` (default: a clean truck).
     ``cycle``: a built-in cycle id or a ``time_s,speed_kmh`` CSV (copied into the campaign).
     ``dyno``: the campaign's dyno settings (``f0_n``, ``f1_n_per_m_per_s``, ``f2_n_per_m2_per_s2``,
     ``test_mass_kg``) instead of the vehicle file's; they go to the manifest and the vehicle file alike.
+    ``logger_format``: "mf4" (Dewesoft MDF4 export) or "csv" (Dewesoft CSV export, one common rate).
     """
     sessions = tuple(sessions)
     _check_args(rate_hz, can_format, sessions, cycles, step_s)
+    if logger_format not in ("mf4", "csv") or (logger_format == "csv" and can_format == "mf4"):
+        raise HhvalidError(f"logger format {logger_format!r} with CAN format {can_format!r} is not possible",
+                           field="logger_format", hint="mf4, or csv with a blf/asc CAN log")
     out_dir = Path(out_dir)
     truth_path = Path(truth_path) if truth_path else out_dir.parent / (out_dir.name + ".truth.json")
     if truth_path.resolve().parent == out_dir.resolve() or out_dir.resolve() in truth_path.resolve().parents:
@@ -226,13 +231,16 @@ def synth_campaign(out_dir: str | Path, seed: int = 0, effects: dict[str, dict] 
                                                 can_delay, step_s),
             gear=s[:, plant.O_GEAR], speed_kmh=s[:, plant.O_V] / u.KMH, brake=s[:, plant.O_BRAKE])
         t_can, ids, data = canbus.build_frames(run.time_s, can_truth, tr.gear_ratios, clock_offset, rng)
-        mf4 = out_dir / f"{sid}.mf4"
+        mf4 = out_dir / f"{sid}.{logger_format}"
         comment = (f"Rolling-road test, session {sid} ({conf}), cycle {drive_cycle.id}: "
                    f"{'warm-up + ' if warmup else ''}{cycles}")
         bus = canbus.mdf_bus_frames(t_can, ids, data) if can_format == "mf4" else None
-        logger.write_mdf(mf4, start, run.time_s, truths, rate_hz, rng, comment=comment, can_frames=bus,
-                         can_times_s=t_can if bus is not None else None,
-                         dbc_bytes=dbc_bytes if bus is not None else None)
+        if logger_format == "csv":
+            logger.write_csv(mf4, run.time_s, truths, rate_hz, rng)
+        else:
+            logger.write_mdf(mf4, start, run.time_s, truths, rate_hz, rng, comment=comment, can_frames=bus,
+                             can_times_s=t_can if bus is not None else None,
+                             dbc_bytes=dbc_bytes if bus is not None else None)
         entry: dict[str, Any] = {"id": sid, "configuration": conf, "logger_file": mf4.name, "cycles": cycles,
                                  "warmup": warmup}
         if can_format == "blf":

@@ -117,3 +117,25 @@ def write_mdf(path: Path, start: datetime, t_plant: np.ndarray, truths: dict[str
     path.parent.mkdir(parents=True, exist_ok=True)
     mdf.save(str(path), overwrite=True, compression=2, add_history_block=False)
     mdf.close()
+
+
+def write_csv(path: Path, t_plant: np.ndarray, truths: dict[str, np.ndarray], rate_hz: float,
+              rng: np.random.Generator) -> None:
+    """The session as Dewesoft's CSV export in a European locale: ``;`` between columns, ``,`` as the
+    decimal mark, channel names in row 1 and units in row 2, every channel resampled to one rate
+    (Dewesoft exports on a common time base), time in s from the start of storing in ``Time``."""
+    fs = float(min(rate_hz, 100.0))
+    t = np.arange(int(np.floor(float(t_plant[-1]) * fs)) + 1) / fs
+    names, units, cols = ["Time"], ["s"], [t]
+    for s in SENSORS:
+        if s.canonical in truths:
+            names.append(s.name)
+            units.append(s.unit)
+            cols.append(measure(s, t_plant, truths[s.canonical], t, rng))
+    data = np.column_stack(cols)
+    data[data == 0.0] = 0.0  # no "-0,0000" from quantised noise
+    lines = [";".join(names), ";".join(units)]
+    fmt = ["%.3f"] + ["%.0f" if n == "PTO_Engaged" else "%.4f" for n in names[1:]]
+    lines += [";".join(f % x for f, x in zip(fmt, row)).replace(".", ",") for row in data]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")

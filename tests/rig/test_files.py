@@ -177,3 +177,23 @@ def test_bad_arguments_name_the_field(tmp_path, kw, field):
 def test_truth_may_not_live_in_the_campaign(tmp_path):
     with pytest.raises(HhvalidError, match="truth"):
         synth_campaign(tmp_path / "x", truth_path=tmp_path / "x" / "truth.json")
+
+
+def test_dewesoft_csv_export(tmp_path):
+    import pandas as pd
+
+    folder = synth_campaign(tmp_path / "camp", seed=1, sessions=("baseline",), cycles=1, rate_hz=20, step_s=0.01,
+                            logger_format="csv")
+    truth = __import__("json").loads((tmp_path / "camp.truth.json").read_text())
+    m = load_manifest(folder)
+    assert m.sessions[0].logger_file == "baseline-1.csv" and m.csv.decimal == ","
+    head = pd.read_csv(folder / "baseline-1.csv", sep=";", header=None, nrows=2, dtype=str)
+    body = pd.read_csv(folder / "baseline-1.csv", sep=";", decimal=",", header=None, skiprows=2)
+    body.columns = head.iloc[0].tolist()
+    assert dict(zip(head.iloc[0], head.iloc[1]))["Roller_Speed"] == "km/h"
+    t, v = body["Time"].to_numpy(), body["Roller_Speed"].to_numpy()
+    assert np.median(np.diff(t)) == pytest.approx(0.05)  # one common export rate (20 Hz here)
+    for c in truth["sessions"]["baseline-1"]["cycles"]:
+        assert rd.integrate(t, v * KMH, c["t_start_s"], c["t_end_s"]) == pytest.approx(c["distance_m"], rel=3e-3)
+    with pytest.raises(HhvalidError):
+        synth_campaign(tmp_path / "bad", logger_format="csv", can_format="mf4")
