@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from hhvalid.calibrate.fit import FitResult, default_residuals, fit_parameters
+from hhvalid.calibrate.fit import FitResult, default_residuals, fit_parameters, pressure_scales
 from hhvalid.contracts import CycleData, PreparedCampaign
 from hhvalid.errors import HhvalidError
 from hhvalid.validate.simulation import CALIBRATED_TAG, campaign_vehicle, cycle_vehicle, simulate_cycle
@@ -46,6 +46,17 @@ DEFAULT_PARAMETERS: dict[str, tuple[float, float]] = {
     "engine.idle_extra_power_w": (-1000.0, 3000.0),
 }
 HYBRID_ONLY = ("ddpm", "accumulator", "controller")
+#: weak Gaussian priors at the stated value for *joint* fits (1 σ; "log" = a factor in log space):
+#: several parameters from a few cycles are nearly degenerate (F0 against the idle load, F2 against F0),
+#: and these plausibility widths keep a joint fit physical; each counts as one observation
+PRIOR_SD: dict[str, tuple[str, float]] = {
+    "road_load.f0_scale": ("lin", 0.10),        # dyno coefficients are good to ~10 %
+    "road_load.f2_scale": ("lin", 0.15),
+    "engine.downshift_fuel_g": ("lin", 1.0),    # g per downshift
+    "accumulator.tau_s": ("log", 3.0),          # a factor of 3 (foam vs no foam is ~10×)
+    "ddpm.loss_scale": ("log", 2.0),
+    "engine.idle_extra_power_w": ("lin", 500.0),  # W, an auxiliary of a few hundred W
+}
 LEVEL_TEXT = {0: "0: parameters only (nothing fitted)", 1: "1: cycle aggregates (fuel per cycle)",
               2: "2: time-resolved traces (cumulative fuel, HP pressure)",
               3: "3: time-resolved with thermal (accumulator τ on the pressure trace)"}
@@ -127,9 +138,9 @@ def split_cycles(cycles: Sequence[CycleData], split: dict[str, Sequence[str]] | 
 
 
 def _score(prep: PreparedCampaign, cycles: list[CycleData], vehs: dict[str, Vehicle],
-           names: Sequence[str]) -> dict[str, Any]:
+           names: Sequence[str], p_scale: dict[str, float]) -> dict[str, Any]:
     """Held-out score: mean residual cost per cycle (the calibration's blocks) and fuel errors."""
-    fn = default_residuals(names=names)
+    fn = default_residuals(names=names, pressure_scale=p_scale)
     cost, errs = [], []
     for c in cycles:
         sim = simulate_cycle(vehs[c.configuration], c)
@@ -137,6 +148,52 @@ def _score(prep: PreparedCampaign, cycles: list[CycleData], vehs: dict[str, Vehi
         errs.append(100.0 * (sim.summary["fuel_kg"] / float(c.measured_fuel_kg) - 1.0))  # type: ignore[arg-type]
     return {"cost_per_cycle": float(np.mean(cost)), "fuel_rms_error_pct": float(np.sqrt(np.mean(np.square(errs)))),
             "fuel_error_pct": dict(zip([c.key for c in cycles], errs))}
+
+
+def _prior_residual(bounds: dict[str, tuple[float, float]], stated: dict[str, float]) -> Any:
+    names = [n for n in bounds if n in PRIOR_SD]
+    if not names:
+        return None
+
+    def prior(theta: dict[str, float]) -> np.ndarray:
+        out = []
+        for n in names:
+            kind, sd = PRIOR_SD[n]
+            if kind == "log":
+                out.append(np.log(theta[n] / stated[n]) / np.log(sd) if stated[n] > 0 else 0.0)
+            else:
+                out.append((theta[n] - stated[n]) / sd)
+        return np.array(out)
+
+    return prior
+
+
+def _join(*fns: Any) -> Any:
+    live = [f for f in fns if f is not None]
+    if not live:
+        return None
+    return lambda theta: np.concatenate([f(theta) for f in live])
+
+
+def _cooling_observation(prep: PreparedCampaign, cal: list[CycleData], veh: Vehicle) -> dict[str, float] | None:
+    """Pooled standstill-sag τ over the calibration cycles' windows (hhvalid.validate.cooling)."""
+    from hhvalid.validate import cooling
+
+    fits = []
+    for sd in prep.sessions:
+        spans = [(c.t_start_logger_s, c.t_end_logger_s) for c in cal
+                 if c.session_id == sd.session_id and c.configuration == "hybrid"]
+        if not spans or "hp_pressure_pa" not in sd.frame.columns:
+            continue
+        wins = [w for w in cooling.standstill_windows(sd.frame) if any(a <= w[0] and w[1] <= b for a, b in spans)]
+        if len(wins) >= 3:
+            f = cooling.fit_session_tau(sd.session_id, sd.frame, veh, windows=wins)
+            if f is not None:
+                fits.append(f)
+    if not fits:
+        return None
+    tau, (lo, hi) = cooling.pooled_tau(fits)
+    return {"tau_s": tau, "se_ln": float(np.log(hi / lo) / (2 * 1.96))}
 
 
 def calibrate_campaign(prep: PreparedCampaign, params: dict[str, tuple[float, float] | None] | None = None,
@@ -159,8 +216,29 @@ def calibrate_campaign(prep: PreparedCampaign, params: dict[str, tuple[float, fl
     vehs = {cfg: cycle_vehicle(prep, cfg, variant, vehicle) for cfg in ("baseline", "hybrid")
             if any(c.configuration == cfg for c in cycles) and not (cfg == "hybrid" and variant == "baseline")}
     stated = {n: float(vehs.get("hybrid", next(iter(vehs.values()))).get(n)) for n in bounds}
+    extra: Any = None
+    tau_obs = None
+    if "accumulator.tau_s" in bounds and "hybrid" in vehs:
+        tau_obs = _cooling_observation(prep, cal, vehs["hybrid"])
+        if tau_obs is not None:
+            ln_tau, se_ln = np.log(tau_obs["tau_s"]), tau_obs["se_ln"]
+
+            def extra(theta: dict[str, float]) -> np.ndarray:
+                return np.array([(np.log(theta["accumulator.tau_s"]) - ln_tau) / se_ln])
+
+            notes.append(f"accumulator.tau_s also observed by the standstill sag of the calibration cycles: "
+                         f"{tau_obs['tau_s']:.4g} s (level 3, thermal)")
+    prior = _prior_residual(bounds, stated) if len(bounds) > 1 else None
+    if prior is not None:
+        notes.append("joint fit: weak priors at the stated values (hhvalid.calibrate.campaign.PRIOR_SD) for "
+                     + ", ".join(n for n in bounds if n in PRIOR_SD))
     fit = fit_parameters(prep, cal, bounds, vehs, x0=stated, weights=weights, bootstrap=bootstrap,
-                         max_nfev=max_nfev) if bounds else None
+                         max_nfev=max_nfev, extra_residual=_join(extra, prior)) if bounds else None
+    if fit is not None:
+        weak = [n for n in fit.names if not fit.identifiable.get(n, True) or n in fit.at_bound]
+        if weak:
+            notes.append(f"not separable with these cycles (flat direction or at a bound): {', '.join(weak)}; "
+                         "fit fewer parameters or add cycles")
     calibrated = base
     after = vehs
     if fit is not None:
@@ -174,8 +252,9 @@ def calibrate_campaign(prep: PreparedCampaign, params: dict[str, tuple[float, fl
         after = {cfg: cycle_vehicle(prep, cfg, variant, calibrated) for cfg in vehs}  # type: ignore[arg-type]
     holdout: dict[str, Any] = {"cycles": [c.key for c in val]}
     if val:
-        holdout["before"] = _score(prep, val, vehs, list(bounds))
-        holdout["after"] = _score(prep, val, after, list(bounds))
+        p_scale = pressure_scales(prep, val, vehs)  # the same scales before and after
+        holdout["before"] = _score(prep, val, vehs, list(bounds), p_scale)
+        holdout["after"] = _score(prep, val, after, list(bounds), p_scale)
         holdout["improved"] = bool(holdout["after"]["cost_per_cycle"] < holdout["before"]["cost_per_cycle"])
     else:
         notes.append("no held-out cycle (every session has a single usable cycle)")

@@ -14,13 +14,15 @@ block              residual                                              scale �
 ``cumulative_fuel``shape of the cumulative fuel, model − test, every     u_D of the cycle    2
                    TRACE_STEP_S (each as a fraction of its own total,
                    times the measured total) [kg]
-``pressure``       model − measured HP pressure every TRACE_STEP_S [Pa]  PRESSURE_SCALE_PA   2 (3)
-                   (only when a hydraulic parameter is fitted)
+``pressure``       model − measured HP pressure every TRACE_STEP_S [Pa]  max(PRESSURE_SCALE  2 (3)
+                   (only when a hydraulic parameter is fitted)           _PA, RMS at start)
 =================  ====================================================  ==================  =====
 
 A trace block is divided by √(number of points), so it weighs as one RMS observation: trace samples are
 strongly autocorrelated, and counting each as independent would make the intervals far too narrow.
-The intervals therefore use ``n_eff`` = number of blocks. FASTSim's calibration level is 1 with the
+The intervals therefore use ``n_eff`` = number of blocks, and ``s² = max(1, Σr²/(n_eff − p))``:
+blocks are in units of their stated uncertainty, so the scatter can widen the interval but never
+narrow it below what those uncertainties allow. FASTSim's calibration level is 1 with the
 fuel block alone, 2 with time-resolved traces, 3 when a thermal parameter (accumulator τ) is fitted on
 the pressure trace. An optional bootstrap over cycles re-fits on resampled cycle sets and reports
 percentile intervals.
@@ -115,7 +117,25 @@ def trace_errors(cycle: CycleData, sim: Any, prep: PreparedCampaign) -> dict[str
     return out
 
 
-def default_residuals(weights: dict[str, float] | None = None, names: Sequence[str] | None = None) -> ResidualFn:
+def pressure_scales(prep: PreparedCampaign, cycles: Sequence[CycleData], vehicles: dict[str, Vehicle]
+                    ) -> dict[str, float]:
+    """Per hybrid cycle: max(PRESSURE_SCALE_PA, RMS pressure error at ``vehicles``) [Pa].
+
+    A model whose pressure trace is structurally off by tens of bar (not a parameter's doing) would
+    otherwise let that trace outweigh every fuel observation; scaled by its own start misfit, the trace
+    weighs about one observation and still pulls towards a better fit.
+    """
+    out = {}
+    for c in cycles:
+        if c.configuration == "hybrid" and "hp_pressure_pa" in c.frame.columns:
+            e = trace_errors(c, simulate_cycle(vehicles[c.configuration], c), prep).get("pressure")
+            rms = float(np.sqrt(np.nanmean(e**2))) if e is not None and np.isfinite(e).any() else 0.0
+            out[c.key] = max(PRESSURE_SCALE_PA, rms)
+    return out
+
+
+def default_residuals(weights: dict[str, float] | None = None, names: Sequence[str] | None = None,
+                      pressure_scale: dict[str, float] | None = None) -> ResidualFn:
     """The default residual blocks (module docstring) with ``weights`` per block name.
 
     The pressure block is used only when a hydraulic parameter (``ddpm.*``, ``accumulator.*``,
@@ -135,7 +155,8 @@ def default_residuals(weights: dict[str, float] | None = None, names: Sequence[s
         if w["fuel"] > 0:
             blocks.append(np.array([w["fuel"] * (sim.summary["fuel_kg"] - cycle.measured_fuel_kg) / u_d]))
         tr = trace_errors(cycle, sim, prep)
-        for name, scale in (("cumulative_fuel", u_d), ("pressure", PRESSURE_SCALE_PA)):
+        p_scale = (pressure_scale or {}).get(cycle.key, PRESSURE_SCALE_PA)
+        for name, scale in (("cumulative_fuel", u_d), ("pressure", p_scale)):
             if w[name] > 0 and name in tr:
                 e = np.nan_to_num(tr[name])
                 blocks.append(w[name] * e / scale / np.sqrt(max(e.size, 1)))
@@ -173,7 +194,8 @@ def fit_parameters(prep: PreparedCampaign, cycles: Sequence[CycleData], params: 
                    base_vehicles: dict[str, Vehicle], residual_fn: ResidualFn | None = None, *,
                    x0: dict[str, float] | None = None, weights: dict[str, float] | None = None,
                    bootstrap: int = 0, seed: int = 0, max_nfev: int = 40,
-                   diff_step: float = 0.03) -> FitResult:
+                   diff_step: float = 0.03,
+                   extra_residual: Callable[[dict[str, float]], np.ndarray] | None = None) -> FitResult:
     """Fit ``params`` (dotted name → (lo, hi)) shared by ``cycles``.
 
     Parameters
@@ -187,6 +209,8 @@ def fit_parameters(prep: PreparedCampaign, cycles: Sequence[CycleData], params: 
     residual_fn : residual blocks per cycle (default :func:`default_residuals` with ``weights``).
     x0 : start values (default: the base vehicle's values, clipped into the bounds).
     bootstrap : number of bootstrap re-fits over cycles (0: Jacobian intervals only).
+    extra_residual : θ → further residuals in units of their standard uncertainty, each counted as
+        one observation (e.g. the standstill-sag τ as a direct observation of ``accumulator.tau_s``).
     """
     cycles = list(cycles)
     if not cycles:
@@ -195,7 +219,9 @@ def fit_parameters(prep: PreparedCampaign, cycles: Sequence[CycleData], params: 
         if c.configuration not in base_vehicles:
             raise HhvalidError(f"no base vehicle for {c.configuration} cycle {c.key}", field="base_vehicles")
     specs = [ParamSpec.auto(n, lo, hi) for n, (lo, hi) in params.items()]
-    fn = residual_fn or default_residuals(weights, list(params))
+    hydraulic = any(n.split(".")[0] in HYDRAULIC_SECTIONS for n in params)
+    fn = residual_fn or default_residuals(
+        weights, list(params), pressure_scales(prep, cycles, base_vehicles) if hydraulic else None)
     ref = next(iter(base_vehicles.values()))
     start = {s.name: float(np.clip(float((x0 or {}).get(s.name, ref.get(s.name))), s.lo, s.hi)) for s in specs}
 
@@ -215,10 +241,12 @@ def fit_parameters(prep: PreparedCampaign, cycles: Sequence[CycleData], params: 
         return blocks
 
     def residual(theta: dict[str, float]) -> np.ndarray:
-        return np.concatenate(blocks_for(theta, cycles))
+        r = np.concatenate(blocks_for(theta, cycles))
+        return r if extra_residual is None else np.concatenate([r, extra_residual(theta)])
 
-    n_blocks = len(blocks_for(start, cycles))
-    core = solve(residual, specs, start, n_eff=float(n_blocks), diff_step=diff_step, max_nfev=max_nfev)
+    n_blocks = len(blocks_for(start, cycles)) + (0 if extra_residual is None else len(extra_residual(start)))
+    core = solve(residual, specs, start, n_eff=float(n_blocks), diff_step=diff_step, max_nfev=max_nfev,
+                 s2_floor=1.0)
     vehs = vehicles_for(core.values)
     per_cycle = {c.key: _cycle_summary(c, simulate_cycle(vehs[c.configuration], c), prep) for c in cycles}
     ci, method = core.ci, "jacobian"
@@ -226,8 +254,11 @@ def fit_parameters(prep: PreparedCampaign, cycles: Sequence[CycleData], params: 
     if bootstrap > 0:
         ci, boot = _bootstrap(core, specs, cycles, blocks_for, bootstrap, seed, diff_step)
         method = f"bootstrap over cycles ({bootstrap} re-fits, percentile) widened by the Jacobian interval"
+    level = calibration_level(core.names, weights, residual_fn)
+    if extra_residual is not None and any(n in THERMAL_PARAMETERS for n in core.names):
+        level = 3
     return FitResult(names=core.names, values=core.values, ci=ci, se=core.se, cov=core.cov,
-                     level=calibration_level(core.names, weights, residual_fn),
+                     level=level,
                      cycles=tuple(c.key for c in cycles), residuals=per_cycle, success=core.success,
                      message=core.message, nfev=core.nfev, n_eff=core.n_eff, s2=core.s2,
                      at_bound=core.at_bound, identifiable=core.identifiable, ci_method=method,

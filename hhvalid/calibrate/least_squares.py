@@ -88,7 +88,8 @@ class CoreFit:
 
 def solve(residual: Callable[[dict[str, float]], np.ndarray], specs: Sequence[ParamSpec],
           x0: dict[str, float] | None = None, *, n_eff: float | Callable[[np.ndarray], float] | None = None,
-          diff_step: float = 0.02, max_nfev: int = 60, level: float = 0.95) -> CoreFit:
+          diff_step: float = 0.02, max_nfev: int = 60, level: float = 0.95,
+          s2_floor: float | None = None) -> CoreFit:
     """Minimise ``Σ residual(θ)²`` over the named parameters within their bounds.
 
     Parameters
@@ -101,6 +102,8 @@ def solve(residual: Callable[[dict[str, float]], np.ndarray], specs: Sequence[Pa
     diff_step : finite-difference step as a fraction of each parameter's range.
     max_nfev : budget of residual evaluations for the optimiser.
     level : confidence level of the intervals.
+    s2_floor : lower bound on ``s²`` — 1 when the residuals are divided by their stated standard
+        uncertainties, so the fit never claims more precision than those (a Birge-ratio inflation only).
     """
     if not specs:
         raise HhvalidError("no parameters to fit", hint="name at least one parameter")
@@ -123,12 +126,12 @@ def solve(residual: Callable[[dict[str, float]], np.ndarray], specs: Sequence[Pa
     sol = optimize.least_squares(fun, u0, bounds=(0.0, 1.0), diff_step=diff_step, method="trf",
                                  max_nfev=max_nfev, x_scale=1.0)
     return _summarise(sol.x, sol.fun, sol.jac, specs, n_eff, level, bool(sol.success), str(sol.message),
-                      int(sol.nfev))
+                      int(sol.nfev), s2_floor)
 
 
 def _summarise(u: np.ndarray, r: np.ndarray, jac_u: np.ndarray, specs: Sequence[ParamSpec],
                n_eff: float | Callable[[np.ndarray], float] | None, level: float, success: bool,
-               message: str, nfev: int) -> CoreFit:
+               message: str, nfev: int, s2_floor: float | None = None) -> CoreFit:
     names = tuple(s.name for s in specs)
     p = len(specs)
     values = {s.name: s.from_unit(ui) for s, ui in zip(specs, u)}
@@ -136,6 +139,8 @@ def _summarise(u: np.ndarray, r: np.ndarray, jac_u: np.ndarray, specs: Sequence[
     ne = float(n_eff(r) if callable(n_eff) else (n_eff if n_eff is not None else n_obs))
     dof = ne - p
     s2 = float(np.sum(r**2) / dof) if dof > 0 else 1.0
+    if s2_floor is not None:
+        s2 = max(s2, s2_floor)
     # covariance in unit space, pseudo-inverse so a flat direction shows as an infinite/huge se
     jtj = jac_u.T @ jac_u
     ident = {}

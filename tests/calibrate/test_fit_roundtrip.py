@@ -16,7 +16,7 @@ from .model_data import model_campaign
 # known values, each well away from the variant's own value and inside the default bounds
 KNOWN = {
     "road_load.f0_scale": 1.12,
-    "road_load.f2_scale": 0.85,
+    "road_load.f2_scale": 0.7,
     "engine.downshift_fuel_g": 1.2,
     "accumulator.tau_s": 200.0,
     "ddpm.loss_scale": 1.8,
