@@ -58,7 +58,7 @@ from hhvalid.vehicle import Vehicle
 ALPHA = 0.05
 MIN_GAIN = 0.01
 MIN_SHARE_IMPROVED = 2.0 / 3.0
-VIF_LIMIT = 10.0
+VIF_LIMIT = 5.0  # r² > 0.8 between two regressors: attribute with a joint regression
 MAX_ROUNDS = 5
 
 Progress = Callable[[str], None]
@@ -119,9 +119,14 @@ def _judge(m: Mechanism, s: sig.Screen, p_holm: float, model: CampaignModel, ove
     return None, lc
 
 
-def _separable(a: sig.Screen, b: sig.Screen, model: CampaignModel, m_a: Mechanism, m_b: Mechanism,
-               overrides: dict[str, Any]) -> tuple[bool, str | None]:
-    """(separable, the one to keep when the joint fit keeps only one)."""
+def _separable(a: sig.Screen, b: sig.Screen, m_a: Mechanism, m_b: Mechanism) -> tuple[bool, str | None]:
+    """(separable, the one to keep when a joint regression keeps only one).
+
+    Two candidates on the same channel whose regressors are collinear (VIF > ``VIF_LIMIT``) are
+    regressed jointly on the residual; a candidate survives if its coefficient stays significant
+    and positive (the regressors are oriented by their own fits). One survivor explains the other
+    away; none means the runs cannot tell them apart.
+    """
     if m_a.channel != m_b.channel or not a.regressors or not b.regressors:
         return True, None
     common = [k for k in a.cycle_keys if k in b.cycle_keys]
@@ -129,23 +134,20 @@ def _separable(a: sig.Screen, b: sig.Screen, model: CampaignModel, m_a: Mechanis
         return True, None
     xa = np.concatenate([a.regressors[a.cycle_keys.index(k)] for k in common])
     xb = np.concatenate([b.regressors[b.cycle_keys.index(k)] for k in common])
-    sel = (xa != 0) | (xb != 0)
+    ya = np.concatenate([a.residuals[a.cycle_keys.index(k)] for k in common])
+    yb = np.concatenate([b.residuals[b.cycle_keys.index(k)] for k in common])
+    y = np.where(np.isfinite(ya), ya, yb)
+    groups = np.concatenate([np.full(a.regressors[a.cycle_keys.index(k)].size, i) for i, k in enumerate(common)])
+    sel = ((xa != 0) | (xb != 0)) & np.isfinite(y)
     if sel.sum() < 20 or variance_inflation(np.column_stack([xa[sel], xb[sel]]))[0] < VIF_LIMIT:
         return True, None
-    from hhvalid.discover.runner import channel_residual
-
-    ys: list[np.ndarray] = []
-    for k in common:
-        c = next(c for c in model.cycles if c.key == k)
-        r = channel_residual(model.trace(c, overrides), m_a.channel)
-        if r is None:
-            return True, None
-        ys.append(r)
-    y = np.concatenate(ys)[sel]
-    fit = hac_ols(y, np.column_stack([xa[sel], xb[sel]]))
-    keep = [i for i in (0, 1) if fit.p[i] < ALPHA]
+    fit = hac_ols(y[sel], np.column_stack([xa[sel], xb[sel]]), groups=groups[sel])
+    keep = [i for i in (0, 1) if fit.p[i] < ALPHA and fit.beta[i] > 0]
     if len(keep) == 1:
         return True, (m_a.id, m_b.id)[keep[0]]
+    if len(keep) == 2:
+        # both survive: keep the one the residual loads on more (larger joint t)
+        return True, (m_a.id, m_b.id)[int(np.argmax(fit.t))]
     return False, None
 
 
@@ -198,7 +200,7 @@ def _resolve_collinear(passing: list[tuple[Mechanism, sig.Screen, Loco]], model:
     for i in range(len(passing)):
         for j in range(i + 1, len(passing)):
             (ma, sa, _), (mb, sb, _) = passing[i], passing[j]
-            ok, keep = _separable(sa, sb, model, ma, mb, overrides)
+            ok, keep = _separable(sa, sb, ma, mb)
             if keep is not None:
                 other = mb.id if keep == ma.id else ma.id
                 drop.add(other)

@@ -43,6 +43,7 @@ class Screen:
     note: str = ""
     evidence: dict[str, Any] = field(default_factory=dict)
     regressors: list[np.ndarray] = field(default_factory=list)     # per relevant cycle, for VIF
+    residuals: list[np.ndarray] = field(default_factory=list)      # the residual they explain (NaN outside)
     cycle_keys: list[str] = field(default_factory=list)
     alternative: dict[str, Any] = field(default_factory=dict)      # structural: the other setting
     design: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)  # cycle → (y, X)
@@ -284,6 +285,7 @@ def screen_continuous(m: Mechanism, model: CampaignModel, overrides: dict[str, A
                   float(t_obs), float(np.nanmax([p_pl, p_hac])), f"{m.where}, {int(y.size)} samples",
                   amplitude=amp, amplitude_ci=amp_ci, sign_ok=sign_ok, n=int(y.size), p_placebo=p_pl,
                   p_hac=p_hac, regressors=[np.where(mk, cb, 0.0) for (_, _, mk), cb in zip(masks, comb)],
+                  residuals=[np.where(mk, rr, np.nan) for rr, _, mk in masks],
                   cycle_keys=keys, design=design, start=start,
                   evidence={"kind": "regression", "beta": fit.beta.tolist(), "se": fit.se.tolist(),
                             "t_placebo_q": np.quantile(t_pl, [0.025, 0.5, 0.975]).tolist(), "t": float(t_obs)})
