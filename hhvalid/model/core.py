@@ -107,7 +107,7 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
     p = gas.pressure_pa_scalar(v_gas / mass, t_gas)
     gear, mode, ctrl, engine_on = 1, 0, 0, True
     mode_timer, shift_timer = 1e9, 0.0
-    deficit_j, shift_fuel_rate = 0.0, 0.0
+    deficit_j, extra_left, extra_rate = 0.0, 0.0, 0.0
     tot = np.zeros(8)  # fuel, delivered, absorbed, n_down, restarts, shift_fuel, rev_match_fuel, deficit_lost
     omega_in = np.empty(ng)
     for k in range(n):
@@ -122,22 +122,25 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
         if vk >= prm[9] and not braking:
             p_in = f_wheel_static[k] * vk / (eta_g * eta_fd) + prm[45]
             new_gear = load_limited_gear(gear, new_gear, p_in, omega_in, sg, full_load, prm[8], idle_w, 0.1)
-        if new_gear != gear and vk >= prm[9]:
+        if new_gear != gear:
             st = prm[11] * (0.5 if (hybrid and prm[31] > 0.5 and not pto_out) else 1.0)
-            shift_timer = st
-            shift_fuel_rate = 0.0
+            in_gear = vk >= prm[9]  # below the launch speed the box pre-selects 1st with the clutch open
+            if in_gear:
+                shift_timer = st
             if new_gear < gear:
                 tot[3] += 1.0
                 out[12, k] = 1.0
-                extra = 0.0
                 if engine_on:
+                    # the ECU's downshift fuelling (on every downshift, as the test truck's ECU did) and the
+                    # fuel to spin the engine up to the new gear's speed, over ramp-down + neutral (0.8 of st)
                     extra = prm[15]
                     tot[5] += prm[15]
-                    if prm[16] > 0.5:
+                    if prm[16] > 0.5 and in_gear:
                         rm = rev_match_energy_j(j_e, omega_in[gear - 1], omega_in[new_gear - 1]) / (prm[13] * prm[14])
                         extra += rm
                         tot[6] += rm
-                shift_fuel_rate = extra / max(st, h)
+                    extra_left += extra
+                    extra_rate = extra_left / max(0.8 * st, h)
         gear = new_gear
         shifting = shift_timer > 1e-9
         launch = vk < prm[9]
@@ -265,8 +268,10 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
             fuel += interp2_fuel(w_e, t_e, sg, tg, fg)
         if (not clutch or not engine_on) and t_rem_ref < 0.0 and moving:
             fb = -t_rem_ref * ref_ratio / ref_eta / r
-        if shifting:
-            fuel += shift_fuel_rate * min(h, shift_timer) / h
+        if extra_left > 0.0:
+            add = min(extra_rate * h, extra_left)
+            extra_left -= add
+            fuel += add / h
         tot[0] += fuel * h
         # ---- integrate
         if stepped:

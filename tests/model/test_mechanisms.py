@@ -32,8 +32,8 @@ def test_downshift_fuel_per_shift(hybrid, midtown) -> None:  # noqa: ANN001
     off = _run(hybrid, t, v, **{"engine.downshift_fuel_g": 0.0}).summary
     on = _run(hybrid, t, v, **{"engine.downshift_fuel_g": 1.0}).summary
     assert on["n_downshifts"] > 10
-    # 1 g per downshift (5 %: a shift that starts inside another one's window cuts it short)
-    assert (on["fuel_kg"] - off["fuel_kg"]) * 1e3 == pytest.approx(on["n_downshifts"], rel=0.05)
+    # 1 g per downshift, all of it injected (a downshift inside another's window adds to what is left)
+    assert (on["fuel_kg"] - off["fuel_kg"]) * 1e3 == pytest.approx(on["n_downshifts"], rel=1e-6)
     assert on["downshift_fuel_kg"] * 1e3 == pytest.approx(on["n_downshifts"])
 
 
