@@ -29,6 +29,7 @@ class Effect:
     kind: ClassVar[str] = "model"
     story: ClassVar[str] = ""
     shows: ClassVar[str] = ""
+    units: ClassVar[dict[str, str]] = {}  # parameter → unit
 
     def overrides(self, vehicle: Vehicle) -> dict[str, Any]:
         """Dotted vehicle parameters of the true truck (model effects)."""
@@ -47,6 +48,7 @@ def _positive(name: str, value: float, effect: str) -> None:
 class DownshiftFuelling(Effect):
     """The ECU injects ``fuel_g`` more fuel per downshift than the vehicle file states."""
 
+    units: ClassVar[dict[str, str]] = {"fuel_g": "g"}
     story: ClassVar[str] = "the ECU adds fuel during every downshift to synchronise the gearbox"
     shows: ClassVar[str] = "fuel bump of ≈ fuel_g after each gear decrement; total ≈ fuel_g × downshifts"
     fuel_g: float = 0.8  # extra fuel per downshift [g], on top of engine.downshift_fuel_g
@@ -62,6 +64,7 @@ class DownshiftFuelling(Effect):
 class GearStrategy(Effect):
     """The AMT uses another shift strategy than the vehicle file's."""
 
+    units: ClassVar[dict[str, str]] = {"strategy": "initial | realistic"}
     story: ClassVar[str] = "the AMT downshifts as soon as braking is requested ('initial' strategy)"
     shows: ClassVar[str] = "gear trace below the model's while braking; regen at higher DDPM speed"
     strategy: str = "initial"  # "initial" | "realistic"
@@ -90,6 +93,7 @@ class ClutchedMotoring(Effect):
 class AccumulatorHeatLoss(Effect):
     """The accumulator gas loses heat faster than the stated τ (e.g. foam degraded)."""
 
+    units: ClassVar[dict[str, str]] = {"tau_s": "s"}
     story: ClassVar[str] = "the compressed gas cools to the wall faster than the vehicle file states"
     shows: ClassVar[str] = "deeper pressure sag at standstill after a charge; less energy returned"
     tau_s: float = 60.0  # true thermal time constant [s] (an accumulator without foam: 20–120 s)
@@ -105,6 +109,7 @@ class AccumulatorHeatLoss(Effect):
 class RoadLoadError(Effect):
     """The dyno applies other F0/F2 than the stated coefficients."""
 
+    units: ClassVar[dict[str, str]] = {"f0_scale": "-", "f2_scale": "-"}
     story: ClassVar[str] = "the dyno's real road-load coefficients differ from the stated ones"
     shows: ClassVar[str] = "fuel residual ∝ 1 and ∝ v² during cruise"
     f0_scale: float = 1.10  # true F0 / stated F0 [-]
@@ -122,6 +127,7 @@ class RoadLoadError(Effect):
 class PtoTorqueLimit(Effect):
     """The PTO torque is clipped lower than the vehicle file states."""
 
+    units: ClassVar[dict[str, str]] = {"limit_nm": "N·m", "scale": "-"}
     story: ClassVar[str] = "the PTO (or the DDPM controller) limits torque below the stated value"
     shows: ClassVar[str] = "DDPM torque plateaus at the true limit during hard regen and motoring"
     limit_nm: float | None = None  # true limit at the PTO shaft [N·m]; None: scale × stated
@@ -142,6 +148,7 @@ class PtoTorqueLimit(Effect):
 class PrechargeLoss(Effect):
     """The accumulator pre-charge is lower than stated (nitrogen lost through the bladder)."""
 
+    units: ClassVar[dict[str, str]] = {"fraction": "-", "precharge_bar": "bar"}
     story: ClassVar[str] = "nitrogen has leaked: the pre-charge is lower than the vehicle file states"
     shows: ClassVar[str] = "pressure vs stored-volume curve shifted down; lower pressure at the same charge"
     fraction: float = 0.12              # pre-charge lost, as a fraction of the stated value [-]
@@ -166,6 +173,7 @@ class PumpLeakage(Effect):
     """DDPM leakage is ``k`` times the loss model's; it flows whenever the PTO is engaged and HP is
     pressurised, even at zero displacement."""
 
+    units: ClassVar[dict[str, str]] = {"k": "-"}
     story: ClassVar[str] = "worn valves or seals: the DDPM leaks more HP oil to tank than the loss model"
     shows: ClassVar[str] = "pressure decays at standstill beyond cooling; energy loss ∝ p"
     k: float = 20.0  # multiplier on the nominal leakage [-] (0.02 → 0.4 l/min at 300 bar)
@@ -181,6 +189,7 @@ class PumpLeakage(Effect):
 class IdleFuelOffset(Effect):
     """An extra engine load of ``power_w`` while the engine runs at standstill (auxiliaries)."""
 
+    units: ClassVar[dict[str, str]] = {"power_w": "W"}
     story: ClassVar[str] = "auxiliaries (fan, compressor, A/C) load the engine at standstill"
     shows: ClassVar[str] = "fuel residual at standstill with the engine on"
     power_w: float = 1500.0  # extra mechanical load at standstill [W]
@@ -196,6 +205,7 @@ class IdleFuelOffset(Effect):
 class CanTimeOffset(Effect):
     """The CAN interface's clock is shifted against the logger's: ``t_logger = t_can + offset_s``."""
 
+    units: ClassVar[dict[str, str]] = {"offset_s": "s"}
     kind: ClassVar[str] = "measurement"
     story: ClassVar[str] = "the CAN interface's clock lags or leads the datalogger's"
     shows: ClassVar[str] = "cross-correlation of CAN wheel speed and roller speed peaks off zero"
@@ -206,6 +216,7 @@ class CanTimeOffset(Effect):
 class CanFuelGain(Effect):
     """The CAN fuel rate has a larger scale error than any real ECU (replaces the always-present one)."""
 
+    units: ClassVar[dict[str, str]] = {"gain": "-", "offset_l_per_h": "l/h"}
     kind: ClassVar[str] = "measurement"
     story: ClassVar[str] = "the ECU's fuel-rate estimate is mis-scaled (injector drift, wrong calibration)"
     shows: ClassVar[str] = "fuel fit slope ≠ 1 (dispensed vs ∫ CAN fuel)"
@@ -220,6 +231,7 @@ class CanFuelGain(Effect):
 class LoggerPower(Effect):
     """The datalogger draws another power than the manifest states; logged U·I shows the truth."""
 
+    units: ClassVar[dict[str, str]] = {"power_w": "W", "delta_w": "W"}
     kind: ClassVar[str] = "measurement"
     story: ClassVar[str] = "the datalogger and its sensors draw more (or less) than the manifest states"
     shows: ClassVar[str] = "logged U·I differs from the stated power; fuel offset while the engine runs"
@@ -291,6 +303,6 @@ def describe() -> list[dict[str, Any]]:
     """The registry as data: id, kind, story, where it shows and parameters with defaults."""
     out = []
     for eid, cls in EFFECTS.items():
-        params = {f.name: f.default for f in fields(cls)}
+        params = {f.name: {"default": f.default, "unit": cls.units.get(f.name, "-")} for f in fields(cls)}
         out.append({"id": eid, "kind": cls.kind, "story": cls.story, "shows": cls.shows, "parameters": params})
     return out

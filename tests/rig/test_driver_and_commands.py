@@ -46,6 +46,9 @@ def test_registry_documents_every_effect():
     rows = describe()
     assert [r["id"] for r in rows] == list(EFFECTS)
     assert all(r["story"] and r["shows"] for r in rows)
+    # every parameter has its unit ("-" for ratios), e.g. downshift fuel in grams
+    assert all(p["unit"] for r in rows for p in r["parameters"].values())
+    assert rows[0]["parameters"]["fuel_g"] == {"default": 0.8, "unit": "g"}
     kinds = {r["id"]: r["kind"] for r in rows}
     assert {k for k, v in kinds.items() if v == "measurement"} == {"can_time_offset", "can_fuel_gain", "logger_power"}
 
