@@ -6,7 +6,10 @@ from hhvalid.pipeline import prepare_campaign
 @pytest.fixture(scope="session")
 def ingest_cache(tmp_path_factory):
     """One decoded-session cache for the prepared fixtures and the commands ($HHVALID_CACHE layout)."""
-    return tmp_path_factory.mktemp("ingest-cache")
+    # one folder for both test packages (validate and calibrate), so a campaign is decoded once
+    path = tmp_path_factory.getbasetemp() / "hhvalid-ingest-cache"
+    path.mkdir(exist_ok=True)
+    return path
 
 
 @pytest.fixture(scope="session")
