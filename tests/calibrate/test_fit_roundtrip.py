@@ -65,3 +65,13 @@ def test_held_out_cycles_validate_better_after_calibration(clean_prep):
     # the calibrated vehicle carries the values, marked as calibrated
     assert res.vehicle.road_load.f0_scale == pytest.approx(res.fit.values["road_load.f0_scale"])
     assert res.vehicle.vehicle.sources["road_load.f0_scale"].startswith("calibrated")
+
+
+def test_bootstrap_over_cycles_covers_the_truth(clean_prep):
+    prep, _ = clean_prep
+    data = model_campaign(prep, {"engine.downshift_fuel_g": 1.2}, seed=11)
+    base = {cfg: cycle_vehicle(data, cfg, "hybrid-improved") for cfg in ("baseline", "hybrid")}
+    fit = fit_parameters(data, data.usable_cycles(), {"engine.downshift_fuel_g": (0.0, 3.0)}, base, bootstrap=8)
+    lo, hi = fit.ci["engine.downshift_fuel_g"]
+    assert lo < 1.2 < hi and fit.ci_method.startswith("bootstrap")
+    assert len(fit.bootstrap_values["engine.downshift_fuel_g"]) == 8
