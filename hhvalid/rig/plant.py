@@ -50,6 +50,7 @@ N_OUT = 26
 
 CLUTCH_OPEN, CLUTCH_LOCKED, CLUTCH_SLIP = 0, 1, 2
 MODE_IDLE, MODE_REGEN, MODE_MOTOR = 0, 1, 2
+HOLD_BRAKE_N = -1500.0  # the driver's foot on the brake at a stop
 MIN_GEAR_TIME_S = 0.3  # the TCU re-evaluates the map this long after a shift has completed
 
 
@@ -74,6 +75,40 @@ def _select_gear(p: np.ndarray, ratios: np.ndarray, gear: int, v: float, braking
     strategy = _gb.INITIAL if p[T.P_INITIAL_STRATEGY] > 0.5 else _gb.REALISTIC
     return _gb.select_gear(gear, v, braking, w_in, p[T.P_UP_W], p[T.P_DOWN_W], p[T.P_BRAKE_DOWN_W],
                            p[T.P_MAX_W], p[T.P_LAUNCH_V], strategy)
+
+
+@njit(cache=True)
+def _driver_force(p: np.ndarray, v_target: float, a_ff: float, v_seen: float, err: float, m_eff: float,
+                  integ: float, dt: float) -> tuple[float, float, bool]:
+    """The driver's force request [N]: feed-forward of the previewed acceleration and the road load, PI on
+    the speed error as seen through the reaction delay; the brake held at standstill."""
+    if v_target < 0.05 and v_seen < 0.4:
+        return HOLD_BRAKE_N, 0.0, True
+    integ = min(max(integ + err * dt, -2.0), 2.0)  # anti-windup: ±2 m of accumulated error
+    f = (p[T.P_DRIVER_GAIN] * m_eff * a_ff + _road_load_n(p, v_seen)
+         + p[T.P_MASS] * (p[T.P_DRIVER_KP] * err + p[T.P_DRIVER_KI] * integ))
+    return f, integ, False
+
+
+@njit(cache=True)
+def _next_mode(p: np.ndarray, mode: int, mode_time: float, can_regen: bool, can_motor: bool, t_req_in: float,
+               p_hp: float) -> tuple[int, float]:
+    """Greedy controller with a torque dead band, pressure hysteresis and a minimum time in a mode
+    (physics.md §6): regenerate when braking below p_max, motor when driving above p_min."""
+    p_min_on = p[T.P_P_MIN] + (0.0 if mode == MODE_MOTOR else p[T.P_P_BAND])
+    p_max_on = p[T.P_P_MAX] - (0.0 if mode == MODE_REGEN else p[T.P_P_BAND])
+    want_regen = can_regen and t_req_in < -p[T.P_BAND_NM] and p_hp < p_max_on
+    want_motor = can_motor and t_req_in > p[T.P_BAND_NM] and p_hp > p_min_on
+    new_mode = MODE_REGEN if want_regen else (MODE_MOTOR if want_motor else MODE_IDLE)
+    if new_mode == mode:
+        return mode, mode_time
+    hold = mode != MODE_IDLE and mode_time < p[T.P_MIN_MODE_S]
+    # the dwell guards against chattering, never against a physical limit
+    forced = (mode == MODE_REGEN and (not can_regen or p_hp >= p[T.P_P_MAX])) \
+        or (mode == MODE_MOTOR and (not can_motor or p_hp <= p[T.P_P_MIN]))
+    if hold and not forced:
+        return mode, mode_time
+    return new_mode, 0.0
 
 
 @njit(cache=True)
@@ -169,15 +204,7 @@ def run(p: np.ndarray, ratios: np.ndarray, sg: np.ndarray, tg: np.ndarray, fg: n
         v_seen = out[i - n_delay, O_V] if i >= n_delay else 0.0
         err = v_target[i] - v_seen
         m_eff_nom = m_wheels + (j_e * (k_ratio * ratios[gear - 1]) ** 2 if clutch == CLUTCH_LOCKED else 0.0)
-        stopping = v_target[i] < 0.05 and v_seen < 0.4
-        if stopping:
-            integ = 0.0
-            f_cmd = -1500.0
-        else:
-            integ += err * dt
-            integ = min(max(integ, -2.0), 2.0)
-            f_cmd = (p[T.P_DRIVER_GAIN] * m_eff_nom * a_ff[i] + _road_load_n(p, v_seen)
-                     + m * (p[T.P_DRIVER_KP] * err + p[T.P_DRIVER_KI] * integ))
+        f_cmd, integ, stopping = _driver_force(p, v_target[i], a_ff[i], v_seen, err, m_eff_nom, integ, dt)
         brake_pedal = f_cmd < -50.0
         # ---------------- gearbox state ----------------
         w_wheel_in = v * k_ratio  # input speed per unit gear ratio
@@ -248,19 +275,7 @@ def run(p: np.ndarray, ratios: np.ndarray, sg: np.ndarray, tg: np.ndarray, fg: n
         # the PTO sits behind the clutch: with a gear engaged the wheels turn the DDPM, clutched in or not
         can_regen = (pto_on and in_gear_drive and v > p[T.P_REGEN_MIN_V]
                      and w_pm > 5.0 and w_pm < p[T.P_PM_MAX_W])
-        p_min_on = p[T.P_P_MIN] + (0.0 if mode == MODE_MOTOR else p[T.P_P_BAND])
-        p_max_on = p[T.P_P_MAX] - (0.0 if mode == MODE_REGEN else p[T.P_P_BAND])
-        want_regen = can_regen and t_req_in < -p[T.P_BAND_NM] and p_hp < p_max_on
-        want_motor = can_motor and t_req_in > p[T.P_BAND_NM] and p_hp > p_min_on
-        new_mode = MODE_REGEN if want_regen else (MODE_MOTOR if want_motor else MODE_IDLE)
-        if new_mode != mode:
-            hold = mode != MODE_IDLE and mode_time < p[T.P_MIN_MODE_S]
-            # the dwell guards against chattering, never against a physical limit
-            forced = (mode == MODE_REGEN and not can_regen) or (mode == MODE_MOTOR and not can_motor) \
-                or (mode == MODE_REGEN and p_hp >= p[T.P_P_MAX]) or (mode == MODE_MOTOR and p_hp <= p[T.P_P_MIN])
-            if not hold or forced:
-                mode = new_mode
-                mode_time = 0.0
+        mode, mode_time = _next_mode(p, mode, mode_time, can_regen, can_motor, t_req_in, p_hp)
         # DDPM shaft torque (+ motoring) and displacement
         e_drag_in = (t_mot - t_load) if clutch == CLUTCH_LOCKED else 0.0
         if mode == MODE_MOTOR:
