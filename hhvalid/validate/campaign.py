@@ -4,8 +4,10 @@ Aggregation over cycles. A configuration's fuel economy is the mean of its cycle
 "averaged over the three back-to-back cycles"). For the mean, ``u_D`` is random per cycle
 (``√Σu²/n``), while ``u_input`` and ``u_num`` are systematic (the same inputs and solver for every
 cycle), so their per-cycle values are averaged, not reduced by √n. The hybrid improvement is
-``FE_h/FE_b − 1`` of the means, for test and model alike; its u_val propagates both configurations'
-parts (GUM first order). Its test CI adds the cycle-to-cycle scatter of each configuration (t, n − 1).
+``FE_h/FE_b − 1`` of the means, for test and model alike. Its u_D propagates both configurations' u_D
+(GUM first order, independent); its u_input and u_num come from the perturbed runs applied to *both*
+configurations at once (a mass or road-load error moves both, and largely cancels in the ratio). Its
+test CI adds the cycle-to-cycle scatter of each configuration.
 """
 
 from __future__ import annotations
@@ -86,16 +88,41 @@ def _improvement(base: dict[str, Any], hyb: dict[str, Any], key: str = "") -> di
             "error_rel_pct": 100.0 * (m_pct - t_pct) / t_pct if t_pct != 0 else float("nan")}
 
 
-def _improvement_u(base: dict[str, Any], hyb: dict[str, Any]) -> dict[str, Any]:
+def _sensitivity_improvement(cvs: list[CycleValidation], rho: float) -> dict[str, float]:
+    """Model improvement [points] change under each perturbed run, both configurations perturbed alike."""
+    from hhvalid.validate.uncertainty import km_per_l
+
+    def mean_fe(cfg: str, run: str | None) -> float:
+        vals = []
+        for c in cvs:
+            if c.cycle.configuration != cfg:
+                continue
+            s = c.sim.summary if run is None else c.sensitivity[run]
+            vals.append(float(km_per_l(s["distance_m"], s["fuel_kg"], rho)))
+        return float(np.mean(vals))
+
+    if not all(c.sensitivity for c in cvs):
+        return {}
+    nominal = improvement_pct(mean_fe("hybrid", None), mean_fe("baseline", None))
+    return {run: improvement_pct(mean_fe("hybrid", run), mean_fe("baseline", run)) - nominal
+            for run in ("mass", "road_load", "half_step")}
+
+
+def _improvement_u(base: dict[str, Any], hyb: dict[str, Any], sens: dict[str, float]) -> dict[str, Any]:
+    """u_val of the improvement [points]: u_D propagated from both means (independent); u_input and
+    u_num from the perturbed runs, where mass, road load and step change both configurations at once
+    (their correlation largely cancels in the ratio), falling back to quadrature when not run."""
     fb, fh = base["test_km_per_l"], hyb["test_km_per_l"]
 
     def prop(part: str) -> float:
         return improvement_u_pct(fh, fh * hyb[part] / 100, fb, fb * base[part] / 100)
 
-    # u_input is correlated between configurations (same mass and road-load error in both): the
-    # sensitivities of the *ratio* are smaller than the quadrature sum; the quadrature sum is kept as
-    # a conservative bound
-    u = {"u_D_pct": prop("u_D_pct"), "u_input_pct": prop("u_input_pct"), "u_num_pct": prop("u_num_pct")}
+    u = {"u_D_pct": prop("u_D_pct")}
+    if sens:
+        u["u_input_pct"] = math.hypot(sens["mass"], sens["road_load"])
+        u["u_num_pct"] = abs(sens["half_step"])
+    else:
+        u["u_input_pct"], u["u_num_pct"] = prop("u_input_pct"), prop("u_num_pct")
     u_val = math.sqrt(sum(x**2 for x in u.values()))
     sc_b, sc_h = _scatter_pct(base["cycles"]), _scatter_pct(hyb["cycles"])
     u_test = improvement_u_pct(fh, fh * math.hypot(hyb["u_D_pct"], sc_h) / 100,
@@ -237,7 +264,8 @@ def _assemble(prep: PreparedCampaign, variant: str, vehs: dict[str, Vehicle], cv
                             "fuel_fit": _fuel_fit(prep)}
     if "baseline" in confs and "hybrid" in confs:
         imp = _improvement(confs["baseline"], confs["hybrid"])
-        imp.update(_improvement_u(confs["baseline"], confs["hybrid"]))
+        sens = _sensitivity_improvement(cvs, prep.manifest.fuel.density_kg_per_m3)
+        imp.update(_improvement_u(confs["baseline"], confs["hybrid"], sens))
         imp["test_ci_pct"] = [imp["test_pct"] - 2 * imp["u_test_pct"], imp["test_pct"] + 2 * imp["u_test_pct"]]
         imp["resolved"] = bool(abs(imp["error_points"]) > 2 * imp["u_val_pct"])
         if "corrected" in confs["hybrid"]:
