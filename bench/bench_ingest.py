@@ -114,6 +114,7 @@ def main() -> None:
         _, _, meta = read_logger(f, chans, cache_dir=work / f"cold{i}", raster_s=0.1)
         ours.append(time.perf_counter() - t0)
         rss_ours.append(meta["worker_peak_rss_mb"])
+        print("  worker phases [s]:", {k: round(v, 2) for k, v in meta.get("timing_s", {}).items()})
     warm = []
     for _ in range(args.reps):
         t0 = time.perf_counter()

@@ -14,6 +14,7 @@ import json
 import os
 import resource
 import threading
+import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
@@ -54,10 +55,13 @@ def _write_parquet(df: pd.DataFrame, path: Path) -> None:
 
 
 def run_job(job: dict[str, Any]) -> dict[str, Any]:
+    t0 = time.perf_counter()
     path = Path(job["path"])
     th, box = _hash_in_background(path)
     meta = _run_logger(job, path) if job["kind"] == "logger" else _run_can(job, path)
+    t1 = time.perf_counter()
     th.join()
+    meta.setdefault("timing_s", {}).update(decode=t1 - t0, sha256_wait=time.perf_counter() - t1)
     st = path.stat()
     meta["file"] = {"path": str(path), "size": st.st_size, "mtime_ns": st.st_mtime_ns,
                     "sha256": box.get("sha256", "")}
@@ -108,7 +112,9 @@ def to_raw_channel(signal: str, s: SourceSamples, ref: dict[str, Any], *, file: 
 def _run_logger(job: dict[str, Any], path: Path) -> dict[str, Any]:
     refs: dict[str, dict[str, Any]] = job["refs"]
     missing: dict[str, str] = {}
+    t0 = time.perf_counter()
     samples, start = _read_logger(job, path, {k: r["name"] for k, r in refs.items()}, missing)
+    t_read = time.perf_counter() - t0
     raster_s = float(job["raster_s"])
     chans = {k: to_raw_channel(k, s, refs[k], file=str(path), reference_torque_nm=job.get("reference_torque_nm"))
              for k, s in samples.items()}
@@ -127,7 +133,7 @@ def _run_logger(job: dict[str, Any], path: Path) -> dict[str, Any]:
         vals, masks = rawmod.resample(ch, t_grid, raster_s)
         return vals, masks, {r: int(m.sum()) for r, m in ch.masks.items() if m.any()}
 
-    with ThreadPoolExecutor(max_workers=2) as pool:
+    with ThreadPoolExecutor(max_workers=int(os.environ.get("HHVALID_FLAG_THREADS", "2"))) as pool:
         results = dict(zip(chans, pool.map(one, list(chans))))
     for k, (vals, masks, counts[k]) in results.items():
         cols[k] = vals
@@ -136,14 +142,17 @@ def _run_logger(job: dict[str, Any], path: Path) -> dict[str, Any]:
                 cols[f"{k}:{reason}"] = m
     out = Path(job["out_dir"])
     out.mkdir(parents=True, exist_ok=True)
+    t1 = time.perf_counter()
     _write_parquet(pd.DataFrame(cols), out / "logger.parquet")
+    timing = {"read": t_read, "flags_resample": t1 - t0 - t_read, "write": time.perf_counter() - t1}
+    rates = {k: (1.0 / d if np.isfinite(d := rawmod.timebase(c.t_s).step_s) and d > 0 else None)
+             for k, c in chans.items()}
     rawmod.clear_timebases()
-    return {"kind": "logger", "start_time_utc": start, "raster_s": raster_s, "missing": missing,
+    return {"kind": "logger", "start_time_utc": start, "raster_s": raster_s, "missing": missing, "timing_s": timing,
             "units": {k: c.unit for k, c in chans.items()},
             "sources": {k: c.source_name for k, c in chans.items()},
             "raw_counts": counts, "n_raw": {k: int(c.t_s.size) for k, c in chans.items()},
-            "nominal_rate_hz": {k: (1.0 / d if np.isfinite(d := rawmod.timebase(c.t_s).step_s) and d > 0 else None)
-                                for k, c in chans.items()}}
+            "nominal_rate_hz": rates}
 
 
 def _run_can(job: dict[str, Any], path: Path) -> dict[str, Any]:

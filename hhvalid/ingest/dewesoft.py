@@ -74,19 +74,21 @@ def read_dewesoft_native(path: Path, names: dict[str, str], optional: frozenset[
 def read_dewesoft_csv(path: Path, names: dict[str, str], *, delimiter: str, decimal: str, header_rows: int,
                       unit_row: int | None, time_column: str, optional: frozenset[str] = frozenset(),
                       missing: dict[str, str] | None = None) -> tuple[dict[str, SourceSamples], str | None]:
-    """Read a Dewesoft CSV export: a header row of names, optionally a row of units (1-based row numbers)."""
+    """Read a Dewesoft CSV export: names in row 1, units in row ``unit_row`` (1-based) where given; data
+    start after ``max(header_rows, unit_row)`` rows, so the manifest default (1, 2) means names, units, data."""
     if path.stat().st_size == 0:
         raise IngestError("the file is empty (0 bytes)", file=path, field="logger_file",
                           hint="export the CSV again")
+    skip = max(header_rows, unit_row or 0)
     try:
-        head = pd.read_csv(path, sep=delimiter, header=None, nrows=header_rows, dtype=str, engine="c")
-        body = pd.read_csv(path, sep=delimiter, decimal=decimal, header=None, skiprows=header_rows, engine="c")
+        head = pd.read_csv(path, sep=delimiter, header=None, nrows=skip, dtype=str, engine="c")
+        body = pd.read_csv(path, sep=delimiter, decimal=decimal, header=None, skiprows=skip, engine="c")
     except Exception as exc:
         raise IngestError(f"cannot parse as CSV ({type(exc).__name__}: {str(exc)[:100]})", file=path,
                           field="csv", hint="check [csv] delimiter, decimal and header_rows in the manifest") from None
     cols = [str(c).strip() for c in head.iloc[0].tolist()]
     unit_of = {}
-    if unit_row is not None and 1 <= unit_row <= header_rows:
+    if unit_row is not None and 1 <= unit_row <= skip:
         unit_of = dict(zip(cols, [("" if pd.isna(x) else str(x).strip()) for x in head.iloc[unit_row - 1]]))
     if body.shape[1] != len(cols):
         raise IngestError(f"{len(cols)} header columns but {body.shape[1]} data columns", file=path, field="csv",

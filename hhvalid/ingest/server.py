@@ -66,9 +66,17 @@ def serve() -> None:
     import asammdf  # noqa: F401  (preload the readers once; children inherit them)
     import can  # noqa: F401
     import cantools  # noqa: F401
+
+    # load the compiled flag kernel once here, so no child pays numba's import and cache load
+    import numpy as np
     import pyarrow.parquet  # noqa: F401
 
     import hhvalid.ingest.decode  # noqa: F401
+    import hhvalid.ingest.dewesoft  # noqa: F401
+    from hhvalid.ingest.kernels import channel_flags
+
+    channel_flags(np.arange(3.0), np.zeros(3, np.float32), -1.0, 1.0, 10.0, 0.1, 2, True)
+    channel_flags(np.arange(3.0), np.zeros(3), -1.0, 1.0, 10.0, 0.1, 2, True)
 
     for line in sys.stdin:
         req = json.loads(line)

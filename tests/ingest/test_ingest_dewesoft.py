@@ -64,8 +64,9 @@ def test_dewesoft_csv_export_with_comma_decimal(tmp_path: Path) -> None:
     rows += [f"{a:.2f};{36 + a:.3f};{int(a // 5)}".replace(".", ",") for a in t]
     f = tmp_path / "export.csv"
     f.write_text("\n".join(rows) + "\n")
+    # the manifest's [csv] defaults: names in row 1, units in row 2
     fr, _, meta = read_logger(f, {"vehicle_speed_m_per_s": "Roller speed", "gear": "Gear"}, cache_dir=tmp_path / "c",
-                              csv={"delimiter": ";", "decimal": ",", "header_rows": 2, "unit_row": 2})
+                              csv={"delimiter": ";", "decimal": ",", "header_rows": 1, "unit_row": 2})
     assert fr.loc[10.0, "vehicle_speed_m_per_s"] == pytest.approx(46 / 3.6)
     assert fr.loc[10.0, "gear"] == 2.0
     assert meta["units"]["vehicle_speed_m_per_s"] == "km/h"
