@@ -163,6 +163,8 @@ def _session_thermal(prep: PreparedCampaign, veh: Vehicle) -> tuple[list[cool.Co
     for sd in prep.sessions:
         if sd.configuration != "hybrid" or "hp_pressure_pa" not in sd.frame.columns:
             continue
+        if not np.isfinite(sd.frame["hp_pressure_pa"].to_numpy(float)).any():
+            continue  # nothing to fit; the cycles of this session carry the problem as flags
         fit = cool.fit_session_tau(sd.session_id, sd.frame, veh)
         t = sd.frame.index.to_numpy(float)
         tau = fit.tau_s if fit is not None else acc.tau_s
