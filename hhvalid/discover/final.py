@@ -9,7 +9,14 @@ import numpy as np
 from hhvalid.contracts import CycleData
 from hhvalid.discover import signatures as sig
 from hhvalid.discover.catalogue import Mechanism
-from hhvalid.discover.fitting import SCREEN_ESTIMATORS, Loco, _pv_metric, estimate, fit_mechanisms
+from hhvalid.discover.fitting import (
+    SCREEN_ESTIMATORS,
+    Loco,
+    _pv_metric,
+    estimate,
+    fit_mechanisms,
+    leakage_from_cooling,
+)
 from hhvalid.discover.runner import METRIC_NAMES, CampaignModel, channel_metric
 
 #: mechanisms whose value comes from their signature's own estimator rather than trace least squares
@@ -104,15 +111,24 @@ def final_findings(model: CampaignModel, accepted: list[tuple[Mechanism, sig.Scr
             final = {**start, **fit.values}
             fit_ci = dict(fit.ci)
             refit_json = fit.to_json()
+    leak_ci: dict[str, tuple[float, float]] = {}
     for m in events:  # event mechanisms: the per-event excess estimator (fitting.estimate)
         ov = {k: v for k, v in final.items() if k not in m.parameters} if m.id in DIRECT_ESTIMATORS else final
-        est = estimate(model, m, ov, _among(model, m, cal_cycles) or _among(model, m, list(model.cycles)))
+        rel = _among(model, m, cal_cycles) or _among(model, m, list(model.cycles))
+        est = estimate(model, m, ov, rel)
+        if est and m.id == "pump_leakage":  # refine with the cooling fit's profile (τ held at the model's)
+            k, kci = leakage_from_cooling(model, ov, rel, est[m.parameters[0]])
+            if np.isfinite(k) and np.all(np.isfinite(kci)):
+                est = {m.parameters[0]: k}
+                leak_ci[m.parameters[0]] = kci
         if est:
             final.update(est)
     findings = []
     for m, s, lc in accepted:
         params = [p for p in m.parameters]
         ci = _parameter_ci(m, model, final, cal_cycles) if m.kind != "structural" else {}
+        if m.id == "pump_leakage" and leak_ci:
+            ci = dict(leak_ci)
         plist = []
         for p in params:
             v = final.get(p, model.value(p, {}))
@@ -122,6 +138,8 @@ def final_findings(model: CampaignModel, accepted: list[tuple[Mechanism, sig.Scr
                 entry["ci_method"] = ("SEA bootstrap over events" if m.kind == "event" else
                                       "validate's cooling fit of the standstill sags, pooled"
                                       if m.id == "accumulator_heat_loss" else
+                                      "validate's cooling fit profiled in the leakage scale (τ held)"
+                                      if m.id == "pump_leakage" and leak_ci else
                                       "Student t over charging events (p–V)" if m.id == "precharge_loss" else
                                       "plateau level ± torque uncertainty" if m.id == "pto_torque_limit"
                                       else "Newey–West sensitivity regression ∪ Student t over cycles")

@@ -224,6 +224,50 @@ def cooling_tau(model: CampaignModel, overrides: dict[str, Any], cycles: Sequenc
     return pooled_tau(fits) if fits else (float("nan"), (float("nan"), float("nan")))
 
 
+def leakage_from_cooling(model: CampaignModel, overrides: dict[str, Any], cycles: Sequence[CycleData],
+                         start: float) -> tuple[float, tuple[float, float]]:
+    """Leakage scale at which validate's cooling fit of the logged sags returns the model's τ.
+
+    The cooling fit accounts for the stated leakage; with τ held at the model's value, the sag it
+    cannot explain by cooling is leakage: a secant search in log(scale) on log τ̂(scale) = log τ.
+    The interval maps τ̂'s interval through the local slope d log τ̂ / d log scale.
+    """
+    name = "ddpm.leakage_scale"
+    ref = model.base.get("hybrid") or next(iter(model.base.values()))
+    target = float(np.log(model.value("accumulator.tau_s", overrides)))
+
+    def log_tau(log_k: float) -> tuple[float, tuple[float, float]]:
+        tau, ci = cooling_tau(model, {**overrides, name: float(np.exp(log_k))}, cycles)
+        return float(np.log(tau)), ci
+
+    lo_b, hi_b = (float(np.log(b)) for b in CATALOGUE_BOUNDS(ref))
+    x0 = float(np.log(max(start, 1e-3)))
+    f0, _ = log_tau(x0)
+    x1 = x0 + (0.1 if f0 < target else -0.1)
+    f1, ci1 = log_tau(x1)
+    for _ in range(6):
+        if not (np.isfinite(f0) and np.isfinite(f1)) or f1 == f0:
+            return float("nan"), (float("nan"), float("nan"))
+        x2 = float(np.clip(x1 - (f1 - target) * (x1 - x0) / (f1 - f0), lo_b, hi_b))
+        x0, f0 = x1, f1
+        x1 = x2
+        f1, ci1 = log_tau(x1)
+        if abs(f1 - target) < 0.01:
+            break
+    slope = (f1 - f0) / (x1 - x0) if x1 != x0 else float("nan")
+    if not (np.isfinite(slope) and slope > 0 and np.all(np.isfinite(ci1))):
+        return float(np.exp(x1)), (float("nan"), float("nan"))
+    se_logtau = (np.log(ci1[1]) - np.log(ci1[0])) / (2 * 1.96)
+    half = 1.96 * se_logtau / slope + abs(f1 - target) / slope
+    return float(np.exp(x1)), (float(np.exp(x1 - half)), float(np.exp(x1 + half)))
+
+
+def CATALOGUE_BOUNDS(vehicle: Any) -> tuple[float, float]:  # noqa: N802 - the catalogue's leakage bounds
+    from hhvalid.discover.catalogue import CATALOGUE
+
+    return CATALOGUE["pump_leakage"].bounds(vehicle)[0]
+
+
 def _event_estimate(model: CampaignModel, m: Mechanism, overrides: dict[str, Any],
                     cycles: Sequence[CycleData]) -> dict[str, float] | None:
     """Per-event excess added to each configuration's current value, pooled by number of events
