@@ -53,6 +53,8 @@ print(result.get("split"))
 
 # %% [markdown]
 # ## Held-out cycles before and after calibration
+# `cal.vehicle` is the calibrated vehicle; `hhvalid report` writes it as
+# `reports/<campaign>/calibrated-vehicle.toml`, which `validate`, `simulate` and `report` take with `--vehicle`.
 
 # %%
 hold = result.get("holdout", {})
@@ -60,16 +62,3 @@ print("held out:", hold.get("cycles"))
 for cyc, before in hold.get("before", {}).get("fuel_error_pct", {}).items():
     after = hold.get("after", {}).get("fuel_error_pct", {}).get(cyc)
     print(f"{cyc}: model error {before:+.2f} % → {after:+.2f} %")
-
-# %% [markdown]
-# ## Validation with the calibrated vehicle
-# The calibrated vehicle is what `hhvalid validate --vehicle reports/<campaign>/calibrated-vehicle.toml` uses.
-
-# %%
-import dataclasses
-
-from hhvalid.validate import validate_campaign
-
-after = validate_campaign(dataclasses.replace(prep, vehicle=cal.vehicle), variant=VARIANT).to_json()
-for conf, c in after["configurations"].items():
-    print(f"{conf}: calibrated model error {c['error_pct']:+.2f} % (u_val {c['u_val_pct']:.2f} %)")

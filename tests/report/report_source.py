@@ -1,10 +1,21 @@
-"""Which report the browser test opens: the sample campaign's once it ships, the fixture report before."""
+"""Which report the browser test opens: the sample campaign's once it ships, the fixture report before.
+
+The sample report is built once per code version and cached under ``$HHVALID_TEST_CACHE/report/<key>``,
+the key hashing every hhvalid source and data file and the sample's files (name, size, mtime), so a
+change anywhere rebuilds it and an unchanged checkout reuses it. It is built in a temporary folder and
+renamed into place, so parallel workers never see half a report.
+"""
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import os
+import shutil
+import tempfile
 from pathlib import Path
 
+import hhvalid
 from hhvalid.report.build import build_campaign_report, write_campaign_report
 from hhvalid.report.maps import ddpm_efficiency_map, engine_bsfc_map
 from hhvalid.report.stages import stage_available
@@ -27,9 +38,52 @@ def build_fixture_report(root: Path) -> tuple[Path, list[Path]]:
     return out / "index.html", sorted(out.glob("session-*.html"))
 
 
+def _key() -> str:
+    h = hashlib.sha256()
+    pkg = Path(hhvalid.__file__).parent
+    for p in sorted(pkg.rglob("*")):
+        if p.is_file() and "__pycache__" not in p.parts and p.suffix not in (".nbi", ".nbc", ".pyc"):
+            h.update(str(p.relative_to(pkg)).encode())
+            h.update(p.read_bytes())
+    for p in sorted(SAMPLE.iterdir()):
+        st = p.stat()
+        h.update(f"{p.name}:{st.st_size}:{st.st_mtime_ns}".encode())
+    return h.hexdigest()[:20]
+
+
+def sample_report() -> Path:
+    """The reports root holding the sample campaign's report (built once per code version)."""
+    from hhvalid.rig.testing import cache_root
+
+    base = cache_root() / "report"
+    final = base / _key()
+    if not (final / "done").is_file():
+        base.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=".build.", dir=base))
+        try:
+            old = os.environ.get("HHVALID_CACHE")
+            os.environ["HHVALID_CACHE"] = str(cache_root() / "ingest")  # decoded sessions shared with other tests
+            try:
+                build_campaign_report(SAMPLE, reports_root=tmp)
+            finally:
+                if old is None:
+                    del os.environ["HHVALID_CACHE"]
+                else:
+                    os.environ["HHVALID_CACHE"] = old
+            (tmp / "done").write_text("ok\n")
+            try:
+                os.rename(tmp, final)
+            except OSError:
+                if not (final / "done").is_file():
+                    raise
+        finally:
+            if tmp.exists():
+                shutil.rmtree(tmp, ignore_errors=True)
+    return final
+
+
 def build_report_for_browser(root: Path) -> tuple[Path, list[Path]]:
     if sample_available():
-        summary = build_campaign_report(SAMPLE, reports_root=root)
-        out = Path(summary["index"]).parent
+        out = sample_report() / SAMPLE.name
         return out / "index.html", sorted(out.glob("session-*.html"))[:1]
     return build_fixture_report(root)

@@ -3,8 +3,8 @@ alone (the others come from the cache), the campaign-wide fuel fit is redone, th
 
 from __future__ import annotations
 
-import json
 import shutil
+import tomllib
 from pathlib import Path
 from typing import Any
 
@@ -28,17 +28,18 @@ def test_new_session_is_ingested_alone(tmp_path: Path, monkeypatch: pytest.Monke
     shutil.copytree(src, campaign)
     real = stages.stage_function
 
-    def only_ingest(name: str) -> Any:  # the model stages are not what this test is about
-        if name in ("validate", "calibrate", "discover"):
+    def only_ingest(name: str) -> Any:  # the other stages are not what this test is about
+        if name in ("check", "validate", "calibrate", "discover"):
             raise stages.StageUnavailable(f"{name} left out of this test")
         return real(name)
 
     monkeypatch.setattr(build, "stage_function", only_ingest)
+    monkeypatch.delenv("HHVALID_CACHE", raising=False)  # the cache goes beside these reports
     root = tmp_path / "reports"
     first = build_campaign_report(campaign, reports_root=root)
     assert first["stages"]["prepare"]["status"] == "ok", first["problems"]
     before = _cache_entries(root)
-    n_sessions = len([s for s in json.loads((root / "campaign" / "check.json").read_text())["sessions"]])
+    n_sessions = len(tomllib.loads((campaign / "campaign.toml").read_text())["sessions"])
     assert len(before) == 2 * n_sessions  # logger + CAN file per session
 
     drop_in_session(campaign, like="hybrid-1", new_id="hybrid-2")
