@@ -20,6 +20,7 @@ from typing import Annotated, Any, TypeVar
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
@@ -110,6 +111,10 @@ def _flatten(d: Any, prefix: str = "", depth: int = 0) -> Iterator[tuple[str, st
         yield prefix, _fmt(d)
 
 
+def _num(x: Any) -> str:
+    return f"{x:.2f}" if isinstance(x, int | float) and not isinstance(x, bool) else "–"
+
+
 def _fmt(x: Any) -> str:
     if isinstance(x, float):
         return f"{x:.4g}"
@@ -152,11 +157,53 @@ def check(campaign: Campaign, as_json: JsonFlag = False) -> None:
     func = stage_function("check")
     with _spinner(f"checking {campaign}"):
         result = func(_campaign(campaign))
-    _emit(result, as_json, f"check {campaign.name}")
+    if as_json:
+        _emit(result, True, "")
+    else:
+        _print_check(result)
     if not result.get("ok", False):
         for reason in result.get("reasons", []):
             err.print(f"not reportable: {reason}", markup=False, soft_wrap=True)
         raise typer.Exit(EXIT_NOT_OK)
+
+
+def _print_check(result: dict[str, Any]) -> None:
+    """The data-quality summary a test engineer reads right after copying the logs."""
+    name = result.get("campaign", result.get("campaign_dir", ""))
+    out.print(f"campaign {name}: {'reportable' if result.get('ok') else 'NOT reportable'}", markup=False)
+    for w in result.get("warnings", []):
+        out.print(f"  warning: {w}", markup=False, soft_wrap=True)
+    sessions = Table(title=escape("sessions (duration [s], CAN clock offset [s])"), header_style="bold")
+    sessions.add_column("session", no_wrap=True)
+    for col in ("config", "duration", "signals", "flagged", "CAN offset"):
+        sessions.add_column(col)
+    for sid, s in (result.get("sessions") or {}).items():
+        co = s.get("clock_offset") or {}
+        offset = f"{co['offset_s']:+.4f} ± {co.get('u_s', float('nan')):.4f}" if "offset_s" in co else "–"
+        sessions.add_row(sid, str(s.get("configuration", "")), _fmt(s.get("duration_s", "")),
+                         str(len(s.get("signals", []))), str(sum((s.get("flags") or {}).values())), offset)
+    out.print(sessions)
+    cycles = Table(title=escape("cycles: SAE J2951 indices [%], RMSSE [km/h], lag [s], measured fuel [g]"),
+                   header_style="bold")
+    rows = result.get("cycles", [])
+    left_out = any(c.get("quarantined") or c.get("excluded") for c in rows)
+    keys = ("ER_pct", "DR_pct", "EER_pct", "ASCR_pct", "IWR_pct", "RMSSE_kmh")
+    cycles.add_column("cycle", no_wrap=True)
+    for col in ("used", "lag", *(k.split("_")[0] for k in keys), "fuel", *(("left out because",) if left_out else ())):
+        cycles.add_column(col)
+    for c in rows:
+        j = c.get("j2951") or {}
+        fuel = c.get("measured_fuel_kg")
+        used = "warm-up" if c.get("index") == 0 else ("yes" if c.get("usable") else "no")
+        cycles.add_row(str(c.get("key")), used, _num(c.get("lag_s")), *(_num(j.get(k)) for k in keys),
+                       "" if fuel is None else f"{1e3 * fuel:.1f}",
+                       *((str(c.get("quarantined") or c.get("excluded") or ""),) if left_out else ()))
+    out.print(cycles)
+    fit = result.get("fuel_fit")
+    if isinstance(fit, dict) and "a" in fit:
+        ci = fit.get("a_ci") or [float("nan")] * 2
+        out.print(f"fuel fit: a = {fit['a']:.4f} (95% CI {ci[0]:.4f}–{ci[1]:.4f}), b kept: {fit.get('b_kept')} "
+                  f"— {fit.get('b_test', '')}", markup=False, soft_wrap=True)
 
 
 @app.command()

@@ -105,6 +105,8 @@ def test_check_not_reportable_exits_1(tmp_path: Path, monkeypatch: pytest.Monkey
     res = runner.invoke(cli.app, ["check", str(tmp_path), "--json"])
     assert res.exit_code == cli.EXIT_NOT_OK
     assert json.loads(res.stdout)["ok"] is False and "base1.mf4: truncated" in res.stderr
+    res = runner.invoke(cli.app, ["check", str(tmp_path)])
+    assert res.exit_code == cli.EXIT_NOT_OK and "NOT reportable" in res.stdout
 
 
 def test_calibrate_and_synth_pass_repeated_options(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
