@@ -76,6 +76,53 @@ def select_once(path: str, copy_master: bool) -> dict[str, float]:
     return {"s": dt, "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
 
 
+def can_bench(work: Path) -> tuple[float, float, int]:
+    """A 1500 s J1939 BLF (EEC1 20 ms, LFE1/CCVS1/ETC2 100 ms, 200 frames/s of other ids): read, decode [s]."""
+    import can
+
+    from hhvalid.ingest.can import decode, load_dbc, read_can_log
+
+    dbc_text = """VERSION ""
+BS_:
+BU_: E
+BO_ 2364539904 EEC1: 8 E
+ SG_ EngSpeed : 24|16@1+ (0.125,0) [0|8031.875] "rpm" Vector__XXX
+BO_ 2566844928 LFE1: 8 E
+ SG_ EngFuelRate : 0|16@1+ (0.05,0) [0|3212.75] "L/h" Vector__XXX
+BO_ 2566844672 CCVS1: 8 E
+ SG_ WheelBasedVehicleSpeed : 8|16@1+ (0.00390625,0) [0|250.996] "km/h" Vector__XXX
+BO_ 2565866755 ETC2: 8 E
+ SG_ TransCurrentGear : 24|8@1+ (1,-125) [-125|125] "" Vector__XXX
+BA_DEF_ "ProtocolType" STRING ;
+BA_ "ProtocolType" "J1939";
+"""
+    (work / "j.dbc").write_text(dbc_text)
+    rng = np.random.default_rng(0)
+    t0 = 1.8e9
+    plan = [(0.02, 0x0CF00400), (0.1, 0x18FEF200), (0.1, 0x18FEF100), (0.1, 0x18F00503)]
+    stamps = [np.arange(0, DUR, p) + 0.001 * i for i, (p, _) in enumerate(plan)]
+    ids = [np.full(s.size, fid) for s, (_, fid) in zip(stamps, plan)]
+    other = np.sort(rng.uniform(0, DUR, 200 * DUR))
+    stamps.append(other)
+    ids.append(rng.choice(np.arange(0x18FF0000, 0x18FF0020), other.size))
+    ts, fid = np.concatenate(stamps), np.concatenate(ids)
+    order = np.argsort(ts)
+    data = rng.integers(0, 0xFA, (ts.size, 8), dtype=np.uint8)
+    path = work / "bench.blf"
+    with can.BLFWriter(str(path)) as w:
+        for k in order:
+            w.on_message_received(can.Message(timestamp=t0 + ts[k], arbitration_id=int(fid[k]), is_extended_id=True,
+                                              data=bytes(data[k])))
+    a = time.perf_counter()
+    frames = read_can_log(path)
+    b = time.perf_counter()
+    decode(frames, load_dbc(work / "j.dbc"), {"engine_speed_rad_per_s": "EEC1.EngSpeed",
+                                             "can_fuel_rate_m3_per_s": "LFE1.EngFuelRate",
+                                             "wheel_speed_can_m_per_s": "CCVS1.WheelBasedVehicleSpeed",
+                                             "gear": "ETC2.TransCurrentGear"}, can_file=str(path), dbc_file="j.dbc")
+    return b - a, time.perf_counter() - b, int(ts.size)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--reps", type=int, default=3)
@@ -133,6 +180,9 @@ def main() -> None:
           f"{statistics.median(rss_ours):12.0f}")
     print(f"{'hhvalid read_logger, from cache':44} {s_warm:9.3f} {str([round(x, 3) for x in warm]):>24} {'-':>12}")
     print(f"cache re-run speed-up: {s_ours / s_warm:.0f}x (target >= 10x)")
+    t_read, t_dec, n_frames = can_bench(work)
+    print(f"CAN BLF, {DUR} s, {n_frames} frames: python-can read {t_read:.2f} s, vectorised decode of 4 signals "
+          f"{t_dec:.3f} s")
     if not args.keep:
         import shutil
         shutil.rmtree(work, ignore_errors=True)

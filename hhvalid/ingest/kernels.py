@@ -28,6 +28,20 @@ def _mark(t, i, raster_s, out):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
+def _close_run(t, start, end, stale_s, raster_s, out):  # pragma: no cover - compiled
+    """Mark a run of repeated values as stale when it lasts at least ``stale_s``; its sample count or 0."""
+    if t[end] - t[start] < stale_s:
+        return 0
+    _mark(t, start, raster_s, out)
+    _mark(t, end, raster_s, out)
+    k0 = int(np.ceil(t[start] / raster_s))
+    k1 = int(np.floor(t[end] / raster_s))
+    for k in range(max(k0, 0), min(k1, out.size - 1) + 1):
+        out[k] = True
+    return end - start + 1
+
+
+@njit(cache=True, nogil=True)
 def channel_flags(t, v, lo, hi, stale_s, raster_s, n_grid, check_stale):  # pragma: no cover - compiled
     """(nan, out_of_range, stale) raster masks and their raw-sample counts."""
     f_nan = np.zeros(n_grid, dtype=np.bool_)
@@ -38,27 +52,25 @@ def channel_flags(t, v, lo, hi, stale_s, raster_s, n_grid, check_stale):  # prag
     n_stale = 0
     run_start = -1
     n = t.size
+    prev = v[0] if n else 0
     for i in range(n):
         x = v[i]
-        if x != x:
-            n_nan += 1
-            _mark(t, i, raster_s, f_nan)
-        elif x < lo or x > hi:
-            n_oor += 1
-            _mark(t, i, raster_s, f_oor)
+        if not (x >= lo and x <= hi):   # the rare path: NaN fails both comparisons
+            if x != x:
+                n_nan += 1
+                _mark(t, i, raster_s, f_nan)
+            else:
+                n_oor += 1
+                _mark(t, i, raster_s, f_oor)
         if check_stale:
-            same = i > 0 and x == v[i - 1] and x != 0
-            if same and run_start < 0:
-                run_start = i - 1
-            if run_start >= 0 and (not same or i == n - 1):
-                end = i if same else i - 1
-                if t[end] - t[run_start] >= stale_s:
-                    n_stale += end - run_start + 1
-                    for j in (run_start, end):
-                        _mark(t, j, raster_s, f_stale)
-                    k0 = int(np.ceil(t[run_start] / raster_s))
-                    k1 = int(np.floor(t[end] / raster_s))
-                    for k in range(max(k0, 0), min(k1, n_grid - 1) + 1):
-                        f_stale[k] = True
+            same = i > 0 and x == prev and x != 0
+            if same:
+                if run_start < 0:
+                    run_start = i - 1
+            elif run_start >= 0:
+                n_stale += _close_run(t, run_start, i - 1, stale_s, raster_s, f_stale)
                 run_start = -1
+        prev = x
+    if check_stale and run_start >= 0:
+        n_stale += _close_run(t, run_start, n - 1, stale_s, raster_s, f_stale)
     return f_nan, f_oor, f_stale, n_nan, n_oor, n_stale
