@@ -11,7 +11,6 @@ exists, else a rig campaign of the same design. Prints its headline last:
 from __future__ import annotations
 
 import argparse
-import re
 import shutil
 import tempfile
 import time
@@ -40,29 +39,21 @@ def drop_in_session(campaign: Path) -> str:
     manifest_path = campaign / "campaign.toml"
     text = manifest_path.read_text(encoding="utf-8")
     m = tomllib.loads(text)
-    last = m["sessions"][-1]
-    new_id = f"{last['id']}-rerun"
-    entry = dict(last, id=new_id)
+    like = m["sessions"][-1]
+    new_id = f"{like['id']}-rerun"
+    lines = ["", "[[sessions]]", f'id = "{new_id}"', f'configuration = "{like["configuration"]}"',
+             f'cycles = {like["cycles"]}']
     for key in ("logger_file", "can_file"):
-        if last.get(key):
-            src = campaign / last[key]
-            dst = src.with_name(src.name.replace(last["id"], new_id, 1) if last["id"] in src.name
-                                else f"{new_id}-{src.name}")
+        if like.get(key):
+            src = campaign / like[key]
+            dst = src.with_name(f"{new_id}{src.suffix}")
             shutil.copyfile(src, dst)
-            entry[key] = dst.name
-    lines = ["", "[[sessions]]"]
-    for k, v in entry.items():
-        if k == "exclude":
-            continue
-        lines.append(f"{k} = {v!r}".replace("'", '"') if isinstance(v, str) else f"{k} = {str(v).lower()}"
-                     if isinstance(v, bool) else f"{k} = {v}")
+            lines.append(f'{key} = "{dst.name}"')
     manifest_path.write_text(text.rstrip() + "\n" + "\n".join(lines) + "\n", encoding="utf-8")
     sheet = campaign / m["fuel_sheet"]
-    rows = [ln for ln in sheet.read_text(encoding="utf-8").splitlines()
-            if re.match(rf"^{re.escape(last['id'])},", ln)]
+    rows = [ln for ln in sheet.read_text(encoding="utf-8").splitlines() if ln.startswith(f"{like['id']},")]
     with sheet.open("a", encoding="utf-8") as f:
-        for ln in rows:
-            f.write(new_id + ln[len(last["id"]):] + "\n")
+        f.writelines(new_id + ln[len(like["id"]):] + "\n" for ln in rows)
     return new_id
 
 
