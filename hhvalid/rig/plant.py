@@ -69,7 +69,12 @@ def _fuel(w: float, t_ind: float, sg: np.ndarray, tg: np.ndarray, fg: np.ndarray
 @njit(cache=True)
 def _select_gear(p: np.ndarray, ratios: np.ndarray, gear: int, v: float, braking: bool) -> int:
     """The AMT's target gear: the vehicle file's shift map (the model's :func:`select_gear`), evaluated on
-    the truck's own speed and pedal state."""
+    the truck's own speed and pedal state.
+
+    No load correction (the model's ``load_limited_gear``): the forward driver asks for more force than
+    the backward model derives from the same speed, so a load-corrected AMT holds gears the model leaves
+    and the model's hunting then reads as downshift fuelling on a clean truck. On cycles beyond the
+    truck's power in some gear (WLTC) the trace is then missed for a few seconds at a time."""
     k = p[T.P_FINAL] / p[T.P_R_WHEEL]
     w_in = v * k * ratios
     strategy = _gb.INITIAL if p[T.P_INITIAL_STRATEGY] > 0.5 else _gb.REALISTIC
