@@ -95,13 +95,15 @@ def raster_flags(t_raw: np.ndarray, mask: np.ndarray, t_grid: np.ndarray, raster
     return hit
 
 
-def gap_on_raster(t_raw: np.ndarray, t_grid: np.ndarray, min_gap_s: float) -> np.ndarray:
-    """Raster points inside a raw gap longer than ``min_gap_s`` or outside the raw coverage."""
+def gap_on_raster(t_raw: np.ndarray, t_grid: np.ndarray, min_gap_s: float,
+                  right: np.ndarray | None = None) -> np.ndarray:
+    """Raster points inside a raw gap longer than ``min_gap_s`` or outside the raw coverage
+    (``right``: ``searchsorted(t_raw, t_grid, "right")`` when already known)."""
     if t_raw.size == 0:
         return np.ones(t_grid.size, dtype=bool)
     out = (t_grid < t_raw[0] - min_gap_s / 2) | (t_grid > t_raw[-1] + min_gap_s / 2)
     if t_raw.size > 1:
-        right = np.clip(np.searchsorted(t_raw, t_grid, "right"), 1, t_raw.size - 1)
+        right = np.clip(np.searchsorted(t_raw, t_grid, "right") if right is None else right, 1, t_raw.size - 1)
         inside = (t_grid > t_raw[right - 1]) & (t_grid < t_raw[right])
         out |= inside & ((t_raw[right] - t_raw[right - 1]) > min_gap_s)
     return out

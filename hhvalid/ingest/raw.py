@@ -105,6 +105,8 @@ class TimeBase:
     non_monotonic: np.ndarray | None
     keep: slice | np.ndarray
     step_s: float
+    # id(grid) → (grid, searchsorted(t, grid, "right")); the grid is kept so its id cannot be reused
+    right: dict[int, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
 
 
 _TIMEBASES: dict[int, tuple[np.ndarray, TimeBase]] = {}
@@ -166,20 +168,27 @@ def resample(ch: RawChannel, t_grid: np.ndarray, raster_s: float) -> tuple[np.nd
     tb = timebase(ch.t_s)
     keep = tb.keep
     t, v = ch.t_s[keep], ch.values[keep]
+    hit = tb.right.get(id(t_grid)) if tb.increasing else None
+    if hit is not None and hit[0] is t_grid:
+        right = hit[1]
+    else:
+        right = np.searchsorted(t, t_grid, "right")
+        if tb.increasing:   # one binary search per timebase and raster, shared by its channels
+            tb.right[id(t_grid)] = (t_grid, right)
     out = np.full(t_grid.size, np.nan)
     if t.size:
         if held:
-            i = np.searchsorted(t, t_grid, "right") - 1
+            i = right - 1
             ok = i >= 0
             out[ok] = v[i[ok]]
         elif t.size == 1:
             out[np.abs(t_grid - t[0]) <= raster_s / 2] = v[0]
         else:
-            out = _interp(t_grid, t, v)
+            out = _interp(t_grid, t, v, right)
     out = out * ch.factor + ch.offset
     step = tb.step_s
     min_gap = max(fl.GAP_FACTOR * step, raster_s) if np.isfinite(step) else raster_s
-    masks: dict[str, np.ndarray] = {"gap": fl.gap_on_raster(t, t_grid, min_gap)}
+    masks: dict[str, np.ndarray] = {"gap": fl.gap_on_raster(t, t_grid, min_gap, right)}
     for reason, m in ch.masks.items():
         if not m.any():
             continue
@@ -213,11 +222,11 @@ def resample_fast(ch: RawChannel, t_grid: np.ndarray, raster_s: float, *, check_
     return out, masks, counts
 
 
-def _interp(x: np.ndarray, xp: np.ndarray, fp: np.ndarray) -> np.ndarray:
+def _interp(x: np.ndarray, xp: np.ndarray, fp: np.ndarray, right: np.ndarray) -> np.ndarray:
     """Linear interpolation gathering only the bracketing samples (np.interp would copy ``fp`` to float64);
-    NaN outside ``xp``."""
+    NaN outside ``xp``. ``right`` is ``searchsorted(xp, x, "right")``."""
     n = xp.size
-    i1 = np.clip(np.searchsorted(xp, x, "right"), 1, n - 1)
+    i1 = np.clip(right, 1, n - 1)
     i0 = i1 - 1
     x0, x1 = xp[i0], xp[i1]
     y0, y1 = fp[i0].astype(float), fp[i1].astype(float)
