@@ -147,9 +147,8 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
         clutch = moving and not launch and not shifting
         i_tot = ratios[gear - 1]
         w_in = omega_in[gear - 1]
-        w_e = max(w_in, idle_w) if (clutch or launch or shifting) else idle_w
-        if shifting:
-            w_e = max(w_in, idle_w)
+        # coupled (or rev-matched to the new gear while shifting): input speed, never below idle
+        w_e = max(w_in, idle_w) if moving else idle_w
         # ---- demand: wheel force with the engine inertia when it is coupled, catch-up after interruption
         f_w = f_wheel_static[k] + (j_e * i_tot * i_tot / (r * r) * accel[k] if clutch else 0.0)
         t_wheel = f_w * r

@@ -106,3 +106,22 @@ def test_missing_fullload_file(tmp_path: Path) -> None:
     rows = "engine_speed_rpm,torque_nm,fuel_rate_g_per_s\n1000,0,1\n1000,100,2\n2000,0,1\n2000,100,2\n"
     with pytest.raises(VehicleError, match="fullload"):
         EngineMap.from_csv(_write_map(tmp_path, rows, None))
+
+
+def test_vehicle_with_its_own_map_file(tmp_path: Path, truck) -> None:  # noqa: ANN001
+    import shutil
+
+    from hhvalid.model.engine import builtin_map_path, fullload_path_for
+    from hhvalid.vehicle import load_vehicle, save_vehicle
+
+    src = builtin_map_path("generic-3l-130kw")
+    shutil.copy(src, tmp_path / "mine.fuelmap.csv")
+    shutil.copy(fullload_path_for(src), tmp_path / "mine.fullload.csv")
+    veh = truck.with_overrides({"engine.map_file": "mine.fuelmap.csv"}).model_copy(update={"base_dir": str(tmp_path)})
+    save_vehicle(veh, tmp_path / "truck.toml")
+    loaded = load_vehicle(tmp_path / "truck.toml")
+    m = EngineMap.for_vehicle(loaded)
+    assert Path(m.source).name == "mine.fuelmap.csv"
+    np.testing.assert_array_equal(m.fuel_grid_kg_per_s, EngineMap.for_vehicle(truck).fuel_grid_kg_per_s)
+    with pytest.raises(VehicleError, match="unknown built-in engine map"):
+        EngineMap.for_vehicle(truck.with_overrides({"engine.map_file": "builtin:nope"}))
