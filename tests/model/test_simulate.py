@@ -232,3 +232,11 @@ def test_grade_and_initial_gas_temperature(truck, make_ramp) -> None:  # noqa: A
     t, v = make_ramp()
     with pytest.raises(HhvalidError, match="initial_gas_temp_k"):
         simulate(hyb, t, v, initial_gas_temp_k=20.0)
+
+
+def test_every_shipped_value_names_its_source(truck) -> None:  # noqa: ANN001
+    from hhvalid.vehicle import parameter_names
+
+    assert [p for p in parameter_names(truck) if not truck.vehicle.sources.get(p)] == []
+    tuned = [p for p, src in truck.vehicle.sources.items() if "chosen to match the paper's result" in src]
+    assert tuned  # the tuned values say so
