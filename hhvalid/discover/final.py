@@ -50,12 +50,17 @@ def _parameter_ci(m: Mechanism, model: CampaignModel, overrides: dict[str, Any],
         overrides = {k: v for k, v in overrides.items() if k not in m.parameters}
     s = sig.screen(m, model, overrides, rel, np.random.default_rng(0))
     out = {}
-    per_cycle = _per_cycle_changes(m, s)
+    per_cycle = _per_cycle_changes(m, s) if m.kind != "event" else _per_cycle_events(m, model, overrides)
     for p in m.parameters:
         if p in s.amplitude_ci:
             v = float(model.value(p, overrides))
             lo, hi = s.amplitude_ci[p]
-            if p in per_cycle:  # between-cycle scatter: what one cycle's noise model cannot see
+            if p in per_cycle and m.kind == "event":
+                # two estimators of the same per-shift fuel: the dispensed-fuel balance (biased by the
+                # model's other cycle-fuel error) and the epochs (biased by the CAN rate's 100 ms hold
+                # on short pulses); their disagreement is a method uncertainty, so the interval spans both
+                lo, hi = min(lo, per_cycle[p][0]), max(hi, per_cycle[p][1])
+            elif p in per_cycle:  # between-cycle scatter: what one cycle's noise model cannot see
                 lo, hi = min(lo, per_cycle[p][0]), max(hi, per_cycle[p][1])
             if m.id in VIA_MARGINAL_EFFICIENCY:
                 lo, hi = _with_type_b(lo, hi, v - float(model.value(p, {})), WILLANS_U_REL)
@@ -74,6 +79,43 @@ def _with_type_b(lo: float, hi: float, change: float, u_rel: float) -> tuple[flo
     mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
     half = float(np.hypot(half, 1.96 * u_rel * abs(change)))
     return mid - half, mid + half
+
+
+def _per_cycle_events(m: Mechanism, model: CampaignModel, overrides: dict[str, Any]
+                      ) -> dict[str, tuple[float, float]]:
+    """95 % interval of the per-downshift fuel from the cycles' fuel balances, as a change from the
+    current value: Student t over the usable cycles ⊕ the balance's systematic uncertainty — u_D of
+    the dispensed fuel and u_input of the model's cycle fuel from the manifest's stated mass and
+    road-load uncertainties (ASME V&V 20), both shared by every cycle, per model downshift."""
+    from hhvalid.discover.fitting import event_balance
+    from hhvalid.validate.uncertainty import fuel_measurement_u_kg, t_interval
+
+    cycles = model.relevant_for(m)
+    per = event_balance(model, m, overrides, cycles)
+    unc = model.prep.manifest.uncertainty
+    u_sys = []
+    for c in cycles:
+        tr = model.trace(c, overrides)
+        n = float(tr.sim_summary.get("n_downshifts") or 0)
+        if n < 5 or c.measured_fuel_kg is None:
+            continue
+        veh = model.vehicle_for(c, overrides)
+        s0 = float(tr.sim_summary["fuel_kg"])
+        dm = model.trace(c, {**overrides, "mass.test_mass_kg": veh.mass.test_mass_kg + unc.mass_kg})
+        rl = 1.0 + unc.road_load_pct / 100.0
+        dr = model.trace(c, {**overrides, "road_load.f0_scale": veh.road_load.f0_scale * rl,
+                             "road_load.f2_scale": veh.road_load.f2_scale * rl})
+        u_s = float(np.hypot(dm.sim_summary["fuel_kg"] - s0, dr.sim_summary["fuel_kg"] - s0))
+        u_sys.append(1000.0 * float(np.hypot(u_s, fuel_measurement_u_kg(model.prep, c))) / n)
+    out = {}
+    for p, vals in per.items():
+        if len(vals) >= 2:
+            v = float(model.value(p, overrides))
+            lo, hi = t_interval(vals)
+            mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+            half = float(np.hypot(half, 1.96 * (np.mean(u_sys) if u_sys else 0.0)))
+            out[p] = (mid - half - v, mid + half - v)
+    return out
 
 
 def _per_cycle_changes(m: Mechanism, s: sig.Screen) -> dict[str, tuple[float, float]]:
@@ -135,7 +177,9 @@ def final_findings(model: CampaignModel, accepted: list[tuple[Mechanism, sig.Scr
             entry: dict[str, Any] = {"name": p, "value": v, "from_value": model.value(p, {})}
             if p in ci:
                 entry["ci"] = [float(ci[p][0]), float(ci[p][1])]
-                entry["ci_method"] = ("SEA bootstrap over events" if m.kind == "event" else
+                entry["ci_method"] = ("hull of the per-downshift fuel balance (t over cycles ⊕ u_D, u_input) "
+                                      "and the superposed-epoch bootstrap"
+                                      if m.kind == "event" else
                                       "validate's cooling fit of the standstill sags, pooled"
                                       if m.id == "accumulator_heat_loss" else
                                       "validate's cooling fit profiled in the leakage scale (τ held)"

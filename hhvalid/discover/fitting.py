@@ -268,28 +268,38 @@ def CATALOGUE_BOUNDS(vehicle: Any) -> tuple[float, float]:  # noqa: N802 - the c
     return CATALOGUE["pump_leakage"].bounds(vehicle)[0]
 
 
+def event_balance(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], cycles: Sequence[CycleData]
+                  ) -> dict[str, list[float]]:
+    """Per cycle: the per-downshift fuel that closes the cycle's fuel balance (dispensed, logger-
+    corrected D against the model), ``v + (D − S)/n_model_downshifts`` [g].
+
+    The superposed epochs *locate* the extra fuel at the downshifts; its *amount* comes from the
+    dispensed fuel, because a CAN fuel rate held over its 100 ms message period misstates short pulses.
+    """
+    out: dict[str, list[float]] = {p: [] for p in m.parameters}
+    for c in cycles:
+        if c.measured_fuel_kg is None:
+            continue
+        tr = model.trace(c, overrides)
+        n = float(tr.sim_summary.get("n_downshifts") or np.sum(np.diff(np.round(tr.sim["gear"])) < 0))
+        s_kg = float(tr.sim_summary.get("fuel_kg", np.nansum(tr.sim["fuel_rate_kg_per_s"]) * tr.dt_s))
+        if n < 5:
+            continue
+        for p in m.parameters:
+            v = float(model.value(p, overrides, c.configuration))
+            out[p].append(v + 1000.0 * (float(c.measured_fuel_kg) - s_kg) / n)
+    return out
+
+
 def _event_estimate(model: CampaignModel, m: Mechanism, overrides: dict[str, Any],
                     cycles: Sequence[CycleData]) -> dict[str, float] | None:
-    """Per-event excess added to each configuration's current value, pooled by number of events
-    (the presets may start baseline and hybrid cycles from different values); iterated twice."""
-    from hhvalid.discover.signatures import screen_downshift
-
+    """Mean over cycles of :func:`event_balance`, iterated twice (the model's shifts move with it)."""
     cur = dict(overrides)
-    rng = np.random.default_rng(0)
     for _ in range(2):
-        num = {p: 0.0 for p in m.parameters}
-        den = 0
-        for cfg in sorted({c.configuration for c in cycles}):
-            sub = [c for c in cycles if c.configuration == cfg]
-            s = screen_downshift(m, model.traces(cur, sub), rng, n_placebo=0)
-            if not s.amplitude:
-                continue
-            for p in m.parameters:
-                num[p] += s.n * (float(model.value(p, cur, cfg)) + s.amplitude[p])
-            den += s.n
-        if den == 0:
+        per = event_balance(model, m, cur, cycles)
+        if not all(per[p] for p in m.parameters):
             return None
-        cur = {**cur, **{p: max(num[p] / den, 0.0) for p in m.parameters}}
+        cur = {**cur, **{p: max(float(np.mean(per[p])), 0.0) for p in m.parameters}}
     return {p: cur[p] for p in m.parameters}
 
 
