@@ -198,7 +198,7 @@ def _clip(m: Mechanism, model: CampaignModel, overrides: dict[str, Any], name: s
 def _pv_metric(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], held: CycleData,
                est: dict[str, float]) -> tuple[float, float]:
     """|pre-charge from the held-out cycle's p–V − the model's| before and after [Pa]."""
-    from hhvalid.discover.signatures import screen_precharge
+    from hhvalid.discover.direct import screen_precharge
 
     name = m.parameters[0]
     s = screen_precharge(m, model, overrides, [held], min_events=2)
