@@ -83,3 +83,15 @@ def test_report_renders_in_chromium(tmp_path: Path) -> None:
                 page.close()
         finally:
             browser.close()
+
+
+def test_missing_browser_skips_locally_and_fails_in_ci(monkeypatch: pytest.MonkeyPatch) -> None:
+    import tests.report.test_browser as mod
+
+    monkeypatch.setattr(mod, "CHROMIUM", "/nonexistent/chromium")
+    monkeypatch.delenv("HHVALID_REQUIRE_BROWSER", raising=False)
+    with pytest.raises(pytest.skip.Exception, match="not found"):
+        mod._browser_or_skip()
+    monkeypatch.setenv("HHVALID_REQUIRE_BROWSER", "1")
+    with pytest.raises(pytest.fail.Exception, match="required"):
+        mod._browser_or_skip()
