@@ -81,6 +81,23 @@ def _with_type_b(lo: float, hi: float, change: float, u_rel: float) -> tuple[flo
     return mid - half, mid + half
 
 
+def _two_method_value(m: Mechanism, model: CampaignModel, overrides: dict[str, Any],
+                      cycles: list[CycleData]) -> dict[str, float]:
+    """Mean of the fuel-balance value (``overrides``) and the superposed-epoch value at that model.
+
+    Neither method is preferred (each has a known bias, see :func:`_parameter_ci`): the reported
+    value is their mean and the interval spans both.
+    """
+    rel = _among(model, m, cycles) or _among(model, m, list(model.cycles))
+    s = sig.screen_downshift(m, model.traces(overrides, rel), np.random.default_rng(0), n_placebo=0)
+    out = {}
+    for p in m.parameters:
+        if p in s.amplitude and p in overrides:
+            v = float(overrides[p])
+            out[p] = max(v + 0.5 * s.amplitude[p], 0.0)
+    return out
+
+
 def _per_cycle_events(m: Mechanism, model: CampaignModel, overrides: dict[str, Any]
                       ) -> dict[str, tuple[float, float]]:
     """95 % interval of the per-downshift fuel from the cycles' fuel balances, as a change from the
@@ -169,6 +186,8 @@ def final_findings(model: CampaignModel, accepted: list[tuple[Mechanism, sig.Scr
     for m, s, lc in accepted:
         params = [p for p in m.parameters]
         ci = _parameter_ci(m, model, final, cal_cycles) if m.kind != "structural" else {}
+        if m.kind == "event":
+            final.update(_two_method_value(m, model, final, cal_cycles))
         if m.id == "pump_leakage" and leak_ci:
             ci = dict(leak_ci)
         plist = []
