@@ -238,18 +238,15 @@ def load_vehicle(id_or_path: str | Path, *, base: Path | None = None) -> Vehicle
 
 
 def save_vehicle(vehicle: Vehicle, path: Path) -> None:
-    """Write a vehicle file (atomically); the engine map path is made absolute if it is a file."""
+    """Write a vehicle file (atomically); the engine map path is made relative to the new file."""
     import os
-    import tempfile
 
     import tomli_w
+
+    from hhvalid.paths import atomic_write_bytes
 
     d = vehicle.to_toml_dict()
     mp = vehicle.map_path()
     if isinstance(mp, Path):
         d["engine"]["map_file"] = os.path.relpath(mp.resolve(), path.parent.resolve())
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-    with os.fdopen(fd, "wb") as f:
-        tomli_w.dump(d, f)
-    os.replace(tmp, path)
+    atomic_write_bytes(path, tomli_w.dumps(d).encode("utf-8"))
