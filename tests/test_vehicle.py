@@ -1,3 +1,5 @@
+from pathlib import Path
+
 import pytest
 
 from hhvalid.errors import VehicleError
@@ -47,7 +49,11 @@ def test_save_and_reload_round_trip(tmp_path):
     assert w.road_load.f0_scale == pytest.approx(1.07)
     strip = {"base_dir": True, "engine": {"map_file"}}
     assert w.model_dump(exclude=strip) == v.model_dump(exclude=strip)
-    assert w.map_path().resolve() == v.map_path().resolve()   # map path rewritten relative to the new file
+    wm, vm = w.map_path(), v.map_path()
+    if isinstance(vm, Path):  # a file map: the path is rewritten relative to the new file
+        assert isinstance(wm, Path) and wm.resolve() == vm.resolve()
+    else:
+        assert wm == vm
     assert (out.stat().st_mode & 0o777) != 0o600      # readable like any other report file
 
 
