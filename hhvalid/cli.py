@@ -25,7 +25,7 @@ from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeEl
 from rich.table import Table
 
 from hhvalid.errors import HhvalidError
-from hhvalid.report.jsonutil import jsonable
+from hhvalid.jsonutil import jsonable
 from hhvalid.report.stages import stage_function
 
 app = typer.Typer(

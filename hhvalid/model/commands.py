@@ -18,6 +18,7 @@ import pandas as pd
 
 from hhvalid import units
 from hhvalid.errors import HhvalidError
+from hhvalid.jsonutil import jsonable as _jsonable
 from hhvalid.model.paper import paper_table
 from hhvalid.model.sweep import STEP_S, run_sweep, sim_inputs, sweep_figure, variant_vehicle
 from hhvalid.paths import assert_not_under_raw, atomic_write_bytes, atomic_write_text
@@ -54,18 +55,6 @@ def _trace_miss(summary: dict[str, Any]) -> dict[str, Any]:
     times = [float(x) for x in tm.get("times_s", [])]
     return {"n_samples": int(tm.get("n_samples", 0)), "duration_s": float(tm.get("duration_s", 0.0)),
             "max_shortfall_n": float(tm.get("max_shortfall_n", 0.0)), "times_s": times}
-
-
-def _jsonable(x: Any) -> Any:
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.generic):
-        return x.item()
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    return x
 
 
 def simulate_command(cycle: str, vehicle: str, variant: str, stop_start: bool = False,

@@ -20,12 +20,12 @@ from pathlib import Path
 from typing import Any
 
 from hhvalid import __version__
+from hhvalid.jsonutil import jsonable
 from hhvalid.manifest import MANIFEST_NAME
 from hhvalid.paths import _umask_mode, assert_not_under_raw, atomic_write_text, cache_dir
 from hhvalid.paths import reports_root as reports_root_fn
 from hhvalid.report import sections as S
 from hhvalid.report import sections_results as R
-from hhvalid.report.jsonutil import jsonable
 from hhvalid.report.render import Page, Section, write_page, write_plotly_js
 from hhvalid.report.results import CampaignResults, StageValue
 from hhvalid.report.session_page import session_page

@@ -3,27 +3,12 @@
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 from typing import Any
 
 from hhvalid import paths
+from hhvalid.jsonutil import jsonable
 from hhvalid.vehicle import Vehicle, load_vehicle
-
-
-def jsonable(value: Any) -> Any:
-    """Strict JSON: NaN/inf → null, numpy → Python, paths → str (results never carry NaN)."""
-    if isinstance(value, dict):
-        return {str(k): jsonable(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [jsonable(v) for v in value]
-    if isinstance(value, Path):
-        return str(value)
-    if hasattr(value, "tolist") and not isinstance(value, str):
-        return jsonable(value.tolist())
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
 
 
 def user_vehicle(vehicle: str | Path | Vehicle | None) -> Vehicle | None:
