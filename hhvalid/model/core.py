@@ -12,9 +12,16 @@ once per process and caches it on disk) and, for each interval of the trace, run
 
 Sign conventions: pm torque/displacement > 0 motoring (accumulator → shaft); mode 0 idle, 1 regen, 2 motor.
 
-Development note: numba's on-disk cache is keyed on this file only. After editing a jitted function this
-loop calls in another module (gearbox, ddpm, engine, accumulator, gas), touch this file (or delete
-``__pycache__/core.*.nb*``) so the loop is recompiled; installed releases are not affected.
+Engine fuel follows the truck (and the forward rig, :mod:`hhvalid.rig.plant`): fuel is exactly zero on
+or below the motoring curve (:func:`hhvalid.model.engine.fuel_rate_scalar`); braking or coasting in gear
+is overrun (injectors shut, the engine drags at its motoring torque and the DDPM regenerates only what
+that drag leaves); through a shift window (ramp-down, neutral, ramp-up) the engine is in fuel cut while
+clutched in overrun and while it falls freely to a lower gear's speed, carries its loads while holding a
+speed or idling, and the rev-up of a downshift is the rev-match pool (Willans slope). With the PTO on the
+gearbox input the DDPM cannot reach the wheels during the window: the friction brakes take the braking.
+
+numba's on-disk cache is keyed on a digest of all package sources (``hhvalid/__init__.py``), so editing
+a jitted helper in another module recompiles this loop.
 """
 
 from __future__ import annotations
@@ -27,7 +34,7 @@ from numba import njit
 from hhvalid.model import gas
 from hhvalid.model.accumulator import step_gas
 from hhvalid.model.ddpm import leakage_flow_m3_per_s, loss_power_w
-from hhvalid.model.engine import interp1, interp2_fuel
+from hhvalid.model.engine import fuel_rate_scalar, interp1
 from hhvalid.model.gearbox import input_torque_nm, load_limited_gear, rev_match_energy_j, select_gear
 
 PARAM_NAMES = (
@@ -45,6 +52,11 @@ OUT_NAMES = ("gear", "engine_speed", "engine_torque", "engine_on", "clutch", "fu
              "pm_speed", "pm_x", "mode", "friction_brake_force", "trace_miss_n", "downshift", "q_pm",
              "dp", "shifting")
 STANDSTILL_M_PER_S = 0.05
+# phases of a shift window, as fractions of its duration (the rig's AMT, hhvalid.rig.plant): torque
+# ramp-down with the clutch closed, neutral with the clutch open (rev-match), ramp-up with it closed
+RAMP_DOWN_END, NEUTRAL_END = 0.25, 0.80
+# the engine is declutched when the input shaft falls below this fraction of idle while braking (rig)
+DECLUTCH_IDLE_FRACTION = 0.97
 
 
 @njit(cache=True, inline="always")
@@ -82,6 +94,47 @@ def _launch_slip_speed(t_e, w_e, sg, full_load):  # noqa: ANN001, ANN202
     return w_e
 
 
+@njit(cache=True, inline="always")
+def _overlap(a, b, lo, hi):  # noqa: ANN001, ANN202
+    """Length of [a, b] ∩ [lo, hi]."""
+    return max(min(b, hi) - max(a, lo), 0.0)
+
+
+@njit(cache=True, inline="always")
+def _coupled_fuel(w, load_w, overrun, idle_w, sg, tg, fg, motoring):  # noqa: ANN001, ANN202
+    """Fuel rate of the engine clutched to the driveline at input speed w with no torque of its own to
+    deliver: in overrun above idle the injectors are shut; otherwise it carries its loads (idle
+    governor at or below idle speed)."""
+    if overrun and w > idle_w:
+        return 0.0
+    w = max(w, idle_w)
+    return fuel_rate_scalar(w, load_w / w, sg, tg, fg, motoring)
+
+
+@njit(cache=True, inline="always")
+def _shift_fuel(a, h, length, w_from, w_to, fall_s, load_w, overrun, idle_w, sg, tg, fg,
+                motoring):  # noqa: ANN001, ANN202
+    """Mean fuel rate over the step [a, a + h] of a shift window of ``length`` s (a = time into it).
+
+    Ramp-down: clutched at the old gear's speed w_from; neutral: the engine falls freely to the new
+    gear's speed w_to in fuel cut (``fall_s`` under its own drag, upshifts), then holds it on its loads
+    (at a downshift the rev-up itself is the rev-match pool, Willans slope); ramp-up and the rest of
+    the step: clutched at w_to. ``overrun``: no traction demanded, so the clutched phases are in fuel cut
+    above idle."""
+    b = min(a + h, length)
+    d1, d2 = RAMP_DOWN_END * length, NEUTRAL_END * length
+    t_down = _overlap(a, b, 0.0, d1)
+    t_neutral = _overlap(a, b, d1, d2)
+    t_cut = _overlap(a, b, d1, min(d1 + fall_s, d2))
+    t_up = h - t_down - t_neutral
+    w_hold = max(w_to, idle_w)
+    f_hold = fuel_rate_scalar(w_hold, load_w / w_hold, sg, tg, fg, motoring)
+    fuel = (t_down * _coupled_fuel(w_from, load_w, overrun, idle_w, sg, tg, fg, motoring)
+            + (t_neutral - t_cut) * f_hold
+            + t_up * _coupled_fuel(w_to, load_w, overrun, idle_w, sg, tg, fg, motoring))
+    return fuel / h
+
+
 @njit(cache=True)
 def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motoring, coeffs, prm,
              p0_pa, t0_k):  # noqa: ANN001, ANN201
@@ -107,6 +160,7 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
     p = gas.pressure_pa_scalar(v_gas / mass, t_gas)
     gear, mode, ctrl, engine_on = 1, 0, 0, True
     mode_timer, shift_timer = 1e9, 0.0
+    shift_len, shift_w_from, shift_fall_s = 0.0, idle_w, 0.0
     deficit_j, extra_left, extra_rate = 0.0, 0.0, 0.0
     tot = np.zeros(8)  # fuel, delivered, absorbed, n_down, restarts, shift_fuel, rev_match_fuel, deficit_lost
     omega_in = np.empty(ng)
@@ -127,6 +181,13 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
             in_gear = vk >= prm[9]  # below the launch speed the box pre-selects 1st with the clutch open
             if in_gear:
                 shift_timer = st
+                shift_len = st
+                # the engine leaves the old gear's speed; at an upshift it falls to the new one in neutral
+                # under its own drag (motoring torque plus its loads), injectors shut
+                shift_w_from = max(omega_in[gear - 1], idle_w)
+                w_to = max(omega_in[new_gear - 1], idle_w)
+                drag = -interp1(0.5 * (shift_w_from + w_to), sg, motoring) + prm[45] / w_to
+                shift_fall_s = j_e * (shift_w_from - w_to) / max(drag, 1.0) if w_to < shift_w_from else 0.0
             if new_gear < gear:
                 tot[3] += 1.0
                 out[12, k] = 1.0
@@ -158,6 +219,17 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
             ref_ratio, ref_eta = i_tot, eta_g * eta_fd
         t_ref = input_torque_nm(t_wheel, ref_ratio, ref_eta) if moving else 0.0
         w_ref = vk / r * ref_ratio
+        load_w = prm[45] + prm[46] * el_factor + (prm[17] if not moving else 0.0)
+        # braking or coasting in gear is overrun: injectors shut, the engine drags at its motoring torque
+        # (its loads carried by the wheels) and the DDPM regenerates only what that drag leaves, as on
+        # the truck (the rig); near idle the clutch opens instead and the engine idles
+        overrun = moving and t_ref < 0.0
+        declutched = clutch and overrun and w_in < DECLUTCH_IDLE_FRACTION * idle_w
+        coupled = clutch and not declutched
+        drag_ref = 0.0
+        if coupled and overrun and engine_on:
+            drag_in = interp1(w_e, sg, motoring) - load_w / w_e
+            drag_ref = drag_in * (i_tot / prm[49]) / eta_g if pto_out else drag_in
         # ---- split: controller
         w_pm = w_ref * pto_ratio
         dp = max(p - prm[30], 0.0)
@@ -195,7 +267,9 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
                 p0l, p1l = _pm_affine(kind, w_pm, dp, disp, coeffs, prm[28])
                 q_full = disp * w_pm / (2.0 * math.pi)
                 lim = pto_limit / pto_ratio
-                req = max(min(req_pm, lim), -lim)
+                # regeneration absorbs what the engine's drag leaves of the braking demand (PTO loss included)
+                req = req_pm if mode == 2 else min(t_ref - drag_ref, 0.0) * pto_eff / pto_ratio
+                req = max(min(req, lim), -lim)
                 x, t_pm = _pm_solve(req, w_pm, dp, disp, p0l, p1l, 1.0)
                 # trim x so that the step ends inside [p_min, p_max]; the trial step is the real one when it fits
                 target = p_max if mode == 1 else p_min
@@ -225,8 +299,9 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
             t_e_in = input_torque_nm(t_rem_ref, ratios[gear - 1] / prm[49], eta_g) if moving else 0.0
         else:
             t_e_in = t_rem_ref
-        if shifting or not moving:
-            if t_e_in > 0.0 and moving:
+        t_demand = t_e_in
+        if shifting or not moving or declutched:
+            if t_e_in > 0.0 and moving and shifting:
                 # traction not delivered during the interruption, at wheel level; caught up afterwards
                 deficit_j += t_e_in * w_in * h * eta_g * eta_fd
             t_e_in = 0.0
@@ -243,15 +318,16 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
         fb = 0.0
         miss = 0.0
         if engine_on:
-            load_w = prm[45] + prm[46] * el_factor + (prm[17] if not moving else 0.0)
             t_e = t_e_in + load_w / w_e
             if launch and moving and t_e > interp1(w_e, sg, full_load):
                 w_e = _launch_slip_speed(t_e, w_e, sg, full_load)  # the clutch slips at a higher speed
             t_mot = interp1(w_e, sg, motoring)
             t_max = interp1(w_e, sg, full_load)
+            if coupled and overrun and t_mot < t_e < t_mot + 1e-6:
+                t_e = t_mot  # regeneration sized to leave exactly the drag: round-off, not fuel
             if t_e < t_mot:
                 if t_e_in < 0.0:
-                    fb = (t_mot - t_e) * max(i_tot, 1e-9) / (eta_g * eta_fd) / r if clutch else 0.0
+                    fb = (t_mot - t_e) * max(i_tot, 1e-9) / (eta_g * eta_fd) / r if coupled else 0.0
                 t_e = t_mot
             if t_e > t_max:
                 miss = (t_e - t_max) * i_tot * eta_g * eta_fd / r
@@ -264,8 +340,14 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
                 extra = min(t_max - t_e, deficit_j / (w_e * h * eta))
                 t_e += extra
                 deficit_j -= extra * w_e * h * eta
-            fuel += interp2_fuel(w_e, t_e, sg, tg, fg)
-        if (not clutch or not engine_on) and t_rem_ref < 0.0 and moving:
+            if shifting and moving:
+                # the engine through the shift (rig's AMT phases): fuel cut while it is pulled down or
+                # coasts above idle, fuelled on its loads when holding a speed or idling
+                fuel += _shift_fuel(shift_len - shift_timer, h, shift_len, shift_w_from, w_e, shift_fall_s,
+                                    load_w, t_demand <= 0.0, idle_w, sg, tg, fg, motoring)
+            else:
+                fuel += fuel_rate_scalar(w_e, t_e, sg, tg, fg, motoring)
+        if (not clutch or declutched or not engine_on) and t_rem_ref < 0.0 and moving:
             fb = -t_rem_ref * ref_ratio / ref_eta / r
         if extra_left > 0.0:
             add = min(extra_rate * h, extra_left)

@@ -8,7 +8,7 @@ The map is read from CSV (long format, one row per grid point; see ``hhvalid/dat
 Lines starting with ``#`` are comments. Units are converted to SI once, on load. Inside the model the
 map is evaluated by the numba functions :func:`interp2_fuel` and :func:`interp1` so that the compiled
 core loop can use it; the :class:`EngineMap` methods are the vectorised numpy equivalents.
-Fuel below the motoring torque is 0 (fuel cut); speeds and torques outside the grid are clamped to
+Fuel at or below the motoring torque is 0 (fuel cut, :func:`fuel_rate_scalar`); speeds and torques outside the grid are clamped to
 its edge (the model flags demands above full load separately, it never relies on extrapolation).
 """
 
@@ -68,6 +68,26 @@ def interp2_fuel(speed: float, torque: float, sg: np.ndarray, tg: np.ndarray, fg
     f = ((fg[i, j] * (1.0 - wj) + fg[i, j + 1] * wj) * (1.0 - wi)
          + (fg[i + 1, j] * (1.0 - wj) + fg[i + 1, j + 1] * wj) * wi)
     return f if f > 0.0 else 0.0
+
+
+@njit(cache=True, inline="always")
+def fuel_rate_scalar(speed: float, torque: float, sg: np.ndarray, tg: np.ndarray, fg: np.ndarray,
+                     motoring: np.ndarray) -> float:
+    """Fuel rate [kg/s] with the fuel cut on the motoring curve itself (numba).
+
+    Exactly 0 at or below the motoring torque at this speed. In the torque cell that straddles the
+    curve the plain bilinear value (:func:`interp2_fuel`) blends a cut node with a fuelled one and gives
+    fuel on and below the curve; there the rate rises linearly from 0 on the curve to the bilinear value
+    at the cell's upper node (fuel is linear in torque at fixed speed, the Willans line). Elsewhere it is
+    the bilinear value."""
+    t_mot = interp1(speed, sg, motoring)
+    if torque <= t_mot:
+        return 0.0
+    j, _ = _bracket(torque, tg)
+    if tg[j] >= t_mot or torque >= tg[j + 1]:
+        return interp2_fuel(speed, torque, sg, tg, fg)
+    top = interp2_fuel(speed, tg[j + 1], sg, tg, fg)
+    return top * (torque - t_mot) / (tg[j + 1] - t_mot)
 
 
 def _read_csv(path: Path, columns: tuple[str, ...]) -> pd.DataFrame:
@@ -173,8 +193,13 @@ class EngineMap:
         wi = (s - sg[i]) / (sg[i + 1] - sg[i])
         wj = (t - tg[j]) / (tg[j + 1] - tg[j])
         f = ((fg[i, j] * (1 - wj) + fg[i, j + 1] * wj) * (1 - wi) + (fg[i + 1, j] * (1 - wj) + fg[i + 1, j + 1] * wj) * wi)
-        # fuel cut below motoring, evaluated on the curve itself (not just the grid nodes)
-        f = np.where(np.asarray(torque_nm, float) < self.motoring_torque_nm_at(speed_rad_per_s), 0.0, f)
+        # fuel cut on the motoring curve itself (as fuel_rate_scalar): 0 at or below it, and in the torque
+        # cell straddling it a line from 0 on the curve to the bilinear value at the cell's upper node
+        t_mot = self.motoring_torque_nm_at(s)
+        straddle = (tg[j] < t_mot) & (t < tg[j + 1])
+        top = (fg[i, j + 1] * (1 - wi) + fg[i + 1, j + 1] * wi)
+        f = np.where(straddle, top * (t - t_mot) / (tg[j + 1] - t_mot), f)
+        f = np.where(t <= t_mot, 0.0, f)
         return np.maximum(f, 0.0)
 
     def max_torque_nm(self, speed_rad_per_s) -> np.ndarray:  # noqa: ANN001

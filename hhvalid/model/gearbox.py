@@ -11,8 +11,9 @@ Shift map (engine speed thresholds at the gearbox input, rad/s):
 
 Each gear change takes ``shift_time_s`` with the torque path interrupted (clutch open); the DDPM on the
 gearbox input side can speed the engine up or down (``ddpm.shift_assist``), halving the interruption,
-but cannot fill wheel torque in neutral. At a downshift the engine is spun up to the new gear's speed
-(rev-match, ½·J·(ω₂² − ω₁²)).
+but cannot fill wheel torque in neutral. The window is a torque ramp-down (25 %), neutral with the clutch
+open (55 %) and a ramp-up (20 %), as the rig's AMT (fuel through it: :mod:`hhvalid.model.core`). At a
+downshift the engine is spun up to the new gear's speed (rev-match, ½·J·(ω₂² − ω₁²)).
 
 Power balance: driving, T_in = T_wheel/(i·η); braking (power flowing back), T_in = T_wheel·η/i.
 """

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from hhvalid.errors import VehicleError
-from hhvalid.model.engine import RPM, EngineMap, interp1, interp2_fuel
+from hhvalid.model.engine import RPM, EngineMap, fuel_rate_scalar, interp1, interp2_fuel
 
 LHV = 43.0e6  # physics.md §4.4 (IPCC 2006)
 
@@ -32,7 +32,42 @@ def test_fuel_cut_below_motoring(emap: EngineMap) -> None:
     w = np.array([800, 1500, 2500]) * RPM
     t_mot = emap.motoring_torque_nm_at(w)
     assert np.all(emap.fuel_rate_kg_per_s(w, t_mot - 1.0) == 0.0)
+    assert np.all(emap.fuel_rate_kg_per_s(w, t_mot) == 0.0)
+    assert np.all(emap.fuel_rate_kg_per_s(w, t_mot + 0.5) > 0.0)
     assert np.all(emap.fuel_rate_kg_per_s(w, t_mot + 20.0) > 0.0)
+
+
+def _scalar(emap: EngineMap, w: float, t: float) -> float:
+    return fuel_rate_scalar(w, t, emap.speed_grid_rad_per_s, emap.torque_grid_nm, emap.fuel_grid_kg_per_s,
+                            emap.motoring_torque_nm)
+
+
+def test_fuel_cut_on_the_motoring_curve(emap: EngineMap) -> None:
+    sg, tg, fg = emap.speed_grid_rad_per_s, emap.torque_grid_nm, emap.fuel_grid_kg_per_s
+    speeds = np.linspace(650, 3450, 57) * RPM  # on and between the grid's 100 rpm rows
+    for w in speeds:
+        t_mot = interp1(w, sg, emap.motoring_torque_nm)  # the curve as the compiled core evaluates it
+        # the plain bilinear cell across the cut edge fuels the engine in overrun (the error corrected here)
+        assert interp2_fuel(w, t_mot, sg, tg, fg) > 1e-6
+        assert _scalar(emap, w, t_mot) == 0.0
+        assert _scalar(emap, w, t_mot - 5.0) == 0.0
+        assert _scalar(emap, w, t_mot + 0.2) > 0.0
+        # continuous where the straddling cell ends, and plain bilinear above it
+        top = float(tg[np.searchsorted(tg, t_mot)])
+        assert _scalar(emap, w, top - 1e-9) == pytest.approx(interp2_fuel(w, top, sg, tg, fg), rel=1e-6)
+        assert _scalar(emap, w, top + 3.0) == interp2_fuel(w, top + 3.0, sg, tg, fg)
+
+
+def test_fuel_near_the_cut_is_the_willans_line(emap: EngineMap) -> None:
+    # the default map is Willans (make_default_map.py): fuel = (T·ω + P0)/(e·H), 0 at T = −P0/ω, which is
+    # its motoring curve; at the curve's own speeds (800, 1000, 1200 rpm) the cut cell must follow that line
+    for rpm in (800.0, 1000.0, 1200.0):
+        w = rpm * RPM
+        p0 = (0.9e5 + 0.06e5 * (rpm / 1000) ** 2) * 3.0e-3 * w / (4 * math.pi)
+        for t in (-p0 / w + 0.5, -p0 / w + 2.0, -20.0 + 1e-6):
+            # tolerance: the CSV rounds the motoring torque to 0.01 N·m and the fuel rate to 1e-6 g/s
+            tol = 0.005 * w / (0.45 * LHV) + 0.5e-9
+            assert _scalar(emap, w, t) == pytest.approx((t * w + p0) / (0.45 * LHV), abs=tol)
 
 
 def test_idle_fuel_is_willans_friction(emap: EngineMap) -> None:
@@ -62,12 +97,15 @@ def test_numba_and_numpy_agree(emap: EngineMap) -> None:
     rng = np.random.default_rng(3)
     w = rng.uniform(60, 380, 200)
     t = rng.uniform(-90, 460, 200)
-    jit = np.array([interp2_fuel(a, b, emap.speed_grid_rad_per_s, emap.torque_grid_nm, emap.fuel_grid_kg_per_s)
-                    for a, b in zip(w, t)])
+    t[:50] = emap.motoring_torque_nm_at(w[:50]) + rng.uniform(-3.0, 12.0, 50)  # around the fuel cut
+    jit = np.array([_scalar(emap, a, b) for a, b in zip(w, t)])
     vec = emap.fuel_rate_kg_per_s(w, t)
-    # they differ only within one torque cell of the motoring curve (numpy cuts on the curve itself)
-    near_cut = np.abs(t - emap.motoring_torque_nm_at(w)) < 10.0
-    np.testing.assert_allclose(jit[~near_cut], vec[~near_cut], rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(jit, vec, rtol=1e-9, atol=1e-15)
+    bilinear = np.array([interp2_fuel(a, b, emap.speed_grid_rad_per_s, emap.torque_grid_nm, emap.fuel_grid_kg_per_s)
+                         for a, b in zip(w, t)])
+    # away from the cut cell the cut-aware rate is the plain bilinear one
+    far = t - emap.motoring_torque_nm_at(w) > 10.0
+    np.testing.assert_allclose(jit[far], bilinear[far], rtol=1e-12, atol=1e-15)
     assert interp1(1000 * RPM, emap.speed_grid_rad_per_s, emap.full_load_torque_nm) == pytest.approx(270.0)
 
 

@@ -48,13 +48,25 @@ def test_idle_extra_power_only_at_standstill(hybrid, midtown) -> None:  # noqa: 
     assert diff[still].mean() == pytest.approx(2000.0 / (0.45 * LHV), rel=0.03)
 
 
-def test_logger_power_is_an_alternator_load(hybrid, midtown) -> None:  # noqa: ANN001
+def test_logger_power_is_an_alternator_load(truck, hybrid, midtown) -> None:  # noqa: ANN001
     t, v = midtown
-    a = _run(hybrid, t, v).summary
-    b = _run(hybrid, t, v, **{"auxiliary.logger_power_w": 500.0}).summary
-    # physics.md §4.5: P_el/(η_alt·η_belt·e·H) while the engine runs (0.054 g/s for 500 W at e = 0.45)
-    expected = 500.0 / (0.55 * 0.98 * 0.45 * LHV) * a["engine_on_time_s"]
-    assert b["fuel_kg"] - a["fuel_kg"] == pytest.approx(expected, rel=0.05)
+    for veh in (apply_variant(truck, "baseline"), hybrid):
+        res = _run(veh, t, v)
+        a = res.summary
+        b = _run(veh, t, v, **{"auxiliary.logger_power_w": 500.0}).summary
+        # physics.md §4.5: P_el/(η_alt·η_belt·e·H) while the engine is fuelled (0.054 g/s for 500 W at
+        # e = 0.45); in overrun (injectors shut) the wheels carry the load instead
+        s = res.series.iloc[:-1]
+        fuelled = (s["fuel_rate_kg_per_s"] > 0).to_numpy() & s["engine_on"].to_numpy()
+        fuelled_s = float(np.sum(np.diff(t)[fuelled]))
+        assert fuelled_s < 0.95 * a["engine_on_time_s"]  # overrun is a real share of the cycle
+        expected = 500.0 / (0.55 * 0.98 * 0.45 * LHV) * fuelled_s
+        if veh.ddpm.enabled:
+            # in overrun the load then comes out of the regenerated energy, paid back later in fuel
+            assert expected < b["fuel_kg"] - a["fuel_kg"] < 1.15 * expected
+        else:
+            # in the baseline it only takes the place of friction braking
+            assert b["fuel_kg"] - a["fuel_kg"] == pytest.approx(expected, rel=0.03)
 
 
 def test_rev_match_fuel(truck, midtown) -> None:  # noqa: ANN001
