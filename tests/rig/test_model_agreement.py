@@ -33,3 +33,45 @@ def test_clean_rig_cycle_and_model_agree_on_fuel(configuration, variant):
         # the rig loses regeneration while a braking downshift is in neutral; the paper's model was 10 % high
         assert s["acc_delivered_j"] == pytest.approx(c["acc_delivered_j"], rel=0.2)
         assert c["acc_delivered_j"] > 0.8e6
+
+
+def _one_cycle(vehicle, configuration):
+    """The rig's true cycle (index 1) and its roller speed at 10 Hz, same driver seed for every call."""
+    truck = build_truck(vehicle, configuration, logger_power_w=0.0)
+    run = session.run_session(truck, load_cycle("je05-midtown"), 1, 0.005, np.random.default_rng(1))
+    c = session.cycle_truth(run, vehicle.engine.fuel_density_kg_per_m3)[1]
+    sel = (run.time_s >= c["t_start_s"]) & (run.time_s <= c["t_end_s"])
+    brake_j = float(np.sum(run.states[sel, plant.O_F_BRAKE] * run.states[sel, plant.O_V]) * 0.005)
+    return c, run.time_s[sel][::20] - c["t_start_s"], run.states[sel, plant.O_V][::20], brake_j
+
+
+@pytest.mark.parametrize("configuration, variant", [("baseline", "baseline"), ("hybrid", "hybrid-improved")])
+def test_rig_and_model_agree_on_the_fuel_cost_of_a_road_load_error(configuration, variant):
+    """The truck on a dyno with F0, F2 × 1.1 (rig effect road_load_error) against its clean twin, and the
+    model with road_load.f0_scale/f2_scale set to that truth: both pay ΔE_wheel = ΔF0·s + ΔF2·∫v³dt
+    through the driveline at the Willans slope, less what a larger road load saves in friction braking."""
+    from hhvalid.rig import effects as fx
+
+    veh = apply_variant(load_vehicle("paper-truck"), variant)
+    true = fx.true_vehicle(veh, fx.make_effects({"road_load_error": {"f0_scale": 1.1, "f2_scale": 1.1}}))
+    c0, _, _, brake0 = _one_cycle(veh, configuration)
+    c1, t, v, brake1 = _one_cycle(true, configuration)
+    p0 = c1["pressure_start_pa"] if configuration == "hybrid" else None
+    nominal, scaled = (simulate(x, t, v, initial_pressure_pa=p0).summary for x in (veh, true))
+    moving = v > 0.1
+    rl = veh.road_load
+    de_wheel = 0.1 * np.trapezoid(np.where(moving, rl.f0_n * v + rl.f2_n_per_m2_per_s2 * v**3, 0.0), t)
+    rig_saved = brake0 - brake1
+    model_saved = nominal["friction_brake_energy_j"] - scaled["friction_brake_energy_j"]
+    # both sides brake less by a like share of the extra road-load work (≈ 13-20 % on JE05 midtown)
+    assert 0.0 < rig_saved < 0.3 * de_wheel
+    assert model_saved == pytest.approx(rig_saved, abs=0.05 * de_wheel)
+    eta = veh.driveline.gearbox_efficiency * veh.driveline.final_drive_efficiency
+    expect_kg = (de_wheel - rig_saved) / (eta * veh.engine.willans_slope * veh.engine.lhv_j_per_kg)
+    d_rig = c1["fuel_kg"] - c0["fuel_kg"]
+    d_model = scaled["fuel_kg"] - nominal["fuel_kg"]
+    # the Willans slope is the map's mean marginal efficiency, not its local one (physics.md §4.1): 10 %
+    assert d_rig == pytest.approx(expect_kg, rel=0.10)
+    # same speed trace, same shift map; the model's gear choice may flip on a few accelerations when
+    # the load changes (≈ 0.3 g of the ≈ 8.5 g on this cycle): 10 %
+    assert d_model == pytest.approx(d_rig, rel=0.10)
