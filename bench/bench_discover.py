@@ -36,6 +36,7 @@ def main() -> None:
                       "target_s": TARGET_S, "ratio_to_target": round((t2 - t1) / TARGET_S, 3),
                       "n_simulations": res.n_simulations, "findings": res.mechanisms,
                       "rejected": {r["mechanism"]: r["why"] for r in res.rejected}}, indent=2))
+    print(f"discover_sample: value={t2 - t0:.2f} s")
 
 
 if __name__ == "__main__":
