@@ -87,7 +87,7 @@ CATALOGUE: dict[str, Mechanism] = {m.id: m for m in (
               step=(0.2,), log=(True,), needs=("hp_pressure_pa",)),
     Mechanism("road_load_error", "continuous", MECHANISM_PARAMETERS["road_load_error"], "fuel", 0,
               "the dyno's real coefficients differ from the stated ones",
-              "fuel-rate residual during cruise, ∝ 1 and ∝ v²", step=(0.15, 0.15), log=(False, False)),
+              "fuel-rate residual during steady cruise, ∝ 1 and ∝ v²", step=(0.15, 0.15), log=(False, False)),
     Mechanism("pto_torque_limit", "continuous", MECHANISM_PARAMETERS["pto_torque_limit"], "pm_torque", -1,
               "the DDPM torque is clipped lower than modelled", "DDPM torque where the model is at its limit",
               configurations=("hybrid",), step=(0.75,), log=(True,), needs=("pm_torque_nm",)),

@@ -50,6 +50,9 @@ def _parameter_ci(m: Mechanism, model: CampaignModel, overrides: dict[str, Any],
         overrides = {k: v for k, v in overrides.items() if k not in m.parameters}
     s = sig.screen(m, model, overrides, rel, np.random.default_rng(0))
     out = {}
+    if m.id in sig.COMMON_SCALE:
+        return {p: (float(model.value(p, overrides)) + lo, float(model.value(p, overrides)) + hi)
+                for p, (lo, hi) in _hac_between_cycles(m, s).items()}
     per_cycle = _per_cycle_changes(m, s) if m.kind != "event" else _per_cycle_events(m, model, overrides)
     for p in m.parameters:
         if p in s.amplitude_ci:
@@ -135,6 +138,29 @@ def _per_cycle_events(m: Mechanism, model: CampaignModel, overrides: dict[str, A
     return out
 
 
+def _hac_between_cycles(m: Mechanism, s: sig.Screen) -> dict[str, tuple[float, float]]:
+    """95 % interval of each parameter change: the Newey–West standard error of the pooled steady-cruise
+    regression ⊕ the between-cycle spread of the per-cycle estimates (random-effects style,
+    s_b²/n over n cycles). A Student t over two or three cycles would use a quantile of 4–13 for
+    a spread that the pooled HAC error already bounds; the sum in quadrature keeps both sources.
+    """
+    if not s.amplitude_ci:
+        return {}
+    per = [s.linearised_change(m, [k]) for k in s.design] if len(s.design) >= 2 else []
+    out = {}
+    for p in m.parameters:
+        if p not in s.amplitude_ci:
+            continue
+        lo, hi = s.amplitude_ci[p]
+        se_hac = 0.5 * (hi - lo) / 1.96
+        vals = np.array([d[p] for d in per if d is not None and np.isfinite(d[p])])
+        s_b2 = float(np.var(vals, ddof=1)) / vals.size if vals.size >= 2 else 0.0
+        half = 1.96 * float(np.sqrt(se_hac**2 + s_b2))
+        mid = float(s.amplitude[p])
+        out[p] = (mid - half, mid + half)
+    return out
+
+
 def _per_cycle_changes(m: Mechanism, s: sig.Screen) -> dict[str, tuple[float, float]]:
     """Student-t interval of the parameter change estimated on each cycle alone (≥ 2 cycles)."""
     from hhvalid.validate.uncertainty import t_interval
@@ -204,8 +230,10 @@ def final_findings(model: CampaignModel, accepted: list[tuple[Mechanism, sig.Scr
                                       "validate's cooling fit profiled in the leakage scale (τ held)"
                                       if m.id == "pump_leakage" and leak_ci else
                                       "Student t over charging events (p–V)" if m.id == "precharge_loss" else
-                                      "plateau level ± torque uncertainty" if m.id == "pto_torque_limit"
-                                      else "Newey–West sensitivity regression ∪ Student t over cycles")
+                                      "plateau level ± torque uncertainty" if m.id == "pto_torque_limit" else
+                                      "Newey–West steady-cruise regression ⊕ between-cycle spread"
+                                      if m.id in sig.COMMON_SCALE else
+                                      "Newey–West sensitivity regression ∪ Student t over cycles")
             else:
                 entry["ci"] = None
             if p in fit_ci:

@@ -22,9 +22,12 @@ from hhvalid.discover.catalogue import Mechanism
 from hhvalid.discover.runner import CampaignModel, channel_metric, channel_residual
 from hhvalid.discover.traces import make_trace
 
-FIT_STEP_S = 1.0
-#: mechanisms estimated by their signature test itself rather than by trace least squares
-SCREEN_ESTIMATORS = ("precharge_loss", "pto_torque_limit", "pump_leakage", "accumulator_heat_loss")  # residual samples fed to least squares (the 2 s fuel mean is not thinner than this)
+FIT_STEP_S = 1.0  # residual samples fed to least squares (the 2 s fuel mean is not thinner than this)
+#: mechanisms estimated by their signature test itself rather than by trace least squares. Road load:
+#: the fuel it costs is linear in the scales (Willans), and its screen fits one common scale in steady
+#: cruise when the runs cannot split F0 from F2 — free least squares would split them arbitrarily.
+SCREEN_ESTIMATORS = ("precharge_loss", "pto_torque_limit", "pump_leakage", "accumulator_heat_loss",
+                     "road_load_error")
 
 
 @dataclass(frozen=True)

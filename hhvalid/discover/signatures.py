@@ -48,6 +48,7 @@ class Screen:
     alternative: dict[str, Any] = field(default_factory=dict)      # structural: the other setting
     design: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)  # cycle → (y, X)
     start: dict[str, float] = field(default_factory=dict)          # parameter values screened at
+    common: bool = False  # one change shared by all parameters (their split is not separable)
 
     def linearised_change(self, m: Mechanism, keys: Sequence[str]) -> dict[str, float] | None:
         """Gauss–Newton step (OLS of y on X) using only the cycles ``keys``: parameter → change."""
@@ -57,6 +58,8 @@ class Screen:
         y = np.concatenate([p[0] for p in parts])
         x = np.vstack([p[1] for p in parts])
         beta, *_ = np.linalg.lstsq(x, y, rcond=None)
+        if self.common:
+            beta = np.full(len(m.parameters), beta[0])
         return {p: float(_convert(b, self.start[p], st, lg))
                 for p, b, st, lg in zip(m.parameters, beta, m.step, m.log)}
 
@@ -143,7 +146,7 @@ def where_mask(m: Mechanism, tr: CycleTrace, vehicle: Any, phi: np.ndarray) -> n
     if m.id == "idle_fuel_offset":
         return still & tr.engine_on(idle)
     if m.id == "road_load_error":
-        return tr.cruise()
+        return steady(tr.cruise(), int(round(STEADY_GUARD_S / tr.dt_s)))
     if m.id in ("accumulator_heat_loss", "pump_leakage"):
         if "pm_displacement_fraction" in tr.meas:
             still = still & (np.abs(np.nan_to_num(tr.meas["pm_displacement_fraction"])) < 0.05)
@@ -154,6 +157,45 @@ def where_mask(m: Mechanism, tr: CycleTrace, vehicle: Any, phi: np.ndarray) -> n
     if m.id == "pto_torque_limit":
         return np.abs(phi) > 1.0  # [N·m]: where lowering the limit changes the model's torque
     return np.ones(tr.time_s.size, bool)
+
+
+#: road load is tested in *steady* cruise: a cruise sample this close to a non-cruise one still carries
+#: the transient's fuel misplaced in time — the CAN rate's ECU delay and smoothing (≤ 0.6 s), half the
+#: 2 s residual mean and half the 1 s speed-difference stencil. On the rig's clean JE05-midtown
+#: campaign (seed 0) all cruise samples give F0 × 1.11 (p ≈ 5e-19), steady ones F0 × 1.01 (p = 0.7);
+#: with F0, F2 × 1.10 hidden, all cruise samples give F0 × 1.20, steady ones F0 × 1.10, F2 × 1.11.
+STEADY_GUARD_S = 2.5
+
+
+def steady(mask: np.ndarray, guard: int) -> np.ndarray:
+    """``mask`` without the samples within ``guard`` samples of any sample outside it."""
+    if guard <= 0:
+        return mask
+    near_out = np.convolve((~mask).astype(float), np.ones(2 * guard + 1), mode="same") > 0.5
+    return mask & ~near_out
+
+
+#: parameters whose split the runs may not separate: F0 (∝ 1) and F2 (∝ v²) over a low-speed urban
+#: cycle's steady cruise are nearly collinear. Unless the split regression separates them (VIF ≤
+#: ``COMMON_SCALE_VIF`` and each coefficient significant), one common scale of the road load is tested
+#: and fitted — the part of the error both share, which is what the fuel sees.
+COMMON_SCALE = ("road_load_error",)
+COMMON_SCALE_VIF = 5.0
+COMMON_SCALE_ALPHA = 0.05
+
+
+def _split_fit(y: np.ndarray, x: np.ndarray, groups: np.ndarray) -> dict[str, Any]:
+    """Evidence of the per-parameter regression and whether it separates the parameters."""
+    # regression through the origin: the uncentred correlation of the sensitivities sets the VIF
+    norm = np.linalg.norm(x, axis=0)
+    r = float(x[:, 0] @ x[:, 1] / (norm[0] * norm[1])) if np.all(norm > 0) else 1.0
+    vif = float(1.0 / max(1.0 - r * r, 1e-12))
+    fit = stats.hac_ols(y, x, groups=groups)
+    ok = bool(np.isfinite(vif) and vif <= COMMON_SCALE_VIF and np.all(fit.p < COMMON_SCALE_ALPHA))
+    return {"separable": ok, "vif": vif, "beta": fit.beta.tolist(), "se": fit.se.tolist(),
+            "p": fit.p.tolist(),
+            "verdict": ("separated by these runs" if ok else
+                        "not separable with these runs: one common scale of the parameters is fitted")}
 
 
 WINDOWED = ("accumulator_heat_loss", "pump_leakage")
@@ -257,6 +299,15 @@ def screen_continuous(m: Mechanism, model: CampaignModel, overrides: dict[str, A
     if not ys:
         return _untestable(m, "the model does not respond to the parameter where the mechanism shows")
     y, x, groups = np.concatenate(ys), np.vstack(xs), np.concatenate(gs)
+    split: dict[str, Any] = {}
+    common = False
+    if m.id in COMMON_SCALE:
+        split = _split_fit(y, x, groups)
+        common = not split["separable"]
+    if common:  # one shared change: the sum of the sensitivities is the regressor of a common step
+        x = x.sum(axis=1, keepdims=True)
+        masks = [(r, xm.sum(axis=1, keepdims=True), mk) for r, xm, mk in masks]
+        design = {k: (yy, xx.sum(axis=1, keepdims=True)) for k, (yy, xx) in design.items()}
     fit = stats.hac_ols(y, x, groups=groups)
     if not np.all(np.isfinite(fit.beta)):
         return _untestable(m, "sensitivity regression is singular")
@@ -273,6 +324,7 @@ def screen_continuous(m: Mechanism, model: CampaignModel, overrides: dict[str, A
     ci = fit.ci()
     veh0 = model.vehicle_for(model.cycles[[c.key for c in model.cycles].index(keys[0])], overrides)
     for i, (p, s, lg) in enumerate(zip(m.parameters, m.step, m.log)):
+        i = 0 if common else i
         v0 = float(veh0.get(p))
         start[p] = v0
         amp[p] = _convert(fit.beta[i], v0, s, lg)
@@ -286,9 +338,10 @@ def screen_continuous(m: Mechanism, model: CampaignModel, overrides: dict[str, A
                   amplitude=amp, amplitude_ci=amp_ci, sign_ok=sign_ok, n=int(y.size), p_placebo=p_pl,
                   p_hac=p_hac, regressors=[np.where(mk, cb, 0.0) for (_, _, mk), cb in zip(masks, comb)],
                   residuals=[np.where(mk, rr, np.nan) for rr, _, mk in masks],
-                  cycle_keys=keys, design=design, start=start,
+                  cycle_keys=keys, design=design, start=start, common=common,
                   evidence={"kind": "regression", "beta": fit.beta.tolist(), "se": fit.se.tolist(),
-                            "t_placebo_q": np.quantile(t_pl, [0.025, 0.5, 0.975]).tolist(), "t": float(t_obs)})
+                            "t_placebo_q": np.quantile(t_pl, [0.025, 0.5, 0.975]).tolist(), "t": float(t_obs),
+                            **({"split": split} if split else {})})
 
 
 # -- structural: direct signatures -------------------------------------------------------------------

@@ -17,19 +17,6 @@ from hhvalid.discover.catalogue import CATALOGUE
 
 MODEL_MECHANISMS = tuple(CATALOGUE)
 
-#: known limitation, kept visible rather than hidden. Rig and model agree on the fuel a road-load error
-#: costs (F0, F2 × 1.10: +8.3…8.5 g per cycle on the rig, +8.3…9.3 g in the model with the true scales;
-#: tests/rig/test_road_load_pipeline.py). What fails is the screen's window: "cruise" samples next to an
-#: acceleration or a stop carry that transient's fuel shifted by the CAN rate's delay and smoothing and by
-#: the 2 s residual mean, so on a *clean* campaign the cruise residual is +0.027 g/s and the regression asks
-#: for F0 × 1.11 (p ≈ 5e-19); with the effect it asks for F0 × 1.20, and the held-out gain fails. Steady
-#: cruise (≥ 2.5 s from any non-cruise sample) recovers F0 × 1.10, F2 × 1.11 and nothing on clean data,
-#: but then clutched_motoring on its own campaign misses Holm (0.0599), which it now passes only because
-#: the spurious road-load p-value takes the first Holm slot.
-ROAD_LOAD_XFAIL = pytest.mark.xfail(strict=True, reason="road-load screen window biased by the CAN fuel "
-                                    "delay (see ROAD_LOAD_XFAIL)")
-
-
 @cache
 def _run(effects_json: str, seed: int = 0, from_variant: str = "hybrid-improved") -> tuple[dict, dict]:
     from hhvalid.discover import discover_campaign
@@ -53,8 +40,7 @@ def _measurement(j: dict, mid: str) -> dict:
     return next(e for e in j["measurement"] if e["id"] == mid)
 
 
-@pytest.mark.parametrize("mechanism", [pytest.param(m, marks=ROAD_LOAD_XFAIL) if m == "road_load_error" else m
-                                       for m in MODEL_MECHANISMS])
+@pytest.mark.parametrize("mechanism", MODEL_MECHANISMS)
 def test_hidden_mechanism_is_named_alone_with_gain_and_truth_in_ci(mechanism):
     j, truth = run({mechanism: {}})
     assert named(j) == [mechanism], j["rejected"]
