@@ -95,8 +95,10 @@ def key_results(res: CampaignResults) -> tuple[tuple[str, Any], ...]:
                         f"{fmt(acc.get('test_mj'), 3)} / {fmt(acc.get('model_mj'), 3)}"))
         out.append(("model variant", j.get("variant")))
     if res.discovery.ok:
-        acc_f = [str(f.get("mechanism")) for f in res.discovery.value.json.get("findings", [])]
-        out.append(("mechanisms found", ", ".join(acc_f) or "none"))
+        dj = res.discovery.value.json
+        acc_f = [str(f.get("mechanism")) for f in dj.get("findings", [])]
+        label = f"mechanisms found (from {dj['from_variant']})" if dj.get("from_variant") else "mechanisms found"
+        out.append((label, ", ".join(acc_f) or "none"))
     return tuple(out)
 
 
