@@ -390,6 +390,8 @@ def screen_structural(m: Mechanism, model: CampaignModel, overrides: dict[str, A
     """Agreement of the direct signature with the logs: alternative setting vs current setting."""
     alt = alternative(m, model, overrides)
     ys, gs, keys = [], [], []
+    ep_means: list[np.ndarray] = []
+    ep_groups: list[np.ndarray] = []
     differs = False
     for g, c in enumerate(cycles):
         base, other = model.trace(c, overrides), model.trace(c, {**overrides, **alt})
@@ -407,6 +409,9 @@ def screen_structural(m: Mechanism, model: CampaignModel, overrides: dict[str, A
             mb, mo = _motoring_declutched_sim(base), _motoring_declutched_sim(other)
             differs |= bool(np.any(mb != mo))
             moving = base.speed() > STANDSTILL_M_PER_S
+            e = _episode_means((mo == meas).astype(float) - (mb == meas), moving & (mb != mo))
+            ep_means.append(e)
+            ep_groups.append(np.full(e.size, g))
             d = ((mo == meas).astype(float) - (mb == meas))[moving]
         ys.append(d)
         gs.append(np.full(d.size, g))
@@ -419,11 +424,33 @@ def screen_structural(m: Mechanism, model: CampaignModel, overrides: dict[str, A
     fit = stats.hac_ols(y, np.ones((y.size, 1)), groups=np.concatenate(gs))
     stat = float(fit.beta[0])
     name = m.parameters[0]
-    return Screen(m.id, "gain in agreement with the logs [share of moving time]", stat, float(fit.p[0]),
-                  m.where, sign_ok=stat > 0, n=int(y.size), p_hac=float(fit.p[0]),
+    p, sign_ok = float(fit.p[0]), stat > 0
+    evidence: dict[str, Any] = {"kind": "agreement", "mean": stat, "se": float(fit.se[0])}
+    if ep_means:
+        e = np.concatenate(ep_means)
+        if e.size < MIN_EPISODES:
+            return _untestable(m, f"only {e.size} episodes where the two settings disagree")
+        ep = stats.hac_ols(e, np.ones((e.size, 1)), groups=np.concatenate(ep_groups))
+        p, sign_ok = float(ep.p[0]), sign_ok and float(ep.beta[0]) > 0
+        evidence.update({"episodes": int(e.size), "episode_mean": float(ep.beta[0]),
+                         "episode_se": float(ep.se[0]), "p_episodes": p, "p_moving_time": float(fit.p[0])})
+    return Screen(m.id, "gain in agreement with the logs [share of moving time]", stat, p,
+                  m.where, sign_ok=sign_ok, n=int(y.size), p_hac=p,
                   note="structural: judged by its direct signature and the held-out gain (no placebo)",
-                  amplitude={name: alt[name]}, cycle_keys=keys, alternative=alt,
-                  evidence={"kind": "agreement", "mean": stat, "se": float(fit.se[0])})
+                  amplitude={name: alt[name]}, cycle_keys=keys, alternative=alt, evidence=evidence)
+
+
+#: clutched motoring is tested on the episodes where the two settings' models disagree (the only samples
+#: that carry information about the choice): per episode the mean of agree(alternative) − agree(current)
+#: with the logged motoring-while-declutched, Newey–West over the episodes. Over all moving time the
+#: same signature is diluted by the ~98 % of samples where both settings agree with the logs.
+MIN_EPISODES = 5
+
+
+def _episode_means(d: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Mean of ``d`` over each contiguous run of ``mask``."""
+    edges = np.flatnonzero(np.diff(np.r_[0, mask.astype(np.int8), 0]))
+    return np.array([float(np.mean(d[a:b])) for a, b in zip(edges[::2], edges[1::2])])
 
 
 def screen(m: Mechanism, model: CampaignModel, overrides: dict[str, Any], cycles: Sequence[Any],
