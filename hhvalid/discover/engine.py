@@ -30,10 +30,15 @@ idle_fuel_offset           RMS of the 2 s mean fuel-rate residual [kg/s]
 
 The best accepted mechanism (largest held-out gain) is added as a parameter override, and the next
 round screens the rest against the extended model. At the end the accepted trace-fitted parameters
-(road load, idle load) are re-fitted jointly on the calibration cycles with calibrate's
-``fit_parameters``; mechanisms with a direct estimator (per-event excess, p–V, torque plateau,
-leakage sag, validate's cooling fit) are re-estimated on the calibration cycles; the gain is measured
-on the held-out cycles (the last usable cycle of each session).
+(idle load) are re-fitted jointly on the calibration cycles with calibrate's ``fit_parameters``;
+mechanisms with a direct estimator (per-event excess, p–V, torque plateau, leakage sag, validate's
+cooling fit, the steady-cruise road-load regression) are re-estimated on the calibration cycles; the
+gain is measured on the held-out cycles (the last usable cycle of each session).
+
+Road load is tested in steady cruise only (≥ 2.5 s from any other sample, so no transient's fuel
+shifted by the CAN delay leaks in) and, when the runs cannot split F0 from F2 (collinear over a
+low-speed cycle), as one common scale of both; the evidence carries the split regression and its
+verdict. Clutched motoring is tested over the episodes where its two settings disagree.
 """
 
 from __future__ import annotations
@@ -244,8 +249,10 @@ def _extended(model: CampaignModel, overrides: dict[str, Any]) -> Vehicle | None
 
 _FIT_NOTE = ("trace-fitted parameters: hhvalid.calibrate.fit_parameters on the mechanism's channel inside "
              "its condition (FASTSim level 2), interval from the Newey–West sensitivity regression united "
-             "with the between-cycle Student-t interval (idle load: + Willans-slope Type B); direct "
-             "estimators carry their own interval (ci_method per parameter)")
+             "with the between-cycle Student-t interval (idle load: + Willans-slope Type B); road load: "
+             "one Gauss–Newton step of the steady-cruise regression (a common F0/F2 scale unless the runs "
+             "separate them), interval Newey–West ⊕ between-cycle spread; direct estimators carry their "
+             "own interval (ci_method per parameter)")
 _ACCEPTANCE = {"alpha_family": ALPHA, "multiple_testing": "Holm across the mechanisms screened per round",
                "min_held_out_gain": MIN_GAIN, "min_share_of_folds_improved": MIN_SHARE_IMPROVED,
                "folds": "leave one cycle out (each cycle starts from its measured state)",

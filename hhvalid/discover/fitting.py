@@ -333,7 +333,10 @@ def loco(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], cycles: 
         return Loco(metric_channel, (), ("fewer than two cycles: no held-out cycle",), values)
     for c in cycles:
         train = [x for x in cycles if x.key != c.key]
-        if screen is not None and getattr(screen, "design", None) and m.id not in SCREEN_ESTIMATORS:
+        if screen is not None and getattr(screen, "design", None) and (m.id not in SCREEN_ESTIMATORS
+                                                                       or getattr(screen, "common", False)):
+            # a common road-load scale keeps the screen's split decision in every fold: re-deciding on
+            # three cycles would let a fold split F0/F2 the full runs cannot separate
             d = screen.linearised_change(m, [x.key for x in train])
             est = None if d is None else {p: _clip(m, model, overrides, p, screen.start[p] + d[p]) for p in d}
         else:
