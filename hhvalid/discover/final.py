@@ -261,7 +261,9 @@ def final_findings(model: CampaignModel, accepted: list[tuple[Mechanism, sig.Scr
         findings.append({"mechanism": m.id, "kind": m.kind, "story": m.story,
                          "evidence": {"statistic": s.statistic_name, "value": s.statistic,
                                       "p_value": s.p_value, "p_placebo": s.p_placebo, "p_hac": s.p_hac,
-                                      "where": s.where, "n": s.n},
+                                      "where": s.where, "n": s.n,
+                                      # F0/F2-style splits: the split regression and whether the runs separate it
+                                      **({"split": s.evidence["split"]} if "split" in s.evidence else {})},
                          "parameter": plist[0], "parameters": plist, "gain": gain})
     overall: dict[str, Any] = {"held_out": [c.key for c in held], "metrics": {}}
     for ch in ("fuel", "cumulative_fuel", "pressure", "gear"):

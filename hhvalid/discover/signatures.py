@@ -333,7 +333,7 @@ def screen_continuous(m: Mechanism, model: CampaignModel, overrides: dict[str, A
     sign_ok = True
     if m.sign:
         sign_ok = all(np.sign(a) == m.sign for a in amp.values())
-    return Screen(m.id, f"t of the sensitivity regression ({'Wald χ²' if len(m.parameters) > 1 else 'HAC'})",
+    return Screen(m.id, f"t of the sensitivity regression ({'Wald χ²' if x.shape[1] > 1 else 'HAC'})",
                   float(t_obs), float(np.nanmax([p_pl, p_hac])), f"{m.where}, {int(y.size)} samples",
                   amplitude=amp, amplitude_ci=amp_ci, sign_ok=sign_ok, n=int(y.size), p_placebo=p_pl,
                   p_hac=p_hac, regressors=[np.where(mk, cb, 0.0) for (_, _, mk), cb in zip(masks, comb)],

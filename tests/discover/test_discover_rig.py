@@ -48,6 +48,11 @@ def test_hidden_mechanism_is_named_alone_with_gain_and_truth_in_ci(mechanism):
     g = f["gain"]
     assert g["held_out"], "the gain must be measured on held-out cycles"
     assert g["after"] < g["before"], g
+    if mechanism == "road_load_error":  # the F0/F2 split is stated in the evidence, and obeyed
+        split = f["evidence"]["split"]
+        assert split["verdict"]
+        if not split["separable"]:
+            assert len({p["value"] for p in f["parameters"]}) == 1, f["parameters"]
     for p in f["parameters"]:
         true_value = truth["vehicle_truth"][p["name"]]
         if isinstance(true_value, bool | str):
