@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hhvalid.calibrate.least_squares import effective_n as effective_sample_size
+
 __all__ = [
     "SeaResult",
     "excess_kernel",
@@ -291,21 +293,6 @@ def hac_ols(y: np.ndarray, x: np.ndarray, groups: np.ndarray | None = None,
         t = beta / se
     p = 2.0 * stats.norm.sf(np.abs(t))
     return HacFit(beta, se, cov, t, p, n, maxlags, e)
-
-
-def effective_sample_size(x: np.ndarray) -> float:
-    """AR(1) effective sample size ``n·(1−ρ₁)/(1+ρ₁)`` (ρ₁ clipped to [0, 1))."""
-    x = np.asarray(x, dtype=float)
-    x = x[np.isfinite(x)]
-    n = x.size
-    if n < 3:
-        return float(n)
-    d = x - x.mean()
-    v = float(np.dot(d, d))
-    if v == 0:
-        return float(n)
-    rho = float(np.clip(np.dot(d[1:], d[:-1]) / v, 0.0, 0.999999))
-    return float(n * (1 - rho) / (1 + rho))
 
 
 def variance_inflation(x: np.ndarray) -> np.ndarray:
