@@ -31,6 +31,8 @@ def main() -> None:
                                progress=lambda m: print(m, flush=True))
     print(json.dumps({"design": design, "seeds": args.seeds, "wall_s": round(time.perf_counter() - t0, 1),
                       "table": rows}, indent=2, default=str))
+    reached = sum(bool(r.get("reached")) for r in rows)
+    print(f"detectability_reached: value={reached}/{len(rows)} mechanisms")
 
 
 if __name__ == "__main__":
