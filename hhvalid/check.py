@@ -9,7 +9,6 @@ repeatability and the quarantined cycles. ``ok`` is true when at least one basel
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Any
 
@@ -17,23 +16,10 @@ from hhvalid.align.cut import TRACE_TOLERANCE, distance_repeatability
 from hhvalid.contracts import PreparedCampaign
 from hhvalid.errors import HhvalidError
 from hhvalid.fuel.stage import fuel_fit_summary, session_logger_power_w
+from hhvalid.ingest.worker import DEFAULT_TIMEOUT_S
+from hhvalid.jsonutil import jsonable
 
 SCHEMA_VERSION = 1
-
-
-def _clean(x: Any) -> Any:
-    """JSON-safe: NaN/inf → None, numpy scalars → float, tuples → lists."""
-    if isinstance(x, dict):
-        return {str(k): _clean(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_clean(v) for v in x]
-    if isinstance(x, bool) or x is None or isinstance(x, str | int):
-        return x
-    try:
-        f = float(x)
-    except (TypeError, ValueError):
-        return str(x)
-    return f if math.isfinite(f) else None
 
 
 def _session_block(prep: PreparedCampaign, info: dict[str, Any]) -> dict[str, Any]:
@@ -77,7 +63,7 @@ def summarise(prep: PreparedCampaign, info: dict[str, Any]) -> dict[str, Any]:
         warnings.append("no CAN fuel fit: the CAN fuel rate is not mapped or no usable cycle has it")
     for s in prep.sessions:
         warnings.extend(f"{s.session_id}: {n}" for n in s.notes)
-    return _clean({
+    return jsonable({
         "schema_version": SCHEMA_VERSION, "campaign": prep.manifest.campaign, "campaign_dir": prep.campaign_dir,
         "ok": not reasons, "reasons": reasons, "warnings": warnings,
         "sessions": _session_block(prep, info["sessions"]), "cycles": cycles,
@@ -96,7 +82,7 @@ def check_campaign(campaign_dir: str | Path, cache_dir: str | Path | None = None
 
     try:
         prep, info = _details(Path(campaign_dir), Path(cache_dir) if cache_dir is not None else None, raster_s,
-                              None, 300.0)
+                              None, DEFAULT_TIMEOUT_S)
     except HhvalidError as exc:
         return {"schema_version": SCHEMA_VERSION, "campaign_dir": str(campaign_dir), "ok": False,
                 "reasons": [exc.one_line()], "warnings": [], "sessions": {}, "cycles": [], "quarantined": [],

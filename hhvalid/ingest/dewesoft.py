@@ -17,6 +17,18 @@ from hhvalid.errors import ChannelError, IngestError
 from hhvalid.ingest.mdf import SourceSamples
 
 
+def _not_found(message: str, name: str, available: list[str], listing: str, path: Path, canonical: str,
+               optional: frozenset[str], missing: dict[str, str] | None) -> None:
+    """A mapped channel is absent: raise, or for an ``optional`` one note it in ``missing``."""
+    close = difflib.get_close_matches(name, available, n=3, cutoff=0.5)
+    err = ChannelError(message, file=path, field=f"channels.{canonical}.name",
+                       hint=f"did you mean {', '.join(repr(c) for c in close)}?" if close else
+                       f"{listing} {', '.join(available[:12])}")
+    if canonical not in optional:
+        raise err
+    if missing is not None:
+        missing[canonical] = err.one_line()
+
 def read_dewesoft_native(path: Path, names: dict[str, str], optional: frozenset[str] = frozenset(),
                          missing: dict[str, str] | None = None) -> tuple[dict[str, SourceSamples], str | None]:
     """Read the mapped channels (canonical → Dewesoft channel name) of a .dxd/.d7d file."""
@@ -35,15 +47,8 @@ def read_dewesoft_native(path: Path, names: dict[str, str], optional: frozenset[
         out: dict[str, SourceSamples] = {}
         for canonical, name in names.items():
             if name not in chans:
-                close = difflib.get_close_matches(name, list(chans), n=3, cutoff=0.5)
-                err = ChannelError(f"channel {name!r} not found in the file", file=path,
-                                   field=f"channels.{canonical}.name",
-                                   hint=f"did you mean {', '.join(repr(c) for c in close)}?" if close else
-                                   f"the file has {', '.join(list(chans)[:12])}")
-                if canonical not in optional:
-                    raise err
-                if missing is not None:
-                    missing[canonical] = err.one_line()
+                _not_found(f"channel {name!r} not found in the file", name, list(chans), "the file has", path,
+                           canonical, optional, missing)
                 continue
             ch = chans[name]
             if str(ch.channel_index).startswith("CAN"):
@@ -101,14 +106,8 @@ def read_dewesoft_csv(path: Path, names: dict[str, str], *, delimiter: str, deci
     out: dict[str, SourceSamples] = {}
     for canonical, name in names.items():
         if name not in cols:
-            close = difflib.get_close_matches(name, cols, n=3, cutoff=0.5)
-            err = ChannelError(f"column {name!r} not found in the CSV", file=path, field=f"channels.{canonical}.name",
-                               hint=f"did you mean {', '.join(repr(c) for c in close)}?" if close else
-                               f"columns: {', '.join(cols[:12])}")
-            if canonical not in optional:
-                raise err
-            if missing is not None:
-                missing[canonical] = err.one_line()
+            _not_found(f"column {name!r} not found in the CSV", name, cols, "columns:", path, canonical, optional,
+                       missing)
             continue
         v = pd.to_numeric(body[name], errors="coerce").to_numpy(float)
         out[canonical] = SourceSamples(name, t, v, unit_of.get(name, ""))
