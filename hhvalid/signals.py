@@ -56,16 +56,3 @@ REQUIRED = ("vehicle_speed_m_per_s", "demand_speed_m_per_s", "can_fuel_rate_m3_p
 #: additionally required for hybrid sessions
 REQUIRED_HYBRID = ("hp_pressure_pa",)
 
-
-def spec(name: str) -> SignalSpec:
-    try:
-        return SIGNALS[name]
-    except KeyError:
-        import difflib
-
-        close = difflib.get_close_matches(name, SIGNALS, n=3)
-        from hhvalid.errors import ChannelError
-
-        raise ChannelError(f"{name!r} is not a canonical signal", field=name,
-                           hint=f"did you mean {', '.join(close)}?" if close else
-                           f"use one of {', '.join(SIGNALS)}") from None

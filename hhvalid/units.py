@@ -90,10 +90,6 @@ def normalise_unit(unit: str | None) -> str:
     return u
 
 
-def known_units() -> list[str]:
-    return sorted(_UNITS)
-
-
 def dimension_of(unit: str | None) -> str | None:
     """The SI dimension of a unit string, or None when unknown."""
     entry = _UNITS.get(normalise_unit(unit))

@@ -54,33 +54,26 @@ def test_missing_manifest(tmp_path):
         load_manifest(tmp_path)
 
 
-def test_path_outside_campaign(tmp_path):
-    text = GOOD.replace('logger_file = "base-1.mf4"', 'logger_file = "../elsewhere/base-1.mf4"')
-    with pytest.raises(ManifestError, match=r"sessions\.0\.logger_file.*leaves the campaign folder"):
-        load_manifest(_write(tmp_path, text))
-
-
-def test_absolute_path(tmp_path):
-    text = GOOD.replace('fuel_sheet = "fuel_sheet.csv"', 'fuel_sheet = "/etc/passwd"')
-    with pytest.raises(ManifestError, match="fuel_sheet.*absolute"):
-        load_manifest(_write(tmp_path, text))
+@pytest.mark.parametrize(
+    "old, new, match",
+    [
+        ('logger_file = "base-1.mf4"', 'logger_file = "../elsewhere/base-1.mf4"',
+         r"sessions\.0\.logger_file.*leaves the campaign folder"),
+        ('fuel_sheet = "fuel_sheet.csv"', 'fuel_sheet = "/etc/passwd"', "fuel_sheet.*absolute"),
+        ("engine_speed_rad_per_s =", "engine_sped_rad_per_s =", "did you mean engine_speed_rad_per_s"),
+        ("test_mass_kg = 6600.0", 'test_mass_kg = "heavy"', r"dyno\.test_mass_kg"),
+    ],
+    ids=["path-outside-campaign", "absolute-path", "misspelt-signal-suggests", "wrong-type-names-field"],
+)
+def test_bad_manifest_names_the_field(tmp_path, old, new, match):
+    assert old in GOOD  # the edit must apply, or the test would check the good manifest
+    with pytest.raises(ManifestError, match=match):
+        load_manifest(_write(tmp_path, GOOD.replace(old, new)))
 
 
 def test_duplicate_session_ids(tmp_path):
     text = GOOD + GOOD[GOOD.index("[[sessions]]"):]
     with pytest.raises(ManifestError, match="duplicate session id 'base-1'"):
-        load_manifest(_write(tmp_path, text))
-
-
-def test_misspelt_canonical_signal_suggests(tmp_path):
-    text = GOOD.replace("engine_speed_rad_per_s =", "engine_sped_rad_per_s =")
-    with pytest.raises(ManifestError, match="did you mean engine_speed_rad_per_s"):
-        load_manifest(_write(tmp_path, text))
-
-
-def test_wrong_type_names_field(tmp_path):
-    text = GOOD.replace("test_mass_kg = 6600.0", 'test_mass_kg = "heavy"')
-    with pytest.raises(ManifestError, match=r"dyno\.test_mass_kg"):
         load_manifest(_write(tmp_path, text))
 
 
