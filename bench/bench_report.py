@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import shutil
+import sys
 import tempfile
 import time
 import tomllib
@@ -35,25 +36,13 @@ def _campaign(work: Path) -> Path:
 
 
 def drop_in_session(campaign: Path) -> str:
-    """Add a copy of the last session under a new id (files, manifest entry, fuel-sheet rows)."""
-    manifest_path = campaign / "campaign.toml"
-    text = manifest_path.read_text(encoding="utf-8")
-    m = tomllib.loads(text)
-    like = m["sessions"][-1]
-    new_id = f"{like['id']}-rerun"
-    lines = ["", "[[sessions]]", f'id = "{new_id}"', f'configuration = "{like["configuration"]}"',
-             f'cycles = {like["cycles"]}']
-    for key in ("logger_file", "can_file"):
-        if like.get(key):
-            src = campaign / like[key]
-            dst = src.with_name(f"{new_id}{src.suffix}")
-            shutil.copyfile(src, dst)
-            lines.append(f'{key} = "{dst.name}"')
-    manifest_path.write_text(text.rstrip() + "\n" + "\n".join(lines) + "\n", encoding="utf-8")
-    sheet = campaign / m["fuel_sheet"]
-    rows = [ln for ln in sheet.read_text(encoding="utf-8").splitlines() if ln.startswith(f"{like['id']},")]
-    with sheet.open("a", encoding="utf-8") as f:
-        f.writelines(new_id + ln[len(like["id"]):] + "\n" for ln in rows)
+    """Add a copy of the last session under a new id (the tests' campaign edit); the new id."""
+    sys.path.insert(0, str(REPO))
+    from tests.report.campaign_edit import drop_in_session as drop_in
+
+    like = tomllib.loads((campaign / "campaign.toml").read_text(encoding="utf-8"))["sessions"][-1]["id"]
+    new_id = f"{like}-rerun"
+    drop_in(campaign, like=like, new_id=new_id)
     return new_id
 
 

@@ -8,7 +8,6 @@ one-line reason. Every file is written atomically; plotly.js is written once at 
 from __future__ import annotations
 
 import csv
-import hashlib
 import io
 import math
 from collections.abc import Sequence
@@ -21,7 +20,7 @@ import plotly.graph_objects as go
 from markupsafe import Markup
 from plotly.offline import get_plotlyjs
 
-from hhvalid.paths import assert_not_under_raw, atomic_write_text
+from hhvalid.paths import assert_not_under_raw, atomic_write_bytes, atomic_write_text
 
 PLOTLY_JS = "plotly.min.js"
 SectionStatus = Literal["ok", "unavailable", "failed", "skipped", "empty"]
@@ -141,12 +140,10 @@ def env() -> jinja2.Environment:
 def write_plotly_js(reports_root: Path) -> Path:
     """plotly.js once at the reports root (no CDN: reports open offline); rewritten only if it changed."""
     path = reports_root / PLOTLY_JS
-    js = get_plotlyjs()
-    if path.is_file() and path.stat().st_size == len(js.encode("utf-8")):
-        digest = hashlib.sha256(js.encode("utf-8")).hexdigest()
-        if hashlib.sha256(path.read_bytes()).hexdigest() == digest:
-            return path
-    atomic_write_text(path, js)
+    js = get_plotlyjs().encode("utf-8")
+    if path.is_file() and path.stat().st_size == len(js) and path.read_bytes() == js:
+        return path
+    atomic_write_bytes(path, js)
     return path
 
 

@@ -181,5 +181,5 @@ def test_sweep_section_where_run(tmp_path: Path) -> None:
     assert 'id="sweep" data-status="ok"' in html and 'id="fig-sweep"' in html
     rows = list(csv.reader((tmp_path / "fixture-campaign" / "tables" / "index--sweep.csv").open()))
     assert len(rows) == 1 + len(grid)
-    assert 'id="sweep"' not in (write_campaign_report(results(), tmp_path / "b") and
-                                (tmp_path / "b" / "fixture-campaign" / "index.html").read_text())
+    write_campaign_report(results(), tmp_path / "b")
+    assert 'id="sweep"' not in (tmp_path / "b" / "fixture-campaign" / "index.html").read_text()
