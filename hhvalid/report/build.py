@@ -14,7 +14,6 @@ import datetime as dt
 import hashlib
 import json
 import math
-import os
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -22,7 +21,7 @@ from typing import Any
 from hhvalid import __version__
 from hhvalid.jsonutil import jsonable
 from hhvalid.manifest import MANIFEST_NAME
-from hhvalid.paths import _umask_mode, assert_not_under_raw, atomic_write_text, cache_dir
+from hhvalid.paths import assert_not_under_raw, atomic_write_text, cache_dir
 from hhvalid.paths import reports_root as reports_root_fn
 from hhvalid.report import sections as S
 from hhvalid.report import sections_results as R
@@ -229,7 +228,6 @@ def _write_json_results(res: CampaignResults, out_dir: Path) -> list[Path]:
 
         p = out_dir / "calibrated-vehicle.toml"
         save_vehicle(cal.vehicle, p)  # type: ignore[union-attr]
-        os.chmod(p, _umask_mode())  # readable like the rest of the report (its writer uses mkstemp's 0600)
         written.append(p)
     return written
 
