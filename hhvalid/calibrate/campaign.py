@@ -33,7 +33,13 @@ import numpy as np
 from hhvalid.calibrate.fit import FitResult, default_residuals, fit_parameters, pressure_scales
 from hhvalid.contracts import CycleData, PreparedCampaign
 from hhvalid.errors import HhvalidError
-from hhvalid.validate.simulation import CALIBRATED_TAG, campaign_vehicle, cycle_vehicle, simulate_cycle
+from hhvalid.validate.simulation import (
+    CALIBRATED_TAG,
+    HYDRAULIC_SECTIONS,
+    campaign_vehicle,
+    cycle_vehicle,
+    simulate_cycle,
+)
 from hhvalid.vehicle import Vehicle
 
 SCHEMA_VERSION = 1
@@ -45,7 +51,6 @@ DEFAULT_PARAMETERS: dict[str, tuple[float, float]] = {
     "ddpm.loss_scale": (0.3, 3.0),
     "engine.idle_extra_power_w": (-1000.0, 3000.0),
 }
-HYBRID_ONLY = ("ddpm", "accumulator", "controller")
 #: weak Gaussian priors at the stated value for *joint* fits (1 σ; "log" = a factor in log space):
 #: several parameters from a few cycles are nearly degenerate (F0 against the idle load, F2 against F0),
 #: and these plausibility widths keep a joint fit physical; each counts as one observation
@@ -208,7 +213,7 @@ def calibrate_campaign(prep: PreparedCampaign, params: dict[str, tuple[float, fl
     cal, val = split_cycles(cycles, split)
     notes = []
     if not any(c.configuration == "hybrid" for c in cal):
-        dropped = [n for n in bounds if n.split(".")[0] in HYBRID_ONLY]
+        dropped = [n for n in bounds if n.split(".")[0] in HYDRAULIC_SECTIONS]
         if dropped:
             notes.append(f"no hybrid calibration cycle: {', '.join(dropped)} not fitted")
         bounds = {n: b for n, b in bounds.items() if n not in dropped}

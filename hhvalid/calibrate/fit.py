@@ -31,7 +31,7 @@ percentile intervals.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
@@ -39,7 +39,7 @@ import numpy as np
 from hhvalid.calibrate.least_squares import CoreFit, ParamSpec, solve
 from hhvalid.contracts import CycleData, PreparedCampaign
 from hhvalid.errors import HhvalidError
-from hhvalid.validate.simulation import cumulative_fuel_kg, simulate_cycle
+from hhvalid.validate.simulation import HYDRAULIC_SECTIONS, cumulative_fuel_kg, simulate_cycle
 from hhvalid.validate.uncertainty import fuel_measurement_u_kg
 from hhvalid.vehicle import Vehicle
 
@@ -49,7 +49,6 @@ TRACE_STEP_S = 5.0
 PRESSURE_SCALE_PA = 2.0e5
 DEFAULT_WEIGHTS: dict[str, float] = {"fuel": 1.0, "cumulative_fuel": 1.0, "pressure": 1.0}
 THERMAL_PARAMETERS = ("accumulator.tau_s", "accumulator.tau_pressure_exponent")
-HYDRAULIC_SECTIONS = ("ddpm", "accumulator", "controller")
 
 #: residual_fn(cycle, sim_result, prep) -> list of residual blocks (each counts as one observation)
 ResidualFn = Callable[[CycleData, Any, PreparedCampaign], list[np.ndarray]]
@@ -84,6 +83,9 @@ class FitResult:
                 "cov": self.cov.tolist(), "level": self.level, "cycles": list(self.cycles),
                 "residuals": self.residuals, "success": self.success, "message": self.message,
                 "nfev": self.nfev, "n_eff": self.n_eff, "s2": self.s2, "ci_method": self.ci_method}
+
+
+_CORE_FIELDS = frozenset(f.name for f in fields(CoreFit))
 
 
 def _sample(frame_t: np.ndarray, y: np.ndarray, grid: np.ndarray) -> np.ndarray:
@@ -229,7 +231,7 @@ def fit_parameters(prep: PreparedCampaign, cycles: Sequence[CycleData], params: 
         out = {}
         for cfg, veh in base_vehicles.items():
             th = theta if cfg == "hybrid" else {k: v for k, v in theta.items()
-                                               if k.split(".")[0] not in ("ddpm", "accumulator", "controller")}
+                                               if k.split(".")[0] not in HYDRAULIC_SECTIONS}
             out[cfg] = veh.with_overrides(th) if th else veh
         return out
 
@@ -257,12 +259,10 @@ def fit_parameters(prep: PreparedCampaign, cycles: Sequence[CycleData], params: 
     level = calibration_level(core.names, weights, residual_fn)
     if extra_residual is not None and any(n in THERMAL_PARAMETERS for n in core.names):
         level = 3
-    return FitResult(names=core.names, values=core.values, ci=ci, se=core.se, cov=core.cov,
-                     level=level,
-                     cycles=tuple(c.key for c in cycles), residuals=per_cycle, success=core.success,
-                     message=core.message, nfev=core.nfev, n_eff=core.n_eff, s2=core.s2,
-                     at_bound=core.at_bound, identifiable=core.identifiable, ci_method=method,
-                     bootstrap_values=boot)
+    # the optimiser's fields carry over; the interval may be the bootstrap's and the residuals are per cycle
+    from_core = {f.name: getattr(core, f.name) for f in fields(FitResult) if f.name in _CORE_FIELDS}
+    return FitResult(**{**from_core, "ci": ci, "residuals": per_cycle}, level=level,
+                     cycles=tuple(c.key for c in cycles), ci_method=method, bootstrap_values=boot)
 
 
 def _bootstrap(core: CoreFit, specs: list[ParamSpec], cycles: list[CycleData],

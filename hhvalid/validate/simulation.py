@@ -27,6 +27,8 @@ START_PRESSURE_WINDOW_S = 1.0
 #: centred moving-average window applied to the roller speed before it drives the model [s]
 SPEED_SMOOTHING_S = 1.0
 CALIBRATED_TAG = "calibrated"
+#: parameter sections that exist only with the DDPM engaged (hybrid cycles)
+HYDRAULIC_SECTIONS = ("ddpm", "accumulator", "controller")
 
 
 def campaign_vehicle(prep: PreparedCampaign, vehicle: Vehicle | None = None) -> Vehicle:
@@ -68,7 +70,7 @@ def cycle_vehicle(prep: PreparedCampaign, configuration: Configuration, variant:
     cal = calibrated_overrides(base)
     if configuration == "baseline":
         # hydraulic parameters mean nothing with the DDPM disengaged; keep the rest
-        cal = {k: v for k, v in cal.items() if k.split(".")[0] not in ("ddpm", "accumulator", "controller")}
+        cal = {k: v for k, v in cal.items() if k.split(".")[0] not in HYDRAULIC_SECTIONS}
     return out.with_overrides(cal) if cal else out
 
 
