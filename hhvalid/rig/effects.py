@@ -14,6 +14,7 @@ import dataclasses
 from dataclasses import dataclass, fields
 from typing import Any, ClassVar
 
+from hhvalid import units as u
 from hhvalid.errors import HhvalidError
 from hhvalid.vehicle import Vehicle
 
@@ -156,7 +157,7 @@ class PrechargeLoss(Effect):
 
     def _precharge_pa(self, vehicle: Vehicle) -> float:
         if self.precharge_bar is not None:
-            return self.precharge_bar * 1e5
+            return self.precharge_bar * u.BAR
         return vehicle.accumulator.precharge_pa * (1.0 - self.fraction)
 
     def validate(self, vehicle: Vehicle) -> None:

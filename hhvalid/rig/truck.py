@@ -9,11 +9,11 @@ here on (shaft speed × pressure) grids. The dynamics around them are the rig's 
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from hhvalid import units as u
 from hhvalid.model import ddpm, gas
 from hhvalid.model.engine import EngineMap
 from hhvalid.vehicle import Vehicle
@@ -76,7 +76,7 @@ def build_truck(vehicle: Vehicle, configuration: str, *, logger_power_w: float,
     p[P_IDLE_W] = v.engine.idle_speed_rad_per_s
     p[P_MAX_W] = v.engine.max_speed_rad_per_s
     p[P_J_ENGINE] = v.engine.inertia_kg_m2
-    p[P_DOWNSHIFT_FUEL_KG] = v.engine.downshift_fuel_g * 1e-3
+    p[P_DOWNSHIFT_FUEL_KG] = v.engine.downshift_fuel_g * u.G
     p[P_REV_MATCH] = 1.0 if v.engine.rev_match_fuel else 0.0
     p[P_IDLE_EXTRA_W] = v.engine.idle_extra_power_w
     p[P_AUX_W] = v.auxiliary.power_w
@@ -151,5 +151,5 @@ def engine_speed_grid_check(truck: Truck) -> None:
     if truck.params[P_IDLE_W] < sg[0] - 1e-9:
         from hhvalid.errors import VehicleError
 
-        raise VehicleError(f"idle speed {truck.params[P_IDLE_W] / (2 * math.pi / 60):.0f} rpm is below the "
+        raise VehicleError(f"idle speed {truck.params[P_IDLE_W] / u.RPM:.0f} rpm is below the "
                            f"fuel map's lowest speed", field="engine.idle_speed_rad_per_s")
