@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from hhvalid.model import accumulator
-from hhvalid.model.simulate import SimResult, simulate
+from hhvalid.model.simulate import SimResult, fuel_economy, simulate
 from hhvalid.vehicle import Vehicle
 
 MAX_RUNS = 8
@@ -77,8 +77,7 @@ def simulate_charge_sustaining(vehicle: Vehicle, time_s, speed_m_per_s, grade_ra
     if corr:
         s["fuel_kg_uncorrected"] = s["fuel_kg"]
         s["fuel_kg"] = s["fuel_kg"] + corr
-        s["fuel_l"] = s["fuel_kg"] / vehicle.engine.fuel_density_kg_per_m3 * 1e3
-        s["km_per_l"] = (s["distance_m"] / 1e3) / s["fuel_l"]
+        s.update(fuel_economy(vehicle, s["fuel_kg"], s["distance_m"]))
     s["charge_sustaining"] = {"method": method, "runs": runs, "converged": converged,
                               "initial_pressure_pa": float(p0), "delta_stored_energy_j": float(delta),
                               "fuel_correction_kg": float(corr)}

@@ -14,7 +14,6 @@ its edge (the model flags demands above full load separately, it never relies on
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -24,8 +23,8 @@ import pandas as pd
 from numba import njit
 
 from hhvalid.errors import VehicleError
+from hhvalid.units import RPM, G
 
-RPM = 2.0 * math.pi / 60.0
 BUILTIN_PREFIX = "builtin:"
 
 
@@ -160,7 +159,7 @@ class EngineMap:
                 .reindex(index=speeds, columns=torques))
         if grid.isna().to_numpy().any():
             raise VehicleError("fuel map has duplicate or missing grid points", file=path)
-        fuel = grid.to_numpy() * 1e-3
+        fuel = grid.to_numpy() * G
         if (fuel < 0).any():
             raise VehicleError("negative fuel rate in the map", file=path, field="fuel_rate_g_per_s")
         fl_path = fullload_path_for(path)

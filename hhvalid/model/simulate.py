@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from hhvalid import units
 from hhvalid.errors import HhvalidError
 from hhvalid.model import accumulator, ddpm, gearbox, roadload
 from hhvalid.model.core import IX, PARAM_NAMES, run_core
@@ -48,9 +49,9 @@ def pack_parameters(vehicle: Vehicle) -> np.ndarray:
         "braking_downshift": d.braking_downshift_engine_speed_rad_per_s, "engine_max_speed": e.max_speed_rad_per_s,
         "launch_speed": d.launch_speed_m_per_s, "strategy": gearbox.STRATEGY_CODES[d.gear_strategy],
         "shift_time": d.shift_time_s, "idle_speed": e.idle_speed_rad_per_s, "willans": e.willans_slope,
-        "lhv": e.lhv_j_per_kg, "downshift_fuel_kg": e.downshift_fuel_g * 1e-3, "rev_match": float(e.rev_match_fuel),
+        "lhv": e.lhv_j_per_kg, "downshift_fuel_kg": e.downshift_fuel_g * units.G, "rev_match": float(e.rev_match_fuel),
         "idle_extra_w": e.idle_extra_power_w, "stop_start": float(e.stop_start),
-        "restart_fuel_kg": e.restart_fuel_g * 1e-3, "hybrid": float(pm.enabled), "kind": ddpm.KIND_CODES[pm.kind],
+        "restart_fuel_kg": e.restart_fuel_g * units.G, "hybrid": float(pm.enabled), "kind": ddpm.KIND_CODES[pm.kind],
         "displacement": pm.displacement_m3_per_rev, "pto_ratio": pm.pto_ratio,
         "pto_output": float(pm.pto_position == "gearbox_output"), "pto_limit": pm.pto_torque_limit_nm,
         "pto_eff": pm.pto_efficiency, "pm_max_speed": pm.max_speed_rad_per_s, "loss_scale": pm.loss_scale,
@@ -137,16 +138,21 @@ def simulate(vehicle: Vehicle, time_s, speed_m_per_s, grade_rad=None,  # noqa: A
     return SimResult(summary, series)
 
 
+def fuel_economy(vehicle: Vehicle, fuel_kg: float, distance_m: float) -> dict[str, float]:
+    """``fuel_l`` and ``km_per_l`` of ``fuel_kg`` burnt over ``distance_m`` (inf km/l without fuel)."""
+    fuel_l = fuel_kg / vehicle.engine.fuel_density_kg_per_m3 * 1e3
+    return {"fuel_l": fuel_l, "km_per_l": (distance_m / 1e3) / fuel_l if fuel_l > 0 else float("inf")}
+
+
 def _summary(vehicle: Vehicle, t, dt, v_mid, out, state, tot, p0: float) -> dict[str, Any]:  # noqa: ANN001
     distance = float(np.sum(v_mid * dt))
     fuel_kg = float(np.sum(out[5] * dt))
-    fuel_l = fuel_kg / vehicle.engine.fuel_density_kg_per_m3 * 1e3
     hybrid = vehicle.ddpm.enabled
     e_start = float(accumulator.stored_energy_j(vehicle, state[0, 0], state[1, 0])) if hybrid else 0.0
     e_end = float(accumulator.stored_energy_j(vehicle, state[0, -1], state[1, -1])) if hybrid else 0.0
     return {
-        "distance_m": distance, "duration_s": float(t[-1] - t[0]), "fuel_kg": fuel_kg, "fuel_l": fuel_l,
-        "km_per_l": (distance / 1e3) / fuel_l if fuel_l > 0 else float("inf"),
+        "distance_m": distance, "duration_s": float(t[-1] - t[0]), "fuel_kg": fuel_kg,
+        **fuel_economy(vehicle, fuel_kg, distance),
         "acc_delivered_j": float(tot[1]), "acc_absorbed_j": float(tot[2]),
         "stored_energy_start_j": e_start, "stored_energy_end_j": e_end,
         "n_downshifts": int(tot[3]), "n_restarts": int(tot[4]),

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 
@@ -16,8 +14,7 @@ from hhvalid.model.ddpm import (
     leakage_flow_m3_per_s,
     loss_power_w,
 )
-
-RPM = 2 * math.pi / 60
+from hhvalid.units import RPM
 
 
 @pytest.fixture(scope="module")
