@@ -13,7 +13,7 @@ from hhvalid.errors import HhvalidError
 FINDINGS_NAME = "findings.json"
 
 
-def _vehicle(vehicle: Any, campaign_dir: Path) -> Any:
+def _vehicle(vehicle: Any) -> Any:
     if vehicle is None or not isinstance(vehicle, (str, Path)):
         return vehicle
     from hhvalid.vehicle import load_vehicle
@@ -43,7 +43,7 @@ def discover_command(campaign_dir: str | Path, from_variant: str = "hybrid-impro
     say(f"preparing {campaign_dir.name}")
     prep = prepare_campaign(campaign_dir)
     say(f"discovering from {from_variant}")
-    result = discover_campaign(prep, from_variant=from_variant, vehicle=_vehicle(vehicle, campaign_dir),
+    result = discover_campaign(prep, from_variant=from_variant, vehicle=_vehicle(vehicle),
                                progress=say)
     data = result.to_json()
     if detectability:

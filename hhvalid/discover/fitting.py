@@ -243,7 +243,7 @@ def leakage_from_cooling(model: CampaignModel, overrides: dict[str, Any], cycles
         tau, ci = cooling_tau(model, {**overrides, name: float(np.exp(log_k))}, cycles)
         return float(np.log(tau)), ci
 
-    lo_b, hi_b = (float(np.log(b)) for b in CATALOGUE_BOUNDS(ref))
+    lo_b, hi_b = (float(np.log(b)) for b in _leakage_bounds(ref))
     x0 = float(np.log(max(start, 1e-3)))
     f0, _ = log_tau(x0)
     x1 = x0 + (0.1 if f0 < target else -0.1)
@@ -265,7 +265,8 @@ def leakage_from_cooling(model: CampaignModel, overrides: dict[str, Any], cycles
     return float(np.exp(x1)), (float(np.exp(x1 - half)), float(np.exp(x1 + half)))
 
 
-def CATALOGUE_BOUNDS(vehicle: Any) -> tuple[float, float]:  # noqa: N802 - the catalogue's leakage bounds
+def _leakage_bounds(vehicle: Any) -> tuple[float, float]:
+    """The catalogue's bounds on the pump leakage scale."""
     from hhvalid.discover.catalogue import CATALOGUE
 
     return CATALOGUE["pump_leakage"].bounds(vehicle)[0]

@@ -105,6 +105,7 @@ def test_findings_json_contract(tmp_path):
     written = json.loads((tmp_path / cdir.name / "findings.json").read_text(encoding="utf-8"))
     assert written == out
     assert written["schema_version"] == 1
+    assert written["findings"], written["rejected"]  # the hidden idle offset is found: the loop below checks it
     for f in written["findings"]:
         assert set(f["evidence"]) >= {"statistic", "p_value", "where"}
         assert set(f["parameter"]) >= {"name", "value", "ci"}
