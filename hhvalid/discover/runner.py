@@ -15,9 +15,9 @@ import numpy as np
 
 from hhvalid.contracts import CycleData, PreparedCampaign
 from hhvalid.discover.traces import CycleTrace, make_trace, measured_signals
+from hhvalid.validate.simulation import HYDRAULIC_SECTIONS
 from hhvalid.vehicle import Vehicle
 
-HYDRAULIC_SECTIONS = ("ddpm", "accumulator", "controller")
 MAX_CACHED = 96  # simulated traces kept (least recently used dropped): ~1 MB each at 10 Hz
 MOVING_AVERAGE_S = 2.0  # fuel residual metric: 2 s mean (CAN fuel rate delay and jitter ≈ 0.1–0.5 s)
 
