@@ -319,6 +319,10 @@ def paper(as_json: JsonFlag = False) -> None:
     for row in result.get("rows", []):
         table.add_row(*(_fmt(row.get(c, "")) for c in cols))
     out.print(table)
+    for lim in result.get("limits", []):
+        out.print(f"limit: {lim['description']}: {lim['model']:.1f} {lim['unit']} (row {lim['row']}), "
+                  f"accumulator {lim['acc_delivered_mj']:.2f} MJ delivered, {lim['friction_brake_mj']:.2f} MJ "
+                  "still braked by friction", markup=False, soft_wrap=True)
     for key in ("cycle_note", "assumed"):
         if result.get(key):
             out.print(f"{key.replace('_', ' ')}: {result[key]}", markup=False, soft_wrap=True)

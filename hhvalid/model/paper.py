@@ -41,6 +41,9 @@ PAPER = "Proc IMechE Part D, doi 10.1177/09544070211026196"
 MIDTOWN, FULL_JE05, WLTP = "je05-midtown", "je05", "wltc-3b-no-xh"
 WLTP_PRECHARGE_BAR = "100:350:10"   # the 1-D re-optimisation grid (Figure 7's 150-300 bar, widened)
 SWASHPLATE_COUNTERPART = "hybrid-improved"
+# the "storage ceiling" diagnostic: the optimised system with this many times its accumulator volume, so
+# that storage no longer limits regeneration (what is left is torque, speed and efficiency)
+STORAGE_CEILING_FACTOR = 4.0
 
 
 @dataclass(frozen=True)
@@ -71,6 +74,10 @@ ROWS = (
              "the quantity the paper reports)"),
     PaperRow("spec_je05_gain_pct", "Specification model (80 cc/rev, 200 bar, 35 l) gain, whole JE05", 28.0, "%",
              "hybrid-initial: the paper's first model, downshifts as soon as braking is requested"),
+    PaperRow("spec_je05_midtown_gain_pct", "Specification model (80 cc/rev, 200 bar, 35 l) gain, JE05 midtown",
+             28.0, "%", "the same 28 % read on the midtown part: the paper's Figure 7 sweeps behind the "
+             "specification are captioned 'over the JE-05 midtown cycle', and its conclusion calls the midtown "
+             "result (95.2 %) 'over the JE05 cycle'"),
     PaperRow("optimised_je05_midtown_km_per_l", "Optimised hybrid fuel economy, JE05 midtown", 8.76, "km/l",
              "96 cc/rev, 550 N·m, 420 bar, 250 bar pre-charge, declutched motoring"),
     PaperRow("optimised_je05_midtown_gain_pct", "Optimised hybrid gain vs baseline, JE05 midtown", 43.0, "%", ""),
@@ -132,10 +139,16 @@ def paper_runs(vehicle: Vehicle | str = "paper-truck", step_s: float = STEP_S,
             ("optimised_ss_mid", "hybrid-optimised", True, MIDTOWN),
             ("swash_mid", "swashplate", False, MIDTOWN),
             ("counterpart_mid", SWASHPLATE_COUNTERPART, False, MIDTOWN),
+            ("initial_mid", "hybrid-initial", False, MIDTOWN),
             ("baseline_full", "baseline", False, FULL_JE05), ("initial_full", "hybrid-initial", False, FULL_JE05))
     for name, variant, ss, cid in plan:
         say(f"{variant}{' + stop-start' if ss else ''} on {cid}")
         runs[name] = predictive_summary(variant_vehicle(veh, variant, ss), *inputs[cid])
+    for name, ss in (("optimised_storage_mid", False), ("optimised_ss_storage_mid", True)):
+        say(f"storage ceiling{' + stop-start' if ss else ''} on {MIDTOWN}")
+        big = variant_vehicle(veh, "hybrid-optimised", ss)
+        big = big.with_overrides({"accumulator.volume_m3": STORAGE_CEILING_FACTOR * big.accumulator.volume_m3})
+        runs[name] = predictive_summary(big, *inputs[MIDTOWN])
     opt = variant_vehicle(veh, "hybrid-optimised")
     for name, ss in (("wltp", False), ("wltp_ss", True)):
         say(f"WLTP pre-charge sweep{' with stop-start' if ss else ''}")
@@ -178,6 +191,7 @@ def model_values(runs: dict[str, Any]) -> tuple[dict[str, float], dict[str, str]
         "improved_je05_midtown_gain_pct": gain("improved_mid", b_mid),
         "improved_je05_midtown_accumulator_mj": _mj(runs["improved_mid"]["acc_delivered_j"]),
         "spec_je05_gain_pct": gain("initial_full", b_full),
+        "spec_je05_midtown_gain_pct": gain("initial_mid", b_mid),
         "optimised_je05_midtown_km_per_l": runs["optimised_mid"]["km_per_l"],
         "optimised_je05_midtown_gain_pct": gain("optimised_mid", b_mid),
         "optimised_ss_je05_midtown_km_per_l": runs["optimised_ss_mid"]["km_per_l"],
@@ -193,6 +207,23 @@ def model_values(runs: dict[str, Any]) -> tuple[dict[str, float], dict[str, str]
         "spec_je05_gain_pct": f"baseline {b_full:.3f} km/l over the whole JE05 stand-in",
     }
     return values, notes
+
+
+def limits(runs: dict[str, Any]) -> list[dict[str, Any]]:
+    """Diagnostics beside the table: what the optimised rows reach once storage no longer limits them."""
+    b_mid = runs["baseline_mid"]["km_per_l"]
+    out = []
+    for name, row, what in (("optimised_storage_mid", "optimised_je05_midtown_gain_pct", "optimised"),
+                            ("optimised_ss_storage_mid", "optimised_ss_je05_midtown_gain_pct",
+                             "optimised with stop-start")):
+        s = runs[name]
+        out.append({"id": f"{name.removesuffix('_mid')}_je05_midtown_gain_pct", "row": row,
+                    "description": f"{what}, accumulator {STORAGE_CEILING_FACTOR:g}× larger (storage not "
+                                   "limiting), JE05 midtown",
+                    "model": economy_gain_pct(s["km_per_l"], b_mid), "unit": "%",
+                    "acc_delivered_mj": _mj(s["acc_delivered_j"]),
+                    "friction_brake_mj": _mj(s.get("friction_brake_energy_j", float("nan")))})
+    return out
 
 
 def _charge_sustaining_notes(runs: dict[str, Any]) -> str:
@@ -233,4 +264,4 @@ def paper_table(vehicle: Vehicle | str = "paper-truck", step_s: float = STEP_S, 
                      "cycle": r.cycle, "stand_in": stand_in[r.cycle]})
     note = CYCLE_NOTE + _charge_sustaining_notes(runs)
     return {"schema_version": SCHEMA_VERSION, "source": PAPER, "vehicle": veh.vehicle.id, "rows": rows,
-            "cycle_note": note, "assumed": assumed_values(veh)}
+            "limits": limits(runs), "cycle_note": note, "assumed": assumed_values(veh)}

@@ -77,3 +77,23 @@ def test_variants_order_as_physics_says(table):
     # gains are against the model's own baseline on the same cycle
     assert m["improved_je05_midtown_gain_pct"] == pytest.approx(
         100 * (m["improved_je05_midtown_km_per_l"] / base - 1), rel=1e-9)
+
+
+def test_specification_row_on_both_readings(table):
+    by_id = {r["id"]: r for r in table["rows"]}
+    mid = by_id["spec_je05_midtown_gain_pct"]
+    assert mid["cycle"] == "je05-midtown" and mid["paper"] == 28.0
+    # the stand-in's outer parts are faster with fewer stops than its midtown part, so the first model
+    # gains less over the whole cycle than over its urban part
+    assert mid["model"] > by_id["spec_je05_gain_pct"]["model"] > 0
+
+
+def test_storage_ceiling_bounds_the_optimised_rows(table):
+    m = {r["id"]: r["model"] for r in table["rows"]}
+    lim = {x["row"]: x for x in table["limits"]}
+    assert set(lim) == {"optimised_je05_midtown_gain_pct", "optimised_ss_je05_midtown_gain_pct"}
+    for row, x in lim.items():
+        # a larger accumulator recovers more braking energy, so it can only gain more
+        assert x["model"] > m[row]
+        assert x["acc_delivered_mj"] > 0 and x["friction_brake_mj"] >= 0
+    assert lim["optimised_ss_je05_midtown_gain_pct"]["model"] > lim["optimised_je05_midtown_gain_pct"]["model"]
