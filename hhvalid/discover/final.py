@@ -67,6 +67,7 @@ def _parameter_ci(m: Mechanism, model: CampaignModel, overrides: dict[str, Any],
                 lo, hi = min(lo, per_cycle[p][0]), max(hi, per_cycle[p][1])
             if m.id in VIA_MARGINAL_EFFICIENCY:
                 lo, hi = _with_type_b(lo, hi, v - float(model.value(p, {})), WILLANS_U_REL)
+                lo, hi = _widened(lo, hi, _can_zero_u_w(model))
             out[p] = (v + lo, v + hi)
     return out
 
@@ -75,6 +76,39 @@ def _parameter_ci(m: Mechanism, model: CampaignModel, overrides: dict[str, Any],
 VIA_MARGINAL_EFFICIENCY = ("idle_fuel_offset",)
 #: e within 0.40–0.46 for a diesel (physics.md §4.1), rectangular: u(e)/e = 0.03/√3/0.43 ≈ 4 %
 WILLANS_U_REL = 0.04
+
+
+def _widened(lo: float, hi: float, u: float) -> tuple[float, float]:
+    """A 95 % interval widened by a standard uncertainty ``u`` in quadrature."""
+    mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    half = float(np.hypot(half, 1.96 * u))
+    return mid - half, mid + half
+
+
+def _can_zero_u_w(model: CampaignModel) -> float:
+    """Standard uncertainty [W at the engine's marginal efficiency] of the CAN fuel rate's zero.
+
+    Every ECU's rate has an offset; over a cycle the fuel fit absorbs it (its b term, or a when b is
+    dropped), but a load read from the *rate* at one operating point (idle) carries it whole. The
+    campaign's two-parameter fit says how well the offset is known: its standard error, and when b was
+    not kept, the estimate that was set to zero too (√(b̂² + se²)).
+    """
+    import statsmodels.api as sm
+
+    fit = model.prep.fuel_fit
+    if fit is None or fit.points is None:
+        return 0.0
+    pts = fit.points.dropna(subset=["can_integral_kg", "duration_s", "dispensed_kg"])
+    if len(pts) < 3:
+        return 0.0
+    x = np.column_stack([pts["can_integral_kg"].to_numpy(float), pts["duration_s"].to_numpy(float)])
+    res = sm.OLS(pts["dispensed_kg"].to_numpy(float), x).fit()
+    b, se = float(res.params[1]), float(res.bse[1])
+    u_kg_per_s = se if fit.b_kept else float(np.hypot(b, se))
+    if not np.isfinite(u_kg_per_s):
+        return 0.0
+    veh = next(iter(model.base.values()))
+    return u_kg_per_s * float(veh.engine.willans_slope * veh.engine.lhv_j_per_kg)
 
 
 def _with_type_b(lo: float, hi: float, change: float, u_rel: float) -> tuple[float, float]:
