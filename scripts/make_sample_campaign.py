@@ -7,7 +7,7 @@ warm-up + 3 JE05-midtown cycles each, on the hybrid-improved vehicle, i.e. with 
 paper found relative to its first model (realistic gear strategy, downshift fuelling, motoring only
 clutched in) and the foam-filled accumulator's nominal cooling. No hidden effect is switched on.
 The paper measured 6.05 km/l diesel, 7.47 km/l hybrid, +23.5 % and ≈1.3 MJ from the accumulator per
-cycle; the rig's truth for this campaign is 6.11 km/l, 7.37 km/l, +20.6 % and 1.47 MJ (the hybrid gain
+cycle; the rig's truth for this campaign is 6.10 km/l, 7.48 km/l, +22.6 % and 1.51 MJ (the hybrid gain
 is set by the vehicle file's hybrid system). The script prints the truth beside the paper's values. The truth goes to
 ``tests/data/sample-je05-midtown.truth.json`` (outside raw_logs/: the pipeline never reads it).
 Same script, same bytes.

@@ -21,8 +21,8 @@ LEAD_S = 20.0
 SOAK_S = 30.0
 TAIL_S = 15.0
 PREVIEW_S = 0.6
-DISTANCE_SPREAD = 0.003   # std of the per-cycle speed bias [-]: paper, "standard distribution ... 0.3 %"
-WANDER_KMH = 0.25         # std of the slow speed wander [km/h]
+DISTANCE_SPREAD = 0.0022  # std of the per-cycle speed bias [-]; with the wander the distance CoV is ≈ 0.3 % (paper)
+WANDER_KMH = 0.20         # std of the slow speed wander [km/h]
 WANDER_TAU_S = 8.0
 
 

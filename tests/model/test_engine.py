@@ -45,10 +45,11 @@ def _scalar(emap: EngineMap, w: float, t: float) -> float:
 def test_fuel_cut_on_the_motoring_curve(emap: EngineMap) -> None:
     sg, tg, fg = emap.speed_grid_rad_per_s, emap.torque_grid_nm, emap.fuel_grid_kg_per_s
     speeds = np.linspace(650, 3450, 57) * RPM  # on and between the grid's 100 rpm rows
+    plain = []
     for w in speeds:
         t_mot = interp1(w, sg, emap.motoring_torque_nm)  # the curve as the compiled core evaluates it
         # the plain bilinear cell across the cut edge fuels the engine in overrun (the error corrected here)
-        assert interp2_fuel(w, t_mot, sg, tg, fg) > 1e-6
+        plain.append(interp2_fuel(w, t_mot, sg, tg, fg))
         assert _scalar(emap, w, t_mot) == 0.0
         assert _scalar(emap, w, t_mot - 5.0) == 0.0
         assert _scalar(emap, w, t_mot + 0.2) > 0.0
@@ -56,28 +57,32 @@ def test_fuel_cut_on_the_motoring_curve(emap: EngineMap) -> None:
         top = float(tg[np.searchsorted(tg, t_mot)])
         assert _scalar(emap, w, top - 1e-9) == pytest.approx(interp2_fuel(w, top, sg, tg, fg), rel=1e-6)
         assert _scalar(emap, w, top + 3.0) == interp2_fuel(w, top + 3.0, sg, tg, fg)
+    assert max(plain) > 1e-5  # the plain cell fuels overrun by up to tens of mg/s: worth correcting
 
 
-def test_fuel_near_the_cut_is_the_willans_line(emap: EngineMap) -> None:
+def test_fuel_near_the_cut_is_the_willans_line(emap: EngineMap, map_slope, map_friction) -> None:  # noqa: ANN001
     # the default map is Willans (make_default_map.py): fuel = (T·ω + P0)/(e·H), 0 at T = −P0/ω, which is
     # its motoring curve; at the curve's own speeds (800, 1000, 1200 rpm) the cut cell must follow that line
     for rpm in (800.0, 1000.0, 1200.0):
         w = rpm * RPM
-        p0 = (0.9e5 + 0.06e5 * (rpm / 1000) ** 2) * 3.0e-3 * w / (4 * math.pi)
-        for t in (-p0 / w + 0.5, -p0 / w + 2.0, -20.0 + 1e-6):
+        p0 = float(map_friction(rpm)) * 3.0e-3 * w / (4 * math.pi)
+        e = float(map_slope(rpm))
+        for t in (-p0 / w + 0.5, -p0 / w + 2.0, -10.0 - 1e-6):
             # tolerance: the CSV rounds the motoring torque to 0.01 N·m and the fuel rate to 1e-6 g/s
-            tol = 0.005 * w / (0.45 * LHV) + 0.5e-9
-            assert _scalar(emap, w, t) == pytest.approx((t * w + p0) / (0.45 * LHV), abs=tol)
+            tol = 0.005 * w / (e * LHV) + 0.5e-9
+            assert _scalar(emap, w, t) == pytest.approx((t * w + p0) / (e * LHV), abs=tol)
 
 
-def test_idle_fuel_is_willans_friction(emap: EngineMap) -> None:
+def test_idle_fuel_is_willans_friction(emap: EngineMap, map_slope, map_friction) -> None:  # noqa: ANN001
     # physics.md §4.3: at T = 0 the Willans model gives P0/(e·H) with P0 = p_me0·V_d·ω/(4π);
-    # the default map uses p_me0 = 0.9 bar + 0.06 bar·(n/1000)², e = 0.45, V_d = 3.0 l (make_default_map.py)
+    # the default map uses p_me0 = 0.68 bar + 0.06 bar·(n/1000)², e = 0.41 at idle, V_d = 3.0 l
+    # (make_default_map.py)
     w = 700 * RPM
-    p0 = (0.9e5 + 0.06e5 * 0.7**2) * 3.0e-3 * w / (4 * math.pi)
-    assert float(emap.fuel_rate_kg_per_s(w, 0.0)) == pytest.approx(p0 / (0.45 * LHV), rel=0.01)
-    # ≈0.36 L/h bare engine: below physics.md §4.3's 0.6-1.2 L/h, which includes accessories
-    assert float(emap.fuel_rate_kg_per_s(w, 0.0)) * 3600 / 0.832 == pytest.approx(0.36, abs=0.04)
+    p0 = float(map_friction(700.0)) * 3.0e-3 * w / (4 * math.pi)
+    assert float(emap.fuel_rate_kg_per_s(w, 0.0)) == pytest.approx(p0 / (float(map_slope(700.0)) * LHV), rel=0.01)
+    # ≈0.31 L/h bare engine: below physics.md §4.3's 0.6-1.2 L/h, which includes accessories; the
+    # VECTO generic 3.0 l map (bench/bench_engine_map.py) burns 266 g/h at zero torque and 800 rpm
+    assert float(emap.fuel_rate_kg_per_s(w, 0.0)) * 3600 / 0.832 == pytest.approx(0.31, abs=0.03)
 
 
 def test_bsfc_shape_matches_physics(emap: EngineMap) -> None:

@@ -37,30 +37,33 @@ def test_downshift_fuel_per_shift(hybrid, midtown) -> None:  # noqa: ANN001
     assert on["downshift_fuel_kg"] * 1e3 == pytest.approx(on["n_downshifts"])
 
 
-def test_idle_extra_power_only_at_standstill(hybrid, midtown) -> None:  # noqa: ANN001
+def test_idle_extra_power_only_at_standstill(hybrid, midtown, map_slope) -> None:  # noqa: ANN001
     t, v = midtown
     a = _run(hybrid, t, v).series
     b = _run(hybrid, t, v, **{"engine.idle_extra_power_w": 2000.0}).series
     diff = (b["fuel_rate_kg_per_s"] - a["fuel_rate_kg_per_s"]).to_numpy()[:-1]
     still = (0.5 * (v[:-1] + v[1:])) <= 0.05
     assert np.allclose(diff[~still], 0.0, atol=1e-12)
-    # marginal (Willans) cost of 2 kW: P/(e·H), e = 0.45 of the default map
-    assert diff[still].mean() == pytest.approx(2000.0 / (0.45 * LHV), rel=0.03)
+    # marginal (Willans) cost of 2 kW: P/(e·H), e = 0.41 of the default map at idle
+    assert diff[still].mean() == pytest.approx(2000.0 / (float(map_slope(700.0)) * LHV), rel=0.03)
 
 
-def test_logger_power_is_an_alternator_load(truck, hybrid, midtown) -> None:  # noqa: ANN001
+def test_logger_power_is_an_alternator_load(truck, hybrid, midtown, map_slope) -> None:  # noqa: ANN001
     t, v = midtown
     for veh in (apply_variant(truck, "baseline"), hybrid):
         res = _run(veh, t, v)
         a = res.summary
         b = _run(veh, t, v, **{"auxiliary.logger_power_w": 500.0}).summary
         # physics.md §4.5: P_el/(η_alt·η_belt·e·H) while the engine is fuelled (0.054 g/s for 500 W at
-        # e = 0.45); in overrun (injectors shut) the wheels carry the load instead
+        # e = 0.45), e(n) the map's slope at the engine speed; in overrun (injectors shut) the wheels
+        # carry the load instead
         s = res.series.iloc[:-1]
         fuelled = (s["fuel_rate_kg_per_s"] > 0).to_numpy() & s["engine_on"].to_numpy()
         fuelled_s = float(np.sum(np.diff(t)[fuelled]))
         assert fuelled_s < 0.95 * a["engine_on_time_s"]  # overrun is a real share of the cycle
-        expected = 500.0 / (0.55 * 0.98 * 0.45 * LHV) * fuelled_s
+        rpm = s["engine_speed_rad_per_s"].to_numpy()[fuelled] * 60.0 / (2.0 * np.pi)
+        per_s = np.diff(t)[fuelled] / map_slope(rpm)
+        expected = 500.0 / (0.55 * 0.98 * LHV) * float(np.sum(per_s))
         if veh.ddpm.enabled:
             # in overrun the load then comes out of the regenerated energy, paid back later in fuel
             assert expected < b["fuel_kg"] - a["fuel_kg"] < 1.15 * expected

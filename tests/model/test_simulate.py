@@ -206,20 +206,22 @@ def test_pto_position(truck, midtown) -> None:  # noqa: ANN001
     assert out.summary["acc_absorbed_j"] > 0.5e6
 
 
-def test_grade_and_initial_gas_temperature(truck, make_ramp) -> None:  # noqa: ANN001
+def test_grade_and_initial_gas_temperature(truck, make_ramp, map_slope) -> None:  # noqa: ANN001
     t = np.arange(0.0, 60.0, 0.1)
     v = np.full(t.size, 12.0)  # steady 43 km/h
     veh = apply_variant(truck, "baseline")
     flat = simulate(veh, t, v).summary["fuel_kg"]
     uphill = simulate(veh, t, v, grade_rad=np.full(t.size, np.arctan(0.02))).summary["fuel_kg"]
     # 2 % grade: m·g·h of extra work; in total no better than the map's best efficiency, at the margin
-    # the Willans slope e = 0.45 through the driveline (0.97 × 0.97), within 5 % (e falls at high load)
+    # the Willans slope e(n) at the engine's speed through the driveline (0.97 × 0.97), within 5 %
+    # (e falls at high load)
     lift_j = veh.mass.test_mass_kg * 9.80665 * 12.0 * (t[-1] - t[0]) * np.sin(np.arctan(0.02))
     road_j = float(road_load_force_n(12.0, veh.road_load.f0_n, 0.0, veh.road_load.f2_n_per_m2_per_s2)) * 12.0 * 60.0
     best = EngineMap.for_vehicle(veh).best_efficiency(veh.engine.lhv_j_per_kg)
     assert uphill * veh.engine.lhv_j_per_kg >= (road_j + lift_j) / best
     extra_j = (uphill - flat) * veh.engine.lhv_j_per_kg
-    assert extra_j == pytest.approx(lift_j / (0.45 * 0.97 * 0.97), rel=0.05)
+    rpm = float(simulate(veh, t, v).series["engine_speed_rad_per_s"].iloc[-1]) * 60.0 / (2.0 * np.pi)
+    assert extra_j == pytest.approx(lift_j / (float(map_slope(rpm)) * 0.97 * 0.97), rel=0.05)
     hyb = apply_variant(truck, "hybrid-improved")
     t = np.arange(0.0, 120.0, 0.1)
     stand = simulate(hyb.with_overrides({"ddpm.leakage_scale": 0.0}), t, np.zeros(t.size), initial_pressure_pa=300e5,

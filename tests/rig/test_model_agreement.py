@@ -63,9 +63,16 @@ def test_rig_and_model_agree_on_the_fuel_cost_of_a_road_load_error(configuration
     de_wheel = 0.1 * np.trapezoid(np.where(moving, rl.f0_n * v + rl.f2_n_per_m2_per_s2 * v**3, 0.0), t)
     rig_saved = brake0 - brake1
     model_saved = nominal["friction_brake_energy_j"] - scaled["friction_brake_energy_j"]
-    # both sides brake less by a like share of the extra road-load work (≈ 13-20 % on JE05 midtown)
-    assert 0.0 < rig_saved < 0.3 * de_wheel
-    assert model_saved == pytest.approx(rig_saved, abs=0.05 * de_wheel)
+    # the braking phases absorb part of the extra road-load work (≈ 13-20 % on JE05 midtown), so what
+    # the brakes and the accumulator take falls by a like amount on both sides; in the hybrid the split
+    # between the two follows how much room the accumulator has at each stop, which the rig's and the
+    # model's controllers leave a few bar apart, so only their sum is compared
+    rig_sink = rig_saved - (c1.get("acc_absorbed_j", 0.0) - c0.get("acc_absorbed_j", 0.0))
+    model_sink = model_saved - (scaled["acc_absorbed_j"] - nominal["acc_absorbed_j"])
+    assert 0.0 < rig_sink < 0.3 * de_wheel
+    assert model_sink == pytest.approx(rig_sink, abs=0.05 * de_wheel)
+    if configuration == "baseline":
+        assert model_saved == pytest.approx(rig_saved, abs=0.05 * de_wheel)
     eta = veh.driveline.gearbox_efficiency * veh.driveline.final_drive_efficiency
     expect_kg = (de_wheel - rig_saved) / (eta * veh.engine.willans_slope * veh.engine.lhv_j_per_kg)
     d_rig = c1["fuel_kg"] - c0["fuel_kg"]

@@ -55,14 +55,21 @@ def test_cooling_tau_and_precharge_cover_the_rig(clean_validation):
 
 
 def test_fast_cooling_is_measured(rig_campaign, ingest_cache):
-    # a foam-less accumulator: τ = 120 s (physics.md §2.2: 20–120 s without foam)
-    folder, truth = rig_campaign({"accumulator_heat_loss": {"tau_s": 120.0}}, sessions=("hybrid",), cycles=1)
-    prep = prepare_campaign(folder, cache_dir=ingest_cache / folder.name)
+    # a foam-less accumulator: τ = 120 s (physics.md §2.2: 20–120 s without foam), on six independent
+    # one-cycle campaigns: a 95 % interval misses the truth one time in twenty, so one seed cannot test
+    # it; at least 5 of 6 must cover 120 s (a calibrated interval fails this with probability 3.3 %)
     from hhvalid.validate.cooling import fit_session_tau
 
-    fit = fit_session_tau(prep.sessions[0].session_id, prep.sessions[0].frame, prep.vehicle)
-    assert fit.tau_ci_s[0] < 120.0 < fit.tau_ci_s[1], fit.tau_ci_s
-    assert fit.tau_ci_s[1] < prep.vehicle.accumulator.tau_s  # the stated 600 s is excluded
+    covered = 0
+    for seed in range(6):
+        folder, _ = rig_campaign({"accumulator_heat_loss": {"tau_s": 120.0}}, seed=seed, sessions=("hybrid",),
+                                 cycles=1)
+        prep = prepare_campaign(folder, cache_dir=ingest_cache / folder.name)
+        fit = fit_session_tau(prep.sessions[0].session_id, prep.sessions[0].frame, prep.vehicle)
+        covered += fit.tau_ci_s[0] < 120.0 < fit.tau_ci_s[1]
+        assert abs(fit.tau_s / 120.0 - 1.0) < 0.02, fit.tau_s   # within 2 % on every seed
+        assert fit.tau_ci_s[1] < prep.vehicle.accumulator.tau_s  # the stated 600 s is excluded
+    assert covered >= 5, covered
 
 
 def test_traces_and_stored_energy_correction(clean_validation):

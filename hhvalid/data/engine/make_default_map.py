@@ -6,14 +6,16 @@ Model (Guzzella & Sciarretta, *Vehicle Propulsion Systems*, ch. 3; physics.md §
 
     fuel_rate = (T·ω + P0(ω)) / (e(p_me)·H_l),   P0 = p_me0(ω)·V_d·ω/(4π)
 
-with V_d = 3.0 l, H_l = 43.0 MJ/kg, Willans slope e = 0.45 (physics.md §4.1 range 0.40–0.46), falling
-slightly at high BMEP (e·(1 − 0.07·(p_me/p_me,max)²), representing the richer, retarded full-load
-calibration, so that the best BSFC sits at 60–85 % load as physics.md §4.2 describes), and friction
-mean effective pressure p_me0 = 0.9 bar + 0.06 bar·(n/1000 rpm)² (physics.md §4.1 gives 1–2.5 bar
-including accessories; the accessories are a separate load here, auxiliary.power_w). The friction
-level and e were chosen, inside those ranges, so that the paper-truck baseline matches the paper's
+with V_d = 3.0 l, H_l = 43.0 MJ/kg and a Willans slope that depends on speed: e(n) = 0.41 up to 1000 rpm,
+rising linearly to 0.45 at 2200 rpm and above (physics.md §4.1 range 0.40–0.46; heat loss per cycle
+grows as the cycle slows, so the marginal efficiency falls at low speed), falling slightly at high BMEP
+(e·(1 − 0.07·(p_me/p_me,max)²), the richer, retarded full-load calibration, so that the best BSFC sits
+at 60–85 % load as physics.md §4.2 describes), and friction mean effective pressure
+p_me0 = 0.68 bar + 0.06 bar·(n/1000 rpm)² (the accessories are a separate load here,
+auxiliary.power_w). The friction level was chosen so that the paper-truck baseline matches the paper's
 modelled 6.14 km/l with the physics.md §5 road load; bench/bench_engine_map.py puts the resulting BSFC
-within about 5 % of the VECTO generic 3.0 l 130 kW map on their common region.. Below the motoring torque −P0/ω the engine is in fuel cut (fuel = 0), which is also the motoring
+within about 4 % of the VECTO generic 3.0 l 130 kW map on their common region, whose own marginal
+efficiency rises the same way (about 0.41 at 800–1200 rpm, 0.45 at 2000–2600 rpm). Below the motoring torque −P0/ω the engine is in fuel cut (fuel = 0), which is also the motoring
 curve. The full-load curve is an assumed shape of a 3.0 l 130 kW light-truck diesel: 430 N·m from
 1600 to 2600 rpm, 130 kW at 3200 rpm (rated), 3500 rpm governor.
 
@@ -30,6 +32,9 @@ import numpy as np
 V_D_M3 = 3.0e-3
 LHV_J_PER_KG = 43.0e6
 WILLANS_SLOPE = 0.45
+LOW_SPEED_SLOPE = 0.41
+SLOPE_RPM = (1000.0, 2200.0)
+FRICTION_BASE_PA = 0.68e5
 HIGH_LOAD_DROP = 0.07
 FULL_LOAD_RPM = np.array([600, 800, 1000, 1200, 1400, 1600, 2000, 2600, 2900, 3200, 3500], float)
 FULL_LOAD_NM = np.array([150, 200, 270, 340, 400, 430, 430, 430, 415, 388, 330], float)
@@ -37,7 +42,13 @@ RPM = 2.0 * math.pi / 60.0
 
 
 def friction_mep_pa(speed_rpm: np.ndarray) -> np.ndarray:
-    return 0.9e5 + 0.06e5 * (np.asarray(speed_rpm) / 1000.0) ** 2
+    return FRICTION_BASE_PA + 0.06e5 * (np.asarray(speed_rpm) / 1000.0) ** 2
+
+
+def willans_slope(speed_rpm: np.ndarray) -> np.ndarray:
+    # Heat loss per cycle grows as the cycle gets slower, so the marginal efficiency falls at low speed.
+    frac = np.clip((np.asarray(speed_rpm, float) - SLOPE_RPM[0]) / (SLOPE_RPM[1] - SLOPE_RPM[0]), 0.0, 1.0)
+    return LOW_SPEED_SLOPE + (WILLANS_SLOPE - LOW_SPEED_SLOPE) * frac
 
 
 def fuel_rate_kg_per_s(speed_rpm: np.ndarray, torque_nm: np.ndarray) -> np.ndarray:
@@ -45,7 +56,7 @@ def fuel_rate_kg_per_s(speed_rpm: np.ndarray, torque_nm: np.ndarray) -> np.ndarr
     p0_w = friction_mep_pa(speed_rpm) * V_D_M3 * omega / (4.0 * math.pi)
     p_me_pa = 4.0 * math.pi * np.asarray(torque_nm, float) / V_D_M3
     p_me_max = 4.0 * math.pi * FULL_LOAD_NM.max() / V_D_M3
-    e = WILLANS_SLOPE * (1.0 - HIGH_LOAD_DROP * np.clip(p_me_pa / p_me_max, 0.0, None) ** 2)
+    e = willans_slope(speed_rpm) * (1.0 - HIGH_LOAD_DROP * np.clip(p_me_pa / p_me_max, 0.0, None) ** 2)
     return np.maximum(torque_nm * omega + p0_w, 0.0) / (e * LHV_J_PER_KG)
 
 
