@@ -46,8 +46,10 @@ class CycleTrace:
         return np.nancumsum(self.fuel_residual()) * self.dt_s
 
     def pressure_residual(self) -> np.ndarray | None:
-        """Measured − simulated accumulator pressure [Pa] (None without a logged pressure)."""
-        if "hp_pressure_pa" not in self.meas or "hp_pressure_pa" not in self.sim:
+        """Measured − simulated accumulator pressure [Pa] (None without a logged pressure, and on
+        baseline cycles: with the PTO disengaged the accumulator rests outside the model, which holds
+        no prediction of its pressure)."""
+        if self.configuration == "baseline" or "hp_pressure_pa" not in self.meas or "hp_pressure_pa" not in self.sim:
             return None
         return self.meas["hp_pressure_pa"] - self.sim["hp_pressure_pa"]
 

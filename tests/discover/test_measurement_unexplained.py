@@ -75,3 +75,21 @@ def test_unexplained_finds_standstill_offset_and_nothing_on_noise():
     assert hit and hit[0]["condition"] == "standstill"
     assert hit[0]["size_ci"][0] < 2e-4 < hit[0]["size_ci"][1]
     assert unexplained.scan([_trace(rng), _trace(rng)], idle_rad_per_s=80.0) == []
+
+
+def test_resting_accumulator_of_baseline_cycles_is_not_a_pressure_residual():
+    # with the PTO disengaged the accumulator rests (here 30 bar above the model's initial pressure);
+    # on a hybrid cycle the same offset is a residual
+    rng = np.random.default_rng(2)
+
+    def with_pressure(tr: CycleTrace, configuration: str) -> CycleTrace:
+        n = tr.time_s.size
+        meas = {**tr.meas, "hp_pressure_pa": np.full(n, 250e5) + rng.normal(0, 0.2e5, n)}
+        sim = {**tr.sim, "hp_pressure_pa": np.full(n, 220e5)}
+        return CycleTrace(tr.key, tr.session_id, configuration, tr.index, tr.dt_s, tr.time_s, meas, sim)
+
+    base = [with_pressure(_trace(rng), "baseline") for _ in range(2)]
+    assert all(tr.pressure_residual() is None for tr in base)
+    assert not [h for h in unexplained.scan(base, idle_rad_per_s=80.0) if h["metric"] == "hp_pressure_pa"]
+    hyb = with_pressure(_trace(rng), "hybrid")
+    assert np.allclose(hyb.pressure_residual(), hyb.meas["hp_pressure_pa"] - 220e5)
