@@ -340,6 +340,9 @@ def sweep(
     scheduler: Annotated[str | None, typer.Option(help="Dask scheduler address (default: local processes).")
                          ] = None,
     out_dir: Annotated[Path | None, typer.Option("--out-dir", help="Where the table and plot go.")] = None,
+    vehicle: Annotated[str, typer.Option(help="Built-in vehicle id or a vehicle .toml file.")] = "paper-truck",
+    variant: Annotated[str, typer.Option(help="Variant swept (default: the paper's specification model).")
+                       ] = "hybrid-initial",
     as_json: JsonFlag = False,
 ) -> None:
     """The paper's Figure 7: fuel saving vs pre-charge and volume, per displacement (charge-sustaining)."""
@@ -348,7 +351,7 @@ def sweep(
     parse_range(volume_l, "--volume-l")
     parse_list(displacement_cc, "--displacement-cc")
     with _spinner("sweeping"):
-        result = func(cycle, precharge_bar, volume_l, displacement_cc, scheduler, out_dir)
+        result = func(cycle, precharge_bar, volume_l, displacement_cc, scheduler, out_dir, vehicle, variant)
     _emit(result, as_json, f"sweep {cycle}")
 
 

@@ -149,3 +149,19 @@ def test_export_and_report_commands(tmp_path: Path, monkeypatch: pytest.MonkeyPa
     res = runner.invoke(cli.app, ["report", str(tmp_path / "raw_logs")])
     assert res.exit_code == 0, res.stderr
     assert (tmp_path / "reports" / "index.html").is_file()
+
+
+def test_sweep_variant_and_best_per_displacement(tmp_path: Path) -> None:
+    res = runner.invoke(cli.app, ["sweep", "--cycle", "je05-midtown", "--precharge-bar", "150:250:50", "--volume-l",
+                                  "35", "--displacement-cc", "40,96", "--variant", "hybrid-improved", "--json"])
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.output)
+    assert out["variant"] == "hybrid-improved" and out["n_configurations"] == 6
+    per = {b["displacement_cc"]: b["fuel_saving_pct"] for b in out["best_by_displacement"]}
+    # the realistic gear strategy holds higher gears while braking, so a 40 cc/rev unit runs out of torque
+    # (paper, "a larger-displacement DDPM could have been installed"): at its best pre-charge the
+    # 96 cc/rev unit saves more (23.1 % against 20.0 % on the stand-in)
+    assert per[96.0] > per[40.0] + 1.0 > 1.0
+    bad = runner.invoke(cli.app, ["sweep", "--precharge-bar", "200", "--volume-l", "35", "--displacement-cc", "60",
+                                  "--variant", "no-such"])
+    assert bad.exit_code == 2 and "variant" in bad.output

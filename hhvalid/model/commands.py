@@ -99,6 +99,17 @@ def paper_command(progress: Callable[[str], None] | None = None) -> dict[str, An
     return _jsonable(paper_table(progress=progress))
 
 
+def _best_by_displacement(ok: pd.DataFrame) -> list[dict[str, float]]:
+    """Figure 7's reading: the best configuration of each displacement, in displacement order."""
+    out = []
+    for cc, g in ok.groupby("displacement_cc", sort=True):
+        b = g.loc[g["fuel_saving_pct"].idxmax()]
+        out.append({"displacement_cc": float(cc), "precharge_bar": float(b["precharge_bar"]),
+                    "volume_l": float(b["volume_l"]), "fuel_saving_pct": float(b["fuel_saving_pct"]),
+                    "economy_gain_pct": float(b["economy_gain_pct"])})
+    return out
+
+
 def sweep_command(cycle: str, precharge: str, volume: str, displacement: str, scheduler: str | None = None,
                   out_dir: Path | None = None, vehicle: str = "paper-truck",
                   variant: str = "hybrid-initial") -> dict[str, Any]:
@@ -119,6 +130,7 @@ def sweep_command(cycle: str, precharge: str, volume: str, displacement: str, sc
         "best": None if best is None else {k: float(best[k]) for k in
                                            ("precharge_bar", "volume_l", "displacement_cc",
                                             "fuel_saving_pct", "economy_gain_pct", "km_per_l")},
+        "best_by_displacement": _best_by_displacement(ok),
         "rows": _jsonable(df.replace({np.nan: None}).to_dict(orient="records")),
         "files": {},
     }

@@ -178,6 +178,11 @@ def test_sweep_command_writes_table_and_figure(tmp_path, short_cycle):
     table = pd.read_csv(out["files"]["csv"])
     assert len(table) == 4
     assert out["best"]["fuel_saving_pct"] == pytest.approx(table["fuel_saving_pct"].max())
+    per = out["best_by_displacement"]
+    assert [b["displacement_cc"] for b in per] == [60.0, 96.0]
+    for b in per:
+        assert b["fuel_saving_pct"] == pytest.approx(
+            table.loc[table["displacement_cc"] == b["displacement_cc"], "fuel_saving_pct"].max())
     html = (tmp_path / "out" / "sweep.html").read_text()
     assert 'src="plotly.min.js"' in html and (tmp_path / "out" / "plotly.min.js").stat().st_size > 1e6
 
