@@ -48,6 +48,15 @@ PARAM_NAMES = (
     "final_ratio",
 )
 IX = {n: i for i, n in enumerate(PARAM_NAMES)}
+# positions in the parameter vector by name (module constants: numba folds them in at compile time)
+(P_WHEEL_RADIUS, P_ETA_GEARBOX, P_ETA_FINAL, P_MASS_BASE, P_ENGINE_INERTIA, P_UPSHIFT, P_DOWNSHIFT,
+ P_BRAKING_DOWNSHIFT, P_ENGINE_MAX_SPEED, P_LAUNCH_SPEED, P_STRATEGY, P_SHIFT_TIME, P_IDLE_SPEED,
+ P_WILLANS, P_LHV, P_DOWNSHIFT_FUEL_KG, P_REV_MATCH, P_IDLE_EXTRA_W, P_STOP_START, P_RESTART_FUEL_KG,
+ P_HYBRID, P_KIND, P_DISPLACEMENT, P_PTO_RATIO, P_PTO_OUTPUT, P_PTO_LIMIT, P_PTO_EFF, P_PM_MAX_SPEED,
+ P_LOSS_SCALE, P_LEAKAGE_SCALE, P_P_LP, P_SHIFT_ASSIST, P_GAS_MASS, P_V_EMPTY, P_T_WALL, P_TAU,
+ P_TAU_EXP, P_RHO_PRE, P_P_MIN, P_P_MAX, P_TORQUE_BAND, P_PRESSURE_BAND, P_MIN_MODE_TIME,
+ P_REGEN_MIN_SPEED, P_CLUTCHED_MOTORING, P_AUX_POWER_W, P_LOGGER_POWER_W, P_ALT_EFF, P_BELT_EFF,
+ P_FINAL_RATIO) = range(len(PARAM_NAMES))
 OUT_NAMES = ("gear", "engine_speed", "engine_torque", "engine_on", "clutch", "fuel_rate", "pm_torque",
              "pm_speed", "pm_x", "mode", "friction_brake_force", "trace_miss_n", "downshift", "q_pm",
              "dp", "shifting")
@@ -143,18 +152,18 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
     ng = ratios.shape[0]
     out = np.zeros((16, n))
     state = np.zeros((3, n + 1))
-    r = prm[0]
-    eta_g, eta_fd = prm[1], prm[2]
-    j_e = prm[4]
-    hybrid = prm[20] > 0.5
-    kind = int(prm[21])
-    disp, pto_ratio, pto_out = prm[22], prm[23], prm[24] > 0.5
-    pto_limit, pto_eff, pm_wmax = prm[25], prm[26], prm[27]
-    mass, v_empty = prm[32], prm[33]
-    p_min, p_max, band_t, band_p = prm[38], prm[39], prm[40], prm[41]
+    r = prm[P_WHEEL_RADIUS]
+    eta_g, eta_fd = prm[P_ETA_GEARBOX], prm[P_ETA_FINAL]
+    j_e = prm[P_ENGINE_INERTIA]
+    hybrid = prm[P_HYBRID] > 0.5
+    kind = int(prm[P_KIND])
+    disp, pto_ratio, pto_out = prm[P_DISPLACEMENT], prm[P_PTO_RATIO], prm[P_PTO_OUTPUT] > 0.5
+    pto_limit, pto_eff, pm_wmax = prm[P_PTO_LIMIT], prm[P_PTO_EFF], prm[P_PM_MAX_SPEED]
+    mass, v_empty = prm[P_GAS_MASS], prm[P_V_EMPTY]
+    p_min, p_max, band_t, band_p = prm[P_P_MIN], prm[P_P_MAX], prm[P_TORQUE_BAND], prm[P_PRESSURE_BAND]
     leak_idle = coeffs[9] > 0.5
-    idle_w = prm[12]
-    el_factor = 1.0 / (prm[47] * prm[48])
+    idle_w = prm[P_IDLE_SPEED]
+    el_factor = 1.0 / (prm[P_ALT_EFF] * prm[P_BELT_EFF])
     t_gas = t0_k
     v_gas = min(mass * gas.specific_volume_scalar(p0_pa, t0_k), v_empty)
     p = gas.pressure_pa_scalar(v_gas / mass, t_gas)
@@ -172,13 +181,13 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
             omega_in[g] = vk / r * ratios[g]
         braking = f_wheel_static[k] < 0.0
         # ---- limits: gear, shift timer, clutch, engine speed
-        new_gear = select_gear(gear, vk, braking, omega_in, prm[5], prm[6], prm[7], prm[8], prm[9], int(prm[10]))
-        if vk >= prm[9] and not braking:
-            p_in = f_wheel_static[k] * vk / (eta_g * eta_fd) + prm[45]
-            new_gear = load_limited_gear(gear, new_gear, p_in, omega_in, sg, full_load, prm[8], idle_w, 0.1)
+        new_gear = select_gear(gear, vk, braking, omega_in, prm[P_UPSHIFT], prm[P_DOWNSHIFT], prm[P_BRAKING_DOWNSHIFT], prm[P_ENGINE_MAX_SPEED], prm[P_LAUNCH_SPEED], int(prm[P_STRATEGY]))
+        if vk >= prm[P_LAUNCH_SPEED] and not braking:
+            p_in = f_wheel_static[k] * vk / (eta_g * eta_fd) + prm[P_AUX_POWER_W]
+            new_gear = load_limited_gear(gear, new_gear, p_in, omega_in, sg, full_load, prm[P_ENGINE_MAX_SPEED], idle_w, 0.1)
         if new_gear != gear:
-            st = prm[11] * (0.5 if (hybrid and prm[31] > 0.5 and not pto_out) else 1.0)
-            in_gear = vk >= prm[9]  # below the launch speed the box pre-selects 1st with the clutch open
+            st = prm[P_SHIFT_TIME] * (0.5 if (hybrid and prm[P_SHIFT_ASSIST] > 0.5 and not pto_out) else 1.0)
+            in_gear = vk >= prm[P_LAUNCH_SPEED]  # below the launch speed the box pre-selects 1st with the clutch open
             if in_gear:
                 shift_timer = st
                 shift_len = st
@@ -186,7 +195,7 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
                 # under its own drag (motoring torque plus its loads), injectors shut
                 shift_w_from = max(omega_in[gear - 1], idle_w)
                 w_to = max(omega_in[new_gear - 1], idle_w)
-                drag = -interp1(0.5 * (shift_w_from + w_to), sg, motoring) + prm[45] / w_to
+                drag = -interp1(0.5 * (shift_w_from + w_to), sg, motoring) + prm[P_AUX_POWER_W] / w_to
                 shift_fall_s = j_e * (shift_w_from - w_to) / max(drag, 1.0) if w_to < shift_w_from else 0.0
             if new_gear < gear:
                 tot[3] += 1.0
@@ -194,17 +203,17 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
                 if engine_on:
                     # the ECU's downshift fuelling (on every downshift, as the test truck's ECU did) and the
                     # fuel to spin the engine up to the new gear's speed, over ramp-down + neutral (0.8 of st)
-                    extra = prm[15]
-                    tot[5] += prm[15]
-                    if prm[16] > 0.5 and in_gear:
-                        rm = rev_match_energy_j(j_e, omega_in[gear - 1], omega_in[new_gear - 1]) / (prm[13] * prm[14])
+                    extra = prm[P_DOWNSHIFT_FUEL_KG]
+                    tot[5] += prm[P_DOWNSHIFT_FUEL_KG]
+                    if prm[P_REV_MATCH] > 0.5 and in_gear:
+                        rm = rev_match_energy_j(j_e, omega_in[gear - 1], omega_in[new_gear - 1]) / (prm[P_WILLANS] * prm[P_LHV])
                         extra += rm
                         tot[6] += rm
                     extra_left += extra
                     extra_rate = extra_left / max(0.8 * st, h)
         gear = new_gear
         shifting = shift_timer > 1e-9
-        launch = vk < prm[9]
+        launch = vk < prm[P_LAUNCH_SPEED]
         clutch = moving and not launch and not shifting
         i_tot = ratios[gear - 1]
         w_in = omega_in[gear - 1]
@@ -214,12 +223,12 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
         f_w = f_wheel_static[k] + (j_e * i_tot * i_tot / (r * r) * accel[k] if clutch else 0.0)
         t_wheel = f_w * r
         if pto_out:
-            ref_ratio, ref_eta = prm[49], eta_fd
+            ref_ratio, ref_eta = prm[P_FINAL_RATIO], eta_fd
         else:
             ref_ratio, ref_eta = i_tot, eta_g * eta_fd
         t_ref = input_torque_nm(t_wheel, ref_ratio, ref_eta) if moving else 0.0
         w_ref = vk / r * ref_ratio
-        load_w = prm[45] + prm[46] * el_factor + (prm[17] if not moving else 0.0)
+        load_w = prm[P_AUX_POWER_W] + prm[P_LOGGER_POWER_W] * el_factor + (prm[P_IDLE_EXTRA_W] if not moving else 0.0)
         # braking or coasting in gear is overrun: injectors shut, the engine drags at its motoring torque
         # (its loads carried by the wheels) and the DDPM regenerates only what that drag leaves, as on
         # the truck (the rig); near idle the clutch opens instead and the engine idles
@@ -229,10 +238,10 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
         drag_ref = 0.0
         if coupled and overrun and engine_on:
             drag_in = interp1(w_e, sg, motoring) - load_w / w_e
-            drag_ref = drag_in * (i_tot / prm[49]) / eta_g if pto_out else drag_in
+            drag_ref = drag_in * (i_tot / prm[P_FINAL_RATIO]) / eta_g if pto_out else drag_in
         # ---- split: controller
         w_pm = w_ref * pto_ratio
-        dp = max(p - prm[30], 0.0)
+        dp = max(p - prm[P_P_LP], 0.0)
         pm_avail = hybrid and moving and w_pm > 1.0 and w_pm <= pm_wmax
         req_pm = t_ref / pto_ratio
         if pm_avail and shifting and not pto_out:
@@ -240,13 +249,13 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
         else:
             want = 0
             if pm_avail:
-                if req_pm < -band_t and vk > prm[43] and p < p_max and (ctrl == 1 or p < p_max - band_p):
+                if req_pm < -band_t and vk > prm[P_REGEN_MIN_SPEED] and p < p_max and (ctrl == 1 or p < p_max - band_p):
                     want = 1
-                motor_ok = clutch or prm[44] < 0.5
+                motor_ok = clutch or prm[P_CLUTCHED_MOTORING] < 0.5
                 if req_pm > band_t and motor_ok and p > p_min and (ctrl == 2 or p > p_min + band_p):
                     want = 2
             if want != ctrl:
-                if want == 0 or mode_timer >= prm[42]:
+                if want == 0 or mode_timer >= prm[P_MIN_MODE_TIME]:
                     ctrl = want
                     mode_timer = 0.0
                 elif ctrl != 0:
@@ -257,14 +266,14 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
         x, t_pm, q_pm = 0.0, 0.0, 0.0
         q_leak = 0.0
         if hybrid and (leak_idle or mode != 0):
-            q_leak = leakage_flow_m3_per_s(dp, coeffs, prm[29])
+            q_leak = leakage_flow_m3_per_s(dp, coeffs, prm[P_LEAKAGE_SCALE])
         stepped = False
         t_next, v_next = t_gas, v_gas
         if hybrid and w_pm > 1.0:
             if mode == 0:
-                t_pm = -loss_power_w(kind, 0.0, w_pm, 0.0, disp, coeffs, prm[28]) / w_pm
+                t_pm = -loss_power_w(kind, 0.0, w_pm, 0.0, disp, coeffs, prm[P_LOSS_SCALE]) / w_pm
             else:
-                p0l, p1l = _pm_affine(kind, w_pm, dp, disp, coeffs, prm[28])
+                p0l, p1l = _pm_affine(kind, w_pm, dp, disp, coeffs, prm[P_LOSS_SCALE])
                 q_full = disp * w_pm / (2.0 * math.pi)
                 lim = pto_limit / pto_ratio
                 # regeneration absorbs what the engine's drag leaves of the braking demand (PTO loss included)
@@ -275,8 +284,8 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
                 target = p_max if mode == 1 else p_min
                 for _ in range(6):
                     q_try = (x * q_full if mode == 1 else -x * q_full) - q_leak
-                    t_next, v_next = step_gas(t_gas, v_gas, q_try, h, mass, v_empty, prm[34], prm[35], prm[36],
-                                              prm[37])
+                    t_next, v_next = step_gas(t_gas, v_gas, q_try, h, mass, v_empty, prm[P_T_WALL], prm[P_TAU], prm[P_TAU_EXP],
+                                              prm[P_RHO_PRE])
                     p_try = gas.pressure_pa_scalar(v_next / mass, t_next)
                     over = p_try - target if mode == 1 else target - p_try
                     stepped = True
@@ -296,7 +305,7 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
         t_rem_ref = t_ref - t_pm_ref if moving else 0.0
         # ---- solve: engine
         if pto_out:
-            t_e_in = input_torque_nm(t_rem_ref, ratios[gear - 1] / prm[49], eta_g) if moving else 0.0
+            t_e_in = input_torque_nm(t_rem_ref, ratios[gear - 1] / prm[P_FINAL_RATIO], eta_g) if moving else 0.0
         else:
             t_e_in = t_rem_ref
         t_demand = t_e_in
@@ -313,7 +322,7 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
         if not engine_on and t_e_in > band_t:
             engine_on = True  # the DDPM can no longer meet the demand: restart
             tot[4] += 1.0
-            fuel += prm[19] / h
+            fuel += prm[P_RESTART_FUEL_KG] / h
         t_e = 0.0
         fb = 0.0
         miss = 0.0
@@ -332,7 +341,7 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
             if t_e > t_max:
                 miss = (t_e - t_max) * i_tot * eta_g * eta_fd / r
                 t_e = t_max
-            if w_in > prm[8] and clutch:
+            if w_in > prm[P_ENGINE_MAX_SPEED] and clutch:
                 miss = max(miss, f_w)  # beyond the governor in top gear: the truck cannot go this fast
             if clutch and deficit_j > 0.0 and not shifting and t_e < t_max:
                 # catch up the traction missed during a shift with the engine's spare torque
@@ -359,7 +368,7 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
             t_gas, v_gas = t_next, v_next
         else:
             q_in = (q_pm if mode == 1 else -q_pm) - q_leak
-            t_gas, v_gas = step_gas(t_gas, v_gas, q_in, h, mass, v_empty, prm[34], prm[35], prm[36], prm[37])
+            t_gas, v_gas = step_gas(t_gas, v_gas, q_in, h, mass, v_empty, prm[P_T_WALL], prm[P_TAU], prm[P_TAU_EXP], prm[P_RHO_PRE])
         p = gas.pressure_pa_scalar(v_gas / mass, t_gas)
         shift_timer = max(shift_timer - h, 0.0)
         if not moving and deficit_j > 0.0:
@@ -388,6 +397,6 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
 @njit(cache=True, inline="always")
 def stop_start_off(prm, engine_on, moving, p):  # noqa: ANN001, ANN201
     """Stop-start: the engine goes off at standstill when the accumulator holds enough for a launch."""
-    if prm[18] < 0.5 or not engine_on or moving:
+    if prm[P_STOP_START] < 0.5 or not engine_on or moving:
         return False
-    return p > prm[38] + prm[41]
+    return p > prm[P_P_MIN] + prm[P_PRESSURE_BAND]
