@@ -45,6 +45,23 @@ def _session_block(prep: PreparedCampaign, info: dict[str, Any]) -> dict[str, An
     return out
 
 
+def _duplicate_files(prep: PreparedCampaign) -> list[str]:
+    """Warnings for files that two sessions share byte for byte: a repeated test never logs the same
+    bytes, so one of them was most likely copied under a second name (and would count twice)."""
+    by_hash: dict[str, list[tuple[str, str]]] = {}
+    for s in prep.sessions:
+        for f in s.files:
+            by_hash.setdefault(f.sha256, []).append((s.session_id, Path(f.path).name))
+    out = []
+    for sha, uses in by_hash.items():
+        sessions = sorted({sid for sid, _ in uses})
+        if len(sessions) > 1:
+            names = ", ".join(sorted({name for _, name in uses}))
+            out.append(f"sessions {' and '.join(sessions)} hold identical files ({names}, SHA-256 {sha[:12]}…): "
+                       "a repeated test never logs the same bytes; check that one file was not copied twice")
+    return out
+
+
 def summarise(prep: PreparedCampaign, info: dict[str, Any]) -> dict[str, Any]:
     """The check dict of a prepared campaign (see module docstring)."""
     cycles = [{"key": c.key, "session": c.session_id, "configuration": c.configuration, "index": c.index,
@@ -63,6 +80,7 @@ def summarise(prep: PreparedCampaign, info: dict[str, Any]) -> dict[str, Any]:
         warnings.append("no CAN fuel fit: the CAN fuel rate is not mapped or no usable cycle has it")
     for s in prep.sessions:
         warnings.extend(f"{s.session_id}: {n}" for n in s.notes)
+    warnings.extend(_duplicate_files(prep))
     return jsonable({
         "schema_version": SCHEMA_VERSION, "campaign": prep.manifest.campaign, "campaign_dir": prep.campaign_dir,
         "ok": not reasons, "reasons": reasons, "warnings": warnings,

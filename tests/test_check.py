@@ -53,3 +53,16 @@ def test_check_broken_manifest(tmp_path: Path) -> None:
     (d / "campaign.toml").write_text("schema_version = 1\ncampaign = 'x'\n")
     r = check_campaign(d, cache_dir=tmp_path / "c")
     assert r["ok"] is False and "campaign.toml" in r["reasons"][0]
+
+
+def test_check_warns_of_a_session_copied_under_a_second_name(mini: Path, tmp_path: Path) -> None:
+    sys.path.insert(0, str(Path(__file__).parent / "report"))
+    from campaign_edit import drop_in_session
+
+    dup = tmp_path / "raw_logs" / "mini"
+    shutil.copytree(mini, dup)
+    drop_in_session(dup, like="hyb1", new_id="hyb2")
+    r = check_campaign(dup, cache_dir=tmp_path / "c")
+    hits = [w for w in r["warnings"] if "identical files" in w]
+    assert len(hits) == 2 and all("hyb1 and hyb2" in w for w in hits)   # the logger file and the CAN log
+    assert not [w for w in check_campaign(mini, cache_dir=tmp_path / "c0")["warnings"] if "identical" in w]
