@@ -144,7 +144,9 @@ def where_mask(m: Mechanism, tr: CycleTrace, vehicle: Any, phi: np.ndarray) -> n
     idle = float(vehicle.engine.idle_speed_rad_per_s)
     still = tr.standstill()
     if m.id == "idle_fuel_offset":
-        return still & tr.engine_on(idle)
+        # settled idle only: the CAN fuel rate lags the engine by its reporting delay and hold (a few
+        # tenths of a second), so the first samples of a stop still read the overrun's fuel cut
+        return steady(still & tr.engine_on(idle), int(round(IDLE_SETTLE_S / tr.dt_s)))
     if m.id == "road_load_error":
         return steady(tr.cruise(), int(round(STEADY_GUARD_S / tr.dt_s)))
     if m.id in ("accumulator_heat_loss", "pump_leakage"):
@@ -165,6 +167,8 @@ def where_mask(m: Mechanism, tr: CycleTrace, vehicle: Any, phi: np.ndarray) -> n
 #: campaign (seed 0) all cruise samples give F0 × 1.11 (p ≈ 5e-19), steady ones F0 × 1.01 (p = 0.7);
 #: with F0, F2 × 1.10 hidden, all cruise samples give F0 × 1.20, steady ones F0 × 1.10, F2 × 1.11.
 STEADY_GUARD_S = 2.5
+#: [s] guard around each standstill for the idle-load signature (see :func:`where_mask`)
+IDLE_SETTLE_S = 1.0
 
 
 def steady(mask: np.ndarray, guard: int) -> np.ndarray:
