@@ -124,3 +124,21 @@ class PreparedCampaign:
 
     def usable_cycles(self, configuration: Configuration | None = None) -> list[CycleData]:
         return [c for c in self.cycles if c.usable and (configuration is None or c.configuration == configuration)]
+
+    def duplicate_sessions(self) -> dict[str, str]:
+        """Sessions whose every file is byte-identical (SHA-256) to an earlier session's: {copy: original}.
+
+        A repeated test never logs the same bytes, so such a session is a file copied under a second
+        name; counted as a session of its own it would double its cycles' weight.
+        """
+        seen: dict[tuple[str, ...], str] = {}
+        out: dict[str, str] = {}
+        for s in self.sessions:
+            key = tuple(sorted(f.sha256 for f in s.files))
+            if not key:
+                continue
+            if key in seen:
+                out[s.session_id] = seen[key]
+            else:
+                seen[key] = s.session_id
+        return out

@@ -239,7 +239,8 @@ def _finish(prep: PreparedCampaign, model: CampaignModel, from_variant: str,
                            calibration_cycles=[c.key for c in cal], held_out_cycles=[c.key for c in held],
                            n_simulations=model.n_simulations, refit=refit,
                            metric_definitions=dict(METRIC_NAMES), fit_note=_FIT_NOTE,
-                           acceptance=_ACCEPTANCE, extended_vehicle=_extended(model, final_overrides))
+                           acceptance=_ACCEPTANCE, extended_vehicle=_extended(model, final_overrides),
+                           ignored_sessions=dict(model.ignored_sessions))
 
 
 def _extended(model: CampaignModel, overrides: dict[str, Any]) -> Vehicle | None:

@@ -32,6 +32,7 @@ class DiscoveryResult:
     acceptance: dict[str, Any] = field(default_factory=dict)
     extended_vehicle: Any = None
     detectability: list[dict[str, Any]] | None = None
+    ignored_sessions: dict[str, str] = field(default_factory=dict)
 
     @property
     def mechanisms(self) -> list[str]:
@@ -46,7 +47,8 @@ class DiscoveryResult:
                "unexplained": self.unexplained, "gain": self.gain, "extended_overrides": self.overrides,
                "calibration_cycles": self.calibration_cycles, "held_out_cycles": self.held_out_cycles,
                "acceptance": self.acceptance, "metrics": self.metric_definitions, "fit": self.fit_note,
-               "refit": self.refit, "n_simulations": self.n_simulations, "evidence": self.evidence}
+               "refit": self.refit, "n_simulations": self.n_simulations, "evidence": self.evidence,
+               "ignored_sessions": self.ignored_sessions}
         if self.detectability is not None:
             out["detectability"] = self.detectability
         return jsonable(out)

@@ -34,7 +34,9 @@ class CampaignModel:
 
         self.prep = prep
         self.from_variant = from_variant
-        self.cycles: list[CycleData] = list(prep.usable_cycles())
+        #: {copy: original} of sessions that repeat another byte for byte: left out, not counted twice
+        self.ignored_sessions: dict[str, str] = prep.duplicate_sessions()
+        self.cycles: list[CycleData] = [c for c in prep.usable_cycles() if c.session_id not in self.ignored_sessions]
         configs = sorted({c.configuration for c in self.cycles})
         self.base: dict[str, Vehicle] = {cfg: cycle_vehicle(prep, cfg, from_variant, vehicle)  # type: ignore[arg-type]
                                          for cfg in configs}

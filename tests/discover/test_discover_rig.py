@@ -133,3 +133,26 @@ def test_sample_campaign_from_initial_names_the_papers_causes():
         pytest.skip("the sample campaign is not in raw_logs/")
     j = discover_campaign(prepare_campaign(sample), from_variant="hybrid-initial").to_json()
     assert sorted(named(j)) == ["clutched_motoring", "downshift_fuelling", "gear_strategy"], j["rejected"]
+
+
+def test_a_session_copied_under_a_second_name_is_left_out(tmp_path):
+    import shutil
+    import sys
+    from pathlib import Path
+
+    from hhvalid.discover import discover_campaign
+    from hhvalid.pipeline import prepare_campaign
+    from hhvalid.rig.testing import cached_campaign
+
+    sys.path.insert(0, str(Path(__file__).parents[1] / "report"))
+    from campaign_edit import drop_in_session
+
+    cdir, _ = cached_campaign(effects={}, seed=0)
+    dup = tmp_path / "raw_logs" / "copied"
+    shutil.copytree(cdir, dup)
+    drop_in_session(dup, like="hybrid-1", new_id="hybrid-1-copy")
+    j = discover_campaign(prepare_campaign(dup, cache_dir=tmp_path / "cache"), from_variant="hybrid-improved").to_json()
+    # a duplicate would pass every leave-one-out fold with its twin: it must not count as a session
+    assert j["ignored_sessions"] == {"hybrid-1-copy": "hybrid-1"}
+    assert not [k for k in j["calibration_cycles"] + j["held_out_cycles"] if k.startswith("hybrid-1-copy")]
+    assert named(j) == [], j["findings"]
