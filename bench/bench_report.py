@@ -1,7 +1,9 @@
 """Report bench: the sample campaign cold, then re-run with one new session dropped in; page weight.
 
 Works on a copy in a temporary folder (never on raw_logs/). Uses raw_logs/sample-je05-midtown when it
-exists, else a rig campaign of the same design. Prints its headline last:
+exists, else a rig campaign of the same design. The dropped-in session is a new hybrid session driven
+by the rig with the sample's settings and another seed (``--copy`` drops in a byte copy of the last
+session instead, which check flags and discovery leaves out). Prints its headline last:
 
     report_cold: value=X s
     report_new_session: value=X s
@@ -35,6 +37,32 @@ def _campaign(work: Path) -> Path:
     return Path(synth_campaign(dst, seed=0, cycles=3, rate_hz=100))
 
 
+def drop_in_rig_session(campaign: Path, seed: int = 2022) -> str:
+    """Add a new hybrid session driven by the rig with the sample's settings; the new id."""
+    sys.path.insert(0, str(REPO / "scripts"))
+    import make_sample_campaign as sample
+
+    from hhvalid.rig import synth_campaign
+
+    tmp = campaign.parent / "new-session"
+    synth_campaign(tmp / "c", seed=seed, effects={}, rate_hz=sample.RATE_HZ, can_format="blf",
+                   sessions=("hybrid",), cycles=3, cycle="je05-midtown", truth_path=tmp / "t.json",
+                   step_s=0.002, vehicle="paper-truck", test_date="2026-06-02", dyno=sample.DYNO)
+    m = tomllib.loads((campaign / "campaign.toml").read_text(encoding="utf-8"))
+    new_id = f"hybrid-{sum(x['configuration'] == 'hybrid' for x in m['sessions']) + 1}"
+    shutil.copyfile(tmp / "c" / "hybrid-1.mf4", campaign / f"{new_id}.mf4")
+    shutil.copyfile(tmp / "c" / "hybrid-1.blf", campaign / f"{new_id}.blf")
+    with (campaign / "campaign.toml").open("a", encoding="utf-8") as f:
+        f.write(f'\n[[sessions]]\nid = "{new_id}"\nconfiguration = "hybrid"\nlogger_file = "{new_id}.mf4"\n'
+                f'cycles = 3\nwarmup = true\ncan_file = "{new_id}.blf"\n')
+    rows = [ln for ln in (tmp / "c" / "fuel_sheet.csv").read_text(encoding="utf-8").splitlines()
+            if ln.startswith("hybrid-1,")]
+    with (campaign / m["fuel_sheet"]).open("a", encoding="utf-8") as f:
+        f.writelines(new_id + ln[len("hybrid-1"):] + "\n" for ln in rows)
+    shutil.rmtree(tmp)
+    return new_id
+
+
 def drop_in_session(campaign: Path) -> str:
     """Add a copy of the last session under a new id (the tests' campaign edit); the new id."""
     sys.path.insert(0, str(REPO))
@@ -49,6 +77,7 @@ def drop_in_session(campaign: Path) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--keep", action="store_true", help="keep the temporary folder")
+    ap.add_argument("--copy", action="store_true", help="drop in a byte copy of the last session instead")
     args = ap.parse_args()
     work = Path(tempfile.mkdtemp(prefix="hhvalid-bench-report-"))
     try:
@@ -60,7 +89,7 @@ def main() -> None:
         t0 = time.perf_counter()
         build_campaign_report(campaign, reports_root=reports)
         warm = time.perf_counter() - t0
-        new_id = drop_in_session(campaign)
+        new_id = drop_in_session(campaign) if args.copy else drop_in_rig_session(campaign)
         t0 = time.perf_counter()
         s2 = build_campaign_report(campaign, reports_root=reports)
         new = time.perf_counter() - t0

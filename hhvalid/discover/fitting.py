@@ -221,7 +221,13 @@ def cooling_tau(model: CampaignModel, overrides: dict[str, Any], cycles: Sequenc
     for c in cycles:
         if "hp_pressure_pa" not in c.frame.columns:
             continue
-        f = fit_session_tau(c.key, c.frame, model.vehicle_for(c, overrides))
+        veh = model.vehicle_for(c, overrides)
+        # the fit reads only the logged pressure and the accumulator (not its τ, which it fits) and DDPM
+        # sections, so rounds and folds that change other parameters reuse it
+        key = (c.key, veh.accumulator.model_dump_json(exclude={"tau_s"}), veh.ddpm.model_dump_json())
+        if key not in model.cooling_fits:
+            model.cooling_fits[key] = fit_session_tau(c.key, c.frame, veh)
+        f = model.cooling_fits[key]
         if f is not None:
             fits.append(f)
     return pooled_tau(fits) if fits else (float("nan"), (float("nan"), float("nan")))

@@ -48,6 +48,8 @@ class CampaignModel:
         self._cache: OrderedDict[tuple, CycleTrace] = OrderedDict()
         self._meas: dict[str, dict[str, np.ndarray]] = {}
         self.n_simulations = 0
+        #: validate's cooling fits by (cycle, accumulator and DDPM sections): see fitting.cooling_tau
+        self.cooling_fits: dict[tuple[str, str, str], Any] = {}
 
     def for_configuration(self, configuration: str, overrides: dict[str, Any]) -> dict[str, Any]:
         """The overrides that apply to cycles of ``configuration``."""
