@@ -2,7 +2,7 @@
 
 ``cached_campaign(effects, seed, **kw)`` keys a campaign by its arguments *and* by a hash of the
 sources that make it (``hhvalid/rig``, ``hhvalid/model``, the built-in data), so a code change
-rebuilds. It builds in a temporary folder beside the cache entry and renames it into place, so
+rebuilds. It builds in a temporary folder beside the cache entry and renames it into place (:func:`build_once`), so
 parallel test workers (pytest-xdist) never see a half-written campaign: the first rename wins and
 the others discard their copy.
 """
@@ -14,6 +14,7 @@ import json
 import os
 import shutil
 import tempfile
+from collections.abc import Callable
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
@@ -48,6 +49,28 @@ def campaign_key(effects: dict[str, dict] | None, seed: int, kw: dict[str, Any])
     return hashlib.sha256(json.dumps(spec, sort_keys=True, default=str).encode()).hexdigest()[:20]
 
 
+def build_once(final: Path, marker: str, build: Callable[[Path], object]) -> Path:
+    """``final``, built by ``build(tmp)`` in a temporary folder beside it unless ``final/marker`` exists.
+
+    The folder is renamed into place only once complete, so parallel workers never see half of it: the
+    first rename wins and the others discard their copy.
+    """
+    if not (final / marker).is_file():
+        final.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}.", dir=final.parent))
+        try:
+            build(tmp)
+            try:
+                os.rename(tmp, final)
+            except OSError:
+                if not (final / marker).is_file():
+                    raise
+        finally:
+            if tmp.exists():
+                shutil.rmtree(tmp, ignore_errors=True)
+    return final
+
+
 def cached_campaign(effects: dict[str, dict] | None = None, seed: int = 0, **kw: Any) -> tuple[Path, dict]:
     """(campaign folder, truth dict) of a rig campaign, built on first use and cached.
 
@@ -57,21 +80,8 @@ def cached_campaign(effects: dict[str, dict] | None = None, seed: int = 0, **kw:
 
     args = {**TEST_DEFAULTS, **kw}
     key = campaign_key(effects, seed, args)
-    root = cache_root() / "rig"
-    final = root / key
     name = f"rig-{key[:12]}"
-    if not (final / "truth.json").is_file():
-        root.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{key}.", dir=root))
-        try:
-            synth_campaign(tmp / name, seed=seed, effects=effects, truth_path=tmp / "truth.json", **args)
-            try:
-                os.rename(tmp, final)
-            except OSError:
-                if not (final / "truth.json").is_file():
-                    raise
-        finally:
-            if tmp.exists():
-                shutil.rmtree(tmp, ignore_errors=True)
+    final = build_once(cache_root() / "rig" / key, "truth.json", lambda tmp: synth_campaign(
+        tmp / name, seed=seed, effects=effects, truth_path=tmp / "truth.json", **args))
     truth = json.loads((final / "truth.json").read_text(encoding="utf-8"))
     return final / name, truth

@@ -11,9 +11,8 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import os
-import shutil
-import tempfile
 from pathlib import Path
+from unittest import mock
 
 import hhvalid
 from hhvalid.report.build import build_campaign_report, write_campaign_report
@@ -53,33 +52,15 @@ def _key() -> str:
 
 def sample_report() -> Path:
     """The reports root holding the sample campaign's report (built once per code version)."""
-    from hhvalid.rig.testing import cache_root
+    from hhvalid.rig.testing import build_once, cache_root
 
-    base = cache_root() / "report"
-    final = base / _key()
-    if not (final / "done").is_file():
-        base.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=".build.", dir=base))
-        try:
-            old = os.environ.get("HHVALID_CACHE")
-            os.environ["HHVALID_CACHE"] = str(cache_root() / "ingest")  # decoded sessions shared with other tests
-            try:
-                build_campaign_report(SAMPLE, reports_root=tmp)
-            finally:
-                if old is None:
-                    del os.environ["HHVALID_CACHE"]
-                else:
-                    os.environ["HHVALID_CACHE"] = old
-            (tmp / "done").write_text("ok\n")
-            try:
-                os.rename(tmp, final)
-            except OSError:
-                if not (final / "done").is_file():
-                    raise
-        finally:
-            if tmp.exists():
-                shutil.rmtree(tmp, ignore_errors=True)
-    return final
+    def build(tmp: Path) -> None:
+        # decoded sessions shared with the other tests
+        with mock.patch.dict(os.environ, {"HHVALID_CACHE": str(cache_root() / "ingest")}):
+            build_campaign_report(SAMPLE, reports_root=tmp)
+        (tmp / "done").write_text("ok\n")
+
+    return build_once(cache_root() / "report" / _key(), "done", build)
 
 
 def build_report_for_browser(root: Path) -> tuple[Path, list[Path]]:
