@@ -46,10 +46,8 @@ class CycleTrace:
         return np.nancumsum(self.fuel_residual()) * self.dt_s
 
     def pressure_residual(self) -> np.ndarray | None:
-        """Measured − simulated accumulator pressure [Pa] (None without a logged pressure, and on
-        baseline cycles: with the PTO disengaged the accumulator rests outside the model, which holds
-        no prediction of its pressure)."""
-        if self.configuration == "baseline" or "hp_pressure_pa" not in self.meas or "hp_pressure_pa" not in self.sim:
+        """Measured − simulated accumulator pressure [Pa] (None without a logged or a simulated one)."""
+        if "hp_pressure_pa" not in self.meas or "hp_pressure_pa" not in self.sim:
             return None
         return self.meas["hp_pressure_pa"] - self.sim["hp_pressure_pa"]
 
@@ -101,6 +99,10 @@ class CycleTrace:
         return np.flatnonzero(np.diff(g) != 0) + 1
 
 
+#: the model's accumulator state columns
+GAS_STATE = ("hp_pressure_pa", "gas_temp_k")
+
+
 def _resample(series: pd.DataFrame, time_s: np.ndarray) -> dict[str, np.ndarray]:
     t = series.index.to_numpy(float)
     out: dict[str, np.ndarray] = {}
@@ -137,6 +139,10 @@ def make_trace(cycle: Any, sim_result: Any, dt_s: float | None = None,
     if meas is None:
         meas = measured_signals(cycle, dt, logger_efficiency)
     series = series_of(sim_result)
+    if cycle.configuration == "baseline":
+        # with the PTO disengaged the accumulator rests outside the model: its state columns hold the
+        # initial value, not a prediction
+        series = series.drop(columns=[c for c in GAS_STATE if c in series.columns])
     sim = _resample(series, t - t[0])
     summary = dict(getattr(sim_result, "summary", {}) or {})
     return CycleTrace(key=cycle.key, session_id=cycle.session_id, configuration=cycle.configuration,

@@ -80,13 +80,20 @@ def test_unexplained_finds_standstill_offset_and_nothing_on_noise():
 def test_resting_accumulator_of_baseline_cycles_is_not_a_pressure_residual():
     # with the PTO disengaged the accumulator rests (here 30 bar above the model's initial pressure);
     # on a hybrid cycle the same offset is a residual
+    from types import SimpleNamespace
+
+    from hhvalid.discover.traces import make_trace
+
     rng = np.random.default_rng(2)
 
     def with_pressure(tr: CycleTrace, configuration: str) -> CycleTrace:
         n = tr.time_s.size
         meas = {**tr.meas, "hp_pressure_pa": np.full(n, 250e5) + rng.normal(0, 0.2e5, n)}
-        sim = {**tr.sim, "hp_pressure_pa": np.full(n, 220e5)}
-        return CycleTrace(tr.key, tr.session_id, configuration, tr.index, tr.dt_s, tr.time_s, meas, sim)
+        sim = pd.DataFrame({"fuel_rate_kg_per_s": tr.sim["fuel_rate_kg_per_s"],
+                            "hp_pressure_pa": np.full(n, 220e5)}, index=tr.time_s)
+        cycle = SimpleNamespace(frame=pd.DataFrame(index=tr.time_s), key=tr.key, session_id=tr.session_id,
+                                configuration=configuration, index=tr.index, measured_fuel_kg=None)
+        return make_trace(cycle, sim, tr.dt_s, meas=meas)
 
     base = [with_pressure(_trace(rng), "baseline") for _ in range(2)]
     assert all(tr.pressure_residual() is None for tr in base)
