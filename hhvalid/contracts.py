@@ -100,6 +100,10 @@ class FuelFit:
     points: pd.DataFrame     # cycle key, can_integral_kg, duration_s, dispensed_kg, fitted_kg, residual_kg
     a_ci: tuple[float, float] = (float("nan"), float("nan"))
     b_ci: tuple[float, float] = (float("nan"), float("nan"))
+    #: b and its standard error of the two-parameter fit, whether or not b was kept (nan for n < 3):
+    #: how well the campaign knows the CAN rate's zero offset
+    b_free_kg_per_s: float = float("nan")
+    b_free_se: float = float("nan")
 
 
 @dataclass(frozen=True)

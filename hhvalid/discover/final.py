@@ -66,7 +66,7 @@ def _parameter_ci(m: Mechanism, model: CampaignModel, overrides: dict[str, Any],
             elif p in per_cycle:  # between-cycle scatter: what one cycle's noise model cannot see
                 lo, hi = min(lo, per_cycle[p][0]), max(hi, per_cycle[p][1])
             if m.id in VIA_MARGINAL_EFFICIENCY:
-                lo, hi = _with_type_b(lo, hi, v - float(model.value(p, {})), WILLANS_U_REL)
+                lo, hi = _widened(lo, hi, WILLANS_U_REL * abs(v - float(model.value(p, {}))))
                 lo, hi = _widened(lo, hi, _can_zero_u_w(model))
             out[p] = (v + lo, v + hi)
     return out
@@ -93,29 +93,14 @@ def _can_zero_u_w(model: CampaignModel) -> float:
     campaign's two-parameter fit says how well the offset is known: its standard error, and when b was
     not kept, the estimate that was set to zero too (√(b̂² + se²)).
     """
-    import statsmodels.api as sm
-
     fit = model.prep.fuel_fit
-    if fit is None or fit.points is None:
+    if fit is None:
         return 0.0
-    pts = fit.points.dropna(subset=["can_integral_kg", "duration_s", "dispensed_kg"])
-    if len(pts) < 3:
-        return 0.0
-    x = np.column_stack([pts["can_integral_kg"].to_numpy(float), pts["duration_s"].to_numpy(float)])
-    res = sm.OLS(pts["dispensed_kg"].to_numpy(float), x).fit()
-    b, se = float(res.params[1]), float(res.bse[1])
-    u_kg_per_s = se if fit.b_kept else float(np.hypot(b, se))
+    u_kg_per_s = fit.b_free_se if fit.b_kept else float(np.hypot(fit.b_free_kg_per_s, fit.b_free_se))
     if not np.isfinite(u_kg_per_s):
         return 0.0
     veh = next(iter(model.base.values()))
     return u_kg_per_s * float(veh.engine.willans_slope * veh.engine.lhv_j_per_kg)
-
-
-def _with_type_b(lo: float, hi: float, change: float, u_rel: float) -> tuple[float, float]:
-    """Widen a 95 % interval of a change by a relative Type-B standard uncertainty of that change."""
-    mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
-    half = float(np.hypot(half, 1.96 * u_rel * abs(change)))
-    return mid - half, mid + half
 
 
 def _two_method_value(m: Mechanism, model: CampaignModel, overrides: dict[str, Any],

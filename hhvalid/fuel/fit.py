@@ -30,8 +30,10 @@ def fit_fuel(points: pd.DataFrame, *, alpha: float = ALPHA) -> FuelFit | None:
     x_t = pts["duration_s"].to_numpy(float)
     nan2 = (float("nan"), float("nan"))
     b_kept, b, b_se, b_ci, test = False, 0.0, float("nan"), nan2, "n < 3: b not estimable, fixed at 0"
+    b_free = b_free_se = float("nan")
     if n >= 3:
         full = sm.OLS(y, np.column_stack([x_i, x_t])).fit()
+        b_free, b_free_se = float(full.params[1]), float(full.bse[1])
         p = float(full.pvalues[1])
         test = f"t-test of b = 0 in the two-parameter OLS fit: t = {full.tvalues[1]:.2f}, p = {p:.3g}, dof = {int(full.df_resid)}"
         if np.isfinite(p) and p < alpha:
@@ -65,7 +67,8 @@ def fit_fuel(points: pd.DataFrame, *, alpha: float = ALPHA) -> FuelFit | None:
     out["fitted_kg"] = np.asarray(fitted)
     out["residual_kg"] = resid
     return FuelFit(a=a, a_se=a_se, b_kg_per_s=b, b_se=b_se, b_kept=b_kept, b_test=test, n=n, dof=dof,
-                   residual_se_kg=rse, points=out, a_ci=a_ci, b_ci=b_ci)
+                   residual_se_kg=rse, points=out, a_ci=a_ci, b_ci=b_ci, b_free_kg_per_s=b_free,
+                   b_free_se=b_free_se)
 
 
 def calibrated_rate_kg_per_s(can_fuel_rate_m3_per_s: np.ndarray, fit: FuelFit, density_kg_per_m3: float

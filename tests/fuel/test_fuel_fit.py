@@ -27,6 +27,9 @@ def test_round_trip_gain_only() -> None:
     assert fit.a == pytest.approx(1.06, abs=0.02)
     assert "p =" in fit.b_test and "not kept" in fit.b_test
     assert fit.points["residual_kg"].abs().max() < 0.01
+    # the dropped b is still reported from the two-parameter fit: zero within its 99 % interval (t, 4 dof)
+    assert np.isfinite(fit.b_free_se) and fit.b_free_se > 0
+    assert abs(fit.b_free_kg_per_s) < 4.604 * fit.b_free_se
 
 
 def test_round_trip_gain_and_offset_keeps_b() -> None:
@@ -34,6 +37,7 @@ def test_round_trip_gain_and_offset_keeps_b() -> None:
     fit = fit_fuel(_points(0.97, b, 12, 0.001, 1))
     assert fit is not None and fit.b_kept
     assert fit.b_ci[0] < b < fit.b_ci[1] and fit.a_ci[0] < 0.97 < fit.a_ci[1]
+    assert fit.b_free_kg_per_s == fit.b_kg_per_s and fit.b_free_se == fit.b_se  # kept: the same fit
     assert fit.dof == 10
 
 
