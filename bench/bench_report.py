@@ -40,9 +40,11 @@ def _campaign(work: Path) -> Path:
 def drop_in_rig_session(campaign: Path, seed: int = 2022) -> str:
     """Add a new hybrid session driven by the rig with the sample's settings; the new id."""
     sys.path.insert(0, str(REPO / "scripts"))
+    sys.path.insert(0, str(REPO))
     import make_sample_campaign as sample
 
     from hhvalid.rig import synth_campaign
+    from tests.report.campaign_edit import drop_in_session as drop_in
 
     tmp = campaign.parent / "new-session"
     synth_campaign(tmp / "c", seed=seed, effects={}, rate_hz=sample.RATE_HZ, can_format="blf",
@@ -50,15 +52,7 @@ def drop_in_rig_session(campaign: Path, seed: int = 2022) -> str:
                    step_s=0.002, vehicle="paper-truck", test_date="2026-06-02", dyno=sample.DYNO)
     m = tomllib.loads((campaign / "campaign.toml").read_text(encoding="utf-8"))
     new_id = f"hybrid-{sum(x['configuration'] == 'hybrid' for x in m['sessions']) + 1}"
-    shutil.copyfile(tmp / "c" / "hybrid-1.mf4", campaign / f"{new_id}.mf4")
-    shutil.copyfile(tmp / "c" / "hybrid-1.blf", campaign / f"{new_id}.blf")
-    with (campaign / "campaign.toml").open("a", encoding="utf-8") as f:
-        f.write(f'\n[[sessions]]\nid = "{new_id}"\nconfiguration = "hybrid"\nlogger_file = "{new_id}.mf4"\n'
-                f'cycles = 3\nwarmup = true\ncan_file = "{new_id}.blf"\n')
-    rows = [ln for ln in (tmp / "c" / "fuel_sheet.csv").read_text(encoding="utf-8").splitlines()
-            if ln.startswith("hybrid-1,")]
-    with (campaign / m["fuel_sheet"]).open("a", encoding="utf-8") as f:
-        f.writelines(new_id + ln[len("hybrid-1"):] + "\n" for ln in rows)
+    drop_in(campaign, like="hybrid-1", new_id=new_id, source=tmp / "c")
     shutil.rmtree(tmp)
     return new_id
 

@@ -222,7 +222,7 @@ def limits(runs: dict[str, Any]) -> list[dict[str, Any]]:
                                    "limiting), JE05 midtown",
                     "model": economy_gain_pct(s["km_per_l"], b_mid), "unit": "%",
                     "acc_delivered_mj": _mj(s["acc_delivered_j"]),
-                    "friction_brake_mj": _mj(s.get("friction_brake_energy_j", float("nan")))})
+                    "friction_brake_mj": _mj(s["friction_brake_energy_j"])})
     return out
 
 

@@ -67,7 +67,7 @@ def test_rig_and_model_agree_on_the_fuel_cost_of_a_road_load_error(configuration
     # the brakes and the accumulator take falls by a like amount on both sides; in the hybrid the split
     # between the two follows how much room the accumulator has at each stop, which the rig's and the
     # model's controllers leave a few bar apart, so only their sum is compared
-    rig_sink = rig_saved - (c1.get("acc_absorbed_j", 0.0) - c0.get("acc_absorbed_j", 0.0))
+    rig_sink = rig_saved - (c1["acc_absorbed_j"] - c0["acc_absorbed_j"])
     model_sink = model_saved - (scaled["acc_absorbed_j"] - nominal["acc_absorbed_j"])
     assert 0.0 < rig_sink < 0.3 * de_wheel
     assert model_sink == pytest.approx(rig_sink, abs=0.05 * de_wheel)
