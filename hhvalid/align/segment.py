@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import fftconvolve
 
-from hhvalid.ingest.clock import highpass, xcorr_peak
+from hhvalid.stats.xcorr import highpass, xcorr_peak
 
 #: a demand trace matching the cycle template worse than this is not a cycle
 MIN_MATCH = 0.8

@@ -4,7 +4,7 @@
 (:mod:`hhvalid.calibrate.campaign`, default parameter set and split rule there);
 ``fit_parameters(prep, cycles, params, base_vehicles, residual_fn=None) -> FitResult``
 (:mod:`hhvalid.calibrate.fit`, the machinery discovery reuses); the model-free optimiser with its
-intervals is :mod:`hhvalid.calibrate.least_squares`. ``hhvalid.calibrate.commands.calibrate_command``
+intervals is :mod:`hhvalid.stats.least_squares`. ``hhvalid.calibrate.commands.calibrate_command``
 writes ``reports/<campaign>/calibration.json`` and ``calibrated-vehicle.toml``.
 
 ``calibration.json`` keys (``schema_version`` 1): ``campaign``, ``variant``, ``calibration_level``

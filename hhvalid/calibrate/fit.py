@@ -3,7 +3,7 @@
 ``fit_parameters`` simulates every given cycle (measured speed, campaign dyno, measured start pressure:
 :func:`hhvalid.validate.simulation.simulate_cycle`) for candidate values of the dotted parameters and
 minimises the weighted residuals with scipy ``least_squares`` inside the bounds
-(:mod:`hhvalid.calibrate.least_squares`).
+(:mod:`hhvalid.stats.least_squares`).
 
 Default residual blocks per cycle (weights in :data:`DEFAULT_WEIGHTS`):
 
@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from hhvalid.calibrate.least_squares import CoreFit, ParamSpec, solve
+from hhvalid.stats.least_squares import CoreFit, ParamSpec, solve
 from hhvalid.contracts import CycleData, PreparedCampaign
 from hhvalid.errors import HhvalidError
 from hhvalid.validate.simulation import HYDRAULIC_SECTIONS, cumulative_fuel_kg, simulate_cycle

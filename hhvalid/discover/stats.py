@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hhvalid.calibrate.least_squares import effective_n as effective_sample_size
+from hhvalid.stats.least_squares import effective_n as effective_sample_size
 
 __all__ = [
     "SeaResult",

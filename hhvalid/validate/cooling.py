@@ -26,7 +26,7 @@ import numpy as np
 import pandas as pd
 from numba import njit
 
-from hhvalid.calibrate.least_squares import ParamSpec, effective_n, solve
+from hhvalid.stats.least_squares import ParamSpec, effective_n, solve
 from hhvalid.errors import HhvalidError
 from hhvalid.model import gas
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from hhvalid.calibrate.least_squares import ParamSpec, effective_n, solve
+from hhvalid.stats.least_squares import ParamSpec, effective_n, solve
 from hhvalid.errors import HhvalidError
 
 
