@@ -36,9 +36,9 @@ from typing import Any
 
 import numpy as np
 
-from hhvalid.stats.least_squares import CoreFit, ParamSpec, solve
 from hhvalid.contracts import CycleData, PreparedCampaign
 from hhvalid.errors import HhvalidError
+from hhvalid.stats.least_squares import CoreFit, ParamSpec, solve
 from hhvalid.validate.simulation import HYDRAULIC_SECTIONS, cumulative_fuel_kg, simulate_cycle
 from hhvalid.validate.uncertainty import fuel_measurement_u_kg
 from hhvalid.vehicle import Vehicle

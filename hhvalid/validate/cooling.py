@@ -26,9 +26,9 @@ import numpy as np
 import pandas as pd
 from numba import njit
 
-from hhvalid.stats.least_squares import ParamSpec, effective_n, solve
 from hhvalid.errors import HhvalidError
 from hhvalid.model import gas
+from hhvalid.stats.least_squares import ParamSpec, effective_n, solve
 
 #: window selection: roller speed below this counts as standstill [m/s]
 STANDSTILL_SPEED_M_PER_S = 0.1

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from hhvalid.stats.least_squares import ParamSpec, effective_n, solve
 from hhvalid.errors import HhvalidError
+from hhvalid.stats.least_squares import ParamSpec, effective_n, solve
 
 
 def _exp_decay(theta, t):
