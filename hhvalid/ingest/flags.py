@@ -11,7 +11,16 @@ from __future__ import annotations
 import numpy as np
 
 #: the reasons a flag column can carry (``"<signal>:<reason>"``, hhvalid.contracts)
-REASONS = ("gap", "duplicate_time", "non_monotonic", "nan", "stale", "out_of_range", "not_available")
+REASONS = ("gap", "duplicate_time", "non_monotonic", "nan", "stale", "out_of_range", "not_available",
+           "never_available")
+#: what each reason means, for notes and reports
+REASON_TEXT = {
+    "gap": "time gap", "duplicate_time": "duplicate timestamp", "non_monotonic": "time goes backwards",
+    "nan": "NaN sample", "stale": "value frozen", "out_of_range": "outside the plausible range",
+    "not_available": "J1939 not available (error or not-available code)",
+    # the signal is left out of the session: a state that is never sent is absent, not 0
+    "never_available": "J1939 not available on every sample",
+}
 
 #: a value repeated exactly for this long is "stale" (a frozen sensor; noisy analogue signals never repeat)
 STALE_S = 10.0
@@ -107,6 +116,12 @@ def gap_on_raster(t_raw: np.ndarray, t_grid: np.ndarray, min_gap_s: float,
         inside = (t_grid > t_raw[right - 1]) & (t_grid < t_raw[right])
         out |= inside & ((t_raw[right] - t_raw[right - 1]) > min_gap_s)
     return out
+
+
+def never_available(not_available: np.ndarray) -> bool:
+    """True when every raw sample of a channel carries the J1939 not-available (or MDF invalid) mark:
+    the signal was never sent, so it is left out of the session (absent), not read as 0."""
+    return bool(not_available.size) and bool(np.all(not_available))
 
 
 def runs(mask: np.ndarray) -> int:

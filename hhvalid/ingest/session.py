@@ -11,12 +11,13 @@ import pandas as pd
 
 from hhvalid.contracts import ClockOffset, FileInfo, SessionData
 from hhvalid.errors import IngestError
+from hhvalid.ingest import flags as fl
 from hhvalid.ingest import raw as rawmod
 from hhvalid.ingest.cache import cached_read
 from hhvalid.ingest.clock import estimate_clock_offset
 from hhvalid.ingest.decode import MDF_SUFFIXES
 from hhvalid.ingest.worker import DEFAULT_TIMEOUT_S
-from hhvalid.manifest import Manifest, Session, resolve_path
+from hhvalid.manifest import Manifest, Session, resolve_can_files, resolve_path
 from hhvalid.signals import REQUIRED, REQUIRED_HYBRID
 
 #: below this peak-to-next-peak ratio the cross-correlation is ambiguous and the offset is not applied
@@ -67,23 +68,29 @@ def _can_job(campaign_dir: Path, manifest: Manifest, i: int, s: Session, ref_tor
     refs = _refs(manifest, "can")
     if not refs:
         return None
+    parts: list[Path] = []
     if s.can_file:
-        path, field = resolve_path(campaign_dir, s.can_file, f"sessions.{i}.can_file"), f"sessions.{i}.can_file"
+        parts = resolve_can_files(campaign_dir, s, i)
+        path, field = parts[0], f"sessions.{i}.can_file"
     else:
         path, field = resolve_path(campaign_dir, s.logger_file, f"sessions.{i}.logger_file"), f"sessions.{i}.logger_file"
         if path.suffix.lower() not in MDF_SUFFIXES:
             raise IngestError("CAN channels are mapped but the session has no CAN log", file=campaign_dir /
                               "campaign.toml", field=f"sessions.{i}.can_file",
                               hint="give can_file, or log CAN frames inside the MF4")
-    if not path.is_file():
-        raise IngestError("CAN log not found", file=path, field=field, hint="check the file name in the manifest")
+    for p in parts or [path]:
+        if not p.is_file():
+            raise IngestError("CAN log not found", file=p, field=field, hint="check the file name in the manifest")
     assert manifest.dbc is not None  # the manifest validator requires it when CAN is mapped
     dbc = resolve_path(campaign_dir, manifest.dbc, "dbc")
     if not dbc.is_file():
         raise IngestError("DBC file not found", file=dbc, field="dbc")
     return {"kind": "can", "path": str(path), "field": field, "refs": refs, "dbc": str(dbc),
             "optional": optional_signals(manifest, s),
-            "reference_torque_nm": ref_torque}
+            "reference_torque_nm": ref_torque, "bus": s.can_bus, "bus_field": f"sessions.{i}.can_bus",
+            # a split log: every part, with its size and mtime so that the cache key sees a changed part
+            **({"parts": [{"path": str(p), "size": p.stat().st_size, "mtime_ns": p.stat().st_mtime_ns}
+                          for p in parts]} if len(parts) > 1 else {})}
 
 
 def _align_can(frame: pd.DataFrame, can: pd.DataFrame, t_shift_s: float) -> ClockOffset | None:
@@ -111,6 +118,9 @@ def ingest_session(campaign_dir: Path, manifest: Manifest, index: int, *, cache_
     files = [_file_info(lmeta)]
     units = dict(lmeta["units"])
     notes: list[str] = [f"not logged: {m}" for m in lmeta.get("missing", {}).values()]
+    for k, n_raw in sorted(lmeta.get("n_raw", {}).items()):
+        if k in frame and n_raw and lmeta["raw_counts"].get(k, {}).get("not_available", 0) >= n_raw:
+            notes.append(_absent(frame, flags, k))
     info: dict[str, Any] = {"logger": {"file": lmeta["file"]["path"], "from_cache": lcached,
                                        "raw_counts": lmeta["raw_counts"], "rate_hz": lmeta["nominal_rate_hz"]}}
     offset: ClockOffset | None = None
@@ -118,6 +128,11 @@ def ingest_session(campaign_dir: Path, manifest: Manifest, index: int, *, cache_
         cmeta, centry, ccached = cached_read(cjob, cache_root, timeout_s)
         if cjob["path"] != ljob["path"]:
             files.append(_file_info(cmeta))
+        files.extend(FileInfo(path=p["path"], size=int(p["size"]), mtime_ns=int(p["mtime_ns"]), sha256=p["sha256"])
+                     for p in cmeta.get("parts", []) if "sha256" in p)
+        notes.extend(f"CAN log parts: {g['what']} of {abs(g['gap_s']):.1f} s between {g['after']} and {g['before']}"
+                     for g in cmeta.get("part_gaps", []))
+        notes.extend(cmeta["frames"].get("notes", []))
         can = pd.read_parquet(centry / "can.parquet")
         units.update(cmeta["units"])
         notes.extend(f"not on the bus: {m}" for m in cmeta.get("missing", {}).values())
@@ -139,7 +154,7 @@ def ingest_session(campaign_dir: Path, manifest: Manifest, index: int, *, cache_
             offset = ClockOffset(offset.offset_s, offset.u_s, offset.method, offset.peak_ratio, applied=False)
             notes.append("CAN clock offset ambiguous (weak correlation peak); not applied")
         shift = t_shift - (offset.offset_s if offset is not None and offset.applied else 0.0)
-        _add_can(frame, flags, can, shift, raster_s)
+        notes.extend(_add_can(frame, flags, can, shift, raster_s))
     sd = SessionData(campaign_id=manifest.campaign, session_id=s.id, configuration=s.configuration,
                      raster_s=raster_s, frame=frame, flags=flags.astype(bool), files=tuple(files),
                      clock_offset=offset, units=units, start_time_utc=lmeta.get("start_time_utc"),
@@ -148,13 +163,30 @@ def ingest_session(campaign_dir: Path, manifest: Manifest, index: int, *, cache_
     return sd, info
 
 
-def _add_can(frame: pd.DataFrame, flags: pd.DataFrame, can: pd.DataFrame, shift_s: float, raster_s: float) -> None:
-    """Resample each CAN signal onto the logger raster (in place on the new frames built by the caller)."""
+def _absent(frame: pd.DataFrame, flags: pd.DataFrame, signal: str) -> str:
+    """Leave out a signal no sample of which was available (in place on the caller's new frames): its
+    column goes, a ``<signal>:never_available`` flag over the whole session says why; returns the note."""
+    del frame[signal]
+    if f"{signal}:not_available" in flags:
+        del flags[f"{signal}:not_available"]
+    flags[f"{signal}:never_available"] = np.ones(len(frame), dtype=bool)
+    return f"{signal}: {fl.REASON_TEXT['never_available']}; left out of the signals (absent, not 0)"
+
+
+def _add_can(frame: pd.DataFrame, flags: pd.DataFrame, can: pd.DataFrame, shift_s: float, raster_s: float
+             ) -> list[str]:
+    """Resample each CAN signal onto the logger raster (in place on the new frames built by the caller);
+    a signal never available is left out. Returns the notes."""
     t_grid = frame.index.to_numpy()
+    notes: list[str] = []
     for sig, part in can.groupby("signal", sort=True, observed=True):
+        na = part["not_available"].to_numpy(bool)
+        if fl.never_available(na):
+            frame[str(sig)] = np.nan
+            notes.append(_absent(frame, flags, str(sig)))
+            continue
         ch = rawmod.RawChannel(str(sig), part["t_abs_s"].to_numpy() - shift_s, part["value"].to_numpy(),
                                str(sig), "")
-        na = part["not_available"].to_numpy(bool)
         if na.any():
             ch.masks["not_available"] = na
         rawmod.raw_masks(ch, raster_s, check_stale=False)
@@ -164,3 +196,4 @@ def _add_can(frame: pd.DataFrame, flags: pd.DataFrame, can: pd.DataFrame, shift_
             if m.any():
                 flags[f"{sig}:{reason}"] = m
     rawmod.clear_timebases()
+    return notes
