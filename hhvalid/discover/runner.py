@@ -7,15 +7,24 @@ overwritten by the preset it was found against); baseline cycles ignore the hydr
 
 from __future__ import annotations
 
+import tomllib
 from collections import OrderedDict
 from collections.abc import Sequence
+from importlib import resources
 from typing import Any
 
 import numpy as np
 
-from hhvalid.contracts import CycleData, PreparedCampaign
-from hhvalid.discover.traces import CycleTrace, make_trace, measured_signals
-from hhvalid.validate.simulation import HYDRAULIC_SECTIONS
+from hhvalid.contracts import Configuration, CycleData, PreparedCampaign
+from hhvalid.discover.traces import (
+    STANDSTILL_M_PER_S,
+    CycleTrace,
+    make_trace,
+    measured_signals,
+    motoring_declutched_measured,
+    motoring_declutched_simulated,
+)
+from hhvalid.validate.simulation import HYDRAULIC_SECTIONS, campaign_vehicle, cycle_vehicle, simulate_cycle
 from hhvalid.vehicle import Vehicle
 
 MAX_CACHED = 96  # simulated traces kept (least recently used dropped): ~1 MB each at 10 Hz
@@ -26,25 +35,47 @@ def _key(overrides: dict[str, Any]) -> tuple:
     return tuple(sorted((k, round(v, 12) if isinstance(v, float) else v) for k, v in overrides.items()))
 
 
+def variant_overrides(name: str | None) -> dict[str, Any]:
+    """The dotted parameters a variant preset sets (``hhvalid/data/variants.toml``); none for None."""
+    if name is None:
+        return {}
+    text = (resources.files("hhvalid") / "data" / "variants.toml").read_text(encoding="utf-8")
+    return dict(tomllib.loads(text).get(name, {}).get("overrides", {}))
+
+
+def start_vehicle(prep: PreparedCampaign, configuration: Configuration, from_variant: str | None,
+                  vehicle: Vehicle | None = None) -> Vehicle:
+    """The model discovery starts from for cycles of ``configuration``.
+
+    ``from_variant=None`` is the vehicle file as stated (the campaign's, or ``vehicle``) on hybrid
+    cycles; a variant name applies that preset on top of it (the paper's story starts from
+    ``hybrid-initial``). Baseline cycles always use the baseline preset (PTO disengaged).
+    """
+    if from_variant is None and configuration != "baseline":
+        return campaign_vehicle(prep, vehicle)
+    return cycle_vehicle(prep, configuration, from_variant or "baseline", vehicle)
+
+
+def start_label(from_variant: str | None) -> str:
+    return "the vehicle file as stated" if from_variant is None else f"the {from_variant} preset"
+
+
 class CampaignModel:
-    """Simulate a campaign's usable cycles with the from-variant model and optional overrides."""
+    """Simulate a campaign's usable cycles with the start model and optional overrides."""
 
-    def __init__(self, prep: PreparedCampaign, from_variant: str, vehicle: Vehicle | None = None) -> None:
-        from hhvalid.validate.simulation import cycle_vehicle
-
+    def __init__(self, prep: PreparedCampaign, from_variant: str | None = None,
+                 vehicle: Vehicle | None = None) -> None:
         self.prep = prep
         self.from_variant = from_variant
         #: {copy: original} of sessions that repeat another byte for byte: left out, not counted twice
         self.ignored_sessions: dict[str, str] = prep.duplicate_sessions()
         self.cycles: list[CycleData] = [c for c in prep.usable_cycles() if c.session_id not in self.ignored_sessions]
         configs = sorted({c.configuration for c in self.cycles})
-        self.base: dict[str, Vehicle] = {cfg: cycle_vehicle(prep, cfg, from_variant, vehicle)  # type: ignore[arg-type]
+        self.base: dict[str, Vehicle] = {cfg: start_vehicle(prep, cfg, from_variant, vehicle)  # type: ignore[arg-type]
                                          for cfg in configs}
-        from hhvalid.model.variants import _presets
-
         #: parameters the from-variant preset sets: properties of that model variant, so a discovered
         #: value replaces them on the variant's (hybrid) cycles only, never on the baseline preset's
-        self.variant_keys = frozenset(_presets().get(from_variant, {}).get("overrides", {}))
+        self.variant_keys = frozenset(variant_overrides(from_variant))
         self._cache: OrderedDict[tuple, CycleTrace] = OrderedDict()
         self._meas: dict[str, dict[str, np.ndarray]] = {}
         self.n_simulations = 0
@@ -70,8 +101,6 @@ class CampaignModel:
         return self.base[cfg].get(name)
 
     def trace(self, cycle: CycleData, overrides: dict[str, Any]) -> CycleTrace:
-        from hhvalid.validate.simulation import simulate_cycle
-
         ov = self.for_configuration(cycle.configuration, overrides)
         key = (cycle.key, _key(ov))
         tr = self._cache.get(key)
@@ -141,7 +170,7 @@ def channel_residual(tr: CycleTrace, channel: str) -> np.ndarray | None:
         g = tr.gear_residual()
         if g is None:
             return None
-        return np.where(tr.speed() > 0.1, (np.abs(g) > 0.5).astype(float), np.nan)
+        return np.where((tr.speed() > STANDSTILL_M_PER_S) & np.isfinite(g), (np.abs(g) > 0.5).astype(float), np.nan)
     raise ValueError(channel)
 
 
@@ -168,13 +197,12 @@ def channel_metric(tr: CycleTrace, channel: str, vehicle: Vehicle | None = None)
         k = k[np.isfinite(k)]
         return float(abs(k.mean())) if k.size else float("nan")
     if channel == "declutched_motoring":
-        from hhvalid.discover.signatures import _motoring_declutched_meas, _motoring_declutched_sim
-
-        meas = _motoring_declutched_meas(tr, vehicle) if vehicle is not None else None
-        if meas is None:
+        logged = motoring_declutched_measured(tr, vehicle.driveline) if vehicle is not None else None
+        if logged is None:
             return float("nan")
-        moving = tr.speed() > 0.1
-        return float(np.mean((_motoring_declutched_sim(tr) != meas)[moving]))
+        meas, known = logged
+        moving = (tr.speed() > STANDSTILL_M_PER_S) & known
+        return float(np.mean((motoring_declutched_simulated(tr) != meas)[moving])) if moving.any() else float("nan")
     r = channel_residual(tr, channel)
     if r is None:
         return float("nan")

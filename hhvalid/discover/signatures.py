@@ -16,7 +16,12 @@ import numpy as np
 from hhvalid.discover import stats
 from hhvalid.discover.catalogue import Mechanism
 from hhvalid.discover.runner import CampaignModel, channel_residual
-from hhvalid.discover.traces import STANDSTILL_M_PER_S, CycleTrace
+from hhvalid.discover.traces import (
+    STANDSTILL_M_PER_S,
+    CycleTrace,
+    motoring_declutched_measured,
+    motoring_declutched_simulated,
+)
 
 N_PLACEBO = 999
 SEA_PRE_S = 3.0   # baseline window before the response window
@@ -80,7 +85,8 @@ def _untestable(m: Mechanism, why: str) -> Screen:
 # -- event: downshift fuelling ---------------------------------------------------------------------
 
 def _strata(tr: CycleTrace) -> np.ndarray:
-    g = np.round(np.nan_to_num(tr.meas.get("gear", np.zeros(tr.time_s.size)))).astype(int)
+    eg = tr.engaged_gear
+    g = np.round(np.nan_to_num(eg if eg is not None else np.zeros(tr.time_s.size))).astype(int)
     vb = np.floor(tr.speed() / SPEED_BIN_M_PER_S).astype(int)
     return vb * 100 + np.clip(g, 0, 99)
 
@@ -358,37 +364,6 @@ def alternative(m: Mechanism, model: CampaignModel, overrides: dict[str, Any]) -
     return {name: not bool(cur)}
 
 
-def _motoring_declutched_meas(tr: CycleTrace, vehicle: Any) -> np.ndarray | None:
-    """Logged DDPM motoring while the engine is not clutched to the wheels."""
-    if "pm_torque_nm" in tr.meas:
-        motoring = np.nan_to_num(tr.meas["pm_torque_nm"]) > 10.0
-    elif "pm_displacement_fraction" in tr.meas:
-        motoring = np.nan_to_num(tr.meas["pm_displacement_fraction"]) > 0.05
-    else:
-        return None
-    if "clutch_engaged" in tr.meas:
-        declutched = np.nan_to_num(tr.meas["clutch_engaged"]) < 0.5
-    elif "gear" in tr.meas and "engine_speed_rad_per_s" in tr.meas:
-        dl = vehicle.driveline
-        g = np.round(np.nan_to_num(tr.meas["gear"])).astype(int)
-        ratios = np.asarray(dl.gear_ratios, float)
-        ratio = np.where(g >= 1, ratios[np.clip(g - 1, 0, ratios.size - 1)], 0.0)
-        w_drive = tr.speed() / dl.wheel_radius_m * dl.final_drive_ratio * ratio
-        w_e = np.nan_to_num(tr.meas["engine_speed_rad_per_s"])
-        with np.errstate(divide="ignore", invalid="ignore"):
-            slip = np.abs(w_e / np.where(w_drive > 1.0, w_drive, np.nan) - 1.0)
-        declutched = (g < 1) | ~(slip < 0.2)
-    else:
-        return None
-    return motoring & declutched & (tr.speed() > STANDSTILL_M_PER_S)
-
-
-def _motoring_declutched_sim(tr: CycleTrace) -> np.ndarray:
-    mode = np.nan_to_num(tr.sim.get("mode", np.zeros(tr.time_s.size)))
-    clutch = np.nan_to_num(tr.sim.get("clutch_engaged", np.ones(tr.time_s.size)))
-    return (mode == 2) & (clutch < 0.5) & (tr.speed() > STANDSTILL_M_PER_S)
-
-
 def screen_structural(m: Mechanism, model: CampaignModel, overrides: dict[str, Any], cycles: Sequence[Any]
                       ) -> Screen:
     """Agreement of the direct signature with the logs: alternative setting vs current setting."""
@@ -400,19 +375,20 @@ def screen_structural(m: Mechanism, model: CampaignModel, overrides: dict[str, A
     for g, c in enumerate(cycles):
         base, other = model.trace(c, overrides), model.trace(c, {**overrides, **alt})
         if m.id == "gear_strategy":
-            if "gear" not in base.meas:
+            if base.engaged_gear is None:
                 continue
-            gm = np.round(np.nan_to_num(base.meas["gear"]))
-            moving = base.speed() > STANDSTILL_M_PER_S
+            gm = np.round(base.engaged_gear)  # NaN (unknown) agrees with neither setting
+            moving = (base.speed() > STANDSTILL_M_PER_S) & np.isfinite(gm)
             d = ((np.round(other.sim["gear"]) == gm).astype(float) - (np.round(base.sim["gear"]) == gm))[moving]
             differs |= bool(np.any(np.round(other.sim["gear"]) != np.round(base.sim["gear"])))
         else:
-            meas = _motoring_declutched_meas(base, model.vehicle_for(c, overrides))
-            if meas is None:
+            logged = motoring_declutched_measured(base, model.vehicle_for(c, overrides).driveline)
+            if logged is None:
                 continue
-            mb, mo = _motoring_declutched_sim(base), _motoring_declutched_sim(other)
+            meas, known = logged
+            mb, mo = motoring_declutched_simulated(base), motoring_declutched_simulated(other)
             differs |= bool(np.any(mb != mo))
-            moving = base.speed() > STANDSTILL_M_PER_S
+            moving = (base.speed() > STANDSTILL_M_PER_S) & known
             e = _episode_means((mo == meas).astype(float) - (mb == meas), moving & (mb != mo))
             ep_means.append(e)
             ep_groups.append(np.full(e.size, g))

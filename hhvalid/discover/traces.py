@@ -10,10 +10,13 @@ from the model, so a mechanism's "where" is a property of the test, not of the h
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any
 
 import numpy as np
 import pandas as pd
+
+from hhvalid.drivesignals import clutch_engaged, engaged_gear, gearbox_input_speed_rad_per_s, shift_events
 
 #: model series columns held (zero-order) rather than interpolated when resampled
 HELD_SIM = ("gear", "engine_on", "clutch_engaged", "mode", "downshift")
@@ -52,9 +55,19 @@ class CycleTrace:
         return self.meas["hp_pressure_pa"] - self.sim["hp_pressure_pa"]
 
     def gear_residual(self) -> np.ndarray | None:
-        if "gear" not in self.meas or "gear" not in self.sim:
+        """Engaged gear (AMT neutral phases bridged) − the model's gear; NaN where the gear is unknown."""
+        g = self.engaged_gear
+        if g is None or "gear" not in self.sim:
             return None
-        return self.meas["gear"] - self.sim["gear"]
+        return g - self.sim["gear"]
+
+    @cached_property
+    def engaged_gear(self) -> np.ndarray | None:
+        """The logged gear with the neutral (0) an AMT's ETC2 current gear reads through every shift
+        bridged by the gear engaged before it (:func:`hhvalid.drivesignals.engaged_gear`); None unlogged."""
+        if "gear" not in self.meas:
+            return None
+        return engaged_gear(self.meas["gear"], self.time_s, self.speed())
 
     # -- conditions from the logs -----------------------------------------------------------------
     def speed(self) -> np.ndarray:
@@ -85,11 +98,11 @@ class CycleTrace:
         return self.accel() < -0.3
 
     def measured_downshifts(self) -> np.ndarray:
-        """Sample indices where the logged gear drops by one or more while moving (into gear ≥ 1)."""
+        """Sample indices of the logged downshifts while moving: engaged gear after < engaged gear before,
+        timed at the neutral onset (3 → 0 → 2 is one downshift; :func:`hhvalid.drivesignals.shift_events`)."""
         if "gear" not in self.meas:
             return np.empty(0, int)
-        g = np.round(np.nan_to_num(self.meas["gear"])).astype(int)
-        idx = np.flatnonzero((np.diff(g) < 0) & (g[1:] >= 1)) + 1
+        idx = shift_events(self.time_s, self.meas["gear"], self.speed()).downshift_index
         return idx[self.speed()[idx] > STANDSTILL_M_PER_S]
 
     def gear_changes(self) -> np.ndarray:
@@ -97,6 +110,46 @@ class CycleTrace:
             return np.empty(0, int)
         g = np.round(np.nan_to_num(self.meas["gear"])).astype(int)
         return np.flatnonzero(np.diff(g) != 0) + 1
+
+
+def motoring_declutched_measured(tr: CycleTrace, driveline: Any) -> tuple[np.ndarray, np.ndarray] | None:
+    """Logged DDPM motoring while the engine is not clutched to the wheels: (state, known) per sample.
+
+    The clutch state is the logged switch when it is usable; a switch "not available" on every sample
+    (SPN 598 on many trucks) is no signal, and the state follows from slip (engine speed against the
+    gearbox input implied by the roller in the engaged gear; :func:`hhvalid.drivesignals.clutch_engaged`).
+    With slip, no engaged gear (neutral) or an engine at rest means declutched; an unknown switch
+    sample is unknown (``known`` false), never "declutched". None without the signals.
+    """
+    if "pm_torque_nm" in tr.meas:
+        motoring = np.nan_to_num(tr.meas["pm_torque_nm"]) > 10.0
+    elif "pm_displacement_fraction" in tr.meas:
+        motoring = np.nan_to_num(tr.meas["pm_displacement_fraction"]) > 0.05
+    else:
+        return None
+    w_e = tr.meas.get("engine_speed_rad_per_s")
+    g = tr.engaged_gear
+    w_in = (gearbox_input_speed_rad_per_s(tr.speed(), g, driveline.gear_ratios, driveline.final_drive_ratio,
+                                          driveline.wheel_radius_m) if g is not None else None)
+    state = clutch_engaged(tr.meas.get("clutch_engaged"), w_e, w_in)
+    if state is None:
+        return None
+    if state.source == "switch":
+        declutched = ~state.engaged.filled(True)
+        known = ~np.ma.getmaskarray(state.engaged)
+    else:
+        # masked by slip: no forward gear or the engine below cranking speed: the wheels are not driven
+        # by the engine; unknown only where the engine speed itself is not logged
+        declutched = ~state.engaged.filled(False)
+        known = np.isfinite(np.asarray(w_e, float)) if w_e is not None else np.zeros(motoring.size, bool)
+    return motoring & declutched & (tr.speed() > STANDSTILL_M_PER_S), known
+
+
+def motoring_declutched_simulated(tr: CycleTrace) -> np.ndarray:
+    """The model's DDPM motoring (mode 2) with its clutch open, while moving."""
+    mode = np.nan_to_num(tr.sim.get("mode", np.zeros(tr.time_s.size)))
+    clutch = np.nan_to_num(tr.sim.get("clutch_engaged", np.ones(tr.time_s.size)))
+    return (mode == 2) & (clutch < 0.5) & (tr.speed() > STANDSTILL_M_PER_S)
 
 
 #: the model's accumulator state columns
