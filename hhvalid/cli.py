@@ -27,6 +27,7 @@ from rich.table import Table
 from hhvalid.errors import HhvalidError
 from hhvalid.jsonutil import jsonable
 from hhvalid.report.stages import stage_function
+from hhvalid.report.sweep_page import write_sweep_page
 
 app = typer.Typer(
     name="hhvalid",
@@ -271,8 +272,9 @@ def calibrate(
 @_one_line_errors
 def discover(
     campaign: Campaign,
-    from_variant: Annotated[str, typer.Option("--from-variant", help="Model the search starts from.")
-                            ] = "hybrid-initial",
+    from_variant: Annotated[str | None, typer.Option(
+        "--from-variant", help="Variant preset the search starts from (default: the vehicle file as "
+                               "stated; the paper's story starts from hybrid-initial).")] = None,
     vehicle: VehicleOpt = None,
     detectability: Annotated[bool, typer.Option("--detectability", help="Smallest detectable amplitude "
                                                 "per mechanism for this campaign's design.")] = False,
@@ -352,6 +354,8 @@ def sweep(
     parse_list(displacement_cc, "--displacement-cc")
     with _spinner("sweeping"):
         result = func(cycle, precharge_bar, volume_l, displacement_cc, scheduler, out_dir, vehicle, variant)
+    if out_dir is not None:
+        result["files"].update(write_sweep_page(result, out_dir))
     _emit(result, as_json, f"sweep {cycle}")
 
 

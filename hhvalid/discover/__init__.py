@@ -1,6 +1,7 @@
 """Discovery: where the model is wrong, the physical cause, the extended model and its held-out gain.
 
-``discover_campaign(prep, from_variant="hybrid-improved", vehicle=None) -> DiscoveryResult``; the
+``discover_campaign(prep, from_variant=None, vehicle=None) -> DiscoveryResult`` (None: start from the
+vehicle file as stated; the paper's story starts from ``"hybrid-initial"``); the
 mechanism catalogue is :data:`hhvalid.discover.catalogue.CATALOGUE`.
 """
 

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from hhvalid import paths
+from hhvalid.discover.runner import start_label
 from hhvalid.errors import HhvalidError
 
 FINDINGS_NAME = "findings.json"
@@ -21,12 +22,13 @@ def _vehicle(vehicle: Any) -> Any:
     return load_vehicle(vehicle, base=Path.cwd())
 
 
-def discover_command(campaign_dir: str | Path, from_variant: str = "hybrid-improved", vehicle: Any = None,
+def discover_command(campaign_dir: str | Path, from_variant: str | None = None, vehicle: Any = None,
                      detectability: bool = False, reports_root: str | Path | None = None,
                      progress: Callable[[str], None] | None = None, seeds: int = 5) -> dict[str, Any]:
     """Discovery on one campaign folder; returns the ``findings.json`` content after writing it.
 
-    ``vehicle`` is a :class:`~hhvalid.vehicle.Vehicle`, a vehicle file path or None (the campaign's).
+    ``vehicle`` is a :class:`~hhvalid.vehicle.Vehicle`, a vehicle file path or None (the campaign's);
+    ``from_variant`` None starts from that vehicle file as stated, a variant name from its preset.
     With ``detectability`` the campaign's design (sessions, cycles, logging rate) is re-synthesised
     on the rig over an amplitude grid and seeds (:mod:`hhvalid.discover.detectability`); this takes
     many campaigns and is slow.
@@ -42,7 +44,7 @@ def discover_command(campaign_dir: str | Path, from_variant: str = "hybrid-impro
     say = progress or (lambda _m: None)
     say(f"preparing {campaign_dir.name}")
     prep = prepare_campaign(campaign_dir)
-    say(f"discovering from {from_variant}")
+    say(f"discovering from {start_label(from_variant)}")
     result = discover_campaign(prep, from_variant=from_variant, vehicle=_vehicle(vehicle),
                                progress=say)
     data = result.to_json()

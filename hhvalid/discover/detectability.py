@@ -87,7 +87,7 @@ def detected(result: Any, mechanism: str) -> bool:
 
 
 def run_once(design: dict[str, Any], effects: dict[str, dict[str, Any]], seed: int,
-             from_variant: str = "hybrid-improved") -> dict[str, Any]:
+             from_variant: str | None = None) -> dict[str, Any]:
     """Synthesise one rig campaign of ``design`` with ``effects``, discover on it, return findings JSON."""
     from hhvalid.discover.engine import discover_campaign
     from hhvalid.pipeline import prepare_campaign
@@ -104,7 +104,7 @@ def run_once(design: dict[str, Any], effects: dict[str, dict[str, Any]], seed: i
 
 
 def detectability_table(design: dict[str, Any], amplitudes: dict[str, list[Any]], seeds: Sequence[int],
-                        from_variant: str = "hybrid-improved", progress: Callable[[str], None] | None = None,
+                        from_variant: str | None = None, progress: Callable[[str], None] | None = None,
                         runner: Callable[..., dict[str, Any]] | None = None) -> list[dict[str, Any]]:
     """Power per mechanism and amplitude, and the smallest amplitude detected with ≥ 80 % power.
 

@@ -156,10 +156,14 @@ def _separable(a: sig.Screen, b: sig.Screen, m_a: Mechanism, m_b: Mechanism) -> 
     return False, None
 
 
-def discover_campaign(prep: PreparedCampaign, from_variant: str = "hybrid-improved",
+def discover_campaign(prep: PreparedCampaign, from_variant: str | None = None,
                       vehicle: Vehicle | None = None, *, seed: int = 0,
                       progress: Progress | None = None) -> DiscoveryResult:
-    """Discovery on a prepared campaign (module docstring); ``vehicle`` replaces the campaign's file."""
+    """Discovery on a prepared campaign (module docstring); ``vehicle`` replaces the campaign's file.
+
+    ``from_variant=None`` starts from the vehicle file as stated; a variant name (e.g. the paper's
+    ``"hybrid-initial"``) applies that preset on top of it first.
+    """
     say = progress or (lambda _msg: None)
     model = CampaignModel(prep, from_variant, vehicle)
     if not model.cycles:
@@ -217,7 +221,7 @@ def _resolve_collinear(passing: list[tuple[Mechanism, sig.Screen, Loco]], model:
     return [x for x in passing if x[0].id not in drop]
 
 
-def _finish(prep: PreparedCampaign, model: CampaignModel, from_variant: str,
+def _finish(prep: PreparedCampaign, model: CampaignModel, from_variant: str | None,
             accepted: list[tuple[Mechanism, sig.Screen, Loco]], overrides: dict[str, Any],
             last: dict[str, tuple[sig.Screen, str]], say: Progress) -> DiscoveryResult:
     from hhvalid.discover.final import final_findings

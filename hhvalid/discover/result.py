@@ -15,7 +15,7 @@ class DiscoveryResult:
     """Accepted mechanisms, measurement chain, rejected candidates, unexplained residual, gains."""
 
     campaign: str
-    from_variant: str
+    from_variant: str | None  # None: the vehicle file as stated
     findings: list[dict[str, Any]]
     measurement: list[dict[str, Any]]
     rejected: list[dict[str, Any]]
@@ -42,7 +42,10 @@ class DiscoveryResult:
         return next(e for e in self.measurement if e["id"] == mid)
 
     def to_json(self) -> dict[str, Any]:
+        start = ("the vehicle file as stated" if self.from_variant is None
+                 else f"the {self.from_variant} preset over the vehicle file")
         out = {"schema_version": SCHEMA_VERSION, "campaign": self.campaign, "from_variant": self.from_variant,
+               "start": start,
                "findings": self.findings, "measurement": self.measurement, "rejected": self.rejected,
                "unexplained": self.unexplained, "gain": self.gain, "extended_overrides": self.overrides,
                "calibration_cycles": self.calibration_cycles, "held_out_cycles": self.held_out_cycles,
