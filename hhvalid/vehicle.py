@@ -25,6 +25,7 @@ idle_fuel_offset           engine.idle_extra_power_w               extra engine 
 
 from __future__ import annotations
 
+import os
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -32,6 +33,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from hhvalid.enginemaps import read_veng
 from hhvalid.errors import VehicleError
 
 SCHEMA_VERSION = 1
@@ -86,10 +88,26 @@ class Driveline(_Section):
     downshift_engine_speed_rad_per_s: float = Field(gt=0)
     braking_downshift_engine_speed_rad_per_s: float = Field(gt=0)
     launch_speed_m_per_s: float = Field(1.0, ge=0)
+    # the continuous shift schedule (hhvalid/model/gearbox.py); unset = today's behaviour
+    coasting_downshift_engine_speed_rad_per_s: float | None = Field(
+        None, gt=0, description="downshift speed while coasting (no brake needed); unset = the braking one")
+    braking_downshift_to_engine_speed_rad_per_s: float | None = Field(
+        None, gt=0, description="when set, a braking downshift goes straight to the lowest gear whose input "
+                                "speed stays at or below this speed; unset = one gear at a time")
+    lowest_braking_gear: int = Field(1, ge=1, description="the box holds this gear or a higher one while braking")
+    shift_lines_file: str | None = Field(
+        None, description="VECTO .vgbs or CSV shift lines beside the vehicle file (replace the fixed driving "
+                          "up/down speeds)")
 
 
 class Engine(_Section):
-    map_file: str = Field(description="fuel map CSV beside the vehicle file, or 'builtin:<name>'")
+    map_file: str = Field(description="fuel map (CSV with units in the headers, VECTO .vmap) beside the vehicle "
+                                      "file, or 'builtin:<name>'")
+    full_load_file: str | None = Field(
+        None, description="full-load and motoring curves (CSV or VECTO .vfld); unset = <map>.fullload.csv beside "
+                          "a .fuelmap.csv")
+    engine_file: str | None = Field(
+        None, description="VECTO .veng: gives idle speed, inertia, displacement, map and curves not stated here")
     displacement_m3: float = Field(gt=0)
     idle_speed_rad_per_s: float = Field(gt=0)
     max_speed_rad_per_s: float = Field(gt=0)
@@ -189,8 +207,13 @@ class Vehicle(_Section):
             return self.engine.map_file
         return Path(self.base_dir) / self.engine.map_file
 
+    def data_path(self, dotted: str) -> Path | None:
+        """A file-valued parameter (``engine.full_load_file``, ...) as a path, None when unset."""
+        value = self.get(dotted)
+        return None if value is None else Path(self.base_dir) / str(value)
+
     def to_toml_dict(self) -> dict[str, Any]:
-        d = self.model_dump(exclude={"base_dir"})
+        d = self.model_dump(exclude={"base_dir"}, exclude_none=True)  # TOML has no null: unset stays unset
         return d
 
 
@@ -230,6 +253,8 @@ def load_vehicle(id_or_path: str | Path, *, base: Path | None = None) -> Vehicle
     if raw.get("schema_version") != SCHEMA_VERSION:
         raise VehicleError(f"schema_version {raw.get('schema_version')!r} not supported, expected {SCHEMA_VERSION}",
                            file=text_path, field="schema_version")
+    if isinstance(raw.get("engine"), dict) and raw["engine"].get("engine_file"):
+        raw["engine"] = _with_engine_file(raw["engine"], text_path.parent)
     try:
         return Vehicle.model_validate(raw)
     except ValidationError as exc:
@@ -237,10 +262,21 @@ def load_vehicle(id_or_path: str | Path, *, base: Path | None = None) -> Vehicle
         raise VehicleError(e["msg"], file=text_path, field=".".join(str(x) for x in e["loc"])) from None
 
 
+def _with_engine_file(engine: dict[str, Any], folder: Path) -> dict[str, Any]:
+    """The engine table with what its VECTO .veng states filled in where the vehicle file is silent."""
+    veng = read_veng(folder / str(engine["engine_file"]))
+    stated = {"idle_speed_rad_per_s": veng.idle_speed_rad_per_s, "inertia_kg_m2": veng.inertia_kg_m2,
+              "displacement_m3": veng.displacement_m3,
+              "map_file": os.path.relpath(veng.map_file, folder),
+              "full_load_file": os.path.relpath(veng.full_load_file, folder)}
+    return {**stated, **engine}
+
+
+FILE_PARAMETERS = ("engine.full_load_file", "engine.engine_file", "driveline.shift_lines_file")
+
+
 def save_vehicle(vehicle: Vehicle, path: Path) -> None:
     """Write a vehicle file (atomically); the engine map path is made relative to the new file."""
-    import os
-
     import tomli_w
 
     from hhvalid.paths import atomic_write_bytes
@@ -249,4 +285,9 @@ def save_vehicle(vehicle: Vehicle, path: Path) -> None:
     mp = vehicle.map_path()
     if isinstance(mp, Path):
         d["engine"]["map_file"] = os.path.relpath(mp.resolve(), path.parent.resolve())
+    for dotted in FILE_PARAMETERS:
+        fp = vehicle.data_path(dotted)
+        if fp is not None:
+            section, _, name = dotted.partition(".")
+            d[section][name] = os.path.relpath(fp.resolve(), path.parent.resolve())
     atomic_write_bytes(path, tomli_w.dumps(d).encode("utf-8"))

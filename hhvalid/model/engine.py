@@ -1,9 +1,14 @@
 """Diesel engine: fuel map (speed × brake torque → fuel rate), full-load and motoring curves.
 
-The map is read from CSV (long format, one row per grid point; see ``hhvalid/data/engine/``):
+Two ways in. The project's own format (see ``hhvalid/data/engine/``), read as before:
 
 - ``<name>.fuelmap.csv``: ``engine_speed_rpm, torque_nm, fuel_rate_g_per_s`` on a full rectangular grid;
 - ``<name>.fullload.csv`` beside it: ``engine_speed_rpm, full_load_torque_nm, motoring_torque_nm``.
+
+And maps as suppliers and VECTO give them (``engine.full_load_file`` set, or any other map file):
+CSV with the unit in each header, scattered or gridded, VECTO ``.vmap``/``.vfld``, read and resampled
+onto the model's grid by :mod:`hhvalid.enginemaps` (Delaunay-linear, with its explicit rule outside the
+stated points), :meth:`EngineMap.from_files`.
 
 Lines starting with ``#`` are comments. Units are converted to SI once, on load. Inside the model the
 map is evaluated by the numba functions :func:`interp2_fuel` and :func:`interp1` so that the compiled
@@ -22,6 +27,7 @@ import numpy as np
 import pandas as pd
 from numba import njit
 
+from hhvalid import enginemaps
 from hhvalid.errors import VehicleError
 from hhvalid.units import RPM, G
 
@@ -144,6 +150,29 @@ class EngineMap:
     full_load_torque_nm: np.ndarray
     motoring_torque_nm: np.ndarray
     source: str = ""
+    # the stated points' triangulation (supplier maps), for "is this operating point stated?"
+    stated: enginemaps.Triangulation | None = None
+    full_load_source: str = ""
+
+    @classmethod
+    def from_files(cls, map_path: str | Path, full_load_path: str | Path) -> EngineMap:
+        """A supplier map (CSV with units in the headers or VECTO .vmap) with its curves (CSV or .vfld)."""
+        points = enginemaps.read_map_points(map_path)
+        curves = enginemaps.read_torque_curves(full_load_path)
+        sg, tg, fuel, full, motoring = enginemaps.grid_map(points, curves)
+        return cls(sg, tg, fuel, full, motoring, source=str(map_path),
+                   stated=enginemaps.triangulate(points, curves), full_load_source=str(full_load_path))
+
+    def inside_stated_points(self, speed_rad_per_s, torque_nm) -> np.ndarray:  # noqa: ANN001
+        """True where (speed, torque) is covered by the stated points or at/below motoring (fuel cut).
+
+        For a map given as a full grid every point within the grid counts as stated."""
+        s, t = np.broadcast_arrays(np.asarray(speed_rad_per_s, float), np.asarray(torque_nm, float))
+        cut = t <= self.motoring_torque_nm_at(s)
+        if self.stated is None:
+            sg, tg = self.speed_grid_rad_per_s, self.torque_grid_nm
+            return cut | ((s >= sg[0]) & (s <= sg[-1]) & (t >= tg[0]) & (t <= tg[-1]))
+        return cut | self.stated.inside(s, t)
 
     @classmethod
     def from_csv(cls, path: str | Path) -> EngineMap:
@@ -178,9 +207,17 @@ class EngineMap:
     @classmethod
     def for_vehicle(cls, vehicle) -> EngineMap:  # noqa: ANN001 - hhvalid.vehicle.Vehicle
         mp = vehicle.map_path()
+        fl = vehicle.data_path("engine.full_load_file")
         if isinstance(mp, str) and mp.startswith(BUILTIN_PREFIX):
-            return _cached(str(builtin_map_path(mp[len(BUILTIN_PREFIX):])))
-        return _cached(str(Path(mp).resolve()))
+            mp = builtin_map_path(mp[len(BUILTIN_PREFIX):])
+        mp = Path(mp).resolve()
+        if fl is None and mp.name.endswith(".fuelmap.csv"):
+            return _cached(str(mp))  # the project's own format, its curves beside it
+        if fl is None:
+            raise VehicleError("engine.full_load_file is not set", field="engine.full_load_file",
+                               hint=f"name the full-load/motoring curves (CSV or VECTO .vfld) for {mp.name}, "
+                                    "or give engine.engine_file (.veng)")
+        return _cached(str(mp), str(fl.resolve()))
 
     def fuel_rate_kg_per_s(self, speed_rad_per_s, torque_nm) -> np.ndarray:  # noqa: ANN001
         s = np.clip(np.asarray(speed_rad_per_s, float), self.speed_grid_rad_per_s[0], self.speed_grid_rad_per_s[-1])
@@ -226,8 +263,9 @@ class EngineMap:
 _CACHE: dict[str, EngineMap] = {}
 
 
-def _cached(path: str) -> EngineMap:
-    key = f"{path}:{Path(path).stat().st_mtime_ns if Path(path).exists() else 0}"
+def _cached(path: str, full_load: str | None = None) -> EngineMap:
+    key = ":".join(f"{p}:{Path(p).stat().st_mtime_ns if Path(p).exists() else 0}"
+                   for p in (path, full_load) if p is not None)
     if key not in _CACHE:
-        _CACHE[key] = EngineMap.from_csv(path)
+        _CACHE[key] = EngineMap.from_csv(path) if full_load is None else EngineMap.from_files(path, full_load)
     return _CACHE[key]
