@@ -83,7 +83,11 @@ class Session(_Strict):
     id: str = Field(min_length=1, pattern=r"^[A-Za-z0-9_.\-]+$")
     configuration: Literal["baseline", "hybrid"]
     logger_file: str
-    can_file: str | None = None
+    #: a path, a list of paths or a glob (``"can/00000*.MF4"``): the parts of a split log, joined in time order
+    can_file: str | tuple[str, ...] | None = None
+    #: the bus the DBC's messages are read from (MF4 ``BusChannel``, BLF/ASC channel: CAN 1 = 1); default: the
+    #: only bus that carries them
+    can_bus: int | None = Field(None, ge=0, le=255)
     cycles: int = Field(ge=1, le=50, description="cycles after the warm-up")
     warmup: bool = True
     exclude: tuple[Exclusion, ...] = ()
@@ -130,6 +134,14 @@ class Manifest(_Strict):
                 raise ValueError(f"{name}: a CAN channel is written 'Message.Signal', got {ref.name!r}")
         return v
 
+    @field_validator("sessions")
+    @classmethod
+    def _can_files(cls, v: tuple[Session, ...]) -> tuple[Session, ...]:
+        for s in v:
+            if isinstance(s.can_file, tuple) and not s.can_file:
+                raise ValueError(f"session {s.id!r}: can_file is an empty list")
+        return v
+
     @model_validator(mode="after")
     def _unique_sessions(self) -> Manifest:
         seen: set[str] = set()
@@ -169,6 +181,37 @@ def resolve_path(campaign_dir: Path, rel: str, field: str) -> Path:
     return full
 
 
+GLOB_CHARS = frozenset("*?[")
+
+
+def can_file_patterns(session: Session) -> tuple[str, ...]:
+    """The session's ``can_file`` entries as written (paths or globs); () when it has none."""
+    if session.can_file is None:
+        return ()
+    return (session.can_file,) if isinstance(session.can_file, str) else session.can_file
+
+
+def resolve_can_files(campaign_dir: Path, session: Session, index: int) -> list[Path]:
+    """Every file of the session's CAN log: each entry a path or a glob inside the campaign folder.
+
+    A glob must match at least one file; the order here is the manifest's (then the name's), the reader
+    joins the parts in time order of their first frame. A file named twice is read once.
+    """
+    field = f"sessions.{index}.can_file"
+    out: list[Path] = []
+    for pattern in can_file_patterns(session):
+        if GLOB_CHARS & set(pattern):
+            resolve_path(campaign_dir, pattern, field)
+            hits = sorted(p for p in campaign_dir.glob(pattern) if p.is_file())
+            if not hits:
+                raise ManifestError(f"can_file {pattern!r} matches no file", file=campaign_dir / MANIFEST_NAME,
+                                    field=field, hint="check the pattern against the files in the campaign folder")
+            out.extend(resolve_path(campaign_dir, str(h.relative_to(campaign_dir)), field) for h in hits)
+        else:
+            out.append(resolve_path(campaign_dir, pattern, field))
+    return list(dict.fromkeys(out))
+
+
 def load_manifest(campaign_dir: str | Path) -> Manifest:
     """Read and validate ``campaign_dir/campaign.toml``; check every path stays inside the folder."""
     campaign_dir = Path(campaign_dir)
@@ -190,8 +233,8 @@ def load_manifest(campaign_dir: str | Path) -> Manifest:
         resolve_path(campaign_dir, m.dbc, "dbc")
     for i, s in enumerate(m.sessions):
         resolve_path(campaign_dir, s.logger_file, f"sessions.{i}.logger_file")
-        if s.can_file:
-            resolve_path(campaign_dir, s.can_file, f"sessions.{i}.can_file")
+        for pattern in can_file_patterns(s):
+            resolve_path(campaign_dir, pattern, f"sessions.{i}.can_file")
     if m.vehicle.endswith(".toml"):
         resolve_path(campaign_dir, m.vehicle, "vehicle")
     if m.cycle.endswith(".csv"):

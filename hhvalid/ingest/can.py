@@ -25,16 +25,84 @@ J1939_MASK = 0x03FFFF00
 
 @dataclass
 class CanFrames:
-    """Data frames of one log, in logged order; error and remote frames are only counted."""
+    """Data frames of one log, in logged order; error and remote frames are only counted (per bus).
+
+    ``bus`` is the bus number as the file writes it: ``CAN_DataFrame.BusChannel`` in an MF4, the channel
+    column of a BLF/ASC log (CAN 1 = 1; python-can numbers those from 0). ``data`` holds every payload
+    zero-padded to the widest frame (8 bytes, or up to 64 for CAN FD); ``length`` is each frame's number
+    of data bytes (DataLength), ``dlc`` its DLC code.
+    """
 
     t_abs_s: np.ndarray        # POSIX seconds
     ids: np.ndarray            # uint32 arbitration ids (29-bit or 11-bit)
     extended: np.ndarray       # bool
-    data: np.ndarray           # (n, 8) uint8, zero-padded
+    data: np.ndarray           # (n, width ≥ 8) uint8, zero-padded
     dlc: np.ndarray            # uint8
     n_error_frames: int = 0
     n_remote_frames: int = 0
     source: str = ""
+    bus: np.ndarray | None = None          # int16 per frame; None = one bus (1)
+    length: np.ndarray | None = None       # uint8 data bytes per frame; None = min(dlc, 8)
+    error_by_bus: dict[int, int] = field(default_factory=dict)
+    remote_by_bus: dict[int, int] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        n = self.ids.size
+        if self.bus is None:
+            self.bus = np.ones(n, np.int16)
+        if self.length is None:
+            self.length = np.minimum(self.dlc, 8).astype(np.uint8)
+        if not self.error_by_bus and self.n_error_frames:
+            self.error_by_bus = {1: self.n_error_frames}
+        if not self.remote_by_bus and self.n_remote_frames:
+            self.remote_by_bus = {1: self.n_remote_frames}
+        self.n_error_frames = int(sum(self.error_by_bus.values()))
+        self.n_remote_frames = int(sum(self.remote_by_bus.values()))
+
+    def buses(self) -> list[int]:
+        """Every bus with a data, error or remote frame."""
+        assert self.bus is not None
+        return sorted(set(np.unique(self.bus).tolist()) | set(self.error_by_bus) | set(self.remote_by_bus))
+
+    def on_bus(self, bus: int) -> CanFrames:
+        """The frames of one bus (a new object)."""
+        assert self.bus is not None and self.length is not None
+        sel = self.bus == bus
+        return CanFrames(self.t_abs_s[sel], self.ids[sel], self.extended[sel], self.data[sel], self.dlc[sel],
+                         source=self.source, bus=self.bus[sel], length=self.length[sel],
+                         error_by_bus={bus: self.error_by_bus.get(bus, 0)} if self.error_by_bus.get(bus) else {},
+                         remote_by_bus={bus: self.remote_by_bus.get(bus, 0)} if self.remote_by_bus.get(bus) else {},
+                         notes=list(self.notes))
+
+
+def pad_payloads(rows: list[bytes], width: int | None = None) -> np.ndarray:
+    """(n, width) uint8 of byte strings, zero-padded; width at least 8 (a classic CAN payload)."""
+    w = max(8, width or 0, max((len(r) for r in rows), default=0))
+    if not rows:
+        return np.zeros((0, w), np.uint8)
+    return np.frombuffer(b"".join(r.ljust(w, b"\0") for r in rows), dtype=np.uint8).reshape(-1, w).copy()
+
+
+def concat_frames(parts: list[CanFrames]) -> CanFrames:
+    """Join logs (parts of one recording, already in time order) into one; payloads widened to the widest."""
+    if len(parts) == 1:
+        return parts[0]
+    w = max(p.data.shape[1] for p in parts)
+    data = np.concatenate([np.pad(p.data, ((0, 0), (0, w - p.data.shape[1]))) for p in parts])
+    err: dict[int, int] = {}
+    rtr: dict[int, int] = {}
+    for p in parts:
+        for b, k in p.error_by_bus.items():
+            err[b] = err.get(b, 0) + k
+        for b, k in p.remote_by_bus.items():
+            rtr[b] = rtr.get(b, 0) + k
+    cat = np.concatenate
+    return CanFrames(cat([p.t_abs_s for p in parts]), cat([p.ids for p in parts]), cat([p.extended for p in parts]),
+                     data, cat([p.dlc for p in parts]), source=", ".join(p.source for p in parts),
+                     bus=cat([p.bus for p in parts]), length=cat([p.length for p in parts]),  # type: ignore[misc]
+                     error_by_bus=err, remote_by_bus=rtr,
+                     notes=[n for p in parts for n in p.notes])
 
 
 @dataclass
@@ -54,10 +122,23 @@ class DecodeReport:
     n_unknown_frames: int
     unknown_ids: list[str] = field(default_factory=list)
     matched: dict[str, int] = field(default_factory=dict)
+    bus: int | None = None
+    buses: dict[int, dict[str, Any]] = field(default_factory=dict)   # bus_summary of every bus in the log
+
+
+def file_bus(channel: Any) -> int:
+    """The bus number a BLF/ASC file writes (CAN 1 = 1) from python-can's 0-based ``Message.channel``."""
+    if isinstance(channel, (int, np.integer)):
+        return int(channel) + 1
+    digits = "".join(ch for ch in str(channel or "") if ch.isdigit())
+    return int(digits) + 1 if digits else 1
 
 
 def read_can_log(path: Path) -> CanFrames:
-    """Read a BLF or ASC log with python-can (ASC with absolute timestamps from its header date)."""
+    """Read a BLF or ASC log with python-can (ASC with absolute timestamps from its header date).
+
+    Frames keep their bus (``Message.channel``); CAN FD payloads are kept whole (up to 64 bytes).
+    """
     import can
 
     if path.stat().st_size == 0:
@@ -73,31 +154,35 @@ def read_can_log(path: Path) -> CanFrames:
         else:
             raise IngestError(f"unsupported CAN log format {suffix!r}", file=path, field="can_file",
                               hint="use .blf, .asc or CAN frames inside the .mf4")
-        ts, ids, ext, dlc, rows = [], [], [], [], []
-        n_err = n_rtr = 0
+        ts, ids, ext, dlc, bus, rows = [], [], [], [], [], []
+        err: dict[int, int] = {}
+        rtr: dict[int, int] = {}
         for msg in reader:
+            b = file_bus(msg.channel)
             if msg.is_error_frame:
-                n_err += 1
+                err[b] = err.get(b, 0) + 1
                 continue
             if msg.is_remote_frame:
-                n_rtr += 1
+                rtr[b] = rtr.get(b, 0) + 1
                 continue
             ts.append(msg.timestamp)
             ids.append(msg.arbitration_id)
             ext.append(msg.is_extended_id)
             dlc.append(msg.dlc)
-            rows.append(bytes(msg.data[:8]).ljust(8, b"\0"))
+            bus.append(b)
+            rows.append(bytes(msg.data))
     except IngestError:
         raise
     except Exception as exc:
         raise IngestError(f"cannot read the CAN log ({type(exc).__name__}: {str(exc)[:120]}); it is truncated "
                           "or corrupt", file=path, field="can_file", hint="copy the log off the rig again") from None
-    data = np.frombuffer(b"".join(rows), dtype=np.uint8).reshape(-1, 8) if rows else np.zeros((0, 8), np.uint8)
     if not ts:
         raise IngestError("the CAN log holds no data frames", file=path, field="can_file",
-                          hint=f"{n_err} error frames; check the bus connection and bit rate")
-    return CanFrames(np.asarray(ts, float), np.asarray(ids, np.uint32), np.asarray(ext, bool), data.copy(),
-                     np.asarray(dlc, np.uint8), n_err, n_rtr, str(path))
+                          hint=f"{sum(err.values())} error frames; check the bus connection and bit rate")
+    return CanFrames(np.asarray(ts, float), np.asarray(ids, np.uint32), np.asarray(ext, bool), pad_payloads(rows),
+                     np.asarray(dlc, np.uint8), source=str(path), bus=np.asarray(bus, np.int16),
+                     length=np.fromiter((len(r) for r in rows), np.uint8, len(rows)),
+                     error_by_bus=err, remote_by_bus=rtr)
 
 
 def load_dbc(path: Path):  # -> cantools.database.can.Database
@@ -113,9 +198,16 @@ def load_dbc(path: Path):  # -> cantools.database.can.Database
 
 
 def _bits(data: np.ndarray, start: int, length: int) -> np.ndarray:
-    """Little-endian (Intel) raw field of every payload in ``data`` (n, 8)."""
-    word = np.ascontiguousarray(data).view("<u8").ravel()
-    return (word >> np.uint64(start)) & np.uint64((1 << length) - 1) if length < 64 else word
+    """Little-endian (Intel) raw field of every payload in ``data`` (n, width), for fields that fit in the
+    64-bit word starting at the field's first byte (any field of ≤ 57 bits, wherever it starts)."""
+    byte0, shift = divmod(start, 8)
+    win = data[:, byte0:byte0 + 8]
+    if win.shape[1] < 8:
+        win = np.pad(win, ((0, 0), (0, 8 - win.shape[1])))
+    word = np.ascontiguousarray(win).view("<u8").ravel()
+    if length >= 64:
+        return word
+    return (word >> np.uint64(shift)) & np.uint64((1 << length) - 1)
 
 
 def j1939_invalid(raw: np.ndarray, length: int) -> np.ndarray:
@@ -126,11 +218,14 @@ def j1939_invalid(raw: np.ndarray, length: int) -> np.ndarray:
     return raw >= np.uint64((1 << length) - 2) if length >= 2 else np.zeros(raw.size, bool)
 
 
-def _decode_signal(msg, sig, data: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    if sig.byte_order == "little_endian" and not sig.is_float and sig.length <= 64:
+def _decode_signal(msg, sig, data: np.ndarray, length: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Physical values and the not-available mask; a signal that lies beyond a frame's data bytes (a short
+    DataLength) is not available in that frame, never read from the zero padding."""
+    if sig.byte_order == "little_endian" and not sig.is_float and sig.start % 8 + sig.length <= 64:
         raw = _bits(data, sig.start, sig.length)
         na = j1939_invalid(raw, sig.length) if msg.protocol == "j1939" and not sig.is_signed else \
             np.zeros(raw.size, bool)
+        na = na | (length.astype(np.int64) * 8 < sig.start + sig.length)
         if sig.is_signed:
             rawi = raw.astype(np.int64)
             rawi = np.where(rawi >= (1 << (sig.length - 1)), rawi - (1 << sig.length), rawi)
@@ -139,20 +234,74 @@ def _decode_signal(msg, sig, data: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             phys = raw.astype(float) * sig.scale + sig.offset
         phys[na] = np.nan
         return phys, na
-    # rare layouts: cantools once per distinct payload
-    uniq, inv = np.unique(data, axis=0, return_inverse=True)
-    vals = np.array([float(msg.decode(bytes(r), decode_choices=False, scaling=True, allow_truncated=True)
-                           .get(sig.name, np.nan)) for r in uniq])
-    return vals[inv.ravel()], np.zeros(data.shape[0], bool)
+    # rare layouts: cantools once per distinct (payload, length), each payload cut to its data bytes
+    w = min(int(msg.length), data.shape[1])
+    key = np.concatenate([data[:, :w], length[:, None].astype(np.uint8)], axis=1)
+    uniq, inv = np.unique(key, axis=0, return_inverse=True)
+    vals = np.array([float(msg.decode(bytes(r[:min(w, int(r[-1]))]), decode_choices=False, scaling=True,
+                                      allow_truncated=True).get(sig.name, np.nan)) for r in uniq])
+    out = vals[inv.ravel()]
+    return out, np.isnan(out)
+
+
+def bus_summary(frames: CanFrames, db) -> dict[int, dict[str, Any]]:
+    """Per bus: data frames, frames of DBC messages (per message), frames and ids the DBC does not know,
+    error and remote frames. What ``check`` shows and what picks the session's bus."""
+    assert frames.bus is not None
+    known: dict[int, str] = {}
+    for fid in np.unique(frames.ids).tolist():
+        try:
+            known[int(fid)] = db.get_message_by_frame_id(int(fid)).name
+        except KeyError:
+            pass
+    known_ids = np.asarray(sorted(known), np.uint32)
+    out: dict[int, dict[str, Any]] = {}
+    for b in frames.buses():
+        ids = frames.ids[frames.bus == b]
+        uid, cnt = np.unique(ids, return_counts=True)
+        msgs: dict[str, int] = {}
+        for fid, k in zip(uid.tolist(), cnt.tolist()):
+            if fid in known:
+                msgs[known[fid]] = msgs.get(known[fid], 0) + int(k)
+        unknown = [int(f) for f in uid.tolist() if f not in known]
+        out[b] = {"frames": int(ids.size), "matched": int(np.isin(ids, known_ids).sum()), "messages": msgs,
+                  "unknown": int(ids.size - np.isin(ids, known_ids).sum()),
+                  "unknown_ids": [f"0x{i:X}" for i in unknown[:20]], "n_unknown_ids": len(unknown),
+                  "error": int(frames.error_by_bus.get(b, 0)), "remote": int(frames.remote_by_bus.get(b, 0))}
+    return out
+
+
+def choose_bus(summary: dict[int, dict[str, Any]], bus: int | None, *, can_file: str, field: str | None) -> int:
+    """The session's bus: the one named (``can_bus``), else the only one carrying the DBC's messages."""
+    listing = ", ".join(f"bus {b} ({v['matched']} of {v['frames']} frames matched)" for b, v in summary.items())
+    if bus is not None:
+        if bus not in summary:
+            raise IngestError(f"can_bus = {bus}, but the log has no frames on that bus ({listing})",
+                              file=can_file, field=field, hint="set can_bus to one of the buses listed")
+        return bus
+    if len(summary) == 1:
+        return next(iter(summary))
+    carriers = [b for b, v in summary.items() if v["matched"]]
+    if len(carriers) == 1:
+        return carriers[0]
+    if not carriers:   # nothing matches: the busiest bus, so the "DBC matches none" error names its ids
+        return max(summary, key=lambda b: summary[b]["frames"])
+    raise IngestError(f"the DBC's messages are on several buses: {listing}", file=can_file, field=field,
+                      hint=f"name this session's bus in the manifest, e.g. can_bus = {carriers[0]}")
 
 
 def decode(frames: CanFrames, db, wanted: dict[str, str], *, can_file: str, dbc_file: str,
-           optional: frozenset[str] = frozenset(), missing: dict[str, str] | None = None
+           optional: frozenset[str] = frozenset(), missing: dict[str, str] | None = None,
+           bus: int | None = None, bus_field: str | None = None
            ) -> tuple[dict[str, DecodedSignal], DecodeReport]:
-    """Decode the ``wanted`` signals (canonical → ``Message.Signal``) from ``frames``.
+    """Decode the ``wanted`` signals (canonical → ``Message.Signal``) from the frames of one bus.
 
+    The bus is ``bus`` or, when None, the only bus that carries the DBC's messages (:func:`choose_bus`).
     A signal in ``optional`` whose message never appears in the log goes to ``missing`` instead of raising.
     """
+    buses = bus_summary(frames, db)
+    chosen = choose_bus(buses, bus, can_file=can_file, field=bus_field)
+    frames = frames.on_bus(chosen)
     ids = frames.ids
     uniq = np.unique(ids)
     by_msg: dict[str, list[int]] = {}
@@ -165,7 +314,8 @@ def decode(frames: CanFrames, db, wanted: dict[str, str], *, can_file: str, dbc_
     n_unknown = int(np.isin(ids, np.asarray(unknown, np.uint32)).sum()) if unknown else 0
     report = DecodeReport(int(ids.size), frames.n_error_frames, frames.n_remote_frames, n_unknown,
                           [f"0x{i:X}" for i in unknown[:20]],
-                          {m: int(np.isin(ids, np.asarray(v, np.uint32)).sum()) for m, v in by_msg.items()})
+                          {m: int(np.isin(ids, np.asarray(v, np.uint32)).sum()) for m, v in by_msg.items()},
+                          bus=chosen, buses=buses)
     if not by_msg:
         raise IngestError(f"the DBC matches none of the {len(uniq)} frame ids in {Path(can_file).name} "
                           f"(e.g. {', '.join(report.unknown_ids[:5])})", file=dbc_file, field="dbc",
@@ -189,6 +339,7 @@ def decode(frames: CanFrames, db, wanted: dict[str, str], *, can_file: str, dbc_
                 missing[canonical] = err.one_line()
             continue
         sel = np.isin(ids, np.asarray(by_msg[msg.name], np.uint32))
-        vals, na = _decode_signal(msg, sig, frames.data[sel])
+        assert frames.length is not None
+        vals, na = _decode_signal(msg, sig, frames.data[sel], frames.length[sel])
         out[canonical] = DecodedSignal(full, frames.t_abs_s[sel], vals, str(sig.unit or ""), na)
     return out, report

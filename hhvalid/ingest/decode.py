@@ -155,31 +155,71 @@ def _run_logger(job: dict[str, Any], path: Path) -> dict[str, Any]:
             "nominal_rate_hz": rates}
 
 
+#: a silence longer than this at the boundary of two parts of a split log is flagged as lost frames: J1939
+#: broadcasts EEC1 every 10-50 ms and the slowest mapped messages (CCVS1, LFE1, ETC2) every 100 ms, and a
+#: logger that starts a new file (CANedge: one per period) loses no frame when it does
+PART_GAP_S = 1.0
+
+
+def read_can_frames(path: Path) -> canmod.CanFrames:
+    """The frames of one CAN log: BLF/ASC through python-can, MF4 bus logging through asammdf."""
+    return read_mdf_can_frames(path) if path.suffix.lower() in MDF_SUFFIXES else canmod.read_can_log(path)
+
+
+def join_parts(paths: list[Path]) -> tuple[canmod.CanFrames, list[dict[str, Any]], list[dict[str, Any]]]:
+    """Read the parts of a split log, join them in time order (by first frame) and list the gaps.
+
+    Returns the joined frames, one entry per part (file, first/last frame time, frames) and the part
+    boundaries with more than ``PART_GAP_S`` of silence or with overlapping time (``gap_s`` < 0).
+    """
+    read = [(p, read_can_frames(p)) for p in paths]
+    read.sort(key=lambda pf: float(pf[1].t_abs_s.min()) if pf[1].t_abs_s.size else np.inf)
+    parts: list[dict[str, Any]] = [{"path": str(p), "first_abs_s": float(f.t_abs_s.min()),
+                                    "last_abs_s": float(f.t_abs_s.max()), "frames": int(f.ids.size)} for p, f in read]
+    gaps = []
+    for (p0, f0), (p1, f1) in zip(read, read[1:]):
+        gap = float(f1.t_abs_s.min()) - float(f0.t_abs_s.max())
+        if gap > PART_GAP_S or gap < 0:
+            gaps.append({"after": p0.name, "before": p1.name, "gap_s": gap, "what": "overlap" if gap < 0 else "gap"})
+    return canmod.concat_frames([f for _, f in read]), parts, gaps
+
+
 def _run_can(job: dict[str, Any], path: Path) -> dict[str, Any]:
     refs: dict[str, dict[str, Any]] = job["refs"]
     dbc = Path(job["dbc"])
     db = canmod.load_dbc(dbc)
-    frames = read_mdf_can_frames(path) if path.suffix.lower() in MDF_SUFFIXES else canmod.read_can_log(path)
+    paths = [Path(p["path"]) for p in job.get("parts", ())] or [path]
+    frames, parts, gaps = join_parts(paths)
+    for p in parts if len(parts) > 1 else ():
+        if p["path"] == str(path):
+            continue   # run_job hashes the job's own file
+        box: dict[str, str] = {}
+        sha256_of(Path(p["path"]), box)
+        st = Path(p["path"]).stat()
+        p.update(size=st.st_size, mtime_ns=st.st_mtime_ns, sha256=box["sha256"])
     missing: dict[str, str] = {}
     decoded, report = canmod.decode(frames, db, {k: r["name"] for k, r in refs.items()},
-                                    can_file=str(path), dbc_file=str(dbc),
-                                    optional=frozenset(job.get("optional", ())), missing=missing)
-    parts = []
+                                    can_file=", ".join(str(p) for p in paths), dbc_file=str(dbc),
+                                    optional=frozenset(job.get("optional", ())), missing=missing,
+                                    bus=job.get("bus"), bus_field=job.get("bus_field"))
+    tables = []
     units = {}
     for k, d in decoded.items():
         s = SourceSamples(d.name, d.t_abs_s, d.values, d.unit)
         ch = to_raw_channel(k, s, refs[k], file=str(path), reference_torque_nm=job.get("reference_torque_nm"))
         units[k] = ch.unit
-        parts.append(pd.DataFrame({"signal": k, "t_abs_s": d.t_abs_s, "value": ch.values * ch.factor + ch.offset,
+        tables.append(pd.DataFrame({"signal": k, "t_abs_s": d.t_abs_s, "value": ch.values * ch.factor + ch.offset,
                                    "not_available": d.not_available}))
     out = Path(job["out_dir"])
     out.mkdir(parents=True, exist_ok=True)
-    df = pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(
+    df = pd.concat(tables, ignore_index=True) if tables else pd.DataFrame(
         {"signal": [], "t_abs_s": [], "value": [], "not_available": []})
     _write_parquet(df, out / "can.parquet")
     return {"kind": "can", "units": units, "missing": missing, "sources": {k: d.name for k, d in decoded.items()},
             "t0_abs_s": float(frames.t_abs_s.min()) if frames.t_abs_s.size else None,
             "frames": {"n": report.n_frames, "error": report.n_error_frames, "remote": report.n_remote_frames,
                        "unknown": report.n_unknown_frames, "unknown_ids": report.unknown_ids,
-                       "matched": report.matched},
+                       "matched": report.matched, "bus": report.bus,
+                       "buses": {str(b): v for b, v in report.buses.items()}, "notes": frames.notes},
+            "parts": parts if len(parts) > 1 else [], "part_gaps": gaps,
             "not_available": {k: int(d.not_available.sum()) for k, d in decoded.items()}}

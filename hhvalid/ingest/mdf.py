@@ -111,37 +111,141 @@ def _start_iso(mdf) -> str | None:
         return None
 
 
+#: CAN FD data length per DLC code 9..15 (ISO 11898-1:2015); codes 0..8 are the length itself
+FD_LENGTH = np.array([0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64], np.uint8)
+CAN_KINDS = ("CAN_DataFrame", "CAN_RemoteFrame", "CAN_ErrorFrame")
+
+
+def _group_kind(group) -> str | None:  # noqa: ANN001 - asammdf group
+    """``CAN_DataFrame``/``CAN_RemoteFrame``/``CAN_ErrorFrame``, ``LIN``/``other bus`` or None (not bus logging)."""
+    from asammdf import Source
+
+    names = {c.name for c in group.channels}
+    for kind in CAN_KINDS:
+        if kind in names or f"{kind}.ID" in names or f"{kind}.BusChannel" in names:
+            return kind
+    src = group.channel_group.acq_source
+    if any(n.startswith("LIN_") for n in names) or (src is not None and src.bus_type == Source.BUS_TYPE_LIN):
+        return "LIN"
+    if any(n.split(".")[0].split("_")[0] in ("FLX", "ETH", "MOST", "K") and "_" in n for n in names):
+        return "other bus"
+    return None
+
+
+def _members(mdf, g: int, kind: str, wanted: tuple[str, ...]) -> dict[str, np.ndarray]:  # noqa: ANN001
+    """The members of one bus-logging structure that the group has, with one ``select()``; key "t" = time."""
+    have = {c.name for c in mdf.groups[g].channels}
+    names = [f"{kind}.{m}" for m in wanted if f"{kind}.{m}" in have]
+    if not names:   # a structure without members asammdf can select: the structure channel itself
+        sig = mdf.get(kind, g)
+        return {"t": np.asarray(sig.timestamps, float)} | {n.split(".", 1)[1]: np.asarray(sig.samples[n])
+                                                          for n in (sig.samples.dtype.names or ()) if "." in n}
+    sigs = mdf.select([(n, g, None) for n in names], raw=True, copy_master=False)
+    out = {"t": np.asarray(sigs[0].timestamps, dtype=float)}
+    out.update({n.split(".", 1)[1]: s.samples for n, s in zip(names, sigs)})
+    return out
+
+
+def _payloads(raw: np.ndarray, n: int) -> np.ndarray:
+    """DataBytes as an (n, width) uint8 array: fixed-size arrays as stored, variable-length records padded."""
+    from hhvalid.ingest.can import pad_payloads
+
+    if raw.dtype.kind == "O" or raw.dtype.kind == "S":
+        return pad_payloads([bytes(r) for r in raw])
+    out = np.asarray(raw, dtype=np.uint8)
+    return out.reshape(n, -1) if out.ndim != 2 else out
+
+
+def _data_frames(mdf, g: int, kind: str, path: Path) -> dict[str, np.ndarray]:  # noqa: ANN001
+    m = _members(mdf, g, kind, ("BusChannel", "ID", "IDE", "DLC", "DataLength", "DataBytes", "EDL"))
+    n = m["t"].size
+    if "ID" not in m or "DataBytes" not in m:
+        raise IngestError(f"channel group {g} ({kind}) has no ID or DataBytes member", file=path,
+                          field="can_file", hint="the file is not ASAM MDF4 bus logging")
+    data = _payloads(m["DataBytes"], n)
+    dlc = np.asarray(m.get("DLC", np.full(n, min(8, data.shape[1]))), np.uint8)
+    if "DataLength" in m:
+        length = np.asarray(m["DataLength"], np.uint8)
+    else:   # no DataLength member: the DLC code gives it (FD codes above 8 where EDL is set)
+        fd = np.asarray(m.get("EDL", np.zeros(n)), bool)
+        length = np.where(fd, FD_LENGTH[np.minimum(dlc, 15)], np.minimum(dlc, 8)).astype(np.uint8)
+    length = np.minimum(length, data.shape[1]).astype(np.uint8)
+    if data.shape[1] > 8 or (length < data.shape[1]).any():
+        data = np.where(np.arange(data.shape[1])[None, :] < length[:, None], data, 0).astype(np.uint8)
+    return {"t": m["t"], "ids": np.asarray(m["ID"], np.uint32) & 0x1FFFFFFF,
+            "ext": np.asarray(m.get("IDE", np.asarray(m["ID"], np.uint32) > 0x7FF), bool), "data": data,
+            "dlc": dlc, "length": length, "bus": np.asarray(m.get("BusChannel", np.ones(n)), np.int16)}
+
+
+def _count_per_bus(mdf, g: int, kind: str) -> dict[int, int]:  # noqa: ANN001
+    m = _members(mdf, g, kind, ("BusChannel",))
+    n = m["t"].size
+    buses, counts = np.unique(np.asarray(m.get("BusChannel", np.ones(n)), np.int16), return_counts=True)
+    return {int(b): int(k) for b, k in zip(buses.tolist(), counts.tolist())}
+
+
 def read_mdf_can_frames(path: Path):  # -> hhvalid.ingest.can.CanFrames
-    """Raw CAN frames stored in an MF4 as ASAM bus logging (``CAN_DataFrame`` structure channels)."""
-    from hhvalid.ingest.can import CanFrames
+    """Raw CAN frames of an MF4 with ASAM bus logging, as loggers write it (CANedge, python-can, Vector).
+
+    Every ``CAN_DataFrame`` group with records is read (classic and FD, payloads up to 64 bytes kept,
+    ``BusChannel`` kept per frame); ``CAN_RemoteFrame`` and ``CAN_ErrorFrame`` groups are counted per bus;
+    empty groups are skipped; LIN and other buses are left out with a note. Frames of several groups are
+    merged in time order (stably, as python-can's ``MF4Reader`` does); one group keeps the logged order.
+    """
+    from hhvalid.ingest.can import CanFrames, concat_frames
 
     mdf = open_mdf(path)
     try:
-        groups = [i for i, g in enumerate(mdf.groups)
-                  if any(c.name == "CAN_DataFrame.ID" for c in g.channels)]
-        n_err = sum(mdf.groups[i].channel_group.cycles_nr for i, g in enumerate(mdf.groups)
-                    if any(c.name == "CAN_ErrorFrame" for c in g.channels))
-        if not groups:
+        parts: list[dict[str, np.ndarray]] = []
+        err: dict[int, int] = {}
+        rtr: dict[int, int] = {}
+        ignored: dict[str, int] = {}
+        notes: list[str] = []
+        n_data_groups = 0
+        for g, group in enumerate(mdf.groups):
+            kind = _group_kind(group)
+            if kind is None:
+                continue
+            n_records = int(group.channel_group.cycles_nr)
+            if kind in ("LIN", "other bus"):
+                ignored[kind] = ignored.get(kind, 0) + n_records
+                continue
+            if kind == "CAN_DataFrame":
+                n_data_groups += 1
+            if n_records == 0:
+                continue
+            try:
+                if kind == "CAN_DataFrame":
+                    parts.append(_data_frames(mdf, g, kind, path))
+                else:
+                    target = err if kind == "CAN_ErrorFrame" else rtr
+                    for b, k in _count_per_bus(mdf, g, kind).items():
+                        target[b] = target.get(b, 0) + k
+            except IngestError:
+                raise
+            except Exception as exc:
+                raise IngestError(f"cannot read channel group {g} ({kind}: {type(exc).__name__}: {str(exc)[:100]}); "
+                                  "the file is corrupt", file=path, field="can_file",
+                                  hint="copy the log off the rig again") from None
+        for kind, k in ignored.items():
+            if k:
+                notes.append(f"{kind} bus logging ignored ({k} frames in {Path(path).name}): only CAN is decoded")
+        if not n_data_groups:
             raise IngestError("no CAN bus logging (CAN_DataFrame) in the file", file=path, field="can_file",
                               hint="give the CAN log as a separate BLF/ASC file (sessions.can_file)")
-        ts, ids, ext, data, dlc = [], [], [], [], []
-        for g in groups:
-            sel = mdf.select([("CAN_DataFrame.ID", g, None), ("CAN_DataFrame.IDE", g, None),
-                              ("CAN_DataFrame.DataBytes", g, None), ("CAN_DataFrame.DLC", g, None)])
-            ts.append(np.asarray(sel[0].timestamps, dtype=float))
-            ids.append(np.asarray(sel[0].samples, dtype=np.uint32) & 0x1FFFFFFF)
-            ext.append(np.asarray(sel[1].samples, dtype=bool))
-            raw = np.asarray(sel[2].samples, dtype=np.uint8).reshape(len(sel[2].samples), -1)
-            pad = np.zeros((raw.shape[0], 8), dtype=np.uint8)
-            pad[:, : min(8, raw.shape[1])] = raw[:, :8]
-            data.append(pad)
-            dlc.append(np.asarray(sel[3].samples, dtype=np.uint8))
+        if not parts:
+            raise IngestError("the file's CAN_DataFrame groups hold no frames", file=path, field="can_file",
+                              hint=f"{sum(err.values())} error frames; check the bus connection and bit rate")
         start = mdf.header.start_time.timestamp()
-        t = np.concatenate(ts) + start
-        # one group keeps the logged order (non-monotonic time is flagged later, not hidden by a sort)
-        order = np.argsort(t, kind="stable") if len(groups) > 1 else np.arange(t.size)
-        return CanFrames(t_abs_s=t[order], ids=np.concatenate(ids)[order], extended=np.concatenate(ext)[order],
-                         data=np.concatenate(data)[order], dlc=np.concatenate(dlc)[order],
-                         n_error_frames=int(n_err), n_remote_frames=0, source=str(path))
+        frames = concat_frames([CanFrames(p["t"] + start, p["ids"], p["ext"], p["data"], p["dlc"], source=str(path),
+                                          bus=p["bus"], length=p["length"]) for p in parts])
+        if len(parts) > 1:
+            order = np.argsort(frames.t_abs_s, kind="stable")
+            assert frames.bus is not None and frames.length is not None
+            frames = CanFrames(frames.t_abs_s[order], frames.ids[order], frames.extended[order], frames.data[order],
+                               frames.dlc[order], source=str(path), bus=frames.bus[order], length=frames.length[order])
+        frames.error_by_bus, frames.remote_by_bus, frames.notes = err, rtr, notes
+        frames.n_error_frames, frames.n_remote_frames = sum(err.values()), sum(rtr.values())
+        return frames
     finally:
         mdf.close()
