@@ -1,6 +1,6 @@
 """Accumulator cooling: the thermal time constant τ from standstill-after-charge pressure sag.
 
-Physics (physics.md §1.5, §2.2). The gas is a closed system with Newtonian heat exchange,
+Physics (docs/physics.md §1.5, §2.2). The gas is a closed system with Newtonian heat exchange,
 ``δq/dt = cv (T_w − T)/τ``. Written with the *measured* pressure as the input instead of the oil flow
 (no flow integration, so no drift), the energy equation ``cv dT + T (∂P/∂T)_v dv = δq`` with
 ``dv = (dp − (∂P/∂T)_v dT)/(∂P/∂v)_T`` becomes

@@ -1,6 +1,6 @@
 """Accumulator energy from the logs, the stored-energy correction, closure and the pre-charge check.
 
-Test energy (design.md §2): hydraulic power at the DDPM ports ``P = (p_HP − p_LP)·Q`` with the
+Test energy (docs/design.md §2): hydraulic power at the DDPM ports ``P = (p_HP − p_LP)·Q`` with the
 *commanded* flow ``Q = x·D·ω/2π`` (x displacement fraction, + motoring; D displacement per rev; ω DDPM
 shaft speed). ``delivered`` integrates P > 0 (motoring: energy taken from the accumulator),
 ``absorbed`` integrates −P for P < 0 (regeneration). The commanded flow ignores leakage (a DD machine
@@ -26,10 +26,10 @@ from hhvalid.errors import HhvalidError
 from hhvalid.model import gas
 from hhvalid.vehicle import Vehicle
 
-#: DDPM pumping efficiency for the stored-energy correction: "> 90 % over most of the map" (physics.md §3.2)
+#: DDPM pumping efficiency for the stored-energy correction: "> 90 % over most of the map" (docs/physics.md §3.2)
 PUMP_EFFICIENCY = 0.90
 #: relative standard uncertainty of the commanded-flow energy (DD volumetric losses of a few per cent,
-#: physics.md §3.2 "apparent displacement shrinks with pressure ... 2–5 %")
+#: docs/physics.md §3.2 "apparent displacement shrinks with pressure ... 2–5 %")
 FLOW_ENERGY_REL_U = 0.03
 #: regen events shorter than this or adding less oil are not used for the pre-charge check
 MIN_EVENT_S = 2.0

@@ -1,4 +1,4 @@
-"""Simulating a measured cycle the way validation needs it (design.md §2 "simulate").
+"""Simulating a measured cycle the way validation needs it (docs/design.md §2 "simulate").
 
 A cycle is simulated on its *measured* roller speed (driver error is not model error), on the
 campaign's dyno coefficients and test mass, with the model's own gear strategy (the measured gear is

@@ -11,7 +11,7 @@ Measured fuel D of a cycle (dispensed, logger-corrected), standard uncertainty `
   manifest's ``uncertainty.dispensed_g``;
 * scale resolution r: two readings (before/after), each uniform ±r/2 → variance 2·r²/12 (GUM 4.3.7);
 * the logger share: 10 % of it (the alternator efficiency, 55 % typical, is known to about ±5 points,
-  physics.md §0).
+  docs/physics.md §0).
 """
 
 from __future__ import annotations
