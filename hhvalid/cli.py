@@ -398,7 +398,7 @@ def export(campaign: Campaign,
 
 # -- argument grammar --------------------------------------------------------------------------------
 def parse_range(text: str, flag: str) -> list[float]:
-    """``a:b:step`` → [a, a+step, ..., b] with both ends included (design.md §1)."""
+    """``a:b:step`` → [a, a+step, ..., b] with both ends included (docs/design.md §1)."""
     parts = text.split(":")
     try:
         if len(parts) == 1:

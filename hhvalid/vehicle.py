@@ -4,7 +4,7 @@ A vehicle file has one table per component. Parameters are addressed by dotted n
 (``"accumulator.tau_s"``); :meth:`Vehicle.with_overrides` returns a new vehicle, which is how variants,
 calibration and discovery change the model without code edits.
 
-The *mechanism parameters* (design.md §5) are frozen names that calibrate, discover and the rig share:
+The *mechanism parameters* (docs/design.md §5) are frozen names that calibrate, discover and the rig share:
 
 =========================  ======================================  =====================================
 catalogue id               parameter                               meaning / "off" value

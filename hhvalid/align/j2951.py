@@ -1,6 +1,6 @@
 """SAE J2951 drive-quality indices (ER, DR, EER, ASCR, IWR, RMSSE) and the WLTP speed-trace tolerance.
 
-Definitions follow the public EPA ALPHA/REVS implementation ``REVS_SAEJ2951.m`` (formats.md §4): both
+Definitions follow the public EPA ALPHA/REVS implementation ``REVS_SAEJ2951.m`` (docs/formats.md §4): both
 traces resampled to 10 Hz, two passes of a centred 5-point moving average, speeds ≤ 0.03 m/s set to 0,
 central-difference acceleration, ``F_eng = max(F0 + F1·v + F2·v² + 1.015·m·a, 0)``. Each trace is masked
 by itself (the EPA code masks the target with the driven mask; J2951's text compares each trace with

@@ -1,4 +1,4 @@
-"""The mechanism catalogue (design.md §5) as data: what each model mechanism is, which vehicle
+"""The mechanism catalogue (docs/design.md §5) as data: what each model mechanism is, which vehicle
 parameter switches it on, which residual shows it, where, and how it is tested.
 
 Kinds:

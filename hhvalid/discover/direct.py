@@ -17,7 +17,7 @@ from hhvalid.discover.signatures import Screen, _untestable
 # -- p–V: pre-charge from charging events -----------------------------------------------------------
 
 #: relative standard uncertainty of the oil volume from commanded displacement × shaft speed: a
-#: Digital Displacement pump's volumetric efficiency is 97–99 % (physics.md §3.2), not measured here
+#: Digital Displacement pump's volumetric efficiency is 97–99 % (docs/physics.md §3.2), not measured here
 PV_FLOW_U_REL = 0.015
 
 

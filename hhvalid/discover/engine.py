@@ -1,6 +1,6 @@
 """``discover_campaign``: find what the from-variant model gets wrong, name it, extend, measure the gain.
 
-Forward stepwise over the catalogue (methods.md §2.2). Each round screens every remaining mechanism on
+Forward stepwise over the catalogue (docs/methods.md §2.2). Each round screens every remaining mechanism on
 the residuals of the current model; a mechanism is *accepted* only if all of these hold:
 
 1. **significant**: its signature test (see :mod:`hhvalid.discover.signatures`) beats its placebo and

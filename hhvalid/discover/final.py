@@ -74,7 +74,7 @@ def _parameter_ci(m: Mechanism, model: CampaignModel, overrides: dict[str, Any],
 
 #: loads inferred from fuel through the engine's marginal (Willans) efficiency e
 VIA_MARGINAL_EFFICIENCY = ("idle_fuel_offset",)
-#: e within 0.40–0.46 for a diesel (physics.md §4.1), rectangular: u(e)/e = 0.03/√3/0.43 ≈ 4 %
+#: e within 0.40–0.46 for a diesel (docs/physics.md §4.1), rectangular: u(e)/e = 0.03/√3/0.43 ≈ 4 %
 WILLANS_U_REL = 0.04
 
 

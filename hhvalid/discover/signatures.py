@@ -215,7 +215,7 @@ NO_PLACEBO = ("road_load_error",)
 MIN_WINDOW_S = 10.0  # standstill windows shorter than this carry no dwell-time information
 
 
-GAS_STIFFNESS_EXPONENT = 1.7  # dp/dV of the gas ∝ p^(1 + 1/γ), γ ≈ 1.4 for a quick sag (physics.md §1)
+GAS_STIFFNESS_EXPONENT = 1.7  # dp/dV of the gas ∝ p^(1 + 1/γ), γ ≈ 1.4 for a quick sag (docs/physics.md §1)
 
 
 def _leak_level_factor(tr: CycleTrace, vehicle: Any) -> np.ndarray:

@@ -2,7 +2,7 @@
 
 Model (no intercept): ``dispensed_kg = a · ∫ρ·q_CAN dt + b · T_cycle``. ``a`` absorbs the ECU's gain error
 (and density), ``b`` [kg/s] a constant offset while the engine runs. Cycle totals are close to independent
-samples (1 Hz samples are not, methods.md §3.3), so ordinary least squares on the totals is appropriate.
+samples (1 Hz samples are not, docs/methods.md §3.3), so ordinary least squares on the totals is appropriate.
 ``b`` is kept only when a t-test rejects b = 0 at 5 % (needs n ≥ 3); otherwise the through-origin
 one-parameter fit is used. The test and its p-value are recorded in :attr:`FuelFit.b_test`.
 """

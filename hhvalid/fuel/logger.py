@@ -1,6 +1,6 @@
 """The datalogger's share of the fuel: its electrical power through alternator, belt and engine.
 
-``ṁ_logger = P_logger / (η_alternator · η_belt · e_Willans · LHV)`` (physics.md §4.5: the *marginal*
+``ṁ_logger = P_logger / (η_alternator · η_belt · e_Willans · LHV)`` (docs/physics.md §4.5: the *marginal*
 engine efficiency, because the logger is a small extra load on a running engine). ``P_logger`` is the
 mean logged supply voltage × current where both are logged, else the manifest's nominal power.
 """

@@ -1,11 +1,11 @@
 """Foam-filled nitrogen accumulator: BWR gas with the thermal time-constant energy equation.
 
-State (T [K], V_gas [m³]) (physics.md §1.5). Pressure follows from the BWR equation of state
+State (T [K], V_gas [m³]) (docs/physics.md §1.5). Pressure follows from the BWR equation of state
 (:mod:`hhvalid.model.gas`), so integration needs no root-finding; only the pre-charge (p0, T0) is
 inverted once, for the gas mass m = V0,eff / v(p0, T0). The foam's solid fraction reduces the usable
-gas volume, V0,eff = V0·(1 − solid fraction) (physics.md §1.6); its thermal effect is represented by a
+gas volume, V0,eff = V0·(1 − solid fraction) (docs/physics.md §1.6); its thermal effect is represented by a
 long time constant τ (the paper's single-τ approach), optionally pressure dependent,
-τ(ρ) = τ·(ρ/ρ_precharge)^exponent (physics.md §2.1: τ grows with gas density).
+τ(ρ) = τ·(ρ/ρ_precharge)^exponent (docs/physics.md §2.1: τ grows with gas density).
 
     dT/dt = (T_w − T)/τ − (T/cv)·(∂P/∂T)_v·dv/dt ,   v = V_gas/m ,   dV_gas/dt = −Q_oil,in
 
@@ -39,7 +39,7 @@ def precharge_state(vehicle) -> tuple[float, float]:  # noqa: ANN001
 
 
 def pressure_limits_pa(vehicle) -> tuple[float, float]:  # noqa: ANN001
-    """(p_min, p_max) [Pa]; p_min = p_min_factor × pre-charge (bladder must not bottom, physics.md §6)."""
+    """(p_min, p_max) [Pa]; p_min = p_min_factor × pre-charge (bladder must not bottom, docs/physics.md §6)."""
     acc = vehicle.accumulator
     return acc.p_min_factor * acc.precharge_pa, acc.p_max_pa
 

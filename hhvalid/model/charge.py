@@ -1,4 +1,4 @@
-"""Charge-sustaining predictive runs: start and end at the same stored energy (design.md §4).
+"""Charge-sustaining predictive runs: start and end at the same stored energy (docs/design.md §4).
 
 The initial pressure is iterated by the secant method (a few runs) on
 f(p0) = E_end(p0) − E_start(p0), with E the stored energy of :func:`accumulator.stored_energy_j`.

@@ -6,7 +6,7 @@ once per process and caches it on disk) and, for each interval of the trace, run
 
     limits  → gear (hysteresis, shift timer), clutch, engine speed, DDPM capacity, pressure limits
     demand  → torque at the gearbox input / DDPM reference shaft (catch-up after a torque interruption)
-    split   → greedy controller with hysteresis bands and minimum time in mode (physics.md §6)
+    split   → greedy controller with hysteresis bands and minimum time in mode (docs/physics.md §6)
     solve   → DDPM displacement, engine torque (full load: trace miss; below motoring: friction brakes), fuel
     integrate → accumulator gas (T, V), timers, energy counters
 

@@ -1,6 +1,6 @@
-"""Pump/motor losses: Digital Displacement (physics.md §3.2) and swashplate (physics.md §3.3).
+"""Pump/motor losses: Digital Displacement (docs/physics.md §3.2) and swashplate (docs/physics.md §3.3).
 
-Kinematics (physics.md §3.1): with displacement fraction x ∈ [0, 1], displacement D [m³/rev], shaft
+Kinematics (docs/physics.md §3.1): with displacement fraction x ∈ [0, 1], displacement D [m³/rev], shaft
 speed ω [rad/s] and Δp = p_HP − p_LP [Pa],
 
     Q_ideal = x·D·ω/(2π)      T_ideal = x·D·Δp/(2π)
@@ -27,7 +27,7 @@ DIGITAL_DISPLACEMENT = 0
 SWASHPLATE = 1
 KIND_CODES = {"digital_displacement": DIGITAL_DISPLACEMENT, "swashplate": SWASHPLATE}
 
-# Digital Displacement defaults for an 80 cc/rev unit, chosen so that (physics.md §3.2 anchors):
+# Digital Displacement defaults for an 80 cc/rev unit, chosen so that (docs/physics.md §3.2 anchors):
 # η ≈ 97 % at x = 1, 300 bar, 1500 rpm; ≈ 94-97 % over most of the map at x = 1; ≈ 88 % at x = 0.2.
 #   P_idle   = k1·ω + k2·ω²                (idling cylinders: friction, churning, LP-valve flow)
 #   P_active = k4·Δp·ω + k5·ω³ + k6·Δp^n6 + k7·Δp²·ω   (per unit x)
@@ -39,7 +39,7 @@ DD_DEFAULTS = {
     "k_leak": 1.1e-14, "n_leak": 1.0,
 }
 # Swashplate: Wilson / McCandlish-Dorey constants for a 107 cc/rev unit, Pourmovahed, Beachley &
-# Fronczak 1992b (ASME JDSMC 114) as quoted in physics.md §3.3; oil μ = 32e-6·870 Pa·s, β = 1.7e9 Pa.
+# Fronczak 1992b (ASME JDSMC 114) as quoted in docs/physics.md §3.3; oil μ = 32e-6·870 Pa·s, β = 1.7e9 Pa.
 SWASH_DEFAULTS = {"cv": 23.5e3, "cf": 53.7e-3, "ch": 53.6, "cs": 4.26e-9, "mu": 32.0e-6 * 870.0,
                   "rho": 870.0, "beta": 1.7e9}
 
@@ -58,7 +58,7 @@ def coefficients_for(vehicle) -> np.ndarray:  # noqa: ANN001 - hhvalid.vehicle.V
         c[k] = val * (scale if k not in ("n6", "n_leak") else 1.0)
     c.update(SWASH_DEFAULTS)
     if d.kind == "swashplate":
-        # x-independent leakage of the swashplate (physics.md §3.3, Q = d·Cs·Δp/μ), only while stroking
+        # x-independent leakage of the swashplate (docs/physics.md §3.3, Q = d·Cs·Δp/μ), only while stroking
         c["k_leak"] = disp / (2.0 * math.pi) * SWASH_DEFAULTS["cs"] / SWASH_DEFAULTS["mu"]
         c["n_leak"] = 1.0
         c["leak_when_idle"] = 0.0
@@ -79,8 +79,8 @@ def loss_power_w(kind_code: int, x_abs: float, speed_rad_per_s: float, dp_pa: fl
                  displacement_m3_per_rev: float, coeffs_array: np.ndarray, loss_scale: float) -> float:
     """Shaft loss power [W] at displacement fraction x_abs (0..1), speed, pressure difference.
 
-    Digital Displacement: P_idle(ω) + x·P_active(ω, Δp) (losses fall with x, physics.md §3.2).
-    Swashplate: (d·Cv·μ·ω + d·Cf·Δp + x·Ch·ρ·ω²·d^(5/3)/2)·ω + x·(d·ω·Δp/β)·Δp (physics.md §3.3;
+    Digital Displacement: P_idle(ω) + x·P_active(ω, Δp) (losses fall with x, docs/physics.md §3.2).
+    Swashplate: (d·Cv·μ·ω + d·Cf·Δp + x·Ch·ρ·ω²·d^(5/3)/2)·ω + x·(d·ω·Δp/β)·Δp (docs/physics.md §3.3;
     the compressibility flow is charged here, the x-independent leakage is a flow).
     """
     w = abs(speed_rad_per_s)

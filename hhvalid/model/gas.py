@@ -1,9 +1,9 @@
 """Nitrogen in the accumulator: Benedict–Webb–Rubin equation of state and real-gas cv.
 
 Constants: Cooper & Goldfrank (1967) molar BWR constants for N2 converted exactly to the SI mass basis
-(M = 28.0134 g/mol), as tabulated in physics.md §1.2; ideal-gas cp0 fit of Younglove (1982) (coefficients
+(M = 28.0134 g/mol), as tabulated in docs/physics.md §1.2; ideal-gas cp0 fit of Younglove (1982) (coefficients
 as in pychemqt ``lib/mEoS/N2.py``, dict ``CP1``). Real-gas cv: cv0 + ∫ T (∂²P/∂T²)_v dv done
-analytically (physics.md §1.4). The ``*_scalar`` functions are numba-compiled, usable inside compiled
+analytically (docs/physics.md §1.4). The ``*_scalar`` functions are numba-compiled, usable inside compiled
 loops; ``pressure_pa``, ``dpdt_v``, ``cv`` and ``specific_volume`` broadcast them over numpy arrays.
 
 Units: specific volume v [m³/kg], temperature T [K], pressure [Pa], cv [J/(kg·K)].

@@ -1,4 +1,4 @@
-"""Road load at the wheel and the equivalent (rotating) mass (physics.md §5).
+"""Road load at the wheel and the equivalent (rotating) mass (docs/physics.md §5).
 
     F = F0 + F1·v + F2·v² + m·g·sin θ      (F0 only while moving: no rolling resistance at rest)
     m_eq = m + (J_wheels + J_driveline)/r² + J_engine·(i_gear·i_final)²/r²

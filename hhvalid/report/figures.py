@@ -2,7 +2,7 @@
 
 Long traces are decimated with min-max LTTB (tsdownsample) before they reach a figure, so a page stays
 light, and every trace is an SVG ``Scatter`` (``Scattergl`` renders ~15× slower in headless chromium
-with a software GPU; formats.md §0.12).
+with a software GPU; docs/formats.md §0.12).
 """
 
 from __future__ import annotations

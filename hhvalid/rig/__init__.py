@@ -1,7 +1,7 @@
 """The virtual rolling road: a forward-facing truck with hidden effects, writing real campaign files.
 
 ``synth_campaign`` writes a campaign folder (MDF4, CAN log, DBC, fuel sheet, vehicle file, manifest)
-and its truth JSON outside it; ``EFFECTS`` is the registry of hidden effects (design.md §5).
+and its truth JSON outside it; ``EFFECTS`` is the registry of hidden effects (docs/design.md §5).
 """
 
 from hhvalid.rig.effects import EFFECTS

@@ -1,6 +1,6 @@
 """The truck's J1939 bus: DBC, frames at their real periods and resolutions, BLF/ASC/MF4 logs.
 
-Parameter groups (SAE J1939-71 layouts as in formats.md §3.1):
+Parameter groups (SAE J1939-71 layouts as in docs/formats.md §3.1):
 
 =========  ======  ==========  =====================================================================
 PG         period  id          signals written
@@ -231,7 +231,7 @@ def write_asc(path: Path, epoch_s: float, t: np.ndarray, ids: np.ndarray, data: 
 
 
 def mdf_bus_frames(t: np.ndarray, ids: np.ndarray, data: np.ndarray) -> np.ndarray:
-    """The ``CAN_DataFrame`` structured samples of ASAM MDF4 bus logging (formats.md §1.1)."""
+    """The ``CAN_DataFrame`` structured samples of ASAM MDF4 bus logging (docs/formats.md §1.1)."""
     n = t.size
     frames = np.zeros(n, dtype=[("CAN_DataFrame.BusChannel", "<u1"), ("CAN_DataFrame.ID", "<u4"),
                                 ("CAN_DataFrame.IDE", "<u1"), ("CAN_DataFrame.DLC", "<u1"),

@@ -4,7 +4,7 @@ Each effect is a frozen dataclass documenting its physical story, where it shows
 its parameters (with defaults and units). The written ``vehicle.toml`` always keeps the *nominal*
 values the test team believes; :func:`true_vehicle` gives the truck the rig actually drives, and
 :func:`measurement_truth` the measurement chain it actually has. Ids are the catalogue ids of
-``hhvalid.discover`` (design.md §5); model effects change the parameters named in
+``hhvalid.discover`` (docs/design.md §5); model effects change the parameters named in
 :data:`hhvalid.vehicle.MECHANISM_PARAMETERS`.
 """
 

@@ -19,7 +19,7 @@ What happens each step:
 * **DDPM** (hybrid sessions, PTO engaged): greedy controller with torque dead-band, pressure hysteresis
   and minimum mode time; torque limited by pressure, the PTO limit and shaft speed; displacement from the
   affine loss model; leakage whenever the PTO is engaged and HP is pressurised.
-* **Accumulator**: gas volume and temperature with the thermal time constant (physics.md §1.5).
+* **Accumulator**: gas volume and temperature with the thermal time constant (docs/physics.md §1.5).
 * **Vehicle**: m_eff·dv/dt = drive − road load − friction brake on the dyno.
 """
 
@@ -99,7 +99,7 @@ def _driver_force(p: np.ndarray, v_target: float, a_ff: float, v_seen: float, er
 def _next_mode(p: np.ndarray, mode: int, mode_time: float, can_regen: bool, can_motor: bool, t_req_in: float,
                p_hp: float) -> tuple[int, float]:
     """Greedy controller with a torque dead band, pressure hysteresis and a minimum time in a mode
-    (physics.md §6): regenerate when braking below p_max, motor when driving above p_min."""
+    (docs/physics.md §6): regenerate when braking below p_max, motor when driving above p_min."""
     p_min_on = p[T.P_P_MIN] + (0.0 if mode == MODE_MOTOR else p[T.P_P_BAND])
     p_max_on = p[T.P_P_MAX] - (0.0 if mode == MODE_REGEN else p[T.P_P_BAND])
     want_regen = can_regen and t_req_in < -p[T.P_BAND_NM] and p_hp < p_max_on
@@ -148,7 +148,7 @@ def _ddpm_torque(p: np.ndarray, mode: int, want_nm: float, w_pm: float, dp: floa
 
 @njit(cache=True)
 def _gas_step(p: np.ndarray, v_gas: float, t_gas: float, q_net: float, dt: float) -> tuple[float, float]:
-    """Gas volume and temperature after one step with net oil inflow ``q_net`` [m³/s] (physics.md §1.5):
+    """Gas volume and temperature after one step with net oil inflow ``q_net`` [m³/s] (docs/physics.md §1.5):
     dT/dt = (T_w − T)/τ − T/cv·(∂P/∂T)_v·dv/dt; the bladder cannot expand beyond the empty volume."""
     gas_m = p[T.P_GAS_MASS]
     dv_gas = -q_net * dt

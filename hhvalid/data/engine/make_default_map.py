@@ -2,18 +2,18 @@
 
 Run from the repository root:  python hhvalid/data/engine/make_default_map.py
 
-Model (Guzzella & Sciarretta, *Vehicle Propulsion Systems*, ch. 3; physics.md §4.1):
+Model (Guzzella & Sciarretta, *Vehicle Propulsion Systems*, ch. 3; docs/physics.md §4.1):
 
     fuel_rate = (T·ω + P0(ω)) / (e(p_me)·H_l),   P0 = p_me0(ω)·V_d·ω/(4π)
 
 with V_d = 3.0 l, H_l = 43.0 MJ/kg and a Willans slope that depends on speed: e(n) = 0.41 up to 1000 rpm,
-rising linearly to 0.45 at 2200 rpm and above (physics.md §4.1 range 0.40–0.46; heat loss per cycle
+rising linearly to 0.45 at 2200 rpm and above (docs/physics.md §4.1 range 0.40–0.46; heat loss per cycle
 grows as the cycle slows, so the marginal efficiency falls at low speed), falling slightly at high BMEP
 (e·(1 − 0.07·(p_me/p_me,max)²), the richer, retarded full-load calibration, so that the best BSFC sits
-at 60–85 % load as physics.md §4.2 describes), and friction mean effective pressure
+at 60–85 % load as docs/physics.md §4.2 describes), and friction mean effective pressure
 p_me0 = 0.68 bar + 0.06 bar·(n/1000 rpm)² (the accessories are a separate load here,
 auxiliary.power_w). The friction level was chosen so that the paper-truck baseline matches the paper's
-modelled 6.14 km/l with the physics.md §5 road load; bench/bench_engine_map.py puts the resulting BSFC
+modelled 6.14 km/l with the docs/physics.md §5 road load; bench/bench_engine_map.py puts the resulting BSFC
 within about 4 % of the VECTO generic 3.0 l 130 kW map on their common region, whose own marginal
 efficiency rises the same way (about 0.41 at 800–1200 rpm, 0.45 at 2000–2600 rpm). Below the motoring torque −P0/ω the engine is in fuel cut (fuel = 0), which is also the motoring
 curve. The full-load curve is an assumed shape of a 3.0 l 130 kW light-truck diesel: 430 N·m from
