@@ -16,6 +16,7 @@ import numpy as np
 import pandas as pd
 
 from hhvalid.contracts import CycleData, PreparedCampaign
+from hhvalid.drivesignals import shift_events
 from hhvalid.errors import HhvalidError
 from hhvalid.validate.energy import (
     FLOW_ENERGY_REL_U,
@@ -102,11 +103,18 @@ def validate_cycle(prep: PreparedCampaign, cycle: CycleData, veh: Vehicle, *, se
     rec["u_val_pct"] = math.sqrt(rec["u_D_pct"] ** 2 + rec["u_input_pct"] ** 2 + rec["u_num_pct"] ** 2)
     rec["resolved"] = bool(abs(rec["error_pct"]) > 2.0 * rec["u_val_pct"])
     if "gear" in cycle.frame.columns:
-        g = cycle.frame["gear"].to_numpy(float)
-        rec["test_downshifts"] = int(np.sum(np.diff(g[np.isfinite(g)]) < 0))
+        rec["test_downshifts"] = _test_downshifts(cycle)
     if cycle.configuration == "hybrid" and veh.ddpm.enabled:
         rec.update(_hybrid_part(prep, cycle, veh, sim, sens, gas_temp_k, d_kg, dist, rho))
     return CycleValidation(cycle, rec, _trace(cycle, sim), sim, sens)
+
+
+def _test_downshifts(cycle: CycleData) -> int:
+    """Logged downshifts: an AMT's current gear reads 0 through every shift, so the engaged gear after is
+    compared with the one before (3 → 0 → 2 is one, 2 → 0 → 3 none); a stop is not a shift."""
+    fr = cycle.frame
+    speed = fr["vehicle_speed_m_per_s"].to_numpy(float) if "vehicle_speed_m_per_s" in fr.columns else None
+    return shift_events(fr.index.to_numpy(float), fr["gear"].to_numpy(float), speed).n_downshifts
 
 
 def _hybrid_part(prep: PreparedCampaign, cycle: CycleData, veh: Vehicle, sim: Any, sens: dict[str, Any],
