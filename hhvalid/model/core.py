@@ -35,7 +35,7 @@ from hhvalid.model import gas
 from hhvalid.model.accumulator import step_gas
 from hhvalid.model.ddpm import leakage_flow_m3_per_s, loss_power_w
 from hhvalid.model.engine import fuel_rate_scalar, interp1
-from hhvalid.model.gearbox import input_torque_nm, load_limited_gear, rev_match_energy_j, select_gear
+from hhvalid.model.gearbox import input_torque_nm, load_limited_gear, rev_match_energy_j, select_gear_schedule
 
 PARAM_NAMES = (
     "wheel_radius", "eta_gearbox", "eta_final", "mass_base", "engine_inertia", "upshift", "downshift",
@@ -45,7 +45,7 @@ PARAM_NAMES = (
     "loss_scale", "leakage_scale", "p_lp", "shift_assist", "gas_mass", "v_empty", "t_wall", "tau",
     "tau_exp", "rho_pre", "p_min", "p_max", "torque_band", "pressure_band", "min_mode_time",
     "regen_min_speed", "clutched_motoring", "aux_power_w", "logger_power_w", "alt_eff", "belt_eff",
-    "final_ratio",
+    "final_ratio", "coasting_downshift", "braking_to", "lowest_braking_gear",
 )
 IX = {n: i for i, n in enumerate(PARAM_NAMES)}
 # positions in the parameter vector by name (module constants: numba folds them in at compile time)
@@ -56,7 +56,7 @@ IX = {n: i for i, n in enumerate(PARAM_NAMES)}
  P_LOSS_SCALE, P_LEAKAGE_SCALE, P_P_LP, P_SHIFT_ASSIST, P_GAS_MASS, P_V_EMPTY, P_T_WALL, P_TAU,
  P_TAU_EXP, P_RHO_PRE, P_P_MIN, P_P_MAX, P_TORQUE_BAND, P_PRESSURE_BAND, P_MIN_MODE_TIME,
  P_REGEN_MIN_SPEED, P_CLUTCHED_MOTORING, P_AUX_POWER_W, P_LOGGER_POWER_W, P_ALT_EFF, P_BELT_EFF,
- P_FINAL_RATIO) = range(len(PARAM_NAMES))
+ P_FINAL_RATIO, P_COASTING_DOWNSHIFT, P_BRAKING_TO, P_LOWEST_BRAKING_GEAR) = range(len(PARAM_NAMES))
 OUT_NAMES = ("gear", "engine_speed", "engine_torque", "engine_on", "clutch", "fuel_rate", "pm_torque",
              "pm_speed", "pm_x", "mode", "friction_brake_force", "trace_miss_n", "downshift", "q_pm",
              "dp", "shifting")
@@ -146,8 +146,11 @@ def _shift_fuel(a, h, length, w_from, w_to, fall_s, load_w, overrun, idle_w, sg,
 
 @njit(cache=True)
 def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motoring, coeffs, prm,
-             p0_pa, t0_k):  # noqa: ANN001, ANN201
-    """Run the loop over n intervals. Returns (out[16, n], state[3, n+1] = p, T, V_gas, totals[8])."""
+             p0_pa, t0_k, shift_t, shift_down, shift_up):  # noqa: ANN001, ANN201
+    """Run the loop over n intervals. Returns (out[16, n], state[3, n+1] = p, T, V_gas, totals[8]).
+
+    ``shift_t/shift_down/shift_up``: shift lines (engine torque [N·m] → driving down/up-shift speeds
+    [rad/s]); empty arrays = the fixed speeds of ``prm``."""
     n = dt.shape[0]
     ng = ratios.shape[0]
     out = np.zeros((16, n))
@@ -173,6 +176,10 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
     deficit_j, extra_left, extra_rate = 0.0, 0.0, 0.0
     tot = np.zeros(8)  # fuel, delivered, absorbed, n_down, restarts, shift_fuel, rev_match_fuel, deficit_lost
     omega_in = np.empty(ng)
+    up_g = np.full(ng, prm[P_UPSHIFT])
+    down_g = np.full(ng, prm[P_DOWNSHIFT])
+    lines = shift_t.shape[0] > 0
+    coast_differs = prm[P_COASTING_DOWNSHIFT] != prm[P_BRAKING_DOWNSHIFT]
     for k in range(n):
         state[0, k], state[1, k], state[2, k] = p, t_gas, v_gas
         vk, h = v[k], dt[k]
@@ -181,7 +188,21 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
             omega_in[g] = vk / r * ratios[g]
         braking = f_wheel_static[k] < 0.0
         # ---- limits: gear, shift timer, clutch, engine speed
-        new_gear = select_gear(gear, vk, braking, omega_in, prm[P_UPSHIFT], prm[P_DOWNSHIFT], prm[P_BRAKING_DOWNSHIFT], prm[P_ENGINE_MAX_SPEED], prm[P_LAUNCH_SPEED], int(prm[P_STRATEGY]))
+        coasting = False
+        if braking and coast_differs:
+            # coasting: the engine's drag in the current gear covers the deceleration (no brake needed)
+            w_c = max(omega_in[gear - 1], idle_w)
+            drag_wheel = (interp1(w_c, sg, motoring) - prm[P_AUX_POWER_W] / w_c) * ratios[gear - 1] / (eta_g * eta_fd)
+            coasting = f_wheel_static[k] * r >= drag_wheel
+        if lines and not braking:
+            for g in range(ng):
+                w_g = max(omega_in[g], idle_w)
+                t_g = input_torque_nm(f_wheel_static[k] * r, ratios[g], eta_g * eta_fd) + prm[P_AUX_POWER_W] / w_g
+                up_g[g] = interp1(t_g, shift_t, shift_up)
+                down_g[g] = interp1(t_g, shift_t, shift_down)
+        new_gear = select_gear_schedule(gear, vk, braking, coasting, omega_in, up_g, down_g, prm[P_BRAKING_DOWNSHIFT],
+                                        prm[P_COASTING_DOWNSHIFT], prm[P_BRAKING_TO], int(prm[P_LOWEST_BRAKING_GEAR]),
+                                        prm[P_ENGINE_MAX_SPEED], prm[P_LAUNCH_SPEED])
         if vk >= prm[P_LAUNCH_SPEED] and not braking:
             p_in = f_wheel_static[k] * vk / (eta_g * eta_fd) + prm[P_AUX_POWER_W]
             new_gear = load_limited_gear(gear, new_gear, p_in, omega_in, sg, full_load, prm[P_ENGINE_MAX_SPEED], idle_w, 0.1)

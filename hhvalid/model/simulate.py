@@ -41,12 +41,11 @@ def pack_parameters(vehicle: Vehicle) -> np.ndarray:
                              vehicle.controller, vehicle.auxiliary)
     mass, v_pre = accumulator.precharge_state(vehicle)
     p_min, p_max = accumulator.pressure_limits_pa(vehicle)
+    sch = gearbox.shift_schedule(vehicle)
     values = {
         "wheel_radius": d.wheel_radius_m, "eta_gearbox": d.gearbox_efficiency,
         "eta_final": d.final_drive_efficiency, "mass_base": float(roadload.equivalent_mass_kg(vehicle, 0.0)),
-        "engine_inertia": e.inertia_kg_m2, "upshift": d.upshift_engine_speed_rad_per_s,
-        "downshift": d.downshift_engine_speed_rad_per_s,
-        "braking_downshift": d.braking_downshift_engine_speed_rad_per_s, "engine_max_speed": e.max_speed_rad_per_s,
+        "engine_inertia": e.inertia_kg_m2, "engine_max_speed": e.max_speed_rad_per_s,
         "launch_speed": d.launch_speed_m_per_s, "strategy": gearbox.STRATEGY_CODES[d.gear_strategy],
         "shift_time": d.shift_time_s, "idle_speed": e.idle_speed_rad_per_s, "willans": e.willans_slope,
         "lhv": e.lhv_j_per_kg, "downshift_fuel_kg": e.downshift_fuel_g * units.G, "rev_match": float(e.rev_match_fuel),
@@ -63,6 +62,11 @@ def pack_parameters(vehicle: Vehicle) -> np.ndarray:
         "clutched_motoring": float(c.clutched_motoring), "aux_power_w": aux.power_w,
         "logger_power_w": aux.logger_power_w, "alt_eff": aux.alternator_efficiency,
         "belt_eff": aux.belt_efficiency, "final_ratio": d.final_drive_ratio,
+        # the continuous schedule with the gear_strategy preset applied (gearbox.shift_schedule)
+        "upshift": sch.upshift_rad_per_s, "downshift": sch.downshift_rad_per_s,
+        "braking_downshift": sch.braking_downshift_rad_per_s,
+        "coasting_downshift": sch.coasting_downshift_rad_per_s, "braking_to": sch.braking_to_rad_per_s,
+        "lowest_braking_gear": sch.lowest_braking_gear,
     }
     prm = np.array([float(values[n]) for n in PARAM_NAMES])
     assert prm.shape[0] == len(IX)
@@ -129,10 +133,15 @@ def simulate(vehicle: Vehicle, time_s, speed_m_per_s, grade_rad=None,  # noqa: A
     t0_gas = vehicle.accumulator.wall_temp_k if initial_gas_temp_k is None else float(initial_gas_temp_k)
     if not 150.0 < t0_gas < 600.0:
         raise HhvalidError(f"initial gas temperature {t0_gas!r} K is not plausible", field="initial_gas_temp_k")
+    lines = gearbox.shift_lines_for(vehicle)
+    empty = np.zeros(0)
     out, state, tot = run_core(dt, v_mid, f_static, accel, gearbox.total_ratios(vehicle),
                                emap.speed_grid_rad_per_s, emap.torque_grid_nm, emap.fuel_grid_kg_per_s,
                                emap.full_load_torque_nm, emap.motoring_torque_nm,
-                               ddpm.coefficients_for(vehicle), prm, p0, t0_gas)
+                               ddpm.coefficients_for(vehicle), prm, p0, t0_gas,
+                               empty if lines is None else lines.torque_nm,
+                               empty if lines is None else lines.downshift_rad_per_s,
+                               empty if lines is None else lines.upshift_rad_per_s)
     summary = _summary(vehicle, t, dt, v_mid, out, state, tot, p0)
     series = _series(t, v, out, state) if with_series else None
     return SimResult(summary, series)
