@@ -208,17 +208,23 @@ class ClutchState:
     source: Literal["switch", "slip"]
 
 
-def clutch_engaged(clutch_switch: Any = None, engine_speed_rad_per_s: Any = None,
+def clutch_engaged(logged_engaged: Any = None, engine_speed_rad_per_s: Any = None,
                    gearbox_input_speed_rad_per_s: Any = None, *, switch_invalid: Any = None,
-                   slip_threshold: float = SLIP_THRESHOLD) -> ClutchState | None:
-    """The clutch state: the logged switch when it is usable (:func:`usable_bool`), else from slip.
+                   clutch_switch_pressed: Any = None, slip_threshold: float = SLIP_THRESHOLD) -> ClutchState | None:
+    """The clutch state: a logged state when one is usable (:func:`usable_bool`), else from slip.
 
-    None when neither the switch nor both speeds are there.
+    ``logged_engaged``: the canonical ``clutch_engaged`` (1 = engaged); ``clutch_switch_pressed``: the
+    J1939 clutch switch as sent (CCVS1 SPN 598, 1 = pedal pressed = disengaged), taken when the first is
+    not usable. None when no logged state is usable and one of the two speeds is missing.
     """
-    if clutch_switch is not None:
-        sw = usable_bool(clutch_switch, switch_invalid)
+    if logged_engaged is not None:
+        sw = usable_bool(logged_engaged, switch_invalid)
         if sw is not None:
             return ClutchState(sw, "switch")
+    if clutch_switch_pressed is not None:
+        pressed = usable_bool(clutch_switch_pressed, switch_invalid)
+        if pressed is not None:
+            return ClutchState(~pressed, "switch")
     if engine_speed_rad_per_s is None or gearbox_input_speed_rad_per_s is None:
         return None
     return ClutchState(clutch_engaged_from_slip(engine_speed_rad_per_s, gearbox_input_speed_rad_per_s,

@@ -85,6 +85,13 @@ def test_all_na_clutch_switch_is_absent_and_slip_is_used():
     st2 = ds.clutch_engaged(logged, w_e, w_in)
     assert st2 is not None and st2.source == "switch"
     np.testing.assert_array_equal(st2.engaged.filled(False), logged.astype(bool))
+    # the J1939 switch as sent (SPN 598: 1 = pedal pressed = open) is inverted; all-NA falls through to slip
+    st3 = ds.clutch_engaged(None, w_e, w_in, clutch_switch_pressed=1.0 - logged)
+    assert st3 is not None and st3.source == "switch"
+    np.testing.assert_array_equal(st3.engaged.filled(False), logged.astype(bool))
+    st4 = ds.clutch_engaged(switch, w_e, w_in, clutch_switch_pressed=switch)
+    assert st4 is not None and st4.source == "slip"
+    assert ds.clutch_engaged(switch, w_e, None) is None
 
 
 def test_partly_na_is_masked_not_zero():
