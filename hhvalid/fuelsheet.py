@@ -13,6 +13,7 @@ Volumes are converted with the manifest's fuel density, corrected to the fuel te
 from __future__ import annotations
 
 import csv
+import math
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
@@ -65,9 +66,28 @@ def _clock_to_logger(text: str, start_utc: str | None, path: Path, field: str) -
 
 def _float(row: dict[str, str], col: str, path: Path, line: int) -> float:
     try:
-        return float(row[col])
+        x = float(row[col])
     except (TypeError, ValueError):
-        raise FuelSheetError(f"line {line}: {row.get(col)!r} is not a number", file=path, field=col) from None
+        raise FuelSheetError(f"line {line}: {col} {row.get(col)!r} is not a number", file=path, field=col) from None
+    if not math.isfinite(x):   # float() accepts "nan" and "inf": a blank weighing written as NaN is no number
+        raise FuelSheetError(f"line {line}: {col} {row.get(col)!r} is not a finite number", file=path, field=col)
+    return x
+
+
+def _cycle_of(row: dict[str, str], path: Path, line: int) -> int:
+    x = _float(row, "cycle", path, line)
+    if x != int(x) or x < 0:
+        raise FuelSheetError(f"line {line}: cycle {row.get('cycle')!r} is not a cycle number (0, 1, 2, ...)",
+                             file=path, field="cycle")
+    return int(x)
+
+
+def _fuel_temp_k(row: dict[str, str], path: Path, line: int) -> float | None:
+    if row.get("fuel_temp_k"):
+        return _float(row, "fuel_temp_k", path, line)
+    if row.get("fuel_temp_c"):
+        return float(u.to_si(_float(row, "fuel_temp_c", path, line), "degC", u.TEMPERATURE))
+    return None
 
 
 def read_fuel_sheet(path: Path, manifest: Manifest, starts_utc: dict[str, str | None] | None = None,
@@ -103,18 +123,29 @@ def read_fuel_sheet(path: Path, manifest: Manifest, starts_utc: dict[str, str | 
             raise FuelSheetError(reason, file=path, field=field)
         problems.append((what, reason))
 
+    # a bad cell quarantines its row (its cycle) with the line and the reason; the rest of the sheet is used
     for line, row in enumerate(reader, start=2):
         sid = (row.get("session") or "").strip()
         if sid not in known:
             problem(sid, f"line {line}: unknown session {sid!r} (manifest has {', '.join(known)})", "session")
             continue
-        cyc = int(_float(row, "cycle", path, line))
-        if clock:
-            start = _clock_to_logger(row["start_time"], (starts_utc or {}).get(sid), path, "start_time")
-            end = _clock_to_logger(row["end_time"], (starts_utc or {}).get(sid), path, "end_time")
-        else:
-            start, end = _float(row, "start_s", path, line), _float(row, "end_s", path, line)
-        amount = _float(row, dcol, path, line)
+        try:
+            cyc = _cycle_of(row, path, line)
+        except FuelSheetError as exc:
+            problem(f"{sid} line {line}", exc.message, "cycle")
+            continue
+        try:
+            if clock:
+                start = _clock_to_logger(row["start_time"], (starts_utc or {}).get(sid), path, "start_time")
+                end = _clock_to_logger(row["end_time"], (starts_utc or {}).get(sid), path, "end_time")
+            else:
+                start, end = _float(row, "start_s", path, line), _float(row, "end_s", path, line)
+            amount = _float(row, dcol, path, line)
+            temp = _fuel_temp_k(row, path, line) if dcol == "dispensed_ml" else None
+        except FuelSheetError as exc:
+            reason = exc.message if exc.message.startswith("line ") else f"line {line}: {exc.message}"
+            problem(f"{sid}#{cyc}", reason, exc.field or dcol)
+            continue
         if amount <= 0 or end <= start:
             problem(f"{sid}#{cyc}", f"line {line}: {'dispensed amount ' + repr(amount) + ' is not positive' if amount <= 0 else 'end before start'}",
                     dcol if amount <= 0 else "end_s")
@@ -122,12 +153,7 @@ def read_fuel_sheet(path: Path, manifest: Manifest, starts_utc: dict[str, str | 
         if dcol == "dispensed_g":
             kg = float(u.to_si(amount, "g", u.MASS))
         else:
-            tk = None
-            if row.get("fuel_temp_k"):
-                tk = _float(row, "fuel_temp_k", path, line)
-            elif row.get("fuel_temp_c"):
-                tk = float(u.to_si(_float(row, "fuel_temp_c", path, line), "degC", u.TEMPERATURE))
-            kg = float(u.to_si(amount, "ml", u.VOLUME)) * _density(manifest, tk)
+            kg = float(u.to_si(amount, "ml", u.VOLUME)) * _density(manifest, temp)
         if (sid, cyc) in entries:
             problem(f"{sid}#{cyc}", f"line {line}: cycle {cyc} of {sid} appears twice", "cycle")
             continue

@@ -75,3 +75,36 @@ def test_lenient_mode_collects_row_problems(tmp_path: Path) -> None:
     fs = read_fuel_sheet(p, _manifest())
     assert ("s1", 0) in fs.entries and ("s1", 1) not in fs.entries
     assert fs.problems[0][0] == "s1#1" and "not positive" in fs.problems[0][1]
+
+
+@pytest.mark.parametrize("row, what, reason, field", [
+    ("s1,1,815,1580,4x7", "s1#1", "line 3: dispensed_g '4x7' is not a number", "dispensed_g"),
+    ("s1,1,815,1580,nan", "s1#1", "line 3: dispensed_g 'nan' is not a finite number", "dispensed_g"),
+    ("s1,1,8l5,1580,470", "s1#1", "line 3: start_s '8l5' is not a number", "start_s"),
+    ("s1,one,815,1580,470", "s1 line 3", "line 3: cycle 'one' is not a number", "cycle"),
+    ("s1,1.5,815,1580,470", "s1 line 3", "line 3: cycle '1.5' is not a cycle number", "cycle"),
+])
+def test_a_bad_cell_quarantines_its_row_and_the_rest_is_used(tmp_path: Path, row: str, what: str, reason: str,
+                                                              field: str) -> None:
+    text = f"session,cycle,start_s,end_s,dispensed_g\ns1,0,20,785,471\n{row}\n"
+    p = _sheet(tmp_path, text)
+    fs = read_fuel_sheet(p, _manifest())
+    assert list(fs.entries) == [("s1", 0)] and fs.entries[("s1", 0)].dispensed_kg == pytest.approx(0.471)
+    assert (what, reason) in [(w, r[: len(reason)]) for w, r in fs.problems]
+    with pytest.raises(FuelSheetError, match=reason.split(": ", 1)[1].replace("'", ".")) as e:
+        read_fuel_sheet(p, _manifest(), strict=True)
+    assert e.value.field == field and e.value.file == str(p)
+
+
+def test_bad_clock_time_quarantines_its_row(tmp_path: Path) -> None:
+    p = _sheet(tmp_path, "session,cycle,start_time,end_time,dispensed_g\n"
+                         "s1,0,2026-06-01T09:00:20+00:00,2026-06-01T09:13:05+00:00,471\n"
+                         "s1,1,2026-06-01T09:13:35+00:00,09:26 in the afternoon,470\n")
+    fs = read_fuel_sheet(p, _manifest(), {"s1": "2026-06-01T09:00:00+00:00"})
+    assert list(fs.entries) == [("s1", 0)]
+    assert fs.problems[0][0] == "s1#1" and fs.problems[0][1].startswith("line 3: ") and "ISO clock time" in fs.problems[0][1]
+
+
+def test_clean_sheet_has_no_problems(tmp_path: Path) -> None:
+    p = _sheet(tmp_path, "session,cycle,start_s,end_s,dispensed_g\ns1,0,20,785,471\ns1,1,815,1580,470\n")
+    assert read_fuel_sheet(p, _manifest()).problems == ()
