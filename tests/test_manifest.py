@@ -80,3 +80,47 @@ def test_duplicate_session_ids(tmp_path):
 def test_schema_version(tmp_path):
     with pytest.raises(ManifestError, match="schema_version"):
         load_manifest(_write(tmp_path, GOOD.replace("schema_version = 1", "schema_version = 7")))
+
+
+def _with_session(tmp_path: Path, extra: str) -> Path:
+    text = GOOD.replace('can_file = "base-1.blf"\n', extra)
+    return _write(tmp_path, text)
+
+
+def test_can_file_may_be_a_list_or_a_glob_and_can_bus_names_the_bus(tmp_path: Path) -> None:
+    from hhvalid.manifest import resolve_can_files
+
+    d = _with_session(tmp_path, 'can_file = ["can/00000002.MF4", "can/00000001.MF4"]\ncan_bus = 2\n')
+    (d / "can").mkdir()
+    for k in (1, 2, 3):
+        (d / "can" / f"0000000{k}.MF4").write_bytes(b"x")
+    m = load_manifest(d)
+    s = m.sessions[0]
+    assert s.can_bus == 2 and s.can_file == ("can/00000002.MF4", "can/00000001.MF4")
+    # the manifest's order is kept here; the reader joins the parts by the time of their first frame
+    assert [p.name for p in resolve_can_files(d, s, 0)] == ["00000002.MF4", "00000001.MF4"]
+    (tmp_path / "g").mkdir()
+    gd = _with_session(tmp_path / "g", 'can_file = "can/*.MF4"\n')
+    (gd / "can").mkdir()
+    for k in (3, 1, 2):
+        (gd / "can" / f"0000000{k}.MF4").write_bytes(b"x")
+    g = load_manifest(gd)
+    assert g.sessions[0].can_bus is None
+    assert [p.name for p in resolve_can_files(gd, g.sessions[0], 0)] == [
+        "00000001.MF4", "00000002.MF4", "00000003.MF4"]
+
+
+@pytest.mark.parametrize("extra, match, field", [
+    ('can_file = "can/*.MF4"\n', "matches no file", "sessions.0.can_file"),
+    ('can_file = "../*.MF4"\n', "leaves the campaign folder", "sessions.0.can_file"),
+    ("can_file = []\n", "empty list", "sessions"),
+    ('can_file = "a.blf"\ncan_bus = -1\n', "greater than or equal to 0", "sessions.0.can_bus"),
+])
+def test_bad_can_file_or_bus_names_the_field(tmp_path: Path, extra: str, match: str, field: str) -> None:
+    from hhvalid.manifest import resolve_can_files
+
+    d = _with_session(tmp_path, extra)
+    with pytest.raises(ManifestError, match=match) as e:
+        m = load_manifest(d)
+        resolve_can_files(d, m.sessions[0], 0)
+    assert e.value.field == field
