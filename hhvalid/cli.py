@@ -371,15 +371,25 @@ def synth(
     cycles: Annotated[int, typer.Option(help="Cycles per session after the warm-up.")] = 2,
     cycle: Annotated[str, typer.Option(help="je05-midtown or a cycle CSV.")] = "je05-midtown",
     truth: Annotated[Path | None, typer.Option(help="Truth JSON (default beside OUT_DIR).")] = None,
+    plant: Annotated[str, typer.Option(help="shared (default) | independent (another truck, its own physics "
+                                            "and J1939 bus)")] = "shared",
+    vehicle: Annotated[str | None, typer.Option(help="Vehicle id or file (default: the plant's truck).")] = None,
+    pto_position: Annotated[str | None, typer.Option(
+        "--pto-position", help="gearbox_input | gearbox_output (independent plant).")] = None,
+    no_clutch_switch: Annotated[bool, typer.Option(
+        "--no-clutch-switch", help="Send the clutch switch as J1939 'not available' (independent plant).")] = False,
     as_json: JsonFlag = False,
 ) -> None:
     """A realistic virtual campaign from the rig, optionally with hidden effects."""
     if can_format not in ("blf", "asc", "mf4"):
         raise HhvalidError(f"unknown CAN format {can_format!r}", field="--can-format", hint="use blf, asc or mf4")
+    if plant not in ("shared", "independent"):
+        raise HhvalidError(f"unknown plant {plant!r}", field="--plant", hint="use shared or independent")
     func = stage_function("synth_command")
     with _spinner(f"driving the virtual rolling road into {out_dir}"):
         result = func(out_dir, seed, list(effect or []), rate_hz, can_format,
-                      [x.strip() for x in sessions.split(",") if x.strip()], cycles, cycle, truth)
+                      [x.strip() for x in sessions.split(",") if x.strip()], cycles, cycle, truth,
+                      plant=plant, vehicle=vehicle, pto_position=pto_position, clutch_switch=not no_clutch_switch)
     _emit(result, as_json, f"synth {out_dir}")
 
 

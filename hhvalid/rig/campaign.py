@@ -19,8 +19,9 @@ import numpy as np
 from hhvalid import units as u
 from hhvalid.cycles import DriveCycle, load_cycle
 from hhvalid.errors import HhvalidError
-from hhvalid.rig import canbus, logger, plant, session
+from hhvalid.rig import canbus, logger, session
 from hhvalid.rig import effects as fx
+from hhvalid.rig import plant as shared_plant
 from hhvalid.rig import truck as T
 from hhvalid.vehicle import MECHANISM_PARAMETERS, Vehicle, load_vehicle, save_vehicle
 
@@ -33,6 +34,7 @@ CAN_DELAY_S = (0.15, 0.35)       # ECU fuel-rate delay range [s]
 CAN_FILTER_S = 0.2               # ECU fuel-rate smoothing (first-order) [s]
 FUEL_SHEET_ML = 3.0              # fuel sheet noise, 1 σ [ml]
 SESSION_SPACING_H = 3.0
+PLANTS = ("shared", "independent")
 
 
 def _check_args(rate_hz: float, can_format: str, sessions: tuple[str, ...], cycles: int, step_s: float) -> None:
@@ -92,16 +94,16 @@ def _session_truths(run: session.SessionRun, configuration: str, logger_w: float
     n = s.shape[0]
     p = run.truck.params
     hybrid = configuration == "hybrid"
-    q = s[:, plant.O_Q_PM]
+    q = s[:, shared_plant.O_Q_PM]
     volt = LOGGER_SUPPLY_V + 0.15 * np.sin(2 * np.pi * run.time_s / 37.0)
     return {
-        "vehicle_speed_m_per_s": s[:, plant.O_V],
+        "vehicle_speed_m_per_s": s[:, shared_plant.O_V],
         "demand_speed_m_per_s": run.demand_m_per_s,
-        "hp_pressure_pa": s[:, plant.O_P_HP],
+        "hp_pressure_pa": s[:, shared_plant.O_P_HP],
         "lp_pressure_pa": p[T.P_P_LP] + 2.0e9 * np.abs(q) * 1e-3,   # line loss ∝ flow, ≈0.2 bar at 100 l/min
-        "pm_shaft_speed_rad_per_s": s[:, plant.O_W_PM],
-        "pm_torque_nm": s[:, plant.O_T_PM],
-        "pm_displacement_fraction": s[:, plant.O_X_PM],
+        "pm_shaft_speed_rad_per_s": s[:, shared_plant.O_W_PM],
+        "pm_torque_nm": s[:, shared_plant.O_T_PM],
+        "pm_displacement_fraction": s[:, shared_plant.O_X_PM],
         "pto_engaged": np.full(n, 1.0 if hybrid else 0.0),
         "logger_voltage_v": volt,
         "logger_current_a": logger_w / volt,
@@ -160,9 +162,10 @@ def synth_campaign(out_dir: str | Path, seed: int = 0, effects: dict[str, dict] 
                    rate_hz: float = 100, can_format: str = "blf",
                    sessions: tuple[str, ...] | list[str] = ("baseline", "hybrid"), cycles: int = 2,
                    cycle: str = "je05-midtown", truth_path: str | Path | None = None, step_s: float = 0.005,
-                   vehicle: str = "paper-truck", test_date: str = "2026-06-01",
+                   vehicle: str | None = None, test_date: str = "2026-06-01",
                    logger_stated_w: float = LOGGER_STATED_W, dyno: dict[str, float] | None = None,
-                   warmup: bool = True, logger_format: str = "mf4") -> Path:
+                   warmup: bool = True, logger_format: str = "mf4", plant: str = "shared",
+                   pto_position: str | None = None, clutch_switch: bool = True) -> Path:
     """Write a campaign folder made by the rig and its truth JSON; returns the campaign folder.
 
     ``effects``: ``{id: {param: value}}`` of :data:`hhvalid.rig.EFFECTS` (default: a clean truck).
@@ -170,7 +173,17 @@ def synth_campaign(out_dir: str | Path, seed: int = 0, effects: dict[str, dict] 
     ``dyno``: the campaign's dyno settings (``f0_n``, ``f1_n_per_m_per_s``, ``f2_n_per_m2_per_s2``,
     ``test_mass_kg``) instead of the vehicle file's; they go to the manifest and the vehicle file alike.
     ``logger_format``: "mf4" (Dewesoft MDF4 export) or "csv" (Dewesoft CSV export, one common rate).
+    ``plant``: "shared" (this module's truck, built on the model's component physics; the default) or
+    "independent" (:mod:`hhvalid.rig.independent`: another truck, its own physics, controller and J1939
+    bus; default vehicle ``medium-lorry``). ``vehicle``: a vehicle id or file (default: the plant's truck).
+    ``pto_position`` ("gearbox_input" | "gearbox_output", independent plant only) overrides the vehicle
+    file's; ``clutch_switch`` False sends the independent truck's clutch switch as "not available".
     """
+    if plant not in PLANTS:
+        raise HhvalidError(f"unknown plant {plant!r}", field="plant", hint=f"use one of {', '.join(PLANTS)}")
+    if plant == "shared" and (pto_position is not None or not clutch_switch):
+        raise HhvalidError("the shared plant has its PTO on the gearbox input and logs no clutch switch",
+                           field="plant", hint="use plant='independent' for pto_position or clutch_switch")
     sessions = tuple(sessions)
     _check_args(rate_hz, can_format, sessions, cycles, step_s)
     if logger_format not in ("mf4", "csv") or (logger_format == "csv" and can_format == "mf4"):
@@ -181,6 +194,18 @@ def synth_campaign(out_dir: str | Path, seed: int = 0, effects: dict[str, dict] 
     if truth_path.resolve().parent == out_dir.resolve() or out_dir.resolve() in truth_path.resolve().parents:
         raise HhvalidError("the truth file may not live inside the campaign folder", field="truth_path",
                            hint="the pipeline must never see it; put it beside the folder")
+    if plant == "independent":
+        from hhvalid.rig.independent.campaign import DEFAULT_VEHICLE, synth_independent
+
+        vid = vehicle or DEFAULT_VEHICLE
+        _start_time(test_date, 0)  # a clear error for a bad date before any plant runs
+        return synth_independent(out_dir, seed=seed, effects=effects, rate_hz=rate_hz, can_format=can_format,
+                                 sessions=sessions, cycles=cycles, cycle=cycle, truth_path=truth_path,
+                                 step_s=step_s, vehicle=vid, nominal=_with_dyno(load_vehicle(vid), dyno),
+                                 test_date=test_date, logger_stated_w=logger_stated_w, warmup=warmup,
+                                 logger_format=logger_format, pto_position=pto_position,
+                                 clutch_switch=clutch_switch)
+    vehicle = vehicle or "paper-truck"
     eff = fx.make_effects(effects)
     nominal = _with_dyno(load_vehicle(vehicle), dyno)
     drive_cycle = _load_cycle(cycle)
@@ -225,11 +250,11 @@ def synth_campaign(out_dir: str | Path, seed: int = 0, effects: dict[str, dict] 
         epoch = start.timestamp()
         s = run.states
         can_truth = canbus.CanTruth(
-            engine_speed_rpm=s[:, plant.O_W_ENG] / u.RPM,
-            torque_pct=s[:, plant.O_T_ENG] / veh_true.engine.reference_torque_nm * 100.0,
-            fuel_rate_l_per_h=_ecu_fuel_l_per_h(run.time_s, s[:, plant.O_FUEL], density, can_gain, can_offset,
+            engine_speed_rpm=s[:, shared_plant.O_W_ENG] / u.RPM,
+            torque_pct=s[:, shared_plant.O_T_ENG] / veh_true.engine.reference_torque_nm * 100.0,
+            fuel_rate_l_per_h=_ecu_fuel_l_per_h(run.time_s, s[:, shared_plant.O_FUEL], density, can_gain, can_offset,
                                                 can_delay, step_s),
-            gear=s[:, plant.O_GEAR], speed_kmh=s[:, plant.O_V] / u.KMH, brake=s[:, plant.O_BRAKE])
+            gear=s[:, shared_plant.O_GEAR], speed_kmh=s[:, shared_plant.O_V] / u.KMH, brake=s[:, shared_plant.O_BRAKE])
         t_can, ids, data = canbus.build_frames(run.time_s, can_truth, tr.gear_ratios, clock_offset, rng)
         mf4 = out_dir / f"{sid}.{logger_format}"
         comment = (f"Rolling-road test, session {sid} ({conf}), cycle {drive_cycle.id}: "

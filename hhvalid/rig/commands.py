@@ -37,8 +37,12 @@ def parse_effect(spec: str) -> tuple[str, dict[str, Any]]:
 
 def synth_command(out_dir: str | Path, seed: int = 0, effects: list[str] | None = None, rate_hz: float = 100,
                   can_format: str = "blf", sessions: tuple[str, ...] | list[str] = ("baseline", "hybrid"),
-                  cycles: int = 2, cycle: str = "je05-midtown", truth: str | Path | None = None) -> dict[str, Any]:
-    """Build a rig campaign; returns a JSON-able summary (folder, truth file, files, per-cycle truth)."""
+                  cycles: int = 2, cycle: str = "je05-midtown", truth: str | Path | None = None,
+                  plant: str = "shared", vehicle: str | None = None, pto_position: str | None = None,
+                  clutch_switch: bool = True) -> dict[str, Any]:
+    """Build a rig campaign; returns a JSON-able summary (folder, truth file, files, per-cycle truth).
+
+    ``plant``: "shared" (default) or "independent" (another truck, its own physics and J1939 bus)."""
     from hhvalid.rig.campaign import synth_campaign
 
     parsed: dict[str, dict[str, Any]] = {}
@@ -50,10 +54,11 @@ def synth_command(out_dir: str | Path, seed: int = 0, effects: list[str] | None 
     out = Path(out_dir)
     truth_path = Path(truth) if truth else out.parent / (out.name + ".truth.json")
     campaign = synth_campaign(out, seed=seed, effects=parsed, rate_hz=rate_hz, can_format=can_format,
-                              sessions=tuple(sessions), cycles=cycles, cycle=cycle, truth_path=truth_path)
+                              sessions=tuple(sessions), cycles=cycles, cycle=cycle, truth_path=truth_path,
+                              plant=plant, vehicle=vehicle, pto_position=pto_position, clutch_switch=clutch_switch)
     t = json.loads(truth_path.read_text(encoding="utf-8"))
     return {
-        "campaign_dir": str(campaign), "truth": str(truth_path),
+        "campaign_dir": str(campaign), "truth": str(truth_path), "plant": plant,
         "files": sorted(p.name for p in campaign.iterdir()),
         "effects": t["effects"],
         "sessions": {sid: [{"cycle": c["index"], "km_per_l": c["km_per_l"], "fuel_kg": c["fuel_kg"],

@@ -262,11 +262,41 @@ EFFECTS: dict[str, type[Effect]] = {
 }
 
 
-def make_effects(effects: dict[str, dict[str, Any]] | None) -> dict[str, Effect]:
-    """Instantiate effects from ``{id: {param: value}}``; a clear error for unknown ids or params."""
+@dataclass(frozen=True)
+class CoolantFan(Effect):
+    """A fan the vehicle file does not know: it switches on with the coolant temperature and loads the
+    engine by ``power_w`` while on (out of the discovery catalogue: the "unexplained" path)."""
+
+    units: ClassVar[dict[str, str]] = {"power_w": "W", "on_c": "degC", "off_c": "degC"}
+    kind: ClassVar[str] = "out_of_catalogue"
+    story: ClassVar[str] = "a viscous cooling fan engages when the coolant is hot and takes engine power"
+    shows: ClassVar[str] = "fuel residual while the coolant is above the fan's switch-on temperature"
+    power_w: float = 2500.0  # fan power while engaged [W] (a light-truck viscous fan: 1-4 kW)
+    on_c: float = 91.0       # switch-on coolant temperature [°C]
+    off_c: float = 86.0      # switch-off [°C]
+
+    def validate(self, vehicle: Vehicle) -> None:
+        _positive("power_w", self.power_w, "coolant_fan")
+        if not self.off_c < self.on_c:
+            raise EffectError("the fan switches off below its switch-on temperature", field="coolant_fan.off_c")
+
+
+#: effects outside the discovery catalogue, available on the independent plant only
+OUT_OF_CATALOGUE: dict[str, type[Effect]] = {"coolant_fan": CoolantFan}
+
+
+def make_effects(effects: dict[str, dict[str, Any]] | None, *, out_of_catalogue: bool = False
+                 ) -> dict[str, Effect]:
+    """Instantiate effects from ``{id: {param: value}}``; a clear error for unknown ids or params.
+
+    ``out_of_catalogue``: also accept :data:`OUT_OF_CATALOGUE` (the independent plant drives them)."""
     out: dict[str, Effect] = {}
+    registry = {**EFFECTS, **OUT_OF_CATALOGUE} if out_of_catalogue else EFFECTS
     for eid, params in (effects or {}).items():
-        cls = EFFECTS.get(eid)
+        cls = registry.get(eid)
+        if cls is None and eid in OUT_OF_CATALOGUE:
+            raise EffectError(f"effect {eid!r} exists on the independent plant only", field="effects",
+                              hint="synthesise with plant='independent' (hhvalid synth --plant independent)")
         if cls is None:
             import difflib
 
