@@ -2,7 +2,8 @@
 
 * :func:`simulate_command` — ``hhvalid simulate``: one charge-sustaining predictive run;
 * :func:`paper_command` — ``hhvalid paper``: :func:`hhvalid.model.paper.paper_table`;
-* :func:`sweep_command` — ``hhvalid sweep``: Figure 7 as a table (and ``sweep.csv``/``sweep.html``).
+* :func:`sweep_command` — ``hhvalid sweep``: Figure 7 as a table (and ``sweep.csv``;
+  the figure is drawn by :mod:`hhvalid.report.sweep_page`).
 
 Results are in the units users read (km/l, l, km, MJ), each key naming its unit.
 """
@@ -20,7 +21,7 @@ from hhvalid import units
 from hhvalid.errors import HhvalidError
 from hhvalid.jsonutil import jsonable as _jsonable
 from hhvalid.model.paper import paper_table
-from hhvalid.model.sweep import STEP_S, run_sweep, sim_inputs, sweep_figure, variant_vehicle
+from hhvalid.model.sweep import STEP_S, run_sweep, sim_inputs, variant_vehicle
 from hhvalid.paths import assert_not_under_raw, atomic_write_bytes, atomic_write_text
 
 SCHEMA_VERSION = 1
@@ -116,7 +117,7 @@ def sweep_command(cycle: str, precharge: str, volume: str, displacement: str, sc
     """Figure 7: fuel saving vs pre-charge, volume and displacement (charge-sustaining).
 
     ``precharge``, ``volume``, ``displacement`` use the range grammar (``150:300:10`` includes both
-    ends; ``60,80,96`` is a list). With ``out_dir``, ``sweep.csv`` and ``sweep.html`` are written there.
+    ends; ``60,80,96`` is a list). With ``out_dir``, ``sweep.csv`` is written there.
     """
     df = run_sweep(cycle, precharge, volume, displacement, vehicle=vehicle, variant=variant,
                    scheduler=scheduler)
@@ -137,14 +138,6 @@ def sweep_command(cycle: str, precharge: str, volume: str, displacement: str, sc
     if out_dir is not None:
         out_dir = Path(out_dir)
         csv_path = _checked_out_path(out_dir / "sweep.csv", (".csv",), "out_dir")
-        html_path = _checked_out_path(out_dir / "sweep.html", (".html",), "out_dir")
         atomic_write_text(csv_path, df.to_csv(index=False))
-        # offline: plotly.js written once beside the page (no CDN), as the reports do
-        atomic_write_text(html_path, sweep_figure(df).to_html(include_plotlyjs="directory", full_html=True))
-        js = out_dir / "plotly.min.js"
-        if not js.is_file():
-            from plotly.offline import get_plotlyjs
-
-            atomic_write_text(js, get_plotlyjs())
-        result["files"] = {"csv": str(csv_path), "html": str(html_path), "plotly_js": str(js)}
+        result["files"] = {"csv": str(csv_path)}
     return result

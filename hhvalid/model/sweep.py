@@ -251,31 +251,3 @@ def _execute_dask(tasks: list[_Task], scheduler: Any, timeout_s: float) -> list[
     finally:
         if own:
             client.close()
-
-
-# ----------------------------------------------------------------------------- the figure
-
-def sweep_figure(df: pd.DataFrame) -> Any:
-    """Figure 7: fuel saving [%] vs pre-charge [bar], one line per volume, one panel per displacement."""
-    import plotly.graph_objects as go
-    from plotly.colors import sample_colorscale
-    from plotly.subplots import make_subplots
-
-    disps = sorted(df["displacement_cc"].unique())
-    vols = sorted(df["volume_l"].unique())
-    colours = sample_colorscale("Viridis", [i / max(1, len(vols) - 1) for i in range(len(vols))])
-    fig = make_subplots(rows=1, cols=len(disps), shared_yaxes=True,
-                        subplot_titles=[f"{d:g} cc/rev" for d in disps])
-    for j, d in enumerate(disps, start=1):
-        for vol, colour in zip(vols, colours):
-            part = df[(df["displacement_cc"] == d) & (df["volume_l"] == vol)].sort_values("precharge_bar")
-            fig.add_trace(go.Scatter(x=part["precharge_bar"], y=part["fuel_saving_pct"], mode="lines+markers",
-                                     name=f"{vol:g} l", legendgroup=f"{vol:g}", showlegend=j == 1,
-                                     line={"color": colour}), row=1, col=j)
-        fig.update_xaxes(title_text="pre-charge [bar]", row=1, col=j)
-    fig.update_yaxes(title_text="fuel saving vs baseline [%]", row=1, col=1)
-    cyc = df.attrs.get("cycle", "")
-    label = f"{cyc} (stand-in)" if df.attrs.get("stand_in") else cyc
-    fig.update_layout(title=f"Fuel saving, charge-sustaining, {df.attrs.get('variant', '')} on {label}",
-                      legend_title_text="accumulator volume", template="plotly_white")
-    return fig

@@ -14,9 +14,9 @@ from hhvalid.model.sweep import (
     predictive_summary,
     run_sweep,
     sim_inputs,
-    sweep_figure,
     variant_vehicle,
 )
+from hhvalid.report.sweep_page import sweep_figure, write_sweep_page
 
 
 @pytest.mark.parametrize(
@@ -183,7 +183,9 @@ def test_sweep_command_writes_table_and_figure(tmp_path, short_cycle):
     for b in per:
         assert b["fuel_saving_pct"] == pytest.approx(
             table.loc[table["displacement_cc"] == b["displacement_cc"], "fuel_saving_pct"].max())
+    files = write_sweep_page(out, tmp_path / "out")
     html = (tmp_path / "out" / "sweep.html").read_text()
+    assert files["html"] == str(tmp_path / "out" / "sweep.html")
     assert 'src="plotly.min.js"' in html and (tmp_path / "out" / "plotly.min.js").stat().st_size > 1e6
 
 
