@@ -292,7 +292,7 @@ def sweep(res: CampaignResults) -> Section | None:
     df = sw.raw if isinstance(sw.raw, pd.DataFrame) else pd.DataFrame(rows)
     ok = df[df["error"].fillna("").eq("")] if "error" in df.columns else df
     if len(ok) and {"fuel_saving_pct", "precharge_bar", "volume_l", "displacement_cc"} <= set(ok.columns):
-        from hhvalid.model.sweep import sweep_figure
+        from hhvalid.report.sweep_page import sweep_figure
 
         best = ok.loc[ok["fuel_saving_pct"].idxmax()]
         blocks.append(KeyValues(tuple((k, best[k]) for k in ("precharge_bar", "volume_l", "displacement_cc",
