@@ -406,6 +406,84 @@ def export(campaign: Campaign,
     _emit(result, as_json, f"export {campaign.name}")
 
 
+# -- vehicle files -----------------------------------------------------------------------------------
+vehicle_app = typer.Typer(help="Vehicle files: write a commented template, check one against its data.",
+                          no_args_is_help=True)
+app.add_typer(vehicle_app, name="vehicle")
+
+
+@vehicle_app.command("new")
+@_one_line_errors
+def vehicle_new(
+    file: Annotated[Path, typer.Argument(help="The vehicle .toml to write (not overwritten).")],
+    from_vehicle: Annotated[str, typer.Option("--from", help="Built-in vehicle id or a .toml to start from.")
+                            ] = "paper-truck",
+) -> None:
+    """Write a vehicle file with every field's unit and meaning, values from --from."""
+    from hhvalid.paths import atomic_write_text
+    from hhvalid.vehicle import load_vehicle
+    from hhvalid.vehicletemplate import vehicle_template
+
+    if file.suffix != ".toml":
+        raise HhvalidError("a vehicle file ends in .toml", file=file)
+    if file.exists():
+        raise HhvalidError("file exists; not overwritten", file=file, hint="give a new name or delete it first")
+    text = vehicle_template(load_vehicle(from_vehicle), file.parent)
+    atomic_write_text(file, text)
+    out.print(f"wrote {file}; edit it, then: hhvalid vehicle check {file}", markup=False, soft_wrap=True)
+
+
+@vehicle_app.command("check")
+@_one_line_errors
+def vehicle_check(
+    file: Annotated[str, typer.Argument(help="Vehicle .toml file or built-in id.")],
+    campaign: Annotated[Path | None, typer.Option("--campaign", help="Campaign whose logged operating points "
+                                                  "are checked against the map.")] = None,
+    html_out: Annotated[Path | None, typer.Option("--html", help="Write the map page (one offline HTML file).")
+                        ] = None,
+    as_json: JsonFlag = False,
+) -> None:
+    """Validate a vehicle file and its data files; print what it implies. Bad data: exit 2 with the row."""
+    from hhvalid.model.vehicle_check import vehicle_check_command
+
+    with _spinner(f"checking {file}"):
+        result, emap, operating = vehicle_check_command(file, None if campaign is None else _campaign(campaign))
+    if html_out is not None:
+        from hhvalid.report.vehicle_page import vehicle_figure, write_vehicle_page
+
+        fig = vehicle_figure(emap, operating, title=f"{result['vehicle']}: engine map as the model uses it")
+        result["html"] = str(write_vehicle_page(result, fig, html_out))
+    if as_json:
+        _emit(result, True, "")
+        return
+    e, lines = result["engine"], [f"vehicle {result['vehicle']} ({file}): valid"]
+    lines.append(f"  map {e['map_file']} ({e['scheme']})")
+    lines.append(f"  idle fuel at {e['idle_speed_rpm']:.0f} rpm: {e['idle_fuel_g_per_h']:.0f} g/h = "
+                 f"{e['idle_fuel_l_per_h']:.2f} l/h bare, {e['idle_fuel_with_accessories_l_per_h']:.2f} l/h "
+                 "with the accessory load")
+    lines.append(f"  best BSFC {e['best_bsfc_g_per_kwh']:.0f} g/kWh at {e['best_bsfc_speed_rpm']:.0f} rpm, "
+                 f"{e['best_bsfc_torque_nm']:.0f} N·m (efficiency {e['best_efficiency']:.1%}); peak torque "
+                 f"{e['peak_torque_nm']:.0f} N·m at {e['peak_torque_speed_rpm']:.0f} rpm; rated "
+                 f"{e['rated_power_kw']:.1f} kW at {e['rated_speed_rpm']:.0f} rpm")
+    for g in result["gears"]:
+        lines.append(f"  gear {g['gear']}: ratio {g['total_ratio']:.3f}, top speed {g['top_speed_km_h']:.1f} km/h "
+                     f"({g['limited_by']}; governor {g['governor_speed_km_h']:.1f} km/h)")
+    for r in result["road_load"]:
+        lines.append(f"  road load at {r['speed_km_h']:.0f} km/h: {r['force_n']:.0f} N, {r['power_kw']:.1f} kW "
+                     f"at the wheels, {r['engine_power_kw']:.1f} kW at the engine")
+    if result["accumulator"]:
+        a = result["accumulator"]
+        lines.append(f"  accumulator: {a['usable_energy_kj']:.0f} kJ between p_min {a['p_min_bar']:.0f} bar and "
+                     f"p_max {a['p_max_bar']:.0f} bar")
+    if "campaign" in result and result["campaign"]["n_points"]:
+        c = result["campaign"]
+        lines.append(f"  campaign: {c['outside_stated_share']:.1%} of {c['n_points']} logged operating points "
+                     f"outside the map's stated points, {c['above_full_load_share']:.1%} above full load")
+    if "html" in result:
+        lines.append(f"  wrote {result['html']}")
+    out.print("\n".join(lines), markup=False, soft_wrap=True)
+
+
 # -- argument grammar --------------------------------------------------------------------------------
 def parse_range(text: str, flag: str) -> list[float]:
     """``a:b:step`` → [a, a+step, ..., b] with both ends included (docs/design.md §1)."""

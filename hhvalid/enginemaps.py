@@ -436,7 +436,7 @@ def grid_map(points: MapPoints, curves: TorqueCurves) -> tuple[np.ndarray, ...]:
     if empty.all():
         raise VehicleError("no stated point above the motoring curve", file=points.table.file)
     have = np.flatnonzero(~empty)
-    for i in np.flatnonzero(empty):
-        fuel[i] = fuel[have[np.argmin(np.abs(have - i))]]  # beyond the stated speeds: the nearest one
+    for j in np.flatnonzero(empty):
+        fuel[j] = fuel[have[np.argmin(np.abs(have - j))]]  # beyond the stated speeds: the nearest one
     fuel = np.where(tg[None, :] <= motoring[:, None], 0.0, np.nan_to_num(fuel, nan=0.0))
     return sg, tg.astype(float), np.ascontiguousarray(np.maximum(fuel, 0.0)), full, motoring
