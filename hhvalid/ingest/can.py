@@ -7,6 +7,11 @@ grouped and their little-endian signals unpacked with numpy from the DBC layout 
 signals fall back to cantools once per distinct payload). J1939 "error" and "not available" raw values
 (top byte 0xFE/0xFF, or the two highest codes of a short field) are returned as NaN with a mask, never
 as 8191.875 rpm.
+
+Frames keep their bus (MF4 ``BusChannel``, the BLF/ASC channel) and their whole payload (CAN FD: up to 64
+bytes, decoded where the DBC's message is longer than 8 bytes; a signal beyond a frame's data length is
+not available in that frame). A session decodes one bus: the one the manifest names (``can_bus``) or the
+only one that carries the DBC's messages (:func:`choose_bus`); :func:`bus_summary` counts every bus.
 """
 
 from __future__ import annotations
@@ -66,9 +71,11 @@ class CanFrames:
         return sorted(set(np.unique(self.bus).tolist()) | set(self.error_by_bus) | set(self.remote_by_bus))
 
     def on_bus(self, bus: int) -> CanFrames:
-        """The frames of one bus (a new object)."""
+        """The frames of one bus (a new object; the arrays are shared when every frame is on that bus)."""
         assert self.bus is not None and self.length is not None
         sel = self.bus == bus
+        if sel.all():
+            sel = slice(None)  # type: ignore[assignment]
         return CanFrames(self.t_abs_s[sel], self.ids[sel], self.extended[sel], self.data[sel], self.dlc[sel],
                          source=self.source, bus=self.bus[sel], length=self.length[sel],
                          error_by_bus={bus: self.error_by_bus.get(bus, 0)} if self.error_by_bus.get(bus) else {},
@@ -158,7 +165,8 @@ def read_can_log(path: Path) -> CanFrames:
         err: dict[int, int] = {}
         rtr: dict[int, int] = {}
         for msg in reader:
-            b = file_bus(msg.channel)
+            ch = msg.channel
+            b = ch + 1 if type(ch) is int else file_bus(ch)   # the common case without a call per frame
             if msg.is_error_frame:
                 err[b] = err.get(b, 0) + 1
                 continue
@@ -248,26 +256,31 @@ def bus_summary(frames: CanFrames, db) -> dict[int, dict[str, Any]]:
     """Per bus: data frames, frames of DBC messages (per message), frames and ids the DBC does not know,
     error and remote frames. What ``check`` shows and what picks the session's bus."""
     assert frames.bus is not None
-    known: dict[int, str] = {}
-    for fid in np.unique(frames.ids).tolist():
-        try:
-            known[int(fid)] = db.get_message_by_frame_id(int(fid)).name
-        except KeyError:
-            pass
-    known_ids = np.asarray(sorted(known), np.uint32)
-    out: dict[int, dict[str, Any]] = {}
-    for b in frames.buses():
-        ids = frames.ids[frames.bus == b]
-        uid, cnt = np.unique(ids, return_counts=True)
-        msgs: dict[str, int] = {}
-        for fid, k in zip(uid.tolist(), cnt.tolist()):
-            if fid in known:
-                msgs[known[fid]] = msgs.get(known[fid], 0) + int(k)
-        unknown = [int(f) for f in uid.tolist() if f not in known]
-        out[b] = {"frames": int(ids.size), "matched": int(np.isin(ids, known_ids).sum()), "messages": msgs,
-                  "unknown": int(ids.size - np.isin(ids, known_ids).sum()),
-                  "unknown_ids": [f"0x{i:X}" for i in unknown[:20]], "n_unknown_ids": len(unknown),
-                  "error": int(frames.error_by_bus.get(b, 0)), "remote": int(frames.remote_by_bus.get(b, 0))}
+    # one sort of (bus, id) pairs; everything else runs over the distinct pairs
+    key = (frames.bus.astype(np.int64) << 32) | frames.ids.astype(np.int64)
+    uk, cnt = np.unique(key, return_counts=True)
+    names: dict[int, str | None] = {}
+    out: dict[int, dict[str, Any]] = {b: {"frames": 0, "matched": 0, "messages": {}, "unknown": 0, "unknown_ids": [],
+                                          "n_unknown_ids": 0, "error": int(frames.error_by_bus.get(b, 0)),
+                                          "remote": int(frames.remote_by_bus.get(b, 0))} for b in frames.buses()}
+    for k, n in zip(uk.tolist(), cnt.tolist()):
+        b, fid = k >> 32, k & 0xFFFFFFFF
+        if fid not in names:
+            try:
+                names[fid] = db.get_message_by_frame_id(fid).name
+            except KeyError:
+                names[fid] = None
+        v = out[b]
+        v["frames"] += n
+        name = names[fid]
+        if name is None:
+            v["unknown"] += n
+            v["n_unknown_ids"] += 1
+            if len(v["unknown_ids"]) < 20:
+                v["unknown_ids"].append(f"0x{fid:X}")
+        else:
+            v["matched"] += n
+            v["messages"][name] = v["messages"].get(name, 0) + n
     return out
 
 
