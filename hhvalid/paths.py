@@ -8,7 +8,11 @@ from pathlib import Path
 
 
 def reports_root(campaign_dir: str | Path, root: str | Path | None = None) -> Path:
-    """``reports/`` beside ``raw_logs/`` (or ``root`` when given, or ``$HHVALID_REPORTS``)."""
+    """``reports/`` beside ``raw_logs/`` (or ``root`` when given, or ``$HHVALID_REPORTS``).
+
+    A campaign folder outside ``raw_logs/`` reports to ``./reports``, or to ``reports/`` beside the
+    campaign folder when run from inside it (the cache and the reports may not be inside the campaign).
+    """
     if root is not None:
         return Path(root)
     env = os.environ.get("HHVALID_REPORTS")
@@ -17,7 +21,11 @@ def reports_root(campaign_dir: str | Path, root: str | Path | None = None) -> Pa
     campaign_dir = Path(campaign_dir).resolve()
     if campaign_dir.parent.name == "raw_logs":
         return campaign_dir.parent.parent / "reports"
-    return Path.cwd() / "reports"
+    cwd = Path.cwd().resolve()
+    if cwd == campaign_dir or campaign_dir in cwd.parents:
+        # run from inside the campaign folder (``hhvalid report .``): reports never go inside it
+        return campaign_dir.parent / "reports"
+    return cwd / "reports"
 
 
 def campaign_reports_dir(campaign_dir: str | Path, root: str | Path | None = None) -> Path:

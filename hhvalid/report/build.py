@@ -25,17 +25,21 @@ from hhvalid.paths import assert_not_under_raw, atomic_write_text, cache_dir
 from hhvalid.paths import reports_root as reports_root_fn
 from hhvalid.report import sections as S
 from hhvalid.report import sections_results as R
+from hhvalid.report import sections_validation as V
+from hhvalid.report.appendix import appendix_page
+from hhvalid.report.cache import StageCache, code_digest, file_digests, stage_key
 from hhvalid.report.render import Page, Section, write_page, write_plotly_js
 from hhvalid.report.results import CampaignResults, StageValue
 from hhvalid.report.session_page import session_page
-from hhvalid.report.stages import run_stage, skipped, stage_function
+from hhvalid.report.stages import StageOutcome, run_stage, skipped, stage_function
+from hhvalid.report.warmup import compile_in_background
 
 Progress = Callable[[str, int, int], None]
 SCHEMA_VERSION = 1
 
 CAMPAIGN_SECTIONS: tuple[Callable[[CampaignResults], Section | None], ...] = (
-    S.summary, S.data_quality, S.quarantine, S.fuel_fit, R.validation_tables, S.drive_quality,
-    R.validation_traces, R.cooling, R.findings, R.measurement_chain, R.calibration, S.operating_points,
+    S.summary, V.validation_tables, R.findings, V.cooling, V.validation_traces, S.fuel_fit, S.data_quality,
+    S.quarantine, S.drive_quality, R.measurement_chain, R.calibration, S.operating_points,
     S.energy_flow, R.sweep, S.provenance,
 )
 
@@ -64,29 +68,48 @@ def _stage_value(result: Any) -> StageValue:
 def collect(campaign_dir: Path, *, vehicle: str | None = None, variant: str = "hybrid-improved",
             from_variant: str = "hybrid-initial", root: Path | None = None,
             progress: Progress = _noop) -> CampaignResults:
-    """Run check → prepare → validate → calibrate → discover, each guarded; nothing is written here."""
+    """Run check → prepare → validate → calibrate → discover, each guarded; nothing is written here.
+
+    Each stage's result is cached under the ingest cache keyed on the content of its inputs
+    (:mod:`hhvalid.report.cache`): an unchanged stage is read back, not recomputed.
+    """
     steps = 5
     progress("check", 0, steps)
     cache = cache_dir(campaign_dir, root)  # shared: the second reader of a session gets it from the cache
-    check = run_stage("check", lambda: stage_function("check")(campaign_dir, cache_dir=cache))
+    stages_cache = StageCache(cache / "stages")
+    inputs = input_key_parts(campaign_dir, vehicle, cache)
+    warm = compile_in_background()  # None when the model's compiled code is already cached
+
+    def cached(stage: str, options: dict[str, Any], func: Callable[[], Any]) -> StageOutcome:
+        key = stage_key(stage, {**inputs, **options})
+        hit, value = stages_cache.get(stage, key)
+        if hit:
+            return StageOutcome(stage, "ok", value=value, seconds=0.0)
+        out = run_stage(stage, func)
+        if out.ok:
+            stages_cache.put(stage, key, out.value)
+        return out
+
+    check = cached("check", {}, lambda: stage_function("check")(campaign_dir, cache_dir=cache))
     progress("ingest, align, fuel", 1, steps)
-    prep_outcome = run_stage("prepare", lambda: _prepare(campaign_dir, vehicle, root, progress))
+    prep_outcome = cached("prepare", {}, lambda: _prepare(campaign_dir, vehicle, root, progress))
     prep = prep_outcome.value
+    if warm is not None:
+        warm.join()  # the model compiled (or its compilation failed: the stage then compiles it itself)
     if prep_outcome.ok:
         progress("validate", 2, steps)
-        validation = run_stage("validate", lambda: _stage_value(
+        validation = cached("validate", {"variant": variant}, lambda: _stage_value(
             stage_function("validate")(prep, variant=variant)))
         progress("calibrate", 3, steps)
-        calibration = run_stage("calibrate", lambda: _stage_value(
+        calibration = cached("calibrate", {"variant": variant}, lambda: _stage_value(
             stage_function("calibrate")(prep, None, variant=variant)))
         progress("discover", 4, steps)
-        discovery = run_stage("discover", lambda: _stage_value(
+        discovery = cached("discover", {"from_variant": from_variant}, lambda: _stage_value(
             stage_function("discover")(prep, from_variant=from_variant)))
     else:
         validation, calibration, discovery = (skipped(s, prep_outcome) for s in ("validate", "calibrate", "discover"))
     progress("maps", 5, steps)
-    sweep_csv = (root if root is not None else reports_root_fn(campaign_dir)) / Path(campaign_dir).resolve().name \
-        / "sweep" / "sweep.csv"
+    sweep_csv = _sweep_csv(campaign_dir, root)
     return CampaignResults(
         campaign_id=Path(campaign_dir).resolve().name, campaign_dir=str(campaign_dir), check=check,
         prepared=prep_outcome, validation=validation, calibration=calibration, discovery=discovery,
@@ -95,6 +118,20 @@ def collect(campaign_dir: Path, *, vehicle: str | None = None, variant: str = "h
         provenance=_provenance(campaign_dir, prep if prep_outcome.ok else None,
                                {"variant": variant, "from_variant": from_variant, "vehicle": vehicle or "campaign's"}),
     )
+
+
+def _sweep_csv(campaign_dir: Path, root: Path | None) -> Path:
+    return (root if root is not None else reports_root_fn(campaign_dir)) / Path(campaign_dir).resolve().name \
+        / "sweep" / "sweep.csv"
+
+
+def input_key_parts(campaign_dir: Path, vehicle: str | None, cache: Path) -> dict[str, Any]:
+    """What every stage depends on: the campaign's files by content, the code, the vehicle given."""
+    parts: dict[str, Any] = {"campaign": file_digests(Path(campaign_dir), cache / "digests.json"),
+                             "code": code_digest(with_report=False), "vehicle": vehicle}
+    if vehicle is not None and vehicle.endswith(".toml") and Path(vehicle).is_file():
+        parts["vehicle_sha256"] = sha256_file(Path(vehicle))
+    return parts
 
 
 def _prepare(campaign_dir: Path, vehicle: str | None, root: Path | None, progress: Progress) -> Any:
@@ -153,7 +190,7 @@ def _provenance(campaign_dir: Path, prep: Any, parameters: dict[str, Any]) -> di
         if p.is_file() and p.name not in listed and p.stat().st_size < 50_000_000:
             files.append({"session": "", "path": str(p), "size": p.stat().st_size, "sha256": sha256_file(p)})
     return {"hhvalid_version": __version__, "generated_utc": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
-            "campaign_dir": str(Path(campaign_dir).resolve()), **{f"parameter.{k}": v for k, v in parameters.items()},
+            "campaign_dir": str(Path(campaign_dir).resolve()), "parameters": parameters,
             "files": files}
 
 
@@ -168,7 +205,7 @@ def campaign_page(res: CampaignResults) -> Page:
                                       f"could not show this section: {type(exc).__name__}: {exc}".splitlines()[0])
         if s is not None:
             sections.append(s)
-    links: list[tuple[str, str]] = [("all campaigns", "../index.html")]
+    links: list[tuple[str, str]] = [("all campaigns", "../index.html"), ("raw data (appendix)", "appendix.html")]
     if res.prepared.ok:
         links.extend((f"session {s.session_id} ({s.configuration})", f"session-{s.session_id}.html")
                      for s in res.prepared.value.sessions)
@@ -187,7 +224,7 @@ def problems(res: CampaignResults) -> list[str]:
     return [f"{o.stage}: {o.status}: {o.reason}" for o in res.outcomes() if not o.ok]
 
 
-def write_campaign_report(res: CampaignResults, root: Path) -> dict[str, Any]:
+def write_campaign_report(res: CampaignResults, root: Path, input_key: str | None = None) -> dict[str, Any]:
     """Write index.html, one page per session, the JSON results and their tables under root/<campaign>."""
     out_dir = root / res.campaign_id
     assert_not_under_raw(out_dir)
@@ -197,11 +234,13 @@ def write_campaign_report(res: CampaignResults, root: Path) -> dict[str, Any]:
     written = _write_json_results(res, out_dir)
     for sp, sid in session_pages:
         written += write_page(sp, out_dir / f"session-{sid}.html", root)
+    written += write_page(appendix_page(res), out_dir / "appendix.html", root)
     written += write_page(page, out_dir / "index.html", root)
     summary = {"schema_version": SCHEMA_VERSION, "campaign": res.campaign_id, "index": str(out_dir / "index.html"),
                "stages": {o.stage: {"status": o.status, "reason": o.reason, "seconds": _finite(o.seconds)}
                           for o in res.outcomes()},
-               "headline": headline(res), "problems": problems(res), "files": [str(p) for p in written]}
+               "headline": headline(res), "problems": problems(res), "files": [str(p) for p in written],
+               "input_key": input_key}
     atomic_write_text(out_dir / "report.json", json.dumps(summary, indent=2, default=str))
     return summary
 
@@ -262,9 +301,34 @@ def build_campaign_report(campaign_dir: Path, *, vehicle: str | None = None, var
         raise ManifestError("not a campaign folder", file=campaign_dir / MANIFEST_NAME,
                             hint="a campaign folder holds campaign.toml (see README)")
     root = reports_root_fn(campaign_dir, reports_root)
+    options = {"variant": variant, "from_variant": "hybrid-initial", "schema": SCHEMA_VERSION}
+    key = report_key(campaign_dir, vehicle, root, options)
+    previous = unchanged_report(root / Path(campaign_dir).resolve().name, key)
+    if previous is not None:
+        progress("unchanged", 5, 5)
+        return previous
     res = collect(campaign_dir, vehicle=vehicle, variant=variant, root=root, progress=progress)
     progress("writing", 5, 5)
-    return write_campaign_report(res, root)
+    return write_campaign_report(res, root, input_key=key)
+
+
+def report_key(campaign_dir: Path, vehicle: str | None, root: Path, options: dict[str, Any]) -> str:
+    """The content key of a whole report: every input of every stage, the code, the options."""
+    sweep = _sweep_csv(campaign_dir, root)
+    parts = {**input_key_parts(campaign_dir, vehicle, cache_dir(campaign_dir, root)), **options,
+             "sweep": sha256_file(sweep) if sweep.is_file() else None, "report_code": code_digest()}
+    return stage_key("report", parts)
+
+
+def unchanged_report(out_dir: Path, key: str) -> dict[str, Any] | None:
+    """report.json's content when the report there was written from exactly these inputs, else None."""
+    try:
+        summary = json.loads((out_dir / "report.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if summary.get("input_key") != key or not all(Path(p).is_file() for p in summary.get("files", [])):
+        return None
+    return {**summary, "unchanged": True}
 
 
 def build_all_reports(raw_logs: Path, *, vehicle: str | None = None, variant: str = "hybrid-improved",

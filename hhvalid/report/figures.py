@@ -194,4 +194,111 @@ def timeline(x: Sequence[str], series: dict[str, Sequence[float | None]], title:
              ) -> go.Figure:
     """One marker line per series over an ordinal x (campaign dates) for the cross-campaign page."""
     fig = go.Figure([go.Scatter(x=list(x), y=list(v), mode="lines+markers", name=k) for k, v in series.items()])
-    return _layout(fig, title, "", y_title)
+    fig.update_xaxes(type="category")
+    return _layout(fig, title, "campaign (test date)", y_title)
+
+
+# -- validation report figures -----------------------------------------------------------------------
+BAND_COLOUR = "rgba(31,119,180,0.18)"
+
+
+def error_chart(labels: Sequence[str], error_pct: Sequence[float | None], u_val_pct: Sequence[float | None],
+                groups: Sequence[str], title: str, x_title: str = "model error E = S − D [%]") -> go.Figure:
+    """E ± 2·u_val per row (configuration, then its cycles), with the zero line: ASME V&V 20's reading.
+
+    A row whose bar crosses zero is not resolved: the model's error is inside the validation uncertainty.
+    """
+    fig = go.Figure()
+    y = list(labels)
+    for g in dict.fromkeys(groups):
+        idx = [i for i, gg in enumerate(groups) if gg == g]
+        e = [error_pct[i] for i in idx]
+        u2 = [2.0 * u if u is not None else None for u in (u_val_pct[i] for i in idx)]
+        fig.add_trace(go.Scatter(
+            x=e, y=[y[i] for i in idx], mode="markers", name=g,
+            marker={"color": MODEL_COLOUR if g.startswith("campaign") else TEST_COLOUR,
+                    "size": 11 if g.startswith("campaign") else 7,
+                    "symbol": "diamond" if g.startswith("campaign") else "circle"},
+            error_x={"type": "data", "array": u2, "visible": True, "thickness": 1.5, "width": 4}))
+    fig.add_vline(x=0.0, line={"color": "#333", "width": 1.2})
+    fig.update_yaxes(autorange="reversed", type="category", title_text="configuration / cycle")
+    fig.update_xaxes(zeroline=False)
+    _layout(fig, title, x_title, "configuration / cycle", height=max(260, 60 + 26 * len(y)))
+    fig.update_layout(margin={"l": 140, "r": 20, "t": 50, "b": 60})
+    return fig
+
+
+def test_model_intervals(panels: Sequence[dict], title: str) -> go.Figure:
+    """Side-by-side panels, each test (with its interval) against model per row.
+
+    Each panel: ``{"title", "x_title", "rows": [(label, test, test_lo, test_hi, model, model_lo, model_hi)]}``
+    """
+    fig = make_subplots(rows=1, cols=len(panels), subplot_titles=[p["title"] for p in panels],
+                        horizontal_spacing=0.18)
+    for k, p in enumerate(panels, start=1):
+        rows = p["rows"]
+        labels = [r[0] for r in rows]
+        for who, i, colour, sym in (("test", 1, TEST_COLOUR, "circle"), ("model", 4, MODEL_COLOUR, "diamond")):
+            v = [r[i] for r in rows]
+            lo = [None if r[i + 1] is None or r[i] is None else r[i] - r[i + 1] for r in rows]
+            hi = [None if r[i + 2] is None or r[i] is None else r[i + 2] - r[i] for r in rows]
+            fig.add_trace(go.Scatter(
+                x=v, y=labels, mode="markers", name=who, legendgroup=who, showlegend=k == 1,
+                marker={"color": colour, "size": 9, "symbol": sym},
+                error_x={"type": "data", "symmetric": False, "array": hi, "arrayminus": lo, "visible": True,
+                         "thickness": 1.5, "width": 4}), row=1, col=k)
+        fig.update_xaxes(title_text=p["x_title"], row=1, col=k)
+        fig.update_yaxes(type="category", autorange="reversed", title_text=p.get("y_title", "cycle"), row=1, col=k)
+    n = max(len(p["rows"]) for p in panels)
+    return _layout(fig, title, panels[0]["x_title"], "", height=max(280, 110 + 30 * n))
+
+
+def cooling_windows(windows: Sequence[dict], title: str, max_windows: int = 60) -> go.Figure:
+    """Every standstill window referred to its own start: Δp measured, fitted and model vs time in window.
+
+    Each window: ``{"time_s", "test_bar", "fit_bar" | None, "model_bar" | None}``, already Δ from the start.
+    """
+    traces: list[go.BaseTraceType] = []
+    for i, w in enumerate(windows[:max_windows]):
+        t = np.asarray(w["time_s"], float)
+        for key_, name, colour, dash, width in (("test_bar", "measured", TEST_COLOUR, None, 1.0),
+                                                ("fit_bar", "fitted (τ of the session)", "#2ca02c", "dot", 1.0),
+                                                ("model_bar", "model", MODEL_COLOUR, "dash", 1.0)):
+            y = w.get(key_)
+            if y is None:
+                continue
+            traces.append(go.Scatter(x=t, y=np.asarray(y, float), mode="lines", name=name, legendgroup=name,
+                                     showlegend=i == 0, line={"color": colour, "width": width, "dash": dash},
+                                     opacity=0.75))
+    return _layout(go.Figure(traces), title, "time since the window's start [s]",
+                   "pressure change from the window's start [bar]", height=420)
+
+
+def interval_points(labels: Sequence[str], values: Sequence[float | None],
+                    cis: Sequence[tuple[float, float] | None], title: str, x_title: str,
+                    reference: float | None = None, reference_name: str = "model",
+                    y_title: str = "session") -> go.Figure:
+    """A value with its 95 % interval per row (τ per session), with the model's value as a line."""
+    lo = [None if c is None or v is None else v - c[0] for v, c in zip(values, cis, strict=True)]
+    hi = [None if c is None or v is None else c[1] - v for v, c in zip(values, cis, strict=True)]
+    fig = go.Figure(go.Scatter(
+        x=list(values), y=list(labels), mode="markers", name="test (95 % interval)",
+        marker={"color": TEST_COLOUR, "size": 9},
+        error_x={"type": "data", "symmetric": False, "array": hi, "arrayminus": lo, "visible": True}))
+    if reference is not None:
+        fig.add_vline(x=reference, line={"color": MODEL_COLOUR, "dash": "dash"})
+        fig.add_trace(go.Scatter(x=[reference, reference], y=[labels[0], labels[-1]], mode="lines",
+                                 name=reference_name, line={"color": MODEL_COLOUR, "dash": "dash"}))
+    fig.update_yaxes(type="category", autorange="reversed")
+    return _layout(fig, title, x_title, y_title, height=max(220, 120 + 32 * len(labels)))
+
+
+def before_after(labels: Sequence[str], before: Sequence[float | None], after: Sequence[float | None],
+                 title: str, y_title: str) -> go.Figure:
+    """Held-out error per fold, before → after a fix (grey: the model without it; model colour: with it)."""
+    fig = go.Figure([go.Bar(x=list(labels), y=list(before), name="model without the mechanism",
+                            marker_color=DEMAND_COLOUR),
+                     go.Bar(x=list(labels), y=list(after), name="model with it", marker_color=MODEL_COLOUR)])
+    fig.update_layout(barmode="group")
+    fig.update_xaxes(type="category")
+    return _layout(fig, title, "held-out cycle", y_title, height=320)

@@ -47,6 +47,15 @@ class TableBlock:
     columns: tuple[str, ...]
     rows: tuple[tuple[Any, ...], ...]
     note: str = ""
+    #: formatted cells for the page (designed tables); None: ``rows`` formatted generically
+    display: tuple[tuple[str, ...], ...] | None = None
+    numeric: tuple[bool, ...] = ()  # right-aligned columns of a designed table
+    fold: bool = False  # shown folded under its figure (``<details>``); long tables fold anyway
+    row_units: bool = False  # a quantity table: the unit is in each row's name, not the header
+
+
+#: tables longer than this fold under a <details> summary, so the figure above stays in view
+FOLD_ROWS = 12
 
 
 @dataclass(frozen=True)
@@ -56,7 +65,28 @@ class FigureBlock:
     caption: str = ""
 
 
-Block = Text | KeyValues | TableBlock | FigureBlock
+@dataclass(frozen=True)
+class Card:
+    """One finding: its title, the story in sentences, its numbers and its evidence plot."""
+
+    title: str
+    sentences: tuple[str, ...]
+    facts: TableBlock | None = None
+    figure: FigureBlock | None = None
+
+
+@dataclass(frozen=True)
+class Cards:
+    cards: tuple[Card, ...]
+
+
+@dataclass(frozen=True)
+class Bullets:
+    title: str
+    items: tuple[str, ...]
+
+
+Block = Text | KeyValues | TableBlock | FigureBlock | Cards | Bullets
 
 
 @dataclass(frozen=True)
@@ -66,6 +96,7 @@ class Section:
     status: SectionStatus = "ok"
     reason: str | None = None
     blocks: tuple[Block, ...] = ()
+    verdict: str = ""  # the section's one-line conclusion, shown first
 
     @staticmethod
     def not_available(id: str, title: str, status: SectionStatus, reason: str | None) -> Section:
@@ -123,6 +154,9 @@ def _env() -> jinja2.Environment:
     env.tests["kv_block"] = lambda b: isinstance(b, KeyValues)
     env.tests["table_block"] = lambda b: isinstance(b, TableBlock)
     env.tests["figure_block"] = lambda b: isinstance(b, FigureBlock)
+    env.tests["cards_block"] = lambda b: isinstance(b, Cards)
+    env.tests["bullets_block"] = lambda b: isinstance(b, Bullets)
+    env.globals["FOLD_ROWS"] = FOLD_ROWS
     return env
 
 
@@ -169,17 +203,37 @@ def render_page(page: Page, plotly_src: str, csv_prefix: str, template: str = "p
                                                csv_prefix=csv_prefix)
 
 
+def page_tables(page: Page) -> list[TableBlock]:
+    out: list[TableBlock] = []
+    for section in page.sections:
+        for block in section.blocks:
+            if isinstance(block, TableBlock):
+                out.append(block)
+            elif isinstance(block, Cards):
+                out.extend(c.facts for c in block.cards if c.facts is not None)
+    return out
+
+
+def page_figures(page: Page) -> list[FigureBlock]:
+    out: list[FigureBlock] = []
+    for section in page.sections:
+        for block in section.blocks:
+            if isinstance(block, FigureBlock):
+                out.append(block)
+            elif isinstance(block, Cards):
+                out.extend(c.figure for c in block.cards if c.figure is not None)
+    return out
+
+
 def write_page(page: Page, path: Path, reports_root: Path) -> list[Path]:
     """Render ``page`` to ``path`` and its tables to ``tables/*.csv``; returns every file written."""
     assert_not_under_raw(path)
     written: list[Path] = []
     prefix = path.stem
-    for section in page.sections:
-        for block in section.blocks:
-            if isinstance(block, TableBlock):
-                p = path.parent / "tables" / f"{prefix}--{block.id}.csv"
-                atomic_write_text(p, table_csv(block))
-                written.append(p)
+    for block in page_tables(page):
+        p = path.parent / "tables" / f"{prefix}--{block.id}.csv"
+        atomic_write_text(p, table_csv(block))
+        written.append(p)
     rel = Path(*([".."] * len(path.parent.relative_to(reports_root).parts))) / PLOTLY_JS
     atomic_write_text(path, render_page(page, rel.as_posix(), prefix))
     written.append(path)

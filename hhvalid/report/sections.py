@@ -15,20 +15,14 @@ import pandas as pd
 from hhvalid.contracts import CycleData, PreparedCampaign, SessionData
 from hhvalid.report import figures
 from hhvalid.report.energy_flow import NODES, EnergyFlow, cycle_energy_flow, sankey_links
-from hhvalid.report.render import (
-    Block,
-    FigureBlock,
-    KeyValues,
-    Section,
-    TableBlock,
-    Text,
-    fmt,
-    records_table,
-    scalars,
-    table,
-)
+from hhvalid.report.names import key_words, mechanism_name, words
+from hhvalid.report.render import Block, Bullets, FigureBlock, Section, TableBlock, Text, table
 from hhvalid.report.results import CampaignResults
+from hhvalid.report.sections_validation import error_figure
 from hhvalid.report.stages import StageOutcome
+from hhvalid.report.tables import Column, designed_table, fmt_interval, fmt_num, quantity_table
+from hhvalid.report.tables import key as tkey
+from hhvalid.report.verdict import summary_sentences
 from hhvalid.units import MJ, RPM
 
 Builder = Callable[[CampaignResults], Section]
@@ -47,58 +41,64 @@ def prepared(res: CampaignResults) -> PreparedCampaign:
 
 # -- summary ----------------------------------------------------------------------------------------
 def summary(res: CampaignResults) -> Section:
-    rows = [(o.stage, o.status, o.seconds, o.reason or "") for o in res.outcomes()]
+    vj = res.validation.value.json if res.validation.ok else None
+    dj = res.discovery.value.json if res.discovery.ok else None
+    sentences = summary_sentences(vj, dj)
     blocks: list[Block] = []
     key = key_results(res)
     if key:
-        blocks.append(KeyValues(key, title="Key results"))
-    if res.validation.ok and res.validation.value.json.get("configurations"):
-        confs = res.validation.value.json["configurations"]
-        labels = list(confs)
-        test = [confs[c].get("test_km_per_l") for c in labels]
-        err = [2.0 * (t or 0.0) * (confs[c].get("u_val_pct") or 0.0) / 100.0 for c, t in zip(labels, test, strict=True)]
-        fig = figures.bars_test_model(labels, test, [confs[c].get("model_km_per_l") for c in labels], err,
-                                      "Fuel economy, test (±2·u_val) vs model", "km/l")
-        fig.update_layout(height=300)
-        blocks.append(FigureBlock("summary-economy", fig))
+        blocks.append(quantity_table("key_results", "Key results", key))
+    if vj is not None:
+        fig = error_figure(vj)
+        if fig is not None:
+            blocks.append(fig)
     if res.prepared.ok:
         prep = prepared(res)
         m = prep.manifest
         cycles = [c for c in prep.cycles if c.index > 0]
-        blocks.append(KeyValues((
-            ("campaign", m.campaign), ("description", m.description), ("test date", m.test_date),
-            ("vehicle", m.vehicle), ("cycle", m.cycle), ("sessions", len(prep.sessions)),
-            ("cycles driven (excluding warm-ups)", len(cycles)),
-            ("cycles used", sum(c.usable for c in cycles)),
-            ("quarantined or excluded", sum(not c.usable for c in cycles)),
-        ), title="Campaign"))
-    blocks.append(table("stages", "Stages", ("stage", "status", "time [s]", "reason"), rows))
-    return Section("summary", "Campaign summary", blocks=tuple(blocks))
+        blocks.append(quantity_table("campaign", "Campaign", (
+            ("campaign", "", m.campaign, None), ("description", "", m.description or "–", None),
+            ("test date", "", str(m.test_date or "–"), None), ("vehicle", "", str(m.vehicle), None),
+            ("cycle", "", str(m.cycle), None), ("sessions", "count", len(prep.sessions), None),
+            ("cycles driven, excluding warm-ups", "count", len(cycles), None),
+            ("cycles used", "count", sum(c.usable for c in cycles), None),
+            ("cycles quarantined or excluded", "count", sum(not c.usable for c in cycles), None))))
+    rows = [{"stage": o.stage, "status": o.status, "s": o.seconds, "reason": o.reason or ""} for o in res.outcomes()]
+    blocks.append(designed_table("stages", "Stages", (
+        Column("stage", kind="text", get=tkey("stage")), Column("status", kind="text", get=tkey("status")),
+        Column("time", "s", get=tkey("s"), u=lambda r: 0.1), Column("reason", kind="text", get=tkey("reason"))),
+        rows))
+    verdict = " ".join(sentences) or "No stage gave a result to conclude from; each section says why."
+    return Section("summary", "Campaign summary", blocks=tuple(blocks), verdict=verdict)
 
 
-def key_results(res: CampaignResults) -> tuple[tuple[str, Any], ...]:
-    """The headline numbers: test vs model fuel economy and improvement, accumulator energy, findings."""
-    out: list[tuple[str, Any]] = []
+def key_results(res: CampaignResults) -> tuple[tuple[str, str, Any, Any], ...]:
+    """The headline numbers as (name, unit, value, uncertainty): fuel economy, improvement, energy."""
+    out: list[tuple[str, str, Any, Any]] = []
     if res.validation.ok:
         j = res.validation.value.json
         for conf, c in j.get("configurations", {}).items():
-            out.append((f"{conf} fuel economy, test / model [km/l]",
-                        f"{fmt(c.get('test_km_per_l'))} / {fmt(c.get('model_km_per_l'))} "
-                        f"(E {fmt(c.get('error_pct'), 3)} % ± {fmt(c.get('u_val_pct'), 2)} %)"))
+            u_t = c.get("test_km_per_l", 0) * (c.get("u_D_pct") or 0) / 100 or None
+            out.append((f"{conf} fuel economy, test", "km/l", c.get("test_km_per_l"), u_t))
+            out.append((f"{conf} fuel economy, model", "km/l", c.get("model_km_per_l"), u_t))
+            out.append((f"{conf} model error E ± u_val", "%",
+                        f"{fmt_num(c.get('error_pct'), c.get('u_val_pct'))} ± "
+                        f"{fmt_num(c.get('u_val_pct'), c.get('u_val_pct'))}", None))
         imp = j.get("improvement", {})
         if imp:
-            out.append(("hybrid improvement, test / model [%]",
-                        f"{fmt(imp.get('test_pct'), 3)} / {fmt(imp.get('model_pct'), 3)}"))
+            out.append(("hybrid improvement, test", "%", imp.get("test_pct"), imp.get("u_val_pct")))
+            out.append(("hybrid improvement, model", "%", imp.get("model_pct"), imp.get("u_val_pct")))
         acc = j.get("accumulator_energy", {})
         if acc:
-            out.append(("accumulator energy per cycle, test / model [MJ]",
-                        f"{fmt(acc.get('test_mj'), 3)} / {fmt(acc.get('model_mj'), 3)}"))
-        out.append(("model variant", j.get("variant")))
+            u = acc.get("test_mj", 0) * (acc.get("u_val_pct") or 0) / 100 or None
+            out.append(("accumulator energy per cycle, test", "MJ", acc.get("test_mj"), u))
+            out.append(("accumulator energy per cycle, model", "MJ", acc.get("model_mj"), u))
+        out.append(("model variant", "", str(j.get("variant")), None))
     if res.discovery.ok:
         dj = res.discovery.value.json
-        acc_f = [str(f.get("mechanism")) for f in dj.get("findings", [])]
-        label = f"mechanisms found (from {dj['from_variant']})" if dj.get("from_variant") else "mechanisms found"
-        out.append((label, ", ".join(acc_f) or "none"))
+        acc_f = [mechanism_name(str(f.get("mechanism"))) for f in dj.get("findings", [])]
+        label = f"mechanisms found, from {dj['from_variant']}" if dj.get("from_variant") else "mechanisms found"
+        out.append((label, "", ", ".join(acc_f) or "none", None))
     return tuple(out)
 
 
@@ -116,40 +116,60 @@ def flag_counts(session: SessionData) -> list[tuple[str, str, int, float]]:
     return out
 
 
+def signal_name(signal: str) -> str:
+    label, unit, _ = key_words(signal)
+    return f"{label} [{unit}]" if unit else label
+
+
 def data_quality(res: CampaignResults) -> Section:
     blocks: list[Block] = []
+    verdict = ""
     if res.check.ok:
         chk = res.check.value
-        blocks.append(KeyValues((("reportable", bool(chk.get("ok"))),
-                                 ("reasons", "; ".join(map(str, chk.get("reasons", []))) or "none"))))
+        reasons = "; ".join(map(str, chk.get("reasons", [])))
+        verdict = ("The campaign is reportable" if chk.get("ok") else f"The campaign is not reportable: {reasons}") \
+            + (f", with {len(chk.get('warnings') or [])} warning(s)." if chk.get("warnings") else ".")
         if chk.get("warnings"):
-            blocks.append(table("warnings", "Warnings", ("warning",), [(w,) for w in chk["warnings"]]))
+            blocks.append(Bullets("Warnings", tuple(map(str, chk["warnings"]))))
         rep = chk.get("distance_repeatability")
         if isinstance(rep, dict) and rep:
-            blocks.append(records_table("repeatability", "Distance repeatability across cycles",
-                                        [{"configuration": k, **(v if isinstance(v, dict) else {"value": v})}
-                                         for k, v in rep.items()]))
-
+            recs = [{"configuration": k, **(v if isinstance(v, dict) else {"value": v})} for k, v in rep.items()]
+            cols = [Column("configuration", kind="text", get=tkey("configuration"))]
+            for k in dict.fromkeys(x for r in recs for x in r if x != "configuration"):
+                label, unit, f = key_words(k)
+                cols.append(Column(label.replace("cov", "coefficient of variation"), unit or "–", get=tkey(k), scale=f))
+            blocks.append(designed_table("repeatability", "Distance repeatability across cycles", cols, recs))
     else:
         blocks.append(Text(f"check: {res.check.status}: {res.check.reason}", "warning"))
     if res.prepared.ok:
-        rows: list[tuple[Any, ...]] = []
-        offsets: list[tuple[Any, ...]] = []
+        rows: list[dict[str, Any]] = []
+        offsets: list[dict[str, Any]] = []
         for s in prepared(res).sessions:
-            rows.extend((s.session_id, *r) for r in flag_counts(s))
+            rows.extend({"session": s.session_id, "signal": signal_name(sig), "reason": why, "n": n, "share": sh}
+                        for sig, why, n, sh in flag_counts(s))
             co = s.clock_offset
-            offsets.append((s.session_id, s.configuration, s.raster_s,
-                            None if co is None else co.offset_s, None if co is None else co.u_s,
-                            None if co is None else co.method, None if co is None else co.applied))
-        blocks.append(table("flags", "Quality flags (samples marked, never removed)",
-                            ("session", "signal", "reason", "samples", "share [%]"), rows,
-                            note="no flag fired" if not rows else ""))
-        blocks.append(table("clock", "CAN clock vs logger clock",
-                            ("session", "configuration", "raster [s]", "offset [s]", "u [s]", "method", "applied"),
-                            offsets))
+            offsets.append({"session": s.session_id, "configuration": s.configuration, "raster": s.raster_s,
+                            "offset": None if co is None else co.offset_s, "u": None if co is None else co.u_s,
+                            "method": None if co is None else co.method,
+                            "applied": None if co is None else co.applied})
+        blocks.append(designed_table("flags", "Quality flags (samples marked, never removed)", (
+            Column("session", kind="text", get=tkey("session")), Column("signal", kind="text", get=tkey("signal")),
+            Column("reason", kind="text", get=tkey("reason")), Column("samples", "count", kind="count", get=tkey("n")),
+            Column("share of the session", "%", get=tkey("share"), sig=2)), rows,
+            note="no flag fired" if not rows else ""))
+        blocks.append(designed_table("clock", "CAN clock vs logger clock", (
+            Column("session", kind="text", get=tkey("session")),
+            Column("configuration", kind="text", get=tkey("configuration")),
+            Column("raster", "s", get=tkey("raster")), Column("offset", "s", get=tkey("offset"), u=tkey("u")),
+            Column("u", "s", get=tkey("u"), sig=2), Column("method", kind="text", get=tkey("method")),
+            Column("applied", kind="yes/no", get=tkey("applied"))), offsets))
+        n_flag = sum(r["n"] for r in rows)
+        verdict = (verdict + " " if verdict else "") + (
+            f"{n_flag} samples flagged in {len({r['signal'] for r in rows})} signal(s), none removed."
+            if rows else "No quality flag fired.")
     elif not res.check.ok:
         return Section.not_available("quality", "Data quality", res.prepared.status, res.prepared.reason)
-    return Section("quality", "Data quality", blocks=tuple(blocks))
+    return Section("quality", "Data quality", blocks=tuple(blocks), verdict=verdict)
 
 
 def quarantine(res: CampaignResults) -> Section:
@@ -174,6 +194,16 @@ def quarantine(res: CampaignResults) -> Section:
 
 
 # -- fuel fit ---------------------------------------------------------------------------------------
+FUEL_POINT_COLUMNS = (
+    Column("cycle", kind="text", get=tkey("key")),
+    Column("∫ CAN fuel rate dt", "g", get=tkey("can_integral_kg"), scale=1e3, sig=4),
+    Column("dispensed", "g", get=tkey("dispensed_kg"), scale=1e3, sig=4),
+    Column("fitted", "g", get=tkey("fitted_kg"), scale=1e3, sig=4),
+    Column("residual", "g", get=tkey("residual_kg"), scale=1e3, sig=2),
+    Column("duration", "s", get=tkey("duration_s"), sig=4),
+)
+
+
 def fuel_fit(res: CampaignResults) -> Section:
     miss = _needs(res.prepared, "fuel", "Fuel measurement fit")
     if miss:
@@ -186,25 +216,50 @@ def fuel_fit(res: CampaignResults) -> Section:
     fig = figures.fuel_fit(pts["can_integral_kg"].to_numpy(), pts["dispensed_kg"].to_numpy(),
                            pts["fitted_kg"].to_numpy(), labels, fit.a, fit.a_ci,
                            "Dispensed fuel vs CAN-integrated fuel, per cycle")
-    kv = KeyValues((("a (gain)", fit.a), ("a standard error", fit.a_se), ("a 95% CI", fit.a_ci),
-                    ("b [kg/s]", fit.b_kg_per_s), ("b 95% CI [kg/s]", fit.b_ci), ("b kept", fit.b_kept),
-                    ("test deciding b", fit.b_test), ("points", fit.n), ("degrees of freedom", fit.dof),
-                    ("residual standard error [g]", fit.residual_se_kg * 1e3)))
-    tbl = table("fuel_points", "Fuel fit points",
-                [str(c) for c in pts.columns], pts.itertuples(index=False, name=None))
+    b_u = fit.b_se * 1e3 * 3600 if fit.b_se else None
+    kv = quantity_table("fuel_fit", "Fit", (
+        ("gain a", "–", fit.a, fit.a_se), ("gain a, 95 % interval", "–", fmt_interval(*fit.a_ci), None),
+        ("offset b", "g/h", fit.b_kg_per_s * 1e3 * 3600, b_u),
+        ("offset b, 95 % interval", "g/h", fmt_interval(fit.b_ci[0] * 3.6e6, fit.b_ci[1] * 3.6e6)
+         if getattr(fit, "b_ci", None) else "–", None),
+        ("offset b kept", "", "yes" if fit.b_kept else "no", None), ("test deciding b", "", str(fit.b_test), None),
+        ("points", "count", fit.n, None), ("degrees of freedom", "count", fit.dof, None),
+        ("residual standard error", "g", fit.residual_se_kg * 1e3, None)))
+    records = pts.reset_index().to_dict(orient="records") if "key" not in pts.columns else pts.to_dict(orient="records")
+    tbl = designed_table("fuel_points", "Fuel fit points", FUEL_POINT_COLUMNS, records, fold=True)
+    verdict = (f"The CAN fuel rate reads {fmt_num(abs(fit.a - 1) * 100, fit.a_se * 100)} % "
+               f"{'low' if fit.a > 1 else 'high'} against the dispensed fuel (gain a = {fmt_num(fit.a, fit.a_se)} ± "
+               f"{fmt_num(fit.a_se, fit.a_se)}, {fit.n} cycles); residual standard error "
+               f"{fmt_num(fit.residual_se_kg * 1e3, None, 2)} g per cycle.")
     return Section("fuel", "Fuel measurement fit", blocks=(
         Text("dispensed = a · ∫CAN fuel rate dt + b · T_cycle; the residuals are dispensed − fitted."),
-        kv, FigureBlock("fuel-fit", fig), tbl))
+        FigureBlock("fuel-fit", fig), kv, tbl), verdict=verdict)
 
 
 # -- drive quality ----------------------------------------------------------------------------------
-def j2951_rows(cycles: list[CycleData]) -> tuple[list[str], list[tuple[Any, ...]]]:
+def j2951_columns(cycles: list[CycleData]) -> list[Column]:
     keys: list[str] = []
     for c in cycles:
         keys.extend(k for k in c.j2951 if k not in keys)
-    rows = [(c.key, c.configuration, c.lag_s, *(c.j2951.get(k) for k in keys),
-             c.quarantined or c.excluded or "") for c in cycles]
-    return ["cycle", "configuration", "lag [s]", *keys, "left out because"], rows
+    cols = [Column("cycle", kind="text", get=tkey("cycle")),
+            Column("configuration", kind="text", get=tkey("configuration")),
+            Column("lag", "s", get=tkey("lag"), sig=2)]
+    for k in keys:
+        stem, unit, f = key_words(k)
+        label = stem if stem.isupper() or len(stem) <= 5 else stem
+        cols.append(Column(label, unit or "–", get=tkey(f"j:{k}"), scale=f, sig=3))
+    cols.append(Column("left out because", kind="text", get=tkey("why")))
+    return cols
+
+
+def j2951_records(cycles: list[CycleData]) -> list[dict[str, Any]]:
+    return [{"cycle": c.key, "configuration": c.configuration, "lag": c.lag_s,
+             **{f"j:{k}": v for k, v in c.j2951.items()}, "why": c.quarantined or c.excluded or ""}
+            for c in cycles]
+
+
+def j2951_table(id: str, title: str, cycles: list[CycleData]) -> TableBlock:
+    return designed_table(id, title, j2951_columns(cycles), j2951_records(cycles), fold=len(cycles) > 6)
 
 
 def drive_quality(res: CampaignResults) -> Section:
@@ -213,8 +268,7 @@ def drive_quality(res: CampaignResults) -> Section:
         return miss
     prep = prepared(res)
     cycles = [c for c in prep.cycles if c.index > 0]
-    cols, rows = j2951_rows(cycles)
-    blocks: list[Block] = [table("j2951", "SAE J2951 drive-quality indices per cycle", cols, rows)]
+    blocks: list[Block] = []
     for conf in ("baseline", "hybrid"):
         first = next((c for c in cycles if c.configuration == conf and c.usable), None)
         if first is not None and {"demand_speed_m_per_s", "vehicle_speed_m_per_s"} <= set(first.frame.columns):
@@ -222,7 +276,11 @@ def drive_quality(res: CampaignResults) -> Section:
             blocks.append(FigureBlock(f"speed-{conf}", figures.speed_trace(
                 t, first.frame["demand_speed_m_per_s"].to_numpy(), first.frame["vehicle_speed_m_per_s"].to_numpy(),
                 f"{conf}: {first.key}, speed demand vs measured")))
-    return Section("drive", "Speed demand vs measured (SAE J2951)", blocks=tuple(blocks))
+    blocks.append(j2951_table("j2951", "SAE J2951 drive-quality indices per cycle", cycles))
+    n_out = sum(bool(c.quarantined) for c in cycles)
+    verdict = (f"{len(cycles) - n_out} of {len(cycles)} cycles were driven inside the speed-trace tolerance"
+               + (f"; {n_out} quarantined." if n_out else "."))
+    return Section("drive", "Speed demand vs measured (SAE J2951)", blocks=tuple(blocks), verdict=verdict)
 
 
 # -- operating points -------------------------------------------------------------------------------
@@ -308,13 +366,27 @@ def energy_flow(res: CampaignResults) -> Section:
 # -- provenance -------------------------------------------------------------------------------------
 def provenance(res: CampaignResults) -> Section:
     p = res.provenance
-    blocks: list[Block] = [KeyValues(scalars({k: v for k, v in p.items() if k != "files"}))]
+    rows = [("hhvalid version", "", str(p.get("hhvalid_version", "–")), None),
+            ("generated (UTC)", "", str(p.get("generated_utc", "–")), None),
+            ("campaign folder", "", str(p.get("campaign_dir", "–")), None)]
+    for k, v in (p.get("parameters") or {}).items():
+        rows.append((words(k), "", str(v), None))
+    blocks: list[Block] = [quantity_table("provenance", "Run", rows)]
     files = p.get("files", [])
     if files:
-        blocks.append(records_table("inputs", "Input files", files, first=("path", "size", "sha256")))
+        blocks.append(files_table("inputs", "Input files", files))
     return Section("provenance", "Provenance", blocks=tuple(blocks))
 
 
+def files_table(id: str, title: str, files: list[dict[str, Any]]) -> TableBlock:
+    return designed_table(id, title, (
+        Column("session", kind="text", get=tkey("session")),
+        Column("file", kind="text", get=tkey("path"), verbatim=True),
+        Column("size", "bytes", kind="count", get=tkey("size")),
+        Column("SHA-256", kind="text", get=tkey("sha256"), verbatim=True)), files, fold=len(files) > 12)
+
+
 def session_files(session: SessionData) -> TableBlock:
-    return table(f"files-{session.session_id}", "Files", ("path", "size [bytes]", "SHA-256"),
-                 [(f.path, f.size, f.sha256) for f in session.files])
+    return files_table(f"files-{session.session_id}", "Files",
+                       [{"session": session.session_id, "path": f.path, "size": f.size, "sha256": f.sha256}
+                        for f in session.files])

@@ -1,280 +1,312 @@
-"""Report sections built from the JSON results of validate, calibrate and discover (and sweep).
+"""Findings, measurement chain, calibration and sweep sections, from ``findings.json``/``calibration.json``.
 
-The keys read here are the documented ones (docs/architecture.md and README "Results"); anything else a
-stage adds is still shown, flattened, in a generic table, so a richer result never breaks the report.
+One card per accepted mechanism (story, evidence plot, parameter with interval and units, held-out before
+→ after in engineering units), a compact list of the rejected ones, and designed tables for the rest.
+The keys read are the documented ones (README "Results", docs/architecture.md); everything else a stage
+adds goes to the raw-data appendix (:mod:`hhvalid.report.appendix`), never into a reader's table.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import dataclasses
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
 from hhvalid.report import figures
-from hhvalid.report.render import Block, FigureBlock, KeyValues, Section, Text, records_table, scalars, table
-from hhvalid.report.results import CampaignResults, StageValue
-from hhvalid.report.stages import StageOutcome
-from hhvalid.units import BAR
+from hhvalid.report.names import key_words, mechanism_name, metric_label, parameter_label, words
+from hhvalid.report.render import Block, Bullets, Card, Cards, FigureBlock, Section, TableBlock, Text
+from hhvalid.report.results import CampaignResults
+from hhvalid.report.sections_validation import stage_value
+from hhvalid.report.tables import (
+    Column,
+    as_mapping,
+    designed_table,
+    finite,
+    fmt_interval,
+    fmt_num,
+    key,
+    quantity_table,
+)
+from hhvalid.report.verdict import findings_sentences, gain_phrase, parameter_phrase
+
+_FLOW_UNIT = (("_kg_per_s", 1e3, "g/s"), ("_pa", 1e-5, "bar"), ("_nm", 1.0, "N·m"))
 
 
-def _value(outcome: StageOutcome, id: str, title: str) -> tuple[StageValue | None, Section | None]:
-    if outcome.ok:
-        return outcome.value, None
-    return None, Section.not_available(id, title, outcome.status, f"{outcome.stage}: {outcome.reason}")
-
-
-# -- validation -------------------------------------------------------------------------------------
-def validation_tables(res: CampaignResults) -> Section:
-    title = "Validation: test vs model (ASME V&V 20)"
-    val, miss = _value(res.validation, "validation", title)
-    if miss:
-        return miss
-    assert val is not None
-    j = val.json
-    blocks: list[Block] = [Text(f"Model variant: {j.get('variant', '?')}. E = S − D; u_val combines the fuel "
-                                "fit, the stated input uncertainties and the numerics.")]
-    confs: Mapping[str, Any] = j.get("configurations", {})
-    rows = []
-    for conf, c in confs.items():
-        rows.append((conf, c.get("test_km_per_l"), c.get("model_km_per_l"), c.get("error_pct"),
-                     c.get("u_val_pct"), _resolved(c.get("error_pct"), c.get("u_val_pct"))))
-    if rows:
-        blocks.append(table("fuel_economy", "Fuel economy", ("configuration", "test [km/l]", "model [km/l]",
-                                                             "E [%]", "u_val [%]", "|E| > 2·u_val"), rows))
-        blocks.append(FigureBlock("fuel-economy", figures.bars_test_model(
-            [r[0] for r in rows], [r[1] for r in rows], [r[2] for r in rows],
-            [_times(r[1], r[4]) for r in rows], "Fuel economy, test (±2·u_val) vs model", "km/l")))
-    for key, label in (("improvement", "Hybrid improvement"), ("accumulator_energy", "Accumulator energy")):
-        if isinstance(j.get(key), dict):
-            blocks.append(KeyValues(scalars(j[key]), title=label))
-    for conf, c in confs.items():
-        if c.get("cycles"):
-            blocks.append(records_table(f"cycles_{conf}", f"{conf}: per cycle", c["cycles"],
-                                        first=("key", "cycle", "test_km_per_l", "model_km_per_l", "error_pct")))
-    known = {"schema_version", "variant", "configurations", "improvement", "accumulator_energy", "cooling"}
-    rest = {k: v for k, v in j.items() if k not in known}
-    if rest:
-        blocks.append(KeyValues(scalars(rest), title="Other results"))
-    return Section("validation", title, blocks=tuple(blocks))
-
-
-def _resolved(e: Any, u: Any) -> bool | None:
-    if isinstance(e, int | float) and isinstance(u, int | float) and np.isfinite(e) and np.isfinite(u):
-        return bool(abs(e) > 2.0 * u)
+def _ci_u(ci: Any) -> float | None:
+    if isinstance(ci, list | tuple) and len(ci) == 2 and all(finite(x) for x in ci):
+        return abs(float(ci[1]) - float(ci[0])) / 4.0  # a 95 % interval spans ~4 standard uncertainties
     return None
 
 
-def _times(km_per_l: Any, u_pct: Any) -> float:
-    if isinstance(km_per_l, int | float) and isinstance(u_pct, int | float):
-        return 2.0 * float(km_per_l) * float(u_pct) / 100.0
-    return 0.0
-
-
-def _trace_frames(traces: Any) -> dict[str, pd.DataFrame]:
-    """The validation traces as {cycle key: frame}; accepts a mapping or a long frame with a 'key' column."""
-    if traces is None:
-        return {}
-    if isinstance(traces, Mapping):
-        return {str(k): v for k, v in traces.items() if isinstance(v, pd.DataFrame)}
-    if isinstance(traces, pd.DataFrame) and "key" in traces.columns:
-        return {str(k): g.drop(columns="key") for k, g in traces.groupby("key")}
-    return {}
-
-
-#: (title, y label, scale, test column, model column)
-TRACE_PLOTS = (
-    ("Cumulative fuel", "fuel [g]", 1e3, "test_fuel_kg", "model_fuel_kg"),
-    ("Accumulator pressure", "HP pressure [bar]", 1.0 / BAR, "test_hp_pressure_pa", "model_hp_pressure_pa"),
-    ("Gear", "gear", 1.0, "test_gear", "model_gear"),
-)
-
-
-def validation_traces(res: CampaignResults) -> Section:
-    title = "Test vs model over the cycle"
-    val, miss = _value(res.validation, "traces", title)
-    if miss:
-        return miss
-    assert val is not None
-    frames = _trace_frames(val.traces)
-    if not frames:
-        return Section.not_available("traces", title, "empty", "validate gave no time traces")
-    blocks: list[Block] = []
-    for key, f in frames.items():
-        t = np.asarray(f["time_s"] if "time_s" in f.columns else f.index, float)
-        for name, ylab, k, tc, mc in TRACE_PLOTS:
-            if tc in f.columns and mc in f.columns:
-                blocks.append(FigureBlock(f"{key}-{tc}", figures.overlay(
-                    [("test", t, f[tc].to_numpy() * k, figures.TEST_COLOUR),
-                     ("model", t, f[mc].to_numpy() * k, figures.MODEL_COLOUR)],
-                    f"{key}: {name.lower()}", "time [s]", ylab)))
-    if not blocks:
-        return Section.not_available("traces", title, "empty",
-                                     f"validate's traces have none of the columns {[p[3] for p in TRACE_PLOTS]}")
-    return Section("traces", title, blocks=tuple(blocks))
-
-
-def cooling(res: CampaignResults) -> Section:
-    title = "Accumulator cooling"
-    val, miss = _value(res.validation, "cooling", title)
-    if miss:
-        return miss
-    assert val is not None
-    c = val.json.get("cooling")
-    if not isinstance(c, dict):
-        return Section.not_available("cooling", title, "empty", "validation.json has no 'cooling'")
-    blocks: list[Block] = [KeyValues(scalars(c, skip=("sessions", "windows", "precharge")),
-                                     title="Pooled over hybrid sessions")]
-    sessions = c.get("sessions") or []
-    if sessions:
-        blocks.append(records_table("cooling_sessions", "Per session", sessions,
-                                    first=("session", "tau_s", "tau_ci_s", "n_windows")))
-        windows = [dict(w, session=s.get("session")) for s in sessions for w in (s.get("windows") or [])
-                   if isinstance(w, dict)]
-        if windows:
-            blocks.append(records_table("cooling_windows", "Standstill-after-charge windows", windows,
-                                        first=("session", "t_start_s", "t_end_s", "p_start_bar", "sag_test_bar",
-                                               "sag_fit_bar")))
-    traces = [w for w in (c.get("windows") or []) if isinstance(w, dict) and "time_s" in w and "test_pa" in w]
-    if traces:
-        blocks.append(FigureBlock("cooling-sags", figures.sags(traces, "Pressure sag at standstill, every window")))
-    if isinstance(c.get("precharge"), dict):
-        blocks.append(KeyValues(scalars(c["precharge"]), title="Pre-charge check (p–V of charging events)"))
-    return Section("cooling", title, blocks=tuple(blocks))
-
-
-# -- discovery --------------------------------------------------------------------------------------
-def findings(res: CampaignResults) -> Section:
-    title = "Findings: what the model gets wrong, and the gain of each fix"
-    dis, miss = _value(res.discovery, "findings", title)
-    if miss:
-        return miss
-    assert dis is not None
-    j = dis.json
-    blocks: list[Block] = [Text(f"Starting from {j.get('from_variant', 'the model')}; a mechanism is accepted "
-                                "only if it improves held-out cycles, has the physical sign, beats its "
-                                "placebo and survives the multiple-testing correction.")]
-    acc = j.get("findings", [])
-    if acc:
-        blocks.append(records_table("findings", "Accepted mechanisms", acc,
-                                    first=("mechanism", "parameter.name", "parameter.value", "parameter.ci")))
-    else:
-        blocks.append(Text("No mechanism was accepted."))
-    if j.get("calibration_cycles") or j.get("held_out_cycles"):
-        blocks.append(KeyValues((("fitted on", ", ".join(map(str, j.get("calibration_cycles", [])))),
-                                 ("held out", ", ".join(map(str, j.get("held_out_cycles", [])))))))
-    blocks.extend(_gain_blocks(j.get("gain")))
-    accepted = {str(f.get("mechanism")) for f in acc}
-    blocks.extend(evidence_blocks(j.get("evidence"), accepted))
-    if j.get("rejected"):
-        blocks.append(records_table("rejected", "Rejected candidates", j["rejected"],
-                                    first=("mechanism", "candidate", "why")))
-    if j.get("unexplained"):
-        blocks.append(records_table("unexplained", "Unexplained residual", j["unexplained"],
-                                    first=("statement", "metric", "condition", "size")))
-    if j.get("detectability"):
-        det = j["detectability"]
-        rows = det if isinstance(det, list) else [{"mechanism": k, **(v if isinstance(v, dict) else {"value": v})}
-                                                  for k, v in det.items()]
-        blocks.append(records_table("detectability", "Detectability (≥ 80% power)", rows))
-    return Section("findings", title, blocks=tuple(blocks))
-
-
-def _gain_blocks(gain: Any) -> list[Block]:
-    """Held-out error before → after the accepted mechanisms, per metric."""
-    if not isinstance(gain, dict) or not isinstance(gain.get("metrics"), dict):
-        return []
-    rows = []
-    for metric, v in gain["metrics"].items():
-        before, after = v.get("before"), v.get("after")
-        change = (100.0 * (after - before) / before if isinstance(before, int | float) and before
-                  and isinstance(after, int | float) else None)
-        rows.append((metric, before, after, change))
-    return [table("gain", "Held-out error before → after the extended model",
-                  ("metric", "before", "after", "change [%]"), rows,
-                  note="held-out cycles: " + ", ".join(map(str, gain.get("held_out", []))))]
-
-
-_FLOW_UNIT = (("_kg_per_s", 1e3, "g/s"), ("_pa", 1.0 / BAR, "bar"), ("_nm", 1.0, "N·m"))
+def _sea_figure(mech: str, ev: Mapping[str, Any], title: str) -> FigureBlock | None:
+    mean_key = next((k for k in ev if k.startswith("mean_")), None)
+    if ev.get("kind") != "sea" or not mean_key or "lags_s" not in ev:
+        return None
+    suffix = mean_key[len("mean"):]
+    k, unit = next(((k, u) for sfx, k, u in _FLOW_UNIT if suffix.endswith(sfx)), (1.0, suffix.strip("_")))
+    lo, hi = ev.get(f"placebo_lo{suffix}"), ev.get(f"placebo_hi{suffix}")
+    return FigureBlock(f"evidence-{mech}", figures.epoch_band(
+        np.asarray(ev["lags_s"], float), np.asarray(ev[mean_key], float) * k,
+        None if lo is None else np.asarray(lo, float) * k, None if hi is None else np.asarray(hi, float) * k,
+        title, f"residual, test − model [{unit}]"),
+        caption=f"Superposed-epoch mean residual around the events, against the band of "
+                f"{ev.get('n_placebo', '?')} placebo draws at random times.")
 
 
 def evidence_blocks(evidence: Any, accepted: set[str]) -> list[Block]:
-    """Each screened mechanism's signature: epoch plots for event mechanisms, a table for the rest."""
-    if not isinstance(evidence, dict):
+    """Each screened mechanism's signature: the epoch plot where it has one, a folded table for the rest."""
+    if not isinstance(evidence, Mapping):
         return []
     blocks: list[Block] = []
     rows = []
     for mech, ev in evidence.items():
-        if not isinstance(ev, dict):
+        if not isinstance(ev, Mapping):
             continue
         tag = "accepted" if mech in accepted else "not accepted"
-        mean_key = next((k for k in ev if k.startswith("mean_")), None)
-        if ev.get("kind") == "sea" and mean_key and "lags_s" in ev:
-            suffix = mean_key[len("mean"):]
-            k, unit = next(((k, u) for sfx, k, u in _FLOW_UNIT if suffix.endswith(sfx)), (1.0, suffix.strip("_")))
-            lo, hi = ev.get(f"placebo_lo{suffix}"), ev.get(f"placebo_hi{suffix}")
-            blocks.append(FigureBlock(f"evidence-{mech}", figures.epoch_band(
-                np.asarray(ev["lags_s"], float), np.asarray(ev[mean_key], float) * k,
-                None if lo is None else np.asarray(lo, float) * k, None if hi is None else np.asarray(hi, float) * k,
-                f"{mech} ({tag}): superposed-epoch residual vs placebo ({ev.get('n_placebo', '?')} draws)",
-                f"residual [{unit}]")))
-        else:
-            rows.append((mech, tag, ev.get("kind"), ev.get("t", ev.get("mean")), ev.get("se"),
-                         ev.get("t_placebo_q"), ev.get("beta")))
+        fig = _sea_figure(mech, ev, f"{mechanism_name(mech)} ({tag}): residual around the events")
+        if fig is not None:
+            blocks.append(fig)
+            continue
+        q = ev.get("t_placebo_q")
+        rows.append({"mechanism": mechanism_name(mech), "status": tag, "kind": words(str(ev.get("kind", ""))),
+                     "t": ev.get("t"), "mean": ev.get("mean"), "se": ev.get("se"),
+                     "q": [q[0], q[-1]] if isinstance(q, list) and len(q) >= 2 else None})
     if rows:
-        blocks.append(table("signatures", "Signature statistics of the other candidates",
-                            ("mechanism", "status", "kind", "statistic (t or mean)", "se", "placebo quantiles of t",
-                             "coefficients"), rows))
+        blocks.append(designed_table("signatures", "Signature statistics of the other candidates", (
+            Column("mechanism", kind="text", get=key("mechanism")),
+            Column("status", kind="text", get=key("status")),
+            Column("signature", kind="text", get=key("kind")),
+            Column("t statistic", "–", get=key("t")),
+            Column("placebo 2.5 % to 97.5 % of t", "–", kind="interval", get=key("q")),
+            Column("agreement gain", "% of moving time", get=key("mean"), scale=100.0, u=key("se"))),
+            rows, fold=True))
     return blocks
+
+
+def _fold_figure(mech: str, gain: Mapping[str, Any]) -> FigureBlock | None:
+    folds = (gain.get("loco") or {}).get("folds") if isinstance(gain.get("loco"), Mapping) else None
+    if not folds:
+        return None
+    label, unit, k = metric_label(str(gain.get("metric", "")))
+    b = [f.get("before") * k if finite(f.get("before")) else None for f in folds]
+    a = [f.get("after") * k if finite(f.get("after")) else None for f in folds]
+    return FigureBlock(f"folds-{mech}", figures.before_after(
+        [str(f.get("held_out")) for f in folds], b, a, f"{mechanism_name(mech)}: held-out {label}, per fold",
+        f"{label} [{unit}]" if unit else f"{label} [–]"),
+        caption="Leave one cycle out: each bar pair is a cycle the mechanism was not fitted on.")
+
+
+def _facts(mech: str, f: Mapping[str, Any]) -> TableBlock:
+    rows: list[tuple[str, str, Any, Any]] = []
+    for p in f.get("parameters") or ([f["parameter"]] if isinstance(f.get("parameter"), Mapping) else []):
+        label, unit, k = parameter_label(str(p.get("name", "")))
+        v = p.get("value")
+        if isinstance(v, bool | str):
+            rows.append((label, "", f"{p.get('from_value')} → {v}" if "from_value" in p else str(v), None))
+        elif finite(v):
+            u = _ci_u(p.get("ci"))
+            rows.append((label, unit, float(v) * k, None if u is None else u * k))
+            if u is not None:
+                rows.append((f"{label}, 95 % interval", unit, fmt_interval(p["ci"][0] * k, p["ci"][1] * k), None))
+            if finite(p.get("from_value")):
+                rows.append((f"{label}, before", unit, float(p["from_value"]) * k, None if u is None else u * k))
+    g = as_mapping(f.get("gain"))
+    label, unit, k = metric_label(str(g.get("metric", "")))
+    if finite(g.get("before")) and finite(g.get("after")):
+        ref = max(abs(g["before"]), abs(g["after"])) * k / 100.0
+        rows.append((f"held-out {label}, without", unit, g["before"] * k, ref))
+        rows.append((f"held-out {label}, with", unit, g["after"] * k, ref))
+    loco = as_mapping(g.get("loco"))
+    if finite(loco.get("share_improved")):
+        rows.append(("held-out folds improved", "%", 100.0 * loco["share_improved"], None))
+    if finite(loco.get("mean_gain")):
+        rows.append(("mean held-out gain", "%", 100.0 * loco["mean_gain"], None))
+    ev = as_mapping(f.get("evidence"))
+    if finite(ev.get("p_value")):
+        rows.append(("p-value of the signature", "–", ev["p_value"], None))
+    return quantity_table(f"finding-{mech}", "Numbers", rows)
+
+
+def finding_cards(acc: Sequence[Mapping[str, Any]], evidence: Mapping[str, Any]) -> Cards:
+    cards = []
+    for f in acc:
+        mech = str(f.get("mechanism", "?"))
+        name = mechanism_name(mech)
+        ev, g, p = as_mapping(f.get("evidence")), as_mapping(f.get("gain")), as_mapping(f.get("parameter"))
+        sentences = [s for s in (
+            f"What the model gets wrong: {f['story']}." if f.get("story") else "",
+            f"Where it shows: {ev['where']}." if ev.get("where") else "",
+            f"The fix: {parameter_phrase(p)}." if p else "",
+            f"Held out: {gain_phrase(g)}." if gain_phrase(g) else "") if s]
+        sea = as_mapping(evidence.get(mech))
+        fig = _sea_figure(mech, sea, f"{name}: residual around the events") if sea else None
+        fig = fig or _fold_figure(mech, g)
+        cards.append(Card(f"{name[:1].upper()}{name[1:]} ({words(str(f.get('kind', '')))})", tuple(sentences),
+                          _facts(mech, f), fig))
+    return Cards(tuple(cards))
+
+
+def _amplitude(r: Mapping[str, Any]) -> str:
+    amp, ci = r.get("amplitude") or {}, r.get("amplitude_ci") or {}
+    parts = []
+    for name, v in amp.items() if isinstance(amp, Mapping) else ():
+        label, unit, k = parameter_label(name)
+        if finite(v):
+            c = ci.get(name) if isinstance(ci, Mapping) else None
+            u = _ci_u(c)
+            parts.append(f"{label} {fmt_num(v * k, None if u is None else u * k)} {unit}".rstrip())
+    return "; ".join(parts)
+
+
+def findings(res: CampaignResults) -> Section:
+    title = "Findings: what the model gets wrong, and the gain of each fix"
+    dis, miss = stage_value(res.discovery, "findings", title)
+    if miss:
+        return miss
+    assert dis is not None
+    j = dis.json
+    acc = [f for f in j.get("findings", []) if isinstance(f, Mapping)]
+    evidence = as_mapping(j.get("evidence"))
+    blocks: list[Block] = []
+    if acc:
+        blocks.append(finding_cards(acc, evidence))
+    gain = j.get("gain")
+    if isinstance(gain, Mapping) and isinstance(gain.get("metrics"), Mapping):
+        rows = []
+        for metric, v in gain["metrics"].items():
+            if not isinstance(v, Mapping):
+                continue
+            label, unit, k = metric_label(metric)
+            b, a = v.get("before"), v.get("after")
+            rows.append({"m": f"{label} [{unit}]" if unit else f"{label} [–]",
+                         "b": b * k if finite(b) else None, "a": a * k if finite(a) else None,
+                         "c": 100.0 * (a - b) / b if finite(a) and finite(b) and b else None})
+        t = designed_table("gain", "Held-out error, the starting model → the extended model", (
+            Column("metric", kind="text", get=key("m")),
+            Column("before", get=key("b"), u=lambda r: abs(r["b"] or 0) / 100 or None),
+            Column("after", get=key("a"), u=lambda r: abs(r["b"] or 0) / 100 or None),
+            Column("change", "%", get=key("c"), u=lambda r: 0.1)), rows,
+            note="held-out cycles: " + ", ".join(map(str, gain.get("held_out", []))))
+        blocks.append(dataclasses.replace(t, row_units=True))
+    rej = [r for r in j.get("rejected") or [] if isinstance(r, Mapping)]
+    if rej:
+        blocks.append(Bullets("Rejected candidates", tuple(
+            f"{mechanism_name(r.get('mechanism', r.get('candidate', '?')))}: {r.get('why', 'no reason given')}"
+            for r in rej)))
+        blocks.append(designed_table("rejected", "Rejected candidates, their statistics", (
+            Column("mechanism", kind="text", get=lambda r: mechanism_name(r.get("mechanism", r.get("candidate", "?")))),
+            Column("p-value", "–", get=key("p_value"), sig=2),
+            Column("p-value against placebo", "–", get=key("p_placebo"), sig=2),
+            Column("size of the signature", kind="text", get=_amplitude),
+            Column("where", kind="text", get=key("where"))), rej, fold=True))
+    blocks.extend(b for b in evidence_blocks(evidence, {str(f.get("mechanism")) for f in acc})
+                  if not (isinstance(b, FigureBlock) and any(b.id == f"evidence-{f.get('mechanism')}" for f in acc)))
+    unexplained = [u for u in j.get("unexplained") or [] if isinstance(u, Mapping)]
+    if unexplained:
+        blocks.append(Bullets("Unexplained residual", tuple(
+            str(u.get("statement") or f"{u.get('metric', '?')} where {u.get('condition', '?')}: "
+                f"{fmt_num(u.get('size'))}") for u in unexplained)))
+    cal, held = j.get("calibration_cycles") or [], j.get("held_out_cycles") or []
+    if cal or held:
+        blocks.append(Text(f"Fitted on {', '.join(map(str, cal))}; held out {', '.join(map(str, held))}. "
+                           "A mechanism is accepted only if it improves held-out cycles, has the physical sign, "
+                           "beats its placebo and survives the multiple-testing correction.", "note"))
+    return Section("findings", title, blocks=tuple(blocks), verdict=" ".join(findings_sentences(j)))
+
+
+# -- measurement chain ------------------------------------------------------------------------------
+MEASUREMENT_NAMES = {"can_time_offset": "CAN clock offset", "can_fuel_gain": "CAN fuel-rate gain",
+                     "logger_power": "datalogger power"}
 
 
 def measurement_chain(res: CampaignResults) -> Section:
     title = "Measurement chain"
-    dis, miss = _value(res.discovery, "measurement", title)
+    dis, miss = stage_value(res.discovery, "measurement", title)
     if miss:
         return miss
     assert dis is not None
-    rows = dis.json.get("measurement", [])
+    rows = [r for r in dis.json.get("measurement", []) if isinstance(r, Mapping)]
     if not rows:
         return Section.not_available("measurement", title, "empty", "discover reported no measurement results")
-    return Section("measurement", title, blocks=(
-        Text("CAN clock offset, CAN fuel gain/offset and logger power: estimate vs stated value."),
-        records_table("measurement", "Measurement-chain results", rows,
-                      first=("id", "estimate", "stated", "ci", "significant"))))
+    recs = []
+    for r in rows:
+        unit = str(r.get("unit") or "–")
+        name = MEASUREMENT_NAMES.get(str(r.get("id")), words(str(r.get("id", "?"))))
+        recs.append({**r, "name": f"{name} [{unit}]"})
+    sig = [r["name"].split(" [")[0] for r in recs if r.get("significant")]
+    verdict = ("Every measurement-chain estimate agrees with its stated value." if not sig else
+               "Differs from its stated value: " + ", ".join(sig) + ".")
+    t = designed_table("measurement", "Estimated against stated", (
+        Column("quantity", kind="text", get=key("name")),
+        Column("estimate", get=key("estimate"), u=lambda r: _ci_u(r.get("ci"))),
+        Column("95 % interval", kind="interval", get=key("ci")),
+        Column("stated", get=key("stated"), sig=4),
+        Column("differs from stated", kind="yes/no", get=key("significant")),
+        Column("note", kind="text", get=key("note"))), recs)
+    return Section("measurement", title, blocks=(dataclasses.replace(t, row_units=True),), verdict=verdict)
 
 
 # -- calibration ------------------------------------------------------------------------------------
+def _scaled_pair(x: Any, k: float) -> list[float] | None:
+    if isinstance(x, list | tuple) and len(x) == 2 and all(finite(v) for v in x):
+        return [float(x[0]) * k, float(x[1]) * k]
+    return None
+
+
 def calibration(res: CampaignResults) -> Section:
     title = "Calibration"
-    cal, miss = _value(res.calibration, "calibration", title)
+    cal, miss = stage_value(res.calibration, "calibration", title)
     if miss:
         return miss
     assert cal is not None
     j = cal.json
-    blocks: list[Block] = [KeyValues(scalars(j, skip=("parameters", "cycles", "split", "gain", "holdout", "fit",
-                                                      "notes")))]
     params = j.get("parameters", [])
-    if isinstance(params, dict):
-        params = [{"name": k, **(v if isinstance(v, dict) else {"value": v})} for k, v in params.items()]
-    if params:
-        blocks.append(records_table("parameters", "Fitted parameters", params,
-                                    first=("name", "value", "ci", "lo", "hi", "initial")))
+    if isinstance(params, Mapping):
+        params = [{"name": k, **(v if isinstance(v, Mapping) else {"value": v})} for k, v in params.items()]
+    recs = []
+    for p in params:
+        label, unit, k = parameter_label(str(p.get("name", "?")))
+        recs.append({"name": f"{label} [{unit or '–'}]", "value": p.get("value") * k if finite(p.get("value"))
+                     else p.get("value"), "ci": _scaled_pair(p.get("ci"), k), "stated": p.get("stated") * k
+                     if finite(p.get("stated")) else None,
+                     "bounds": _scaled_pair(p.get("bounds") or [p.get("lo"), p.get("hi")], k),
+                     "at_bound": p.get("at_bound"), "identifiable": p.get("identifiable")})
+    blocks: list[Block] = []
+    if recs:
+        t = designed_table("parameters", "Fitted parameters", (
+            Column("parameter", kind="text", get=key("name")),
+            Column("fitted", get=key("value"), u=lambda r: _ci_u(r.get("ci"))),
+            Column("95 % interval", kind="interval", get=key("ci")),
+            Column("stated", get=key("stated"), sig=4),
+            Column("bounds", kind="interval", get=key("bounds")),
+            Column("at a bound", kind="yes/no", get=key("at_bound")),
+            Column("identifiable", kind="yes/no", get=key("identifiable"))), recs)
+        blocks.append(dataclasses.replace(t, row_units=True))
+    verdict = str(j.get("calibration_level_text") or "")
+    ho = j.get("holdout")
+    if isinstance(ho, Mapping) and isinstance(ho.get("before"), Mapping) and isinstance(ho.get("after"), Mapping):
+        b, a = ho["before"], ho["after"]
+        if finite(b.get("fuel_rms_error_pct")) and finite(a.get("fuel_rms_error_pct")):
+            verdict = (f"Calibrated on {len((j.get('split') or {}).get('calibration', []))} cycles, the held-out fuel "
+                       f"error (RMS) goes from {fmt_num(b['fuel_rms_error_pct'], 0.01)} % to "
+                       f"{fmt_num(a['fuel_rms_error_pct'], 0.01)} %: "
+                       f"{'improved' if ho.get('improved') else 'not improved, so the stated values stand'}.")
+        per = b.get("fuel_error_pct") if isinstance(b.get("fuel_error_pct"), Mapping) else {}
+        rows = [{"cycle": c, "b": v, "a": (a.get("fuel_error_pct") or {}).get(c)} for c, v in per.items()]
+        if rows:
+            blocks.append(designed_table("holdout", "Held-out cycles, fuel error before → after calibration", (
+                Column("cycle", kind="text", get=key("cycle")),
+                Column("before", "%", get=key("b"), u=lambda r: 0.01),
+                Column("after", "%", get=key("a"), u=lambda r: 0.01)), rows))
     split = j.get("split")
-    if isinstance(split, dict):
-        blocks.append(KeyValues(tuple((k, ", ".join(map(str, v)) if isinstance(v, list) else v)
-                                      for k, v in split.items()), title="Calibration / validation split"))
-    holdout = j.get("holdout")
-    if isinstance(holdout, dict):
-        blocks.append(KeyValues(scalars(holdout), title="Held-out cycles before → after calibration"))
-    for key in ("gain", "cycles"):
-        v = j.get(key)
-        if isinstance(v, list) and v:
-            blocks.append(records_table(f"cal_{key}", key.capitalize(), v))
-        elif isinstance(v, dict):
-            blocks.append(KeyValues(scalars(v), title=key.capitalize()))
+    if isinstance(split, Mapping):
+        blocks.append(Text("; ".join(f"{words(k)}: {', '.join(map(str, v)) if isinstance(v, list) else v}"
+                                     for k, v in split.items()) + ".", "note"))
     blocks.extend(Text(str(n), "note") for n in (j.get("notes") or []))
-    return Section("calibration", title, blocks=tuple(blocks))
+    return Section("calibration", title, blocks=tuple(blocks), verdict=verdict)
 
 
 # -- sweep ------------------------------------------------------------------------------------------
@@ -283,22 +315,33 @@ def sweep(res: CampaignResults) -> Section | None:
     if res.sweep is None:
         return None
     title = "Figure 7 sweep"
-    sw, miss = _value(res.sweep, "sweep", title)
+    sw, miss = stage_value(res.sweep, "sweep", title)
     if miss:
         return miss
     assert sw is not None
     rows = sw.json.get("rows") or []
-    blocks: list[Block] = [KeyValues(scalars(sw.json, skip=("rows",)))]
     df = sw.raw if isinstance(sw.raw, pd.DataFrame) else pd.DataFrame(rows)
     ok = df[df["error"].fillna("").eq("")] if "error" in df.columns else df
+    blocks: list[Block] = []
+    verdict = f"{len(df)} configurations simulated."
     if len(ok) and {"fuel_saving_pct", "precharge_bar", "volume_l", "displacement_cc"} <= set(ok.columns):
         from hhvalid.report.sweep_page import sweep_figure
 
         best = ok.loc[ok["fuel_saving_pct"].idxmax()]
-        blocks.append(KeyValues(tuple((k, best[k]) for k in ("precharge_bar", "volume_l", "displacement_cc",
-                                                                "fuel_saving_pct")), title="Best configuration"))
+        verdict = (f"Best of {len(df)} configurations: {fmt_num(best['fuel_saving_pct'], 0.01)} % fuel saving at "
+                   f"{fmt_num(best['precharge_bar'])} bar pre-charge, {fmt_num(best['volume_l'])} l, "
+                   f"{fmt_num(best['displacement_cc'])} cc.")
         fig = sweep_figure(ok)
         fig.update_layout(template=figures.TEMPLATE)
         blocks.append(FigureBlock("sweep", fig))
-    blocks.append(records_table("sweep", "Sweep results", rows))
-    return Section("sweep", title, blocks=tuple(blocks))
+    cols = []
+    for c in df.columns:
+        label, unit, k = key_words(str(c))
+        unit = {"l": "l", "cc": "cc"}.get(str(c).rsplit("_", 1)[-1], unit)
+        if str(c).endswith(("_l", "_cc")):
+            label = words(str(c).rsplit("_", 1)[0])
+        numeric = pd.api.types.is_numeric_dtype(df[c])
+        cols.append(Column(label, unit or ("–" if numeric else ""), get=key(str(c)), scale=k if numeric else 1.0,
+                           kind="number" if numeric else "text"))
+    blocks.append(designed_table("sweep", "Sweep results", cols, df.to_dict(orient="records"), fold=True))
+    return Section("sweep", title, blocks=tuple(blocks), verdict=verdict)

@@ -9,9 +9,11 @@ import numpy as np
 from hhvalid import __version__
 from hhvalid.contracts import SessionData
 from hhvalid.report import figures
-from hhvalid.report.render import Block, FigureBlock, KeyValues, Page, Section, Text, table
+from hhvalid.report.names import humanize
+from hhvalid.report.render import Block, FigureBlock, Page, Section, Text
 from hhvalid.report.results import CampaignResults
-from hhvalid.report.sections import flag_counts, j2951_rows, session_files
+from hhvalid.report.sections import flag_counts, j2951_table, session_files, signal_name
+from hhvalid.report.tables import Column, designed_table, key, quantity_table
 from hhvalid.units import BAR, KMH, RPM
 
 #: (column, label, scale to the axis unit)
@@ -20,7 +22,7 @@ SESSION_TRACES = (
     ("engine_speed_rad_per_s", "engine speed [rpm]", 1.0 / RPM),
     ("fuel_rate_kg_per_s", "fuel rate [g/s]", 1e3),
     ("pm_torque_nm", "DDPM torque [N·m]", 1.0),
-    ("gear", "gear", 1.0),
+    ("gear", "gear [–]", 1.0),
 )
 
 
@@ -29,25 +31,36 @@ def session_page(res: CampaignResults, session: SessionData) -> tuple[Page, str]
     prep = res.prepared.value
     cycles = [c for c in prep.cycles if c.session_id == sid]
     co = session.clock_offset
-    info = KeyValues((("configuration", session.configuration), ("raster [s]", session.raster_s),
-                      ("start (UTC)", session.start_time_utc),
-                      ("CAN clock offset [s]", None if co is None else co.offset_s),
-                      ("offset uncertainty [s]", None if co is None else co.u_s),
-                      ("offset method", None if co is None else co.method),
-                      ("samples", len(session.frame)), ("notes", "; ".join(session.notes) or "none")))
-    flags = flag_counts(session)
-    quality: list[Block] = [info, session_files(session),
-                            table(f"flags-{sid}", "Quality flags", ("signal", "reason", "samples", "share [%]"), flags,
-                                  note="no flag fired" if not flags else "")]
-    cols, rows = j2951_rows(cycles)
-    cycle_rows = [(c.key, c.t_start_logger_s, c.t_end_logger_s, c.dispensed_fuel_kg, c.logger_fuel_kg,
-                   c.measured_fuel_kg, c.logger_power_w, c.quarantined or "", c.excluded or "") for c in cycles]
+    info = quantity_table(f"session-{sid}", "Session", (
+        ("configuration", "", str(session.configuration), None), ("raster", "s", session.raster_s, None),
+        ("start (UTC)", "", str(session.start_time_utc or "–"), None),
+        ("CAN clock offset", "s", None if co is None else co.offset_s, None if co is None else co.u_s),
+        ("offset uncertainty", "s", None if co is None else co.u_s, None),
+        ("offset method", "", "–" if co is None else humanize(co.method), None),
+        ("samples", "count", len(session.frame), None), ("notes", "", "; ".join(session.notes) or "none", None)))
+    counts = flag_counts(session)
+    flags = [{"signal": signal_name(sig), "reason": why, "n": n, "share": sh} for sig, why, n, sh in counts]
+    quality: list[Block] = [info, session_files(session), designed_table(f"flags-{sid}", "Quality flags", (
+        Column("signal", kind="text", get=key("signal")), Column("reason", kind="text", get=key("reason")),
+        Column("samples", "count", kind="count", get=key("n")),
+        Column("share of the session", "%", get=key("share"), sig=2)), flags,
+        note="no flag fired" if not flags else "")]
+    recs = [{"cycle": c.key, "start": c.t_start_logger_s, "end": c.t_end_logger_s, "dispensed": c.dispensed_fuel_kg,
+             "logger": c.logger_fuel_kg, "measured": c.measured_fuel_kg, "power": c.logger_power_w,
+             "q": c.quarantined or "", "x": c.excluded or ""} for c in cycles]
     cyc: list[Block] = [
-        table(f"cycles-{sid}", "Cycles (index 0 is the warm-up)",
-              ("cycle", "start [s]", "end [s]", "dispensed [kg]", "logger share [kg]", "measured [kg]",
-               "logger power [W]", "quarantined", "excluded"), cycle_rows),
-        table(f"j2951-{sid}", "SAE J2951 indices", cols, rows)]
-    sections = [Section("session", "Session", blocks=tuple(quality)),
+        designed_table(f"cycles-{sid}", "Cycles (index 0 is the warm-up)", (
+            Column("cycle", kind="text", get=key("cycle")), Column("start", "s", get=key("start"), sig=4),
+            Column("end", "s", get=key("end"), sig=4), Column("dispensed fuel", "g", get=key("dispensed"), scale=1e3),
+            Column("logger's share", "g", get=key("logger"), scale=1e3),
+            Column("measured fuel", "g", get=key("measured"), scale=1e3),
+            Column("logger power", "W", get=key("power")), Column("quarantined", kind="text", get=key("q")),
+            Column("excluded", kind="text", get=key("x"))), recs),
+        j2951_table(f"j2951-{sid}", "SAE J2951 indices", cycles)]
+    usable = sum(c.usable for c in cycles if c.index > 0)
+    verdict = (f"{session.configuration.capitalize()} session: {len(cycles)} cycles including the warm-up, "
+               f"{usable} used; {sum(c[2] for c in counts)} samples flagged.")
+    sections = [Section("session", "Session", blocks=tuple(quality), verdict=verdict),
                 Section("cycles", "Cycles", blocks=tuple(cyc)),
                 Section("traces", "Traces", blocks=tuple(_trace_blocks(session, cycles)))]
     page = Page(title=f"{res.campaign_id} · session {sid}", subtitle=f"{session.configuration} session",

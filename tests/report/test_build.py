@@ -47,9 +47,13 @@ def test_campaign_report_files_and_content(tmp_path: Path) -> None:
                   "Findings", "Measurement chain", "Calibration", "Operating points", "Energy flow", "Provenance"):
         assert title in html, title
     assert summary["problems"] == []
-    assert "hybrid fuel economy, test / model [km/l]</td><td>7.47 / 7.63 (E 2.1 % ± 1.3 %)" in html
-    assert 'id="fig-evidence-downshift_fuelling"' in html  # the epoch plot with its placebo band
-    assert 'id="fig-cooling-sags"' in html and 'id="table-cooling_windows"' in html
+    # the verdict first, from the results: E ± u_val with the digits u_val allows (fixtures.validation_value)
+    assert "and the hybrid&#39;s within +2.1 % ± 1.3 % (not resolved: |E| ≤ 2·u_val)" in html
+    assert "<td>hybrid fuel economy, test [km/l]</td><td class=\"n\">7.47</td>" in html
+    assert 'id="fig-evidence-downshift_fuelling"' in html  # the epoch plot with its placebo band, in its card
+    assert 'id="fig-cooling-windows"' in html and 'id="table-cooling_windows"' in html
+    assert 'id="fig-validation-error"' in html and 'id="fig-validation-intervals"' in html
+    assert (out / "appendix.html").is_file() and "parameter.ci" not in html
     assert json.loads((out / "validation.json").read_text())["configurations"]["hybrid"]["test_km_per_l"] == 7.47
 
 
@@ -67,9 +71,9 @@ def test_tables_are_also_csv(tmp_path: Path) -> None:
     write_campaign_report(results(), tmp_path)
     path = tmp_path / "fixture-campaign" / "tables" / "index--fuel_economy.csv"
     rows = list(csv.reader(path.open()))
-    assert rows[0][:3] == ["configuration", "test [km/l]", "model [km/l]"]
+    assert rows[0][:4] == ["configuration", "cycles [count]", "test [km/l]", "model [km/l]"]
     assert [r[0] for r in rows[1:]] == ["baseline", "hybrid"]
-    assert float(rows[2][1]) == 7.47
+    assert float(rows[2][2]) == 7.47  # the CSV keeps full precision; the page rounds
 
 
 def test_pages_stay_light(tmp_path: Path) -> None:
