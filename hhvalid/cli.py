@@ -214,6 +214,8 @@ def report(
     vehicle: VehicleOpt = None,
     variant: Annotated[str, typer.Option(help="Model variant validated against the test.")] = "hybrid-improved",
     reports_dir: ReportsDir = None,
+    pdf: Annotated[bool, typer.Option("--pdf", help="Also print the report to reports/<campaign>/report.pdf "
+                                                    "(Chromium, the page's print layout).")] = False,
     as_json: JsonFlag = False,
 ) -> None:
     """Write the HTML report(s): reports/<campaign>/index.html, one page per session, JSON results."""
@@ -233,10 +235,17 @@ def report(
         else:
             result = build_all_reports(target, vehicle=vehicle, variant=variant, reports_root=reports_dir,
                                        progress=tick)
+    if pdf:
+        from hhvalid.report.pdf import write_pdf
+
+        index = Path(result["index"])
+        with _spinner("printing the PDF"):
+            result["pdf"] = str(write_pdf(index, index.with_name("report.pdf")))
     if as_json:
         _emit(result, True, "")
     else:
-        out.print(f"wrote {result['index']}", markup=False, soft_wrap=True)
+        out.print(f"wrote {result['index']}" + (f" and {result['pdf']}" if pdf else ""), markup=False,
+                  soft_wrap=True)
         for line in result.get("problems", []):
             err.print(f"section not available: {line}", markup=False, soft_wrap=True)
 
