@@ -172,12 +172,17 @@ def _data_frames(mdf, g: int, kind: str, path: Path) -> dict[str, np.ndarray]:  
     length = np.minimum(length, data.shape[1]).astype(np.uint8)
     if data.shape[1] > 8 or (length < data.shape[1]).any():
         data = np.where(np.arange(data.shape[1])[None, :] < length[:, None], data, 0).astype(np.uint8)
-    return {"t": m["t"], "ids": np.asarray(m["ID"], np.uint32) & 0x1FFFFFFF,
-            "ext": np.asarray(m.get("IDE", np.asarray(m["ID"], np.uint32) > 0x7FF), bool), "data": data,
+    raw_id = np.asarray(m["ID"], np.uint32)
+    ids = raw_id & np.uint32(0x1FFFFFFF)
+    # no IDE member: bit 31 of the ID marks a 29-bit identifier (ASAM MDF4 bus logging), as does any id > 11 bits
+    ext = m["IDE"] if "IDE" in m else ((raw_id >> np.uint32(31)) == 1) | (ids > 0x7FF)
+    return {"t": m["t"], "ids": ids, "ext": np.asarray(ext, bool), "data": data,
             "dlc": dlc, "length": length, "bus": np.asarray(m.get("BusChannel", np.ones(n)), np.int16)}
 
 
 def _count_per_bus(mdf, g: int, kind: str) -> dict[int, int]:  # noqa: ANN001
+    if f"{kind}.BusChannel" not in {c.name for c in mdf.groups[g].channels}:   # one bus: nothing to read
+        return {1: int(mdf.groups[g].channel_group.cycles_nr)}
     m = _members(mdf, g, kind, ("BusChannel",))
     n = m["t"].size
     buses, counts = np.unique(np.asarray(m.get("BusChannel", np.ones(n)), np.int16), return_counts=True)
