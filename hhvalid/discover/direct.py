@@ -12,7 +12,9 @@ import numpy as np
 from hhvalid.discover import stats
 from hhvalid.discover.catalogue import Mechanism
 from hhvalid.discover.runner import CampaignModel
-from hhvalid.discover.signatures import Screen, _untestable
+from hhvalid.discover.screen import Screen, untestable
+from hhvalid.validate.cooling import gas_temperature_k
+from hhvalid.validate.energy import precharge_check
 
 # -- p–V: pre-charge from charging events -----------------------------------------------------------
 
@@ -32,9 +34,6 @@ def screen_precharge(m: Mechanism, model: CampaignModel, overrides: dict[str, An
     """
     from scipy import stats as sps
 
-    from hhvalid.validate.cooling import gas_temperature_k
-    from hhvalid.validate.energy import precharge_check
-
     est: list[float] = []
     keys = []
     p0 = float(model.value(m.parameters[0], overrides))
@@ -53,7 +52,7 @@ def screen_precharge(m: Mechanism, model: CampaignModel, overrides: dict[str, An
             est.extend(chk.per_event_pa)
             keys.append(c.key)
     if len(est) < min_events:
-        return _untestable(m, f"only {len(est)} charging events with a p–V estimate")
+        return untestable(m, f"only {len(est)} charging events with a p–V estimate")
     a = np.asarray(est) - p0
     mean = float(a.mean())
     se = float(a.std(ddof=1) / np.sqrt(a.size))
@@ -96,11 +95,11 @@ def screen_torque_plateau(m: Mechanism, model: CampaignModel, overrides: dict[st
         gs.append(np.full(tm[-1].size, g))
         keys.append(c.key)
     if not tm:
-        return _untestable(m, "no logged DDPM torque")
+        return untestable(m, "no logged DDPM torque")
     a, b, grp = np.concatenate(tm), np.concatenate(ts), np.concatenate(gs)
     active = a > 5.0
     if active.sum() < 200:
-        return _untestable(m, "too little DDPM activity")
+        return untestable(m, "too little DDPM activity")
     q99, level, q999 = np.quantile(a[active], [0.99, 0.995, 0.999])
     width = float((q999 - q99) / q999)
     demand = b > 1.05 * level
@@ -116,7 +115,7 @@ def screen_torque_plateau(m: Mechanism, model: CampaignModel, overrides: dict[st
     ci = (est - 1.96 * u - limit0, est + 1.96 * u - limit0)
     where = f"{m.where}: top-1 % width {100 * width:.1f} %, plateau {level:.0f} N·m, {int(demand.sum())} samples above it"
     if demand.sum() < 20:
-        return _untestable(m, f"the model never demands more than the logged ceiling ({where})")
+        return untestable(m, f"the model never demands more than the logged ceiling ({where})")
     fit = stats.hac_ols((b - a)[demand], np.ones((int(demand.sum()), 1)), groups=grp[demand])
     plateau = width < PLATEAU_WIDTH
     p = float(fit.p[0]) if plateau else 1.0

@@ -8,24 +8,30 @@ the residuals of the current model; a mechanism is *accepted* only if all of the
    (family-wise 5 %);
 2. **physical sign**: the amplitude has the catalogue's sign and its 95 % interval excludes zero
    (structural: the alternative setting agrees better with the logs);
-3. **held-out gain**: leave-one-cycle-out (:mod:`hhvalid.discover.fitting`), the metric of its channel
-   improves by ≥ ``MIN_GAIN`` (1 %) on average and on ≥ ``MIN_SHARE_IMPROVED`` (2/3) of the folds;
+3. **held-out gain**: leave one session out (one cycle when the mechanism's cycles lie in one session;
+   :mod:`hhvalid.discover.fitting`), its metric *where it acts* improves by ≥ ``MIN_GAIN`` (1 %) on
+   average and on ≥ ``MIN_SHARE_IMPROVED`` (2/3) of the folds; for continuous mechanisms the held-out
+   cycle fuel error (within u_D) and pressure RMS (within ``GUARD_PRESSURE_REL``) are no worse;
 4. **stable**: fold estimates share the sign of the change, with a coefficient of variation < 0.5;
 5. **separable**: a collinear candidate (VIF > ``VIF_LIMIT`` on a shared channel) that also passes
-   makes both "not separable with these runs" unless a joint regression keeps only one significant.
+   makes both "not separable with these runs" unless a joint regression keeps only one significant;
+6. **the reported interval**: after the joint re-fit, each continuous or event finding's reported 95 %
+   interval must exclude the stated value by more than the model-form allowance on the parameter's
+   natural scale (:mod:`hhvalid.discover.acceptance`); one that does not is rejected and the extended
+   model re-fitted without it.
 
-Held-out metrics (one per mechanism, :data:`hhvalid.discover.runner.METRIC_NAMES`):
+Held-out metrics (one per mechanism; ``findings.json`` ``metrics`` defines every key):
 
 =========================  ===========================================================================
 downshift_fuelling         |fuel-rate excess per logged downshift| (superposed epochs) [kg]
-gear_strategy              share of moving time in another gear than the CAN gear
+gear_strategy              share of moving time in another gear than the engaged CAN gear
 clutched_motoring          share of moving time where the model's motoring-while-declutched disagrees
-accumulator_heat_loss      RMS of the HP pressure residual [Pa]
-road_load_error            RMS of the 2 s mean fuel-rate residual [kg/s]
-pto_torque_limit           RMS of the DDPM torque residual [N·m]
+accumulator_heat_loss      RMS of the standstill pressure sag residual (DDPM idle) [Pa]
+road_load_error            RMS of the 2 s mean fuel-rate residual in steady cruise [kg/s]
+pto_torque_limit           RMS of the DDPM torque residual on the logged flat top [N·m]
 precharge_loss             |pre-charge from the held-out cycle's p–V − the model's| [Pa]
-pump_leakage               RMS of the HP pressure residual [Pa]
-idle_fuel_offset           RMS of the 2 s mean fuel-rate residual [kg/s]
+pump_leakage               RMS of the standstill pressure sag residual (DDPM idle) [Pa]
+idle_fuel_offset           RMS of the 2 s mean fuel-rate residual at settled idle [kg/s]
 =========================  ===========================================================================
 
 The best accepted mechanism (largest held-out gain) is added as a parameter override, and the next
@@ -51,13 +57,15 @@ import numpy as np
 from hhvalid.contracts import CycleData, PreparedCampaign
 from hhvalid.discover import signatures as sig
 from hhvalid.discover.catalogue import CATALOGUE, Mechanism
-from hhvalid.discover.fitting import Loco, estimate, loco
+from hhvalid.discover.final import final_findings
+from hhvalid.discover.fitting import GUARD_CHANNELS, Loco, estimate, loco
 from hhvalid.discover.measurement import measurement_section
 from hhvalid.discover.result import DiscoveryResult
 from hhvalid.discover.runner import METRIC_NAMES, CampaignModel, channel_metric
 from hhvalid.discover.stats import hac_ols, holm, variance_inflation
 from hhvalid.discover.unexplained import scan
 from hhvalid.errors import HhvalidError
+from hhvalid.validate.uncertainty import fuel_measurement_u_kg
 from hhvalid.vehicle import Vehicle
 
 ALPHA = 0.05
@@ -114,14 +122,43 @@ def _judge(m: Mechanism, s: sig.Screen, p_holm: float, model: CampaignModel, ove
     if not lc.folds:
         return f"held-out gain not measurable ({'; '.join(lc.notes)})", lc
     if not (lc.mean_gain >= MIN_GAIN and lc.share_improved >= MIN_SHARE_IMPROVED - 1e-9):
-        return (f"no held-out gain: mean {100 * lc.mean_gain:.1f} % on {METRIC_NAMES[lc.metric]}, "
-                f"improved in {100 * lc.share_improved:.0f} % of {len(lc.folds)} folds"), lc
+        return (f"no held-out gain: mean {100 * lc.mean_gain:.1f} % on {sig.metric_name(lc.metric)}, "
+                f"improved in {100 * lc.share_improved:.0f} % of {len(lc.folds)} {lc.by} folds"), lc
+    # guards on continuous mechanisms: a scale that shifts a whole trajectory can win on its own metric while
+    # the cycle's fuel or pressure gets worse (a trajectory fudge). Event and structural mechanisms are
+    # judged on their discrete logged evidence; from a preset they are parts of one story whose cycle fuel
+    # moves only when all are in (gear strategy without downshift fuelling), so the guard is recorded for them
+    worse = guard_failure(lc, model, cycles) if m.kind == "continuous" else ""
+    if worse:
+        return worse, lc
     if m.kind != "structural":
         full = {p: model.value(p, overrides) + s.amplitude[p] for p in m.parameters}
         ok, cv = lc.stability(full)
         if not ok:
             return f"unstable across folds (CV of the change {cv:.2f})", lc
     return None, lc
+
+
+#: "no worse" on the held-out pressure RMS: within 1 % of it (the fold-to-fold scatter of a clean
+#: campaign's pressure RMS under a fuel-side change is below 0.1 %); cycle fuel: within the cycle's
+#: measured-fuel standard uncertainty u_D (hhvalid.validate.uncertainty.fuel_measurement_u_kg)
+GUARD_PRESSURE_REL = 0.01
+
+
+def guard_failure(lc: Loco, model: CampaignModel, cycles: list[CycleData]) -> str:
+    """Why the fix makes a guard observable worse on the held-out folds ("" when it does not)."""
+    us = [fuel_measurement_u_kg(model.prep, c) for c in cycles if c.measured_fuel_kg is not None]
+    u_fuel = float(np.mean(us)) if us else 0.0
+    for ch in GUARD_CHANNELS:
+        pairs = [f.guards[ch] for f in lc.folds if ch in f.guards]
+        if not pairs:
+            continue
+        b, a = float(np.mean([p[0] for p in pairs])), float(np.mean([p[1] for p in pairs]))
+        tol = u_fuel if ch == "cumulative_fuel" else GUARD_PRESSURE_REL * b
+        if a > b + tol:
+            return (f"makes the held-out {METRIC_NAMES[ch]} worse: {b:.4g} → {a:.4g} "
+                    f"(tolerance {tol:.3g}, {len(pairs)} {lc.by} folds)")
+    return ""
 
 
 def _separable(a: sig.Screen, b: sig.Screen, m_a: Mechanism, m_b: Mechanism) -> tuple[bool, str | None]:
@@ -224,16 +261,26 @@ def _resolve_collinear(passing: list[tuple[Mechanism, sig.Screen, Loco]], model:
 def _finish(prep: PreparedCampaign, model: CampaignModel, from_variant: str | None,
             accepted: list[tuple[Mechanism, sig.Screen, Loco]], overrides: dict[str, Any],
             last: dict[str, tuple[sig.Screen, str]], say: Progress) -> DiscoveryResult:
-    from hhvalid.discover.final import final_findings
-
     cal, held = split_cycles(model.cycles)
     say("re-fitting the extended model on the calibration cycles")
-    findings, gain, final_overrides, refit = final_findings(model, accepted, overrides, cal, held)
+    while True:
+        findings, gain, final_overrides, refit = final_findings(model, accepted, overrides, cal, held)
+        failing = {f["mechanism"]: why for f in findings if (why := interval_failure(f))}
+        if not failing:
+            break
+        # the reported interval is the gate: a mechanism whose interval does not clear the stated value by
+        # more than the model-form allowance is rejected, and the extended model is re-fitted without it
+        for m, s, _ in [a for a in accepted if a[0].id in failing]:
+            last[m.id] = (s, failing[m.id])
+            overrides = {k: v for k, v in overrides.items() if k not in m.parameters}
+        accepted = [a for a in accepted if a[0].id not in failing]
     idle = float(next(iter(model.base.values())).engine.idle_speed_rad_per_s)
     unexplained = scan(model.traces(final_overrides), idle)
     rejected = [{"mechanism": mid, "why": why, "statistic": s.statistic, "p_value": s.p_value,
                  "p_placebo": s.p_placebo, "p_hac": s.p_hac, "amplitude": s.amplitude,
-                 "amplitude_ci": s.amplitude_ci, "where": s.where} for mid, (s, why) in last.items()]
+                 "amplitude_ci": s.amplitude_ci, "where": s.where,
+                 "stated": {p: model.value(p, {}) for p in CATALOGUE[mid].parameters}}
+                for mid, (s, why) in last.items()]
     meas = measurement_section(prep.sessions, prep.fuel_fit, float(prep.manifest.logger.nominal_power_w))
     evidence = {m.id: s.evidence for m, s, _ in accepted}
     evidence.update({mid: s.evidence for mid, (s, _) in last.items() if s.evidence})
@@ -242,9 +289,28 @@ def _finish(prep: PreparedCampaign, model: CampaignModel, from_variant: str | No
                            gain=gain, overrides=final_overrides, evidence=evidence,
                            calibration_cycles=[c.key for c in cal], held_out_cycles=[c.key for c in held],
                            n_simulations=model.n_simulations, refit=refit,
-                           metric_definitions=dict(METRIC_NAMES), fit_note=_FIT_NOTE,
+                           metric_definitions={**METRIC_NAMES, **{f"where:{k}": v for k, v in sig.WHERE_METRICS.items()}},
+                           fit_note=_FIT_NOTE,
                            acceptance=_ACCEPTANCE, extended_vehicle=_extended(model, final_overrides),
                            ignored_sessions=dict(model.ignored_sessions))
+
+
+def interval_failure(finding: dict[str, Any]) -> str:
+    """Why a finding's reported interval fails the gate ("" when it passes; structural: no interval)."""
+    if finding["kind"] == "structural":
+        return ""
+    verdicts = [p.get("interval") or {} for p in finding["parameters"]]
+    if any(v.get("excludes_stated_beyond_allowance") for v in verdicts):
+        return ""
+    parts = []
+    for p, v in zip(finding["parameters"], verdicts):
+        if not v or p.get("ci") is None:
+            parts.append(f"{p['name']}: no reported interval")
+            continue
+        lo, hi = v["ci"]
+        parts.append(f"{p['name']} {lo:.4g}…{hi:.4g} against the stated {v['stated']:.4g} "
+                     f"(margin {v['margin']:.3g} ≤ allowance {v['allowance']:.3g}, {v['scale']} scale)")
+    return "reported interval does not exclude the stated value beyond the model-form allowance: " + "; ".join(parts)
 
 
 def _extended(model: CampaignModel, overrides: dict[str, Any]) -> Vehicle | None:
@@ -260,7 +326,13 @@ _FIT_NOTE = ("trace-fitted parameters: hhvalid.calibrate.fit_parameters on the m
              "own interval (ci_method per parameter)")
 _ACCEPTANCE = {"alpha_family": ALPHA, "multiple_testing": "Holm across the mechanisms screened per round",
                "min_held_out_gain": MIN_GAIN, "min_share_of_folds_improved": MIN_SHARE_IMPROVED,
-               "folds": "leave one cycle out (each cycle starts from its measured state)",
+               "folds": "leave one session out when a mechanism's cycles span ≥ 2 sessions, else one cycle "
+                        "(each cycle starts from its measured state); per finding in gain.loco.by",
+               "held_out_metric": "where the mechanism acts (metrics: where:<mechanism>); continuous ones: cycle fuel "
+                                  "within u_D and pressure RMS within 1 % no worse",
+               "interval": "the reported 95 % interval, on the natural scale (log for scales, τ, pressures, "
+                           "torque limits), must exclude the stated value by more than the model-form "
+                           "allowance (parameters[].interval)",
                "stability": "fold changes share the sign, CV < 0.5", "vif_limit": VIF_LIMIT,
                "placebo_draws": sig.N_PLACEBO}
 

@@ -8,16 +8,21 @@ import numpy as np
 
 from hhvalid.contracts import CycleData
 from hhvalid.discover import signatures as sig
+from hhvalid.discover.acceptance import judge_interval
 from hhvalid.discover.catalogue import Mechanism
 from hhvalid.discover.fitting import (
     SCREEN_ESTIMATORS,
     Loco,
-    _pv_metric,
+    cooling_tau,
     estimate,
+    event_balance,
     fit_mechanisms,
     leakage_from_cooling,
+    metric_of,
+    pv_metric,
 )
 from hhvalid.discover.runner import METRIC_NAMES, CampaignModel, channel_metric
+from hhvalid.validate.uncertainty import fuel_measurement_u_kg, t_interval
 
 #: mechanisms whose value comes from their signature's own estimator rather than trace least squares
 DIRECT_ESTIMATORS = SCREEN_ESTIMATORS
@@ -28,8 +33,12 @@ def _among(model: CampaignModel, m: Mechanism, cycles: list[CycleData]) -> list[
     return [c for c in cycles if c.key in keys]
 
 
-def _mean_metric(model: CampaignModel, overrides: dict[str, Any], cycles: list[CycleData], channel: str) -> float:
-    vals = [channel_metric(model.trace(c, overrides), channel, model.vehicle_for(c, overrides)) for c in cycles]
+def _mean_metric(model: CampaignModel, overrides: dict[str, Any], cycles: list[CycleData], channel: str,
+                 m: Mechanism | None = None) -> float:
+    if channel.startswith("where:") and m is not None:  # the log-defined condition: one vehicle for the mask
+        vals = [metric_of(model, m, channel, c, overrides, model.vehicle_for(c, {})) for c in cycles]
+    else:
+        vals = [channel_metric(model.trace(c, overrides), channel, model.vehicle_for(c, overrides)) for c in cycles]
     vals = [v for v in vals if np.isfinite(v)]
     return float(np.mean(vals)) if vals else float("nan")
 
@@ -42,8 +51,6 @@ def _parameter_ci(m: Mechanism, model: CampaignModel, overrides: dict[str, Any],
     if not rel:
         return {}
     if m.id == "accumulator_heat_loss":  # the cooling fit's own interval (pooled over cycles)
-        from hhvalid.discover.fitting import cooling_tau
-
         _tau, ci = cooling_tau(model, {k: v for k, v in overrides.items() if k not in m.parameters}, rel)
         return {m.parameters[0]: ci} if np.all(np.isfinite(ci)) else {}
     if m.id in DIRECT_ESTIMATORS:  # logs-only estimators: screened without their own parameter
@@ -52,7 +59,7 @@ def _parameter_ci(m: Mechanism, model: CampaignModel, overrides: dict[str, Any],
     out = {}
     if m.id in sig.COMMON_SCALE:
         return {p: (float(model.value(p, overrides)) + lo, float(model.value(p, overrides)) + hi)
-                for p, (lo, hi) in _hac_between_cycles(m, s).items()}
+                for p, (lo, hi) in hac_between_cycles(m, s).items()}
     per_cycle = _per_cycle_changes(m, s) if m.kind != "event" else _per_cycle_events(m, model, overrides)
     for p in m.parameters:
         if p in s.amplitude_ci:
@@ -126,9 +133,6 @@ def _per_cycle_events(m: Mechanism, model: CampaignModel, overrides: dict[str, A
     current value: Student t over the usable cycles ⊕ the balance's systematic uncertainty — u_D of
     the dispensed fuel and u_input of the model's cycle fuel from the manifest's stated mass and
     road-load uncertainties (ASME V&V 20), both shared by every cycle, per model downshift."""
-    from hhvalid.discover.fitting import event_balance
-    from hhvalid.validate.uncertainty import fuel_measurement_u_kg, t_interval
-
     cycles = model.relevant_for(m)
     per = event_balance(model, m, overrides, cycles)
     unc = model.prep.manifest.uncertainty
@@ -157,7 +161,7 @@ def _per_cycle_events(m: Mechanism, model: CampaignModel, overrides: dict[str, A
     return out
 
 
-def _hac_between_cycles(m: Mechanism, s: sig.Screen) -> dict[str, tuple[float, float]]:
+def hac_between_cycles(m: Mechanism, s: sig.Screen) -> dict[str, tuple[float, float]]:
     """95 % interval of each parameter change: the Newey–West standard error of the pooled steady-cruise
     regression ⊕ the between-cycle spread of the per-cycle estimates (random-effects style,
     s_b²/n over n cycles). A Student t over two or three cycles would use a quantile of 4–13 for
@@ -182,8 +186,6 @@ def _hac_between_cycles(m: Mechanism, s: sig.Screen) -> dict[str, tuple[float, f
 
 def _per_cycle_changes(m: Mechanism, s: sig.Screen) -> dict[str, tuple[float, float]]:
     """Student-t interval of the parameter change estimated on each cycle alone (≥ 2 cycles)."""
-    from hhvalid.validate.uncertainty import t_interval
-
     if not s.design or len(s.design) < 2:
         return {}
     per = [s.linearised_change(m, [k]) for k in s.design]
@@ -257,26 +259,30 @@ def final_findings(model: CampaignModel, accepted: list[tuple[Mechanism, sig.Scr
                 entry["ci"] = None
             if p in fit_ci:
                 entry["ci_least_squares"] = [float(fit_ci[p][0]), float(fit_ci[p][1])]
+            if m.kind != "structural":  # the gate: this interval, the reported one (acceptance.py)
+                entry["interval"] = judge_interval(p, ci.get(p), float(model.value(p, {}))).to_json()
             plist.append(entry)
         rel_held = _among(model, m, held)
         channel = lc.metric
         without = {k: v for k, v in final.items() if k not in params}
         # attribution: the extended model without this mechanism → the extended model
         if channel == "pv":
-            pv = [_pv_metric(model, m, without, c, {p: final[p] for p in params}) for c in rel_held]
+            pv = [pv_metric(model, m, without, c, {p: final[p] for p in params}) for c in rel_held]
             pv = [x for x in pv if np.all(np.isfinite(x))]
             before = float(np.mean([x[0] for x in pv])) if pv else None
             after = float(np.mean([x[1] for x in pv])) if pv else None
         else:
-            before = _mean_metric(model, without, rel_held, channel) if rel_held else None
-            after = _mean_metric(model, final, rel_held, channel) if rel_held else None
-        from_variant = _mean_metric(model, {}, rel_held, channel) if rel_held and channel != "pv" else None
-        gain = {"metric": METRIC_NAMES[channel], "before": before, "after": after,
+            before = _mean_metric(model, without, rel_held, channel, m) if rel_held else None
+            after = _mean_metric(model, final, rel_held, channel, m) if rel_held else None
+        from_variant = _mean_metric(model, {}, rel_held, channel, m) if rel_held and channel != "pv" else None
+        gain = {"metric": sig.metric_name(channel), "metric_key": channel, "before": before, "after": after,
                 "from_variant": from_variant, "attribution": "extended model without → with this mechanism",
                 "held_out": [c.key for c in rel_held],
-                "loco": {"mean_gain": lc.mean_gain, "share_improved": lc.share_improved,
+                "loco": {"mean_gain": lc.mean_gain, "share_improved": lc.share_improved, "by": lc.by,
                          "folds": [{"held_out": f.held_out, "before": f.before, "after": f.after,
-                                    "gain": f.gain, "estimate": f.estimate} for f in lc.folds]}}
+                                    "gain": f.gain, "estimate": f.estimate,
+                                    "guards": {METRIC_NAMES[k]: list(v) for k, v in f.guards.items()}}
+                                   for f in lc.folds]}}
         findings.append({"mechanism": m.id, "kind": m.kind, "story": m.story,
                          "evidence": {"statistic": s.statistic_name, "value": s.statistic,
                                       "p_value": s.p_value, "p_placebo": s.p_placebo, "p_hac": s.p_hac,

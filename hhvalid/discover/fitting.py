@@ -1,10 +1,12 @@
 """Fitting mechanisms with calibrate's machinery, and their held-out gain.
 
-Held-out protocol: leave one *cycle* out. Every cycle is simulated from its own measured start
-pressure on its own measured speed, so no simulated state carries from one cycle to the next and
-cycles are exchangeable folds (samples are never split). A mechanism's parameters are fitted on the
-other cycles and the metric of its residual channel is measured on the left-out one:
-``gain = 1 − metric_after / metric_before``. Structural switches have nothing to fit: each cycle is
+Held-out protocol: leave one *session* out when the mechanism's cycles span two or more sessions (the
+cycles of a session share the truck's state and the day), else leave one cycle out (every cycle is
+simulated from its own measured start pressure on its own measured speed; samples are never split).
+A mechanism's parameters are fitted on the other folds and its metric is measured on the left-out one
+where the mechanism acts (:data:`hhvalid.discover.signatures.WHERE_METRICS`; event and structural
+mechanisms: their own direct metric): ``gain = 1 − metric_after / metric_before``, with the cycle fuel
+error and the pressure RMS recorded as guards. Structural switches have nothing to fit: each cycle is
 its own fold.
 """
 
@@ -18,9 +20,21 @@ import numpy as np
 
 from hhvalid.calibrate.fit import FitResult, fit_parameters
 from hhvalid.contracts import CycleData
-from hhvalid.discover.catalogue import Mechanism
-from hhvalid.discover.runner import CampaignModel, channel_metric, channel_residual
+from hhvalid.discover.catalogue import CATALOGUE, Mechanism
+from hhvalid.discover.direct import screen_precharge
+from hhvalid.discover.runner import CampaignModel, channel_metric, channel_residual, logger_efficiency
+from hhvalid.discover.signatures import (
+    MIN_WINDOW_S,
+    WHERE_METRICS,
+    WINDOWED,
+    screen,
+    sensitivity,
+    where_mask,
+    where_metric,
+    within_windows,
+)
 from hhvalid.discover.traces import make_trace
+from hhvalid.validate.cooling import fit_session_tau, pooled_tau
 
 FIT_STEP_S = 1.0  # residual samples fed to least squares (the 2 s fuel mean is not thinner than this)
 #: mechanisms estimated by their signature test itself rather than by trace least squares. Road load:
@@ -36,6 +50,8 @@ class Fold:
     before: float
     after: float
     estimate: dict[str, Any]
+    #: guard observable → (before, after) on the held-out cycles
+    guards: dict[str, tuple[float, float]] = field(default_factory=dict)
 
     @property
     def gain(self) -> float:
@@ -48,6 +64,7 @@ class Loco:
     folds: tuple[Fold, ...]
     notes: tuple[str, ...] = ()
     values: dict[str, Any] = field(default_factory=dict)
+    by: str = "cycle"  # held-out unit: "session" or "cycle"
 
     @property
     def gains(self) -> np.ndarray:
@@ -81,8 +98,6 @@ class Loco:
 def _masks(model: CampaignModel, mechs: Sequence[Mechanism], overrides: dict[str, Any],
            cycles: Sequence[CycleData]) -> dict[tuple[str, str], tuple[np.ndarray, bool]]:
     """Per (cycle, channel): the union of the mechanisms' conditions and whether it is windowed."""
-    from hhvalid.discover.signatures import WINDOWED, sensitivity, where_mask
-
     out: dict[tuple[str, str], tuple[np.ndarray, bool]] = {}
     for m in mechs:
         rel = {c.key for c in model.relevant_for(m)}
@@ -98,15 +113,13 @@ def _masks(model: CampaignModel, mechs: Sequence[Mechanism], overrides: dict[str
 def _block(tr: Any, channel: str, mask: np.ndarray, windowed: bool) -> np.ndarray | None:
     """The channel residual inside the mechanisms' condition every FIT_STEP_S, divided by √n so the
     block weighs as one RMS value (windowed: referenced to each window's first sample)."""
-    from hhvalid.discover.signatures import MIN_WINDOW_S, _within_windows
-
     r = channel_residual(tr, channel)
     if r is None:
         return None
     r = np.nan_to_num(r)
     m = mask.copy()
     if windowed:
-        r, _, m = _within_windows(r, r[:, None], m, int(round(MIN_WINDOW_S / tr.dt_s)))
+        r, _, m = within_windows(r, r[:, None], m, int(round(MIN_WINDOW_S / tr.dt_s)))
     step = max(int(round(FIT_STEP_S / tr.dt_s)), 1)
     e = r[m][::step]
     return e / np.sqrt(max(e.size, 1)) if e.size else None
@@ -120,8 +133,6 @@ def fit_mechanisms(model: CampaignModel, mechs: Sequence[Mechanism], overrides: 
     uses), one block per cycle and channel, scaled by its RMS under the start values so cycles and
     channels weigh alike.
     """
-    from hhvalid.discover.runner import _logger_eff
-
     veh0 = {}
     for cfg, v in model.base.items():
         ov = model.for_configuration(cfg, overrides)
@@ -134,7 +145,7 @@ def fit_mechanisms(model: CampaignModel, mechs: Sequence[Mechanism], overrides: 
     if not params or not cycles:
         return None
     masks = _masks(model, mechs, overrides, cycles)
-    eff = {cfg: _logger_eff(v) for cfg, v in veh0.items()}
+    eff = {cfg: logger_efficiency(v) for cfg, v in veh0.items()}
     scales: dict[tuple[str, str], float] = {}
     for c in cycles:
         tr = model.trace(c, overrides)
@@ -174,8 +185,6 @@ def estimate(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], cycl
         tau, _ci = cooling_tau(model, overrides, cycles)
         return None if not np.isfinite(tau) else {m.parameters[0]: tau}
     if m.id in SCREEN_ESTIMATORS:  # their signature's own estimate (see final.DIRECT_ESTIMATORS)
-        from hhvalid.discover.signatures import screen
-
         s0 = screen(m, model, overrides, cycles, np.random.default_rng(0))
         if not s0.amplitude:
             return None
@@ -198,11 +207,9 @@ def _clip(m: Mechanism, model: CampaignModel, overrides: dict[str, Any], name: s
     return float(np.clip(value, lo, hi))
 
 
-def _pv_metric(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], held: CycleData,
+def pv_metric(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], held: CycleData,
                est: dict[str, float]) -> tuple[float, float]:
     """|pre-charge from the held-out cycle's p–V − the model's| before and after [Pa]."""
-    from hhvalid.discover.direct import screen_precharge
-
     name = m.parameters[0]
     s = screen_precharge(m, model, overrides, [held], min_events=2)
     if not s.amplitude:
@@ -215,8 +222,6 @@ def cooling_tau(model: CampaignModel, overrides: dict[str, Any], cycles: Sequenc
                 ) -> tuple[float, tuple[float, float]]:
     """Thermal time constant from the logged standstill sags (validate's cooling fit, one τ per cycle,
     pooled in log space): the gas law gives P∞, the model's leakage is accounted for."""
-    from hhvalid.validate.cooling import fit_session_tau, pooled_tau
-
     fits = []
     for c in cycles:
         if "hp_pressure_pa" not in c.frame.columns:
@@ -273,8 +278,6 @@ def leakage_from_cooling(model: CampaignModel, overrides: dict[str, Any], cycles
 
 def _leakage_bounds(vehicle: Any) -> tuple[float, float]:
     """The catalogue's bounds on the pump leakage scale."""
-    from hhvalid.discover.catalogue import CATALOGUE
-
     return CATALOGUE["pump_leakage"].bounds(vehicle)[0]
 
 
@@ -313,15 +316,50 @@ def _event_estimate(model: CampaignModel, m: Mechanism, overrides: dict[str, Any
     return {p: cur[p] for p in m.parameters}
 
 
+def fold_groups(cycles: Sequence[CycleData]) -> tuple[str, list[list[CycleData]]]:
+    """Held-out folds: whole sessions when the cycles span two or more (cycles of one session share the
+    truck's state and the day's conditions), else single cycles (one session: each cycle starts from its
+    own measured state, the best split it has)."""
+    by_session: dict[str, list[CycleData]] = {}
+    for c in cycles:
+        by_session.setdefault(c.session_id, []).append(c)
+    if len(by_session) >= 2:
+        return "session", list(by_session.values())
+    return "cycle", [[c] for c in cycles]
+
+
+#: the observables a fix must not make worse on the held-out cycles, whatever its own metric
+GUARD_CHANNELS = ("cumulative_fuel", "pressure")
+
+
+def metric_of(model: CampaignModel, m: Mechanism, key: str, cycle: CycleData, overrides: dict[str, Any],
+              vehicle: Any) -> float:
+    """A held-out metric: ``where:<id>`` where the mechanism acts (signatures.where_metric), else a channel's."""
+    tr = model.trace(cycle, overrides)
+    if key.startswith("where:"):
+        return where_metric(m, tr, vehicle)
+    return channel_metric(tr, key, vehicle)
+
+
+def _mean(vals: Sequence[float]) -> float:
+    v = [x for x in vals if np.isfinite(x)]
+    return float(np.mean(v)) if v else float("nan")
+
+
+def metric_key(m: Mechanism) -> str:
+    return f"where:{m.id}" if m.id in WHERE_METRICS else m.channel
+
+
 def loco(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], cycles: Sequence[CycleData],
          alternative: dict[str, Any] | None = None, screen: Any = None) -> Loco:
-    """Leave-one-cycle-out held-out gain of mechanism ``m`` on its channel.
+    """Held-out gain of mechanism ``m`` where it acts, over session folds (:func:`fold_groups`).
 
     Continuous mechanisms screened by a sensitivity regression are fitted on the training cycles by
     one Gauss–Newton step of that regression (the same residual, condition and regressors); the
-    held-out cycle is then simulated with the nonlinear model at the fitted value.
+    held-out cycles are then simulated with the nonlinear model at the fitted value. Each fold also
+    records the guard observables (cycle fuel error, pressure RMS) before and after.
     """
-    metric_channel = m.channel
+    key = metric_key(m)
     folds = []
     start = {p: model.value(p, overrides) for p in m.parameters}
     values: dict[str, Any] = {f"{p}:start": v for p, v in start.items() if isinstance(v, (int, float))}
@@ -332,14 +370,15 @@ def loco(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], cycles: 
             if not _differs(base, alt):
                 continue  # e.g. the baseline preset already has the alternative gear strategy
             veh = model.vehicle_for(c, overrides)
-            before = channel_metric(base, metric_channel, veh)
-            after = channel_metric(alt, metric_channel, veh)
-            folds.append(Fold(c.key, before, after, dict(alternative)))
-        return Loco(metric_channel, tuple(folds), values=values)
-    if len(cycles) < 2:
-        return Loco(metric_channel, (), ("fewer than two cycles: no held-out cycle",), values)
-    for c in cycles:
-        train = [x for x in cycles if x.key != c.key]
+            folds.append(Fold(c.key, channel_metric(base, key, veh), channel_metric(alt, key, veh),
+                              dict(alternative), _guards(model, [c], overrides, {**overrides, **alternative})))
+        return Loco(key, tuple(folds), values=values, by="cycle")
+    by, groups = fold_groups(cycles)
+    if len(groups) < 2:
+        return Loco(key, (), ("fewer than two cycles: no held-out cycle",), values, by=by)
+    for held in groups:
+        hk = {c.key for c in held}
+        train = [x for x in cycles if x.key not in hk]
         if screen is not None and getattr(screen, "design", None) and (m.id not in SCREEN_ESTIMATORS
                                                                        or getattr(screen, "common", False)):
             # a common road-load scale keeps the screen's split decision in every fold: re-deciding on
@@ -350,10 +389,25 @@ def loco(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], cycles: 
             est = estimate(model, m, overrides, train)
         if est is None:
             continue
+        after_ov = {**overrides, **est}
         if m.id == "precharge_loss":
-            before, after = _pv_metric(model, m, overrides, c, est)
+            pv = [pv_metric(model, m, overrides, c, est) for c in held]
+            before, after = _mean([x[0] for x in pv]), _mean([x[1] for x in pv])
         else:
-            before = channel_metric(model.trace(c, overrides), metric_channel)
-            after = channel_metric(model.trace(c, {**overrides, **est}), metric_channel)
-        folds.append(Fold(c.key, before, after, est))
-    return Loco(metric_channel, tuple(folds), values=values)
+            vehs = [model.vehicle_for(c, overrides) for c in held]
+            before = _mean([metric_of(model, m, key, c, overrides, v) for c, v in zip(held, vehs)])
+            after = _mean([metric_of(model, m, key, c, after_ov, v) for c, v in zip(held, vehs)])
+        label = held[0].session_id if by == "session" else held[0].key
+        folds.append(Fold(label, before, after, est, _guards(model, held, overrides, after_ov)))
+    return Loco(key, tuple(folds), values=values, by=by)
+
+
+def _guards(model: CampaignModel, held: Sequence[CycleData], before: dict[str, Any], after: dict[str, Any]
+            ) -> dict[str, tuple[float, float]]:
+    out = {}
+    for ch in GUARD_CHANNELS:
+        b = _mean([channel_metric(model.trace(c, before), ch) for c in held])
+        a = _mean([channel_metric(model.trace(c, after), ch) for c in held])
+        if np.isfinite(b) and np.isfinite(a):
+            out[ch] = (b, a)
+    return out

@@ -1,4 +1,4 @@
-"""The result of discovery and its JSON form (``findings.json``, schema_version 1)."""
+"""The result of discovery and its JSON form (``findings.json``, schema_version 2)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,9 @@ from typing import Any
 
 from hhvalid.jsonutil import jsonable
 
-SCHEMA_VERSION = 1
+#: 2: parameters[].interval (the gate on the reported interval and its model-form allowance),
+#: gain.metric_key and gain.loco.by (session or cycle folds) with per-fold guards, rejected[].stated, start
+SCHEMA_VERSION = 2
 
 
 @dataclass(frozen=True)

@@ -16,6 +16,8 @@ from typing import Any
 import numpy as np
 
 from hhvalid.contracts import Configuration, CycleData, PreparedCampaign
+from hhvalid.discover.screen import SEA_LEAD_S, SEA_POST_S, SEA_PRE_S
+from hhvalid.discover.stats import excess_kernel
 from hhvalid.discover.traces import (
     STANDSTILL_M_PER_S,
     CycleTrace,
@@ -108,7 +110,7 @@ class CampaignModel:
             self._cache.move_to_end(key)
             return tr
         veh = self.vehicle_for(cycle, ov)
-        tr = make_trace(cycle, simulate_cycle(veh, cycle), logger_efficiency=_logger_eff(veh),
+        tr = make_trace(cycle, simulate_cycle(veh, cycle), logger_efficiency=logger_efficiency(veh),
                         meas=self.measured(cycle))
         self.n_simulations += 1
         self._cache[key] = tr
@@ -121,7 +123,7 @@ class CampaignModel:
         if cycle.key not in self._meas:
             t = cycle.frame.index.to_numpy(float)
             veh = self.vehicle_for(cycle, {})
-            self._meas[cycle.key] = measured_signals(cycle, float(np.median(np.diff(t))), _logger_eff(veh))
+            self._meas[cycle.key] = measured_signals(cycle, float(np.median(np.diff(t))), logger_efficiency(veh))
         return self._meas[cycle.key]
 
     def traces(self, overrides: dict[str, Any], cycles: Sequence[CycleData] | None = None) -> list[CycleTrace]:
@@ -141,7 +143,7 @@ class CampaignModel:
                 and all(n in c.frame.columns and c.frame[n].notna().mean() > 0.5 for n in needs)]
 
 
-def _logger_eff(vehicle: Vehicle) -> float:
+def logger_efficiency(vehicle: Vehicle) -> float:
     a = vehicle.auxiliary
     return float(a.alternator_efficiency * a.belt_efficiency * vehicle.engine.willans_slope *
                  vehicle.engine.lhv_j_per_kg)
@@ -189,9 +191,6 @@ def channel_metric(tr: CycleTrace, channel: str, vehicle: Vehicle | None = None)
     if channel == "cumulative_fuel":
         return float(abs(tr.cumulative_fuel_residual()[-1]))
     if channel == "sea":
-        from hhvalid.discover.signatures import SEA_LEAD_S, SEA_POST_S, SEA_PRE_S
-        from hhvalid.discover.stats import excess_kernel
-
         ev = tr.measured_downshifts()
         k = excess_kernel(tr.fuel_residual(), tr.dt_s, SEA_PRE_S, SEA_POST_S, SEA_LEAD_S)[ev]
         k = k[np.isfinite(k)]

@@ -8,79 +8,39 @@ its 95 % interval, whether the amplitude has the physical sign, and evidence arr
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from hhvalid.discover import stats
 from hhvalid.discover.catalogue import Mechanism
-from hhvalid.discover.runner import CampaignModel, channel_residual
+from hhvalid.discover.direct import screen_precharge, screen_torque_plateau
+from hhvalid.discover.runner import (
+    METRIC_NAMES,
+    MOVING_AVERAGE_S,
+    CampaignModel,
+    channel_residual,
+    moving_average,
+)
+from hhvalid.discover.screen import (
+    GEAR_GUARD_S,
+    MIN_SHIFT_S,
+    N_PLACEBO,
+    SEA_LEAD_S,
+    SEA_POST_S,
+    SEA_PRE_S,
+    SPEED_BIN_M_PER_S,
+    Screen,
+    convert,
+    untestable,
+)
 from hhvalid.discover.traces import (
     STANDSTILL_M_PER_S,
     CycleTrace,
     motoring_declutched_measured,
     motoring_declutched_simulated,
 )
-
-N_PLACEBO = 999
-SEA_PRE_S = 3.0   # baseline window before the response window
-SEA_POST_S = 3.0  # response after the logged downshift (CAN gear and fuel-rate latency ≈ 0.3 s)
-SEA_LEAD_S = 1.5  # response window opens before the logged shift: the model may shift up to ~1 s earlier
-MIN_SHIFT_S = 30.0       # circular placebo shifts at least this far (longer than any residual memory)
-GEAR_GUARD_S = 4.0       # placebo event times keep this far from any logged gear change
-SPEED_BIN_M_PER_S = 2.0  # placebo matching: speed band width
-
-
-@dataclass
-class Screen:
-    mechanism: str
-    statistic_name: str
-    statistic: float
-    p_value: float
-    where: str
-    amplitude: dict[str, float] = field(default_factory=dict)      # parameter → linearised change
-    amplitude_ci: dict[str, tuple[float, float]] = field(default_factory=dict)
-    sign_ok: bool = False
-    n: int = 0
-    p_placebo: float = float("nan")
-    p_hac: float = float("nan")
-    note: str = ""
-    evidence: dict[str, Any] = field(default_factory=dict)
-    regressors: list[np.ndarray] = field(default_factory=list)     # per relevant cycle, for VIF
-    residuals: list[np.ndarray] = field(default_factory=list)      # the residual they explain (NaN outside)
-    cycle_keys: list[str] = field(default_factory=list)
-    alternative: dict[str, Any] = field(default_factory=dict)      # structural: the other setting
-    design: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)  # cycle → (y, X)
-    start: dict[str, float] = field(default_factory=dict)          # parameter values screened at
-    common: bool = False  # one change shared by all parameters (their split is not separable)
-
-    def linearised_change(self, m: Mechanism, keys: Sequence[str]) -> dict[str, float] | None:
-        """Gauss–Newton step (OLS of y on X) using only the cycles ``keys``: parameter → change."""
-        parts = [self.design[k] for k in keys if k in self.design]
-        if not parts:
-            return None
-        y = np.concatenate([p[0] for p in parts])
-        x = np.vstack([p[1] for p in parts])
-        beta, *_ = np.linalg.lstsq(x, y, rcond=None)
-        if self.common:
-            beta = np.full(len(m.parameters), beta[0])
-        return {p: float(_convert(b, self.start[p], st, lg))
-                for p, b, st, lg in zip(m.parameters, beta, m.step, m.log)}
-
-    @property
-    def testable(self) -> bool:
-        return bool(np.isfinite(self.p_value))
-
-
-def _convert(beta: float, value: float, step: float, log: bool) -> float:
-    """Sensitivity-regression coefficient → parameter change (log parameters: multiplicative step)."""
-    return value * (step ** beta - 1.0) if log else beta * step
-
-
-def _untestable(m: Mechanism, why: str) -> Screen:
-    return Screen(m.id, "", float("nan"), float("nan"), m.where, note=why)
-
+from hhvalid.model.ddpm import coefficients_for
 
 # -- event: downshift fuelling ---------------------------------------------------------------------
 
@@ -116,13 +76,13 @@ def screen_downshift(m: Mechanism, traces: Sequence[CycleTrace], rng: np.random.
         draws.append(d)
         keys.append(tr.key)
     if not events:
-        return _untestable(m, "no logged downshifts")
+        return untestable(m, "no logged downshifts")
     dt = traces[0].dt_s
     sea = stats.superposed_epoch(residuals, events, dt, SEA_PRE_S, SEA_POST_S,
                                  placebo_events=draws if n_placebo else None,
                                  seed=int(rng.integers(1 << 31)), lead_s=SEA_LEAD_S)
     if sea.n_events < 5:
-        return _untestable(m, f"only {sea.n_events} downshifts with a full window")
+        return untestable(m, f"only {sea.n_events} downshifts with a full window")
     # Newey–West check on the per-event excesses (events are near-independent once 6 s apart)
     kern = [stats.excess_kernel(r, dt, SEA_PRE_S, SEA_POST_S, SEA_LEAD_S) for r in residuals]
     a = np.concatenate([k[e] for k, e in zip(kern, events)])
@@ -225,8 +185,6 @@ def _leak_level_factor(tr: CycleTrace, vehicle: Any) -> np.ndarray:
     off (a mis-modelled regeneration before the standstill), its sag per unit leakage would be too,
     so the regressor is evaluated at the logged level: × (p_logged/p_model)^(n + 1.7).
     """
-    from hhvalid.model.ddpm import coefficients_for
-
     n = float(coefficients_for(vehicle)[8])
     pm, ps = tr.meas.get("hp_pressure_pa"), tr.sim.get("hp_pressure_pa")
     if pm is None or ps is None:
@@ -236,7 +194,7 @@ def _leak_level_factor(tr: CycleTrace, vehicle: Any) -> np.ndarray:
     return np.clip(ratio, 0.2, 5.0) ** (n + GAS_STIFFNESS_EXPONENT)
 
 
-def _within_windows(r: np.ndarray, x: np.ndarray, mask: np.ndarray, min_len: int
+def within_windows(r: np.ndarray, x: np.ndarray, mask: np.ndarray, min_len: int
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Residual and regressors referenced to the first sample of each condition window.
 
@@ -254,14 +212,66 @@ def _within_windows(r: np.ndarray, x: np.ndarray, mask: np.ndarray, min_len: int
     return r2, x2, m2
 
 
+#: held-out metrics measured where each continuous mechanism acts (the observable its physics moves), not a
+#: cycle-wide short-window RMS that transients dominate and level effects barely move
+WHERE_METRICS = {
+    "idle_fuel_offset": "standstill_fuel_rate_rms_kg_per_s (settled idle, 2 s mean)",
+    "road_load_error": "cruise_fuel_rate_rms_kg_per_s (steady cruise, 2 s mean)",
+    "accumulator_heat_loss": "standstill_pressure_sag_rms_pa (DDPM idle, from each stop's start)",
+    "pump_leakage": "standstill_pressure_sag_rms_pa (DDPM idle, from each stop's start)",
+    "pto_torque_limit": "pm_torque_flat_top_rms_nm (logged |T| within 3 % of its ceiling)",
+}
+PLATEAU_SHARE = 0.97  # a logged torque within 3 % of its 99.5 % level sits on the flat top
+
+
+def metric_name(key: str) -> str:
+    """The definition of a held-out metric key (a channel, or ``where:<mechanism>``)."""
+    return WHERE_METRICS[key[len("where:"):]] if key.startswith("where:") else METRIC_NAMES[key]
+
+
+def where_metric(m: Mechanism, tr: CycleTrace, vehicle: Any) -> float:
+    """RMS of the mechanism's channel residual inside the operating condition where it acts (from the
+    logs only, so the samples are the same before and after a fix); NaN with too few samples."""
+    r = channel_residual(tr, m.channel)
+    if r is None:
+        return float("nan")
+    if m.id == "pto_torque_limit":
+        a = np.abs(np.nan_to_num(tr.meas["pm_torque_nm"]))
+        active = a > 5.0
+        if active.sum() < 20:
+            return float("nan")
+        mask = a >= PLATEAU_SHARE * float(np.quantile(a[active], 0.995))
+    else:
+        mask = where_mask(m, tr, vehicle, np.zeros(tr.time_s.size))
+    mask = mask & np.isfinite(r)
+    if m.id in WINDOWED:
+        r, _, mask = within_windows(np.nan_to_num(r), r[:, None], mask, int(round(MIN_WINDOW_S / tr.dt_s)))
+    if mask.sum() < 10:
+        return float("nan")
+    return float(np.sqrt(np.mean(r[mask] ** 2)))
+
+
 def _sim_channel(tr: CycleTrace, channel: str) -> np.ndarray:
     key = {"fuel": "fuel_rate_kg_per_s", "pressure": "hp_pressure_pa", "pm_torque": "pm_torque_nm"}[channel]
     x = tr.sim[key]
     if channel == "fuel":
-        from hhvalid.discover.runner import MOVING_AVERAGE_S, moving_average
-
         x = moving_average(x, max(int(round(MOVING_AVERAGE_S / tr.dt_s)), 1))
     return x
+
+
+def within_condition_placebo(masks: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]],
+                              comb: Sequence[np.ndarray], rng: np.random.Generator) -> tuple[float, np.ndarray]:
+    """Placebo inside the condition: each cycle's in-window samples (windows in time order) as one series,
+    the regressor rotated over it by at least the longest window, so a window's regressor lands on
+    another window's residual — never on the zeros outside the windows, where it could not fail."""
+    ys, xs, longest = [], [], 1
+    for (r, _, mk), cb in zip(masks, comb):
+        ys.append(r[mk])
+        xs.append(cb[mk])
+        edges = np.flatnonzero(np.diff(np.r_[0, mk.astype(np.int8), 0]))
+        if edges.size:
+            longest = max(longest, int(np.max(edges[1::2] - edges[::2])))
+    return stats.circular_shift_placebo(ys, xs, N_PLACEBO, longest, rng)
 
 
 def sensitivity(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], cycles: Sequence[Any]
@@ -296,7 +306,7 @@ def screen_continuous(m: Mechanism, model: CampaignModel, overrides: dict[str, A
         if m.id == "pump_leakage":
             x = x * _leak_level_factor(tr, veh)[:, None]
         if m.id in WINDOWED:
-            r, x, mask = _within_windows(r, x, mask, int(round(MIN_WINDOW_S / tr.dt_s)))
+            r, x, mask = within_windows(r, x, mask, int(round(MIN_WINDOW_S / tr.dt_s)))
         mask &= np.all(np.isfinite(x), axis=1) & (np.abs(x).sum(axis=1) > 0)
         if mask.sum() < 20:
             continue
@@ -307,7 +317,7 @@ def screen_continuous(m: Mechanism, model: CampaignModel, overrides: dict[str, A
         keys.append(tr.key)
         design[tr.key] = (r[mask], x[mask])
     if not ys:
-        return _untestable(m, "the model does not respond to the parameter where the mechanism shows")
+        return untestable(m, "the model does not respond to the parameter where the mechanism shows")
     y, x, groups = np.concatenate(ys), np.vstack(xs), np.concatenate(gs)
     split: dict[str, Any] = {}
     common = False
@@ -320,13 +330,16 @@ def screen_continuous(m: Mechanism, model: CampaignModel, overrides: dict[str, A
         design = {k: (yy, xx.sum(axis=1, keepdims=True)) for k, (yy, xx) in design.items()}
     fit = stats.hac_ols(y, x, groups=groups)
     if not np.all(np.isfinite(fit.beta)):
-        return _untestable(m, "sensitivity regression is singular")
+        return untestable(m, "sensitivity regression is singular")
     p_hac = fit.wald_p()
     # placebo on the fitted combination of regressors, rotated within each cycle
     comb = [xm @ fit.beta for _, xm, _ in masks]
-    t_obs, t_pl = stats.circular_shift_placebo(
-        [r for r, _, _ in masks], [np.where(mk, cb, 0.0) for (_, _, mk), cb in zip(masks, comb)],
-        N_PLACEBO, max(int(round(MIN_SHIFT_S / sens[0][0].dt_s)), 1), rng, masks=[mk for _, _, mk in masks])
+    if m.id in WINDOWED:
+        t_obs, t_pl = within_condition_placebo(masks, comb, rng)
+    else:
+        t_obs, t_pl = stats.circular_shift_placebo(
+            [r for r, _, _ in masks], [np.where(mk, cb, 0.0) for (_, _, mk), cb in zip(masks, comb)],
+            N_PLACEBO, max(int(round(MIN_SHIFT_S / sens[0][0].dt_s)), 1), rng, masks=[mk for _, _, mk in masks])
     p_pl = float((1 + np.sum(np.abs(t_pl) >= abs(t_obs))) / (1 + t_pl.size))
     if m.id in NO_PLACEBO:
         p_pl = float("nan")
@@ -337,8 +350,8 @@ def screen_continuous(m: Mechanism, model: CampaignModel, overrides: dict[str, A
         i = 0 if common else i
         v0 = float(veh0.get(p))
         start[p] = v0
-        amp[p] = _convert(fit.beta[i], v0, s, lg)
-        lo, hi = sorted((_convert(ci[i, 0], v0, s, lg), _convert(ci[i, 1], v0, s, lg)))
+        amp[p] = convert(fit.beta[i], v0, s, lg)
+        lo, hi = sorted((convert(ci[i, 0], v0, s, lg), convert(ci[i, 1], v0, s, lg)))
         amp_ci[p] = (lo, hi)
     sign_ok = True
     if m.sign:
@@ -397,9 +410,9 @@ def screen_structural(m: Mechanism, model: CampaignModel, overrides: dict[str, A
         gs.append(np.full(d.size, g))
         keys.append(c.key)
     if not ys:
-        return _untestable(m, "the logs lack the signals of its direct signature")
+        return untestable(m, "the logs lack the signals of its direct signature")
     if not differs:
-        return _untestable(m, f"{alt} does not change the model on these cycles")
+        return untestable(m, f"{alt} does not change the model on these cycles")
     y = np.concatenate(ys)
     fit = stats.hac_ols(y, np.ones((y.size, 1)), groups=np.concatenate(gs))
     stat = float(fit.beta[0])
@@ -409,7 +422,7 @@ def screen_structural(m: Mechanism, model: CampaignModel, overrides: dict[str, A
     if ep_means:
         e = np.concatenate(ep_means)
         if e.size < MIN_EPISODES:
-            return _untestable(m, f"only {e.size} episodes where the two settings disagree")
+            return untestable(m, f"only {e.size} episodes where the two settings disagree")
         ep = stats.hac_ols(e, np.ones((e.size, 1)), groups=np.concatenate(ep_groups))
         p, sign_ok = float(ep.p[0]), sign_ok and float(ep.beta[0]) > 0
         evidence.update({"episodes": int(e.size), "episode_mean": float(ep.beta[0]),
@@ -437,17 +450,13 @@ def screen(m: Mechanism, model: CampaignModel, overrides: dict[str, Any], cycles
            rng: np.random.Generator) -> Screen:
     """The signature test of mechanism ``m`` on ``cycles`` under the model with ``overrides``."""
     if not cycles:
-        return _untestable(m, f"needs {', '.join(m.needs) or 'cycles'} of {'/'.join(m.configurations)}")
+        return untestable(m, f"needs {', '.join(m.needs) or 'cycles'} of {'/'.join(m.configurations)}")
     if m.kind == "event":
         return screen_downshift(m, model.traces(overrides, cycles), rng)
     if m.kind == "structural":
         return screen_structural(m, model, overrides, cycles)
     if m.id == "precharge_loss":
-        from hhvalid.discover.direct import screen_precharge
-
         return screen_precharge(m, model, overrides, cycles)
     if m.id == "pto_torque_limit":
-        from hhvalid.discover.direct import screen_torque_plateau
-
         return screen_torque_plateau(m, model, overrides, cycles)
     return screen_continuous(m, model, overrides, cycles, rng)

@@ -115,7 +115,8 @@ class CycleTrace:
 def motoring_declutched_measured(tr: CycleTrace, driveline: Any) -> tuple[np.ndarray, np.ndarray] | None:
     """Logged DDPM motoring while the engine is not clutched to the wheels: (state, known) per sample.
 
-    The clutch state is the logged switch when it is usable; a switch "not available" on every sample
+    The clutch state is the logged one (``clutch_engaged``, or the J1939 ``clutch_switch`` as sent: 1 =
+    pressed = open) when it is usable; a switch "not available" on every sample
     (SPN 598 on many trucks) is no signal, and the state follows from slip (engine speed against the
     gearbox input implied by the roller in the engaged gear; :func:`hhvalid.drivesignals.clutch_engaged`).
     With slip, no engaged gear (neutral) or an engine at rest means declutched; an unknown switch
@@ -131,7 +132,7 @@ def motoring_declutched_measured(tr: CycleTrace, driveline: Any) -> tuple[np.nda
     g = tr.engaged_gear
     w_in = (gearbox_input_speed_rad_per_s(tr.speed(), g, driveline.gear_ratios, driveline.final_drive_ratio,
                                           driveline.wheel_radius_m) if g is not None else None)
-    state = clutch_engaged(tr.meas.get("clutch_engaged"), w_e, w_in)
+    state = clutch_engaged(tr.meas.get("clutch_engaged"), w_e, w_in, clutch_switch_pressed=tr.meas.get("clutch_switch"))
     if state is None:
         return None
     if state.source == "switch":

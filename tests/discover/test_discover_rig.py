@@ -101,15 +101,22 @@ def test_findings_json_contract(tmp_path):
     from hhvalid.rig.testing import cached_campaign
 
     cdir, _ = cached_campaign(effects={"idle_fuel_offset": {}}, seed=0)
-    out = discover_command(cdir, from_variant="hybrid-improved", reports_root=tmp_path)
+    out = discover_command(cdir, reports_root=tmp_path)
     written = json.loads((tmp_path / cdir.name / "findings.json").read_text(encoding="utf-8"))
     assert written == out
-    assert written["schema_version"] == 1
+    assert written["schema_version"] == 2
+    assert written["start"] == "the vehicle file as stated" and written["from_variant"] is None
     assert written["findings"], written["rejected"]  # the hidden idle offset is found: the loop below checks it
     for f in written["findings"]:
         assert set(f["evidence"]) >= {"statistic", "p_value", "where"}
         assert set(f["parameter"]) >= {"name", "value", "ci"}
-        assert set(f["gain"]) >= {"metric", "before", "after", "held_out"}
+        assert set(f["gain"]) >= {"metric", "metric_key", "before", "after", "held_out"}
+        assert f["gain"]["loco"]["by"] in ("session", "cycle")
+        if f["kind"] != "structural":  # the gate is the reported interval, beyond the model-form allowance
+            iv = f["parameter"]["interval"]
+            assert iv["ci"] == f["parameter"]["ci"] and iv["excludes_stated_beyond_allowance"]
+            assert set(iv) >= {"scale", "stated", "allowance", "allowance_source", "margin"}
+            assert f["gain"]["metric_key"] in written["metrics"]
     for m in written["measurement"]:
         assert set(m) >= {"id", "estimate", "stated", "ci", "significant"}
     assert {m["id"] for m in written["measurement"]} == {"can_time_offset", "can_fuel_gain", "logger_power"}

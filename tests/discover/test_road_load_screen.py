@@ -5,7 +5,7 @@ import pytest
 
 from hhvalid.discover import signatures as sig
 from hhvalid.discover.catalogue import CATALOGUE
-from hhvalid.discover.final import _hac_between_cycles
+from hhvalid.discover.final import hac_between_cycles
 
 
 def test_steady_drops_samples_near_the_mask_edge():
@@ -80,7 +80,7 @@ def test_common_screen_changes_every_parameter_alike():
 
 def test_between_cycle_interval_adds_spread_in_quadrature():
     m, s = _common_screen([0.6, 0.8], 0.01)
-    ci = _hac_between_cycles(m, s)
+    ci = hac_between_cycles(m, s)
     # per-cycle changes 0.09 and 0.12: s_b² / n = (0.0212)² / 2; ⊕ the HAC se 0.01
     s_b2 = np.var([0.09, 0.12], ddof=1) / 2
     half = 1.96 * np.sqrt(0.01**2 + s_b2)

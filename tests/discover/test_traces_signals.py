@@ -63,3 +63,12 @@ def test_usable_clutch_switch_is_read_and_its_unknown_samples_stay_unknown():
     state, known = motoring_declutched_measured(tr, _DRIVELINE)
     assert not state[:10].any() and state[10:20].all()
     assert known[:20].all() and not known[20:].any()
+
+
+def test_the_j1939_clutch_switch_as_sent_means_pressed_is_open():
+    n = 20
+    pressed = np.r_[np.zeros(10), np.ones(10)]  # SPN 598: 1 = pedal pressed = clutch open
+    tr = _trace([3] * n, engine_speed_rad_per_s=np.full(n, 80.0), pm_torque_nm=np.full(n, 50.0),
+                clutch_switch=pressed)
+    state, known = motoring_declutched_measured(tr, _DRIVELINE)
+    assert not state[:10].any() and state[10:].all() and known.all()

@@ -1,0 +1,106 @@
+"""Acceptance on the reported interval, session folds and the within-condition placebo."""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from hhvalid.discover import acceptance
+from hhvalid.discover.engine import interval_failure
+from hhvalid.discover.fitting import fold_groups
+
+
+@pytest.fixture
+def no_file(monkeypatch):
+    monkeypatch.setattr(acceptance, "_file_allowance", lambda: {})
+
+
+def test_log_scale_interval_must_clear_the_allowance(no_file):
+    a = acceptance.MEASURED_ALLOWANCE["ddpm.leakage_scale"]
+    # an interval of scale 2.27 [−11.2, 16.2] contains the stated 1: it cannot pass (issue 12)
+    assert not acceptance.judge_interval("ddpm.leakage_scale", (-11.2, 16.2), 1.0).excludes
+    # wholly above, but its near edge within the allowance of the stated value: not enough
+    near = math.exp(0.5 * a)
+    v = acceptance.judge_interval("ddpm.leakage_scale", (near, 5.0), 1.0)
+    assert v.scale == "log" and not v.excludes and 0 < v.margin < a
+    far = math.exp(2.0 * a)
+    assert acceptance.judge_interval("ddpm.leakage_scale", (far, 5.0), 1.0).excludes
+    # below the stated value counts the same on the log scale
+    assert acceptance.judge_interval("ddpm.leakage_scale", (0.2, 1 / far), 1.0).excludes
+
+
+def test_linear_scale_for_additive_parameters(no_file):
+    a = acceptance.MEASURED_ALLOWANCE["engine.idle_extra_power_w"]
+    v = acceptance.judge_interval("engine.idle_extra_power_w", (a + 10.0, 2000.0), 0.0)
+    assert v.scale == "linear" and v.excludes
+    assert not acceptance.judge_interval("engine.idle_extra_power_w", (a - 10.0, 2000.0), 0.0).excludes
+    assert not acceptance.judge_interval("engine.idle_extra_power_w", None, 0.0).excludes
+
+
+def test_allowance_file_overrides_the_measured_default(monkeypatch):
+    monkeypatch.setattr(acceptance, "_file_allowance", lambda: {"ddpm.leakage_scale": 0.9})  # its [discovery] table
+    assert acceptance.allowance("ddpm.leakage_scale")[0] == 0.9
+    assert not acceptance.judge_interval("ddpm.leakage_scale", (2.0, 3.0), 1.0).excludes  # log 2 = 0.69
+
+
+def test_a_finding_fails_unless_one_of_its_intervals_clears(no_file):
+    ok = acceptance.judge_interval("road_load.f0_scale", (1.08, 1.12), 1.0).to_json()
+    bad = acceptance.judge_interval("road_load.f2_scale", (0.98, 1.12), 1.0).to_json()
+    f = {"kind": "continuous", "parameters": [{"name": "road_load.f0_scale", "ci": [1.08, 1.12], "interval": ok},
+                                              {"name": "road_load.f2_scale", "ci": [0.98, 1.12], "interval": bad}]}
+    assert interval_failure(f) == ""
+    f["parameters"] = f["parameters"][1:]
+    assert "does not exclude" in interval_failure(f)
+    assert interval_failure({"kind": "structural", "parameters": []}) == ""
+
+
+def test_folds_are_sessions_when_there_are_two():
+    cyc = [SimpleNamespace(session_id=s, key=f"{s}/{i}") for s in ("a", "b") for i in range(2)]
+    by, groups = fold_groups(cyc)
+    assert by == "session" and [[c.key for c in g] for g in groups] == [["a/0", "a/1"], ["b/0", "b/1"]]
+    by, groups = fold_groups(cyc[:2])
+    assert by == "cycle" and len(groups) == 2
+
+
+def _windows(rng, effect):
+    """Standstill-like windows (residual referenced to each window's start), zeros between them."""
+    n, r, x, mk = 4000, np.zeros(4000), np.zeros(4000), np.zeros(4000, bool)
+    for a in range(100, n - 300, 400):
+        L = int(rng.integers(150, 300))
+        shape = np.arange(L) / L
+        x[a:a + L] = shape * rng.uniform(0.5, 2.0)
+        r[a:a + L] = effect * x[a:a + L] + np.cumsum(rng.normal(0, 0.02, L))
+        r[a:a + L] -= r[a]
+        mk[a + 1:a + L] = True
+    return r, x, mk
+
+
+def testwithin_condition_placebo_can_fail_and_can_reject():
+    from hhvalid.discover.signatures import within_condition_placebo
+
+    rng = np.random.default_rng(3)
+    null = [_windows(rng, 0.0) for _ in range(3)]
+    t0, tp0 = within_condition_placebo([(r, x[:, None], m) for r, x, m in null], [x for _, x, _ in null], rng)
+    p0 = (1 + np.sum(np.abs(tp0) >= abs(t0))) / (1 + tp0.size)
+    assert p0 > 0.05  # no effect: the placebo does not reject (it is not stuck at its floor)
+    eff = [_windows(rng, 1.0) for _ in range(3)]
+    t1, tp1 = within_condition_placebo([(r, x[:, None], m) for r, x, m in eff], [x for _, x, _ in eff], rng)
+    assert (1 + np.sum(np.abs(tp1) >= abs(t1))) / (1 + tp1.size) < 0.01
+
+
+def test_allowance_from_clean_takes_the_largest_deviation_on_the_natural_scale():
+    def clean(leak_change, idle_change):
+        return {"rejected": [
+            {"mechanism": "pump_leakage", "amplitude": {"ddpm.leakage_scale": leak_change},
+             "stated": {"ddpm.leakage_scale": 1.0}},
+            {"mechanism": "idle_fuel_offset", "amplitude": {"engine.idle_extra_power_w": idle_change},
+             "stated": {"engine.idle_extra_power_w": 0.0}},
+            {"mechanism": "gear_strategy", "amplitude": {"driveline.gear_strategy": "initial"},
+             "stated": {"driveline.gear_strategy": "realistic"}}]}
+    a = acceptance.allowance_from_clean([clean(0.1, -40.0), clean(-0.2, 25.0)])
+    assert a["ddpm.leakage_scale"] == pytest.approx(abs(math.log(0.8)))
+    assert a["engine.idle_extra_power_w"] == pytest.approx(40.0)
+    assert "driveline.gear_strategy" not in a
