@@ -403,11 +403,19 @@ def _extend_column(t_grid: np.ndarray, f_col: np.ndarray, t_mot: float, t_fl: fl
     return out
 
 
+def _nodes(values: np.ndarray) -> np.ndarray:
+    """Sorted unique grid nodes, values closer than 1e-6 of the span merged."""
+    v = np.sort(np.asarray(values, float))
+    keep = np.r_[True, np.diff(v) > 1e-6 * max(v[-1] - v[0], 1.0)]
+    return v[keep]
+
+
 def grid_map(points: MapPoints, curves: TorqueCurves) -> tuple[np.ndarray, ...]:
     """(speed grid [rad/s], torque grid [N·m], fuel [kg/s] (n, m), full load, motoring on the speed grid).
 
     A full rectangular grid keeps its nodes; other maps are resampled from the Delaunay interpolant onto
-    a GRID_SPEED_STEP_RPM × GRID_TORQUE_STEP_NM grid covering the curves and the stated points.
+    a GRID_SPEED_STEP_RPM × GRID_TORQUE_STEP_NM grid covering the curves and the stated points, with
+    every stated speed and torque added as a node.
     """
     check_map(points, curves)
     if is_full_grid(points):
@@ -421,10 +429,13 @@ def grid_map(points: MapPoints, curves: TorqueCurves) -> tuple[np.ndarray, ...]:
         s_lo = min(tri.speed_rad_per_s.min(), curves.speed_rad_per_s.min())
         s_hi = max(tri.speed_rad_per_s.max(), curves.speed_rad_per_s.max())
         n_s = int(np.ceil((s_hi - s_lo) / (GRID_SPEED_STEP_RPM * units.RPM))) + 1
-        sg = np.linspace(s_lo, s_hi, n_s)
         t_lo = np.floor(tri.torque_nm.min() / GRID_TORQUE_STEP_NM) * GRID_TORQUE_STEP_NM
         t_hi = (np.ceil(curves.full_load_torque_nm.max() / GRID_TORQUE_STEP_NM) + 1) * GRID_TORQUE_STEP_NM
-        tg = np.arange(t_lo, t_hi + 0.5 * GRID_TORQUE_STEP_NM, GRID_TORQUE_STEP_NM)
+        # every stated speed, curve speed and stated torque is a node too: the model passes through
+        # every stated point exactly, and the full-load curve keeps its corners
+        sg = _nodes(np.r_[np.linspace(s_lo, s_hi, n_s), tri.speed_rad_per_s, curves.speed_rad_per_s])
+        tg = _nodes(np.r_[np.arange(t_lo, t_hi + 0.5 * GRID_TORQUE_STEP_NM, GRID_TORQUE_STEP_NM),
+                          points.torque_nm[(points.torque_nm >= t_lo) & (points.torque_nm <= t_hi)]])
         interp = LinearNDInterpolator(tri.delaunay, tri.fuel_rate_kg_per_s)
         ss, tt = np.meshgrid(sg, tg, indexing="ij")
         fuel = interp(tri.scaled(ss, tt)).reshape(ss.shape)
