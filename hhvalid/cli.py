@@ -174,6 +174,9 @@ def _print_check(result: dict[str, Any]) -> None:
     out.print(f"campaign {name}: {'reportable' if result.get('ok') else 'NOT reportable'}", markup=False)
     for w in result.get("warnings", []):
         out.print(f"  warning: {w}", markup=False, soft_wrap=True)
+    for what, inp in (result.get("inputs") or {}).items():
+        state = "loads" if inp.get("ok") else f"FAILS: {inp.get('reason', '')}"
+        out.print(f"  {what.replace('_', ' ')} {inp.get('source', '')}: {state}", markup=False, soft_wrap=True)
     sessions = Table(title=escape("sessions (duration [s], CAN clock offset [s])"), header_style="bold")
     sessions.add_column("session", no_wrap=True)
     for col in ("config", "duration", "signals", "flagged", "CAN offset"):
@@ -200,11 +203,27 @@ def _print_check(result: dict[str, Any]) -> None:
                        "" if fuel is None else f"{1e3 * fuel:.1f}",
                        *((str(c.get("quarantined") or c.get("excluded") or ""),) if left_out else ()))
     out.print(cycles)
+    _print_buses(result.get("can_buses") or {})
     fit = result.get("fuel_fit")
     if isinstance(fit, dict) and "a" in fit:
         ci = fit.get("a_ci") or [float("nan")] * 2
         out.print(f"fuel fit: a = {fit['a']:.4f} (95% CI {ci[0]:.4f}–{ci[1]:.4f}), b kept: {fit.get('b_kept')} "
                   f"— {fit.get('b_test', '')}", markup=False, soft_wrap=True)
+
+
+def _print_buses(buses: dict[str, Any]) -> None:
+    """Per session and bus: what the CAN log holds and how much of it the DBC knows."""
+    if not buses:
+        return
+    table = Table(title=escape("CAN buses (frames; the decoded bus marked *)"), header_style="bold")
+    for col in ("session", "bus", "frames", "matched", "unknown ids", "error frames", "remote frames"):
+        table.add_column(col, no_wrap=col == "session")
+    for sid, entry in buses.items():
+        for bus, b in (entry.get("buses") or {}).items():
+            mark = "*" if str(entry.get("decoded_bus")) == str(bus) else ""
+            table.add_row(sid, f"{bus}{mark}", str(b.get("frames", "")), str(b.get("matched", "")),
+                          str(b.get("n_unknown_ids", "")), str(b.get("error", "")), str(b.get("remote", "")))
+    out.print(table)
 
 
 @app.command()

@@ -109,6 +109,21 @@ def test_check_not_reportable_exits_1(tmp_path: Path, monkeypatch: pytest.Monkey
     assert res.exit_code == cli.EXIT_NOT_OK and "NOT reportable" in res.stdout
 
 
+def test_check_prints_inputs_and_buses(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    result = {"ok": False, "reasons": ["vehicle.toml: engine map x.csv not found"],
+              "inputs": {"vehicle": {"ok": True, "source": "vehicle.toml"},
+                         "engine_map": {"ok": False, "source": "x.csv", "reason": "file not found"}},
+              "can_buses": {"hybrid-1": {"decoded_bus": 2, "buses": {
+                  "1": {"frames": 10, "matched": 0, "n_unknown_ids": 3, "error": 1, "remote": 0},
+                  "2": {"frames": 950, "matched": 950, "n_unknown_ids": 0, "error": 0, "remote": 2}}}}}
+    _patch_stage(monkeypatch, "check", lambda d: result)
+    res = runner.invoke(cli.app, ["check", str(tmp_path)], terminal_width=200)
+    assert res.exit_code == cli.EXIT_NOT_OK
+    assert "engine map x.csv: FAILS: file not found" in res.stdout
+    rows = [line for line in res.stdout.splitlines() if "hybrid-1" in line]
+    assert len(rows) == 2 and "2*" in rows[1] and "950" in rows[1] and "1*" not in rows[0]
+
+
 def test_calibrate_and_synth_pass_repeated_options(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     got: dict[str, tuple[Any, ...]] = {}
     _patch_stage(monkeypatch, "calibrate_command", lambda *a: got.setdefault("cal", a) and {"ok": True})
