@@ -1,11 +1,21 @@
-"""Report bench: the sample campaign cold, then re-run with one new session dropped in; page weight.
+"""Report bench: cold install, warm, unchanged and one-new-session figures; page weight.
 
 Works on a copy in a temporary folder (never on raw_logs/). Uses raw_logs/sample-je05-midtown when it
-exists, else a rig campaign of the same design. The dropped-in session is a new hybrid session driven
-by the rig with the sample's settings and another seed (``--copy`` drops in a byte copy of the last
-session instead, which check flags and discovery leaves out). Prints its headline last:
+exists, else a rig campaign of the same design.
 
-    report_cold: value=X s
+- cold install: ``hhvalid report`` in a fresh process with an empty numba cache (a temporary
+  NUMBA_CACHE_DIR) and no report cache: every function compiled, every file decoded;
+- warm: a fresh process, numba's cache warm, no report cache (a first report of a new campaign);
+- unchanged: the same command again, nothing changed (in a fresh process, and in-process);
+- new session: a new hybrid session driven by the rig with the sample's settings and another seed
+  dropped in (``--copy`` drops in a byte copy of the last session instead, which check flags and
+  discovery leaves out), in-process.
+
+Prints its headline last:
+
+    report_cold_install: value=X s
+    report_warm: value=X s
+    report_unchanged: value=X s
     report_new_session: value=X s
     report_page_max: value=X MB
 """
@@ -13,7 +23,9 @@ session instead, which check flags and discovery leaves out). Prints its headlin
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
+import subprocess
 import sys
 import tempfile
 import time
@@ -68,34 +80,51 @@ def drop_in_session(campaign: Path) -> str:
     return new_id
 
 
+def _cli_report(campaign: Path, reports: Path, numba_cache: Path | None) -> float:
+    """Wall time of ``hhvalid report`` in a fresh process (imports and compilation included)."""
+    env = dict(os.environ)
+    env.pop("HHVALID_CACHE", None)  # the report cache beside these reports
+    if numba_cache is not None:
+        env["NUMBA_CACHE_DIR"] = str(numba_cache)
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "hhvalid.cli", "report", str(campaign), "--reports-dir", str(reports)],
+                   check=True, env=env, stdout=subprocess.DEVNULL)
+    return time.perf_counter() - t0
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--keep", action="store_true", help="keep the temporary folder")
     ap.add_argument("--copy", action="store_true", help="drop in a byte copy of the last session instead")
+    ap.add_argument("--no-cold", action="store_true", help="skip the cold-install run (numba cache kept)")
     args = ap.parse_args()
     work = Path(tempfile.mkdtemp(prefix="hhvalid-bench-report-"))
     try:
         campaign = _campaign(work)
+        cold = float("nan")
+        if not args.no_cold:
+            cold = _cli_report(campaign, work / "reports-cold", work / "numba-cold")
         reports = work / "reports"
+        warm = _cli_report(campaign, reports, None)
+        unchanged_cli = _cli_report(campaign, reports, None)
         t0 = time.perf_counter()
         s1 = build_campaign_report(campaign, reports_root=reports)
-        cold = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        build_campaign_report(campaign, reports_root=reports)
-        warm = time.perf_counter() - t0
+        unchanged = time.perf_counter() - t0
         new_id = drop_in_session(campaign) if args.copy else drop_in_rig_session(campaign)
         t0 = time.perf_counter()
         s2 = build_campaign_report(campaign, reports_root=reports)
         new = time.perf_counter() - t0
         pages = sorted((reports / campaign.name).glob("*.html"))
         biggest = max(pages, key=lambda p: p.stat().st_size)
-        for name, s in (("cold", s1), ("new session", s2)):
-            print(f"{name}: stages", {k: (v["status"], round(v["seconds"] or 0, 1)) for k, v in s["stages"].items()})
-        print(f"unchanged re-run: {warm:.1f} s; new session {new_id!r} in the report: "
-              f"{('session-' + new_id + '.html') in {p.name for p in pages}}")
+        print("unchanged: read back from report.json:", bool(s1.get("unchanged")))
+        print("new session: stages", {k: (v["status"], round(v["seconds"] or 0, 1)) for k, v in s2["stages"].items()})
+        print(f"new session {new_id!r} in the report: {('session-' + new_id + '.html') in {p.name for p in pages}}")
+        print(f"unchanged re-run as a command (a fresh Python, imports included): {unchanged_cli:.2f} s")
         print(f"pages: {len(pages)}, largest {biggest.name} {biggest.stat().st_size / 1e6:.2f} MB "
               f"(plotly.js shared: {(reports / 'plotly.min.js').stat().st_size / 1e6:.2f} MB)")
-        print(f"report_cold: value={cold:.1f} s")
+        print(f"report_cold_install: value={cold:.1f} s")
+        print(f"report_warm: value={warm:.1f} s")
+        print(f"report_unchanged: value={unchanged:.2f} s")
         print(f"report_new_session: value={new:.1f} s")
         print(f"report_page_max: value={biggest.stat().st_size / 1e6:.2f} MB")
     finally:

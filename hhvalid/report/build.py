@@ -84,7 +84,7 @@ def collect(campaign_dir: Path, *, vehicle: str | None = None, variant: str = "h
         key = stage_key(stage, {**inputs, **options})
         hit, value = stages_cache.get(stage, key)
         if hit:
-            return StageOutcome(stage, "ok", value=value, seconds=0.0)
+            return StageOutcome(stage, "ok", value=value, seconds=0.0, reason="read back: inputs unchanged")
         out = run_stage(stage, func)
         if out.ok:
             stages_cache.put(stage, key, out.value)

@@ -43,9 +43,11 @@ def decimate(x: np.ndarray, y: np.ndarray, n_out: int = MAX_POINTS) -> tuple[np.
 
 
 def _layout(fig: go.Figure, title: str, x_title: str, y_title: str, height: int = 380) -> go.Figure:
-    fig.update_layout(title=title, xaxis_title=x_title, yaxis_title=y_title, height=height,
-                      margin={"l": 60, "r": 20, "t": 50, "b": 50}, template=TEMPLATE,
-                      legend={"orientation": "h", "y": -0.2})
+    # legend above the plot, right; title left: neither collides with an axis title
+    fig.update_layout(title={"text": title, "x": 0.0, "xanchor": "left"}, xaxis_title=x_title,
+                      yaxis_title=y_title, height=height, margin={"l": 60, "r": 20, "t": 70, "b": 50},
+                      template=TEMPLATE,
+                      legend={"orientation": "h", "y": 1.0, "yanchor": "bottom", "x": 1.0, "xanchor": "right"})
     return fig
 
 
@@ -250,7 +252,9 @@ def test_model_intervals(panels: Sequence[dict], title: str) -> go.Figure:
         fig.update_xaxes(title_text=p["x_title"], row=1, col=k)
         fig.update_yaxes(type="category", autorange="reversed", title_text=p.get("y_title", "cycle"), row=1, col=k)
     n = max(len(p["rows"]) for p in panels)
-    return _layout(fig, title, panels[0]["x_title"], "", height=max(280, 110 + 30 * n))
+    _layout(fig, title, panels[0]["x_title"], "", height=max(300, 140 + 30 * n))
+    fig.update_layout(margin={"l": 60, "r": 20, "t": 110, "b": 50}, legend={"y": 1.12})  # above subplot titles
+    return fig
 
 
 def cooling_windows(windows: Sequence[dict], title: str, max_windows: int = 60) -> go.Figure:

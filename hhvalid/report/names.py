@@ -29,7 +29,7 @@ WORDS = {"tau": "τ", "rmse": "RMS error", "f0": "F0", "f2": "F2", "hp": "HP", "
 #: metric names the discovery stage uses → reader's words (unit and factor from the suffix rules)
 METRIC_WORDS = {
     "gear_mismatch_fraction": "gear mismatch while moving",
-    "motoring-while-declutched disagreement": "DDPM motoring while declutched, disagreement",
+    "motoring-while-declutched disagreement": "declutched-motoring disagreement",
     "fuel excess per logged downshift": "fuel excess per downshift",
     "fuel_rate_rmse_kg_per_s": "fuel-rate RMS error",
     "cycle_fuel_error_kg": "cycle fuel error",

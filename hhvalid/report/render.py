@@ -10,6 +10,7 @@ from __future__ import annotations
 import csv
 import io
 import math
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -53,6 +54,9 @@ class TableBlock:
     fold: bool = False  # shown folded under its figure (``<details>``); long tables fold anyway
     row_units: bool = False  # a quantity table: the unit is in each row's name, not the header
 
+
+#: a formatted cell that shows a number (right-aligned): "7.502", "-0.07 ± 0.87", "591 to 605", "1.5e-05"
+NUMERIC_TEXT = re.compile(r"^[-+]?\d[\d.]*(e[-+]?\d+)?(\s*(to|±|→)\s*[-+]?\d[\d.]*(e[-+]?\d+)?)?$")
 
 #: tables longer than this fold under a <details> summary, so the figure above stays in view
 FOLD_ROWS = 12
@@ -157,6 +161,7 @@ def _env() -> jinja2.Environment:
     env.tests["cards_block"] = lambda b: isinstance(b, Cards)
     env.tests["bullets_block"] = lambda b: isinstance(b, Bullets)
     env.globals["FOLD_ROWS"] = FOLD_ROWS
+    env.tests["numeric_text"] = lambda s: bool(NUMERIC_TEXT.match(str(s)))
     return env
 
 

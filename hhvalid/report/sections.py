@@ -49,7 +49,7 @@ def summary(res: CampaignResults) -> Section:
     if key:
         blocks.append(quantity_table("key_results", "Key results", key))
     if vj is not None:
-        fig = error_figure(vj)
+        fig = error_figure(vj, "summary-validation-error")
         if fig is not None:
             blocks.append(fig)
     if res.prepared.ok:

@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 
 from hhvalid.report import figures
-from hhvalid.report.names import key_words, mechanism_name, metric_label, parameter_label, words
+from hhvalid.report.names import humanize, key_words, mechanism_name, metric_label, parameter_label, words
 from hhvalid.report.render import Block, Bullets, Card, Cards, FigureBlock, Section, TableBlock, Text
 from hhvalid.report.results import CampaignResults
 from hhvalid.report.sections_validation import stage_value
@@ -29,6 +29,7 @@ from hhvalid.report.tables import (
     fmt_num,
     key,
     quantity_table,
+    three_sig_u,
 )
 from hhvalid.report.verdict import findings_sentences, gain_phrase, parameter_phrase
 
@@ -95,8 +96,12 @@ def _fold_figure(mech: str, gain: Mapping[str, Any]) -> FigureBlock | None:
     a = [f.get("after") * k if finite(f.get("after")) else None for f in folds]
     return FigureBlock(f"folds-{mech}", figures.before_after(
         [str(f.get("held_out")) for f in folds], b, a, f"{mechanism_name(mech)}: held-out {label}, per fold",
-        f"{label} [{unit}]" if unit else f"{label} [–]"),
+        f"held-out error [{unit or '–'}]"),
         caption="Leave one cycle out: each bar pair is a cycle the mechanism was not fitted on.")
+
+
+def _word(v: Any) -> str:
+    return ("yes" if v else "no") if isinstance(v, bool) else str(v)
 
 
 def _facts(mech: str, f: Mapping[str, Any]) -> TableBlock:
@@ -105,7 +110,8 @@ def _facts(mech: str, f: Mapping[str, Any]) -> TableBlock:
         label, unit, k = parameter_label(str(p.get("name", "")))
         v = p.get("value")
         if isinstance(v, bool | str):
-            rows.append((label, "", f"{p.get('from_value')} → {v}" if "from_value" in p else str(v), None))
+            rows.append((label, "", f"{_word(p.get('from_value'))} → {_word(v)}" if "from_value" in p else _word(v),
+                         None))
         elif finite(v):
             u = _ci_u(p.get("ci"))
             rows.append((label, unit, float(v) * k, None if u is None else u * k))
@@ -116,7 +122,7 @@ def _facts(mech: str, f: Mapping[str, Any]) -> TableBlock:
     g = as_mapping(f.get("gain"))
     label, unit, k = metric_label(str(g.get("metric", "")))
     if finite(g.get("before")) and finite(g.get("after")):
-        ref = max(abs(g["before"]), abs(g["after"])) * k / 100.0
+        ref = three_sig_u(g["before"] * k, g["after"] * k)
         rows.append((f"held-out {label}, without", unit, g["before"] * k, ref))
         rows.append((f"held-out {label}, with", unit, g["after"] * k, ref))
     loco = as_mapping(g.get("loco"))
@@ -138,7 +144,7 @@ def finding_cards(acc: Sequence[Mapping[str, Any]], evidence: Mapping[str, Any])
         ev, g, p = as_mapping(f.get("evidence")), as_mapping(f.get("gain")), as_mapping(f.get("parameter"))
         sentences = [s for s in (
             f"What the model gets wrong: {f['story']}." if f.get("story") else "",
-            f"Where it shows: {ev['where']}." if ev.get("where") else "",
+            f"Where it shows: {humanize(ev['where'])}." if ev.get("where") else "",
             f"The fix: {parameter_phrase(p)}." if p else "",
             f"Held out: {gain_phrase(g)}." if gain_phrase(g) else "") if s]
         sea = as_mapping(evidence.get(mech))
@@ -186,15 +192,15 @@ def findings(res: CampaignResults) -> Section:
                          "c": 100.0 * (a - b) / b if finite(a) and finite(b) and b else None})
         t = designed_table("gain", "Held-out error, the starting model → the extended model", (
             Column("metric", kind="text", get=key("m")),
-            Column("before", get=key("b"), u=lambda r: abs(r["b"] or 0) / 100 or None),
-            Column("after", get=key("a"), u=lambda r: abs(r["b"] or 0) / 100 or None),
+            Column("before", get=key("b"), u=lambda r: three_sig_u(r["b"], r["a"])),
+            Column("after", get=key("a"), u=lambda r: three_sig_u(r["b"], r["a"])),
             Column("change", "%", get=key("c"), u=lambda r: 0.1)), rows,
             note="held-out cycles: " + ", ".join(map(str, gain.get("held_out", []))))
         blocks.append(dataclasses.replace(t, row_units=True))
     rej = [r for r in j.get("rejected") or [] if isinstance(r, Mapping)]
     if rej:
         blocks.append(Bullets("Rejected candidates", tuple(
-            f"{mechanism_name(r.get('mechanism', r.get('candidate', '?')))}: {r.get('why', 'no reason given')}"
+            f"{mechanism_name(r.get('mechanism', r.get('candidate', '?')))}: {humanize(r.get('why', 'no reason given'))}"
             for r in rej)))
         blocks.append(designed_table("rejected", "Rejected candidates, their statistics", (
             Column("mechanism", kind="text", get=lambda r: mechanism_name(r.get("mechanism", r.get("candidate", "?")))),
@@ -207,14 +213,16 @@ def findings(res: CampaignResults) -> Section:
     unexplained = [u for u in j.get("unexplained") or [] if isinstance(u, Mapping)]
     if unexplained:
         blocks.append(Bullets("Unexplained residual", tuple(
-            str(u.get("statement") or f"{u.get('metric', '?')} where {u.get('condition', '?')}: "
+            humanize(u.get("statement") or f"{u.get('metric', '?')} where {u.get('condition', '?')}: "
                 f"{fmt_num(u.get('size'))}") for u in unexplained)))
     cal, held = j.get("calibration_cycles") or [], j.get("held_out_cycles") or []
     if cal or held:
         blocks.append(Text(f"Fitted on {', '.join(map(str, cal))}; held out {', '.join(map(str, held))}. "
                            "A mechanism is accepted only if it improves held-out cycles, has the physical sign, "
                            "beats its placebo and survives the multiple-testing correction.", "note"))
-    return Section("findings", title, blocks=tuple(blocks), verdict=" ".join(findings_sentences(j)))
+    said = findings_sentences(j)  # the cards give each fix; the section opens with the causes and the total
+    return Section("findings", title, blocks=tuple(blocks), verdict=" ".join(s for s in said
+                                                                             if not s.startswith("Each fix")))
 
 
 # -- measurement chain ------------------------------------------------------------------------------

@@ -18,7 +18,7 @@ from hhvalid.report import figures
 from hhvalid.report.render import Block, FigureBlock, Section, Text
 from hhvalid.report.results import CampaignResults, StageValue
 from hhvalid.report.stages import StageOutcome
-from hhvalid.report.tables import Column, designed_table, finite, fmt_num, key, pct_of
+from hhvalid.report.tables import Column, designed_table, finite, fmt_interval, fmt_num, key, pct_of
 from hhvalid.report.verdict import economy_sentence, improvement_sentence, signed
 from hhvalid.units import BAR, MJ, ZERO_CELSIUS_K, G
 
@@ -68,7 +68,7 @@ def _configs(j: Mapping[str, Any]) -> list[dict[str, Any]]:
     return [{"configuration": k, **v} for k, v in confs.items() if isinstance(v, Mapping)]
 
 
-def error_figure(j: Mapping[str, Any]) -> FigureBlock | None:
+def error_figure(j: Mapping[str, Any], id: str = "validation-error") -> FigureBlock | None:
     labels, e, u, groups = [], [], [], []
     for c in _configs(j):
         labels.append(f"{c['configuration']} (campaign)")
@@ -82,7 +82,7 @@ def error_figure(j: Mapping[str, Any]) -> FigureBlock | None:
             groups.append("cycle: E ± 2·u_val")
     if not labels:
         return None
-    return FigureBlock("validation-error", figures.error_chart(
+    return FigureBlock(id, figures.error_chart(
         labels, e, u, groups, "Fuel economy: model error with its validation interval"),
         caption="E = S − D (model minus test) with ±2·u_val (ASME V&V 20). An interval that spans the zero "
                 "line is an error the test cannot resolve.")
@@ -128,22 +128,25 @@ def table7(j: Mapping[str, Any]) -> Block | None:
     if isinstance(imp, Mapping):
         u = imp.get("u_val_pct")
         rows.append(("hybrid improvement [%] (error and u_val in points)", imp.get("test_pct"),
-                     imp.get("model_pct"), imp.get("error_points"), u))
+                     imp.get("model_pct"), imp.get("error_points"), u, u))
     acc = j.get("accumulator_energy")
     if isinstance(acc, Mapping):
         u = acc.get("u_val_pct")
         rows.append(("accumulator energy delivered per cycle [MJ] (error and u_val in %)", acc.get("test_mj"),
-                     acc.get("model_mj"), acc.get("error_pct"), u))
+                     acc.get("model_mj"), acc.get("error_pct"), u, pct_of(key("t"), key("u"))(
+                         {"t": acc.get("test_mj"), "u": u})))
         ab = acc.get("absorbed")
         if isinstance(ab, Mapping):
             rows.append(("accumulator energy absorbed per cycle [MJ] (error in %)", ab.get("test_mj"),
-                         ab.get("model_mj"), ab.get("error_pct"), None))
+                         ab.get("model_mj"), ab.get("error_pct"), None, pct_of(key("t"), key("u"))(
+                             {"t": ab.get("test_mj"), "u": u})))
     if not rows:
         return None
-    recs = [{"q": q, "t": t, "m": m, "e": e, "u": u} for q, t, m, e, u in rows]
+    # u: u_val in the error's unit; ua: the same uncertainty in the quantity's own unit (sets its digits)
+    recs = [{"q": q, "t": t, "m": m, "e": e, "u": u, "ua": ua} for q, t, m, e, u, ua in rows]
     cols = (Column("quantity", kind="text", get=key("q")),
-            Column("test", get=key("t"), u=lambda r: r["u"] if finite(r["u"]) else None),
-            Column("model", get=key("m"), u=lambda r: r["u"] if finite(r["u"]) else None),
+            Column("test", get=key("t"), u=key("ua")),
+            Column("model", get=key("m"), u=key("ua")),
             Column("error E = S − D", get=key("e"), u=key("u")),
             Column("u_val", get=key("u"), u=key("u")))
     t = designed_table("table7", "Improvement and accumulator energy (the paper's Table 7 shape)", cols, recs)
@@ -296,7 +299,7 @@ def cooling(res: CampaignResults) -> Section:
     if finite(tau) and isinstance(ci, list) and len(ci) == 2:
         inside = finite(model_tau) and ci[0] <= model_tau <= ci[1]
         verdict = (f"The gas cools toward the wall with τ = {fmt_num(tau, (ci[1] - ci[0]) / 4)} s (95 % interval "
-                   f"{fmt_num(ci[0], (ci[1] - ci[0]) / 4)} to {fmt_num(ci[1], (ci[1] - ci[0]) / 4)} s)"
+                   f"{fmt_interval(ci[0], ci[1])} s)"
                    + (f"; the model's {fmt_num(model_tau)} s is {'inside' if inside else 'outside'} it." if
                       finite(model_tau) else "."))
     blocks: list[Block] = []

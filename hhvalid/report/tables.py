@@ -60,12 +60,21 @@ def fmt_num(x: Any, u: Any = None, sig: int = 3) -> str:
     return f"{x:.{d}f}"
 
 
+def three_sig_u(*values: Any) -> float | None:
+    """The uncertainty whose two-digit rounding shows the largest of ``values`` to three significant digits."""
+    big = max((abs(float(v)) for v in values if finite(v)), default=0.0)
+    return 10.0 ** (math.floor(math.log10(big)) - 1) if big > 0 else None
+
+
 def fmt_interval(lo: Any, hi: Any, sig: int = 3) -> str:
     if not (finite(lo) and finite(hi)):
         return "–"
     width = abs(float(hi) - float(lo))
-    u = width / 4.0 if width > 0 else None  # a 95 % interval spans ~4 standard uncertainties
-    return f"{fmt_num(lo, u, sig)} to {fmt_num(hi, u, sig)}"
+    if width <= 0:
+        return f"{fmt_num(lo, None, sig)} to {fmt_num(hi, None, sig)}"
+    # a 95 % interval spans ~4 standard uncertainties; its ends are known to one digit of that
+    d = decimals_for(width / 4.0, sig=1)
+    return f"{float(lo):.{d}f} to {float(hi):.{d}f}"
 
 
 def fmt_pm(x: Any, u: Any, sig: int = 3) -> str:
@@ -165,8 +174,9 @@ def quantity_table(id: str, title: str, rows: Sequence[tuple[str, str, Any, Any]
     cols = (Column("quantity", kind="text", get=key("name")),
             Column(value_header, get=key("value"), u=key("u")))
     t = designed_table(id, title, cols, records, note)
-    # text values (a method, a name) stay text; the row's name carries the unit of a number
-    disp = tuple((r["name"], r["value"] if isinstance(r["value"], str) else c[1])
+    # text values (a method, a name) stay text, counts stay whole; the row's name carries the unit
+    disp = tuple((r["name"], r["value"] if isinstance(r["value"], str) else
+                  str(r["value"]) if isinstance(r["value"], int) and not isinstance(r["value"], bool) else c[1])
                  for r, c in zip(records, t.display or (), strict=True))
     return TableBlock(t.id, t.title, t.columns, t.rows, t.note, display=disp, numeric=(False, True),
                       row_units=True)
