@@ -103,6 +103,7 @@ CLUTCH_OPEN, CLUTCH_LOCKED, CLUTCH_SLIP = 0, 1, 2
 MODE_IDLE, MODE_REGEN, MODE_MOTOR = 0, 1, 2
 HOLD_BRAKE_N = -2000.0
 MIN_GEAR_TIME_S = 0.5
+LAUNCH_LAG_M_PER_S = 0.8  # hydraulic launch handed to the clutch 2.9 km/h behind (inside J2951 ±2 mph)
 PRESELECT_S = 0.3         # neutral while the AMT pre-selects a gear declutched
 COOLANT_C_J_PER_K = 6.0e4  # coolant + block share that follows it
 COOLANT_SHARE = 0.28       # fuel power rejected to the coolant
@@ -298,8 +299,10 @@ def run(p: np.ndarray, ratios: np.ndarray, ftab: np.ndarray, ew0: float, edw: fl
         pm_ok = hybrid and w_pm > 5.0 and w_pm < p[P_PM_MAX_W]
         declutched_ok = p[P_MOTOR_DECLUTCHED] > 0.5
         if clutch == CLUTCH_OPEN and phase == 0 and f_cmd > 0.0 and not stopping:
+            # the motor launches alone until the hand-over speed, or until the truck falls behind the
+            # driver's target (then the clutch closes and the engine adds its torque)
             launch_hydraulic = at_output and declutched_ok and hybrid and motor_en and v < p[P_HANDOVER_V] \
-                and x_s > -0.01
+                and v_target[i] - v_seen < LAUNCH_LAG_M_PER_S
             if not launch_hydraulic or v >= p[P_HANDOVER_V]:
                 clutch = CLUTCH_SLIP
         # wheel force per N·m of PM shaft torque: × η when motoring, ÷ η when pumping
@@ -312,7 +315,9 @@ def run(p: np.ndarray, ratios: np.ndarray, ftab: np.ndarray, ew0: float, edw: fl
             eta_pm = p[P_PTO_ETA] * eta_dl
             wheels_linked = gear > 0
         if at_output:
-            can_motor = pm_ok and motor_en and f_cmd > 0.0 and (
+            # a hydraulic launch starts from standstill: the motor gives torque at zero shaft speed
+            launching = declutched_ok and clutch != CLUTCH_LOCKED and hybrid and w_pm < p[P_PM_MAX_W]
+            can_motor = (pm_ok or launching) and motor_en and f_cmd > 0.0 and (
                 clutch == CLUTCH_LOCKED or phase > 0 or declutched_ok)
         else:
             can_motor = pm_ok and motor_en and f_cmd > 0.0 and gear > 0 and (
@@ -357,7 +362,7 @@ def run(p: np.ndarray, ratios: np.ndarray, ftab: np.ndarray, ew0: float, edw: fl
         if not hybrid:
             valve = False
         t_pm = 0.0
-        if hybrid and w_pm > 0.0:
+        if hybrid:
             t_pm = H.shaft_torque_nm(abs(x_s), x_s > 0.0, w_pm, dp if valve else 0.0, disp, p[P_LOSS_SCALE])
         f_pm = t_pm * r_pm * eta_pm if t_pm >= 0.0 else t_pm * r_pm / eta_pm
         if not wheels_linked:

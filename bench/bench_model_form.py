@@ -1,0 +1,55 @@
+"""The model-form allowance: ``hhvalid validate`` on clean campaigns of the independent rig plant.
+
+    python bench/bench_model_form.py [--seeds 0,1,2] [--cycles 2] [--write]
+
+Builds (or reuses, under ``$HHVALID_HARNESS_CACHE`` or the temporary folder) clean independent-plant
+campaigns for every seed and both PTO positions, validates each against ``hybrid-improved`` and prints
+per cycle the fuel-economy error E (model − test, % of test), the accumulator delivered-energy error and the
+HP pressure rms error, then rms and max |E| per quantity. ``--write`` stores them in
+``hhvalid/data/model_form_allowance.toml`` (read by :func:`hhvalid.allowance.load_allowance`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+from pathlib import Path
+
+from hhvalid.rig import harness
+
+ROOT = Path(__file__).resolve().parent.parent
+POSITIONS = ("gearbox_input", "gearbox_output")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seeds", default="0,1,2")
+    ap.add_argument("--cycles", type=int, default=2)
+    ap.add_argument("--write", action="store_true")
+    a = ap.parse_args()
+    seeds = [int(s) for s in a.seeds.split(",")]
+    dirs, names = [], []
+    for pos in POSITIONS:
+        for s in seeds:
+            case = harness.Case("independent", s, {}, {"pto_position": pos, "cycles": a.cycles})
+            d, _ = harness.campaign(case)
+            dirs.append(d)
+            names.append(f"independent/seed{s}/{pos}")
+            print(f"built {names[-1]}: {d}", flush=True)
+    with tempfile.TemporaryDirectory() as cache:
+        m = harness.measure_model_form(dirs, cache)
+    for r in m["rows"]:
+        print(json.dumps(r))
+    for k in ("fuel_economy_pct", "accumulator_energy_pct", "pressure_rmse_pa"):
+        print(k, json.dumps(m[k]))
+    if a.write:
+        cmd = f"python bench/bench_model_form.py --seeds {a.seeds} --cycles {a.cycles} --write"
+        p = harness.write_allowance(m, ROOT / "hhvalid" / "data" / "model_form_allowance.toml", cmd,
+                                    [f"{n} (rate 50 Hz, step 5 ms, warm-up + {a.cycles} cycles je05-midtown)"
+                                     for n in names])
+        print("wrote", p)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,269 @@
+"""The detection harness the tests and ``bench/`` share: campaigns from both plants, a detection table.
+
+* :func:`cases` draws campaigns over seeds and amplitudes from :data:`PHYSICAL_RANGES` (one amplitude near
+  the low, hard-to-detect end of each range, the others anywhere in it), plus clean controls, for the
+  shared plant (:mod:`hhvalid.rig.campaign`) and the independent one (:mod:`hhvalid.rig.independent`).
+* :func:`campaign` builds a case once under :func:`harness_root` (``$HHVALID_HARNESS_CACHE`` or the
+  system temporary folder; never under ``./reports``) and returns (campaign folder, truth).
+* :func:`detection_table` turns (case, named mechanism ids) pairs into the table "named where hidden /
+  named where not hidden" per mechanism and plant; :func:`run_detection` runs a discovery callable
+  (campaign folder → named ids; discovery itself lives in :mod:`hhvalid.discover`) over the cases.
+  An out-of-catalogue effect counts as named where the callable reports ``"unexplained"``.
+* :func:`measure_model_form` / :func:`write_allowance`: the model-form allowance on clean campaigns
+  (read back with :func:`hhvalid.allowance.load_allowance`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import tempfile
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import hhvalid
+from hhvalid.errors import HhvalidError
+from hhvalid.rig import effects as fx
+from hhvalid.rig.testing import TEST_DEFAULTS, build_once
+
+PLANTS = ("shared", "independent")
+UNEXPLAINED = "unexplained"
+
+#: physical amplitude ranges per mechanism: parameter → (low, high, log-uniform?); fixed values as a 1-tuple
+PHYSICAL_RANGES: dict[str, dict[str, tuple]] = {
+    "downshift_fuelling": {"fuel_g": (0.3, 1.5, False)},       # ECU synchronisation fuelling per downshift [g]
+    "gear_strategy": {"strategy": ("initial",)},
+    "clutched_motoring": {},
+    "accumulator_heat_loss": {"tau_s": (150.0, 30.0, True)},   # foam degraded: τ from 150 s down to 30 s
+    "road_load_error": {"f0_scale": (1.04, 1.15, False), "f2_scale": (1.05, 1.20, False)},
+    "pto_torque_limit": {"scale": (0.85, 0.55, False)},        # true limit / stated
+    "precharge_loss": {"fraction": (0.05, 0.20, False)},
+    "pump_leakage": {"k": (8.0, 60.0, True)},                  # × nominal leakage
+    "idle_fuel_offset": {"power_w": (500.0, 2500.0, True)},
+    "can_time_offset": {"offset_s": (0.15, 0.9, False)},
+    "can_fuel_gain": {"gain": (1.05, 1.15, False)},
+    "logger_power": {"delta_w": (100.0, 400.0, False)},
+    "coolant_fan": {"power_w": (1500.0, 4000.0, False)},       # out of the catalogue (independent plant)
+}
+#: what a discovery callable must name for the effect (its own id unless out of the catalogue)
+EXPECTED_NAME = {eid: (UNEXPLAINED if eid in fx.OUT_OF_CATALOGUE else eid) for eid in PHYSICAL_RANGES}
+
+
+@dataclass(frozen=True)
+class Case:
+    plant: str
+    seed: int
+    effects: dict[str, dict[str, Any]] = field(default_factory=dict, hash=False)
+    kw: dict[str, Any] = field(default_factory=dict, hash=False)
+
+    @property
+    def hidden(self) -> frozenset[str]:
+        return frozenset(self.effects)
+
+    @property
+    def label(self) -> str:
+        eff = ";".join(f"{k}:" + ",".join(f"{p}={v:.4g}" if isinstance(v, float) else f"{p}={v}"
+                                          for p, v in sorted(ps.items())) for k, ps in sorted(self.effects.items()))
+        return f"{self.plant}/seed{self.seed}/{eff or 'clean'}"
+
+
+def draw_amplitude(mechanism: str, rng: np.random.Generator, near_limit: bool = False) -> dict[str, Any]:
+    """Parameters of ``mechanism`` drawn from its physical range; ``near_limit``: the first quarter of the
+    range from its mild end (the amplitude closest to what can still be detected)."""
+    if mechanism not in PHYSICAL_RANGES:
+        raise HhvalidError(f"no physical range for {mechanism!r}", field="mechanism",
+                           hint=f"known: {', '.join(PHYSICAL_RANGES)}")
+    out: dict[str, Any] = {}
+    for name, spec in PHYSICAL_RANGES[mechanism].items():
+        if len(spec) == 1:
+            out[name] = spec[0]
+            continue
+        lo, hi, log = spec
+        f = rng.uniform(0.0, 0.25) if near_limit else rng.uniform(0.0, 1.0)
+        out[name] = float(math.exp(math.log(lo) + f * (math.log(hi) - math.log(lo))) if log else lo + f * (hi - lo))
+    if mechanism == "can_time_offset" and rng.uniform() < 0.5:
+        out["offset_s"] = -out["offset_s"]  # the CAN clock leads as often as it lags
+    return out
+
+
+def cases(plants: Sequence[str] = PLANTS, mechanisms: Sequence[str] | None = None, seeds: Sequence[int] = range(5),
+          amplitudes: int = 2, clean_seeds: Sequence[int] = range(3), pairs: Sequence[tuple[str, str]] = (),
+          draw_seed: int = 0, **kw: Any) -> list[Case]:
+    """Clean controls, each mechanism alone at ``amplitudes`` drawn amplitudes per seed (the first near the
+    detectable limit), and the given pairs hidden together; ``kw`` go to the campaign builder."""
+    rng = np.random.default_rng(draw_seed)
+    mechs = list(mechanisms) if mechanisms is not None else list(PHYSICAL_RANGES)
+    out: list[Case] = []
+    for plant in plants:
+        if plant not in PLANTS:
+            raise HhvalidError(f"unknown plant {plant!r}", field="plants", hint=f"use {', '.join(PLANTS)}")
+        out += [Case(plant, s, {}, dict(kw)) for s in clean_seeds]
+        for m in mechs:
+            if plant == "shared" and m in fx.OUT_OF_CATALOGUE:
+                continue
+            fixed = all(len(spec) == 1 for spec in PHYSICAL_RANGES[m].values())
+            for s in seeds:
+                for a in range(1 if fixed else amplitudes):
+                    out.append(Case(plant, s, {m: draw_amplitude(m, rng, near_limit=a == 0)}, dict(kw)))
+        for m1, m2 in pairs:
+            for s in seeds:
+                out.append(Case(plant, s, {m1: draw_amplitude(m1, rng), m2: draw_amplitude(m2, rng)}, dict(kw)))
+    return out
+
+
+def harness_root(root: str | Path | None = None) -> Path:
+    """Where harness campaigns are cached: ``root``, ``$HHVALID_HARNESS_CACHE`` or a temporary folder."""
+    env = os.environ.get("HHVALID_HARNESS_CACHE")
+    p = Path(root) if root is not None else Path(env) if env else Path(tempfile.gettempdir()) / "hhvalid-harness"
+    p = p.resolve()
+    reports = (Path.cwd() / "reports").resolve()
+    if p == reports or reports in p.parents:
+        raise HhvalidError("the harness never caches campaigns under ./reports", field="root",
+                           hint="give a temporary folder or set HHVALID_HARNESS_CACHE")
+    return p
+
+
+#: sources that make no campaign: a new allowance or a harness edit keeps the cached campaigns
+NOT_CAMPAIGN_SOURCES = ("rig/harness.py", "data/model_form_allowance.toml")
+
+
+@lru_cache(maxsize=1)
+def source_hash() -> str:
+    """SHA-256 over what makes a campaign: the rig, the model, the built-in data, cycles and vehicle."""
+    root = Path(hhvalid.__file__).parent
+    h = hashlib.sha256()
+    for sub, pattern in (("rig", "*.py"), ("model", "*.py"), ("data", "*"), (".", "cycles.py"), (".", "vehicle.py")):
+        for p in sorted((root / sub).rglob(pattern) if sub != "." else (root / pattern,)):
+            rel = p.relative_to(root).as_posix()
+            if p.is_file() and "__pycache__" not in p.parts and rel not in NOT_CAMPAIGN_SOURCES:
+                h.update(rel.encode())
+                h.update(p.read_bytes())
+    return h.hexdigest()
+
+
+def campaign(case: Case, root: str | Path | None = None) -> tuple[Path, dict[str, Any]]:
+    """(campaign folder, truth) of ``case``, built once under :func:`harness_root` (keyed by the case and
+    :func:`source_hash`)."""
+    from hhvalid.rig.campaign import synth_campaign
+
+    args = {**TEST_DEFAULTS, **case.kw, "plant": case.plant}
+    spec = {"effects": case.effects, "seed": case.seed, "kw": args, "src": source_hash()}
+    key = hashlib.sha256(json.dumps(spec, sort_keys=True, default=str).encode()).hexdigest()[:20]
+    name = f"{case.plant}-{key[:12]}"
+    final = build_once(harness_root(root) / case.plant / key, "truth.json", lambda tmp: synth_campaign(
+        tmp / name, seed=case.seed, effects=case.effects, truth_path=tmp / "truth.json", **args))
+    return final / name, json.loads((final / "truth.json").read_text(encoding="utf-8"))
+
+
+def detection_table(results: Iterable[tuple[Case, Iterable[str]]], mechanisms: Sequence[str] | None = None
+                    ) -> list[dict[str, Any]]:
+    """One row per (plant, mechanism): hidden / named where hidden, not hidden / named where not hidden;
+    plus per plant a row ``mechanism = "(exact)"``: campaigns whose named set is exactly the hidden set."""
+    res = [(c, frozenset(n)) for c, n in results]
+    mechs = list(mechanisms) if mechanisms is not None else list(PHYSICAL_RANGES)
+    rows = []
+    for plant in [p for p in PLANTS if any(c.plant == p for c, _ in res)]:
+        mine = [(c, n) for c, n in res if c.plant == plant]
+        for m in mechs:
+            name = EXPECTED_NAME.get(m, m)
+            hid = [n for c, n in mine if m in c.hidden]
+            nothid = [n for c, n in mine if m not in c.hidden]
+            rows.append({"plant": plant, "mechanism": m, "hidden": len(hid),
+                         "named_where_hidden": sum(name in n for n in hid),
+                         "not_hidden": len(nothid), "named_where_not_hidden": sum(name in n for n in nothid)})
+        exact = sum(n == frozenset(EXPECTED_NAME.get(e, e) for e in c.hidden) for c, n in mine)
+        rows.append({"plant": plant, "mechanism": "(exact)", "hidden": len(mine), "named_where_hidden": exact,
+                     "not_hidden": 0, "named_where_not_hidden": 0})
+    return rows
+
+
+def run_detection(case_list: Iterable[Case], discover: Callable[[Path], Iterable[str]],
+                  root: str | Path | None = None, mechanisms: Sequence[str] | None = None
+                  ) -> tuple[list[dict[str, Any]], list[tuple[Case, frozenset[str]]]]:
+    """Build every case, run ``discover`` on it, and tabulate; returns (table rows, per-case results)."""
+    results = []
+    for c in case_list:
+        folder, _ = campaign(c, root)
+        results.append((c, frozenset(discover(folder))))
+    return detection_table(results, mechanisms), results
+
+
+def format_table(rows: Sequence[dict[str, Any]]) -> str:
+    """The table as Markdown: | plant | mechanism | named where hidden | named where not hidden |."""
+    lines = ["| plant | mechanism | named where hidden | named where not hidden |", "|---|---|---|---|"]
+    for r in rows:
+        nh = "—" if r["mechanism"] == "(exact)" else f"{r['named_where_not_hidden']} of {r['not_hidden']}"
+        lines.append(f"| {r['plant']} | {r['mechanism']} | {r['named_where_hidden']} of {r['hidden']} | {nh} |")
+    return "\n".join(lines)
+
+
+def _spread(values: Sequence[float]) -> dict[str, float | int]:
+    v = np.abs(np.asarray([x for x in values if np.isfinite(x)], float))
+    if v.size == 0:
+        raise HhvalidError("no finite values to measure the allowance from", field="allowance")
+    return {"rms": float(np.sqrt(np.mean(v ** 2))), "max_abs": float(v.max()), "n": int(v.size)}
+
+
+def measure_model_form(campaign_dirs: Sequence[str | Path], cache_root: str | Path) -> dict[str, Any]:
+    """|E| per quantity over every cycle of the (clean) campaigns: fuel economy per configuration [%],
+    accumulator delivered energy [%], HP pressure rms error per hybrid cycle [Pa]; plus the rows."""
+    from hhvalid.pipeline import prepare_campaign
+    from hhvalid.validate.campaign import validate_campaign
+
+    fe: dict[str, list[float]] = {"baseline": [], "hybrid": []}
+    acc: list[float] = []
+    prmse: list[float] = []
+    rows = []
+    seen: set[tuple] = set()
+    for d in campaign_dirs:
+        prep = prepare_campaign(d, cache_dir=Path(cache_root) / Path(d).name)
+        res = validate_campaign(prep)
+        j = res.to_json()
+        for conf, c in j["configurations"].items():
+            for cyc in c["cycles"]:
+                # a session driven identically in two campaigns (the baseline of a campaign that differs
+                # only in its PTO position) is one measurement, not two
+                twin = (conf, cyc["test_fuel_kg"], cyc["model_fuel_kg"], cyc["distance_m"])
+                if twin in seen:
+                    continue
+                seen.add(twin)
+                fe[conf].append(float(cyc["error_pct"]))
+                row = {"campaign": str(d), "cycle": cyc["key"], "configuration": conf, "fe_error_pct": cyc["error_pct"]}
+                a = cyc.get("accumulator")
+                if a and a.get("test_delivered_j"):
+                    e = (a["model_delivered_j"] - a["test_delivered_j"]) / a["test_delivered_j"] * 100.0
+                    acc.append(e)
+                    row["acc_delivered_error_pct"] = e
+                tr = res.traces.get(cyc["key"])
+                if conf == "hybrid" and tr is not None and "model_hp_pressure_pa" in tr:
+                    dp = (tr["model_hp_pressure_pa"] - tr["test_hp_pressure_pa"]).to_numpy(float)
+                    dp = dp[np.isfinite(dp)]
+                    if dp.size:
+                        prmse.append(float(np.sqrt(np.mean(dp ** 2))))
+                        row["pressure_rmse_pa"] = prmse[-1]
+                rows.append(row)
+    return {"fuel_economy_pct": {k: _spread(v) for k, v in fe.items() if v},
+            "accumulator_energy_pct": _spread(acc), "pressure_rmse_pa": _spread(prmse), "rows": rows}
+
+
+def write_allowance(measured: dict[str, Any], path: str | Path, command: str, campaigns: Sequence[str]) -> Path:
+    """Write the allowance TOML (data, with a comment naming the command and the campaigns)."""
+    import tomli_w
+
+    doc = {"schema_version": 1, "measured": {"command": command, "campaigns": list(campaigns)},
+           "quantities": {k: v for k, v in measured.items() if k != "rows"}}
+    head = ("# Model-form allowance: |E| = |model - test| of hhvalid validate on clean campaigns of the rig's\n"
+            "# independent plant (a truck the model has never seen). Discovery reads it (hhvalid.allowance).\n"
+            f"# Measured with: {command}\n"
+            "# Campaigns (plant/seed/PTO position): " + ", ".join(campaigns) + "\n"
+            "# rms and max_abs over the cycles; n = number of cycles. Units in the key names (pct = % of test).\n")
+    p = Path(path)
+    p.write_text(head + tomli_w.dumps(doc), encoding="utf-8")
+    return p
