@@ -184,6 +184,16 @@ def detection_table(results: Iterable[tuple[Case, Iterable[str]]], mechanisms: S
     return rows
 
 
+def named_in_findings(findings: dict[str, Any]) -> frozenset[str]:
+    """Mechanism ids a ``findings.json`` (hhvalid discover, schema 2) names: accepted findings, significant
+    measurement-chain entries, and :data:`UNEXPLAINED` when an unexplained residual is reported."""
+    names = {str(f["mechanism"]) for f in findings.get("findings", [])}
+    names |= {str(m["id"]) for m in findings.get("measurement", []) if m.get("significant")}
+    if findings.get("unexplained"):
+        names.add(UNEXPLAINED)
+    return frozenset(names)
+
+
 def run_detection(case_list: Iterable[Case], discover: Callable[[Path], Iterable[str]],
                   root: str | Path | None = None, mechanisms: Sequence[str] | None = None
                   ) -> tuple[list[dict[str, Any]], list[tuple[Case, frozenset[str]]]]:

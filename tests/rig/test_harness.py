@@ -1,0 +1,126 @@
+"""The detection harness and the model-form allowance file (no campaign is built here)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hhvalid.allowance import load_allowance
+from hhvalid.errors import HhvalidError
+from hhvalid.rig import harness
+from hhvalid.rig.effects import EFFECTS, OUT_OF_CATALOGUE
+
+
+def test_every_effect_has_a_physical_range():
+    assert set(harness.PHYSICAL_RANGES) == set(EFFECTS) | set(OUT_OF_CATALOGUE)
+
+
+@pytest.mark.parametrize("mechanism", sorted(harness.PHYSICAL_RANGES))
+def test_amplitudes_lie_in_their_range_and_near_limit_at_the_mild_end(mechanism):
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        for near in (False, True):
+            amp = harness.draw_amplitude(mechanism, rng, near_limit=near)
+            for name, spec in harness.PHYSICAL_RANGES[mechanism].items():
+                if len(spec) == 1:
+                    assert amp[name] == spec[0]
+                    continue
+                lo, hi, _ = spec
+                x = abs(amp[name]) if mechanism == "can_time_offset" else amp[name]
+                assert min(lo, hi) - 1e-12 <= x <= max(lo, hi) + 1e-12
+                if near:  # the first quarter from the mild end (log scale for log ranges)
+                    f = (np.log(x / lo) / np.log(hi / lo)) if spec[2] else (x - lo) / (hi - lo)
+                    assert f <= 0.25 + 1e-9
+
+
+def test_cases_have_clean_controls_and_no_out_of_catalogue_effect_on_the_shared_plant():
+    cs = harness.cases(seeds=range(5), amplitudes=2, clean_seeds=range(3))
+    for plant in harness.PLANTS:
+        mine = [c for c in cs if c.plant == plant]
+        assert sum(not c.hidden for c in mine) == 3
+        for m in ("pump_leakage", "precharge_loss"):
+            assert sum(c.hidden == {m} for c in mine) == 10       # 5 seeds × 2 amplitudes
+        assert sum(c.hidden == {"gear_strategy"} for c in mine) == 5  # a fixed value: one per seed
+    assert not any("coolant_fan" in c.hidden for c in cs if c.plant == "shared")
+    assert any("coolant_fan" in c.hidden for c in cs if c.plant == "independent")
+    pair = harness.cases(plants=["independent"], mechanisms=[], seeds=[0], clean_seeds=[],
+                         pairs=[("pump_leakage", "idle_fuel_offset")])
+    assert [c.hidden for c in pair] == [frozenset({"pump_leakage", "idle_fuel_offset"})]
+
+
+def test_the_harness_never_caches_under_reports(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(HhvalidError, match="reports"):
+        harness.harness_root(tmp_path / "reports" / "x")
+    monkeypatch.setenv("HHVALID_HARNESS_CACHE", str(tmp_path / "reports"))
+    with pytest.raises(HhvalidError):
+        harness.harness_root()
+    monkeypatch.setenv("HHVALID_HARNESS_CACHE", str(tmp_path / "cache"))
+    assert harness.harness_root() == (tmp_path / "cache").resolve()
+
+
+def _results():
+    c = harness.Case
+    return [
+        (c("independent", 0, {}), set()),                                              # clean, nothing named
+        (c("independent", 1, {}), {"pump_leakage"}),                                   # clean, a false alarm
+        (c("independent", 0, {"pump_leakage": {"k": 20.0}}), {"pump_leakage"}),        # hit
+        (c("independent", 1, {"pump_leakage": {"k": 9.0}}), set()),                    # miss
+        (c("independent", 0, {"coolant_fan": {"power_w": 3000.0}}), {"unexplained"}),  # out of catalogue
+        (c("shared", 0, {"idle_fuel_offset": {"power_w": 900.0}}), {"idle_fuel_offset", "pump_leakage"}),
+    ]
+
+
+def test_detection_table_counts_hits_and_false_alarms_per_plant():
+    rows = {(r["plant"], r["mechanism"]): r for r in harness.detection_table(_results())}
+    leak = rows[("independent", "pump_leakage")]
+    assert (leak["named_where_hidden"], leak["hidden"]) == (1, 2)
+    assert (leak["named_where_not_hidden"], leak["not_hidden"]) == (1, 3)
+    fan = rows[("independent", "coolant_fan")]
+    assert (fan["named_where_hidden"], fan["hidden"], fan["named_where_not_hidden"]) == (1, 1, 0)
+    assert rows[("independent", "(exact)")]["named_where_hidden"] == 3   # clean-0, hit, fan
+    idle = rows[("shared", "idle_fuel_offset")]
+    assert (idle["named_where_hidden"], idle["hidden"]) == (1, 1)
+    assert rows[("shared", "pump_leakage")]["named_where_not_hidden"] == 1
+    assert rows[("shared", "(exact)")]["named_where_hidden"] == 0
+    text = harness.format_table(list(rows.values()))
+    assert "| independent | pump_leakage | 1 of 2 | 1 of 3 |" in text
+
+
+def test_a_discovery_that_names_everything_shows_every_false_alarm():
+    everything = set(harness.PHYSICAL_RANGES) | {harness.UNEXPLAINED}
+    res = [(c, everything) for c, _ in _results()]
+    for r in harness.detection_table(res):
+        if r["mechanism"] != "(exact)":
+            assert r["named_where_not_hidden"] == r["not_hidden"]
+
+
+def test_named_in_findings_reads_findings_json():
+    data = {"findings": [{"mechanism": "pump_leakage"}],
+            "measurement": [{"id": "can_time_offset", "significant": True}, {"id": "logger_power", "significant": False}],
+            "unexplained": [{"statement": "unexplained residual, concentrated in speed > 50 km/h"}]}
+    assert harness.named_in_findings(data) == {"pump_leakage", "can_time_offset", "unexplained"}
+    assert harness.named_in_findings({"findings": [], "measurement": [], "unexplained": []}) == set()
+
+
+def test_the_shipped_allowance_loads():
+    a = load_allowance()
+    for q in ("fuel_economy_pct.baseline", "fuel_economy_pct.hybrid", "accumulator_energy_pct", "pressure_rmse_pa"):
+        s = a.get(q)
+        assert 0 < s.rms <= s.max_abs and s.n >= 6   # ≥ 3 seeds × 2 cycles
+    assert "bench_model_form.py" in a.command and len(a.campaigns) >= 6
+    with pytest.raises(HhvalidError, match="no model-form allowance"):
+        a.get("fuel_rate_pct")
+
+
+def test_allowance_round_trip_and_bad_files(tmp_path):
+    m = {"fuel_economy_pct": {"hybrid": {"rms": 2.0, "max_abs": 3.0, "n": 4}},
+         "pressure_rmse_pa": {"rms": 1e5, "max_abs": 2e5, "n": 4}, "rows": []}
+    p = harness.write_allowance(m, tmp_path / "a.toml", "cmd x", ["c1", "c2"])
+    a = load_allowance(p)
+    assert a.get("fuel_economy_pct.hybrid").max_abs == 3.0 and a.campaigns == ("c1", "c2")
+    (tmp_path / "b.toml").write_text("schema_version = 7\n", encoding="utf-8")
+    with pytest.raises(HhvalidError, match="schema_version"):
+        load_allowance(tmp_path / "b.toml")
+    with pytest.raises(HhvalidError, match="not found"):
+        load_allowance(tmp_path / "none.toml")
