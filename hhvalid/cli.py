@@ -417,7 +417,7 @@ def synth(
     with _spinner(f"driving the virtual rolling road into {out_dir}"):
         result = func(out_dir, seed, list(effect or []), rate_hz, can_format,
                       [x.strip() for x in sessions.split(",") if x.strip()], cycles, cycle, truth,
-                      plant=plant, vehicle=vehicle, pto_position=pto_position, clutch_switch=not no_clutch_switch)
+                      plant, vehicle, pto_position, not no_clutch_switch)
     _emit(result, as_json, f"synth {out_dir}")
 
 
