@@ -73,12 +73,12 @@ def stored_energy_j(vehicle, pressure_pa, gas_temp_k=None) -> np.ndarray | float
     return float(out) if out.ndim == 0 else out
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _dtdv(v: float, t: float) -> float:
     return -t / gas.cv_scalar(v, t) * gas.dpdt_v_scalar(v, t)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def step_gas(t_k: float, v_gas_m3: float, q_in_m3_per_s: float, dt_s: float, mass_kg: float,
              v_empty_m3: float, t_wall_k: float, tau_s: float, tau_exponent: float,
              rho_precharge: float) -> tuple[float, float]:

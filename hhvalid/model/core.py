@@ -68,7 +68,7 @@ RAMP_DOWN_END, NEUTRAL_END = 0.25, 0.80
 DECLUTCH_IDLE_FRACTION = 0.97
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _pm_affine(kind, w, dp, disp, coeffs, loss_scale):  # noqa: ANN001, ANN202
     """Loss power as P0 + x·P1 at (ω, Δp) (both loss models are affine in x)."""
     p0 = loss_power_w(kind, 0.0, w, dp, disp, coeffs, loss_scale)
@@ -76,7 +76,7 @@ def _pm_affine(kind, w, dp, disp, coeffs, loss_scale):  # noqa: ANN001, ANN202
     return p0, p1
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _pm_solve(req_shaft_nm, w, dp, disp, p0, p1, x_cap):  # noqa: ANN001, ANN202
     """Displacement fraction x ≥ 0 and the shaft torque it gives for a requested shaft torque
     (> 0 motoring, < 0 pumping), capped at x_cap."""
@@ -94,7 +94,7 @@ def _pm_solve(req_shaft_nm, w, dp, disp, p0, p1, x_cap):  # noqa: ANN001, ANN202
     return x, -(x * slope + p0 / w)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _launch_slip_speed(t_e, w_e, sg, full_load):  # noqa: ANN001, ANN202
     """Lowest engine speed ≥ w_e whose full-load torque covers t_e (launch clutch slip)."""
     for i in range(sg.shape[0]):
@@ -103,13 +103,13 @@ def _launch_slip_speed(t_e, w_e, sg, full_load):  # noqa: ANN001, ANN202
     return w_e
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _overlap(a, b, lo, hi):  # noqa: ANN001, ANN202
     """Length of [a, b] ∩ [lo, hi]."""
     return max(min(b, hi) - max(a, lo), 0.0)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _coupled_fuel(w, load_w, overrun, idle_w, sg, tg, fg, motoring):  # noqa: ANN001, ANN202
     """Fuel rate of the engine clutched to the driveline at input speed w with no torque of its own to
     deliver: in overrun above idle the injectors are shut; otherwise it carries its loads (idle
@@ -120,7 +120,7 @@ def _coupled_fuel(w, load_w, overrun, idle_w, sg, tg, fg, motoring):  # noqa: AN
     return fuel_rate_scalar(w, load_w / w, sg, tg, fg, motoring)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _shift_fuel(a, h, length, w_from, w_to, fall_s, load_w, overrun, idle_w, sg, tg, fg,
                 motoring):  # noqa: ANN001, ANN202
     """Mean fuel rate over the step [a, a + h] of a shift window of ``length`` s (a = time into it).
@@ -415,7 +415,7 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
     return out, state, tot
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def stop_start_off(prm, engine_on, moving, p):  # noqa: ANN001, ANN201
     """Stop-start: the engine goes off at standstill when the accumulator holds enough for a launch."""
     if prm[P_STOP_START] < 0.5 or not engine_on or moving:

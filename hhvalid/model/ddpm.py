@@ -74,7 +74,7 @@ def coefficients_for(vehicle) -> np.ndarray:  # noqa: ANN001 - hhvalid.vehicle.V
     return np.array([c[n] for n in COEFF_NAMES], dtype=np.float64)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def loss_power_w(kind_code: int, x_abs: float, speed_rad_per_s: float, dp_pa: float,
                  displacement_m3_per_rev: float, coeffs_array: np.ndarray, loss_scale: float) -> float:
     """Shaft loss power [W] at displacement fraction x_abs (0..1), speed, pressure difference.
@@ -100,7 +100,7 @@ def loss_power_w(kind_code: int, x_abs: float, speed_rad_per_s: float, dp_pa: fl
     return loss_scale * (t_loss * w + q_comp * dp)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def leakage_flow_m3_per_s(dp_pa: float, coeffs_array: np.ndarray, leakage_scale: float) -> float:
     """Leakage out of the HP side [m³/s], Q = k_leak·Δp^n_leak (0 when Δp ≤ 0)."""
     if dp_pa <= 0.0:

@@ -34,7 +34,7 @@ from hhvalid.units import RPM, G
 BUILTIN_PREFIX = "builtin:"
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _bracket(x: float, xg: np.ndarray) -> tuple[int, float]:
     """Index i and weight w with x ≈ xg[i]·(1−w) + xg[i+1]·w, clamped to the grid."""
     n = xg.shape[0]
@@ -58,14 +58,14 @@ def _bracket(x: float, xg: np.ndarray) -> tuple[int, float]:
     return lo, (x - xg[lo]) / (xg[lo + 1] - xg[lo])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def interp1(x: float, xg: np.ndarray, yg: np.ndarray) -> float:
     """Linear interpolation of yg(xg) at x, clamped at the ends (scalar, numba)."""
     i, w = _bracket(x, xg)
     return yg[i] * (1.0 - w) + yg[i + 1] * w
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def interp2_fuel(speed: float, torque: float, sg: np.ndarray, tg: np.ndarray, fg: np.ndarray) -> float:
     """Bilinear fuel rate [kg/s] at (speed [rad/s], torque [N·m]) on grid fg[speed, torque] (numba)."""
     i, wi = _bracket(speed, sg)
@@ -75,7 +75,7 @@ def interp2_fuel(speed: float, torque: float, sg: np.ndarray, tg: np.ndarray, fg
     return f if f > 0.0 else 0.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def fuel_rate_scalar(speed: float, torque: float, sg: np.ndarray, tg: np.ndarray, fg: np.ndarray,
                      motoring: np.ndarray) -> float:
     """Fuel rate [kg/s] with the fuel cut on the motoring curve itself (numba).

@@ -56,7 +56,7 @@ def driveline_efficiency(vehicle) -> float:  # noqa: ANN001
     return d.gearbox_efficiency * d.final_drive_efficiency
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def input_torque_nm(wheel_torque_nm: float, ratio_total: float, efficiency: float) -> float:
     """Torque at the gearbox input for a wheel torque (losses on the side the power flows from)."""
     if wheel_torque_nm >= 0.0:
@@ -64,7 +64,7 @@ def input_torque_nm(wheel_torque_nm: float, ratio_total: float, efficiency: floa
     return wheel_torque_nm * efficiency / ratio_total
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def select_gear(gear: int, speed_m_per_s: float, braking: bool, omega_in: np.ndarray, upshift: float,
                 downshift: float, braking_downshift: float, max_speed: float, launch_speed: float,
                 strategy: int) -> int:
@@ -93,7 +93,7 @@ def select_gear(gear: int, speed_m_per_s: float, braking: bool, omega_in: np.nda
     return g
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def select_gear_schedule(gear: int, speed_m_per_s: float, braking: bool, coasting: bool, omega_in: np.ndarray,
                          upshift: np.ndarray, downshift: np.ndarray, braking_downshift: float,
                          coasting_downshift: float, braking_to: float, lowest_braking_gear: int,
@@ -127,7 +127,7 @@ def select_gear_schedule(gear: int, speed_m_per_s: float, braking: bool, coastin
     return g
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def load_limited_gear(gear_prev: int, gear_new: int, power_in_w: float, omega_in: np.ndarray, sg: np.ndarray,
                       full_load: np.ndarray, max_speed: float, idle_speed: float, reserve: float) -> int:
     """Correct a shift-map gear for load: hold an upshift into a gear that could not pull the demand
@@ -149,7 +149,7 @@ def load_limited_gear(gear_prev: int, gear_new: int, power_in_w: float, omega_in
     return g
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def rev_match_energy_j(inertia_kg_m2: float, omega_from: float, omega_to: float) -> float:
     """Kinetic energy to spin the engine from ω₁ up to ω₂ (0 when slowing down) [J]."""
     if omega_to <= omega_from:
