@@ -21,6 +21,14 @@ idle_fuel_offset           engine.idle_extra_power_w               extra engine 
 (ddpm losses)              ddpm.loss_scale                         multiplier on DDPM losses; 1
 (logger load)              auxiliary.logger_power_w                datalogger electrical power [W]
 =========================  ======================================  =====================================
+
+The continuous shift schedule (:data:`SHIFT_SCHEDULE_PARAMETERS`, hhvalid/model/gearbox.py) puts the
+``gear_strategy`` presets on a scale a fit can move: coasting and braking down-shift speeds, a braking
+down-shift target speed and the lowest braking gear (unset/1 = today's behaviour). Data files are named
+relative to the vehicle file: ``engine.map_file`` (CSV with units in the headers or VECTO ``.vmap``),
+``engine.full_load_file`` (CSV or ``.vfld``), ``engine.engine_file`` (VECTO ``.veng``: idle speed,
+inertia, displacement, map and curves wherever the vehicle file is silent; read by :func:`load_vehicle`)
+and ``driveline.shift_lines_file`` (``.vgbs`` or CSV).
 """
 
 from __future__ import annotations
@@ -49,6 +57,13 @@ MECHANISM_PARAMETERS: dict[str, tuple[str, ...]] = {
     "pump_leakage": ("ddpm.leakage_scale",),
     "idle_fuel_offset": ("engine.idle_extra_power_w",),
 }
+
+
+SHIFT_SCHEDULE_PARAMETERS: tuple[str, ...] = (
+    "driveline.upshift_engine_speed_rad_per_s", "driveline.downshift_engine_speed_rad_per_s",
+    "driveline.coasting_downshift_engine_speed_rad_per_s", "driveline.braking_downshift_engine_speed_rad_per_s",
+    "driveline.braking_downshift_to_engine_speed_rad_per_s", "driveline.lowest_braking_gear",
+)
 
 
 class _Section(BaseModel):
