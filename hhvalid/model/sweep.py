@@ -26,6 +26,7 @@ import pandas as pd
 from hhvalid import units
 from hhvalid.cycles import DriveCycle, load_cycle, resample
 from hhvalid.errors import HhvalidError
+from hhvalid.stats.comparison import relative_change_pct
 from hhvalid.vehicle import Vehicle, load_vehicle
 
 STEP_S = 0.1          # model raster of predictive runs [s] (10 Hz)
@@ -101,7 +102,7 @@ def fuel_saving_pct(fuel_kg: float, baseline_fuel_kg: float) -> float:
 
 def economy_gain_pct(km_per_l: float, baseline_km_per_l: float) -> float:
     """Fuel-economy improvement relative to the baseline [%] (the paper's +24.3 %, +43 %)."""
-    return 100.0 * (km_per_l / baseline_km_per_l - 1.0)
+    return relative_change_pct(km_per_l, baseline_km_per_l)  # type: ignore[return-value]
 
 
 # ----------------------------------------------------------------------------- the sweep

@@ -22,6 +22,7 @@ import pandas as pd
 
 from hhvalid.contracts import CycleData, PreparedCampaign
 from hhvalid.errors import HhvalidError
+from hhvalid.stats.comparison import is_resolved, validation_u
 from hhvalid.validate import cooling as cool
 from hhvalid.validate.cycle import CycleValidation, validate_cycle
 from hhvalid.validate.energy import precharge_check
@@ -57,11 +58,11 @@ def _configuration(recs: list[dict[str, Any]]) -> dict[str, Any]:
     fe_m = float(np.mean([r["model_km_per_l"] for r in recs]))
     u_d = math.sqrt(sum(r["u_D_pct"] ** 2 for r in recs)) / n
     u_in, u_num = _mean_u(recs, "u_input_pct"), _mean_u(recs, "u_num_pct")
-    u_val = math.sqrt(u_d**2 + u_in**2 + u_num**2)
+    u_val = validation_u(u_num, u_in, u_d)
     err = 100.0 * (fe_m / fe_t - 1.0)
     out: dict[str, Any] = {
         "n_cycles": n, "test_km_per_l": fe_t, "model_km_per_l": fe_m, "error_pct": err, "u_val_pct": u_val,
-        "u_D_pct": u_d, "u_input_pct": u_in, "u_num_pct": u_num, "resolved": bool(abs(err) > 2 * u_val),
+        "u_D_pct": u_d, "u_input_pct": u_in, "u_num_pct": u_num, "resolved": is_resolved(err, u_val),
         "repeatability_cov_pct": cov_pct([r["test_km_per_l"] for r in recs]),
         "distance_cov_pct": cov_pct([r["distance_m"] for r in recs]),
         "cycles": recs}
@@ -123,7 +124,7 @@ def _improvement_u(base: dict[str, Any], hyb: dict[str, Any], sens: dict[str, fl
         u["u_num_pct"] = abs(sens["half_step"])
     else:
         u["u_input_pct"], u["u_num_pct"] = prop("u_input_pct"), prop("u_num_pct")
-    u_val = math.sqrt(sum(x**2 for x in u.values()))
+    u_val = validation_u(u["u_num_pct"], u["u_input_pct"], u["u_D_pct"])
     sc_b, sc_h = _scatter_pct(base["cycles"]), _scatter_pct(hyb["cycles"])
     u_test = improvement_u_pct(fh, fh * math.hypot(hyb["u_D_pct"], sc_h) / 100,
                                fb, fb * math.hypot(base["u_D_pct"], sc_b) / 100)
@@ -142,11 +143,11 @@ def _accumulator(recs: list[dict[str, Any]]) -> dict[str, Any] | None:
     u_d = math.sqrt(sum(a["u_D_j"] ** 2 for a in acc)) / n
     u_in = float(np.mean([a["u_input_j"] for a in acc]))
     u_num = float(np.mean([a["u_num_j"] for a in acc]))
-    u_val = math.sqrt(u_d**2 + u_in**2 + u_num**2)
+    u_val = validation_u(u_num, u_in, u_d)
     err = 100.0 * (m_d / t_d - 1.0) if t_d > 0 else float("nan")
     return {"test_mj": t_d / 1e6, "model_mj": m_d / 1e6, "error_pct": err,
             "u_val_pct": 100.0 * u_val / t_d if t_d > 0 else float("nan"),
-            "resolved": bool(abs(m_d - t_d) > 2 * u_val), "method": acc[0]["method"],
+            "resolved": is_resolved(m_d - t_d, u_val), "method": acc[0]["method"],
             "note": "energy delivered by the accumulator (motoring), mean per hybrid cycle",
             "absorbed": {"test_mj": t_a / 1e6, "model_mj": m_a / 1e6,
                          "error_pct": 100.0 * (m_a / t_a - 1.0) if t_a > 0 else float("nan")},
@@ -269,7 +270,7 @@ def _assemble(prep: PreparedCampaign, variant: str, vehs: dict[str, Vehicle], cv
         sens = _sensitivity_improvement(cvs, prep.manifest.fuel.density_kg_per_m3)
         imp.update(_improvement_u(confs["baseline"], confs["hybrid"], sens))
         imp["test_ci_pct"] = [imp["test_pct"] - 2 * imp["u_test_pct"], imp["test_pct"] + 2 * imp["u_test_pct"]]
-        imp["resolved"] = bool(abs(imp["error_points"]) > 2 * imp["u_val_pct"])
+        imp["resolved"] = is_resolved(imp["error_points"], imp["u_val_pct"])
         if "corrected" in confs["hybrid"]:
             imp["corrected"] = _improvement(confs["baseline"], confs["hybrid"], "corrected")
         data["improvement"] = imp

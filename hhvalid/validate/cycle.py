@@ -18,6 +18,7 @@ import pandas as pd
 from hhvalid.contracts import CycleData, PreparedCampaign
 from hhvalid.drivesignals import shift_events
 from hhvalid.errors import HhvalidError
+from hhvalid.stats.comparison import is_resolved, validation_u
 from hhvalid.validate.energy import (
     FLOW_ENERGY_REL_U,
     AccumulatorEnergy,
@@ -100,8 +101,8 @@ def validate_cycle(prep: PreparedCampaign, cycle: CycleData, veh: Vehicle, *, se
         "u_D_pct": 100.0 * u_d_kg / d_kg, "u_input_pct": 100.0 * u_in_fe / fe_t, "u_num_pct": 100.0 * u_num_fe / fe_t,
         "model_downshifts": s["n_downshifts"], "trace_miss_s": s["trace_miss"]["duration_s"],
         "j2951": dict(cycle.j2951)}
-    rec["u_val_pct"] = math.sqrt(rec["u_D_pct"] ** 2 + rec["u_input_pct"] ** 2 + rec["u_num_pct"] ** 2)
-    rec["resolved"] = bool(abs(rec["error_pct"]) > 2.0 * rec["u_val_pct"])
+    rec["u_val_pct"] = validation_u(rec["u_num_pct"], rec["u_input_pct"], rec["u_D_pct"])
+    rec["resolved"] = is_resolved(rec["error_pct"], rec["u_val_pct"])
     if "gear" in cycle.frame.columns:
         rec["test_downshifts"] = _test_downshifts(cycle)
     if cycle.configuration == "hybrid" and veh.ddpm.enabled:

@@ -18,46 +18,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 from scipy import stats
 
 from hhvalid import units as u
 from hhvalid.contracts import CycleData, PreparedCampaign
+from hhvalid.stats.comparison import relative_change_pct
 
-K_COVERAGE = 2.0
 LOGGER_SHARE_REL_U = 0.10
-
-
-@dataclass(frozen=True)
-class VV20:
-    """One V&V 20 comparison: E = S − D with its validation uncertainty (same unit as S and D)."""
-
-    s: float
-    d: float
-    u_num: float
-    u_input: float
-    u_d: float
-
-    @property
-    def e(self) -> float:
-        return self.s - self.d
-
-    @property
-    def u_val(self) -> float:
-        return math.sqrt(self.u_num**2 + self.u_input**2 + self.u_d**2)
-
-    @property
-    def resolved(self) -> bool:
-        """True when |E| > k·u_val (k = 2): a model error is shown by the data."""
-        return abs(self.e) > K_COVERAGE * self.u_val
-
-    def to_json(self, scale: float = 1.0) -> dict[str, float | bool]:
-        return {"E": self.e * scale, "u_val": self.u_val * scale, "u_num": self.u_num * scale,
-                "u_input": self.u_input * scale, "u_D": self.u_d * scale,
-                "E_over_u_val": self.e / self.u_val if self.u_val > 0 else float("inf"),
-                "resolved": self.resolved}
 
 
 def fuel_measurement_u_kg(prep: PreparedCampaign, cycle: CycleData) -> float:
@@ -113,7 +82,7 @@ def t_interval(values: Sequence[float], level: float = 0.95) -> tuple[float, flo
 
 def improvement_pct(fe_hybrid: float, fe_baseline: float) -> float:
     """Fuel economy improvement of the hybrid over the baseline [%]."""
-    return 100.0 * (fe_hybrid / fe_baseline - 1.0)
+    return float(relative_change_pct(fe_hybrid, fe_baseline))
 
 
 def improvement_u_pct(fe_h: float, u_h: float, fe_b: float, u_b: float) -> float:

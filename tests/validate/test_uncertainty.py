@@ -4,8 +4,8 @@ import math
 
 import pytest
 
+from hhvalid.stats.comparison import VV20, is_resolved, validation_u
 from hhvalid.validate.uncertainty import (
-    VV20,
     cov_pct,
     fe_u_from_fuel_u,
     improvement_pct,
@@ -29,6 +29,9 @@ def test_vv20_resolution():
     assert c.u_val == pytest.approx(0.03)
     assert c.resolved
     assert not VV20(s=6.08, d=6.05, u_num=0.01, u_input=0.02, u_d=0.02).resolved
+    assert validation_u(0.01, 0.02, 0.02) == pytest.approx(0.03)
+    # exactly at the band edge is not resolved (|E| must exceed 2·u_val); an unknown u_val never is
+    assert not is_resolved(0.06, 0.03) and is_resolved(-0.061, 0.03) and not is_resolved(0.5, float("nan"))
 
 
 def test_fe_uncertainty_scales_with_relative_fuel_uncertainty():
