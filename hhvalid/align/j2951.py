@@ -13,6 +13,7 @@ import numpy as np
 from scipy.ndimage import maximum_filter1d, minimum_filter1d, uniform_filter1d
 
 from hhvalid import units as u
+from hhvalid.roadload import road_load_force_n
 
 DT_S = 0.1            # J2951 resampling step [s]
 STANDSTILL_M_PER_S = 0.03
@@ -37,7 +38,8 @@ def _terms(v: np.ndarray, f0_n: float, f1: float, f2: float, mass_kg: float) -> 
     d = v * DT_S
     d[0] = 0.0
     f_i = INERTIA_FACTOR * mass_kg * a
-    f_eng = np.clip(f0_n + f1 * v + f2 * v**2 + f_i, 0, None)
+    # at standstill d = 0, so the road load's standstill rule cannot change CE
+    f_eng = np.clip(road_load_force_n(v, f0_n, f1, f2) + f_i, 0, None)
     return {"D": float(d.sum()), "CE": float((f_eng * d).sum()), "ASC": float(np.abs(a).sum() * DT_S),
             "IW": float((np.clip(f_i, 0, None) * d).sum())}
 

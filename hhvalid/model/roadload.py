@@ -1,6 +1,6 @@
 """Road load at the wheel and the equivalent (rotating) mass (docs/physics.md §5).
 
-    F = F0 + F1·v + F2·v² + m·g·sin θ      (F0 only while moving: no rolling resistance at rest)
+    F = F0 + F1·v + F2·v² + m·g·sin θ      (the formula: :mod:`hhvalid.roadload`)
     m_eq = m + (J_wheels + J_driveline)/r² + J_engine·(i_gear·i_final)²/r²
 
 The dyno coefficients F0, F1, F2 come from the vehicle file (road_load.*), with the mechanism scales
@@ -11,20 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 
-G_M_PER_S2 = 9.80665  # standard gravity (CGPM 1901)
-MOVING_SPEED_M_PER_S = 1.0e-3
+from hhvalid.roadload import G_M_PER_S2, MOVING_SPEED_M_PER_S, road_load_force_n
 
-
-def road_load_force_n(speed_m_per_s, f0_n: float, f1: float, f2: float, grade_rad=0.0,  # noqa: ANN001
-                      mass_kg: float = 0.0) -> np.ndarray:
-    """Resistive force at the wheel [N]: dyno road load plus grade, for speeds ≥ 0 [m/s].
-
-    f1 [N/(m/s)], f2 [N/(m/s)²]; grade [rad] (uphill positive) needs ``mass_kg``.
-    """
-    v = np.asarray(speed_m_per_s, dtype=float)
-    moving = v > MOVING_SPEED_M_PER_S
-    force = np.where(moving, f0_n + f1 * v + f2 * v * v, 0.0)
-    return force + mass_kg * G_M_PER_S2 * np.sin(np.asarray(grade_rad, dtype=float))
+__all__ = ["G_M_PER_S2", "MOVING_SPEED_M_PER_S", "coefficients", "equivalent_mass_kg", "road_load_force_n"]
 
 
 def coefficients(vehicle) -> tuple[float, float, float]:  # noqa: ANN001
