@@ -170,3 +170,15 @@ def test_synth_command_line_selects_the_plant(tmp_path, monkeypatch):
     assert res.exit_code == 0 and got["synth_command"][9:] == ("shared", None, None, True)  # the default plant
     res = runner.invoke(app, ["synth", str(tmp_path / "e"), "--plant", "other"])
     assert res.exit_code == cli.EXIT_ERROR and "--plant" in res.stderr
+
+
+def test_same_arguments_give_the_same_bytes(tmp_path):
+    kw = dict(seed=5, plant="independent", sessions=("hybrid",), cycles=1, warmup=False, rate_hz=10, step_s=0.01,
+              effects={"pump_leakage": {"k": 15.0}})
+    a = synth_campaign(tmp_path / "a" / "camp", truth_path=tmp_path / "a.json", **kw)
+    b = synth_campaign(tmp_path / "b" / "camp", truth_path=tmp_path / "b.json", **kw)
+    for f in sorted(a.iterdir()):
+        assert f.read_bytes() == (b / f.name).read_bytes(), f.name
+    assert (tmp_path / "a.json").read_bytes() == (tmp_path / "b.json").read_bytes()
+    c = synth_campaign(tmp_path / "c" / "camp", truth_path=tmp_path / "c.json", **{**kw, "seed": 6})
+    assert (c / "hybrid-1.mf4").read_bytes() != (a / "hybrid-1.mf4").read_bytes()
