@@ -20,6 +20,7 @@ from hhvalid.errors import HhvalidError
 from hhvalid.fuel.stage import fuel_fit_summary, session_logger_power_w
 from hhvalid.ingest.worker import DEFAULT_TIMEOUT_S
 from hhvalid.jsonutil import jsonable
+from hhvalid.pipeline import prepare_with_details
 
 SCHEMA_VERSION = 1
 
@@ -230,12 +231,10 @@ def bus_checks(info: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
 def check_campaign(campaign_dir: str | Path, cache_dir: str | Path | None = None, *,
                    raster_s: float = 0.1) -> dict[str, Any]:
     """Validate and read everything; never raises for bad data (``ok`` false with the reasons instead)."""
-    from hhvalid.pipeline import _details
-
     inputs = check_inputs(Path(campaign_dir))
     try:
-        prep, info = _details(Path(campaign_dir), Path(cache_dir) if cache_dir is not None else None, raster_s,
-                              None, DEFAULT_TIMEOUT_S)
+        prep, info = prepare_with_details(Path(campaign_dir), Path(cache_dir) if cache_dir is not None else None,
+                                          raster_s, None, DEFAULT_TIMEOUT_S)
     except HhvalidError as exc:
         reasons = list(dict.fromkeys(inputs["reasons"] + [exc.one_line()]))
         return {"schema_version": SCHEMA_VERSION, "campaign_dir": str(campaign_dir), "ok": False,

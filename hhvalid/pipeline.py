@@ -48,9 +48,9 @@ def _noop(what: str, done: int, total: int) -> None:
     return None
 
 
-def _details(campaign_dir: Path, cache_dir: Path | None, raster_s: float, progress: Progress | None,
+def prepare_with_details(campaign_dir: Path, cache_dir: Path | None, raster_s: float, progress: Progress | None,
              timeout_s: float) -> tuple[PreparedCampaign, dict[str, Any]]:
-    """prepare_campaign plus the per-session details ``hhvalid check`` prints."""
+    """:func:`prepare_campaign` plus the per-session details ``hhvalid check`` prints (files, buses, flags)."""
     campaign_dir = Path(campaign_dir)
     tick = progress or _noop
     manifest = load_manifest(campaign_dir)
@@ -119,6 +119,6 @@ def _cut_all(manifest: Manifest, sessions: dict[str, SessionData], cycle: Any, s
 def prepare_campaign(campaign_dir: str | Path, cache_dir: str | Path | None = None, raster_s: float = 0.1,
                      progress: Progress | None = None, *, timeout_s: float = DEFAULT_TIMEOUT_S) -> PreparedCampaign:
     """Ingest, align and fuel-calibrate a campaign folder (see module docstring)."""
-    prep, _ = _details(Path(campaign_dir), Path(cache_dir) if cache_dir is not None else None, raster_s,
+    prep, _ = prepare_with_details(Path(campaign_dir), Path(cache_dir) if cache_dir is not None else None, raster_s,
                        progress, timeout_s)
     return prep

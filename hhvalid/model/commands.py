@@ -19,7 +19,7 @@ import pandas as pd
 
 from hhvalid import units
 from hhvalid.errors import HhvalidError
-from hhvalid.jsonutil import jsonable as _jsonable
+from hhvalid.jsonutil import jsonable
 from hhvalid.model.paper import paper_table
 from hhvalid.model.sweep import STEP_S, run_sweep, sim_inputs, variant_vehicle
 from hhvalid.paths import assert_not_under_raw, atomic_write_bytes, atomic_write_text
@@ -87,7 +87,7 @@ def simulate_command(cycle: str, vehicle: str, variant: str, stop_start: bool = 
         "acc_absorbed_mj": float(units.from_si(s["acc_absorbed_j"], "mj", units.ENERGY)),
         "n_downshifts": int(s.get("n_downshifts", 0)),
         "trace_miss": _trace_miss(s),
-        "charge_sustaining": _jsonable(s.get("charge_sustaining") or {}),
+        "charge_sustaining": jsonable(s.get("charge_sustaining") or {}),
         "out": None,
     }
     if out is not None and res.series is not None:
@@ -97,7 +97,7 @@ def simulate_command(cycle: str, vehicle: str, variant: str, stop_start: bool = 
 
 def paper_command(progress: Callable[[str], None] | None = None) -> dict[str, Any]:
     """The paper's modelled numbers beside the model's (see :mod:`hhvalid.model.paper`)."""
-    return _jsonable(paper_table(progress=progress))
+    return jsonable(paper_table(progress=progress))
 
 
 def _best_by_displacement(ok: pd.DataFrame) -> list[dict[str, float]]:
@@ -132,7 +132,7 @@ def sweep_command(cycle: str, precharge: str, volume: str, displacement: str, sc
                                            ("precharge_bar", "volume_l", "displacement_cc",
                                             "fuel_saving_pct", "economy_gain_pct", "km_per_l")},
         "best_by_displacement": _best_by_displacement(ok),
-        "rows": _jsonable(df.replace({np.nan: None}).to_dict(orient="records")),
+        "rows": jsonable(df.replace({np.nan: None}).to_dict(orient="records")),
         "files": {},
     }
     if out_dir is not None:
