@@ -98,10 +98,11 @@ def fuel_fit(can_integral_kg: np.ndarray, dispensed_kg: np.ndarray, fitted_kg: n
     fig.add_trace(go.Scatter(x=x, y=d - f, mode="markers", name="residual", text=list(labels),
                              marker={"color": TEST_COLOUR}, showlegend=False), row=2, col=1)
     fig.add_hline(y=0.0, line={"color": DEMAND_COLOUR, "width": 1}, row=2, col=1)  # type: ignore[arg-type]
+    _layout(fig, title, "", "", height=480)  # first: it sets the first axes' titles, the subplots' follow
     fig.update_yaxes(title_text="dispensed [g]", row=1, col=1)
     fig.update_yaxes(title_text="residual [g]", row=2, col=1)
     fig.update_xaxes(title_text="∫ CAN fuel rate dt [g]", row=2, col=1)
-    return _layout(fig, title, "", "", height=480)
+    return fig
 
 
 def bars_test_model(labels: Sequence[str], test: Sequence[float], model: Sequence[float],
@@ -195,7 +196,18 @@ def sags(windows: Sequence[dict], title: str, max_windows: int = 60) -> go.Figur
 def timeline(x: Sequence[str], series: dict[str, Sequence[float | None]], title: str, y_title: str
              ) -> go.Figure:
     """One marker line per series over an ordinal x (campaign dates) for the cross-campaign page."""
-    fig = go.Figure([go.Scatter(x=list(x), y=list(v), mode="lines+markers", name=k) for k, v in series.items()])
+    # test series in the test colour, model series in the model colour; several of one kind differ by dash
+    dashes = ("solid", "dash", "dot", "dashdot")
+    kinds: dict[str, int] = {}
+    traces = []
+    for k, v in series.items():
+        kind = "model" if "model" in k else "test"
+        n = kinds[kind] = kinds.get(kind, -1) + 1
+        traces.append(go.Scatter(x=list(x), y=list(v), mode="lines+markers", name=k,
+                                 line={"color": MODEL_COLOUR if kind == "model" else TEST_COLOUR,
+                                       "dash": dashes[n % len(dashes)]},
+                                 marker={"symbol": ("circle", "square", "diamond", "triangle-up")[n % 4]}))
+    fig = go.Figure(traces)
     fig.update_xaxes(type="category")
     return _layout(fig, title, "campaign (test date)", y_title)
 
@@ -252,7 +264,7 @@ def test_model_intervals(panels: Sequence[dict], title: str) -> go.Figure:
         fig.update_xaxes(title_text=p["x_title"], row=1, col=k)
         fig.update_yaxes(type="category", autorange="reversed", title_text=p.get("y_title", "cycle"), row=1, col=k)
     n = max(len(p["rows"]) for p in panels)
-    _layout(fig, title, panels[0]["x_title"], "", height=max(300, 140 + 30 * n))
+    _layout(fig, title, panels[0]["x_title"], panels[0].get("y_title", "cycle"), height=max(300, 140 + 30 * n))
     fig.update_layout(margin={"l": 60, "r": 20, "t": 110, "b": 50}, legend={"y": 1.12})  # above subplot titles
     return fig
 

@@ -42,8 +42,8 @@ def index_page(summaries: list[dict[str, Any]]) -> Page:
             x, {"test": [h.get("improvement_test_pct") for h in hl],
                 "model": [h.get("improvement_model_pct") for h in hl]}, "Hybrid improvement by campaign", "improvement [%]")))
         blocks.append(FigureBlock("model-error", figures.timeline(
-            x, {"baseline": [h.get("baseline_error_pct") for h in hl],
-                "hybrid": [h.get("hybrid_error_pct") for h in hl]}, "Model error over time (E = S − D)", "model error [%]")))
+            x, {"baseline, model error": [h.get("baseline_error_pct") for h in hl],
+                "hybrid, model error": [h.get("hybrid_error_pct") for h in hl]}, "Model error over time (E = S − D)", "model error [%]")))
     problems = [(s["campaign"], p) for s in ordered for p in s.get("problems", [])]
     sections = [Section("campaigns", "Campaigns compared", blocks=tuple(blocks))]
     if problems:

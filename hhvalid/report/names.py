@@ -9,14 +9,14 @@ from __future__ import annotations
 
 import re
 
-from hhvalid.units import BAR, KW, G
+from hhvalid.units import BAR, KW, L_PER_H, G
 
 #: key suffix → (engineering unit, factor from SI); longest first
 SUFFIX_UNITS: tuple[tuple[str, str, float], ...] = (
-    ("_kg_per_s", "g/s", 1.0 / G), ("_rad_per_s", "rad/s", 1.0), ("_m_per_s", "m/s", 1.0),
+    ("_m3_per_s", "l/h", 1.0 / L_PER_H), ("_kg_per_s", "g/s", 1.0 / G), ("_rad_per_s", "rad/s", 1.0), ("_m_per_s", "m/s", 1.0),
     ("_fraction", "%", 100.0), ("_kg", "g", 1.0 / G), ("_pa", "bar", 1.0 / BAR), ("_bar", "bar", 1.0),
     ("_nm", "N·m", 1.0), ("_w", "kW", 1.0 / KW), ("_j", "kJ", 1.0e-3), ("_mj", "MJ", 1.0), ("_g", "g", 1.0),
-    ("_s", "s", 1.0), ("_k", "K", 1.0), ("_pct", "%", 1.0), ("_scale", "–", 1.0),
+    ("_s", "s", 1.0), ("_k", "K", 1.0), ("_a", "A", 1.0), ("_v", "V", 1.0), ("_pct", "%", 1.0), ("_scale", "–", 1.0),
 )
 
 COMPONENTS = {"engine": "engine", "ddpm": "DDPM", "accumulator": "accumulator", "road_load": "road load",

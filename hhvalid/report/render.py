@@ -18,7 +18,7 @@ from typing import Any, Literal
 
 import jinja2
 import plotly.graph_objects as go
-from markupsafe import Markup
+from markupsafe import Markup, escape
 from plotly.offline import get_plotlyjs
 
 from hhvalid.paths import assert_not_under_raw, atomic_write_bytes, atomic_write_text
@@ -56,7 +56,7 @@ class TableBlock:
 
 
 #: a formatted cell that shows a number (right-aligned): "7.502", "-0.07 ± 0.87", "591 to 605", "1.5e-05"
-NUMERIC_TEXT = re.compile(r"^[-+]?\d[\d.]*(e[-+]?\d+)?(\s*(to|±|→)\s*[-+]?\d[\d.]*(e[-+]?\d+)?)?$")
+NUMERIC_TEXT = re.compile(r"^[-+]?\d+(\.\d+)?(e[-+]?\d+)?(\s*(to|±|→)\s*[-+]?\d+(\.\d+)?(e[-+]?\d+)?)?$")
 
 #: tables longer than this fold under a <details> summary, so the figure above stays in view
 FOLD_ROWS = 12
@@ -141,6 +141,16 @@ def fmt(value: Any, digits: int = 4) -> str:
     return str(value)
 
 
+#: ASME V&V 20's symbols, shown with their subscripts (u_val reads as u with subscript val)
+SYMBOLS = ("u_val", "u_D", "u_input", "u_num")
+_SYMBOL = re.compile(r"\bu_(val|D|input|num)\b")
+
+
+def symbols(text: Any) -> Markup:
+    """``text`` escaped, with the V&V 20 uncertainty symbols given their subscripts."""
+    return Markup(_SYMBOL.sub(lambda m: f"u<sub>{m.group(1)}</sub>", str(escape(str(text)))))
+
+
 def is_number(value: Any) -> bool:
     return isinstance(value, int | float) and not isinstance(value, bool)
 
@@ -153,6 +163,7 @@ def _env() -> jinja2.Environment:
         trim_blocks=True, lstrip_blocks=True,
     )
     env.filters["fmt"] = fmt
+    env.filters["sym"] = symbols
     env.tests["num"] = is_number
     env.tests["text_block"] = lambda b: isinstance(b, Text)
     env.tests["kv_block"] = lambda b: isinstance(b, KeyValues)

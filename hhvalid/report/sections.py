@@ -116,6 +116,10 @@ def flag_counts(session: SessionData) -> list[tuple[str, str, int, float]]:
     return out
 
 
+def flag_reason(reason: str) -> str:
+    return {"nan": "NaN", "na": "not available (J1939)"}.get(reason, reason.replace("_", " "))
+
+
 def signal_name(signal: str) -> str:
     label, unit, _ = key_words(signal)
     return f"{label} [{unit}]" if unit else label
@@ -145,7 +149,8 @@ def data_quality(res: CampaignResults) -> Section:
         rows: list[dict[str, Any]] = []
         offsets: list[dict[str, Any]] = []
         for s in prepared(res).sessions:
-            rows.extend({"session": s.session_id, "signal": signal_name(sig), "reason": why, "n": n, "share": sh}
+            rows.extend({"session": s.session_id, "signal": signal_name(sig), "reason": flag_reason(why), "n": n,
+                         "share": sh}
                         for sig, why, n, sh in flag_counts(s))
             co = s.clock_offset
             offsets.append({"session": s.session_id, "configuration": s.configuration, "raster": s.raster_s,

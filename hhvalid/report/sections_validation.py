@@ -74,12 +74,12 @@ def error_figure(j: Mapping[str, Any], id: str = "validation-error") -> FigureBl
         labels.append(f"{c['configuration']} (campaign)")
         e.append(c.get("error_pct"))
         u.append(c.get("u_val_pct"))
-        groups.append("campaign: E ± 2·u_val")
+        groups.append("campaign: E ± 2·u<sub>val</sub>")
         for cy in c.get("cycles") or []:
             labels.append(str(cy.get("key")))
             e.append(cy.get("error_pct"))
             u.append(cy.get("u_val_pct"))
-            groups.append("cycle: E ± 2·u_val")
+            groups.append("cycle: E ± 2·u<sub>val</sub>")
     if not labels:
         return None
     return FigureBlock(id, figures.error_chart(
@@ -102,7 +102,7 @@ def intervals_figure(j: Mapping[str, Any]) -> FigureBlock | None:
         t = (imp["test_pct"], *(ci if ci else _interval(imp["test_pct"], imp.get("u_D_pct"))[1:]))
         m = _interval(imp.get("model_pct"), _rss(imp.get("u_input_pct"), imp.get("u_num_pct")))
         panels.append({"title": "Hybrid improvement", "x_title": "improvement in fuel economy [%]",
-                       "y_title": "", "rows": [("campaign", *t, *m)]})
+                       "y_title": "campaign", "rows": [("all hybrid cycles", *t, *m)]})
     rows = []
     for c in _configs(j):
         for cy in c.get("cycles") or []:

@@ -12,7 +12,7 @@ from hhvalid.report import figures
 from hhvalid.report.names import humanize
 from hhvalid.report.render import Block, FigureBlock, Page, Section, Text
 from hhvalid.report.results import CampaignResults
-from hhvalid.report.sections import flag_counts, j2951_table, session_files, signal_name
+from hhvalid.report.sections import flag_counts, flag_reason, j2951_table, session_files, signal_name
 from hhvalid.report.tables import Column, designed_table, key, quantity_table
 from hhvalid.units import BAR, KMH, RPM
 
@@ -39,7 +39,8 @@ def session_page(res: CampaignResults, session: SessionData) -> tuple[Page, str]
         ("offset method", "", "–" if co is None else humanize(co.method), None),
         ("samples", "count", len(session.frame), None), ("notes", "", "; ".join(session.notes) or "none", None)))
     counts = flag_counts(session)
-    flags = [{"signal": signal_name(sig), "reason": why, "n": n, "share": sh} for sig, why, n, sh in counts]
+    flags = [{"signal": signal_name(sig), "reason": flag_reason(why), "n": n, "share": sh}
+             for sig, why, n, sh in counts]
     quality: list[Block] = [info, session_files(session), designed_table(f"flags-{sid}", "Quality flags", (
         Column("signal", kind="text", get=key("signal")), Column("reason", kind="text", get=key("reason")),
         Column("samples", "count", kind="count", get=key("n")),

@@ -48,7 +48,7 @@ def test_campaign_report_files_and_content(tmp_path: Path) -> None:
         assert title in html, title
     assert summary["problems"] == []
     # the verdict first, from the results: E ± u_val with the digits u_val allows (fixtures.validation_value)
-    assert "and the hybrid&#39;s within +2.1 % ± 1.3 % (not resolved: |E| ≤ 2·u_val)" in html
+    assert "and the hybrid&#39;s within +2.1 % ± 1.3 % (not resolved: |E| ≤ 2·u<sub>val</sub>)" in html
     assert "<td>hybrid fuel economy, test [km/l]</td><td class=\"n\">7.47</td>" in html
     assert 'id="fig-evidence-downshift_fuelling"' in html  # the epoch plot with its placebo band, in its card
     assert 'id="fig-cooling-windows"' in html and 'id="table-cooling_windows"' in html

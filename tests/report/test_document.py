@@ -30,7 +30,7 @@ pytestmark = pytest.mark.browser
 #: a raw key: dotted (``parameter.ci``), snake_case, or ending in a unit suffix such as ``_pct``/``_pa``
 RAW_KEY = re.compile(r"\b[a-z][a-z0-9]*(?:[._][a-z0-9]+)+\b|_pct\b|_pa\b|_kg_per_s\b")
 #: a cell that shows a number (possibly an interval "a to b" or "x ± u"); counts, values, intervals
-NUMBER = re.compile(r"^[-+]?\d[\d.]*(e[-+]?\d+)?(\s*(to|±)\s*[-+]?\d[\d.]*(e[-+]?\d+)?)?$")
+NUMBER = re.compile(r"^[-+]?\d+(\.\d+)?(e[-+]?\d+)?(\s*(to|±|→)\s*[-+]?\d+(\.\d+)?(e[-+]?\d+)?)?$")
 UNIT = re.compile(r"\[[^\]]+\]")
 WIDTH = 1280
 
@@ -65,7 +65,9 @@ NUMBERS_JS = """() => {
 
 AXES_JS = """() => Array.from(document.querySelectorAll('.js-plotly-plot')).map(d => {
   const L = d._fullLayout;
-  const axes = Object.keys(L).filter(k => /^[xy]axis\\d*$/.test(k) && L[k].visible !== false)
+  // an axis that shows values (visible, with tick labels) must say what they are
+  const axes = Object.keys(L).filter(k => /^[xy]axis\\d*$/.test(k) && L[k].visible !== false
+                                          && L[k].showticklabels !== false)
     .map(k => ({id: d.id + ':' + k, title: (L[k].title && L[k].title.text) || '', type: L[k].type}));
   return {id: d.id, cartesian: (L._subplots.cartesian || []).length, axes: axes};
 })"""
