@@ -20,6 +20,15 @@ clutched in overrun and while it falls freely to a lower gear's speed, carries i
 speed or idling, and the rev-up of a downshift is the rev-match pool (Willans slope). With the PTO on the
 gearbox input the DDPM cannot reach the wheels during the window: the friction brakes take the braking.
 
+Stop-start (``engine.stop_start``, the paper's rule, :func:`stop_start_off` and :func:`stop_start_restart`):
+the engine goes off at standstill when the accumulator can launch, p > p_min + Δp_band (the controller's
+motoring threshold); it stays off while the DDPM alone meets the demand (the hydraulic launch and driving,
+braking with the DDPM and the friction brakes, no engine drag); it restarts when the DDPM cannot meet the
+demand (the engine's share exceeds the torque band) or when traction is demanded and the energy left
+above p_min no longer covers the demanded power through a restart. A restart costs
+``engine.restart_fuel_g`` and ``RESTART_TIME_S`` of cranking with no engine torque: the traction the DDPM
+leaves in that time is caught up afterwards, as after a shift.
+
 numba's on-disk cache is keyed on a digest of all package sources (``hhvalid/__init__.py``), so editing
 a jitted helper in another module recompiles this loop.
 """
@@ -66,6 +75,8 @@ STANDSTILL_M_PER_S = 0.05
 RAMP_DOWN_END, NEUTRAL_END = 0.25, 0.80
 # the engine is declutched when the input shaft falls below this fraction of idle while braking (rig)
 DECLUTCH_IDLE_FRACTION = 0.97
+# starter-motor restart of a warm diesel to idle: 0.3-0.5 s (docs/physics.md §6 gives its fuel; mid value)
+RESTART_TIME_S = 0.4
 
 
 @njit(cache=True)
@@ -174,6 +185,7 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
     mode_timer, shift_timer = 1e9, 0.0
     shift_len, shift_w_from, shift_fall_s = 0.0, idle_w, 0.0
     deficit_j, extra_left, extra_rate = 0.0, 0.0, 0.0
+    restart_timer = 0.0
     tot = np.zeros(8)  # fuel, delivered, absorbed, n_down, restarts, shift_fuel, rev_match_fuel, deficit_lost
     omega_in = np.empty(ng)
     up_g = np.full(ng, prm[P_UPSHIFT])
@@ -340,10 +352,20 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
         if stop_start_off(prm, engine_on, moving, p):
             engine_on = False
         fuel = 0.0
-        if not engine_on and t_e_in > band_t:
-            engine_on = True  # the DDPM can no longer meet the demand: restart
+        e_left = 0.0
+        if not engine_on and moving:
+            # energy the DDPM can still draw at the port before p_min (trapezoid in p over the oil volume)
+            v_at_min = min(mass * gas.specific_volume_scalar(p_min, t_gas), v_empty)
+            e_left = max(v_at_min - v_gas, 0.0) * max(0.5 * (p + p_min) - prm[P_P_LP], 0.0)
+        if stop_start_restart(prm, engine_on, moving, t_e_in, t_ref * w_ref / pto_eff, e_left):
+            engine_on = True
             tot[4] += 1.0
             fuel += prm[P_RESTART_FUEL_KG] / h
+            restart_timer = RESTART_TIME_S
+        if restart_timer > 1e-9 and t_e_in > 0.0:
+            # cranking: no engine torque yet; what the DDPM leaves is caught up afterwards (at wheel level)
+            deficit_j += t_e_in * w_in * h * eta_g * eta_fd
+            t_e_in = 0.0
         t_e = 0.0
         fb = 0.0
         miss = 0.0
@@ -392,6 +414,7 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
             t_gas, v_gas = step_gas(t_gas, v_gas, q_in, h, mass, v_empty, prm[P_T_WALL], prm[P_TAU], prm[P_TAU_EXP], prm[P_RHO_PRE])
         p = gas.pressure_pa_scalar(v_gas / mass, t_gas)
         shift_timer = max(shift_timer - h, 0.0)
+        restart_timer = max(restart_timer - h, 0.0)
         if not moving and deficit_j > 0.0:
             tot[7] += deficit_j
             deficit_j = 0.0
@@ -417,7 +440,20 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
 
 @njit(cache=True)
 def stop_start_off(prm, engine_on, moving, p):  # noqa: ANN001, ANN201
-    """Stop-start: the engine goes off at standstill when the accumulator holds enough for a launch."""
+    """Stop-start: the engine goes off at standstill when the accumulator can launch the truck
+    (p > p_min + pressure band, the controller's threshold to start motoring)."""
     if prm[P_STOP_START] < 0.5 or not engine_on or moving:
         return False
     return p > prm[P_P_MIN] + prm[P_PRESSURE_BAND]
+
+
+@njit(cache=True)
+def stop_start_restart(prm, engine_on, moving, t_e_in, demand_w, e_left_j):  # noqa: ANN001, ANN201
+    """Stop-start: a stopped engine restarts when the DDPM cannot meet the demand (the engine's share
+    ``t_e_in`` [N·m] exceeds the torque band), or when traction is demanded (``demand_w`` [W] at the DDPM
+    port) and the energy left above p_min (``e_left_j``) no longer carries it through a restart."""
+    if engine_on:
+        return False
+    if t_e_in > prm[P_TORQUE_BAND]:
+        return True
+    return moving and demand_w > 0.0 and e_left_j <= demand_w * RESTART_TIME_S
