@@ -472,15 +472,10 @@ def vehicle_check(
     as_json: JsonFlag = False,
 ) -> None:
     """Validate a vehicle file and its data files; print what it implies. Bad data: exit 2 with the row."""
-    from hhvalid.model.vehicle_check import vehicle_check_command
+    from hhvalid.report.vehicle_page import vehicle_check_command
 
     with _spinner(f"checking {file}"):
-        result, emap, operating = vehicle_check_command(file, None if campaign is None else _campaign(campaign))
-    if html_out is not None:
-        from hhvalid.report.vehicle_page import vehicle_figure, write_vehicle_page
-
-        fig = vehicle_figure(emap, operating, title=f"{result['vehicle']}: engine map as the model uses it")
-        result["html"] = str(write_vehicle_page(result, fig, html_out))
+        result = vehicle_check_command(file, None if campaign is None else _campaign(campaign), html_out)
     if as_json:
         _emit(result, True, "")
         return

@@ -10,17 +10,14 @@ logged operating points, how many fall outside the map's stated points (where th
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from hhvalid import enginemaps, units
-from hhvalid.errors import HhvalidError
 from hhvalid.model import accumulator, gearbox, roadload
 from hhvalid.model.engine import BUILTIN_PREFIX, EngineMap, builtin_map_path, fullload_path_for
-from hhvalid.pipeline import prepare_campaign
-from hhvalid.vehicle import Vehicle, load_vehicle
+from hhvalid.vehicle import Vehicle
 
 SCHEMA_VERSION = 1
 ROAD_LOAD_SPEEDS_KM_PER_H = (50.0, 80.0)
@@ -144,33 +141,3 @@ def map_coverage(emap: EngineMap, speed_rad_per_s: np.ndarray, torque_nm: np.nda
     return {"n_points": int(s.size), "outside_stated_share": float(outside.mean()),
             "above_full_load_share": float(above.mean()),
             "below_map_speed_share": float(below_speed.mean()), "above_map_speed_share": float(above_speed.mean())}
-
-
-def logged_operating_points(campaign_dir: Path) -> tuple[np.ndarray, np.ndarray]:
-    """Logged engine speed [rad/s] and torque [N·m] of every cycle of a campaign (warm-up included)."""
-    prep = prepare_campaign(campaign_dir)
-    speed, torque = [], []
-    for cyc in prep.cycles:
-        f = cyc.frame
-        if "engine_speed_rad_per_s" in f and "engine_torque_nm" in f:
-            speed.append(f["engine_speed_rad_per_s"].to_numpy(float))
-            torque.append(f["engine_torque_nm"].to_numpy(float))
-    if not speed:
-        raise HhvalidError("no cycle logs engine speed and engine torque", file=campaign_dir,
-                           hint="map engine_speed_rad_per_s and engine_torque_nm (EEC1) in campaign.toml")
-    return np.concatenate(speed), np.concatenate(torque)
-
-
-def vehicle_check_command(vehicle_file: str, campaign_dir: Path | None = None
-                          ) -> tuple[dict[str, Any], EngineMap, tuple[np.ndarray, np.ndarray] | None]:
-    """``hhvalid vehicle check``: (:func:`check_vehicle` with, for a campaign, the map's coverage of its
-    logged operating points; the map as the model uses it; those operating points or None)."""
-    vehicle = load_vehicle(vehicle_file)
-    result = {"file": str(vehicle_file), **check_vehicle(vehicle)}
-    emap = EngineMap.for_vehicle(vehicle)
-    operating = None
-    if campaign_dir is not None:
-        operating = logged_operating_points(Path(campaign_dir))
-        result["campaign"] = {"folder": str(campaign_dir),
-                              **map_coverage(emap, *operating, vehicle.engine.idle_speed_rad_per_s)}
-    return result, emap, operating

@@ -1,4 +1,5 @@
-"""The vehicle page of ``hhvalid vehicle check --html``: the engine map as the model will use it.
+"""``hhvalid vehicle check``: the checks of :mod:`hhvalid.model.vehicle_check` with a campaign's logged
+operating points, and the page of ``--html``: the engine map as the model will use it.
 
 One figure: BSFC contours over engine speed [rpm] × brake torque [N·m] from the map as the model
 evaluates it (after resampling), the full-load and motoring curves, the map's stated points, and, with
@@ -16,8 +17,13 @@ from typing import Any
 import numpy as np
 import plotly.graph_objects as go
 
+from hhvalid.errors import HhvalidError
+from hhvalid.model.engine import EngineMap
+from hhvalid.model.vehicle_check import check_vehicle, map_coverage
 from hhvalid.paths import atomic_write_text
+from hhvalid.pipeline import prepare_campaign
 from hhvalid.units import RPM
+from hhvalid.vehicle import load_vehicle
 
 #: BSFC above this is idle-like operation; clipping keeps the contour colours on the useful range
 BSFC_CLIP_G_PER_KWH = 500.0
@@ -90,3 +96,36 @@ def write_vehicle_page(result: dict[str, Any], fig: go.Figure, path: Path) -> Pa
     path = Path(path)
     atomic_write_text(path, page)
     return path
+
+
+def logged_operating_points(campaign_dir: Path) -> tuple[np.ndarray, np.ndarray]:
+    """Logged engine speed [rad/s] and torque [N·m] of every cycle of a campaign (warm-up included)."""
+    prep = prepare_campaign(campaign_dir)
+    speed, torque = [], []
+    for cyc in prep.cycles:
+        f = cyc.frame
+        if "engine_speed_rad_per_s" in f and "engine_torque_nm" in f:
+            speed.append(f["engine_speed_rad_per_s"].to_numpy(float))
+            torque.append(f["engine_torque_nm"].to_numpy(float))
+    if not speed:
+        raise HhvalidError("no cycle logs engine speed and engine torque", file=campaign_dir,
+                           hint="map engine_speed_rad_per_s and engine_torque_nm (EEC1) in campaign.toml")
+    return np.concatenate(speed), np.concatenate(torque)
+
+
+def vehicle_check_command(vehicle_file: str, campaign_dir: Path | None = None,
+                          html_path: Path | None = None) -> dict[str, Any]:
+    """:func:`~hhvalid.model.vehicle_check.check_vehicle`; with a campaign the map's coverage of its logged
+    operating points; with ``html_path`` the map page written there."""
+    vehicle = load_vehicle(vehicle_file)
+    result = {"file": str(vehicle_file), **check_vehicle(vehicle)}
+    emap = EngineMap.for_vehicle(vehicle)
+    operating = None
+    if campaign_dir is not None:
+        operating = logged_operating_points(Path(campaign_dir))
+        result["campaign"] = {"folder": str(campaign_dir),
+                              **map_coverage(emap, *operating, vehicle.engine.idle_speed_rad_per_s)}
+    if html_path is not None:
+        fig = vehicle_figure(emap, operating, title=f"{vehicle.vehicle.id}: engine map as the model uses it")
+        result["html"] = str(write_vehicle_page(result, fig, Path(html_path)))
+    return result
