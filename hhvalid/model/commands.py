@@ -95,9 +95,11 @@ def simulate_command(cycle: str, vehicle: str, variant: str, stop_start: bool = 
     return result
 
 
-def paper_command(progress: Callable[[str], None] | None = None) -> dict[str, Any]:
-    """The paper's modelled numbers beside the model's (see :mod:`hhvalid.model.paper`)."""
-    return jsonable(paper_table(progress=progress))
+def paper_command(progress: Callable[[str], None] | None = None, explain: bool = False,
+                  cycle: str | Path | None = None) -> dict[str, Any]:
+    """The paper's modelled numbers beside the model's (see :mod:`hhvalid.model.paper`); ``explain`` adds
+    the decomposition of every predictive row; ``cycle`` (a JE05 CSV) replaces the JE05 stand-in."""
+    return jsonable(paper_table(progress=progress, explain=explain, je05=None if cycle is None else str(cycle)))
 
 
 def _best_by_displacement(ok: pd.DataFrame) -> list[dict[str, float]]:

@@ -10,8 +10,9 @@ The paper's predictive rows (``hhvalid paper --explain``) are read through this 
   positive-demand interval);
 * engine-off time (at standstill and while moving) and the distance driven with the engine off;
 * accumulator energy in (regeneration) and out (motoring) at the DDPM port, Δp·Q, with the leakage
-  loss and the work into the gas, so that in − out = leakage + p·dV work, and that work = stored-energy
-  change + thermal loss (the gas's heat to the wall and the low-pressure side's share);
+  loss and the work into the gas, so that in − out = leakage + Δp·dV work; the gas's p·dV work less the
+  stored-energy change is the thermal term (heat to the wall, and over a run that does not end in its
+  start state, the difference between the hot gas and the isothermal stored-energy measure);
 * friction-braked energy left, split by why the DDPM did not take it: below the regeneration speed,
   inside a shift window, accumulator full (at p_max), or beyond the DDPM's torque or power;
 * the accumulator pressure at the end of each stop (what the next launch starts from) and where each
