@@ -334,11 +334,18 @@ def simulate(
 
 @app.command()
 @_one_line_errors
-def paper(as_json: JsonFlag = False) -> None:
+def paper(
+    as_json: JsonFlag = False,
+    explain: Annotated[bool, typer.Option("--explain", help="Decompose every predictive row: fuel by phase, "
+                                          "engine-off time, accumulator energy, friction braking, pressures.")
+                       ] = False,
+    cycle: Annotated[Path | None, typer.Option("--cycle", help="The official JE05 trace (CSV time_s,speed_kmh) "
+                                               "instead of the stand-in; midtown = its 644-1409 s.")] = None,
+) -> None:
     """The paper's modelled numbers beside this model's, with the gap."""
     func = stage_function("paper_command")
     with _spinner("reproducing the paper's modelled results") as describe:
-        result = func(progress=describe)
+        result = func(describe, explain, cycle)
     if as_json:
         _emit(result, True, "")
         return
@@ -356,6 +363,13 @@ def paper(as_json: JsonFlag = False) -> None:
     for key in ("cycle_note", "assumed"):
         if result.get(key):
             out.print(f"{key.replace('_', ' ')}: {result[key]}", markup=False, soft_wrap=True)
+    for ex in result.get("explain", []):
+        m = ex["model"]
+        phases = ", ".join(f"{k} {v:.1f}" for k, v in m["fuel_by_phase_g"].items())
+        out.print(f"explain {ex['row']} ({ex['run']} vs {ex['reference']}, {ex['cycle']}): fuel {m['fuel_g']:.1f} g "
+                  f"= {phases}", markup=False, soft_wrap=True)
+        for line in ex["reading"]:
+            out.print(f"  - {line}", markup=False, soft_wrap=True)
 
 
 @app.command()
