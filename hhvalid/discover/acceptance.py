@@ -33,24 +33,36 @@ LOG_PARAMETERS = frozenset({
 })
 
 #: model-form allowance per parameter (natural scale: log units for LOG_PARAMETERS, else the parameter's
-#: unit), measured on clean campaigns of the existing rig plant: seeds 0, 1, 2 of
-#: ``hhvalid.rig.testing.cached_campaign()`` (baseline + hybrid session, warm-up + 2 cycles, 50 Hz, 5 ms
-#: plant step), ``discover_campaign(prepare_campaign(folder))`` from the vehicle file, then
-#: :func:`allowance_from_clean` over the three findings (the screens' |estimate − stated|, largest of the
-#: seeds), rounded up. Measured (2026-12): downshift 0.049 g, idle load 245 W, F0 and F2 scales 0.0076,
-#: τ 0.030, leakage scale 0.296, pre-charge 0.019 (log units). The PTO limit is never screened on a clean
-#: campaign (the model never demands more than the logged ceiling): its allowance is the 3 % plateau width
-#: below which a logged torque counts as clipped (discover/direct.py PLATEAU_WIDTH). The existing plant
-#: shares the model's equations, so these bound its noise-level bias only; clean campaigns of a plant of
-#: its own give larger values, for the ``[discovery]`` table of the data file.
+#: unit): the largest clean-campaign deviation (:func:`allowance_from_clean`: |estimate − stated| of the
+#: screens and of any finding, which on a clean campaign is model form by definition) over clean campaigns
+#: of both rig plants, rounded up. Campaigns: ``hhvalid.rig.testing.cached_campaign(seed=s, **kw)``
+#: (baseline + hybrid session, warm-up + 2 cycles, 50 Hz, 5 ms step), ``discover_campaign(prepare_campaign(
+#: folder))`` from the vehicle file; measured 2026-12:
+#:
+#: ====================  ==============================  ==================================
+#: parameter             existing plant (seeds 0, 1, 2)  independent plant (seeds 0, 1)
+#: ====================  ==============================  ==================================
+#: downshift fuel        0.049 g                         0.228 g
+#: idle load             245 W                           387 W
+#: F0, F2 scale (log)    0.0076                          0.054
+#: τ (log)               0.030                           0.203 (τ_eff 408–419 s, stated 500)
+#: leakage scale (log)   0.296                           0.443
+#: pre-charge (log)      0.019                           0.021
+#: ====================  ==============================  ==================================
+#:
+#: The PTO limit is never screened on a clean campaign of either plant (the model never demands more
+#: than the logged ceiling): its allowance is the 3 % plateau width below which a logged torque counts as
+#: clipped (discover/direct.py PLATEAU_WIDTH). The independent plant shares no code with the model, so its
+#: deviations are the model's form error on a truck it has never seen; a ``[discovery]`` table in the data
+#: file (below) replaces these values when clean campaigns of more seeds or another plant are measured.
 MEASURED_ALLOWANCE: dict[str, float] = {
-    "engine.downshift_fuel_g": 0.05,
-    "engine.idle_extra_power_w": 250.0,
-    "road_load.f0_scale": 0.01,
-    "road_load.f2_scale": 0.01,
-    "accumulator.tau_s": 0.03,
-    "ddpm.leakage_scale": 0.30,
-    "accumulator.precharge_pa": 0.02,
+    "engine.downshift_fuel_g": 0.23,
+    "engine.idle_extra_power_w": 400.0,
+    "road_load.f0_scale": 0.055,
+    "road_load.f2_scale": 0.055,
+    "accumulator.tau_s": 0.21,
+    "ddpm.leakage_scale": 0.45,
+    "accumulator.precharge_pa": 0.022,
     "ddpm.pto_torque_limit_nm": 0.03,
 }
 ALLOWANCE_FILE = "model_form_allowance.toml"
@@ -118,7 +130,8 @@ def judge_interval(parameter: str, ci: tuple[float, float] | None, stated: float
 
 
 def allowance_from_clean(findings: list[dict[str, Any]]) -> dict[str, float]:
-    """Per parameter the largest clean-campaign deviation (:func:`clean_deviations`) over ``findings``."""
+    """Per parameter the largest clean-campaign deviation (:func:`clean_deviations`) over ``findings``
+    (the ``findings.json`` of clean campaigns)."""
     out: dict[str, float] = {}
     for j in findings:
         for p, d in clean_deviations(j).items():
@@ -126,18 +139,32 @@ def allowance_from_clean(findings: list[dict[str, Any]]) -> dict[str, float]:
     return out
 
 
+def _deviation(parameter: str, value: float, stated: float) -> float | None:
+    if scale_of(parameter) == "linear":
+        return abs(value - stated)
+    return abs(math.log(value / stated)) if value > 0 and stated > 0 else None
+
+
 def clean_deviations(findings_json: dict[str, Any]) -> dict[str, float]:
-    """|screen estimate − stated| on the natural scale per parameter of a (clean) campaign's findings."""
+    """|estimate − stated| on the natural scale per parameter of a clean campaign: the screens' estimates
+    (``rejected[].amplitude``, a change from ``rejected[].stated``) and any finding's value (on a clean
+    campaign a finding is model form by definition)."""
     out: dict[str, float] = {}
+    for f in findings_json.get("findings", []):
+        for p in f.get("parameters", []):
+            iv = p.get("interval") or {}
+            if isinstance(p.get("value"), int | float) and "stated" in iv:
+                d = _deviation(p["name"], float(p["value"]), float(iv["stated"]))
+                if d is not None:
+                    out[p["name"]] = max(out.get(p["name"], 0.0), d)
     for r in findings_json.get("rejected", []):
         for p, d in (r.get("amplitude") or {}).items():
             if not isinstance(d, int | float) or isinstance(d, bool):
                 continue
             stated = (r.get("stated") or {}).get(p)
-            if scale_of(p) == "log":
-                if stated is None or stated <= 0 or stated + d <= 0:
-                    continue
-                out[p] = abs(math.log((stated + d) / stated))
-            else:
-                out[p] = abs(float(d))
+            if not isinstance(stated, int | float):
+                continue
+            dev = _deviation(p, float(stated) + float(d), float(stated))
+            if dev is not None:
+                out[p] = max(out.get(p, 0.0), dev)
     return out

@@ -11,7 +11,8 @@ the residuals of the current model; a mechanism is *accepted* only if all of the
 3. **held-out gain**: leave one session out (one cycle when the mechanism's cycles lie in one session;
    :mod:`hhvalid.discover.fitting`), its metric *where it acts* improves by ≥ ``MIN_GAIN`` (1 %) on
    average and on ≥ ``MIN_SHARE_IMPROVED`` (2/3) of the folds; for continuous mechanisms the held-out
-   cycle fuel error (within u_D) and pressure RMS (within ``GUARD_PRESSURE_REL``) are no worse;
+   pressure RMS (within ``GUARD_PRESSURE_REL``) and, for fuel-side ones, the cycle fuel error (within
+   u_D) are no worse (:func:`guard_failure`);
 4. **stable**: fold estimates share the sign of the change, with a coefficient of variation < 0.5;
 5. **separable**: a collinear candidate (VIF > ``VIF_LIMIT`` on a shared channel) that also passes
    makes both "not separable with these runs" unless a joint regression keeps only one significant;
@@ -128,7 +129,7 @@ def _judge(m: Mechanism, s: sig.Screen, p_holm: float, model: CampaignModel, ove
     # the cycle's fuel or pressure gets worse (a trajectory fudge). Event and structural mechanisms are
     # judged on their discrete logged evidence; from a preset they are parts of one story whose cycle fuel
     # moves only when all are in (gear strategy without downshift fuelling), so the guard is recorded for them
-    worse = guard_failure(lc, model, cycles) if m.kind == "continuous" else ""
+    worse = guard_failure(lc, model, cycles, fuel_side=m.channel == "fuel") if m.kind == "continuous" else ""
     if worse:
         return worse, lc
     if m.kind != "structural":
@@ -145,11 +146,18 @@ def _judge(m: Mechanism, s: sig.Screen, p_holm: float, model: CampaignModel, ove
 GUARD_PRESSURE_REL = 0.01
 
 
-def guard_failure(lc: Loco, model: CampaignModel, cycles: list[CycleData]) -> str:
-    """Why the fix makes a guard observable worse on the held-out folds ("" when it does not)."""
+def guard_failure(lc: Loco, model: CampaignModel, cycles: list[CycleData], fuel_side: bool = True) -> str:
+    """Why the fix makes a guard observable worse on the held-out folds ("" when it does not).
+
+    ``fuel_side`` False (a mechanism of the accumulator or the DDPM) skips the cycle-fuel guard: a hybrid
+    cycle's raw fuel carries the net change in stored energy, which such a parameter moves by itself
+    (validate corrects it with the charge balance, this guard does not); its pressure guard stays.
+    """
     us = [fuel_measurement_u_kg(model.prep, c) for c in cycles if c.measured_fuel_kg is not None]
     u_fuel = float(np.mean(us)) if us else 0.0
     for ch in GUARD_CHANNELS:
+        if ch == "cumulative_fuel" and not fuel_side:
+            continue
         pairs = [f.guards[ch] for f in lc.folds if ch in f.guards]
         if not pairs:
             continue
@@ -328,8 +336,8 @@ _ACCEPTANCE = {"alpha_family": ALPHA, "multiple_testing": "Holm across the mecha
                "min_held_out_gain": MIN_GAIN, "min_share_of_folds_improved": MIN_SHARE_IMPROVED,
                "folds": "leave one session out when a mechanism's cycles span ≥ 2 sessions, else one cycle "
                         "(each cycle starts from its measured state); per finding in gain.loco.by",
-               "held_out_metric": "where the mechanism acts (metrics: where:<mechanism>); continuous ones: cycle fuel "
-                                  "within u_D and pressure RMS within 1 % no worse",
+               "held_out_metric": "where the mechanism acts (metrics: where:<mechanism>); continuous ones: pressure "
+                                  "RMS within 1 % and (fuel-side ones) cycle fuel within u_D no worse",
                "interval": "the reported 95 % interval, on the natural scale (log for scales, τ, pressures, "
                            "torque limits), must exclude the stated value by more than the model-form "
                            "allowance (parameters[].interval)",

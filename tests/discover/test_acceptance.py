@@ -104,3 +104,9 @@ def test_allowance_from_clean_takes_the_largest_deviation_on_the_natural_scale()
     assert a["ddpm.leakage_scale"] == pytest.approx(abs(math.log(0.8)))
     assert a["engine.idle_extra_power_w"] == pytest.approx(40.0)
     assert "driveline.gear_strategy" not in a
+
+
+def test_a_finding_on_a_clean_campaign_counts_as_model_form():
+    j = {"findings": [{"mechanism": "accumulator_heat_loss", "parameters": [
+        {"name": "accumulator.tau_s", "value": 408.0, "interval": {"stated": 500.0}}]}], "rejected": []}
+    assert acceptance.clean_deviations(j)["accumulator.tau_s"] == pytest.approx(math.log(500 / 408))
