@@ -16,7 +16,7 @@ SUFFIX_UNITS: tuple[tuple[str, str, float], ...] = (
     ("_m3_per_s", "l/h", 1.0 / L_PER_H), ("_kg_per_s", "g/s", 1.0 / G), ("_rad_per_s", "rad/s", 1.0), ("_m_per_s", "m/s", 1.0),
     ("_fraction", "%", 100.0), ("_kg", "g", 1.0 / G), ("_pa", "bar", 1.0 / BAR), ("_bar", "bar", 1.0),
     ("_nm", "N·m", 1.0), ("_w", "kW", 1.0 / KW), ("_j", "kJ", 1.0e-3), ("_mj", "MJ", 1.0), ("_g", "g", 1.0),
-    ("_s", "s", 1.0), ("_k", "K", 1.0), ("_a", "A", 1.0), ("_v", "V", 1.0), ("_pct", "%", 1.0), ("_scale", "–", 1.0),
+    ("_s", "s", 1.0), ("_m", "m", 1.0), ("_k", "K", 1.0), ("_a", "A", 1.0), ("_v", "V", 1.0), ("_pct", "%", 1.0), ("_scale", "–", 1.0),
 )
 
 COMPONENTS = {"engine": "engine", "ddpm": "DDPM", "accumulator": "accumulator", "road_load": "road load",
@@ -24,7 +24,8 @@ COMPONENTS = {"engine": "engine", "ddpm": "DDPM", "accumulator": "accumulator", 
               "gearbox": "gearbox"}
 
 WORDS = {"tau": "τ", "rmse": "RMS error", "f0": "F0", "f2": "F2", "hp": "HP", "pm": "DDPM", "ddpm": "DDPM",
-         "can": "CAN", "amt": "AMT", "pv": "p–V", "sea": "superposed epoch"}
+         "can": "CAN", "amt": "AMT", "pv": "p–V", "sea": "superposed epoch", "sd": "standard deviation",
+         "cov": "coefficient of variation"}
 
 #: metric names the discovery stage uses → reader's words (unit and factor from the suffix rules)
 METRIC_WORDS = {

@@ -141,7 +141,10 @@ def data_quality(res: CampaignResults) -> Section:
             cols = [Column("configuration", kind="text", get=tkey("configuration"))]
             for k in dict.fromkeys(x for r in recs for x in r if x != "configuration"):
                 label, unit, f = key_words(k)
-                cols.append(Column(label.replace("cov", "coefficient of variation"), unit or "–", get=tkey(k), scale=f))
+                if k == "n":
+                    cols.append(Column("cycles", "count", kind="count", get=tkey(k)))
+                else:
+                    cols.append(Column(f"distance, {label}", unit or "–", get=tkey(k), scale=f))
             blocks.append(designed_table("repeatability", "Distance repeatability across cycles", cols, recs))
     else:
         blocks.append(Text(f"check: {res.check.status}: {res.check.reason}", "warning"))

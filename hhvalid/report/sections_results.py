@@ -288,7 +288,7 @@ def calibration(res: CampaignResults) -> Section:
             Column("parameter", kind="text", get=key("name")),
             Column("fitted", get=key("value"), u=lambda r: _ci_u(r.get("ci"))),
             Column("95 % interval", kind="interval", get=key("ci")),
-            Column("stated", get=key("stated"), sig=4),
+            Column("stated", get=key("stated")),
             Column("bounds", kind="interval", get=key("bounds")),
             Column("at a bound", kind="yes/no", get=key("at_bound")),
             Column("identifiable", kind="yes/no", get=key("identifiable"))), recs)
@@ -313,7 +313,7 @@ def calibration(res: CampaignResults) -> Section:
     if isinstance(split, Mapping):
         blocks.append(Text("; ".join(f"{words(k)}: {', '.join(map(str, v)) if isinstance(v, list) else v}"
                                      for k, v in split.items()) + ".", "note"))
-    blocks.extend(Text(str(n), "note") for n in (j.get("notes") or []))
+    blocks.extend(Text(humanize(str(n)), "note") for n in (j.get("notes") or []))
     return Section("calibration", title, blocks=tuple(blocks), verdict=verdict)
 
 

@@ -179,7 +179,7 @@ def validation_tables(res: CampaignResults) -> Section:
     cycles = [cy for c in configs for cy in (c.get("cycles") or []) if isinstance(cy, Mapping)]
     if cycles:
         blocks.append(designed_table("cycles", "Per cycle", CYCLE_COLUMNS, cycles, fold=True))
-    blocks.append(Text("The full validation result, key by key, is in the raw-data appendix and validation.json.",
+    blocks.append(Text("The full validation result, key by key, is in the raw-data appendix.",
                        "note"))
     return Section("validation", title, blocks=tuple(blocks), verdict=verdict)
 

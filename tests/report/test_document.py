@@ -38,7 +38,7 @@ LABELS_JS = """() => {
   const out = [];
   const inAppendix = el => el.closest('[id^="raw-"]') !== null;
   for (const el of document.querySelectorAll('h1, h2, h3, th, summary, nav a, table.quantities td:first-child,'
-                                             + ' table.kv td:first-child, .caption, p.verdict, .card p, ul.compact li'))
+                                             + ' table.kv td:first-child, .caption, main p, ul.compact li'))
     if (!inAppendix(el)) out.push(el.textContent.trim());
   for (const d of document.querySelectorAll('.js-plotly-plot')) {
     const L = d._fullLayout;
