@@ -197,8 +197,10 @@ def quarantine(res: CampaignResults) -> Section:
     blocks: tuple[Block, ...] = (table("quarantine", "Sessions and cycles left out, with the reason",
                                        ("what", "status", "reason", "file"), rows),)
     if not rows:
-        blocks = (Text("Every session and cycle passed the checks."),)
-    return Section("quarantine", "Quarantined and excluded", blocks=blocks)
+        return Section("quarantine", "Quarantined and excluded",
+                       verdict="Every session and cycle passed the checks: nothing was left out.")
+    return Section("quarantine", "Quarantined and excluded", blocks=blocks,
+                   verdict=f"{len(rows)} session(s) or cycle(s) left out, each with its reason below.")
 
 
 # -- fuel fit ---------------------------------------------------------------------------------------
@@ -366,9 +368,16 @@ def energy_flow(res: CampaignResults) -> Section:
         blocks.append(FigureBlock(f"sankey-{conf}", figures.sankey(
             NODES, links, f"{conf}: mean energy flow per cycle ({n} cycles)", "MJ"),
             caption=f"Measured; accumulator energy from {flow.accumulator_basis}."))
+    verdict = ""
+    if "hybrid" in flows:
+        h = flows["hybrid"][0]
+        if h.braking_j > 0:
+            verdict = (f"Per hybrid cycle the accumulator takes up {h.accumulator_absorbed_j / MJ:.2f} MJ of "
+                       f"{h.braking_j / MJ:.2f} MJ of braking energy ({100 * h.accumulator_absorbed_j / h.braking_j:.0f} %)"
+                       f" and gives back {h.accumulator_delivered_j / MJ:.2f} MJ to the driveline.")
     return Section("energy", "Energy flow", blocks=(
         Text("From the logs: fuel × LHV, engine work ∫T·ω (CAN), wheel power from the measured speed on the "
-             "dyno road load; the accumulator from the DDPM channels."), *blocks))
+             "dyno road load; the accumulator from the DDPM channels."), *blocks), verdict=verdict)
 
 
 # -- provenance -------------------------------------------------------------------------------------

@@ -159,7 +159,7 @@ def test_sample_report_reads_as_an_engineering_document(sample_root: Path, tmp_p
                 assert f"{sb} → {sa}" in verdict, f"{f['mechanism']}: held-out {sb} → {sa} not in the verdict"
             for s in page.locator("main > section[data-status='ok']").all():
                 sid = s.get_attribute("id")
-                if sid not in ("provenance", "operating", "energy"):  # records and diagrams, not conclusions
+                if sid not in ("provenance", "operating"):  # records and maps, not conclusions
                     assert s.locator("p.verdict").count() == 1, f"section {sid} opens without its verdict"
             assert page.locator(".card").count() == 3
             assert page.locator("details.tbl").count() >= 2  # long tables folded under their figures
