@@ -239,8 +239,8 @@ def measure_model_form(campaign_dirs: Sequence[str | Path], cache_root: str | Pa
         for conf, c in j["configurations"].items():
             for cyc in c["cycles"]:
                 # a session driven identically in two campaigns (the baseline of a campaign that differs
-                # only in its PTO position) is one measurement, not two
-                twin = (conf, cyc["test_fuel_kg"], cyc["model_fuel_kg"], cyc["distance_m"])
+                # only in its PTO position: same logs, same roller distance) is one measurement, not two
+                twin = (conf, cyc["key"], cyc["distance_m"])
                 if twin in seen:
                     continue
                 seen.add(twin)
