@@ -12,7 +12,8 @@ the residuals of the current model; a mechanism is *accepted* only if all of the
    :mod:`hhvalid.discover.fitting`), its metric *where it acts* improves by ≥ ``MIN_GAIN`` (1 %) on
    average and on ≥ ``MIN_SHARE_IMPROVED`` (2/3) of the folds; for continuous mechanisms the held-out
    pressure RMS (within ``GUARD_PRESSURE_REL``) and, for fuel-side ones, the cycle fuel error (within
-   u_D) are no worse (:func:`guard_failure`);
+   u_D) are no worse (:func:`guard_failure`; not for those identified from the logs alone,
+   ``LOGGED_INPUT_SIGNATURES``);
 4. **stable**: fold estimates share the sign of the change, with a coefficient of variation < 0.5;
 5. **separable**: a collinear candidate (VIF > ``VIF_LIMIT`` on a shared channel) that also passes
    makes both "not separable with these runs" unless a joint regression keeps only one significant;
@@ -129,7 +130,8 @@ def _judge(m: Mechanism, s: sig.Screen, p_holm: float, model: CampaignModel, ove
     # the cycle's fuel or pressure gets worse (a trajectory fudge). Event and structural mechanisms are
     # judged on their discrete logged evidence; from a preset they are parts of one story whose cycle fuel
     # moves only when all are in (gear strategy without downshift fuelling), so the guard is recorded for them
-    worse = guard_failure(lc, model, cycles, fuel_side=m.channel == "fuel") if m.kind == "continuous" else ""
+    guarded = m.kind == "continuous" and m.id not in LOGGED_INPUT_SIGNATURES
+    worse = guard_failure(lc, model, cycles, fuel_side=m.channel == "fuel") if guarded else ""
     if worse:
         return worse, lc
     if m.kind != "structural":
@@ -140,6 +142,12 @@ def _judge(m: Mechanism, s: sig.Screen, p_holm: float, model: CampaignModel, ove
     return None, lc
 
 
+#: mechanisms identified from the logs alone (the p–V of logged flow and pressure, the logged torque's flat
+#: top), not through the closed-loop model's sensitivity: the trajectory-fudge guard does not apply (the
+#: closed loop's pressure mixes every subsystem's mismatch; on the existing plant with a 12 % pre-charge loss
+#: hidden, the p–V finds −19.5 bar of the true −24 bar while the closed-loop pressure RMS rises 9 → 23 bar);
+#: their guard values are recorded in the folds
+LOGGED_INPUT_SIGNATURES = ("precharge_loss", "pto_torque_limit")
 #: "no worse" on the held-out pressure RMS: within 1 % of it (the fold-to-fold scatter of a clean
 #: campaign's pressure RMS under a fuel-side change is below 0.1 %); cycle fuel: within the cycle's
 #: measured-fuel standard uncertainty u_D (hhvalid.validate.uncertainty.fuel_measurement_u_kg)
