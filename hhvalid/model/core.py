@@ -253,7 +253,8 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
         # coupled (or rev-matched to the new gear while shifting): input speed, never below idle
         w_e = max(w_in, idle_w) if moving else idle_w
         # ---- demand: wheel force with the engine inertia when it is coupled, catch-up after interruption
-        f_w = f_wheel_static[k] + (j_e * i_tot * i_tot / (r * r) * accel[k] if clutch else 0.0)
+        # (a stopped engine is declutched: no inertia of its own to accelerate)
+        f_w = f_wheel_static[k] + (j_e * i_tot * i_tot / (r * r) * accel[k] if clutch and engine_on else 0.0)
         t_wheel = f_w * r
         if pto_out:
             ref_ratio, ref_eta = prm[P_FINAL_RATIO], eta_fd
@@ -310,7 +311,10 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
                 q_full = disp * w_pm / (2.0 * math.pi)
                 lim = pto_limit / pto_ratio
                 # regeneration absorbs what the engine's drag leaves of the braking demand (PTO loss included)
-                req = req_pm if mode == 2 else min(t_ref - drag_ref, 0.0) * pto_eff / pto_ratio
+                # a running engine trims what the motoring request leaves; with the engine stopped the DDPM is
+                # the only source and asks for the whole demand, the PTO's loss included
+                req_mot = req_pm if engine_on else req_pm / pto_eff
+                req = req_mot if mode == 2 else min(t_ref - drag_ref, 0.0) * pto_eff / pto_ratio
                 req = max(min(req, lim), -lim)
                 x, t_pm = _pm_solve(req, w_pm, dp, disp, p0l, p1l, 1.0)
                 # trim x so that the step ends inside [p_min, p_max]; the trial step is the real one when it fits
@@ -386,7 +390,7 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
                 t_e = t_max
             if w_in > prm[P_ENGINE_MAX_SPEED] and clutch:
                 miss = max(miss, f_w)  # beyond the governor in top gear: the truck cannot go this fast
-            if clutch and deficit_j > 0.0 and not shifting and t_e < t_max:
+            if clutch and deficit_j > 0.0 and not shifting and restart_timer <= 1e-9 and t_e < t_max:
                 # catch up the traction missed during a shift with the engine's spare torque
                 eta = eta_g * eta_fd
                 extra = min(t_max - t_e, deficit_j / (w_e * h * eta))
