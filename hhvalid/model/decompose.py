@@ -164,12 +164,10 @@ def stop_end_pressures_pa(series: pd.DataFrame) -> list[float]:
     return [float(p[b]) for a, b in _runs(v_mid <= STANDSTILL_M_PER_S) if b < v_mid.size and a > 0]
 
 
-def braking_start_pressures_pa(vehicle: Vehicle, series: pd.DataFrame) -> list[float]:
-    """Accumulator pressure [Pa] where each braking to a stop begins (the last time the demand turned
-    negative before the stop): p_min there means the controller emptied the store before the stop."""
+def _brakings_to_stop(vehicle: Vehicle, series: pd.DataFrame) -> list[tuple[int, int]]:
+    """[start, end) interval ranges of each braking that ends in a stop (the demand negative throughout)."""
     t = series.index.to_numpy(float)
     v = series["vehicle_speed_m_per_s"].to_numpy(float)
-    p = series["hp_pressure_pa"].to_numpy(float)
     v_mid = 0.5 * (v[:-1] + v[1:])
     f = wheel_demand_n(vehicle, t, v)
     out = []
@@ -179,8 +177,32 @@ def braking_start_pressures_pa(vehicle: Vehicle, series: pd.DataFrame) -> list[f
             continue
         while k > 0 and f[k - 1] < 0.0 and v_mid[k - 1] > STANDSTILL_M_PER_S:
             k -= 1
-        out.append(float(p[k]))
+        out.append((k, a))
     return out
+
+
+def braking_start_pressures_pa(vehicle: Vehicle, series: pd.DataFrame) -> list[float]:
+    """Accumulator pressure [Pa] where each braking to a stop begins (the last time the demand turned
+    negative before the stop): p_min there means the controller emptied the store before the stop."""
+    p = series["hp_pressure_pa"].to_numpy(float)
+    return [float(p[a]) for a, _ in _brakings_to_stop(vehicle, series)]
+
+
+def braking_energies_j(vehicle: Vehicle, series: pd.DataFrame) -> list[dict[str, float]]:
+    """Per braking to a stop: the braking energy the wheels ask for (−∫F·v, road load already deducted),
+    what the accumulator took at the port, and what the friction brakes took [J]."""
+    t = series.index.to_numpy(float)
+    v = series["vehicle_speed_m_per_s"].to_numpy(float)
+    dt = np.diff(t)
+    v_mid = 0.5 * (v[:-1] + v[1:])
+    f = wheel_demand_n(vehicle, t, v)
+    p = series["hp_pressure_pa"].to_numpy(float)[:-1]
+    mode = series["mode"].to_numpy(int)[:-1]
+    q = series["pm_flow_m3_per_s"].to_numpy(float)[:-1]
+    absorbed = np.where(mode == 1, np.maximum(p - vehicle.ddpm.lp_pressure_pa, 0.0) * q * dt, 0.0)
+    fb = series["friction_brake_force_n"].to_numpy(float)[:-1] * v_mid * dt
+    return [{"wheel_j": float(-np.sum((f * v_mid * dt)[a:b])), "absorbed_j": float(absorbed[a:b].sum()),
+             "friction_j": float(fb[a:b].sum())} for a, b in _brakings_to_stop(vehicle, series)]
 
 
 def decompose(vehicle: Vehicle, series: pd.DataFrame, summary: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -192,6 +214,7 @@ def decompose(vehicle: Vehicle, series: pd.DataFrame, summary: dict[str, Any] | 
         out["accumulator"] = accumulator_energy(vehicle, series)
         out["stop_end_pressure_pa"] = stop_end_pressures_pa(series)
         out["braking_start_pressure_pa"] = braking_start_pressures_pa(vehicle, series)
+        out["brakings_to_stop"] = braking_energies_j(vehicle, series)
     if summary is not None:
         cs = summary.get("charge_sustaining") or {}
         out["charge_correction_kg"] = float(cs.get("fuel_correction_kg", 0.0))

@@ -381,6 +381,8 @@ def decomposition_in_user_units(veh: Vehicle, d: dict[str, Any], s: dict[str, An
                               "precharge_bar": _bar(veh.accumulator.precharge_pa)}
         out["stop_end_pressure_bar"] = [_bar(x) for x in d["stop_end_pressure_pa"]]
         out["braking_start_pressure_bar"] = [_bar(x) for x in d["braking_start_pressure_pa"]]
+        out["brakings_to_stop_kj"] = [{k.removesuffix("_j"): _kj(x) for k, x in b.items()}
+                                      for b in d["brakings_to_stop"]]
     return out
 
 
@@ -420,12 +422,21 @@ def reading(row_id: str, run: dict[str, Any], ref: dict[str, Any], implied: dict
     acc = run.get("accumulator")
     if acc:
         starts, ends = run["braking_start_pressure_bar"], run["stop_end_pressure_bar"]
-        at_min = sum(p <= acc["p_min_bar"] + 2.0 for p in starts)
-        full = sum(p >= acc["p_max_bar"] - 2.0 for p in ends)
+        # within 5 bar: a full store cools by a few bar over a stop (τ of minutes), an empty one is trimmed to p_min
+        at_min = sum(p <= acc["p_min_bar"] + 5.0 for p in starts)
+        full = sum(p >= acc["p_max_bar"] - 5.0 for p in ends)
         lines.append(f"{at_min} of {len(starts)} brakings to a stop begin at p_min ({acc['p_min_bar']:.0f} bar: the "
                      f"controller has emptied the store), {full} of {len(ends)} stops end at p_max "
                      f"({acc['p_max_bar']:.0f} bar: the store filled before the truck stopped); "
                      f"{acc['out_mj']:.2f} MJ delivered")
+        ev = run["brakings_to_stop_kj"]
+        capped = [b for b in ev if b["friction"] > 0.1 * b["wheel"]]
+        if ev:
+            fill = max(b["absorbed"] for b in ev)
+            lines.append(f"the largest fill took {fill:.0f} kJ at the port; {len(capped)} of {len(ev)} brakings to a "
+                         f"stop leave over 10 % to the friction brakes, asking "
+                         f"{min((b['wheel'] for b in capped), default=0):.0f}-"
+                         f"{max((b['wheel'] for b in capped), default=0):.0f} kJ at the wheels")
     return lines
 
 

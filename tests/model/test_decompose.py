@@ -125,3 +125,22 @@ def test_engine_off_only_with_stop_start(runs):
     assert off["baseline"]["off_standstill_s"] == 0 and off["optimised"]["off_moving_s"] == 0
     assert off["ss"]["off_standstill_s"] > 0.5 * off["ss"]["standstill_s"]
     assert off["ss"]["off_moving_s"] > 0 and off["ss"]["off_distance_m"] > 0
+
+
+def test_braking_energies_per_stop(runs):
+    from hhvalid.model.decompose import braking_energies_j
+
+    base_veh, base = runs["baseline"]
+    veh, res = runs["optimised"]
+    ev, ev_base = braking_energies_j(veh, res.series), braking_energies_j(base_veh, base.series)
+    assert len(ev) == len(ev_base) == 3
+    for b, b0 in zip(ev, ev_base):
+        # the same trace asks the same braking energy of both trucks (the mass is the same)
+        assert b["wheel_j"] == pytest.approx(b0["wheel_j"], rel=1e-12)
+        # 0.5·m·v² at 9 m/s for 6.6 t is 267 kJ; road load and rotating inertia take some and add some
+        assert 150e3 < b["wheel_j"] < 350e3
+        # what the wheels give up goes to the DDPM (less its and the driveline's losses), the friction
+        # brakes and the engine's drag: never more than asked
+        assert b["absorbed_j"] + b["friction_j"] < b["wheel_j"]
+        assert b["absorbed_j"] > 0.3 * b["wheel_j"]
+        assert b0["absorbed_j"] == 0.0
