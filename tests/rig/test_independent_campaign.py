@@ -182,3 +182,15 @@ def test_same_arguments_give_the_same_bytes(tmp_path):
     assert (tmp_path / "a.json").read_bytes() == (tmp_path / "b.json").read_bytes()
     c = synth_campaign(tmp_path / "c" / "camp", truth_path=tmp_path / "c.json", **{**kw, "seed": 6})
     assert (c / "hybrid-1.mf4").read_bytes() != (a / "hybrid-1.mf4").read_bytes()
+
+
+def test_output_pto_campaign_flows_through_discover(tmp_path):
+    """check → validate (above) → discover on the gearbox-output campaign: discovery runs and writes its
+    findings (what it names is discovery's own test, through hhvalid.rig.harness)."""
+    from hhvalid.discover.commands import discover_command
+
+    folder, _ = clean("gearbox_output")
+    data = discover_command(folder, reports_root=tmp_path / "r")
+    assert data["schema_version"] >= 2 and data["campaign"] == folder.name
+    assert (tmp_path / "r" / folder.name / "findings.json").is_file()
+    assert isinstance(harness.named_in_findings(data), frozenset)
