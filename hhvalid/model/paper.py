@@ -388,16 +388,16 @@ def decomposition_in_user_units(veh: Vehicle, d: dict[str, Any], s: dict[str, An
 
 def paper_implies(row_id: str) -> dict[str, Any]:
     """What the paper's own numbers fix for a row: the fuel its gain removes from the reference run."""
-    ratio = {r.id: r.paper for r in ROWS}
+    ratio = {r.id: r.paper for r in ROWS if isinstance(r.paper, float)}
     opt, opt_ss = ratio["optimised_je05_midtown_km_per_l"], ratio["optimised_ss_je05_midtown_km_per_l"]
     if row_id == "optimised_ss_je05_midtown_gain_pct":
-        return {"removed_pct_of_reference_fuel": 100.0 * (1.0 - float(opt) / float(opt_ss)),
+        return {"removed_pct_of_reference_fuel": 100.0 * (1.0 - opt / opt_ss),
                 "from": f"{opt} -> {opt_ss} km/l: stop-start's share of the optimised truck's fuel"}
     if row_id == "wltp_ss_gain_pct":
-        g, g_ss = float(ratio["wltp_gain_pct"]), float(ratio["wltp_ss_gain_pct"])  # type: ignore[arg-type]
+        g, g_ss = ratio["wltp_gain_pct"], ratio["wltp_ss_gain_pct"]
         return {"removed_pct_of_reference_fuel": 100.0 * (1.0 - (1 + g / 100) / (1 + g_ss / 100)),
                 "from": f"+{g:g} % -> +{g_ss:g} %: stop-start's share of the optimised truck's WLTP fuel"}
-    g = float(ratio[row_id])  # type: ignore[arg-type]
+    g = ratio[row_id]
     return {"removed_pct_of_reference_fuel": 100.0 * (1.0 - 1.0 / (1.0 + g / 100.0)),
             "from": f"+{g:g} % fuel economy = this share of the baseline's fuel saved"}
 

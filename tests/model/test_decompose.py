@@ -7,6 +7,7 @@ from hhvalid.model import accumulator, apply_variant, simulate, simulate_charge_
 from hhvalid.model.decompose import (
     PHASES,
     accumulator_energy,
+    braking_energies_j,
     braking_start_pressures_pa,
     decompose,
     phase_labels,
@@ -128,8 +129,6 @@ def test_engine_off_only_with_stop_start(runs):
 
 
 def test_braking_energies_per_stop(runs):
-    from hhvalid.model.decompose import braking_energies_j
-
     base_veh, base = runs["baseline"]
     veh, res = runs["optimised"]
     ev, ev_base = braking_energies_j(veh, res.series), braking_energies_j(base_veh, base.series)

@@ -1,8 +1,10 @@
 import json
 
+import numpy as np
 import pytest
 
-from hhvalid.model.paper import ROWS, gap, paper_table
+from hhvalid.cycles import load_cycle
+from hhvalid.model.paper import FULL_JE05, MIDTOWN, ROWS, gap, je05_cycles, paper_table
 from hhvalid.vehicle import load_vehicle
 
 # the row ids and paper values of the issue (the paper's modelled results, doi 10.1177/09544070211026196)
@@ -143,3 +145,24 @@ def test_explain_covers_every_predictive_row_and_closes(table):
     ss = ex["optimised_ss_je05_midtown_gain_pct"]["model"]
     assert ss["fuel_by_phase_g"]["standstill"] == 0.0 and ss["engine_off_moving_s"] > 0 and ss["n_restarts"] > 0
     json.dumps(table["explain"])
+
+
+def test_official_je05_trace_replaces_the_stand_in(tmp_path):
+    full = load_cycle("je05")
+    csv = tmp_path / "je05_official.csv"
+    rows = "\n".join(f"{t:.1f},{v * 3.6:.9f}" for t, v in zip(full.time_s, full.speed_m_per_s))
+    csv.write_text("time_s,speed_kmh\n" + rows + "\n")
+    given = je05_cycles(str(csv))
+    assert not given[FULL_JE05].stand_in and not given[MIDTOWN].stand_in
+    builtin = je05_cycles()
+    assert builtin[FULL_JE05].stand_in and builtin[MIDTOWN].stand_in
+    # its midtown is the paper's 644-1409 s window, as the built-in midtown is of the stand-in
+    assert given[MIDTOWN].duration_s == pytest.approx(builtin[MIDTOWN].duration_s)
+    np.testing.assert_allclose(given[MIDTOWN].speed_m_per_s, builtin[MIDTOWN].speed_m_per_s, atol=1e-8)
+
+
+def test_stand_in_rows_say_how_the_trace_was_built(table):
+    for r in table["rows"]:
+        if r["stand_in"]:
+            assert "published statistics" in r["notes"] and "--cycle FILE" in r["notes"]
+    assert "--cycle FILE" in table["cycle_note"]
