@@ -3,7 +3,7 @@
     python bench/bench_detection.py [--plants shared,independent] [--seeds 0,1,2,3,4] [--amplitudes 2]
                                     [--clean-seeds 0,1,2] [--mechanisms a,b] [--cycles 2] [--from-variant V]
 
-Campaigns come from :func:`hhvalid.rig.harness.cases` (each mechanism alone per seed, the first amplitude near
+Campaigns come from :func:`hhvalid.harness.cases` (each mechanism alone per seed, the first amplitude near
 the mild end of its physical range, plus clean controls) and are cached under ``$HHVALID_HARNESS_CACHE`` (or
 the temporary folder). Discovery runs with the vehicle file as stated (``--from-variant`` to start from a
 preset) and writes its findings to a temporary reports folder. Slow (one discovery per campaign); not run in CI.
@@ -17,7 +17,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from hhvalid.rig import harness
+from hhvalid import harness
 
 
 def main() -> None:

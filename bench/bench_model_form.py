@@ -16,7 +16,7 @@ import json
 import tempfile
 from pathlib import Path
 
-from hhvalid.rig import harness
+from hhvalid import harness
 
 ROOT = Path(__file__).resolve().parent.parent
 POSITIONS = ("gearbox_input", "gearbox_output")

@@ -1,7 +1,7 @@
 """The model-form allowance: how far the model lands from a clean truck it has never seen.
 
 Measured on clean campaigns of the rig's independent plant (``hhvalid/data/model_form_allowance.toml``,
-written by :func:`hhvalid.rig.harness.write_allowance`); discovery reads it to decide when a fitted
+written by :func:`hhvalid.harness.write_allowance`); discovery reads it to decide when a fitted
 parameter differs from its stated value by more than the model's own form error. Per quantity the file
 gives the rms and the maximum of |E| (model − test) over the clean cycles, and the number of cycles.
 
@@ -63,7 +63,7 @@ def load_allowance(path: str | Path | None = None) -> Allowance:
     p = Path(path) if path is not None else default_path()
     if not p.is_file():
         raise HhvalidError("model-form allowance file not found", file=p,
-                           hint="measure it with bench/bench_model_form.py (hhvalid.rig.harness.write_allowance)")
+                           hint="measure it with bench/bench_model_form.py (hhvalid.harness.write_allowance)")
     try:
         raw = tomllib.loads(p.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:

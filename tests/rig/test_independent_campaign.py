@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from hhvalid import harness
 from hhvalid.cli import app
-from hhvalid.rig import harness
 from hhvalid.rig.campaign import synth_campaign
 from hhvalid.rig.effects import EffectError
 from hhvalid.rig.independent import j1939
@@ -186,7 +186,7 @@ def test_same_arguments_give_the_same_bytes(tmp_path):
 
 def test_output_pto_campaign_flows_through_discover(tmp_path):
     """check → validate (above) → discover on the gearbox-output campaign: discovery runs and writes its
-    findings (what it names is discovery's own test, through hhvalid.rig.harness)."""
+    findings (what it names is discovery's own test, through hhvalid.harness)."""
     from hhvalid.discover.commands import discover_command
 
     folder, _ = clean("gearbox_output")

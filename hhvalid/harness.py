@@ -30,8 +30,10 @@ import numpy as np
 
 import hhvalid
 from hhvalid.errors import HhvalidError
+from hhvalid.pipeline import prepare_campaign
 from hhvalid.rig import effects as fx
 from hhvalid.rig.testing import TEST_DEFAULTS, build_once
+from hhvalid.validate.campaign import validate_campaign
 
 PLANTS = ("shared", "independent")
 UNEXPLAINED = "unexplained"
@@ -131,7 +133,7 @@ def harness_root(root: str | Path | None = None) -> Path:
 
 
 #: sources that make no campaign: a new allowance or a harness edit keeps the cached campaigns
-NOT_CAMPAIGN_SOURCES = ("rig/harness.py", "data/model_form_allowance.toml")
+NOT_CAMPAIGN_SOURCES = ("harness.py", "data/model_form_allowance.toml")
 
 
 @lru_cache(maxsize=1)
@@ -224,9 +226,6 @@ def _spread(values: Sequence[float]) -> dict[str, float | int]:
 def measure_model_form(campaign_dirs: Sequence[str | Path], cache_root: str | Path) -> dict[str, Any]:
     """|E| per quantity over every cycle of the (clean) campaigns: fuel economy per configuration [%],
     accumulator delivered energy [%], HP pressure rms error per hybrid cycle [Pa]; plus the rows."""
-    from hhvalid.pipeline import prepare_campaign
-    from hhvalid.validate.campaign import validate_campaign
-
     fe: dict[str, list[float]] = {"baseline": [], "hybrid": []}
     acc: list[float] = []
     prmse: list[float] = []

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from hhvalid import harness
 from hhvalid.allowance import load_allowance
 from hhvalid.errors import HhvalidError
-from hhvalid.rig import harness
 from hhvalid.rig.effects import EFFECTS, OUT_OF_CATALOGUE
 
 
