@@ -238,22 +238,30 @@ def report(
     as_json: JsonFlag = False,
 ) -> None:
     """Write the HTML report(s): reports/<campaign>/index.html, one page per session, JSON results."""
-    from hhvalid.report.build import build_all_reports, build_campaign_report, is_campaign
+    from hhvalid.report.fastpath import unchanged_campaign_report
 
     if not target.is_dir():
         raise HhvalidError("folder not found", file=target, hint="give raw_logs/<campaign> or raw_logs/")
+    # nothing changed since the last report: answered before the pipeline is even imported
+    _, current = unchanged_campaign_report(target, vehicle=vehicle, variant=variant, reports_root=reports_dir) \
+        if (target / "campaign.toml").is_file() else (None, None)
     with _progress_bar() as progress:
         task = progress.add_task(f"report {target.name}", total=None)
 
         def tick(what: str, done: int, total: int) -> None:
             progress.update(task, description=what, completed=done, total=total)
 
-        if is_campaign(target):
-            result = build_campaign_report(target, vehicle=vehicle, variant=variant, reports_root=reports_dir,
-                                           progress=tick)
+        if current is not None:
+            result = current
         else:
-            result = build_all_reports(target, vehicle=vehicle, variant=variant, reports_root=reports_dir,
-                                       progress=tick)
+            from hhvalid.report.build import build_all_reports, build_campaign_report, is_campaign
+
+            if is_campaign(target):
+                result = build_campaign_report(target, vehicle=vehicle, variant=variant, reports_root=reports_dir,
+                                               progress=tick)
+            else:
+                result = build_all_reports(target, vehicle=vehicle, variant=variant, reports_root=reports_dir,
+                                           progress=tick)
     if pdf:
         from hhvalid.report.pdf import write_pdf
 

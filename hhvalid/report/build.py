@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import dataclasses
 import datetime as dt
-import hashlib
 import json
 import math
 from collections.abc import Callable
@@ -23,11 +22,13 @@ from hhvalid.jsonutil import jsonable
 from hhvalid.manifest import MANIFEST_NAME
 from hhvalid.paths import assert_not_under_raw, atomic_write_text, cache_dir
 from hhvalid.paths import reports_root as reports_root_fn
+from hhvalid.report import fastpath
 from hhvalid.report import sections as S
 from hhvalid.report import sections_results as R
 from hhvalid.report import sections_validation as V
 from hhvalid.report.appendix import appendix_page
-from hhvalid.report.cache import StageCache, code_digest, file_digests, stage_key
+from hhvalid.report.cache import StageCache, stage_key
+from hhvalid.report.fastpath import SCHEMA_VERSION, input_key_parts, sha256_file, unchanged_campaign_report
 from hhvalid.report.render import Page, Section, write_page, write_plotly_js
 from hhvalid.report.results import CampaignResults, StageValue
 from hhvalid.report.session_page import session_page
@@ -35,7 +36,6 @@ from hhvalid.report.stages import StageOutcome, run_stage, skipped, stage_functi
 from hhvalid.report.warmup import compile_in_background
 
 Progress = Callable[[str, int, int], None]
-SCHEMA_VERSION = 1
 
 CAMPAIGN_SECTIONS: tuple[Callable[[CampaignResults], Section | None], ...] = (
     S.summary, V.validation_tables, R.findings, V.cooling, V.validation_traces, S.fuel_fit, S.data_quality,
@@ -109,7 +109,7 @@ def collect(campaign_dir: Path, *, vehicle: str | None = None, variant: str = "h
     else:
         validation, calibration, discovery = (skipped(s, prep_outcome) for s in ("validate", "calibrate", "discover"))
     progress("maps", 5, steps)
-    sweep_csv = _sweep_csv(campaign_dir, root)
+    sweep_csv = fastpath.sweep_csv(campaign_dir, root)
     return CampaignResults(
         campaign_id=Path(campaign_dir).resolve().name, campaign_dir=str(campaign_dir), check=check,
         prepared=prep_outcome, validation=validation, calibration=calibration, discovery=discovery,
@@ -118,20 +118,6 @@ def collect(campaign_dir: Path, *, vehicle: str | None = None, variant: str = "h
         provenance=_provenance(campaign_dir, prep if prep_outcome.ok else None,
                                {"variant": variant, "from_variant": from_variant, "vehicle": vehicle or "campaign's"}),
     )
-
-
-def _sweep_csv(campaign_dir: Path, root: Path | None) -> Path:
-    return (root if root is not None else reports_root_fn(campaign_dir)) / Path(campaign_dir).resolve().name \
-        / "sweep" / "sweep.csv"
-
-
-def input_key_parts(campaign_dir: Path, vehicle: str | None, cache: Path) -> dict[str, Any]:
-    """What every stage depends on: the campaign's files by content, the code, the vehicle given."""
-    parts: dict[str, Any] = {"campaign": file_digests(Path(campaign_dir), cache / "digests.json"),
-                             "code": code_digest(with_report=False), "vehicle": vehicle}
-    if vehicle is not None and vehicle.endswith(".toml") and Path(vehicle).is_file():
-        parts["vehicle_sha256"] = sha256_file(Path(vehicle))
-    return parts
 
 
 def _prepare(campaign_dir: Path, vehicle: str | None, root: Path | None, progress: Progress) -> Any:
@@ -169,14 +155,6 @@ def _maps(vehicle: Any) -> dict[str, Any]:
         if m.ok and m.value is not None:
             out[key] = m.value
     return out
-
-
-def sha256_file(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def _provenance(campaign_dir: Path, prep: Any, parameters: dict[str, Any]) -> dict[str, Any]:
@@ -301,34 +279,13 @@ def build_campaign_report(campaign_dir: Path, *, vehicle: str | None = None, var
         raise ManifestError("not a campaign folder", file=campaign_dir / MANIFEST_NAME,
                             hint="a campaign folder holds campaign.toml (see README)")
     root = reports_root_fn(campaign_dir, reports_root)
-    options = {"variant": variant, "from_variant": "hybrid-initial", "schema": SCHEMA_VERSION}
-    key = report_key(campaign_dir, vehicle, root, options)
-    previous = unchanged_report(root / Path(campaign_dir).resolve().name, key)
+    key, previous = unchanged_campaign_report(campaign_dir, vehicle=vehicle, variant=variant, reports_root=root)
     if previous is not None:
         progress("unchanged", 5, 5)
         return previous
     res = collect(campaign_dir, vehicle=vehicle, variant=variant, root=root, progress=progress)
     progress("writing", 5, 5)
     return write_campaign_report(res, root, input_key=key)
-
-
-def report_key(campaign_dir: Path, vehicle: str | None, root: Path, options: dict[str, Any]) -> str:
-    """The content key of a whole report: every input of every stage, the code, the options."""
-    sweep = _sweep_csv(campaign_dir, root)
-    parts = {**input_key_parts(campaign_dir, vehicle, cache_dir(campaign_dir, root)), **options,
-             "sweep": sha256_file(sweep) if sweep.is_file() else None, "report_code": code_digest()}
-    return stage_key("report", parts)
-
-
-def unchanged_report(out_dir: Path, key: str) -> dict[str, Any] | None:
-    """report.json's content when the report there was written from exactly these inputs, else None."""
-    try:
-        summary = json.loads((out_dir / "report.json").read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return None
-    if summary.get("input_key") != key or not all(Path(p).is_file() for p in summary.get("files", [])):
-        return None
-    return {**summary, "unchanged": True}
 
 
 def build_all_reports(raw_logs: Path, *, vehicle: str | None = None, variant: str = "hybrid-improved",
