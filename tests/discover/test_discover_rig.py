@@ -73,6 +73,21 @@ def test_clean_campaigns_accept_nothing_and_flag_no_measurement(seed):
     assert all(r["why"] for r in j["rejected"])
 
 
+def test_clean_campaign_of_the_independent_plant_names_no_model_mechanism():
+    # a truck the model has never seen (hhvalid.rig.independent): its effective τ (~410 s against a stated
+    # 500 s), road-load and idle-fuel bias are model form, inside the allowance measured on seeds 0 and 1
+    # (hhvalid.discover.acceptance); seed 2 is out of that sample
+    from hhvalid.discover import discover_campaign
+    from hhvalid.pipeline import prepare_campaign
+    from hhvalid.rig.testing import cached_campaign
+
+    cdir, _ = cached_campaign(effects={}, seed=2, plant="independent")
+    j = discover_campaign(prepare_campaign(cdir)).to_json()
+    assert named(j) == [], [(f["mechanism"], f["parameter"]) for f in j["findings"]]
+    assert not _measurement(j, "can_time_offset")["significant"]
+    assert not _measurement(j, "logger_power")["significant"]
+
+
 def test_can_time_offset_is_measured():
     j, truth = run({"can_time_offset": {}})
     e = _measurement(j, "can_time_offset")
