@@ -42,7 +42,7 @@ from numba import njit
 
 from hhvalid.model import gas
 from hhvalid.model.accumulator import step_gas
-from hhvalid.model.ddpm import leakage_flow_m3_per_s, loss_power_w
+from hhvalid.model.ddpm import C_LEAK_WHEN_IDLE, leakage_flow_m3_per_s, loss_power_w
 from hhvalid.model.engine import fuel_rate_scalar, interp1
 from hhvalid.model.gearbox import input_torque_nm, load_limited_gear, rev_match_energy_j, select_gear_schedule
 
@@ -175,7 +175,7 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
     pto_limit, pto_eff, pm_wmax = prm[P_PTO_LIMIT], prm[P_PTO_EFF], prm[P_PM_MAX_SPEED]
     mass, v_empty = prm[P_GAS_MASS], prm[P_V_EMPTY]
     p_min, p_max, band_t, band_p = prm[P_P_MIN], prm[P_P_MAX], prm[P_TORQUE_BAND], prm[P_PRESSURE_BAND]
-    leak_idle = coeffs[9] > 0.5
+    leak_idle = coeffs[C_LEAK_WHEN_IDLE] > 0.5
     idle_w = prm[P_IDLE_SPEED]
     el_factor = 1.0 / (prm[P_ALT_EFF] * prm[P_BELT_EFF])
     t_gas = t0_k

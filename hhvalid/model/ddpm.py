@@ -46,6 +46,8 @@ SWASH_DEFAULTS = {"cv": 23.5e3, "cf": 53.7e-3, "ch": 53.6, "cs": 4.26e-9, "mu": 
 COEFF_NAMES = ("k1", "k2", "k4", "k5", "k6", "n6", "k7", "k_leak", "n_leak", "leak_when_idle",
                "cv", "cf", "ch", "cs", "mu", "rho", "beta", "displacement_m3_per_rev")
 COEFF_INDEX = {n: i for i, n in enumerate(COEFF_NAMES)}
+#: where the compiled loops read "does the unit leak while idle" (a module constant: numba freezes it)
+C_LEAK_WHEN_IDLE = COEFF_INDEX["leak_when_idle"]
 
 
 def coefficients_for(vehicle) -> np.ndarray:  # noqa: ANN001 - hhvalid.vehicle.Vehicle

@@ -30,17 +30,17 @@ import math
 import numpy as np
 from numba import njit
 
-from hhvalid.model import ddpm as _ddpm
-from hhvalid.model import gas as _gas
-from hhvalid.model import gearbox as _gb
+from hhvalid.model import ddpm as model_ddpm
+from hhvalid.model import gas as model_gas
+from hhvalid.model import gearbox as model_gearbox
 from hhvalid.model.engine import interp1, interp2_fuel
 from hhvalid.rig import truck as T
 
-_leak = _ddpm.leakage_flow_m3_per_s
-_loss = _ddpm.loss_power_w
-_p_gas = _gas.pressure_pa_scalar
-_dpdt = _gas.dpdt_v_scalar
-_cv = _gas.cv_scalar
+_leak = model_ddpm.leakage_flow_m3_per_s
+_loss = model_ddpm.loss_power_w
+_p_gas = model_gas.pressure_pa_scalar
+_dpdt = model_gas.dpdt_v_scalar
+_cv = model_gas.cv_scalar
 
 # ---- output columns ----------------------------------------------------------------------------
 (O_V, O_A, O_GEAR, O_CLUTCH, O_W_ENG, O_T_ENG, O_FUEL, O_LOGGER_FUEL, O_W_PM, O_X_PM, O_T_PM, O_P_HP,
@@ -77,8 +77,8 @@ def _select_gear(p: np.ndarray, ratios: np.ndarray, gear: int, v: float, braking
     truck's power in some gear (WLTC) the trace is then missed for a few seconds at a time."""
     k = p[T.P_FINAL] / p[T.P_R_WHEEL]
     w_in = v * k * ratios
-    strategy = _gb.INITIAL if p[T.P_INITIAL_STRATEGY] > 0.5 else _gb.REALISTIC
-    return _gb.select_gear(gear, v, braking, w_in, p[T.P_UP_W], p[T.P_DOWN_W], p[T.P_BRAKE_DOWN_W],
+    strategy = model_gearbox.INITIAL if p[T.P_INITIAL_STRATEGY] > 0.5 else model_gearbox.REALISTIC
+    return model_gearbox.select_gear(gear, v, braking, w_in, p[T.P_UP_W], p[T.P_DOWN_W], p[T.P_BRAKE_DOWN_W],
                            p[T.P_MAX_W], p[T.P_LAUNCH_V], strategy)
 
 
@@ -357,7 +357,7 @@ def run(p: np.ndarray, ratios: np.ndarray, sg: np.ndarray, tg: np.ndarray, fg: n
         q_ideal = x * disp * w_pm / (2.0 * math.pi)
         q_in = q_ideal if mode == MODE_REGEN else (-q_ideal if mode == MODE_MOTOR else 0.0)
         leak = 0.0
-        if pto_on and dp > 0.0 and v_gas < p[T.P_V0] and (pm_coeffs[9] > 0.5 or x > 0.0):
+        if pto_on and dp > 0.0 and v_gas < p[T.P_V0] and (pm_coeffs[model_ddpm.C_LEAK_WHEN_IDLE] > 0.5 or x > 0.0):
             leak = _leak(dp, pm_coeffs, p[T.P_LEAK_SCALE])
         q_net = q_in - leak
         if mode == MODE_REGEN:
