@@ -43,7 +43,8 @@ FULL_MARGIN_PA = 2.0e5
 
 
 def wheel_demand_n(vehicle: Vehicle, time_s: np.ndarray, speed_m_per_s: np.ndarray) -> np.ndarray:
-    """Static wheel force demand per interval [N] (road load + base equivalent mass × a), as simulate."""
+    """Static wheel force demand per interval [N] (road load + base equivalent mass × a), as simulate
+    computes it on a level road (the series holds no grade; the paper's runs are level)."""
     dt = np.diff(time_s)
     v_mid = 0.5 * (speed_m_per_s[:-1] + speed_m_per_s[1:])
     accel = np.diff(speed_m_per_s) / dt
@@ -69,7 +70,8 @@ def phase_labels(vehicle: Vehicle, series: pd.DataFrame) -> np.ndarray:
             in_launch = True  # the next moving interval starts a launch
             out[k] = PHASES.index("standstill")
             continue
-        if f[k] < 0.0 or accel[k] <= LAUNCH_END_ACCEL_M_PER_S2 and not shifting[k]:
+        # a shift's torque gap is no end of the launch; braking or a levelling-off is
+        if f[k] < 0.0 or (accel[k] <= LAUNCH_END_ACCEL_M_PER_S2 and not shifting[k]):
             in_launch = False
         if shifting[k]:
             out[k] = PHASES.index("shift")
