@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import shutil
 import subprocess
 import sys
@@ -87,9 +88,16 @@ def _cli_report(campaign: Path, reports: Path, numba_cache: Path | None) -> floa
     if numba_cache is not None:
         env["NUMBA_CACHE_DIR"] = str(numba_cache)
     t0 = time.perf_counter()
+    c0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     subprocess.run([sys.executable, "-m", "hhvalid.cli", "report", str(campaign), "--reports-dir", str(reports)],
                    check=True, env=env, stdout=subprocess.DEVNULL)
-    return time.perf_counter() - t0
+    wall = time.perf_counter() - t0
+    c1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    # CPU of the command and of the compile process it starts: on a shared machine the honest figure
+    cpu = (c1.ru_utime - c0.ru_utime) + (c1.ru_stime - c0.ru_stime)
+    print(f"  hhvalid report ({'numba cache ' + numba_cache.name if numba_cache else 'warm numba cache'}): "
+          f"{wall:.1f} s wall, {cpu:.1f} s CPU (load average {os.getloadavg()[0]:.1f})", flush=True)
+    return wall
 
 
 def main() -> None:
