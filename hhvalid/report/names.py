@@ -106,8 +106,8 @@ def humanize(text: str) -> str:
     """Machine keys inside prose (``fuel_rate_rmse_kg_per_s``, ``road_load.f0_scale``) turned into words."""
     def sub(m: re.Match[str]) -> str:
         tok = m.group(0)
-        if tok.rsplit(".", 1)[-1] in _FILE_EXT:
-            return tok
+        if tok.rsplit(".", 1)[-1] in _FILE_EXT or tok in ("u_val", "u_input", "u_num"):
+            return tok  # a file name, or a V&V 20 symbol (the page gives it its subscript)
         if "." in tok:
             label, unit, _ = parameter_label(tok)
         else:
