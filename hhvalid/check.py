@@ -16,11 +16,13 @@ from typing import Any
 from hhvalid.align.cut import TRACE_TOLERANCE, distance_repeatability
 from hhvalid.contracts import PreparedCampaign
 from hhvalid.drivesignals import output_speed_rad_per_s, pto_position_from_speeds
-from hhvalid.errors import HhvalidError
+from hhvalid.errors import HhvalidError, VehicleError
 from hhvalid.fuel.stage import fuel_fit_summary, session_logger_power_w
 from hhvalid.ingest.worker import DEFAULT_TIMEOUT_S
 from hhvalid.jsonutil import jsonable
-from hhvalid.pipeline import prepare_with_details
+from hhvalid.manifest import load_manifest
+from hhvalid.model.engine import EngineMap
+from hhvalid.pipeline import campaign_cycle, campaign_vehicle, prepare_with_details
 
 SCHEMA_VERSION = 1
 
@@ -146,7 +148,6 @@ def check_inputs(campaign_dir: Path) -> dict[str, Any]:
     ``ok`` and, when not, the one-line error naming the file (a missing or unreadable engine map only
     fails at validate otherwise).
     """
-    from hhvalid.manifest import load_manifest
 
     out: dict[str, Any] = {"reasons": []}
     try:
@@ -179,14 +180,11 @@ def _check_one(out: dict[str, Any], what: str, load: Any) -> Any:
 
 
 def _load_vehicle(manifest: Any, campaign_dir: Path) -> tuple[Any, str]:
-    from hhvalid.pipeline import campaign_vehicle
 
     return campaign_vehicle(manifest, campaign_dir), manifest.vehicle
 
 
 def _load_engine_map(vehicle: Any) -> tuple[Any, str]:
-    from hhvalid.errors import VehicleError
-    from hhvalid.model.engine import EngineMap
 
     where = str(vehicle.map_path())
     try:
@@ -202,7 +200,6 @@ def _load_engine_map(vehicle: Any) -> tuple[Any, str]:
 
 
 def _load_cycle(manifest: Any, campaign_dir: Path) -> tuple[Any, str]:
-    from hhvalid.pipeline import campaign_cycle
 
     cyc = campaign_cycle(manifest, campaign_dir)
     return cyc, str(getattr(cyc, "id", manifest.cycle))

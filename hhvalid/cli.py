@@ -25,9 +25,17 @@ from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeEl
 from rich.table import Table
 
 from hhvalid.errors import HhvalidError
+from hhvalid.export import export_campaign
 from hhvalid.jsonutil import jsonable
+from hhvalid.paths import atomic_write_text
+from hhvalid.report.build import build_all_reports, build_campaign_report, is_campaign
+from hhvalid.report.fastpath import unchanged_campaign_report
+from hhvalid.report.pdf import write_pdf
 from hhvalid.report.stages import stage_function
 from hhvalid.report.sweep_page import write_sweep_page
+from hhvalid.report.vehicle_page import vehicle_check_command
+from hhvalid.vehicle import load_vehicle
+from hhvalid.vehicletemplate import vehicle_template
 
 app = typer.Typer(
     name="hhvalid",
@@ -238,7 +246,6 @@ def report(
     as_json: JsonFlag = False,
 ) -> None:
     """Write the HTML report(s): reports/<campaign>/index.html, one page per session, JSON results."""
-    from hhvalid.report.fastpath import unchanged_campaign_report
 
     if not target.is_dir():
         raise HhvalidError("folder not found", file=target, hint="give raw_logs/<campaign> or raw_logs/")
@@ -254,7 +261,6 @@ def report(
         if current is not None:
             result = current
         else:
-            from hhvalid.report.build import build_all_reports, build_campaign_report, is_campaign
 
             if is_campaign(target):
                 result = build_campaign_report(target, vehicle=vehicle, variant=variant, reports_root=reports_dir,
@@ -263,7 +269,6 @@ def report(
                 result = build_all_reports(target, vehicle=vehicle, variant=variant, reports_root=reports_dir,
                                            progress=tick)
     if pdf:
-        from hhvalid.report.pdf import write_pdf
 
         index = Path(result["index"])
         with _spinner("printing the PDF"):
@@ -449,7 +454,6 @@ def export(campaign: Campaign,
            out_dir: Annotated[Path, typer.Option("--out", help="Folder for the Parquet and CSV files.")],
            as_json: JsonFlag = False) -> None:
     """The aligned cycles (canonical signals, SI, flags) as Parquet and CSV."""
-    from hhvalid.export import export_campaign
 
     with _spinner(f"exporting {campaign.name}"):
         result = export_campaign(_campaign(campaign), out_dir)
@@ -470,9 +474,6 @@ def vehicle_new(
                             ] = "paper-truck",
 ) -> None:
     """Write a vehicle file with every field's unit and meaning, values from --from."""
-    from hhvalid.paths import atomic_write_text
-    from hhvalid.vehicle import load_vehicle
-    from hhvalid.vehicletemplate import vehicle_template
 
     if file.suffix != ".toml":
         raise HhvalidError("a vehicle file ends in .toml", file=file)
@@ -494,7 +495,6 @@ def vehicle_check(
     as_json: JsonFlag = False,
 ) -> None:
     """Validate a vehicle file and its data files; print what it implies. Bad data: exit 2 with the row."""
-    from hhvalid.report.vehicle_page import vehicle_check_command
 
     with _spinner(f"checking {file}"):
         result = vehicle_check_command(file, None if campaign is None else _campaign(campaign), html_out)

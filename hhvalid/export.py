@@ -20,6 +20,7 @@ import pyarrow.parquet as pq
 from hhvalid import __version__
 from hhvalid.contracts import CycleData, PreparedCampaign
 from hhvalid.paths import assert_not_under_raw, atomic_write_bytes, atomic_write_text
+from hhvalid.report import stages
 
 SCHEMA_VERSION = 1
 FLAG_PREFIX = "flag:"
@@ -89,9 +90,8 @@ def export_prepared(prep: PreparedCampaign, out_dir: Path) -> dict[str, Any]:
 
 def export_campaign(campaign_dir: str | Path, out_dir: str | Path) -> dict[str, Any]:
     """``hhvalid export CAMPAIGN --out DIR``: ingest → align → fuel (cached), then :func:`export_prepared`."""
-    from hhvalid.report.stages import stage_function
 
     out_dir = Path(out_dir)
     assert_not_under_raw(out_dir)  # refuse before any work is done
-    prep = stage_function("prepare")(Path(campaign_dir))
+    prep = stages.stage_function("prepare")(Path(campaign_dir))
     return export_prepared(prep, out_dir)

@@ -32,6 +32,7 @@ import hhvalid
 from hhvalid.errors import HhvalidError
 from hhvalid.pipeline import prepare_campaign
 from hhvalid.rig import effects as fx
+from hhvalid.rig.campaign import synth_campaign
 from hhvalid.rig.testing import TEST_DEFAULTS, build_once
 from hhvalid.validate.campaign import validate_campaign
 
@@ -153,7 +154,6 @@ def source_hash() -> str:
 def campaign(case: Case, root: str | Path | None = None) -> tuple[Path, dict[str, Any]]:
     """(campaign folder, truth) of ``case``, built once under :func:`harness_root` (keyed by the case and
     :func:`source_hash`)."""
-    from hhvalid.rig.campaign import synth_campaign
 
     args = {**TEST_DEFAULTS, **case.kw, "plant": case.plant}
     spec = {"effects": case.effects, "seed": case.seed, "kw": args, "src": source_hash()}

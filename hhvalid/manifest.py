@@ -13,6 +13,7 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from hhvalid.errors import ManifestError
+from hhvalid.signals import SIGNALS
 
 SCHEMA_VERSION = 1
 MANIFEST_NAME = "campaign.toml"
@@ -123,7 +124,6 @@ class Manifest(_Strict):
     def _canonical(cls, v: dict[str, ChannelRef]) -> dict[str, ChannelRef]:
         import difflib
 
-        from hhvalid.signals import SIGNALS
 
         for name, ref in v.items():
             if name not in SIGNALS:

@@ -14,6 +14,7 @@ from typing import Any
 from hhvalid import paths
 from hhvalid.align.cut import cut_session
 from hhvalid.contracts import CycleData, PreparedCampaign, Quarantine, SessionData
+from hhvalid.cycles import load_cycle
 from hhvalid.errors import HhvalidError, IngestError
 from hhvalid.fuel.stage import apply_fuel
 from hhvalid.fuelsheet import FuelSheet, read_fuel_sheet
@@ -21,13 +22,13 @@ from hhvalid.ingest.cache import check_cache_dir
 from hhvalid.ingest.session import ingest_session
 from hhvalid.ingest.worker import DEFAULT_TIMEOUT_S
 from hhvalid.manifest import Manifest, load_manifest, resolve_path
+from hhvalid.vehicle import load_vehicle
 
 Progress = Callable[[str, int, int], None]
 
 
 def campaign_vehicle(manifest: Manifest, campaign_dir: Path) -> Any:
     """The campaign's vehicle: dyno coefficients and test mass from the manifest, logger power 0."""
-    from hhvalid.vehicle import load_vehicle
 
     base = load_vehicle(manifest.vehicle, base=campaign_dir)
     d = manifest.dyno
@@ -37,7 +38,6 @@ def campaign_vehicle(manifest: Manifest, campaign_dir: Path) -> Any:
 
 
 def campaign_cycle(manifest: Manifest, campaign_dir: Path) -> Any:
-    from hhvalid.cycles import load_cycle
 
     if manifest.cycle.lower().endswith(".csv"):
         return load_cycle(resolve_path(campaign_dir, manifest.cycle, "cycle"))

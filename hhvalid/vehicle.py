@@ -43,6 +43,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from hhvalid.enginemaps import read_veng
 from hhvalid.errors import VehicleError
+from hhvalid.paths import atomic_write_bytes
 
 SCHEMA_VERSION = 1
 
@@ -294,7 +295,6 @@ def save_vehicle(vehicle: Vehicle, path: Path) -> None:
     """Write a vehicle file (atomically); the engine map path is made relative to the new file."""
     import tomli_w
 
-    from hhvalid.paths import atomic_write_bytes
 
     d = vehicle.to_toml_dict()
     mp = vehicle.map_path()

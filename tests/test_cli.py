@@ -28,7 +28,7 @@ def _patch_stage(monkeypatch: pytest.MonkeyPatch, name: str, func: Any, **more: 
 
     monkeypatch.setattr(cli, "stage_function", fake)
     monkeypatch.setattr(build, "stage_function", fake)
-    monkeypatch.setattr(stages, "stage_function", fake)  # late imports (export) look it up here
+    monkeypatch.setattr(stages, "stage_function", fake)  # export looks it up on the module
 
 
 def test_help_lists_every_command() -> None:

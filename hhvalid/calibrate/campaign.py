@@ -33,6 +33,7 @@ import numpy as np
 from hhvalid.calibrate.fit import FitResult, default_residuals, fit_parameters, pressure_scales
 from hhvalid.contracts import CycleData, PreparedCampaign
 from hhvalid.errors import HhvalidError
+from hhvalid.validate import cooling
 from hhvalid.validate.simulation import (
     CALIBRATED_TAG,
     HYDRAULIC_SECTIONS,
@@ -182,7 +183,6 @@ def _join(*fns: Any) -> Any:
 
 def _cooling_observation(prep: PreparedCampaign, cal: list[CycleData], veh: Vehicle) -> dict[str, float] | None:
     """Pooled standstill-sag τ over the calibration cycles' windows (hhvalid.validate.cooling)."""
-    from hhvalid.validate import cooling
 
     fits = []
     for sd in prep.sessions:

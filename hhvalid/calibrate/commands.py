@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Any
 
 from hhvalid import paths
+from hhvalid.calibrate.campaign import calibrate_campaign
 from hhvalid.errors import HhvalidError
 from hhvalid.validate.commands import jsonable, prepared, user_vehicle, write_result
 from hhvalid.vehicle import Vehicle, save_vehicle
@@ -36,7 +37,6 @@ def calibrate_command(campaign_dir: str | Path, params: list[str] | None = None,
                       vehicle: str | Path | Vehicle | None = None,
                       reports_root: str | Path | None = None) -> dict[str, Any]:
     """Calibrate ``params`` (default set when empty) on ``campaign_dir``; returns calibration.json."""
-    from hhvalid.calibrate.campaign import calibrate_campaign
 
     prep = prepared(campaign_dir, reports_root)
     veh = user_vehicle(vehicle)

@@ -22,7 +22,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from hhvalid.errors import IngestError
 from hhvalid.ingest import can as canmod
+from hhvalid.ingest import dewesoft
 from hhvalid.ingest import raw as rawmod
 from hhvalid.ingest.mdf import SourceSamples, read_mdf_can_frames, read_mdf_channels
 from hhvalid.paths import atomic_write_text
@@ -74,7 +76,6 @@ def run_job(job: dict[str, Any]) -> dict[str, Any]:
 
 def _read_logger(job: dict[str, Any], path: Path, names: dict[str, str], missing: dict[str, str]
                  ) -> tuple[dict[str, SourceSamples], str | None]:
-    from hhvalid.ingest import dewesoft
 
     suffix = path.suffix.lower()
     opt = frozenset(job.get("optional", ()))
@@ -87,7 +88,6 @@ def _read_logger(job: dict[str, Any], path: Path, names: dict[str, str], missing
         return dewesoft.read_dewesoft_csv(path, names, delimiter=c["delimiter"], decimal=c["decimal"],
                                           header_rows=c["header_rows"], unit_row=c["unit_row"],
                                           time_column=c["time_column"], optional=opt, missing=missing)
-    from hhvalid.errors import IngestError
 
     raise IngestError(f"unsupported logger file type {suffix!r}", file=path, field="logger_file",
                       hint="use .mf4, .dxd/.d7d or a Dewesoft .csv export")

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from hhvalid.errors import ChannelError, IngestError
+from hhvalid.ingest.can import CanFrames, concat_frames, pad_payloads
 
 
 @dataclass
@@ -148,7 +149,6 @@ def _members(mdf, g: int, kind: str, wanted: tuple[str, ...]) -> dict[str, np.nd
 
 def _payloads(raw: np.ndarray, n: int) -> np.ndarray:
     """DataBytes as an (n, width) uint8 array: fixed-size arrays as stored, variable-length records padded."""
-    from hhvalid.ingest.can import pad_payloads
 
     if raw.dtype.kind == "O" or raw.dtype.kind == "S":
         return pad_payloads([bytes(r) for r in raw])
@@ -197,7 +197,6 @@ def read_mdf_can_frames(path: Path):  # -> hhvalid.ingest.can.CanFrames
     empty groups are skipped; LIN and other buses are left out with a note. Frames of several groups are
     merged in time order (stably, as python-can's ``MF4Reader`` does); one group keeps the logged order.
     """
-    from hhvalid.ingest.can import CanFrames, concat_frames
 
     mdf = open_mdf(path)
     try:

@@ -15,6 +15,7 @@ import numpy as np
 from hhvalid import units as u
 from hhvalid.errors import ChannelError
 from hhvalid.ingest import flags as fl
+from hhvalid.ingest.kernels import channel_flags
 from hhvalid.signals import SIGNALS
 
 #: more than this fraction of out-of-range samples means a wrong unit, not a few bad samples
@@ -207,7 +208,6 @@ def resample_fast(ch: RawChannel, t_grid: np.ndarray, raster_s: float, *, check_
     """:func:`raw_masks` + :func:`resample` in one compiled pass, for channels with increasing time.
 
     Thread-safe for distinct channels (the compiled pass releases the GIL)."""
-    from hhvalid.ingest.kernels import channel_flags
 
     lo, hi = ch.limits_in_source_unit()
     stale_on = check_stale and not SIGNALS[ch.signal].held

@@ -23,6 +23,8 @@ import math
 import numpy as np
 from numba import njit
 
+from hhvalid.errors import VehicleError
+
 DIGITAL_DISPLACEMENT = 0
 SWASHPLATE = 1
 KIND_CODES = {"digital_displacement": DIGITAL_DISPLACEMENT, "swashplate": SWASHPLATE}
@@ -68,7 +70,6 @@ def coefficients_for(vehicle) -> np.ndarray:  # noqa: ANN001 - hhvalid.vehicle.V
         c["leak_when_idle"] = 1.0
     unknown = set(d.loss_coefficients) - set(COEFF_NAMES)
     if unknown:
-        from hhvalid.errors import VehicleError
         raise VehicleError(f"unknown loss coefficient(s) {', '.join(sorted(unknown))}",
                            field="ddpm.loss_coefficients", hint=f"known: {', '.join(COEFF_NAMES)}")
     c.update(d.loss_coefficients)

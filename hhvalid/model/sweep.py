@@ -26,6 +26,7 @@ import pandas as pd
 from hhvalid import units
 from hhvalid.cycles import DriveCycle, load_cycle, resample
 from hhvalid.errors import HhvalidError
+from hhvalid.model import apply_variant, pressure_limits_pa, simulate_charge_sustaining
 from hhvalid.stats.comparison import relative_change_pct
 from hhvalid.vehicle import Vehicle, load_vehicle
 
@@ -82,7 +83,6 @@ def sim_inputs(cycle: DriveCycle | str, step_s: float = STEP_S) -> tuple[DriveCy
 
 def variant_vehicle(vehicle: Vehicle | str, variant: str, stop_start: bool = False) -> Vehicle:
     """``vehicle`` (an id, a TOML path or a :class:`Vehicle`) with a variant preset applied."""
-    from hhvalid.model import apply_variant
 
     veh = load_vehicle(vehicle) if isinstance(vehicle, str) else vehicle
     return apply_variant(veh, variant, stop_start=stop_start)
@@ -90,7 +90,6 @@ def variant_vehicle(vehicle: Vehicle | str, variant: str, stop_start: bool = Fal
 
 def predictive_summary(veh: Vehicle, time_s: np.ndarray, speed_m_per_s: np.ndarray) -> dict[str, Any]:
     """Summary of a charge-sustaining run (a baseline vehicle has nothing to sustain: one plain run)."""
-    from hhvalid.model import simulate_charge_sustaining
 
     return dict(simulate_charge_sustaining(veh, time_s, speed_m_per_s, with_series=False).summary)
 
@@ -147,7 +146,6 @@ def _run_chunk(task: _Task) -> list[dict[str, Any]]:
 
 
 def _check_pressure_window(veh: Vehicle) -> None:
-    from hhvalid.model import pressure_limits_pa
 
     p_min, p_max = pressure_limits_pa(veh)
     if p_min >= p_max:

@@ -19,10 +19,12 @@ import numpy as np
 from hhvalid import units as u
 from hhvalid.cycles import DriveCycle, load_cycle
 from hhvalid.errors import HhvalidError
+from hhvalid.model.variants import apply_variant
 from hhvalid.rig import canbus, logger, session
 from hhvalid.rig import effects as fx
 from hhvalid.rig import plant as shared_plant
 from hhvalid.rig import truck as T
+from hhvalid.rig.independent.campaign import DEFAULT_VEHICLE, synth_independent
 from hhvalid.vehicle import MECHANISM_PARAMETERS, Vehicle, load_vehicle, save_vehicle
 
 CAN_FORMATS = ("blf", "asc", "mf4")
@@ -63,7 +65,6 @@ def _start_time(test_date: str, k: int) -> datetime:
 
 
 def _session_vehicle(nominal: Vehicle, configuration: str) -> Vehicle:
-    from hhvalid.model.variants import apply_variant
 
     return apply_variant(nominal, "hybrid-improved" if configuration == "hybrid" else "baseline")
 
@@ -195,7 +196,6 @@ def synth_campaign(out_dir: str | Path, seed: int = 0, effects: dict[str, dict] 
         raise HhvalidError("the truth file may not live inside the campaign folder", field="truth_path",
                            hint="the pipeline must never see it; put it beside the folder")
     if plant == "independent":
-        from hhvalid.rig.independent.campaign import DEFAULT_VEHICLE, synth_independent
 
         vid = vehicle or DEFAULT_VEHICLE
         _start_time(test_date, 0)  # a clear error for a bad date before any plant runs

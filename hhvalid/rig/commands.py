@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from hhvalid.rig.campaign import synth_campaign
 from hhvalid.rig.effects import EffectError
 
 
@@ -43,7 +44,6 @@ def synth_command(out_dir: str | Path, seed: int = 0, effects: list[str] | None 
     """Build a rig campaign; returns a JSON-able summary (folder, truth file, files, per-cycle truth).
 
     ``plant``: "shared" (default) or "independent" (another truck, its own physics and J1939 bus)."""
-    from hhvalid.rig.campaign import synth_campaign
 
     parsed: dict[str, dict[str, Any]] = {}
     for spec in effects or []:

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 import hhvalid
+from hhvalid.rig.campaign import synth_campaign
 
 #: small, fast test campaigns: coarse plant step, ≤ 100 Hz logging, 2 cycles after the warm-up
 TEST_DEFAULTS: dict[str, Any] = {"rate_hz": 50, "step_s": 0.005, "cycles": 2}
@@ -76,7 +77,6 @@ def cached_campaign(effects: dict[str, dict] | None = None, seed: int = 0, **kw:
 
     ``kw`` are :func:`hhvalid.rig.synth_campaign` arguments; unset ones take :data:`TEST_DEFAULTS`.
     """
-    from hhvalid.rig.campaign import synth_campaign
 
     args = {**TEST_DEFAULTS, **kw}
     key = campaign_key(effects, seed, args)

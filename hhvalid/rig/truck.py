@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hhvalid import units as u
+from hhvalid.errors import VehicleError
 from hhvalid.model import ddpm, gas
 from hhvalid.model.engine import EngineMap
 from hhvalid.vehicle import Vehicle
@@ -48,12 +49,10 @@ def build_truck(vehicle: Vehicle, configuration: str, *, logger_power_w: float,
     *stated* pre-charge (default: from ``vehicle``) — a truck that lost pre-charge keeps its settings."""
     v = vehicle
     if v.ddpm.pto_position != "gearbox_input":
-        from hhvalid.errors import VehicleError
 
         raise VehicleError(f"the rig drives a PTO on the gearbox input only, not {v.ddpm.pto_position!r}",
                            field="ddpm.pto_position", hint="use the model (hhvalid simulate) for other layouts")
     if v.engine.stop_start:
-        from hhvalid.errors import VehicleError
 
         raise VehicleError("the rig's truck has no stop-start (the paper's test vehicle had none)",
                            field="engine.stop_start", hint="set engine.stop_start = false for rig campaigns")
@@ -149,7 +148,6 @@ def engine_speed_grid_check(truck: Truck) -> None:
     """Sanity: the idle speed must lie inside the engine map (else the fuel is clamped)."""
     sg = truck.engine.speed_grid_rad_per_s
     if truck.params[P_IDLE_W] < sg[0] - 1e-9:
-        from hhvalid.errors import VehicleError
 
         raise VehicleError(f"idle speed {truck.params[P_IDLE_W] / u.RPM:.0f} rpm is below the "
                            f"fuel map's lowest speed", field="engine.idle_speed_rad_per_s")

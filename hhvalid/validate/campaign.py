@@ -27,7 +27,7 @@ from hhvalid.validate import cooling as cool
 from hhvalid.validate.cycle import CycleValidation, validate_cycle
 from hhvalid.validate.energy import precharge_check
 from hhvalid.validate.simulation import cycle_vehicle
-from hhvalid.validate.uncertainty import cov_pct, improvement_pct, improvement_u_pct
+from hhvalid.validate.uncertainty import cov_pct, improvement_pct, improvement_u_pct, km_per_l
 from hhvalid.vehicle import Vehicle
 
 SCHEMA_VERSION = 1
@@ -91,7 +91,6 @@ def _improvement(base: dict[str, Any], hyb: dict[str, Any], key: str = "") -> di
 
 def _sensitivity_improvement(cvs: list[CycleValidation], rho: float) -> dict[str, float]:
     """Model improvement [points] change under each perturbed run, both configurations perturbed alike."""
-    from hhvalid.validate.uncertainty import km_per_l
 
     def mean_fe(cfg: str, run: str | None) -> float:
         vals = []

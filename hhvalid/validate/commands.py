@@ -8,6 +8,8 @@ from typing import Any
 
 from hhvalid import paths
 from hhvalid.jsonutil import jsonable
+from hhvalid.pipeline import prepare_campaign
+from hhvalid.validate.campaign import validate_campaign
 from hhvalid.vehicle import Vehicle, load_vehicle
 
 
@@ -19,7 +21,6 @@ def user_vehicle(vehicle: str | Path | Vehicle | None) -> Vehicle | None:
 
 
 def prepared(campaign_dir: str | Path, reports_root: str | Path | None) -> Any:
-    from hhvalid.pipeline import prepare_campaign
 
     return prepare_campaign(campaign_dir, cache_dir=paths.cache_dir(campaign_dir, reports_root))
 
@@ -36,7 +37,6 @@ def validate_command(campaign_dir: str | Path, variant: str = "hybrid-improved",
                      vehicle: str | Path | Vehicle | None = None,
                      reports_root: str | Path | None = None) -> dict[str, Any]:
     """Validate ``campaign_dir`` against ``variant``; returns what it writes to validation.json."""
-    from hhvalid.validate.campaign import validate_campaign
 
     prep = prepared(campaign_dir, reports_root)
     res = validate_campaign(prep, variant=variant, vehicle=user_vehicle(vehicle))

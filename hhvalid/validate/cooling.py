@@ -27,7 +27,7 @@ import pandas as pd
 from numba import njit
 
 from hhvalid.errors import HhvalidError
-from hhvalid.model import gas
+from hhvalid.model import ddpm, gas
 from hhvalid.stats.least_squares import ParamSpec, effective_n, solve
 
 #: window selection: roller speed below this counts as standstill [m/s]
@@ -196,7 +196,6 @@ def _window_ode(tw: np.ndarray, v0: float, temp0: float, tau: float, t_wall: flo
 
 def _leakage(vehicle: Any, frame: pd.DataFrame, mask: np.ndarray) -> tuple[float, float]:
     """(k_leak·scale [m³/s/Pa^n], n) of the vehicle's stated DDPM leakage in a window; 0 when isolated."""
-    from hhvalid.model import ddpm
 
     if not vehicle.ddpm.enabled:
         return 0.0, 1.0

@@ -18,6 +18,7 @@ import pandas as pd
 from hhvalid.contracts import CycleData, PreparedCampaign
 from hhvalid.drivesignals import shift_events
 from hhvalid.errors import HhvalidError
+from hhvalid.model.accumulator import stored_energy_j
 from hhvalid.stats.comparison import is_resolved, validation_u
 from hhvalid.validate.energy import (
     FLOW_ENERGY_REL_U,
@@ -61,7 +62,6 @@ def sensitivity_vehicles(prep: PreparedCampaign, veh: Vehicle) -> dict[str, Vehi
 
 def _stored_test_j(veh: Vehicle, cycle: CycleData, gas_temp: tuple[float, float] | None) -> tuple[float, float]:
     """Stored energy at the cycle start and end from the measured pressure [J] (gas T reconstructed)."""
-    from hhvalid.model.accumulator import stored_energy_j
 
     p = cycle.frame["hp_pressure_pa"].interpolate(limit_direction="both").to_numpy(float)
     n = max(1, int(round(1.0 / max(float(np.median(np.diff(cycle.frame.index.to_numpy(float)))), 1e-3))))

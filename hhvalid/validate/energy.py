@@ -24,6 +24,7 @@ import pandas as pd
 
 from hhvalid.errors import HhvalidError
 from hhvalid.model import gas
+from hhvalid.validate.uncertainty import t_interval
 from hhvalid.vehicle import Vehicle
 
 #: DDPM pumping efficiency for the stored-energy correction: "> 90 % over most of the map" (docs/physics.md §3.2)
@@ -156,7 +157,6 @@ def precharge_check(frame: pd.DataFrame, gas_temp_k: np.ndarray, vehicle: Vehicl
     if len(est) < 2:
         return None
     arr = np.array(est)
-    from hhvalid.validate.uncertainty import t_interval
 
     lo, hi = t_interval(list(arr))
     return PrechargeCheck(float(np.median(arr)), (lo, hi), acc.precharge_pa, len(est), tuple(est))

@@ -20,6 +20,8 @@ import pandas as pd
 
 from hhvalid.contracts import Configuration, CycleData, PreparedCampaign
 from hhvalid.errors import HhvalidError
+from hhvalid.model.simulate import simulate
+from hhvalid.model.variants import apply_variant
 from hhvalid.vehicle import Vehicle
 
 #: the pressure at the cycle start is the median over this first stretch (sensor noise) [s]
@@ -59,7 +61,6 @@ def cycle_vehicle(prep: PreparedCampaign, configuration: Configuration, variant:
 
     Calibrated parameters of ``vehicle`` (see module docstring) are applied after the preset.
     """
-    from hhvalid.model.variants import apply_variant
 
     base = campaign_vehicle(prep, vehicle)
     name = "baseline" if configuration == "baseline" else variant
@@ -124,7 +125,6 @@ def simulate_cycle(vehicle: Vehicle, cycle: CycleData, *, raster_s: float | None
     -------
     The model's ``SimResult`` (``summary`` dict, ``series`` frame indexed by cycle time [s]).
     """
-    from hhvalid.model.simulate import simulate
 
     t, v = measured_speed(cycle)
     if raster_s is not None:
