@@ -1,0 +1,227 @@
+"""The accumulator identified from its logged inputs, apart from the closed-loop vehicle model.
+
+Each hybrid cycle's logged oil flow into the accumulator, ``Q = −x·D·ω/2π`` (x the logged DDPM
+displacement fraction, + motoring, i.e. oil out of the accumulator; D the displacement per rev; ω the
+logged shaft speed), is replayed from the cycle's logged start pressure (gas at the wall temperature)
+through the model's own accumulator (:func:`hhvalid.model.accumulator.simulate_gas`: BWR nitrogen,
+single thermal τ), less the DDPM leakage ``s·Q_leak(Δp)`` of the model's loss law at the logged pressure
+difference. Pre-charge (the gas mass), τ and the leakage scale s are fitted jointly to the logged
+pressure by least squares (:func:`hhvalid.stats.least_squares.solve`).
+
+No controller, PTO position or road load enters: a mis-modelled controller cannot imitate a leak,
+which it can through the closed-loop pressure (issue 12, cause 2).
+
+Intervals: the residual is sampled once a second; its samples are autocorrelated (an open-loop replay
+drifts), so the degrees of freedom are the sum over cycles of each cycle's AR(1) effective sample
+size (cycles as clusters, :func:`hhvalid.stats.least_squares.effective_n`). τ and the leakage scale are
+log-mapped, so their intervals are on the log scale (positive, asymmetric); the pre-charge is linear.
+
+Start value of the gas mass: a pooled p–V regression of the charging events (oil added against the
+change of gas specific volume, through the origin), the events of every cycle in one regression.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from hhvalid.errors import HhvalidError
+from hhvalid.model import gas
+from hhvalid.model.accumulator import effective_volume_m3, simulate_gas
+from hhvalid.model.ddpm import C_LEAK_WHEN_IDLE, coefficients_for
+from hhvalid.stats.least_squares import CoreFit, ParamSpec, effective_n, solve
+from hhvalid.validate.cooling import gas_temperature_k
+
+NEED = ("hp_pressure_pa", "pm_displacement_fraction", "pm_shaft_speed_rad_per_s")
+PRECHARGE = "accumulator.precharge_pa"
+TAU = "accumulator.tau_s"
+LEAKAGE = "ddpm.leakage_scale"
+#: residual sampling interval [s]: the gas and the controller act over seconds; finer samples add
+#: only autocorrelated copies (the effective-n correction would discount them anyway)
+RESIDUAL_STEP_S = 1.0
+#: |x| above which the unit strokes (validate's charging-event threshold)
+STROKE_X = 0.02
+#: pre-charge bounds as fractions of the stated value: a nitrogen loss of up to half, an over-fill of 30 %
+PRECHARGE_BOUNDS = (0.5, 1.3)
+#: τ bounds [s]: a bare steel accumulator (~5 s) to a foam-filled one (~1 h), docs/physics.md §2.1
+TAU_BOUNDS_S = (5.0, 5000.0)
+#: leakage-scale bounds as multiples of the stated one: a hundredth (tighter than stated) to 10⁴ (worn)
+LEAKAGE_BOUNDS = (1.0e-2, 1.0e4)
+#: a charging event for the pooled p–V regression: at least this long and this much oil (validate's)
+MIN_EVENT_S = 1.0
+MIN_EVENT_OIL_M3 = 0.2e-3
+
+
+@dataclass(frozen=True)
+class CycleInputs:
+    """One hybrid cycle's logged accumulator inputs on its own time base."""
+
+    key: str
+    time_s: np.ndarray
+    flow_in_m3_per_s: np.ndarray   # logged oil flow into the accumulator (+ charging)
+    pressure_pa: np.ndarray        # logged HP pressure (NaN where not available)
+    leak_dp_pa: np.ndarray         # pressure difference the leakage sees, from the logs
+    leak_active: np.ndarray        # where the model's leakage flows (the unit strokes, or always)
+
+
+@dataclass(frozen=True)
+class AccumulatorId:
+    """The joint fit: values and 95 % intervals by dotted vehicle parameter, and its bookkeeping."""
+
+    fit: CoreFit
+    stated: dict[str, float]
+    start: dict[str, float]
+    cycle_keys: tuple[str, ...]
+    n_events: int
+    rmse_pa: float
+
+    @property
+    def values(self) -> dict[str, float]:
+        return dict(self.fit.values)
+
+    @property
+    def ci(self) -> dict[str, tuple[float, float]]:
+        return dict(self.fit.ci)
+
+    def excludes(self, name: str, value: float) -> bool:
+        lo, hi = self.fit.ci[name]
+        return not lo <= value <= hi
+
+    def to_json(self) -> dict[str, Any]:
+        return {"values": self.values, "ci": {k: list(v) for k, v in self.ci.items()}, "stated": self.stated,
+                "start": self.start, "scale": {PRECHARGE: "linear", TAU: "log", LEAKAGE: "log"},
+                "cycles": list(self.cycle_keys), "n_events": self.n_events, "n_obs": self.fit.n_obs,
+                "n_eff": self.fit.n_eff, "rmse_pa": self.rmse_pa, "at_bound": list(self.fit.at_bound),
+                "method": "logged flow replayed through the model's accumulator, joint least squares, "
+                          "cycles as clusters (AR(1) effective n)"}
+
+
+def logged_inputs(key: str, frame: Any, vehicle: Any, leak_when_idle: bool | None = None) -> CycleInputs | None:
+    """The accumulator inputs of one cycle's frame, or None when a needed channel is not logged.
+
+    ``leak_when_idle``: does the unit leak while it does not stroke (None: the model's rule for the
+    stated unit kind; False: only while the logged displacement is non-zero, an isolated unit).
+    """
+    if not all(c in frame.columns for c in NEED):
+        return None
+    t = frame.index.to_numpy(float)
+    x = frame["pm_displacement_fraction"].to_numpy(float)
+    w = frame["pm_shaft_speed_rad_per_s"].to_numpy(float)
+    p = frame["hp_pressure_pa"].to_numpy(float)
+    if np.isfinite(p).sum() < 10 or not np.isfinite(p[0]):
+        return None
+    # a displacement or speed that is not available moves no oil we know of: zero flow, and the
+    # replay's pressure there is compared only where the pressure itself is logged
+    q = -np.nan_to_num(x) * vehicle.ddpm.displacement_m3_per_rev * np.nan_to_num(w) / (2.0 * math.pi)
+    lp = frame["lp_pressure_pa"].to_numpy(float) if "lp_pressure_pa" in frame.columns else np.full(t.size, np.nan)
+    # the leakage sees HP − LP; a gap in either is bridged by the cycle's median HP / the stated LP
+    lp_stated = float(vehicle.ddpm.lp_pressure_pa)
+    dp = np.clip(np.nan_to_num(p, nan=float(np.nanmedian(p))) - np.nan_to_num(lp, nan=lp_stated), 0.0, None)
+    idle_leaks = coefficients_for(vehicle)[C_LEAK_WHEN_IDLE] > 0.5 if leak_when_idle is None else leak_when_idle
+    active = np.ones(t.size, bool) if idle_leaks else np.abs(np.nan_to_num(x)) > STROKE_X
+    return CycleInputs(key, t, q, p, dp, active)
+
+
+def leakage_flow(inputs: CycleInputs, vehicle: Any, scale: float) -> np.ndarray:
+    """The model's leakage law, Q = s·k_leak·Δp^n, where it acts [m³/s]."""
+    c = coefficients_for(vehicle)
+    k, n = float(c[7]), float(c[8])
+    return np.where(inputs.leak_active, scale * k * inputs.leak_dp_pa ** n, 0.0)
+
+
+def replay_pressure_pa(inputs: CycleInputs, vehicle: Any, leakage_scale: float) -> np.ndarray:
+    """The model accumulator's pressure under the logged flow, from the logged start pressure."""
+    q = inputs.flow_in_m3_per_s - leakage_flow(inputs, vehicle, leakage_scale)
+    p, _, _ = simulate_gas(vehicle, inputs.time_s, q, float(inputs.pressure_pa[0]))
+    return np.asarray(p, float)
+
+
+def pooled_gas_mass_kg(cycles: Sequence[CycleInputs], vehicle: Any) -> tuple[float, int]:
+    """Gas mass [kg] from the charging events of every cycle in one p–V regression, and the event count.
+
+    ΔV_oil,i = m·(v_before,i − v_after,i), least squares through the origin; v from the logged pressure
+    and the gas temperature reconstructed with the stated τ (validate's cooling model).
+    """
+    acc = vehicle.accumulator
+    dv_oil, dv_gas = [], []
+    for ci in cycles:
+        temp = gas_temperature_k(ci.time_s, ci.pressure_pa, acc.tau_s, acc.wall_temp_k, acc.precharge_pa,
+                                 acc.precharge_temp_k, tau_pressure_exponent=acc.tau_pressure_exponent)
+        q = np.clip(ci.flow_in_m3_per_s, 0.0, None)
+        charging = q > STROKE_X * vehicle.ddpm.displacement_m3_per_rev
+        edges = np.flatnonzero(np.diff(np.r_[0, charging.astype(np.int8), 0]))
+        for a, b in zip(edges[::2], edges[1::2]):
+            a0, b1 = max(a - 1, 0), min(b, ci.time_s.size - 1)
+            if ci.time_s[b1] - ci.time_s[a0] < MIN_EVENT_S:
+                continue
+            oil = float(np.trapezoid(q[a0:b1 + 1], ci.time_s[a0:b1 + 1]))
+            pa, pb = ci.pressure_pa[a0], ci.pressure_pa[b1]
+            if oil < MIN_EVENT_OIL_M3 or not (np.isfinite(pa) and np.isfinite(pb)):
+                continue
+            va = float(gas.specific_volume_scalar(pa, temp[a0]))
+            vb = float(gas.specific_volume_scalar(pb, temp[b1]))
+            if va > vb:
+                dv_oil.append(oil)
+                dv_gas.append(va - vb)
+    if len(dv_oil) < 2:
+        return float("nan"), len(dv_oil)
+    y, xg = np.asarray(dv_oil), np.asarray(dv_gas)
+    return float(np.dot(xg, y) / np.dot(xg, xg)), len(dv_oil)
+
+
+def precharge_from_mass_pa(mass_kg: float, vehicle: Any) -> float:
+    """The pre-charge [Pa] at the stated pre-charge temperature that holds ``mass_kg`` in V0,eff."""
+    return float(gas.pressure_pa_scalar(effective_volume_m3(vehicle) / mass_kg,
+                                        vehicle.accumulator.precharge_temp_k))
+
+
+def identify(cycles: Sequence[tuple[str, Any]], vehicle: Any, max_nfev: int = 40,
+             leak_when_idle: bool | None = None) -> AccumulatorId:
+    """Fit pre-charge, τ and the leakage scale to the logged pressure of ``cycles`` ((key, frame) pairs).
+
+    ``vehicle`` is the stated model (its accumulator volume, foam fraction, wall temperature, τ
+    exponent and DDPM loss law are kept; the three fitted parameters start from the pooled p–V gas
+    mass and the stated τ and leakage scale).
+    """
+    inputs = [ci for ci in (logged_inputs(k, f, vehicle, leak_when_idle) for k, f in cycles) if ci is not None]
+    if not inputs:
+        raise HhvalidError("no cycle logs the accumulator's inputs", field=",".join(NEED),
+                           hint="identification needs HP pressure, DDPM displacement fraction and shaft speed")
+    acc = vehicle.accumulator
+    stated = {PRECHARGE: float(acc.precharge_pa), TAU: float(acc.tau_s), LEAKAGE: float(vehicle.ddpm.leakage_scale)}
+    mass, n_events = pooled_gas_mass_kg(inputs, vehicle)
+    p_lo, p_hi = PRECHARGE_BOUNDS[0] * stated[PRECHARGE], PRECHARGE_BOUNDS[1] * stated[PRECHARGE]
+    p_start = precharge_from_mass_pa(mass, vehicle) if np.isfinite(mass) else stated[PRECHARGE]
+    start = {PRECHARGE: float(np.clip(p_start, p_lo, p_hi)), TAU: float(np.clip(stated[TAU], *TAU_BOUNDS_S)),
+             LEAKAGE: stated[LEAKAGE]}
+    specs = [ParamSpec(PRECHARGE, p_lo, p_hi),
+             ParamSpec(TAU, *TAU_BOUNDS_S, log=True),
+             ParamSpec(LEAKAGE, LEAKAGE_BOUNDS[0] * stated[LEAKAGE], LEAKAGE_BOUNDS[1] * stated[LEAKAGE], log=True)]
+    picks = [_residual_samples(ci) for ci in inputs]
+    bounds = np.cumsum([0] + [int(np.count_nonzero(m)) for m in picks])
+    p_scale = 1.0e5  # residual in bar: O(1) numbers for the optimiser
+
+    def residual(theta: dict[str, float]) -> np.ndarray:
+        veh = vehicle.with_overrides({PRECHARGE: theta[PRECHARGE], TAU: theta[TAU]})
+        parts = [(replay_pressure_pa(ci, veh, theta[LEAKAGE]) - ci.pressure_pa)[m] / p_scale
+                 for ci, m in zip(inputs, picks)]
+        return np.concatenate(parts)
+
+    def n_eff(r: np.ndarray) -> float:
+        return float(sum(effective_n(r[a:b]) for a, b in zip(bounds[:-1], bounds[1:])))
+
+    fit = solve(residual, specs, start, n_eff=n_eff, max_nfev=max_nfev)
+    return AccumulatorId(fit, stated, start, tuple(ci.key for ci in inputs), n_events,
+                         float(np.sqrt(np.mean(fit.residuals**2))) * p_scale)
+
+
+def _residual_samples(ci: CycleInputs) -> np.ndarray:
+    """One sample per ``RESIDUAL_STEP_S`` where the pressure is logged (the start sample is the state)."""
+    slot = np.floor((ci.time_s - ci.time_s[0]) / RESIDUAL_STEP_S).astype(np.int64)
+    first = np.r_[True, np.diff(slot) > 0]
+    first[0] = False
+    return first & np.isfinite(ci.pressure_pa)
