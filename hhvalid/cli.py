@@ -25,17 +25,9 @@ from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeEl
 from rich.table import Table
 
 from hhvalid.errors import HhvalidError
-from hhvalid.export import export_campaign
 from hhvalid.jsonutil import jsonable
 from hhvalid.paths import atomic_write_text
-from hhvalid.report.build import build_all_reports, build_campaign_report, is_campaign
-from hhvalid.report.fastpath import unchanged_campaign_report
-from hhvalid.report.pdf import write_pdf
 from hhvalid.report.stages import stage_function
-from hhvalid.report.sweep_page import write_sweep_page
-from hhvalid.report.vehicle_page import vehicle_check_command
-from hhvalid.vehicle import load_vehicle
-from hhvalid.vehicletemplate import vehicle_template
 
 app = typer.Typer(
     name="hhvalid",
@@ -249,6 +241,7 @@ def report(
 
     if not target.is_dir():
         raise HhvalidError("folder not found", file=target, hint="give raw_logs/<campaign> or raw_logs/")
+    from hhvalid.report.fastpath import unchanged_campaign_report  # late: the CLI starts without the stages
     # nothing changed since the last report: answered before the pipeline is even imported
     _, current = unchanged_campaign_report(target, vehicle=vehicle, variant=variant, reports_root=reports_dir) \
         if (target / "campaign.toml").is_file() else (None, None)
@@ -261,6 +254,11 @@ def report(
         if current is not None:
             result = current
         else:
+            from hhvalid.report.build import (  # late: the CLI starts without the stages
+                build_all_reports,
+                build_campaign_report,
+                is_campaign,
+            )
 
             if is_campaign(target):
                 result = build_campaign_report(target, vehicle=vehicle, variant=variant, reports_root=reports_dir,
@@ -269,9 +267,10 @@ def report(
                 result = build_all_reports(target, vehicle=vehicle, variant=variant, reports_root=reports_dir,
                                            progress=tick)
     if pdf:
-
         index = Path(result["index"])
         with _spinner("printing the PDF"):
+            from hhvalid.report.pdf import write_pdf  # late: the CLI starts without the stages
+
             result["pdf"] = str(write_pdf(index, index.with_name("report.pdf")))
     if as_json:
         _emit(result, True, "")
@@ -410,6 +409,7 @@ def sweep(
     with _spinner("sweeping"):
         result = func(cycle, precharge_bar, volume_l, displacement_cc, scheduler, out_dir, vehicle, variant)
     if out_dir is not None:
+        from hhvalid.report.sweep_page import write_sweep_page  # late: the CLI starts without the stages
         result["files"].update(write_sweep_page(result, out_dir))
     _emit(result, as_json, f"sweep {cycle}")
 
@@ -456,6 +456,7 @@ def export(campaign: Campaign,
     """The aligned cycles (canonical signals, SI, flags) as Parquet and CSV."""
 
     with _spinner(f"exporting {campaign.name}"):
+        from hhvalid.export import export_campaign  # late: the CLI starts without the stages
         result = export_campaign(_campaign(campaign), out_dir)
     _emit(result, as_json, f"export {campaign.name}")
 
@@ -479,6 +480,8 @@ def vehicle_new(
         raise HhvalidError("a vehicle file ends in .toml", file=file)
     if file.exists():
         raise HhvalidError("file exists; not overwritten", file=file, hint="give a new name or delete it first")
+    from hhvalid.vehicle import load_vehicle  # late: the CLI starts without the stages
+    from hhvalid.vehicletemplate import vehicle_template  # late: the CLI starts without the stages
     text = vehicle_template(load_vehicle(from_vehicle), file.parent)
     atomic_write_text(file, text)
     out.print(f"wrote {file}; edit it, then: hhvalid vehicle check {file}", markup=False, soft_wrap=True)
@@ -497,6 +500,9 @@ def vehicle_check(
     """Validate a vehicle file and its data files; print what it implies. Bad data: exit 2 with the row."""
 
     with _spinner(f"checking {file}"):
+        from hhvalid.report.vehicle_page import (
+            vehicle_check_command,  # late: the CLI starts without the stages
+        )
         result = vehicle_check_command(file, None if campaign is None else _campaign(campaign), html_out)
     if as_json:
         _emit(result, True, "")
