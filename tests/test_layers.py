@@ -6,7 +6,9 @@ back-edge (the base module `units` importing the report), so the test shows the 
 
 from __future__ import annotations
 
+import ast
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -59,3 +61,42 @@ def test_the_independent_plant_may_not_use_the_model(tmp_path: Path) -> None:
     res = _lint(bad)
     assert res.returncode != 0
     assert "is not allowed to import hhvalid.model" in res.stdout.replace("\n", " ")
+
+
+
+def _function_level_project_imports(path: Path) -> list[str]:
+    """``line: text`` of each import of a project module inside a function without a ``# late:`` reason."""
+    lines = path.read_text().splitlines()
+    found = []
+    for node in ast.walk(ast.parse("\n".join(lines))):
+        if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+            for sub in ast.walk(node):
+                if isinstance(sub, ast.Import | ast.ImportFrom):
+                    mod = sub.module if isinstance(sub, ast.ImportFrom) else sub.names[0].name
+                    if mod and mod.startswith("hhvalid") and "# late:" not in lines[sub.lineno - 1]:
+                        found.append(f"{sub.lineno}: {lines[sub.lineno - 1].strip()}")
+    return found
+
+
+def test_project_imports_sit_at_module_top_unless_a_reason_is_given() -> None:
+    # a function-level import of a project module needs its reason on the line ("# late: ...")
+    found = [f"{p.relative_to(ROOT)}:{hit}" for p in sorted((ROOT / "hhvalid").rglob("*.py"))
+             for hit in _function_level_project_imports(p)]
+    assert found == []
+
+
+def test_the_import_checker_finds_a_function_level_import(tmp_path: Path) -> None:
+    mod = tmp_path / "m.py"
+    mod.write_text("def f():\n    from hhvalid import units\n    return units\n\n\n"
+                   "def g():\n    from hhvalid import paths  # late: a stated reason\n    return paths\n")
+    assert _function_level_project_imports(mod) == ["2: from hhvalid import units"]
+
+
+PRIVATE_IMPORT = re.compile(r"from hhvalid[a-z_.]* import .*\b_[a-z]")
+
+
+def test_no_private_name_is_imported_across_modules() -> None:
+    assert PRIVATE_IMPORT.search("from hhvalid.discover.signatures import Screen, _untestable")  # it can fail
+    hits = [f"{p.relative_to(ROOT)}:{i}: {line.strip()}" for p in sorted((ROOT / "hhvalid").rglob("*.py"))
+            for i, line in enumerate(p.read_text().splitlines(), start=1) if PRIVATE_IMPORT.search(line)]
+    assert hits == []

@@ -21,7 +21,7 @@ from hhvalid.paths import atomic_write_text
 
 
 def _child(job: dict[str, Any], result_path: str) -> None:
-    from hhvalid.ingest.decode import run_job
+    from hhvalid.ingest.decode import run_job  # late: preloaded by serve(), not by whoever imports this
 
     try:
         meta = run_job(job)
@@ -71,9 +71,9 @@ def serve() -> None:
     import numpy as np
     import pyarrow.parquet  # noqa: F401
 
-    import hhvalid.ingest.decode  # noqa: F401
-    import hhvalid.ingest.dewesoft  # noqa: F401
-    from hhvalid.ingest.kernels import channel_flags
+    import hhvalid.ingest.decode  # noqa: F401  # late: preloaded in the server process only
+    import hhvalid.ingest.dewesoft  # noqa: F401  # late: preloaded in the server process only
+    from hhvalid.ingest.kernels import channel_flags  # late: preloaded in the server process only
 
     channel_flags(np.arange(3.0), np.zeros(3, np.float32), -1.0, 1.0, 10.0, 0.1, 2, True)
     channel_flags(np.arange(3.0), np.zeros(3), -1.0, 1.0, 10.0, 0.1, 2, True)

@@ -20,6 +20,7 @@ import pandas as pd
 from hhvalid import units
 from hhvalid.errors import HhvalidError
 from hhvalid.jsonutil import jsonable
+from hhvalid.model import simulate_charge_sustaining
 from hhvalid.model.paper import paper_table
 from hhvalid.model.sweep import STEP_S, run_sweep, sim_inputs, variant_vehicle
 from hhvalid.paths import assert_not_under_raw, atomic_write_bytes, atomic_write_text
@@ -66,7 +67,6 @@ def simulate_command(cycle: str, vehicle: str, variant: str, stop_start: bool = 
     absorbed [MJ], the trace misses (where the powertrain could not deliver the demand) and how
     charge sustenance was reached. ``out`` (``.parquet`` or ``.csv``) receives the time series.
     """
-    from hhvalid.model import simulate_charge_sustaining
 
     cyc, t, v = sim_inputs(cycle, step_s)
     veh = variant_vehicle(vehicle, variant, stop_start)

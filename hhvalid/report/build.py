@@ -18,10 +18,12 @@ from pathlib import Path
 from typing import Any
 
 from hhvalid import __version__
+from hhvalid.errors import HhvalidError, ManifestError
 from hhvalid.jsonutil import jsonable
 from hhvalid.manifest import MANIFEST_NAME
 from hhvalid.paths import assert_not_under_raw, atomic_write_text, cache_dir
 from hhvalid.paths import reports_root as reports_root_fn
+from hhvalid.pipeline import campaign_vehicle
 from hhvalid.report import fastpath
 from hhvalid.report import sections as S
 from hhvalid.report import sections_results as R
@@ -29,11 +31,14 @@ from hhvalid.report import sections_validation as V
 from hhvalid.report.appendix import appendix_page
 from hhvalid.report.cache import StageCache, stage_key
 from hhvalid.report.fastpath import SCHEMA_VERSION, input_key_parts, sha256_file, unchanged_campaign_report
+from hhvalid.report.index_page import write_index
+from hhvalid.report.maps import ddpm_efficiency_map, engine_bsfc_map
 from hhvalid.report.render import Page, Section, write_page, write_plotly_js
 from hhvalid.report.results import CampaignResults, StageValue
 from hhvalid.report.session_page import session_page
 from hhvalid.report.stages import StageOutcome, run_stage, skipped, stage_function
 from hhvalid.report.warmup import compile_in_background
+from hhvalid.vehicle import save_vehicle
 
 Progress = Callable[[str, int, int], None]
 
@@ -124,7 +129,6 @@ def _prepare(campaign_dir: Path, vehicle: str | None, root: Path | None, progres
     prep = stage_function("prepare")(campaign_dir, cache_dir=cache_dir(campaign_dir, root), progress=progress)
     if vehicle is not None:
         # the given vehicle on this campaign's dyno: the manifest's road load and test mass applied
-        from hhvalid.pipeline import campaign_vehicle
 
         ref = str(Path(vehicle).resolve()) if vehicle.endswith(".toml") else vehicle
         veh = campaign_vehicle(prep.manifest.model_copy(update={"vehicle": ref}), Path(campaign_dir))
@@ -144,10 +148,6 @@ def _load_sweep(path: Path) -> StageValue:
 def _maps(vehicle: Any) -> dict[str, Any]:
     """Engine fuel map and DDPM efficiency map from the model, where the model offers them."""
     if vehicle is None:
-        return {}
-    try:
-        from hhvalid.report.maps import ddpm_efficiency_map, engine_bsfc_map
-    except ImportError:
         return {}
     out: dict[str, Any] = {}
     for key, func in (("engine", engine_bsfc_map), ("ddpm", ddpm_efficiency_map)):
@@ -241,7 +241,6 @@ def _write_json_results(res: CampaignResults, out_dir: Path) -> list[Path]:
         written.append(p)
     cal = res.calibration.value.raw if res.calibration.ok else None
     if getattr(cal, "vehicle", None) is not None:
-        from hhvalid.vehicle import save_vehicle
 
         p = out_dir / "calibrated-vehicle.toml"
         save_vehicle(cal.vehicle, p)  # type: ignore[union-attr]
@@ -274,7 +273,6 @@ def build_campaign_report(campaign_dir: Path, *, vehicle: str | None = None, var
     """``hhvalid report raw_logs/<campaign>``: returns report.json's content."""
     campaign_dir = Path(campaign_dir)
     if not is_campaign(campaign_dir):
-        from hhvalid.errors import ManifestError
 
         raise ManifestError("not a campaign folder", file=campaign_dir / MANIFEST_NAME,
                             hint="a campaign folder holds campaign.toml (see README)")
@@ -291,8 +289,6 @@ def build_campaign_report(campaign_dir: Path, *, vehicle: str | None = None, var
 def build_all_reports(raw_logs: Path, *, vehicle: str | None = None, variant: str = "hybrid-improved",
                       reports_root: Path | None = None, progress: Progress = _noop) -> dict[str, Any]:
     """``hhvalid report raw_logs/``: every campaign, then ``reports/index.html`` comparing them."""
-    from hhvalid.errors import HhvalidError
-    from hhvalid.report.index_page import write_index
 
     campaigns = sorted(p for p in Path(raw_logs).iterdir() if p.is_dir() and is_campaign(p))
     if not campaigns:

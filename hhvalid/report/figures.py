@@ -14,6 +14,8 @@ import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 from tsdownsample import MinMaxLTTBDownsampler
 
+from hhvalid.units import BAR, KMH
+
 #: points per decimated trace; ~2 000 keeps a 765 s cycle's shape at the pixel level of an 1100 px plot
 MAX_POINTS = 2000
 
@@ -69,7 +71,6 @@ def overlay(series: Sequence[tuple[str, np.ndarray, np.ndarray, str | None]], ti
 def speed_trace(time_s: np.ndarray, demand_m_per_s: np.ndarray, measured_m_per_s: np.ndarray,
                 title: str) -> go.Figure:
     """Speed demand vs measured (roller) [km/h on the axis for the reader; data SI in]."""
-    from hhvalid.units import KMH
 
     return overlay([("demand", time_s, demand_m_per_s / KMH, DEMAND_COLOUR),
                     ("measured", time_s, measured_m_per_s / KMH, TEST_COLOUR)],
@@ -164,7 +165,6 @@ def epoch_band(lag_s: np.ndarray, mean: np.ndarray, band_lo: np.ndarray | None, 
 
 
 def heat_sag(time_s: np.ndarray, test_pa: np.ndarray, model_pa: np.ndarray | None, title: str) -> go.Figure:
-    from hhvalid.units import BAR
 
     series = [("test", time_s, np.asarray(test_pa) / BAR, TEST_COLOUR)]
     if model_pa is not None:
@@ -174,7 +174,6 @@ def heat_sag(time_s: np.ndarray, test_pa: np.ndarray, model_pa: np.ndarray | Non
 
 def sags(windows: Sequence[dict], title: str, max_windows: int = 60) -> go.Figure:
     """Standstill windows overlaid: pressure change from the window start [bar] vs time in the window."""
-    from hhvalid.units import BAR
 
     traces: list[go.BaseTraceType] = []
     for i, w in enumerate(windows[:max_windows]):

@@ -12,6 +12,8 @@ from typing import Any
 
 import numpy as np
 
+from hhvalid.model.ddpm import coefficients_for, efficiency
+from hhvalid.model.engine import EngineMap
 from hhvalid.units import BAR, RPM
 
 #: the paper's Figure 5 shows the DDPM efficiency map at 200 bar
@@ -21,7 +23,6 @@ BSFC_CLIP_G_PER_KWH = 600.0
 
 
 def engine_bsfc_map(vehicle: Any, n: int = 40) -> tuple[np.ndarray, np.ndarray, np.ndarray, str]:
-    from hhvalid.model.engine import EngineMap
 
     em = EngineMap.for_vehicle(vehicle)
     speed = np.linspace(em.speed_grid_rad_per_s[0], em.speed_grid_rad_per_s[-1], n)
@@ -34,7 +35,6 @@ def engine_bsfc_map(vehicle: Any, n: int = 40) -> tuple[np.ndarray, np.ndarray, 
 
 def ddpm_efficiency_map(vehicle: Any, n_speed: int = 30, n_x: int = 41
                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, str] | None:
-    from hhvalid.model.ddpm import coefficients_for, efficiency
 
     d = vehicle.ddpm
     if not d.enabled:

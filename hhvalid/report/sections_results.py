@@ -20,6 +20,7 @@ from hhvalid.report.names import humanize, key_words, mechanism_name, metric_lab
 from hhvalid.report.render import Block, Bullets, Card, Cards, FigureBlock, Section, TableBlock, Text
 from hhvalid.report.results import CampaignResults
 from hhvalid.report.sections_validation import stage_value
+from hhvalid.report.sweep_page import sweep_figure
 from hhvalid.report.tables import (
     Column,
     as_mapping,
@@ -333,7 +334,6 @@ def sweep(res: CampaignResults) -> Section | None:
     blocks: list[Block] = []
     verdict = f"{len(df)} configurations simulated."
     if len(ok) and {"fuel_saving_pct", "precharge_bar", "volume_l", "displacement_cc"} <= set(ok.columns):
-        from hhvalid.report.sweep_page import sweep_figure
 
         best = ok.loc[ok["fuel_saving_pct"].idxmax()]
         verdict = (f"Best of {len(df)} configurations: {fmt_num(best['fuel_saving_pct'], 0.01)} % fuel saving at "

@@ -15,6 +15,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+from hhvalid.cycles import load_cycle
+from hhvalid.model.simulate import simulate
+from hhvalid.validate.cooling import gas_temperature_k
+from hhvalid.vehicle import load_vehicle
+
 #: the jitted entry points the validate stage reaches (module stem and function, as numba names them)
 ENTRY_POINTS = ("core.run_core", "cooling._reconstruct")
 
@@ -66,10 +71,6 @@ def compile_model() -> None:
     """Run the model core and the cooling fit once on a short trace: numba compiles and caches them."""
     import numpy as np
 
-    from hhvalid.cycles import load_cycle
-    from hhvalid.model.simulate import simulate
-    from hhvalid.validate.cooling import gas_temperature_k
-    from hhvalid.vehicle import load_vehicle
 
     veh = load_vehicle("paper-truck")
     cyc = load_cycle("je05-midtown")

@@ -11,7 +11,7 @@ __all__ = ["EFFECTS", "synth_campaign"]
 
 def __getattr__(name: str):  # lazy: importing the registry must not compile the plant
     if name == "synth_campaign":
-        from hhvalid.rig.campaign import synth_campaign
+        from hhvalid.rig.campaign import synth_campaign  # late: the registry alone must not load the plant
 
         return synth_campaign
     raise AttributeError(name)
