@@ -52,7 +52,7 @@ SWASHPLATE_COUNTERPART = "hybrid-improved"
 # the "storage ceiling" diagnostic: the optimised system with this many times its accumulator volume, so
 # that storage no longer limits regeneration (what is left is torque, speed and efficiency)
 STORAGE_CEILING_FACTOR = 4.0
-# a near-isothermal gas: τ two orders below a braking's 10-20 s (a foam regenerator's limit, physics.md §1.6)
+# a near-isothermal gas: τ two orders below a braking's 10-20 s (a foam regenerator's limit, docs/physics.md §1.6)
 ISOTHERMAL_TAU_S = 0.2
 # what-if runs on JE05 midtown (name, variant, stop-start, overrides, row, description): which limit binds
 DIAGNOSTICS = (
