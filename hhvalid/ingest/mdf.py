@@ -11,6 +11,7 @@ import difflib
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -117,7 +118,7 @@ FD_LENGTH = np.array([0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64], np
 CAN_KINDS = ("CAN_DataFrame", "CAN_RemoteFrame", "CAN_ErrorFrame")
 
 
-def _group_kind(group) -> str | None:  # noqa: ANN001 - asammdf group
+def _group_kind(group: Any) -> str | None:  # an asammdf channel group
     """``CAN_DataFrame``/``CAN_RemoteFrame``/``CAN_ErrorFrame``, ``LIN``/``other bus`` or None (not bus logging)."""
     from asammdf import Source
 
@@ -133,7 +134,7 @@ def _group_kind(group) -> str | None:  # noqa: ANN001 - asammdf group
     return None
 
 
-def _members(mdf, g: int, kind: str, wanted: tuple[str, ...]) -> dict[str, np.ndarray]:  # noqa: ANN001
+def _members(mdf: Any, g: int, kind: str, wanted: tuple[str, ...]) -> dict[str, np.ndarray]:
     """The members of one bus-logging structure that the group has, with one ``select()``; key "t" = time."""
     have = {c.name for c in mdf.groups[g].channels}
     names = [f"{kind}.{m}" for m in wanted if f"{kind}.{m}" in have]
@@ -156,7 +157,7 @@ def _payloads(raw: np.ndarray, n: int) -> np.ndarray:
     return out.reshape(n, -1) if out.ndim != 2 else out
 
 
-def _data_frames(mdf, g: int, kind: str, path: Path) -> dict[str, np.ndarray]:  # noqa: ANN001
+def _data_frames(mdf: Any, g: int, kind: str, path: Path) -> dict[str, np.ndarray]:
     m = _members(mdf, g, kind, ("BusChannel", "ID", "IDE", "DLC", "DataLength", "DataBytes", "EDL"))
     n = m["t"].size
     if "ID" not in m or "DataBytes" not in m:
@@ -180,7 +181,7 @@ def _data_frames(mdf, g: int, kind: str, path: Path) -> dict[str, np.ndarray]:  
             "dlc": dlc, "length": length, "bus": np.asarray(m.get("BusChannel", np.ones(n)), np.int16)}
 
 
-def _count_per_bus(mdf, g: int, kind: str) -> dict[int, int]:  # noqa: ANN001
+def _count_per_bus(mdf: Any, g: int, kind: str) -> dict[int, int]:
     if f"{kind}.BusChannel" not in {c.name for c in mdf.groups[g].channels}:   # one bus: nothing to read
         return {1: int(mdf.groups[g].channel_group.cycles_nr)}
     m = _members(mdf, g, kind, ("BusChannel",))

@@ -26,25 +26,25 @@ from hhvalid.model import gas
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(24)
 
 
-def effective_volume_m3(vehicle) -> float:  # noqa: ANN001
+def effective_volume_m3(vehicle) -> float:
     acc = vehicle.accumulator
     return acc.volume_m3 * (1.0 - acc.foam_solid_fraction)
 
 
-def precharge_state(vehicle) -> tuple[float, float]:  # noqa: ANN001
+def precharge_state(vehicle) -> tuple[float, float]:
     """(gas mass [kg], pre-charge specific volume [m³/kg]) from (p0, T0) and V0,eff."""
     acc = vehicle.accumulator
     v0 = float(gas.specific_volume(acc.precharge_pa, acc.precharge_temp_k))
     return effective_volume_m3(vehicle) / v0, v0
 
 
-def pressure_limits_pa(vehicle) -> tuple[float, float]:  # noqa: ANN001
+def pressure_limits_pa(vehicle) -> tuple[float, float]:
     """(p_min, p_max) [Pa]; p_min = p_min_factor × pre-charge (bladder must not bottom, docs/physics.md §6)."""
     acc = vehicle.accumulator
     return acc.p_min_factor * acc.precharge_pa, acc.p_max_pa
 
 
-def gas_volume_m3(vehicle, pressure_pa, gas_temp_k=None) -> np.ndarray:  # noqa: ANN001
+def gas_volume_m3(vehicle, pressure_pa, gas_temp_k=None) -> np.ndarray:
     """Gas volume [m³] at (p, T), capped at V0,eff (below that pressure the accumulator is empty)."""
     mass, _ = precharge_state(vehicle)
     t = vehicle.accumulator.wall_temp_k if gas_temp_k is None else gas_temp_k
@@ -52,12 +52,12 @@ def gas_volume_m3(vehicle, pressure_pa, gas_temp_k=None) -> np.ndarray:  # noqa:
     return np.minimum(mass * v, effective_volume_m3(vehicle))
 
 
-def gas_pressure_pa(vehicle, gas_volume, gas_temp_k) -> np.ndarray:  # noqa: ANN001
+def gas_pressure_pa(vehicle, gas_volume, gas_temp_k) -> np.ndarray:
     mass, _ = precharge_state(vehicle)
     return gas.pressure_pa(np.asarray(gas_volume, float) / mass, np.asarray(gas_temp_k, float))
 
 
-def stored_energy_j(vehicle, pressure_pa, gas_temp_k=None) -> np.ndarray | float:  # noqa: ANN001
+def stored_energy_j(vehicle, pressure_pa, gas_temp_k=None) -> np.ndarray | float:
     """Energy stored in the gas above the empty state [J]: ∫ P dV, isothermal at the gas temperature,
     from the current gas volume to V0,eff. ``gas_temp_k`` None = the wall temperature (equilibrium)."""
     mass, _ = precharge_state(vehicle)
@@ -110,7 +110,7 @@ def step_gas(t_k: float, v_gas_m3: float, q_in_m3_per_s: float, dt_s: float, mas
 
 
 @njit(cache=True)
-def _run_gas(time_s, q_in, t0, vg0, mass, v_empty, t_wall, tau, tau_exp, rho_pre):  # noqa: ANN001
+def _run_gas(time_s, q_in, t0, vg0, mass, v_empty, t_wall, tau, tau_exp, rho_pre):
     n = time_s.shape[0]
     t_out = np.empty(n)
     v_out = np.empty(n)
@@ -121,7 +121,7 @@ def _run_gas(time_s, q_in, t0, vg0, mass, v_empty, t_wall, tau, tau_exp, rho_pre
     return t_out, v_out
 
 
-def simulate_gas(vehicle, time_s, flow_in_m3_per_s, initial_pressure_pa: float,  # noqa: ANN001
+def simulate_gas(vehicle, time_s, flow_in_m3_per_s, initial_pressure_pa: float,
                  initial_temp_k: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Gas response to an oil inflow history (held over each interval): (pressure_pa, temp_k, volume_m3)."""
     acc = vehicle.accumulator

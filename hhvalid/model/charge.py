@@ -28,7 +28,7 @@ def _imbalance(res: SimResult) -> float:
     return float(s["stored_energy_end_j"] - s["stored_energy_start_j"])
 
 
-def simulate_charge_sustaining(vehicle: Vehicle, time_s, speed_m_per_s, grade_rad=None,  # noqa: ANN001
+def simulate_charge_sustaining(vehicle: Vehicle, time_s, speed_m_per_s, grade_rad=None,
                                tolerance_j: float | None = None, *, with_series: bool = True) -> SimResult:
     """:func:`simulate` with the initial pressure chosen so the stored energy ends where it started.
 

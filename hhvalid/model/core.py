@@ -80,7 +80,7 @@ RESTART_TIME_S = 0.4
 
 
 @njit(cache=True)
-def _pm_affine(kind, w, dp, disp, coeffs, loss_scale):  # noqa: ANN001, ANN202
+def _pm_affine(kind, w, dp, disp, coeffs, loss_scale):
     """Loss power as P0 + x·P1 at (ω, Δp) (both loss models are affine in x)."""
     p0 = loss_power_w(kind, 0.0, w, dp, disp, coeffs, loss_scale)
     p1 = loss_power_w(kind, 1.0, w, dp, disp, coeffs, loss_scale) - p0
@@ -88,7 +88,7 @@ def _pm_affine(kind, w, dp, disp, coeffs, loss_scale):  # noqa: ANN001, ANN202
 
 
 @njit(cache=True)
-def _pm_solve(req_shaft_nm, w, dp, disp, p0, p1, x_cap):  # noqa: ANN001, ANN202
+def _pm_solve(req_shaft_nm, w, dp, disp, p0, p1, x_cap):
     """Displacement fraction x ≥ 0 and the shaft torque it gives for a requested shaft torque
     (> 0 motoring, < 0 pumping), capped at x_cap."""
     k = disp * dp / (2.0 * math.pi)
@@ -106,7 +106,7 @@ def _pm_solve(req_shaft_nm, w, dp, disp, p0, p1, x_cap):  # noqa: ANN001, ANN202
 
 
 @njit(cache=True)
-def _launch_slip_speed(t_e, w_e, sg, full_load):  # noqa: ANN001, ANN202
+def _launch_slip_speed(t_e, w_e, sg, full_load):
     """Lowest engine speed ≥ w_e whose full-load torque covers t_e (launch clutch slip)."""
     for i in range(sg.shape[0]):
         if sg[i] > w_e and full_load[i] >= t_e:
@@ -115,13 +115,13 @@ def _launch_slip_speed(t_e, w_e, sg, full_load):  # noqa: ANN001, ANN202
 
 
 @njit(cache=True)
-def _overlap(a, b, lo, hi):  # noqa: ANN001, ANN202
+def _overlap(a, b, lo, hi):
     """Length of [a, b] ∩ [lo, hi]."""
     return max(min(b, hi) - max(a, lo), 0.0)
 
 
 @njit(cache=True)
-def _coupled_fuel(w, load_w, overrun, idle_w, sg, tg, fg, motoring):  # noqa: ANN001, ANN202
+def _coupled_fuel(w, load_w, overrun, idle_w, sg, tg, fg, motoring):
     """Fuel rate of the engine clutched to the driveline at input speed w with no torque of its own to
     deliver: in overrun above idle the injectors are shut; otherwise it carries its loads (idle
     governor at or below idle speed)."""
@@ -133,7 +133,7 @@ def _coupled_fuel(w, load_w, overrun, idle_w, sg, tg, fg, motoring):  # noqa: AN
 
 @njit(cache=True)
 def _shift_fuel(a, h, length, w_from, w_to, fall_s, load_w, overrun, idle_w, sg, tg, fg,
-                motoring):  # noqa: ANN001, ANN202
+                motoring):
     """Mean fuel rate over the step [a, a + h] of a shift window of ``length`` s (a = time into it).
 
     Ramp-down: clutched at the old gear's speed w_from; neutral: the engine falls freely to the new
@@ -157,7 +157,7 @@ def _shift_fuel(a, h, length, w_from, w_to, fall_s, load_w, overrun, idle_w, sg,
 
 @njit(cache=True)
 def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motoring, coeffs, prm,
-             p0_pa, t0_k, shift_t, shift_down, shift_up):  # noqa: ANN001, ANN201
+             p0_pa, t0_k, shift_t, shift_down, shift_up):
     """Run the loop over n intervals. Returns (out[16, n], state[3, n+1] = p, T, V_gas, totals[8]).
 
     ``shift_t/shift_down/shift_up``: shift lines (engine torque [N·m] → driving down/up-shift speeds
@@ -443,7 +443,7 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
 
 
 @njit(cache=True)
-def stop_start_off(prm, engine_on, moving, p):  # noqa: ANN001, ANN201
+def stop_start_off(prm, engine_on, moving, p):
     """Stop-start: the engine goes off at standstill when the accumulator can launch the truck
     (p > p_min + pressure band, the controller's threshold to start motoring)."""
     if prm[P_STOP_START] < 0.5 or not engine_on or moving:
@@ -452,7 +452,7 @@ def stop_start_off(prm, engine_on, moving, p):  # noqa: ANN001, ANN201
 
 
 @njit(cache=True)
-def stop_start_restart(prm, engine_on, moving, t_e_in, demand_w, e_left_j):  # noqa: ANN001, ANN201
+def stop_start_restart(prm, engine_on, moving, t_e_in, demand_w, e_left_j):
     """Stop-start: a stopped engine restarts when the DDPM cannot meet the demand (the engine's share
     ``t_e_in`` [N·m] exceeds the torque band), or when traction is demanded (``demand_w`` [W] at the DDPM
     port) and the energy left above p_min (``e_left_j``) no longer carries it through a restart."""

@@ -52,7 +52,7 @@ COEFF_INDEX = {n: i for i, n in enumerate(COEFF_NAMES)}
 C_LEAK_WHEN_IDLE = COEFF_INDEX["leak_when_idle"]
 
 
-def coefficients_for(vehicle) -> np.ndarray:  # noqa: ANN001 - hhvalid.vehicle.Vehicle
+def coefficients_for(vehicle) -> np.ndarray:
     """The coefficient vector of the vehicle's pump/motor (defaults, scaled, then the file's overrides)."""
     d = vehicle.ddpm
     disp = d.displacement_m3_per_rev

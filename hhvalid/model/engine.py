@@ -163,7 +163,7 @@ class EngineMap:
         return cls(sg, tg, fuel, full, motoring, source=str(map_path),
                    stated=enginemaps.triangulate(points, curves), full_load_source=str(full_load_path))
 
-    def inside_stated_points(self, speed_rad_per_s, torque_nm) -> np.ndarray:  # noqa: ANN001
+    def inside_stated_points(self, speed_rad_per_s, torque_nm) -> np.ndarray:
         """True where (speed, torque) is covered by the stated points or at/below motoring (fuel cut).
 
         For a map given as a full grid every point within the grid counts as stated."""
@@ -205,7 +205,7 @@ class EngineMap:
         return cls(sg, torques.astype(float), np.ascontiguousarray(fuel), full, motoring, source=str(path))
 
     @classmethod
-    def for_vehicle(cls, vehicle) -> EngineMap:  # noqa: ANN001 - hhvalid.vehicle.Vehicle
+    def for_vehicle(cls, vehicle) -> EngineMap:
         mp = vehicle.map_path()
         fl = vehicle.data_path("engine.full_load_file")
         if isinstance(mp, str) and mp.startswith(BUILTIN_PREFIX):
@@ -219,7 +219,7 @@ class EngineMap:
                                     "or give engine.engine_file (.veng)")
         return _cached(str(mp), str(fl.resolve()))
 
-    def fuel_rate_kg_per_s(self, speed_rad_per_s, torque_nm) -> np.ndarray:  # noqa: ANN001
+    def fuel_rate_kg_per_s(self, speed_rad_per_s, torque_nm) -> np.ndarray:
         s = np.clip(np.asarray(speed_rad_per_s, float), self.speed_grid_rad_per_s[0], self.speed_grid_rad_per_s[-1])
         t = np.clip(np.asarray(torque_nm, float), self.torque_grid_nm[0], self.torque_grid_nm[-1])
         s, t = np.broadcast_arrays(s, t)
@@ -238,13 +238,13 @@ class EngineMap:
         f = np.where(t <= t_mot, 0.0, f)
         return np.maximum(f, 0.0)
 
-    def max_torque_nm(self, speed_rad_per_s) -> np.ndarray:  # noqa: ANN001
+    def max_torque_nm(self, speed_rad_per_s) -> np.ndarray:
         return np.interp(np.asarray(speed_rad_per_s, float), self.speed_grid_rad_per_s, self.full_load_torque_nm)
 
-    def motoring_torque_nm_at(self, speed_rad_per_s) -> np.ndarray:  # noqa: ANN001
+    def motoring_torque_nm_at(self, speed_rad_per_s) -> np.ndarray:
         return np.interp(np.asarray(speed_rad_per_s, float), self.speed_grid_rad_per_s, self.motoring_torque_nm)
 
-    def bsfc_g_per_kwh(self, speed_rad_per_s, torque_nm) -> np.ndarray:  # noqa: ANN001
+    def bsfc_g_per_kwh(self, speed_rad_per_s, torque_nm) -> np.ndarray:
         """Brake-specific fuel consumption [g/kWh]; NaN where the brake power is not positive."""
         p_kw = np.asarray(speed_rad_per_s, float) * np.asarray(torque_nm, float) / 1e3
         fuel_g_per_h = self.fuel_rate_kg_per_s(speed_rad_per_s, torque_nm) * 3.6e6

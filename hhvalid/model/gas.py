@@ -104,27 +104,27 @@ def _apply(kind: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
-def _broadcast(kind: int, a, b):  # noqa: ANN001, ANN202
+def _broadcast(kind: int, a, b):
     # compiled lazily on first use (and loaded from the numba cache), so importing the module stays cheap
     aa, bb = np.broadcast_arrays(np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64))
     out = _apply(kind, np.ascontiguousarray(aa).ravel(), np.ascontiguousarray(bb).ravel()).reshape(aa.shape)
     return float(out) if out.ndim == 0 else out
 
 
-def pressure_pa(v, t):  # noqa: ANN001, ANN201
+def pressure_pa(v, t):
     """P(v, T) [Pa], broadcasting over arrays (a float for scalar input)."""
     return _broadcast(0, v, t)
 
 
-def dpdt_v(v, t):  # noqa: ANN001, ANN201
+def dpdt_v(v, t):
     return _broadcast(1, v, t)
 
 
-def cv(v, t):  # noqa: ANN001, ANN201
+def cv(v, t):
     return _broadcast(2, v, t)
 
 
-def specific_volume(p, t):  # noqa: ANN001, ANN201
+def specific_volume(p, t):
     return _broadcast(3, p, t)
 
 

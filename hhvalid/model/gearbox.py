@@ -45,13 +45,13 @@ INITIAL = 0
 REALISTIC = 1
 
 
-def total_ratios(vehicle) -> np.ndarray:  # noqa: ANN001
+def total_ratios(vehicle) -> np.ndarray:
     """Gearbox × final drive per gear (index 0 = 1st)."""
     d = vehicle.driveline
     return np.asarray(d.gear_ratios, float) * d.final_drive_ratio
 
 
-def driveline_efficiency(vehicle) -> float:  # noqa: ANN001
+def driveline_efficiency(vehicle) -> float:
     d = vehicle.driveline
     return d.gearbox_efficiency * d.final_drive_efficiency
 
@@ -169,7 +169,7 @@ class ShiftSchedule:
     lowest_braking_gear: int
 
 
-def shift_schedule(vehicle) -> ShiftSchedule:  # noqa: ANN001
+def shift_schedule(vehicle) -> ShiftSchedule:
     """The vehicle's continuous schedule with its ``gear_strategy`` preset applied (module docstring)."""
     d, e = vehicle.driveline, vehicle.engine
     if d.gear_strategy == "initial":
@@ -216,12 +216,12 @@ def read_shift_lines(path: str | Path) -> ShiftLines:
     return ShiftLines(t, down, up, str(table.file))
 
 
-def shift_lines_for(vehicle) -> ShiftLines | None:  # noqa: ANN001
+def shift_lines_for(vehicle) -> ShiftLines | None:
     p = vehicle.data_path("driveline.shift_lines_file")
     return None if p is None else read_shift_lines(p)
 
 
-def shift_map(vehicle, speed_m_per_s: np.ndarray, braking: np.ndarray) -> np.ndarray:  # noqa: ANN001
+def shift_map(vehicle, speed_m_per_s: np.ndarray, braking: np.ndarray) -> np.ndarray:
     """Gear sequence for a speed trace on the fixed speeds (the schedule of :func:`shift_schedule`,
     every braking sample treated as braking), for plots and tests."""
     d = vehicle.driveline

@@ -103,7 +103,7 @@ def _trace_miss(t_start: np.ndarray, dt: np.ndarray, miss: np.ndarray) -> dict[s
             "times_s": [ep["t_start_s"] for ep in episodes], "episodes": episodes}
 
 
-def simulate(vehicle: Vehicle, time_s, speed_m_per_s, grade_rad=None,  # noqa: ANN001
+def simulate(vehicle: Vehicle, time_s, speed_m_per_s, grade_rad=None,
              initial_pressure_pa: float | None = None, *, initial_gas_temp_k: float | None = None,
              with_series: bool = True) -> SimResult:
     """Run the model over a speed trace [s, m/s] (grade [rad], default 0).
@@ -153,7 +153,7 @@ def fuel_economy(vehicle: Vehicle, fuel_kg: float, distance_m: float) -> dict[st
     return {"fuel_l": fuel_l, "km_per_l": (distance_m / 1e3) / fuel_l if fuel_l > 0 else float("inf")}
 
 
-def _summary(vehicle: Vehicle, t, dt, v_mid, out, state, tot, p0: float) -> dict[str, Any]:  # noqa: ANN001
+def _summary(vehicle: Vehicle, t, dt, v_mid, out, state, tot, p0: float) -> dict[str, Any]:
     distance = float(np.sum(v_mid * dt))
     fuel_kg = float(np.sum(out[5] * dt))
     hybrid = vehicle.ddpm.enabled
