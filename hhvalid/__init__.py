@@ -14,13 +14,18 @@ def _source_digest() -> str:
 
     numba's on-disk cache is keyed on the file that holds the compiled function only; a jitted core
     that inlines helpers from other modules would silently keep running the old helpers after an edit
-    or an upgrade. Keying the cache folder on every source file makes any change recompile.
+    or an upgrade. Keying the cache folder on every source file that uses numba makes any change to
+    compiled code recompile (a function numba inlines is itself compiled, so its file names numba; the
+    unit factors compiled functions freeze as constants are in units.py), while an edit to the report or
+    to discovery keeps the compiled model.
     """
     h = hashlib.sha256(__version__.encode())
     root = Path(__file__).parent
     for p in sorted(root.rglob("*.py")):
-        h.update(str(p.relative_to(root)).encode())
-        h.update(p.read_bytes())
+        text = p.read_bytes()
+        if b"numba" in text or p.name == "units.py":
+            h.update(str(p.relative_to(root)).encode())
+            h.update(text)
     return h.hexdigest()[:16]
 
 
