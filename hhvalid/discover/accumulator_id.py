@@ -54,6 +54,16 @@ LEAKAGE_BOUNDS = (1.0e-2, 1.0e4)
 #: a charging event for the pooled p–V regression: at least this long and this much oil (validate's)
 MIN_EVENT_S = 1.0
 MIN_EVENT_OIL_M3 = 0.2e-3
+#: finite-difference step (fraction of each parameter's unit range): the replay is smooth in its
+#: parameters (no controller switches), so a fine step; solve's 2 % default would move τ by 14 %
+DIFF_STEP = 1.0e-3
+#: lead-in [s] over which the start pressure is taken: long enough to average the sensor's noise over
+#: a few samples, short against τ (a gas warmer than the wall cools, and its pressure falls, at standstill)
+START_S = 0.5
+#: nuisance parameter: a cycle's gas temperature at its start, within ± this of the wall [K] (a full
+#: adiabatic charge from pre-charge to p_max warms nitrogen by well under 100 K; docs/physics.md §1.5)
+T0_PREFIX = "initial_temp_k:"
+T0_RANGE_K = 60.0
 
 
 @dataclass(frozen=True)
@@ -66,6 +76,7 @@ class CycleInputs:
     pressure_pa: np.ndarray        # logged HP pressure (NaN where not available)
     leak_dp_pa: np.ndarray         # pressure difference the leakage sees, from the logs
     leak_active: np.ndarray        # where the model's leakage flows (the unit strokes, or always)
+    start_pressure_pa: float       # the logged start state (median over the quiet lead-in)
 
 
 @dataclass(frozen=True)
@@ -93,6 +104,7 @@ class AccumulatorId:
 
     def to_json(self) -> dict[str, Any]:
         return {"values": self.values, "ci": {k: list(v) for k, v in self.ci.items()}, "stated": self.stated,
+                "nuisance": "per cycle: the gas temperature at the cycle's start",
                 "start": self.start, "scale": {PRECHARGE: "linear", TAU: "log", LEAKAGE: "log"},
                 "cycles": list(self.cycle_keys), "n_events": self.n_events, "n_obs": self.fit.n_obs,
                 "n_eff": self.fit.n_eff, "rmse_pa": self.rmse_pa, "at_bound": list(self.fit.at_bound),
@@ -123,7 +135,12 @@ def logged_inputs(key: str, frame: Any, vehicle: Any, leak_when_idle: bool | Non
     dp = np.clip(np.nan_to_num(p, nan=float(np.nanmedian(p))) - np.nan_to_num(lp, nan=lp_stated), 0.0, None)
     idle_leaks = coefficients_for(vehicle)[C_LEAK_WHEN_IDLE] > 0.5 if leak_when_idle is None else leak_when_idle
     active = np.ones(t.size, bool) if idle_leaks else np.abs(np.nan_to_num(x)) > STROKE_X
-    return CycleInputs(key, t, q, p, dp, active)
+    # one sample carries the sensor's noise into the whole replay: the start state is the median of the
+    # logged pressure while no oil has yet moved (up to START_S), the first sample when oil moves at once
+    moved = np.cumsum(np.abs(q)) > 0.0
+    lead = (t - t[0] <= START_S) & ~moved & np.isfinite(p)
+    p_start = float(np.median(p[lead])) if lead.any() else float(p[0])
+    return CycleInputs(key, t, q, p, dp, active, p_start)
 
 
 def leakage_flow(inputs: CycleInputs, vehicle: Any, scale: float) -> np.ndarray:
@@ -133,10 +150,12 @@ def leakage_flow(inputs: CycleInputs, vehicle: Any, scale: float) -> np.ndarray:
     return np.where(inputs.leak_active, scale * k * inputs.leak_dp_pa ** n, 0.0)
 
 
-def replay_pressure_pa(inputs: CycleInputs, vehicle: Any, leakage_scale: float) -> np.ndarray:
-    """The model accumulator's pressure under the logged flow, from the logged start pressure."""
+def replay_pressure_pa(inputs: CycleInputs, vehicle: Any, leakage_scale: float,
+                       initial_temp_k: float | None = None) -> np.ndarray:
+    """The model accumulator's pressure under the logged flow, from the logged start pressure (gas at
+    ``initial_temp_k``, default the wall temperature)."""
     q = inputs.flow_in_m3_per_s - leakage_flow(inputs, vehicle, leakage_scale)
-    p, _, _ = simulate_gas(vehicle, inputs.time_s, q, float(inputs.pressure_pa[0]))
+    p, _, _ = simulate_gas(vehicle, inputs.time_s, q, inputs.start_pressure_pa, initial_temp_k)
     return np.asarray(p, float)
 
 
@@ -201,20 +220,26 @@ def identify(cycles: Sequence[tuple[str, Any]], vehicle: Any, max_nfev: int = 40
     specs = [ParamSpec(PRECHARGE, p_lo, p_hi),
              ParamSpec(TAU, *TAU_BOUNDS_S, log=True),
              ParamSpec(LEAKAGE, LEAKAGE_BOUNDS[0] * stated[LEAKAGE], LEAKAGE_BOUNDS[1] * stated[LEAKAGE], log=True)]
+    # the gas temperature at a cycle's start is not logged: a cycle that follows another (or the
+    # warm-up) starts warm or cold of the wall, so each cycle's start temperature is a nuisance parameter
+    t_wall = float(acc.wall_temp_k)
+    t0_names = [f"{T0_PREFIX}{ci.key}" for ci in inputs]
+    specs += [ParamSpec(n, t_wall - T0_RANGE_K, t_wall + T0_RANGE_K) for n in t0_names]
+    start.update({n: t_wall for n in t0_names})
     picks = [_residual_samples(ci) for ci in inputs]
     bounds = np.cumsum([0] + [int(np.count_nonzero(m)) for m in picks])
     p_scale = 1.0e5  # residual in bar: O(1) numbers for the optimiser
 
     def residual(theta: dict[str, float]) -> np.ndarray:
         veh = vehicle.with_overrides({PRECHARGE: theta[PRECHARGE], TAU: theta[TAU]})
-        parts = [(replay_pressure_pa(ci, veh, theta[LEAKAGE]) - ci.pressure_pa)[m] / p_scale
-                 for ci, m in zip(inputs, picks)]
+        parts = [(replay_pressure_pa(ci, veh, theta[LEAKAGE], theta[n]) - ci.pressure_pa)[m] / p_scale
+                 for ci, m, n in zip(inputs, picks, t0_names)]
         return np.concatenate(parts)
 
     def n_eff(r: np.ndarray) -> float:
         return float(sum(effective_n(r[a:b]) for a, b in zip(bounds[:-1], bounds[1:])))
 
-    fit = solve(residual, specs, start, n_eff=n_eff, max_nfev=max_nfev)
+    fit = solve(residual, specs, start, n_eff=n_eff, max_nfev=max_nfev, diff_step=DIFF_STEP)
     return AccumulatorId(fit, stated, start, tuple(ci.key for ci in inputs), n_events,
                          float(np.sqrt(np.mean(fit.residuals**2))) * p_scale)
 
