@@ -18,6 +18,8 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from hhvalid.roadload import road_load_force_n
+
 
 @dataclass(frozen=True)
 class EnergyFlow:
@@ -57,7 +59,7 @@ def tractive_power_w(time_s: np.ndarray, speed_m_per_s: np.ndarray, mass_eff_kg:
     """Power at the wheels needed to follow the measured speed [W] (positive = driving)."""
     v = np.nan_to_num(np.asarray(speed_m_per_s, float))
     accel = np.gradient(v, time_s) if v.size > 1 else np.zeros_like(v)
-    force = mass_eff_kg * accel + np.where(v > 0.05, f0_n + f1_n_per_m_per_s * v + f2_n_per_m2_per_s2 * v**2, 0.0)
+    force = mass_eff_kg * accel + road_load_force_n(v, f0_n, f1_n_per_m_per_s, f2_n_per_m2_per_s2)
     return force * v  # type: ignore[no-any-return]
 
 

@@ -13,6 +13,7 @@ import numpy as np
 import pandas as pd
 
 from hhvalid.contracts import CycleData, PreparedCampaign, SessionData
+from hhvalid.model import roadload
 from hhvalid.report import figures
 from hhvalid.report.energy_flow import NODES, EnergyFlow, cycle_energy_flow, sankey_links
 from hhvalid.report.names import key_words, mechanism_name, words
@@ -330,9 +331,8 @@ def operating_points(res: CampaignResults) -> Section:
 def configuration_flows(prep: PreparedCampaign) -> dict[str, tuple[EnergyFlow, int]]:
     """Mean energy flow per usable cycle, per configuration."""
     veh = prep.vehicle
-    rl = veh.road_load
-    m_eff = veh.mass.test_mass_kg + (veh.mass.wheel_inertia_kg_m2 + veh.mass.driveline_inertia_kg_m2) \
-        / veh.driveline.wheel_radius_m**2
+    m_eff = float(roadload.equivalent_mass_kg(veh, 0.0))  # declutched: the wheels' and driveline's inertia
+    f0, f1, f2 = roadload.coefficients(veh)
     out: dict[str, tuple[EnergyFlow, int]] = {}
     for conf in ("baseline", "hybrid"):
         flows = []
@@ -343,8 +343,7 @@ def configuration_flows(prep: PreparedCampaign) -> dict[str, tuple[EnergyFlow, i
             frame = c.frame.drop(columns=["pm_torque_nm", "pm_displacement_fraction"], errors="ignore") \
                 if conf == "baseline" else c.frame
             flows.append(cycle_energy_flow(
-                frame, mass_eff_kg=m_eff, f0_n=rl.f0_n * rl.f0_scale, f1_n_per_m_per_s=rl.f1_n_per_m_per_s,
-                f2_n_per_m2_per_s2=rl.f2_n_per_m2_per_s2 * rl.f2_scale, fuel_kg=fuel,
+                frame, mass_eff_kg=m_eff, f0_n=f0, f1_n_per_m_per_s=f1, f2_n_per_m2_per_s2=f2, fuel_kg=fuel,
                 lhv_j_per_kg=prep.manifest.fuel.lhv_j_per_kg,
                 ddpm_displacement_m3_per_rev=veh.ddpm.displacement_m3_per_rev if conf == "hybrid" else None))
         if flows:
