@@ -26,6 +26,7 @@ from hhvalid.discover.traces import (
     motoring_declutched_measured,
     motoring_declutched_simulated,
 )
+from hhvalid.fuel.logger import electrical_j_per_kg_fuel
 from hhvalid.validate.simulation import HYDRAULIC_SECTIONS, campaign_vehicle, cycle_vehicle, simulate_cycle
 from hhvalid.vehicle import Vehicle
 
@@ -144,9 +145,12 @@ class CampaignModel:
 
 
 def logger_efficiency(vehicle: Vehicle) -> float:
+    """The vehicle's logger chain: electrical J per kg of fuel (hhvalid.fuel.logger)."""
     a = vehicle.auxiliary
-    return float(a.alternator_efficiency * a.belt_efficiency * vehicle.engine.willans_slope *
-                 vehicle.engine.lhv_j_per_kg)
+    return float(electrical_j_per_kg_fuel(alternator_efficiency=a.alternator_efficiency,
+                                          belt_efficiency=a.belt_efficiency,
+                                          willans_slope=vehicle.engine.willans_slope,
+                                          lhv_j_per_kg=vehicle.engine.lhv_j_per_kg))
 
 
 # -- residual channels and metrics -------------------------------------------------------------------

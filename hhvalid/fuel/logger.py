@@ -50,7 +50,15 @@ def engine_running_s(frame: pd.DataFrame, raster_s: float) -> float:
     return float(np.count_nonzero(on) * raster_s) if known else span
 
 
+def electrical_j_per_kg_fuel(*, alternator_efficiency: float, belt_efficiency: float, willans_slope: float,
+                             lhv_j_per_kg: float) -> float:
+    """Electrical energy the alternator delivers per kg of extra fuel [J/kg]: η_alt · η_belt · e · LHV."""
+    return alternator_efficiency * belt_efficiency * willans_slope * lhv_j_per_kg
+
+
 def logger_fuel_kg(power_w: float, running_s: float, *, alternator_efficiency: float, belt_efficiency: float,
                    willans_slope: float, lhv_j_per_kg: float) -> float:
     """Fuel the logger costs over ``running_s`` seconds of engine running [kg]."""
-    return power_w * running_s / (alternator_efficiency * belt_efficiency * willans_slope * lhv_j_per_kg)
+    return power_w * running_s / electrical_j_per_kg_fuel(
+        alternator_efficiency=alternator_efficiency, belt_efficiency=belt_efficiency,
+        willans_slope=willans_slope, lhv_j_per_kg=lhv_j_per_kg)
