@@ -199,12 +199,13 @@ def precharge_from_mass_pa(mass_kg: float, vehicle: Any) -> float:
 
 
 def identify(cycles: Sequence[tuple[str, Any]], vehicle: Any, max_nfev: int = 40,
-             leak_when_idle: bool | None = None) -> AccumulatorId:
+             leak_when_idle: bool | None = None, fixed: dict[str, float] | None = None) -> AccumulatorId:
     """Fit pre-charge, τ and the leakage scale to the logged pressure of ``cycles`` ((key, frame) pairs).
 
     ``vehicle`` is the stated model (its accumulator volume, foam fraction, wall temperature, τ
     exponent and DDPM loss law are kept; the three fitted parameters start from the pooled p–V gas
-    mass and the stated τ and leakage scale).
+    mass and the stated τ and leakage scale). ``fixed`` holds some of the three at given values (a
+    nested model: the cost difference against the full fit tests that parameter's freedom).
     """
     inputs = [ci for ci in (logged_inputs(k, f, vehicle, leak_when_idle) for k, f in cycles) if ci is not None]
     if not inputs:
@@ -230,7 +231,11 @@ def identify(cycles: Sequence[tuple[str, Any]], vehicle: Any, max_nfev: int = 40
     bounds = np.cumsum([0] + [int(np.count_nonzero(m)) for m in picks])
     p_scale = 1.0e5  # residual in bar: O(1) numbers for the optimiser
 
-    def residual(theta: dict[str, float]) -> np.ndarray:
+    held = dict(fixed or {})
+    specs = [s for s in specs if s.name not in held]
+
+    def residual(free: dict[str, float]) -> np.ndarray:
+        theta = {**free, **held}
         veh = vehicle.with_overrides({PRECHARGE: theta[PRECHARGE], TAU: theta[TAU]})
         parts = [(replay_pressure_pa(ci, veh, theta[LEAKAGE], theta[n]) - ci.pressure_pa)[m] / p_scale
                  for ci, m, n in zip(inputs, picks, t0_names)]

@@ -75,6 +75,9 @@ def test_round_trip_gives_back_the_known_precharge_tau_and_leakage():
     # the stated values are excluded: the fit tells the mechanisms from the start model
     for name in (aid.PRECHARGE, aid.TAU, aid.LEAKAGE):
         assert res.excludes(name, res.stated[name]), name
+    # the nested model with the leakage held at the stated scale fits worse and moves τ off the truth
+    held = aid.identify(frames, veh, fixed={aid.LEAKAGE: res.stated[aid.LEAKAGE]})
+    assert aid.LEAKAGE not in held.values and held.fit.cost > 2.0 * res.fit.cost
 
 
 def test_a_cycle_without_the_flow_channels_is_a_clear_error():
@@ -84,12 +87,13 @@ def test_a_cycle_without_the_flow_channels_is_a_clear_error():
         aid.identify([("hybrid-1#1", frame)], veh)
 
 
-def _identify_campaign(effects: dict, seed: int, **kw):
+def _identify_campaign(effects: dict, seed: int, plant: str = "independent", **kw):
     from hhvalid.discover.runner import start_vehicle
     from hhvalid.pipeline import prepare_campaign
     from hhvalid.rig.testing import cached_campaign
 
-    cdir, truth = cached_campaign(effects=effects, seed=seed, plant="independent", **kw)
+    # the shared plant is the rig's default: leaving it unnamed reuses the other discovery tests' campaign
+    cdir, truth = cached_campaign(effects=effects, seed=seed, **({} if plant == "shared" else {"plant": plant}), **kw)
     prep = prepare_campaign(cdir)
     veh = start_vehicle(prep, "hybrid", None)
     cycles = [(c.key, c.frame) for c in prep.usable_cycles() if c.configuration == "hybrid"]
@@ -122,3 +126,15 @@ def test_independent_plant_clean_control_blames_nothing():
     res, _ = _identify_campaign({}, seed=2)
     for name in (aid.PRECHARGE, aid.TAU, aid.LEAKAGE):
         assert _log_dev(res, name) <= MEASURED_ALLOWANCE[name], (name, res.values[name], res.ci[name])
+
+
+def test_existing_plant_precharge_loss_is_identified_with_an_interval_that_covers_it():
+    # the project's own rig (shares the model's gas law), nitrogen 12 % low: the pre-charge interval from
+    # the logged inputs covers the truth and lies below the stated value beyond the model-form allowance
+    res, truth = _identify_campaign({"precharge_loss": {"fraction": 0.12}}, seed=0, plant="shared")
+    true_pa = truth["vehicle_truth"][aid.PRECHARGE]
+    lo, hi = res.ci[aid.PRECHARGE]
+    assert lo <= true_pa <= hi, (true_pa, res.ci[aid.PRECHARGE])
+    assert math.log(res.stated[aid.PRECHARGE] / hi) > MEASURED_ALLOWANCE[aid.PRECHARGE]
+    for name in (aid.TAU, aid.LEAKAGE):
+        assert _log_dev(res, name) == 0.0, (name, res.ci[name])
