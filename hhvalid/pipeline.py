@@ -22,19 +22,23 @@ from hhvalid.ingest.cache import check_cache_dir
 from hhvalid.ingest.session import ingest_session
 from hhvalid.ingest.worker import DEFAULT_TIMEOUT_S
 from hhvalid.manifest import Manifest, load_manifest, resolve_path
-from hhvalid.vehicle import load_vehicle
+from hhvalid.vehicle import Vehicle, load_vehicle
 
 Progress = Callable[[str, int, int], None]
 
 
-def campaign_vehicle(manifest: Manifest, campaign_dir: Path) -> Any:
-    """The campaign's vehicle: dyno coefficients and test mass from the manifest, logger power 0."""
-
-    base = load_vehicle(manifest.vehicle, base=campaign_dir)
+def on_the_dyno(vehicle: Vehicle, manifest: Manifest) -> Vehicle:
+    """``vehicle`` as the campaign drove it: the dyno's road load and test mass from the manifest, and
+    no logger load (the measured fuel is logger-corrected)."""
     d = manifest.dyno
-    return base.with_overrides({"road_load.f0_n": d.f0_n, "road_load.f1_n_per_m_per_s": d.f1_n_per_m_per_s,
-                                "road_load.f2_n_per_m2_per_s2": d.f2_n_per_m2_per_s2,
-                                "mass.test_mass_kg": d.test_mass_kg, "auxiliary.logger_power_w": 0.0})
+    return vehicle.with_overrides({"road_load.f0_n": d.f0_n, "road_load.f1_n_per_m_per_s": d.f1_n_per_m_per_s,
+                                   "road_load.f2_n_per_m2_per_s2": d.f2_n_per_m2_per_s2,
+                                   "mass.test_mass_kg": d.test_mass_kg, "auxiliary.logger_power_w": 0.0})
+
+
+def campaign_vehicle(manifest: Manifest, campaign_dir: Path) -> Vehicle:
+    """The campaign's vehicle file, on the dyno (:func:`on_the_dyno`)."""
+    return on_the_dyno(load_vehicle(manifest.vehicle, base=campaign_dir), manifest)
 
 
 def campaign_cycle(manifest: Manifest, campaign_dir: Path) -> Any:

@@ -22,6 +22,7 @@ from hhvalid.contracts import Configuration, CycleData, PreparedCampaign
 from hhvalid.errors import HhvalidError
 from hhvalid.model.simulate import simulate
 from hhvalid.model.variants import apply_variant
+from hhvalid.pipeline import on_the_dyno
 from hhvalid.vehicle import Vehicle
 
 #: the pressure at the cycle start is the median over this first stretch (sensor noise) [s]
@@ -40,13 +41,7 @@ def campaign_vehicle(prep: PreparedCampaign, vehicle: Vehicle | None = None) -> 
     campaign are those of the dyno (manifest), and the logger load is zero because the measured fuel
     is logger-corrected.
     """
-    if vehicle is None:
-        return prep.vehicle
-    dyno = prep.manifest.dyno
-    return vehicle.with_overrides({
-        "road_load.f0_n": dyno.f0_n, "road_load.f1_n_per_m_per_s": dyno.f1_n_per_m_per_s,
-        "road_load.f2_n_per_m2_per_s2": dyno.f2_n_per_m2_per_s2, "mass.test_mass_kg": dyno.test_mass_kg,
-        "auxiliary.logger_power_w": 0.0})
+    return prep.vehicle if vehicle is None else on_the_dyno(vehicle, prep.manifest)
 
 
 def calibrated_overrides(vehicle: Vehicle) -> dict[str, Any]:
