@@ -255,3 +255,22 @@ def _residual_samples(ci: CycleInputs) -> np.ndarray:
     first = np.r_[True, np.diff(slot) > 0]
     first[0] = False
     return first & np.isfinite(ci.pressure_pa)
+
+
+#: the catalogue mechanisms whose estimate and interval come from this identification
+MECHANISMS = {"precharge_loss": PRECHARGE, "accumulator_heat_loss": TAU, "pump_leakage": LEAKAGE}
+CI_METHOD = ("logged DDPM flow replayed through the model's accumulator from each hybrid cycle's start; "
+             "pre-charge, τ and leakage fitted jointly (AR(1) effective n summed over cycles)")
+
+
+def identify_campaign(model: Any, overrides: dict[str, Any], cycles: Sequence[Any]) -> AccumulatorId | None:
+    """The identification over a campaign's hybrid ``cycles`` from the start model (``overrides`` less
+    the three identified parameters), or None when no hybrid cycle logs the accumulator's inputs."""
+    hybrid = [c for c in cycles if c.configuration != "baseline" and all(n in c.frame.columns for n in NEED)]
+    if not hybrid:
+        return None
+    rest = {k: v for k, v in overrides.items() if k not in MECHANISMS.values()}
+    try:
+        return identify([(c.key, c.frame) for c in hybrid], model.vehicle_for(hybrid[0], rest))
+    except HhvalidError:
+        return None

@@ -7,6 +7,7 @@ from typing import Any
 import numpy as np
 
 from hhvalid.contracts import CycleData
+from hhvalid.discover import accumulator_id
 from hhvalid.discover import signatures as sig
 from hhvalid.discover.acceptance import judge_interval
 from hhvalid.discover.catalogue import Mechanism
@@ -229,6 +230,12 @@ def final_findings(model: CampaignModel, accepted: list[tuple[Mechanism, sig.Scr
                 leak_ci[m.parameters[0]] = kci
         if est:
             final.update(est)
+    # accumulator mechanisms: estimate and interval identified from the logged inputs (accumulator_id),
+    # not through the closed loop, whose pressure carries every other subsystem's mismatch
+    acc_named = {m.id for m, _, _ in accepted} & set(accumulator_id.MECHANISMS)
+    acc_fit = accumulator_id.identify_campaign(model, final, cal_cycles) if acc_named else None
+    if acc_fit is not None:
+        final.update({accumulator_id.MECHANISMS[i]: acc_fit.values[accumulator_id.MECHANISMS[i]] for i in acc_named})
     findings = []
     for m, s, lc in accepted:
         params = [p for p in m.parameters]
@@ -237,13 +244,16 @@ def final_findings(model: CampaignModel, accepted: list[tuple[Mechanism, sig.Scr
             final.update(_two_method_value(m, model, final, cal_cycles))
         if m.id == "pump_leakage" and leak_ci:
             ci = dict(leak_ci)
+        if acc_fit is not None and m.id in acc_named:
+            ci = {p: acc_fit.ci[p] for p in params if p in acc_fit.ci}
         plist = []
         for p in params:
             v = final.get(p, model.value(p, {}))
             entry: dict[str, Any] = {"name": p, "value": v, "from_value": model.value(p, {})}
             if p in ci:
                 entry["ci"] = [float(ci[p][0]), float(ci[p][1])]
-                entry["ci_method"] = ("hull of the per-downshift fuel balance (t over cycles ⊕ u_D, u_input) "
+                entry["ci_method"] = (accumulator_id.CI_METHOD if acc_fit is not None and m.id in acc_named else
+                                      "hull of the per-downshift fuel balance (t over cycles ⊕ u_D, u_input) "
                                       "and the superposed-epoch bootstrap"
                                       if m.kind == "event" else
                                       "validate's cooling fit of the standstill sags, pooled"
