@@ -173,6 +173,7 @@ class Controller(_Section):
     min_mode_time_s: float = Field(0.5, ge=0)
     regen_min_speed_m_per_s: float = Field(0.5, ge=0)
     clutched_motoring: bool = True
+    law: str = Field("greedy", description="control law by name (hhvalid.model.controller.CONTROLLERS)")
 
 
 class Auxiliary(_Section):

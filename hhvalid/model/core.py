@@ -6,7 +6,7 @@ once per process and caches it on disk) and, for each interval of the trace, run
 
     limits  → gear (hysteresis, shift timer), clutch, engine speed, DDPM capacity, pressure limits
     demand  → torque at the gearbox input / DDPM reference shaft (catch-up after a torque interruption)
-    split   → greedy controller with hysteresis bands and minimum time in mode (docs/physics.md §6)
+    split   → the controller (:mod:`hhvalid.model.controller`, the vehicle's ``controller.law``)
     solve   → DDPM displacement, engine torque (full load: trace miss; below motoring: friction brakes), fuel
     integrate → accumulator gas (T, V), timers, energy counters
 
@@ -20,7 +20,8 @@ clutched in overrun and while it falls freely to a lower gear's speed, carries i
 speed or idling, and the rev-up of a downshift is the rev-match pool (Willans slope). With the PTO on the
 gearbox input the DDPM cannot reach the wheels during the window: the friction brakes take the braking.
 
-Stop-start (``engine.stop_start``, the paper's rule, :func:`stop_start_off` and :func:`stop_start_restart`):
+Stop-start (``engine.stop_start``, the paper's rule, :func:`hhvalid.model.controller.stop_start_off` and
+:func:`~hhvalid.model.controller.stop_start_restart`):
 the engine goes off at standstill when the accumulator can launch, p > p_min + Δp_band (the controller's
 motoring threshold); it stays off while the DDPM alone meets the demand (the hydraulic launch and driving,
 braking with the DDPM and the friction brakes, no engine drag); it restarts when the DDPM cannot meet the
@@ -36,12 +37,16 @@ a jitted helper in another module recompiles this loop.
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 
 import numpy as np
 from numba import njit
 
 from hhvalid.model import gas
 from hhvalid.model.accumulator import step_gas
+
+# stop_start_off is re-exported: the stop-start rules are the controller's, callers may name them here
+from hhvalid.model.controller import RESTART_TIME_S, split, stop_start_off, stop_start_restart  # noqa: F401
 from hhvalid.model.ddpm import C_LEAK_WHEN_IDLE, leakage_flow_m3_per_s, loss_power_w
 from hhvalid.model.engine import fuel_rate_scalar, interp1
 from hhvalid.model.gearbox import input_torque_nm, load_limited_gear, rev_match_energy_j, select_gear_schedule
@@ -56,16 +61,10 @@ PARAM_NAMES = (
     "regen_min_speed", "clutched_motoring", "aux_power_w", "logger_power_w", "alt_eff", "belt_eff",
     "final_ratio", "coasting_downshift", "braking_to", "lowest_braking_gear",
 )
-IX = {n: i for i, n in enumerate(PARAM_NAMES)}
-# positions in the parameter vector by name (module constants: numba folds them in at compile time)
-(P_WHEEL_RADIUS, P_ETA_GEARBOX, P_ETA_FINAL, P_MASS_BASE, P_ENGINE_INERTIA, P_UPSHIFT, P_DOWNSHIFT,
- P_BRAKING_DOWNSHIFT, P_ENGINE_MAX_SPEED, P_LAUNCH_SPEED, P_STRATEGY, P_SHIFT_TIME, P_IDLE_SPEED,
- P_WILLANS, P_LHV, P_DOWNSHIFT_FUEL_KG, P_REV_MATCH, P_IDLE_EXTRA_W, P_STOP_START, P_RESTART_FUEL_KG,
- P_HYBRID, P_KIND, P_DISPLACEMENT, P_PTO_RATIO, P_PTO_OUTPUT, P_PTO_LIMIT, P_PTO_EFF, P_PM_MAX_SPEED,
- P_LOSS_SCALE, P_LEAKAGE_SCALE, P_P_LP, P_SHIFT_ASSIST, P_GAS_MASS, P_V_EMPTY, P_T_WALL, P_TAU,
- P_TAU_EXP, P_RHO_PRE, P_P_MIN, P_P_MAX, P_TORQUE_BAND, P_PRESSURE_BAND, P_MIN_MODE_TIME,
- P_REGEN_MIN_SPEED, P_CLUTCHED_MOTORING, P_AUX_POWER_W, P_LOGGER_POWER_W, P_ALT_EFF, P_BELT_EFF,
- P_FINAL_RATIO, P_COASTING_DOWNSHIFT, P_BRAKING_TO, P_LOWEST_BRAKING_GEAR) = range(len(PARAM_NAMES))
+# the typed parameter record the compiled loop reads by field name (a NamedTuple of floats: numba
+# passes it by value and folds each field access to a struct load, as fast as the old indexed vector)
+CoreParams = namedtuple("CoreParams", PARAM_NAMES)  # type: ignore[misc]
+IX = {n: i for i, n in enumerate(PARAM_NAMES)}  # field positions (the record is a tuple too)
 OUT_NAMES = ("gear", "engine_speed", "engine_torque", "engine_on", "clutch", "fuel_rate", "pm_torque",
              "pm_speed", "pm_x", "mode", "friction_brake_force", "trace_miss_n", "downshift", "q_pm",
              "dp", "shifting")
@@ -75,8 +74,6 @@ STANDSTILL_M_PER_S = 0.05
 RAMP_DOWN_END, NEUTRAL_END = 0.25, 0.80
 # the engine is declutched when the input shaft falls below this fraction of idle while braking (rig)
 DECLUTCH_IDLE_FRACTION = 0.97
-# starter-motor restart of a warm diesel to idle: 0.3-0.5 s (docs/physics.md §6 gives its fuel; mid value)
-RESTART_TIME_S = 0.4
 
 
 @njit(cache=True)
@@ -157,7 +154,7 @@ def _shift_fuel(a, h, length, w_from, w_to, fall_s, load_w, overrun, idle_w, sg,
 
 @njit(cache=True)
 def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motoring, coeffs, prm,
-             p0_pa, t0_k, shift_t, shift_down, shift_up):
+             p0_pa, t0_k, shift_t, shift_down, shift_up, law):
     """Run the loop over n intervals. Returns (out[16, n], state[3, n+1] = p, T, V_gas, totals[8]).
 
     ``shift_t/shift_down/shift_up``: shift lines (engine torque [N·m] → driving down/up-shift speeds
@@ -166,18 +163,18 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
     ng = ratios.shape[0]
     out = np.zeros((16, n))
     state = np.zeros((3, n + 1))
-    r = prm[P_WHEEL_RADIUS]
-    eta_g, eta_fd = prm[P_ETA_GEARBOX], prm[P_ETA_FINAL]
-    j_e = prm[P_ENGINE_INERTIA]
-    hybrid = prm[P_HYBRID] > 0.5
-    kind = int(prm[P_KIND])
-    disp, pto_ratio, pto_out = prm[P_DISPLACEMENT], prm[P_PTO_RATIO], prm[P_PTO_OUTPUT] > 0.5
-    pto_limit, pto_eff, pm_wmax = prm[P_PTO_LIMIT], prm[P_PTO_EFF], prm[P_PM_MAX_SPEED]
-    mass, v_empty = prm[P_GAS_MASS], prm[P_V_EMPTY]
-    p_min, p_max, band_t, band_p = prm[P_P_MIN], prm[P_P_MAX], prm[P_TORQUE_BAND], prm[P_PRESSURE_BAND]
+    r = prm.wheel_radius
+    eta_g, eta_fd = prm.eta_gearbox, prm.eta_final
+    j_e = prm.engine_inertia
+    hybrid = prm.hybrid > 0.5
+    kind = int(prm.kind)
+    disp, pto_ratio, pto_out = prm.displacement, prm.pto_ratio, prm.pto_output > 0.5
+    pto_eff, pm_wmax = prm.pto_eff, prm.pm_max_speed
+    mass, v_empty = prm.gas_mass, prm.v_empty
+    p_min, p_max = prm.p_min, prm.p_max
     leak_idle = coeffs[C_LEAK_WHEN_IDLE] > 0.5
-    idle_w = prm[P_IDLE_SPEED]
-    el_factor = 1.0 / (prm[P_ALT_EFF] * prm[P_BELT_EFF])
+    idle_w = prm.idle_speed
+    el_factor = 1.0 / (prm.alt_eff * prm.belt_eff)
     t_gas = t0_k
     v_gas = min(mass * gas.specific_volume_scalar(p0_pa, t0_k), v_empty)
     p = gas.pressure_pa_scalar(v_gas / mass, t_gas)
@@ -188,10 +185,10 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
     restart_timer = 0.0
     tot = np.zeros(8)  # fuel, delivered, absorbed, n_down, restarts, shift_fuel, rev_match_fuel, deficit_lost
     omega_in = np.empty(ng)
-    up_g = np.full(ng, prm[P_UPSHIFT])
-    down_g = np.full(ng, prm[P_DOWNSHIFT])
+    up_g = np.full(ng, prm.upshift)
+    down_g = np.full(ng, prm.downshift)
     lines = shift_t.shape[0] > 0
-    coast_differs = prm[P_COASTING_DOWNSHIFT] != prm[P_BRAKING_DOWNSHIFT]
+    coast_differs = prm.coasting_downshift != prm.braking_downshift
     for k in range(n):
         state[0, k], state[1, k], state[2, k] = p, t_gas, v_gas
         vk, h = v[k], dt[k]
@@ -204,23 +201,23 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
         if braking and coast_differs:
             # coasting: the engine's drag in the current gear covers the deceleration (no brake needed)
             w_c = max(omega_in[gear - 1], idle_w)
-            drag_wheel = (interp1(w_c, sg, motoring) - prm[P_AUX_POWER_W] / w_c) * ratios[gear - 1] / (eta_g * eta_fd)
+            drag_wheel = (interp1(w_c, sg, motoring) - prm.aux_power_w / w_c) * ratios[gear - 1] / (eta_g * eta_fd)
             coasting = f_wheel_static[k] * r >= drag_wheel
         if lines and not braking:
             for g in range(ng):
                 w_g = max(omega_in[g], idle_w)
-                t_g = input_torque_nm(f_wheel_static[k] * r, ratios[g], eta_g * eta_fd) + prm[P_AUX_POWER_W] / w_g
+                t_g = input_torque_nm(f_wheel_static[k] * r, ratios[g], eta_g * eta_fd) + prm.aux_power_w / w_g
                 up_g[g] = interp1(t_g, shift_t, shift_up)
                 down_g[g] = interp1(t_g, shift_t, shift_down)
-        new_gear = select_gear_schedule(gear, vk, braking, coasting, omega_in, up_g, down_g, prm[P_BRAKING_DOWNSHIFT],
-                                        prm[P_COASTING_DOWNSHIFT], prm[P_BRAKING_TO], int(prm[P_LOWEST_BRAKING_GEAR]),
-                                        prm[P_ENGINE_MAX_SPEED], prm[P_LAUNCH_SPEED])
-        if vk >= prm[P_LAUNCH_SPEED] and not braking:
-            p_in = f_wheel_static[k] * vk / (eta_g * eta_fd) + prm[P_AUX_POWER_W]
-            new_gear = load_limited_gear(gear, new_gear, p_in, omega_in, sg, full_load, prm[P_ENGINE_MAX_SPEED], idle_w, 0.1)
+        new_gear = select_gear_schedule(gear, vk, braking, coasting, omega_in, up_g, down_g, prm.braking_downshift,
+                                        prm.coasting_downshift, prm.braking_to, int(prm.lowest_braking_gear),
+                                        prm.engine_max_speed, prm.launch_speed)
+        if vk >= prm.launch_speed and not braking:
+            p_in = f_wheel_static[k] * vk / (eta_g * eta_fd) + prm.aux_power_w
+            new_gear = load_limited_gear(gear, new_gear, p_in, omega_in, sg, full_load, prm.engine_max_speed, idle_w, 0.1)
         if new_gear != gear:
-            st = prm[P_SHIFT_TIME] * (0.5 if (hybrid and prm[P_SHIFT_ASSIST] > 0.5 and not pto_out) else 1.0)
-            in_gear = vk >= prm[P_LAUNCH_SPEED]  # below the launch speed the box pre-selects 1st with the clutch open
+            st = prm.shift_time * (0.5 if (hybrid and prm.shift_assist > 0.5 and not pto_out) else 1.0)
+            in_gear = vk >= prm.launch_speed  # below the launch speed the box pre-selects 1st with the clutch open
             if in_gear:
                 shift_timer = st
                 shift_len = st
@@ -228,7 +225,7 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
                 # under its own drag (motoring torque plus its loads), injectors shut
                 shift_w_from = max(omega_in[gear - 1], idle_w)
                 w_to = max(omega_in[new_gear - 1], idle_w)
-                drag = -interp1(0.5 * (shift_w_from + w_to), sg, motoring) + prm[P_AUX_POWER_W] / w_to
+                drag = -interp1(0.5 * (shift_w_from + w_to), sg, motoring) + prm.aux_power_w / w_to
                 shift_fall_s = j_e * (shift_w_from - w_to) / max(drag, 1.0) if w_to < shift_w_from else 0.0
             if new_gear < gear:
                 tot[3] += 1.0
@@ -236,17 +233,17 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
                 if engine_on:
                     # the ECU's downshift fuelling (on every downshift, as the test truck's ECU did) and the
                     # fuel to spin the engine up to the new gear's speed, over ramp-down + neutral (0.8 of st)
-                    extra = prm[P_DOWNSHIFT_FUEL_KG]
-                    tot[5] += prm[P_DOWNSHIFT_FUEL_KG]
-                    if prm[P_REV_MATCH] > 0.5 and in_gear:
-                        rm = rev_match_energy_j(j_e, omega_in[gear - 1], omega_in[new_gear - 1]) / (prm[P_WILLANS] * prm[P_LHV])
+                    extra = prm.downshift_fuel_kg
+                    tot[5] += prm.downshift_fuel_kg
+                    if prm.rev_match > 0.5 and in_gear:
+                        rm = rev_match_energy_j(j_e, omega_in[gear - 1], omega_in[new_gear - 1]) / (prm.willans * prm.lhv)
                         extra += rm
                         tot[6] += rm
                     extra_left += extra
                     extra_rate = extra_left / max(0.8 * st, h)
         gear = new_gear
         shifting = shift_timer > 1e-9
-        launch = vk < prm[P_LAUNCH_SPEED]
+        launch = vk < prm.launch_speed
         clutch = moving and not launch and not shifting
         i_tot = ratios[gear - 1]
         w_in = omega_in[gear - 1]
@@ -257,12 +254,12 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
         f_w = f_wheel_static[k] + (j_e * i_tot * i_tot / (r * r) * accel[k] if clutch and engine_on else 0.0)
         t_wheel = f_w * r
         if pto_out:
-            ref_ratio, ref_eta = prm[P_FINAL_RATIO], eta_fd
+            ref_ratio, ref_eta = prm.final_ratio, eta_fd
         else:
             ref_ratio, ref_eta = i_tot, eta_g * eta_fd
         t_ref = input_torque_nm(t_wheel, ref_ratio, ref_eta) if moving else 0.0
         w_ref = vk / r * ref_ratio
-        load_w = prm[P_AUX_POWER_W] + prm[P_LOGGER_POWER_W] * el_factor + (prm[P_IDLE_EXTRA_W] if not moving else 0.0)
+        load_w = prm.aux_power_w + prm.logger_power_w * el_factor + (prm.idle_extra_w if not moving else 0.0)
         # braking or coasting in gear is overrun: injectors shut, the engine drags at its motoring torque
         # (its loads carried by the wheels) and the DDPM regenerates only what that drag leaves, as on
         # the truck (the rig); near idle the clutch opens instead and the engine idles
@@ -272,57 +269,33 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
         drag_ref = 0.0
         if coupled and overrun and engine_on:
             drag_in = interp1(w_e, sg, motoring) - load_w / w_e
-            drag_ref = drag_in * (i_tot / prm[P_FINAL_RATIO]) / eta_g if pto_out else drag_in
+            drag_ref = drag_in * (i_tot / prm.final_ratio) / eta_g if pto_out else drag_in
         # ---- split: controller
         w_pm = w_ref * pto_ratio
-        dp = max(p - prm[P_P_LP], 0.0)
+        dp = max(p - prm.p_lp, 0.0)
         pm_avail = hybrid and moving and w_pm > 1.0 and w_pm <= pm_wmax
-        req_pm = t_ref / pto_ratio
-        if pm_avail and shifting and not pto_out:
-            mode = 0  # torque path open for the shift: the controller keeps its mode (and its hysteresis)
-        else:
-            want = 0
-            if pm_avail:
-                if req_pm < -band_t and vk > prm[P_REGEN_MIN_SPEED] and p < p_max and (ctrl == 1 or p < p_max - band_p):
-                    want = 1
-                motor_ok = clutch or prm[P_CLUTCHED_MOTORING] < 0.5
-                if req_pm > band_t and motor_ok and p > p_min and (ctrl == 2 or p > p_min + band_p):
-                    want = 2
-            if want != ctrl:
-                if want == 0 or mode_timer >= prm[P_MIN_MODE_TIME]:
-                    ctrl = want
-                    mode_timer = 0.0
-                elif ctrl != 0:
-                    ctrl = 0
-                    mode_timer = 0.0
-            mode = ctrl
+        mode, ctrl, mode_timer, req, engine_on = split(law, prm, t_ref, drag_ref, vk, p, ctrl, mode_timer,
+                                                       engine_on, moving, clutch, shifting, pm_avail)
         # ---- solve: DDPM
         x, t_pm, q_pm = 0.0, 0.0, 0.0
         q_leak = 0.0
         if hybrid and (leak_idle or mode != 0):
-            q_leak = leakage_flow_m3_per_s(dp, coeffs, prm[P_LEAKAGE_SCALE])
+            q_leak = leakage_flow_m3_per_s(dp, coeffs, prm.leakage_scale)
         stepped = False
         t_next, v_next = t_gas, v_gas
         if hybrid and w_pm > 1.0:
             if mode == 0:
-                t_pm = -loss_power_w(kind, 0.0, w_pm, 0.0, disp, coeffs, prm[P_LOSS_SCALE]) / w_pm
+                t_pm = -loss_power_w(kind, 0.0, w_pm, 0.0, disp, coeffs, prm.loss_scale) / w_pm
             else:
-                p0l, p1l = _pm_affine(kind, w_pm, dp, disp, coeffs, prm[P_LOSS_SCALE])
+                p0l, p1l = _pm_affine(kind, w_pm, dp, disp, coeffs, prm.loss_scale)
                 q_full = disp * w_pm / (2.0 * math.pi)
-                lim = pto_limit / pto_ratio
-                # regeneration absorbs what the engine's drag leaves of the braking demand (PTO loss included)
-                # a running engine trims what the motoring request leaves; with the engine stopped the DDPM is
-                # the only source and asks for the whole demand, the PTO's loss included
-                req_mot = req_pm if engine_on else req_pm / pto_eff
-                req = req_mot if mode == 2 else min(t_ref - drag_ref, 0.0) * pto_eff / pto_ratio
-                req = max(min(req, lim), -lim)
                 x, t_pm = _pm_solve(req, w_pm, dp, disp, p0l, p1l, 1.0)
                 # trim x so that the step ends inside [p_min, p_max]; the trial step is the real one when it fits
                 target = p_max if mode == 1 else p_min
                 for _ in range(6):
                     q_try = (x * q_full if mode == 1 else -x * q_full) - q_leak
-                    t_next, v_next = step_gas(t_gas, v_gas, q_try, h, mass, v_empty, prm[P_T_WALL], prm[P_TAU], prm[P_TAU_EXP],
-                                              prm[P_RHO_PRE])
+                    t_next, v_next = step_gas(t_gas, v_gas, q_try, h, mass, v_empty, prm.t_wall, prm.tau, prm.tau_exp,
+                                              prm.rho_pre)
                     p_try = gas.pressure_pa_scalar(v_next / mass, t_next)
                     over = p_try - target if mode == 1 else target - p_try
                     stepped = True
@@ -342,7 +315,7 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
         t_rem_ref = t_ref - t_pm_ref if moving else 0.0
         # ---- solve: engine
         if pto_out:
-            t_e_in = input_torque_nm(t_rem_ref, ratios[gear - 1] / prm[P_FINAL_RATIO], eta_g) if moving else 0.0
+            t_e_in = input_torque_nm(t_rem_ref, ratios[gear - 1] / prm.final_ratio, eta_g) if moving else 0.0
         else:
             t_e_in = t_rem_ref
         t_demand = t_e_in
@@ -353,18 +326,16 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
             t_e_in = 0.0
         if launch and t_e_in < 0.0:
             t_e_in = 0.0  # clutch open when braking to a stop
-        if stop_start_off(prm, engine_on, moving, p):
-            engine_on = False
         fuel = 0.0
         e_left = 0.0
         if not engine_on and moving:
             # energy the DDPM can still draw at the port before p_min (trapezoid in p over the oil volume)
             v_at_min = min(mass * gas.specific_volume_scalar(p_min, t_gas), v_empty)
-            e_left = max(v_at_min - v_gas, 0.0) * max(0.5 * (p + p_min) - prm[P_P_LP], 0.0)
+            e_left = max(v_at_min - v_gas, 0.0) * max(0.5 * (p + p_min) - prm.p_lp, 0.0)
         if stop_start_restart(prm, engine_on, moving, t_e_in, t_ref * w_ref / pto_eff, e_left):
             engine_on = True
             tot[4] += 1.0
-            fuel += prm[P_RESTART_FUEL_KG] / h
+            fuel += prm.restart_fuel_kg / h
             restart_timer = RESTART_TIME_S
         if restart_timer > 1e-9 and t_e_in > 0.0:
             # cranking: no engine torque yet; what the DDPM leaves is caught up afterwards (at wheel level)
@@ -388,7 +359,7 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
             if t_e > t_max:
                 miss = (t_e - t_max) * i_tot * eta_g * eta_fd / r
                 t_e = t_max
-            if w_in > prm[P_ENGINE_MAX_SPEED] and clutch:
+            if w_in > prm.engine_max_speed and clutch:
                 miss = max(miss, f_w)  # beyond the governor in top gear: the truck cannot go this fast
             if clutch and deficit_j > 0.0 and not shifting and restart_timer <= 1e-9 and t_e < t_max:
                 # catch up the traction missed during a shift with the engine's spare torque
@@ -415,7 +386,7 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
             t_gas, v_gas = t_next, v_next
         else:
             q_in = (q_pm if mode == 1 else -q_pm) - q_leak
-            t_gas, v_gas = step_gas(t_gas, v_gas, q_in, h, mass, v_empty, prm[P_T_WALL], prm[P_TAU], prm[P_TAU_EXP], prm[P_RHO_PRE])
+            t_gas, v_gas = step_gas(t_gas, v_gas, q_in, h, mass, v_empty, prm.t_wall, prm.tau, prm.tau_exp, prm.rho_pre)
         p = gas.pressure_pa_scalar(v_gas / mass, t_gas)
         shift_timer = max(shift_timer - h, 0.0)
         restart_timer = max(restart_timer - h, 0.0)
@@ -440,24 +411,3 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
         out[15, k] = 1.0 if shifting else 0.0
     state[0, n], state[1, n], state[2, n] = p, t_gas, v_gas
     return out, state, tot
-
-
-@njit(cache=True)
-def stop_start_off(prm, engine_on, moving, p):
-    """Stop-start: the engine goes off at standstill when the accumulator can launch the truck
-    (p > p_min + pressure band, the controller's threshold to start motoring)."""
-    if prm[P_STOP_START] < 0.5 or not engine_on or moving:
-        return False
-    return p > prm[P_P_MIN] + prm[P_PRESSURE_BAND]
-
-
-@njit(cache=True)
-def stop_start_restart(prm, engine_on, moving, t_e_in, demand_w, e_left_j):
-    """Stop-start: a stopped engine restarts when the DDPM cannot meet the demand (the engine's share
-    ``t_e_in`` [N·m] exceeds the torque band), or when traction is demanded (``demand_w`` [W] at the DDPM
-    port) and the energy left above p_min (``e_left_j``) no longer carries it through a restart."""
-    if engine_on:
-        return False
-    if t_e_in > prm[P_TORQUE_BAND]:
-        return True
-    return moving and demand_w > 0.0 and e_left_j <= demand_w * RESTART_TIME_S

@@ -22,7 +22,8 @@ import pandas as pd
 from hhvalid import units
 from hhvalid.errors import HhvalidError
 from hhvalid.model import accumulator, ddpm, gearbox, roadload
-from hhvalid.model.core import IX, PARAM_NAMES, run_core
+from hhvalid.model.controller import law_id
+from hhvalid.model.core import PARAM_NAMES, CoreParams, run_core
 from hhvalid.model.engine import EngineMap
 from hhvalid.vehicle import Vehicle
 
@@ -35,8 +36,8 @@ class SimResult:
     series: pd.DataFrame | None
 
 
-def pack_parameters(vehicle: Vehicle) -> np.ndarray:
-    """The vehicle as the core's parameter vector (names in ``core.PARAM_NAMES``)."""
+def pack_parameters(vehicle: Vehicle) -> CoreParams:
+    """The vehicle as the core's typed parameter record (fields ``core.PARAM_NAMES``, all floats)."""
     d, e, pm, acc, c, aux = (vehicle.driveline, vehicle.engine, vehicle.ddpm, vehicle.accumulator,
                              vehicle.controller, vehicle.auxiliary)
     mass, v_pre = accumulator.precharge_state(vehicle)
@@ -68,9 +69,7 @@ def pack_parameters(vehicle: Vehicle) -> np.ndarray:
         "coasting_downshift": sch.coasting_downshift_rad_per_s, "braking_to": sch.braking_to_rad_per_s,
         "lowest_braking_gear": sch.lowest_braking_gear,
     }
-    prm = np.array([float(values[n]) for n in PARAM_NAMES])
-    assert prm.shape[0] == len(IX)
-    return prm
+    return CoreParams(*(float(values[n]) for n in PARAM_NAMES))
 
 
 def _check_trace(time_s: np.ndarray, speed: np.ndarray, grade: np.ndarray) -> None:
@@ -141,7 +140,8 @@ def simulate(vehicle: Vehicle, time_s, speed_m_per_s, grade_rad=None,
                                ddpm.coefficients_for(vehicle), prm, p0, t0_gas,
                                empty if lines is None else lines.torque_nm,
                                empty if lines is None else lines.downshift_rad_per_s,
-                               empty if lines is None else lines.upshift_rad_per_s)
+                               empty if lines is None else lines.upshift_rad_per_s,
+                               law_id(vehicle.controller.law))
     summary = _summary(vehicle, t, dt, v_mid, out, state, tot, p0)
     series = _series(t, v, out, state) if with_series else None
     return SimResult(summary, series)
