@@ -44,6 +44,13 @@ ZERO_CELSIUS_K = 273.15
 G = 1.0e-3
 MJ = 1.0e6
 KW = 1.0e3
+# the same factors the other way round, for the numbers people read (exact where the forward factor is not)
+G_PER_KG = 1.0e3
+L_PER_M3 = 1.0e3
+M_PER_KM = 1.0e3
+KMH_PER_M_PER_S = 3.6
+G_PER_H_PER_KG_PER_S = 3.6e6
+S_PER_H = 3600.0
 
 _UNITS: dict[str, tuple[str, float, float]] = {
     # speed

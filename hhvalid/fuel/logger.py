@@ -10,12 +10,14 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from hhvalid import units as u
+
 #: engine speed above which the engine (and so the alternator) is taken to be running [rad/s] (~290 rpm,
 #: below any idle speed and above cranking noise)
 ENGINE_RUNNING_RAD_PER_S = 30.0
 #: CAN fuel rate below which the engine is in overrun fuel cut-off [m³/s] (0.2 l/h; idle is ≈ 1 l/h):
 #: the alternator load is then carried by the vehicle's kinetic energy and costs no fuel
-FUEL_CUT_M3_PER_S = 0.2e-3 / 3600.0
+FUEL_CUT_M3_PER_S = 0.2 * u.LITRE / u.S_PER_H  # 0.2 l/h (written so, not 0.2 * L_PER_H, to keep the bits)
 
 
 def mean_logged_power_w(frame: pd.DataFrame, flags: pd.DataFrame | None = None) -> float | None:

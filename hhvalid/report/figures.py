@@ -14,6 +14,7 @@ import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 from tsdownsample import MinMaxLTTBDownsampler
 
+from hhvalid import units as u
 from hhvalid.units import BAR, KMH
 
 #: points per decimated trace; ~2 000 keeps a 765 s cycle's shape at the pixel level of an 1100 px plot
@@ -80,9 +81,9 @@ def speed_trace(time_s: np.ndarray, demand_m_per_s: np.ndarray, measured_m_per_s
 def fuel_fit(can_integral_kg: np.ndarray, dispensed_kg: np.ndarray, fitted_kg: np.ndarray,
              labels: Sequence[str], a: float, a_ci: tuple[float, float], title: str) -> go.Figure:
     """Dispensed vs CAN-integrated fuel per cycle: points, the fitted slope with its CI band, residuals."""
-    x = np.asarray(can_integral_kg, float) * 1e3
-    d = np.asarray(dispensed_kg, float) * 1e3
-    f = np.asarray(fitted_kg, float) * 1e3
+    x = np.asarray(can_integral_kg, float) * u.G_PER_KG
+    d = np.asarray(dispensed_kg, float) * u.G_PER_KG
+    f = np.asarray(fitted_kg, float) * u.G_PER_KG
     fig = make_subplots(rows=2, cols=1, shared_xaxes=True, row_heights=[0.7, 0.3], vertical_spacing=0.06)
     order = np.argsort(x)
     xs = np.linspace(0.0, float(np.nanmax(x)) * 1.05 if x.size else 1.0, 50)

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from hhvalid import units as u
 from hhvalid.contracts import CycleData, PreparedCampaign, SessionData
 from hhvalid.model import roadload
 from hhvalid.report import figures
@@ -207,10 +208,10 @@ def quarantine(res: CampaignResults) -> Section:
 # -- fuel fit ---------------------------------------------------------------------------------------
 FUEL_POINT_COLUMNS = (
     Column("cycle", kind="text", get=tkey("key")),
-    Column("∫ CAN fuel rate dt", "g", get=tkey("can_integral_kg"), scale=1e3, sig=4),
-    Column("dispensed", "g", get=tkey("dispensed_kg"), scale=1e3, sig=4),
-    Column("fitted", "g", get=tkey("fitted_kg"), scale=1e3, sig=4),
-    Column("residual", "g", get=tkey("residual_kg"), scale=1e3, sig=2),
+    Column("∫ CAN fuel rate dt", "g", get=tkey("can_integral_kg"), scale=u.G_PER_KG, sig=4),
+    Column("dispensed", "g", get=tkey("dispensed_kg"), scale=u.G_PER_KG, sig=4),
+    Column("fitted", "g", get=tkey("fitted_kg"), scale=u.G_PER_KG, sig=4),
+    Column("residual", "g", get=tkey("residual_kg"), scale=u.G_PER_KG, sig=2),
     Column("duration", "s", get=tkey("duration_s"), sig=4),
 )
 
@@ -227,21 +228,21 @@ def fuel_fit(res: CampaignResults) -> Section:
     fig = figures.fuel_fit(pts["can_integral_kg"].to_numpy(), pts["dispensed_kg"].to_numpy(),
                            pts["fitted_kg"].to_numpy(), labels, fit.a, fit.a_ci,
                            "Dispensed fuel vs CAN-integrated fuel, per cycle")
-    b_u = fit.b_se * 1e3 * 3600 if fit.b_se else None
+    b_u = fit.b_se * u.G_PER_H_PER_KG_PER_S if fit.b_se else None
     kv = quantity_table("fuel_fit", "Fit", (
         ("gain a", "–", fit.a, fit.a_se), ("gain a, 95 % interval", "–", fmt_interval(*fit.a_ci), None),
-        ("offset b", "g/h", fit.b_kg_per_s * 1e3 * 3600, b_u),
-        ("offset b, 95 % interval", "g/h", fmt_interval(fit.b_ci[0] * 3.6e6, fit.b_ci[1] * 3.6e6)
+        ("offset b", "g/h", fit.b_kg_per_s * u.G_PER_H_PER_KG_PER_S, b_u),
+        ("offset b, 95 % interval", "g/h", fmt_interval(fit.b_ci[0] * u.G_PER_H_PER_KG_PER_S, fit.b_ci[1] * u.G_PER_H_PER_KG_PER_S)
          if getattr(fit, "b_ci", None) else "–", None),
         ("offset b kept", "", "yes" if fit.b_kept else "no", None), ("test deciding b", "", str(fit.b_test), None),
         ("points", "count", fit.n, None), ("degrees of freedom", "count", fit.dof, None),
-        ("residual standard error", "g", fit.residual_se_kg * 1e3, None)))
+        ("residual standard error", "g", fit.residual_se_kg * u.G_PER_KG, None)))
     records = pts.reset_index().to_dict(orient="records") if "key" not in pts.columns else pts.to_dict(orient="records")
     tbl = designed_table("fuel_points", "Fuel fit points", FUEL_POINT_COLUMNS, records, fold=True)
     verdict = (f"The CAN fuel rate reads {fmt_num(abs(fit.a - 1) * 100, fit.a_se * 100)} % "
                f"{'low' if fit.a > 1 else 'high'} against the dispensed fuel (gain a = {fmt_num(fit.a, fit.a_se)} ± "
                f"{fmt_num(fit.a_se, fit.a_se)}, {fit.n} cycles); residual standard error "
-               f"{fmt_num(fit.residual_se_kg * 1e3, None, 2)} g per cycle.")
+               f"{fmt_num(fit.residual_se_kg * u.G_PER_KG, None, 2)} g per cycle.")
     return Section("fuel", "Fuel measurement fit", blocks=(
         Text("dispensed = a · ∫CAN fuel rate dt + b · T_cycle; the residuals are dispensed − fitted."),
         FigureBlock("fuel-fit", fig), kv, tbl), verdict=verdict)

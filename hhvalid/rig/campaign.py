@@ -279,7 +279,7 @@ def synth_campaign(out_dir: str | Path, seed: int = 0, effects: dict[str, dict] 
         for c in ctruth:
             noise_g = FUEL_SHEET_ML * density * 1e-3 * rng.standard_normal()
             sheet.append(f"{sid},{c['index']},{c['t_start_s']:.2f},{c['t_end_s']:.2f},"
-                         f"{round(c['fuel_kg'] * 1e3 + noise_g):.0f}")
+                         f"{round(c['fuel_kg'] * u.G_PER_KG + noise_g):.0f}")
         truth_sessions[sid] = {"configuration": conf, "start_time_utc": start.isoformat(),
                                "initial_pressure_pa": run.initial_pressure_pa, "cycles": ctruth}
         if conf == "hybrid" or not vehicle_truth:

@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from hhvalid import units as u
 from hhvalid.cycles import DriveCycle
 from hhvalid.rig import plant
 from hhvalid.rig import truck as T
@@ -65,7 +66,7 @@ def driver_target(t: np.ndarray, cycle: DriveCycle, windows: list, rng: np.rando
     # wander: Ornstein–Uhlenbeck, computed on a coarse 0.1 s grid then interpolated (cheap, smooth)
     tc = np.arange(0.0, t[-1] + 0.2, 0.1)
     a = np.exp(-0.1 / WANDER_TAU_S)
-    noise = rng.standard_normal(tc.size) * np.sqrt(1 - a * a) * WANDER_KMH / 3.6
+    noise = rng.standard_normal(tc.size) * np.sqrt(1 - a * a) * WANDER_KMH / u.KMH_PER_M_PER_S
     ou = np.empty(tc.size)
     ou[0] = 0.0
     for i in range(1, tc.size):
@@ -113,12 +114,12 @@ def cycle_truth(run: SessionRun, fuel_density_kg_per_m3: float) -> list[dict[str
         fuel = d(plant.O_FUEL_CUM)
         log = d(plant.O_LOGGER_FUEL_CUM)
         dist = d(plant.O_DIST)
-        vol_l = (fuel - log) / fuel_density_kg_per_m3 * 1e3
+        vol_l = (fuel - log) / fuel_density_kg_per_m3 * u.L_PER_M3
         down = s[ia:ib + 1, plant.O_DOWNSHIFT]
         out.append({
             "index": idx, "t_start_s": a, "t_end_s": b, "fuel_kg": fuel, "logger_fuel_kg": log,
-            "distance_m": dist, "km_per_l": dist / 1e3 / vol_l if vol_l > 0 else float("nan"),
-            "km_per_l_with_logger": dist / 1e3 / (fuel / fuel_density_kg_per_m3 * 1e3),
+            "distance_m": dist, "km_per_l": dist / u.M_PER_KM / vol_l if vol_l > 0 else float("nan"),
+            "km_per_l_with_logger": dist / u.M_PER_KM / (fuel / fuel_density_kg_per_m3 * u.L_PER_M3),
             "acc_delivered_j": d(plant.O_E_DELIVERED), "acc_absorbed_j": d(plant.O_E_ABSORBED),
             "n_downshifts": int(down.sum()),
             "pressure_start_pa": float(s[ia, plant.O_P_HP]), "pressure_end_pa": float(s[ib, plant.O_P_HP]),

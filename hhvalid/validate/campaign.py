@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from hhvalid import units as u
 from hhvalid.contracts import CycleData, PreparedCampaign
 from hhvalid.errors import HhvalidError
 from hhvalid.stats.comparison import is_resolved, validation_u
@@ -144,11 +145,11 @@ def _accumulator(recs: list[dict[str, Any]]) -> dict[str, Any] | None:
     u_num = float(np.mean([a["u_num_j"] for a in acc]))
     u_val = validation_u(u_num, u_in, u_d)
     err = 100.0 * (m_d / t_d - 1.0) if t_d > 0 else float("nan")
-    return {"test_mj": t_d / 1e6, "model_mj": m_d / 1e6, "error_pct": err,
+    return {"test_mj": t_d / u.MJ, "model_mj": m_d / u.MJ, "error_pct": err,
             "u_val_pct": 100.0 * u_val / t_d if t_d > 0 else float("nan"),
             "resolved": is_resolved(m_d - t_d, u_val), "method": acc[0]["method"],
             "note": "energy delivered by the accumulator (motoring), mean per hybrid cycle",
-            "absorbed": {"test_mj": t_a / 1e6, "model_mj": m_a / 1e6,
+            "absorbed": {"test_mj": t_a / u.MJ, "model_mj": m_a / u.MJ,
                          "error_pct": 100.0 * (m_a / t_a - 1.0) if t_a > 0 else float("nan")},
             "closure": {"test_pct": float(np.nanmean([a["test_closure_pct"] for a in acc])),
                         "model_pct": float(np.nanmean([a["model_closure_pct"] for a in acc])),
@@ -216,7 +217,7 @@ def _model_sag(w: cool.CoolingWindow, cvs: list[CycleValidation], session_frame:
             tc = grid - c.cycle.t_start_logger_s
             pm = np.interp(tc, ser.index.to_numpy(float), ser["hp_pressure_pa"].to_numpy(float))
             out["model_pa"] = pm.tolist()
-            out["sag_model_bar"] = float(pm[0] - pm[-1]) / 1e5
+            out["sag_model_bar"] = float(pm[0] - pm[-1]) / u.BAR
     return out
 
 

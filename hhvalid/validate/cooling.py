@@ -26,6 +26,7 @@ import numpy as np
 import pandas as pd
 from numba import njit
 
+from hhvalid import units as u
 from hhvalid.errors import HhvalidError
 from hhvalid.model import ddpm, gas
 from hhvalid.stats.least_squares import ParamSpec, effective_n, solve
@@ -74,10 +75,10 @@ class CoolingFit:
     def to_json(self) -> dict:
         return {"session": self.session_id, "tau_s": self.tau_s, "tau_ci_s": list(self.tau_ci_s),
                 "wall_temp_k": self.wall_temp_k, "n_windows": self.n_windows,
-                "rms_residual_bar": self.rms_residual_pa / 1e5,
+                "rms_residual_bar": self.rms_residual_pa / u.BAR,
                 "windows": [{"t_start_s": w.t_start_s, "t_end_s": w.t_end_s,
-                             "p_start_bar": w.p_start_pa / 1e5, "sag_test_bar": w.sag_test_pa / 1e5,
-                             "sag_fit_bar": w.sag_fit_pa / 1e5, "p_inf_bar": w.p_inf_pa / 1e5,
+                             "p_start_bar": w.p_start_pa / u.BAR, "sag_test_bar": w.sag_test_pa / u.BAR,
+                             "sag_fit_bar": w.sag_fit_pa / u.BAR, "p_inf_bar": w.p_inf_pa / u.BAR,
                              "gas_temp_start_k": w.gas_temp_start_k} for w in self.windows]}
 
 

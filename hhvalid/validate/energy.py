@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from hhvalid import units as u
 from hhvalid.errors import HhvalidError
 from hhvalid.model import gas
 from hhvalid.validate.uncertainty import t_interval
@@ -114,10 +115,10 @@ class PrechargeCheck:
     per_event_pa: tuple[float, ...]
 
     def to_json(self) -> dict:
-        return {"estimate_bar": self.precharge_pa / 1e5, "ci_bar": [c / 1e5 for c in self.ci_pa],
-                "stated_bar": self.stated_pa / 1e5, "n_events": self.n_events,
+        return {"estimate_bar": self.precharge_pa / u.BAR, "ci_bar": [c / u.BAR for c in self.ci_pa],
+                "stated_bar": self.stated_pa / u.BAR, "n_events": self.n_events,
                 "differs": bool(not (self.ci_pa[0] <= self.stated_pa <= self.ci_pa[1])),
-                "per_event_bar": [p / 1e5 for p in self.per_event_pa]}
+                "per_event_bar": [p / u.BAR for p in self.per_event_pa]}
 
 
 def precharge_check(frame: pd.DataFrame, gas_temp_k: np.ndarray, vehicle: Vehicle) -> PrechargeCheck | None:
