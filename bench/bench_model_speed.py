@@ -1,6 +1,7 @@
 """Speed of the model: compile time and per-run time of a hybrid JE05-midtown run at 10 Hz.
 
     python bench/bench_model_speed.py [--repeats 200] [--variant hybrid-improved] [--step 0.1]
+                                      [--baseline DIR] [--rounds 3]
 
 Compile time is measured in a fresh interpreter with an empty numba cache (``NUMBA_CACHE_DIR`` set to
 a temporary folder), and again in a fresh interpreter with the project's warm cache (what the CLI
@@ -8,6 +9,11 @@ pays on start). The per-run time is the plain :func:`hhvalid.model.simulate` cal
 frame; the frame's extra cost is printed too), the core already loaded; the headline is the best of
 ``--repeats`` runs, as ``timeit`` reports, because other processes share the cores; the median is
 printed beside it. Target: < 5 ms.
+
+``--baseline DIR``: a folder holding another version of the ``hhvalid`` package (for instance
+``git archive <commit> hhvalid | tar -x -C DIR``); the per-run timing of both versions then runs in
+fresh interpreters, alternating for ``--rounds`` rounds so that both see the same load, and the steps/s
+are printed side by side with their ratio (the model's speed target: within 10 % of the baseline).
 
 Last line: ``model_run: value=X ms``.
 """
@@ -37,6 +43,49 @@ print(t1 - t0, t2 - t1)
 """
 
 
+_PER_RUN = """
+import time, numpy as np
+from hhvalid.vehicle import load_vehicle
+from hhvalid.cycles import load_cycle, resample
+from hhvalid.model import apply_variant, simulate
+c = resample(load_cycle("je05-midtown"), {step})
+t, v = np.asarray(c.time_s), np.asarray(c.speed_m_per_s)
+veh = apply_variant(load_vehicle("paper-truck"), "{variant}")
+simulate(veh, t, v)
+best = 1e9
+for _ in range({repeats}):
+    t0 = time.perf_counter()
+    simulate(veh, t, v, with_series=False)
+    best = min(best, time.perf_counter() - t0)
+print(t.size - 1, best)
+"""
+
+
+def steps_per_s(variant: str, step: float, repeats: int, package_dir: str | None) -> float:
+    """Best steps/s of ``repeats`` runs in a fresh interpreter, of the package in ``package_dir`` (None:
+    the installed one)."""
+    env = dict(os.environ)
+    if package_dir is not None:
+        env["PYTHONPATH"] = os.pathsep.join([package_dir, env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    code = _PER_RUN.format(step=step, variant=variant, repeats=repeats)
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True,
+                         cwd=package_dir or None)
+    steps, best = out.stdout.split()[-2:]
+    return int(steps) / float(best)
+
+
+def compare(args: argparse.Namespace) -> None:
+    """Baseline against the installed package, alternating rounds; best steps/s of each."""
+    here, base = [], []
+    for _ in range(args.rounds):
+        base.append(steps_per_s(args.variant, args.step, args.repeats, args.baseline))
+        here.append(steps_per_s(args.variant, args.step, args.repeats, None))
+    print(f"steps/s (best of {args.repeats} runs, per round): baseline {' '.join(f'{x:.3g}' for x in base)}; "
+          f"this tree {' '.join(f'{x:.3g}' for x in here)}")
+    print(f"steps/s best: baseline {max(base):.4g}  this tree {max(here):.4g}  "
+          f"ratio {max(here) / max(base):.3f} (load average {os.getloadavg()[0]:.1f})")
+
+
 def first_call_s(variant: str, step: float, cache_dir: str | None) -> tuple[float, float]:
     env = dict(os.environ)
     if cache_dir is not None:
@@ -52,7 +101,11 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=200)
     ap.add_argument("--variant", default="hybrid-improved")
     ap.add_argument("--step", type=float, default=0.1)
+    ap.add_argument("--baseline", default=None, help="folder holding another version of the hhvalid package")
+    ap.add_argument("--rounds", type=int, default=3)
     args = ap.parse_args()
+    if args.baseline is not None:
+        compare(args)
 
     with tempfile.TemporaryDirectory() as tmp:
         imp_cold, cold = first_call_s(args.variant, args.step, tmp)
