@@ -216,3 +216,17 @@ def identify_idle(cycles: Sequence[Any], vehicle_for: Callable[[Any], Any], fuel
         if slope > 0:
             u_zero = max(u_zero, can_zero_u_kg_per_s(fuel_fit) / slope)
     return combine(windows, u_zero)
+
+
+#: the parameter this module identifies and how its interval is formed (findings.json ci_method)
+PARAMETER = "engine.idle_extra_power_w"
+CI_METHOD = ("settled standstill fuel − the engine map at the logged idle speed, / the map's marginal fuel per "
+             "watt; Student t over standstill windows ⊕ CAN fuel-rate zero ⊕ marginal efficiency (idle_id)")
+
+
+def identify_campaign(model: Any, cycles: Sequence[Any]) -> tuple[float, tuple[float, float], IdleId]:
+    """(idle extra power [W], its 95 % interval, the identification) over a discovery model's ``cycles``:
+    the stated idle extra plus what the logs show above it."""
+    res = identify_idle(cycles, lambda c: model.vehicle_for(c, {}), model.prep.fuel_fit)
+    stated = float(model.value(PARAMETER, {}))
+    return stated + res.extra_power_w, (stated + res.ci_w[0], stated + res.ci_w[1]), res

@@ -27,6 +27,7 @@ import numpy as np
 from scipy import ndimage, stats
 
 from hhvalid.discover.stats import hac_ols
+from hhvalid.drivesignals import clutch_engaged, gearbox_input_speed_rad_per_s
 from hhvalid.model.roadload import equivalent_mass_kg
 
 #: a coast lasts at least this long [s] after trimming (longer than any AMT shift neutral, 1.5 s)
@@ -170,3 +171,34 @@ def identify_road_load(cycles: Sequence[Any], vehicle_for: Any, driveline_open_f
                      rl.f2_n_per_m2_per_s2)
     return RoadLoadId(out.f0_scale, out.f2_scale, out.f0_ci, out.f2_ci, out.n_windows, out.n_samples,
                       out.source, out.note, keys)
+
+
+def driveline_open(frame: Any, vehicle: Any) -> np.ndarray | None:
+    """Per sample: the wheels are not driven (logged gear neutral, or the clutch open by the logged
+    switch, else by slip; :func:`hhvalid.drivesignals.clutch_engaged`); None without a usable state.
+    An unknown sample is not open."""
+    d = vehicle.driveline
+    g = frame["gear"].to_numpy(float) if "gear" in frame else None
+    neutral = np.isfinite(g) & (np.rint(g) == 0) if g is not None else None
+    w_e = frame["engine_speed_rad_per_s"].to_numpy(float) if "engine_speed_rad_per_s" in frame else None
+    w_in = (gearbox_input_speed_rad_per_s(frame["vehicle_speed_m_per_s"].to_numpy(float), g, d.gear_ratios,
+                                          d.final_drive_ratio, d.wheel_radius_m) if g is not None else None)
+    state = clutch_engaged(frame["clutch_engaged"].to_numpy(float) if "clutch_engaged" in frame else None, w_e, w_in,
+                           clutch_switch_pressed=frame["clutch_switch"].to_numpy(float) if "clutch_switch" in frame
+                           else None)
+    if state is None:
+        return neutral
+    is_open = ~state.engaged.filled(True) if state.source == "switch" else np.zeros(len(frame), bool)
+    return is_open | neutral if neutral is not None else is_open
+
+
+#: parameters this module identifies, in the order of :class:`RoadLoadId`'s scales
+PARAMETERS = ("road_load.f0_scale", "road_load.f2_scale")
+CI_METHOD = ("declutched coast-downs: F = −m_eff·a, F − F1·v on (F0, F2·v²), Newey–West by coast window, "
+             "log-scale 95 % interval (roadload_id)")
+
+
+def identify_campaign(model: Any, cycles: Sequence[Any]) -> RoadLoadId:
+    """:func:`identify_road_load` over a discovery model's ``cycles`` (the vehicles as stated)."""
+    return identify_road_load(cycles, lambda c: model.vehicle_for(c, {}),
+                              lambda c: driveline_open(c.frame, model.vehicle_for(c, {})))

@@ -73,3 +73,17 @@ def test_braking_samples_are_not_a_coast():
 def test_too_few_coasts_say_so():
     res = rid.fit_coasts([np.full(40, 10.0)], [np.full(40, -0.05)], 5000.0, 500.0, 5.0, 2.0)
     assert not res.usable and "need ≥" in res.note
+
+
+@pytest.mark.slow
+def test_independent_plant_without_coasts_says_so_instead_of_guessing():
+    """The rig's JE05 cycles hold no declutched coast longer than an AMT shift neutral (≤ 0.7 s): the
+    identification must report that F0/F2 are not identified, never a number from shift neutrals."""
+    from hhvalid.discover.runner import CampaignModel
+    from hhvalid.pipeline import prepare_campaign
+    from hhvalid.rig.testing import cached_campaign
+
+    cdir, _truth = cached_campaign(effects={"road_load_error": {}}, seed=0, plant="independent")
+    model = CampaignModel(prepare_campaign(cdir))
+    res = rid.identify_campaign(model, model.cycles)
+    assert not res.usable and res.n_windows < rid.MIN_WINDOWS and "declutched coast" in res.note
