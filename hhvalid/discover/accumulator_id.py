@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -54,9 +54,14 @@ LEAKAGE_BOUNDS = (1.0e-2, 1.0e4)
 #: a charging event for the pooled p–V regression: at least this long and this much oil (validate's)
 MIN_EVENT_S = 1.0
 MIN_EVENT_OIL_M3 = 0.2e-3
+#: relative standard uncertainty of the commanded flow x·D·ω/2π (a Digital Displacement unit's volumetric
+#: efficiency is 97–99 %, docs/physics.md §3.2; the p–V screen's PV_FLOW_U_REL): shared by every sample,
+#: so it is a Type-B term the residuals cannot show; added to the interval through a refit at 1 + u
+FLOW_U_REL = 0.015
 #: finite-difference step (fraction of each parameter's unit range): the replay is smooth in its
 #: parameters (no controller switches), so a fine step; solve's 2 % default would move τ by 14 %
 DIFF_STEP = 1.0e-3
+Z95 = 1.959964  # two-sided 95 % normal quantile, for the Type-B term
 #: lead-in [s] over which the start pressure is taken: long enough to average the sensor's noise over
 #: a few samples, short against τ (a gas warmer than the wall cools, and its pressure falls, at standstill)
 START_S = 0.5
@@ -89,6 +94,10 @@ class AccumulatorId:
     cycle_keys: tuple[str, ...]
     n_events: int
     rmse_pa: float
+    #: the reported 95 % intervals: the fit's, with the commanded flow's Type-B uncertainty added
+    intervals: dict[str, tuple[float, float]] = field(default_factory=dict)
+    #: each parameter's shift when the logged flow is scaled by 1 + FLOW_U_REL (natural scale)
+    flow_shift: dict[str, float] = field(default_factory=dict)
 
     @property
     def values(self) -> dict[str, float]:
@@ -96,10 +105,10 @@ class AccumulatorId:
 
     @property
     def ci(self) -> dict[str, tuple[float, float]]:
-        return dict(self.fit.ci)
+        return {**self.fit.ci, **self.intervals}
 
     def excludes(self, name: str, value: float) -> bool:
-        lo, hi = self.fit.ci[name]
+        lo, hi = self.ci[name]
         return not lo <= value <= hi
 
     def to_json(self) -> dict[str, Any]:
@@ -108,6 +117,8 @@ class AccumulatorId:
                 "start": self.start, "scale": {PRECHARGE: "linear", TAU: "log", LEAKAGE: "log"},
                 "cycles": list(self.cycle_keys), "n_events": self.n_events, "n_obs": self.fit.n_obs,
                 "n_eff": self.fit.n_eff, "rmse_pa": self.rmse_pa, "at_bound": list(self.fit.at_bound),
+                "ci_least_squares": {k: list(self.fit.ci[k]) for k in self.intervals},
+                "flow_u_rel": FLOW_U_REL, "flow_shift": self.flow_shift,
                 "method": "logged flow replayed through the model's accumulator, joint least squares, "
                           "cycles as clusters (AR(1) effective n)"}
 
@@ -234,19 +245,38 @@ def identify(cycles: Sequence[tuple[str, Any]], vehicle: Any, max_nfev: int = 40
     held = dict(fixed or {})
     specs = [s for s in specs if s.name not in held]
 
-    def residual(free: dict[str, float]) -> np.ndarray:
-        theta = {**free, **held}
-        veh = vehicle.with_overrides({PRECHARGE: theta[PRECHARGE], TAU: theta[TAU]})
-        parts = [(replay_pressure_pa(ci, veh, theta[LEAKAGE], theta[n]) - ci.pressure_pa)[m] / p_scale
-                 for ci, m, n in zip(inputs, picks, t0_names)]
-        return np.concatenate(parts)
+    def run(cases: list[CycleInputs], x0: dict[str, float]) -> CoreFit:
+        def residual(free: dict[str, float]) -> np.ndarray:
+            theta = {**free, **held}
+            veh = vehicle.with_overrides({PRECHARGE: theta[PRECHARGE], TAU: theta[TAU]})
+            parts = [(replay_pressure_pa(ci, veh, theta[LEAKAGE], theta[n]) - ci.pressure_pa)[m] / p_scale
+                     for ci, m, n in zip(cases, picks, t0_names)]
+            return np.concatenate(parts)
 
-    def n_eff(r: np.ndarray) -> float:
-        return float(sum(effective_n(r[a:b]) for a, b in zip(bounds[:-1], bounds[1:])))
+        def n_eff(r: np.ndarray) -> float:
+            return float(sum(effective_n(r[a:b]) for a, b in zip(bounds[:-1], bounds[1:])))
 
-    fit = solve(residual, specs, start, n_eff=n_eff, max_nfev=max_nfev, diff_step=DIFF_STEP)
+        return solve(residual, specs, x0, n_eff=n_eff, max_nfev=max_nfev, diff_step=DIFF_STEP)
+
+    fit = run(inputs, start)
+    scaled = [replace(ci, flow_in_m3_per_s=ci.flow_in_m3_per_s * (1.0 + FLOW_U_REL)) for ci in inputs]
+    alt = run(scaled, {**start, **fit.values})
+    intervals, shift = {}, {}
+    for sp in specs:
+        if sp.name not in stated:
+            continue
+        v, v2 = fit.values[sp.name], alt.values[sp.name]
+        lo, hi = fit.ci[sp.name]
+        if sp.log:  # log-symmetric interval: add the shift in log units in quadrature
+            shift[sp.name] = abs(math.log(v2 / v))
+            z = math.hypot(math.log(hi / v), Z95 * shift[sp.name])
+            intervals[sp.name] = (v * math.exp(-z), v * math.exp(z))
+        else:
+            shift[sp.name] = abs(v2 - v)
+            hw = math.hypot(hi - v, Z95 * shift[sp.name])
+            intervals[sp.name] = (v - hw, v + hw)
     return AccumulatorId(fit, stated, start, tuple(ci.key for ci in inputs), n_events,
-                         float(np.sqrt(np.mean(fit.residuals**2))) * p_scale)
+                         float(np.sqrt(np.mean(fit.residuals**2))) * p_scale, intervals, shift)
 
 
 def _residual_samples(ci: CycleInputs) -> np.ndarray:
