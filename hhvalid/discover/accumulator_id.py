@@ -18,6 +18,13 @@ log-mapped, so their intervals are on the log scale (positive, asymmetric); the 
 
 Start value of the gas mass: a pooled p–V regression of the charging events (oil added against the
 change of gas specific volume, through the origin), the events of every cycle in one regression.
+
+Limits, measured on rig campaigns (warm-up + 1–2 cycles, 50 Hz; tests/discover/test_accumulator_id.py):
+on the existing plant (the model's own gas law) the intervals cover a hidden pre-charge loss, τ and
+leakage; on the independent plant, whose wall heat transfer is not a single τ and whose leakage obeys
+another law behind an isolation valve, a hidden τ of 60 s reads 46 s and lifts the leakage scale to
+3.5, and a hidden 20-fold leak reads ≈ 10 in the model's leakage law. Those are model form: what the
+model's single-τ gas and always-on leak can express of that truck.
 """
 
 from __future__ import annotations
