@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 
 from hhvalid.contracts import CycleData
-from hhvalid.discover import accumulator_id
+from hhvalid.discover import accumulator_id, idle_id, roadload_id
 from hhvalid.discover import signatures as sig
 from hhvalid.discover.acceptance import judge_interval
 from hhvalid.discover.catalogue import Mechanism
@@ -42,6 +42,29 @@ def _mean_metric(model: CampaignModel, overrides: dict[str, Any], cycles: list[C
         vals = [channel_metric(model.trace(c, overrides), channel, model.vehicle_for(c, overrides)) for c in cycles]
     vals = [v for v in vals if np.isfinite(v)]
     return float(np.mean(vals)) if vals else float("nan")
+
+
+def _logged_loads(model: CampaignModel, named: set[str], cycles: list[CycleData]
+                  ) -> tuple[dict[str, tuple[float, tuple[float, float], str]], dict[str, str]]:
+    """Idle and road load identified from the logs alone (idle_id, roadload_id), apart from the engine map's
+    closed loop: ``{parameter: (value, 95 % interval, ci_method)}`` and, per mechanism kept on its
+    closed-loop estimate, why (road load without enough declutched coasts)."""
+    out: dict[str, tuple[float, tuple[float, float], str]] = {}
+    kept: dict[str, str] = {}
+    if "idle_fuel_offset" in named:
+        v, ci, res = idle_id.identify_campaign(model, cycles)
+        if res.usable:
+            out[idle_id.PARAMETER] = (v, ci, idle_id.CI_METHOD)
+        else:
+            kept["idle_fuel_offset"] = f"closed-loop estimate kept: {res.note}"
+    if "road_load_error" in named:
+        rl = roadload_id.identify_campaign(model, cycles)
+        if rl.usable:
+            out.update({roadload_id.PARAMETERS[0]: (rl.f0_scale, rl.f0_ci, roadload_id.CI_METHOD),
+                        roadload_id.PARAMETERS[1]: (rl.f2_scale, rl.f2_ci, roadload_id.CI_METHOD)})
+        else:
+            kept["road_load_error"] = f"steady-cruise fuel through the engine map kept: {rl.note}"
+    return out, kept
 
 
 def _parameter_ci(m: Mechanism, model: CampaignModel, overrides: dict[str, Any], cycles: list[CycleData]
@@ -236,6 +259,8 @@ def final_findings(model: CampaignModel, accepted: list[tuple[Mechanism, sig.Scr
     acc_fit = accumulator_id.identify_campaign(model, final, cal_cycles) if acc_named else None
     if acc_fit is not None:
         final.update({accumulator_id.MECHANISMS[i]: acc_fit.values[accumulator_id.MECHANISMS[i]] for i in acc_named})
+    logged, kept_closed_loop = _logged_loads(model, {m.id for m, _, _ in accepted}, cal_cycles)
+    final.update({p: v for p, (v, _, _) in logged.items()})
     findings = []
     for m, s, lc in accepted:
         params = [p for p in m.parameters]
@@ -246,13 +271,16 @@ def final_findings(model: CampaignModel, accepted: list[tuple[Mechanism, sig.Scr
             ci = dict(leak_ci)
         if acc_fit is not None and m.id in acc_named:
             ci = {p: acc_fit.ci[p] for p in params if p in acc_fit.ci}
+        if any(p in logged for p in params):
+            ci = {p: logged[p][1] for p in params if p in logged}
         plist = []
         for p in params:
             v = final.get(p, model.value(p, {}))
             entry: dict[str, Any] = {"name": p, "value": v, "from_value": model.value(p, {})}
             if p in ci:
                 entry["ci"] = [float(ci[p][0]), float(ci[p][1])]
-                entry["ci_method"] = (accumulator_id.CI_METHOD if acc_fit is not None and m.id in acc_named else
+                entry["ci_method"] = (logged[p][2] if p in logged else
+                                      accumulator_id.CI_METHOD if acc_fit is not None and m.id in acc_named else
                                       "hull of the per-downshift fuel balance (t over cycles ⊕ u_D, u_input) "
                                       "and the superposed-epoch bootstrap"
                                       if m.kind == "event" else
@@ -267,6 +295,8 @@ def final_findings(model: CampaignModel, accepted: list[tuple[Mechanism, sig.Scr
                                       "Newey–West sensitivity regression ∪ Student t over cycles")
             else:
                 entry["ci"] = None
+            if m.id in kept_closed_loop:  # the logs could not identify it apart from the engine map: say so
+                entry["ci_method"] = f"{entry.get('ci_method', '')} ({kept_closed_loop[m.id]})".strip()
             if p in fit_ci:
                 entry["ci_least_squares"] = [float(fit_ci[p][0]), float(fit_ci[p][1])]
             if m.kind != "structural":  # the gate: this interval, the reported one (acceptance.py)
