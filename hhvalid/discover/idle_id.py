@@ -10,9 +10,10 @@ by the map's marginal fuel per watt at that point, is the extra load:
 Only samples ≥ ``SETTLE_S`` after the vehicle stopped count (the CAN fuel rate lags the engine by its
 reporting delay and hold). Each standstill window gives one mean; the interval is the Student t over
 windows (a window's samples are one correlated run, so windows are the clusters) combined in
-quadrature with the two terms that every window shares: the CAN fuel rate's zero (the campaign's
-two-parameter fuel fit, :func:`can_zero_u_kg_per_s`) and the map's marginal efficiency (±4 %, the
-Willans slope's rectangular 0.40–0.46 range, docs/physics.md §4.1).
+quadrature with the terms that every window shares: the CAN fuel rate's zero (the campaign's
+two-parameter fuel fit, :func:`can_zero_u_kg_per_s`; unknown → no result), the CAN rate's resolution
+(one J1939 bit, rectangular) and the map's marginal efficiency (±4 %, the Willans slope's rectangular
+0.40–0.46 range, docs/physics.md §4.1).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from typing import Any
 import numpy as np
 from scipy import ndimage, stats
 
+from hhvalid import units
 from hhvalid.drivesignals import STANDSTILL_M_PER_S
 from hhvalid.model.engine import EngineMap, fuel_rate_scalar
 
@@ -41,6 +43,10 @@ ENGINE_ON_SHARE = 0.5
 DTORQUE_NM = 20.0
 #: u(e)/e of the map's marginal efficiency: 0.03/√3/0.43 ≈ 4 % (docs/physics.md §4.1)
 MARGINAL_U_REL = 0.04
+#: J1939 LFE1 engine fuel rate (SPN 183) resolution: 0.05 L/h per bit (SAE J1939-71). A near-constant idle
+#: rate is quantised once, so its rounding is one systematic error per campaign, rectangular over a bit:
+#: u = q/√12
+CAN_RESOLUTION_L_PER_H = 0.05
 
 FuelMap = Callable[[float, float], float]
 
@@ -136,8 +142,10 @@ def windows_of(key: str, time_s: np.ndarray, mask: np.ndarray, extra_w: np.ndarr
     return out
 
 
-def combine(windows: Sequence[IdleWindow], u_can_zero_w: float = 0.0, level: float = 0.95) -> IdleId:
-    """Mean over windows (weighted by settled time) with its interval (module docstring)."""
+def combine(windows: Sequence[IdleWindow], u_can_zero_w: float = 0.0, level: float = 0.95,
+            u_resolution_w: float = 0.0) -> IdleId:
+    """Mean over windows (weighted by settled time) with its interval (module docstring); the shared
+    terms (CAN zero, CAN resolution, marginal efficiency) in quadrature with the between-window t."""
     if len(windows) < 2:
         return IdleId(float("nan"), (float("nan"), float("nan")), list(windows), u_can_zero_w,
                       f"{len(windows)} settled standstill window(s): need ≥ 2")
@@ -149,7 +157,8 @@ def combine(windows: Sequence[IdleWindow], u_can_zero_w: float = 0.0, level: flo
     var = float(n / (n - 1) * np.sum((wt * (x - mean)) ** 2) / np.sum(wt) ** 2)
     q = float(stats.norm.ppf(0.5 + level / 2))
     half_t = float(stats.t.ppf(0.5 + level / 2, n - 1)) * np.sqrt(var)
-    half = float(np.hypot(half_t, q * np.hypot(u_can_zero_w, MARGINAL_U_REL * mean)))
+    u_shared = float(np.sqrt(u_can_zero_w**2 + u_resolution_w**2 + (MARGINAL_U_REL * mean) ** 2))
+    half = float(np.hypot(half_t, q * u_shared))
     return IdleId(mean, (mean - half, mean + half), list(windows), u_can_zero_w,
                   f"{n} settled standstill windows")
 
@@ -159,12 +168,13 @@ def can_zero_u_kg_per_s(fuel_fit: Any) -> float:
 
     Over a cycle the fuel fit absorbs the rate's offset (its b term), but a load read from the rate at
     one operating point carries it whole: its standard error when b is kept, else √(b̂² + se²) (the
-    estimate that was set to zero counts too). 0 without a fit.
+    estimate that was set to zero counts too). NaN when the campaign cannot tell (no fit, or fewer than
+    three cycles for the two-parameter fit): the zero is then unknown, not zero.
     """
     if fuel_fit is None:
-        return 0.0
+        return float("nan")
     u = fuel_fit.b_free_se if fuel_fit.b_kept else float(np.hypot(fuel_fit.b_free_kg_per_s, fuel_fit.b_free_se))
-    return float(u) if np.isfinite(u) else 0.0
+    return float(u)
 
 
 def map_fuel(vehicle: Any) -> FuelMap:
@@ -183,15 +193,19 @@ def stated_idle_load_w(vehicle: Any, logger_power_w: float | None = None) -> flo
                  + vehicle.engine.idle_extra_power_w)
 
 
-def identify_idle(cycles: Sequence[Any], vehicle_for: Callable[[Any], Any], fuel_fit: Any = None) -> IdleId:
+def identify_idle(cycles: Sequence[Any], vehicle_for: Callable[[Any], Any], fuel_fit: Any = None,
+                  density_kg_per_m3: float | None = None) -> IdleId:
     """The extra idle load over ``cycles`` (:class:`hhvalid.contracts.CycleData`) from their logs.
 
     ``vehicle_for(cycle)`` is the stated vehicle of a cycle (its map, idle speed and loads). Uses the
     calibrated ``fuel_rate_kg_per_s`` as logged (logger included; the logger's load is in the stated
-    load) and the logged engine speed.
+    load) and the logged engine speed. With ``fuel_fit`` the CAN zero's uncertainty enters (an unknown
+    zero makes the result not usable); with ``density_kg_per_m3`` the CAN rate's resolution does.
     """
     windows: list[IdleWindow] = []
-    u_zero = 0.0
+    u_zero = 0.0 if fuel_fit is None else float("nan")
+    u_res = 0.0
+    gain = float(getattr(fuel_fit, "a", 1.0) or 1.0)
     for c in cycles:
         f = c.frame
         if "fuel_rate_kg_per_s" not in f or "engine_speed_rad_per_s" not in f or "vehicle_speed_m_per_s" not in f:
@@ -214,19 +228,30 @@ def identify_idle(cycles: Sequence[Any], vehicle_for: Callable[[Any], Any], fuel
         t0 = load / w_idle
         slope = (fm(w_idle, t0 + DTORQUE_NM) - fm(w_idle, t0)) / (DTORQUE_NM * w_idle)
         if slope > 0:
-            u_zero = max(u_zero, can_zero_u_kg_per_s(fuel_fit) / slope)
-    return combine(windows, u_zero)
+            if fuel_fit is not None:
+                u = can_zero_u_kg_per_s(fuel_fit) / slope
+                u_zero = u if not np.isfinite(u_zero) else max(u_zero, u)
+            if density_kg_per_m3 is not None:
+                q_kg_per_s = gain * density_kg_per_m3 * CAN_RESOLUTION_L_PER_H * units.L_PER_H
+                u_res = max(u_res, q_kg_per_s / np.sqrt(12.0) / slope)
+    if not np.isfinite(u_zero):
+        return IdleId(float("nan"), (float("nan"), float("nan")), windows, float("nan"),
+                      "the CAN fuel rate's zero is not known from this campaign's fuel fit (fewer than three "
+                      "cycles for its two-parameter fit): a load read from the idle rate carries it whole")
+    return combine(windows, u_zero, u_resolution_w=u_res)
 
 
 #: the parameter this module identifies and how its interval is formed (findings.json ci_method)
 PARAMETER = "engine.idle_extra_power_w"
 CI_METHOD = ("settled standstill fuel − the engine map at the logged idle speed, / the map's marginal fuel per "
-             "watt; Student t over standstill windows ⊕ CAN fuel-rate zero ⊕ marginal efficiency (idle_id)")
+             "watt; Student t over standstill windows ⊕ CAN fuel-rate zero ⊕ CAN resolution ⊕ marginal "
+             "efficiency (idle_id)")
 
 
 def identify_campaign(model: Any, cycles: Sequence[Any]) -> tuple[float, tuple[float, float], IdleId]:
     """(idle extra power [W], its 95 % interval, the identification) over a discovery model's ``cycles``:
     the stated idle extra plus what the logs show above it."""
-    res = identify_idle(cycles, lambda c: model.vehicle_for(c, {}), model.prep.fuel_fit)
+    res = identify_idle(cycles, lambda c: model.vehicle_for(c, {}), model.prep.fuel_fit,
+                        float(model.prep.manifest.fuel.density_kg_per_m3))
     stated = float(model.value(PARAMETER, {}))
     return stated + res.extra_power_w, (stated + res.ci_w[0], stated + res.ci_w[1]), res

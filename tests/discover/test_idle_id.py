@@ -85,3 +85,22 @@ def test_independent_plant_idle_load_interval_covers_the_truth():
 def test_independent_plant_clean_control_interval_covers_zero():
     res, _ = _campaign_idle({}, 2)
     assert res.usable and res.ci_w[0] <= 0.0 <= res.ci_w[1]
+
+
+class _Fit:
+    def __init__(self, b_free_se: float) -> None:
+        self.a, self.b_kept, self.b_free_kg_per_s, self.b_free_se = 1.0, False, 0.0, b_free_se
+
+
+def test_an_unknown_can_zero_gives_no_result_and_a_known_one_widens_the_interval():
+    veh = load_vehicle("paper-truck")
+    rng = np.random.default_rng(3)
+    cycles = [_standstill_cycle(veh, 1000.0, rng, f"hybrid-1#{i}") for i in (1, 2)]
+    unknown = iid.identify_idle(cycles, lambda c: veh, _Fit(float("nan")))
+    assert not unknown.usable and "zero is not known" in unknown.note
+    bare = iid.identify_idle(cycles, lambda c: veh)
+    # a zero known to 5e-6 kg/s (≈ 0.02 l/h) and the 0.05 l/h resolution: both widen, neither moves it
+    known = iid.identify_idle(cycles, lambda c: veh, _Fit(5e-6), density_kg_per_m3=832.0)
+    assert known.usable and known.extra_power_w == pytest.approx(bare.extra_power_w)
+    assert known.u_can_zero_w > 0.0
+    assert known.ci_w[1] - known.ci_w[0] > bare.ci_w[1] - bare.ci_w[0]
