@@ -336,8 +336,10 @@ def _extended(model: CampaignModel, overrides: dict[str, Any]) -> Vehicle | None
 
 _FIT_NOTE = ("trace-fitted parameters: hhvalid.calibrate.fit_parameters on the mechanism's channel inside "
              "its condition (FASTSim level 2), interval from the Newey–West sensitivity regression united "
-             "with the between-cycle Student-t interval (idle load: + Willans-slope Type B); road load: "
-             "one Gauss–Newton step of the steady-cruise regression (a common F0/F2 scale unless the runs "
+             "with the between-cycle Student-t interval; the reported idle load comes from settled "
+             "standstill fuel through the engine map (idle_id) when the fuel fit knows the CAN zero, road "
+             "load from declutched coast-downs (roadload_id) when the logs hold enough, else one "
+             "Gauss–Newton step of the steady-cruise regression (a common F0/F2 scale unless the runs "
              "separate them), interval Newey–West ⊕ between-cycle spread; direct estimators carry their "
              "own interval (ci_method per parameter)")
 _ACCEPTANCE = {"alpha_family": ALPHA, "multiple_testing": "Holm across the mechanisms screened per round",
