@@ -97,6 +97,7 @@ MEANINGS: dict[str, tuple[str, str]] = {
     "controller.min_mode_time_s": ("s", "minimum time in a mode"),
     "controller.regen_min_speed_m_per_s": ("m/s", "no regeneration below this speed"),
     "controller.clutched_motoring": ("bool", "the pump/motor motors only with the engine clutched in"),
+    "controller.law": ("-", "control law by name: \"greedy\" (regenerate when braking, motor when driving)"),
     "auxiliary.power_w": ("W", "mechanical accessory load while the engine runs"),
     "auxiliary.logger_power_w": ("W", "datalogger electrical power (0 when the fuel is logger-corrected)"),
     "auxiliary.alternator_efficiency": ("-", "alternator efficiency (logger load → engine)"),
