@@ -73,7 +73,8 @@ def _function_level_project_imports(path: Path) -> list[str]:
             for sub in ast.walk(node):
                 if isinstance(sub, ast.Import | ast.ImportFrom):
                     mod = sub.module if isinstance(sub, ast.ImportFrom) else sub.names[0].name
-                    if mod and mod.startswith("hhvalid") and "# late:" not in lines[sub.lineno - 1]:
+                    said = " ".join(lines[sub.lineno - 1:sub.end_lineno])  # the reason may follow any line of it
+                    if mod and mod.startswith("hhvalid") and "# late:" not in said:
                         found.append(f"{sub.lineno}: {lines[sub.lineno - 1].strip()}")
     return found
 

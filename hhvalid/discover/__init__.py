@@ -14,11 +14,11 @@ __all__ = ["discover_campaign", "DiscoveryResult"]
 
 def __getattr__(name: str) -> Any:  # lazy: importing the statistics must not import the model
     if name == "discover_campaign":
-        from hhvalid.discover.engine import discover_campaign
+        from hhvalid.discover.engine import discover_campaign  # late: discover.stats alone loads no model
 
         return discover_campaign
     if name == "DiscoveryResult":
-        from hhvalid.discover.result import DiscoveryResult
+        from hhvalid.discover.result import DiscoveryResult  # late: as above
 
         return DiscoveryResult
     raise AttributeError(name)

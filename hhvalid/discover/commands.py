@@ -8,8 +8,12 @@ from pathlib import Path
 from typing import Any
 
 from hhvalid import paths
+from hhvalid.discover.detectability import DEFAULT_AMPLITUDES, design_of, detectability_table
+from hhvalid.discover.engine import discover_campaign
 from hhvalid.discover.runner import start_label
 from hhvalid.errors import HhvalidError
+from hhvalid.pipeline import prepare_campaign
+from hhvalid.vehicle import load_vehicle
 
 FINDINGS_NAME = "findings.json"
 
@@ -17,7 +21,6 @@ FINDINGS_NAME = "findings.json"
 def _vehicle(vehicle: Any) -> Any:
     if vehicle is None or not isinstance(vehicle, (str, Path)):
         return vehicle
-    from hhvalid.vehicle import load_vehicle
 
     return load_vehicle(vehicle, base=Path.cwd())
 
@@ -33,8 +36,6 @@ def discover_command(campaign_dir: str | Path, from_variant: str | None = None, 
     on the rig over an amplitude grid and seeds (:mod:`hhvalid.discover.detectability`); this takes
     many campaigns and is slow.
     """
-    from hhvalid.discover.engine import discover_campaign
-    from hhvalid.pipeline import prepare_campaign
 
     campaign_dir = Path(campaign_dir)
     if not campaign_dir.is_dir():
@@ -49,7 +50,6 @@ def discover_command(campaign_dir: str | Path, from_variant: str | None = None, 
                                progress=say)
     data = result.to_json()
     if detectability:
-        from hhvalid.discover.detectability import DEFAULT_AMPLITUDES, design_of, detectability_table
 
         say("detectability: synthesising rig campaigns of this design")
         data["detectability"] = detectability_table(design_of(prep), DEFAULT_AMPLITUDES,

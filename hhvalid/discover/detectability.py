@@ -17,6 +17,11 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from hhvalid.discover.engine import discover_campaign
+from hhvalid.errors import HhvalidError
+from hhvalid.pipeline import prepare_campaign
+from hhvalid.rig import synth_campaign
+
 POWER = 0.8
 
 #: the rig effect parameter that a scalar amplitude sets, per mechanism
@@ -70,7 +75,6 @@ def effect_for(mechanism: str, amplitude: Any) -> dict[str, dict[str, Any]]:
         return {mechanism: dict(amplitude)}
     names = EFFECT_PARAMETER.get(mechanism)
     if names is None:
-        from hhvalid.errors import HhvalidError
 
         raise HhvalidError(f"unknown mechanism {mechanism!r}", field="amplitudes",
                            hint=f"known: {', '.join(EFFECT_PARAMETER)}")
@@ -89,9 +93,6 @@ def detected(result: Any, mechanism: str) -> bool:
 def run_once(design: dict[str, Any], effects: dict[str, dict[str, Any]], seed: int,
              from_variant: str | None = None) -> dict[str, Any]:
     """Synthesise one rig campaign of ``design`` with ``effects``, discover on it, return findings JSON."""
-    from hhvalid.discover.engine import discover_campaign
-    from hhvalid.pipeline import prepare_campaign
-    from hhvalid.rig import synth_campaign
 
     tmp = Path(tempfile.mkdtemp(prefix="hhvalid-detect-"))
     try:

@@ -255,7 +255,7 @@ def final_findings(model: CampaignModel, accepted: list[tuple[Mechanism, sig.Scr
             final.update(est)
     # accumulator mechanisms: estimate and interval identified from the logged inputs (accumulator_id),
     # not through the closed loop, whose pressure carries every other subsystem's mismatch
-    acc_named = {m.id for m, _, _ in accepted} & set(accumulator_id.MECHANISMS)
+    acc_named = {m.id for m, _, _ in accepted} & set(accumulator_id.REPORTED)
     acc_fit = accumulator_id.identify_campaign(model, final, cal_cycles) if acc_named else None
     if acc_fit is not None:
         final.update({accumulator_id.MECHANISMS[i]: acc_fit.values[accumulator_id.MECHANISMS[i]] for i in acc_named})
