@@ -9,7 +9,6 @@ Same arguments and seed → byte-identical files: every time stamp comes from ``
 from __future__ import annotations
 
 import json
-import re
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
 from typing import Any
@@ -20,12 +19,12 @@ from hhvalid import units as u
 from hhvalid.cycles import DriveCycle, load_cycle
 from hhvalid.errors import HhvalidError
 from hhvalid.model.variants import apply_variant
-from hhvalid.rig import canbus, logger, session
+from hhvalid.rig import canbus, logger, records, session
 from hhvalid.rig import effects as fx
 from hhvalid.rig import plant as shared_plant
 from hhvalid.rig import truck as T
 from hhvalid.rig.independent.campaign import DEFAULT_VEHICLE, synth_independent
-from hhvalid.vehicle import MECHANISM_PARAMETERS, Vehicle, load_vehicle, save_vehicle
+from hhvalid.vehicle import Vehicle, load_vehicle, save_vehicle
 
 CAN_FORMATS = ("blf", "asc", "mf4")
 LOGGER_STATED_W = 300.0          # the manifest's logger power [W] (Dewesoft SIRIUS + sensors, assumed)
@@ -34,7 +33,6 @@ CAN_GAIN_SPREAD = 0.03           # always-present ECU fuel-rate gain error: unif
 CAN_OFFSET_L_PER_H = 0.1         # always-present offset: uniform ±0.1 l/h
 CAN_DELAY_S = (0.15, 0.35)       # ECU fuel-rate delay range [s]
 CAN_FILTER_S = 0.2               # ECU fuel-rate smoothing (first-order) [s]
-FUEL_SHEET_ML = 3.0              # fuel sheet noise, 1 σ [ml]
 SESSION_SPACING_H = 3.0
 PLANTS = ("shared", "independent")
 
@@ -134,7 +132,7 @@ def _manifest(campaign: str, cycle: str, test_date: str, nominal: Vehicle, logge
         "fuel": {"density_kg_per_m3": nominal.engine.fuel_density_kg_per_m3,
                  "lhv_j_per_kg": nominal.engine.lhv_j_per_kg},
         "uncertainty": {"mass_kg": 30.0, "road_load_pct": 2.0, "scale_resolution_g": 1.0,
-                        "dispensed_g": FUEL_SHEET_ML * nominal.engine.fuel_density_kg_per_m3 * 1e-3},
+                        "dispensed_g": records.FUEL_SHEET_ML * nominal.engine.fuel_density_kg_per_m3 * 1e-3},
         "csv": {"delimiter": ";", "decimal": ",", "header_rows": 1, "unit_row": 2, "time_column": "Time"},
         "channels": channels,
         "sessions": sessions,
@@ -148,11 +146,6 @@ def _with_dyno(vehicle: Vehicle, dyno: dict[str, float] | None) -> Vehicle:
     if bad:
         raise HhvalidError(f"unknown dyno setting {bad[0]!r}", field="dyno", hint=f"known: {', '.join(names)}")
     return vehicle.with_overrides({names[k]: float(v) for k, v in (dyno or {}).items()}) if dyno else vehicle
-
-
-def _campaign_id(out_dir: Path) -> str:
-    cid = re.sub(r"[^A-Za-z0-9_.\-]", "-", out_dir.name).strip("-")
-    return cid or "rig-campaign"
 
 
 def _load_cycle(cycle: str | DriveCycle) -> DriveCycle:
@@ -276,21 +269,15 @@ def synth_campaign(out_dir: str | Path, seed: int = 0, effects: dict[str, dict] 
             entry["can_file"] = f"{sid}.asc"
         manifest_sessions.append(entry)
         ctruth = session.cycle_truth(run, density)
-        for c in ctruth:
-            noise_g = FUEL_SHEET_ML * density * 1e-3 * rng.standard_normal()
-            sheet.append(f"{sid},{c['index']},{c['t_start_s']:.2f},{c['t_end_s']:.2f},"
-                         f"{round(c['fuel_kg'] * u.G_PER_KG + noise_g):.0f}")
+        sheet.extend(records.fuel_sheet_rows(sid, ctruth, density, rng))
         truth_sessions[sid] = {"configuration": conf, "start_time_utc": start.isoformat(),
                                "initial_pressure_pa": run.initial_pressure_pa, "cycles": ctruth}
         if conf == "hybrid" or not vehicle_truth:
-            vehicle_truth = {d: veh_true.get(d) for ds in MECHANISM_PARAMETERS.values() for d in ds}
-            vehicle_truth.update({"road_load.f0_n": veh_true.road_load.f0_n,
-                                  "road_load.f2_n_per_m2_per_s2": veh_true.road_load.f2_n_per_m2_per_s2,
-                                  "auxiliary.logger_power_w": logger_true_w})
+            vehicle_truth = records.vehicle_truth(veh_true, logger_true_w)
     (out_dir / "fuel_sheet.csv").write_text("\n".join(sheet) + "\n", encoding="utf-8")
     import tomli_w
 
-    man = _manifest(_campaign_id(out_dir), manifest_cycle, test_date, nominal, logger_stated_w,
+    man = _manifest(records.campaign_id(out_dir), manifest_cycle, test_date, nominal, logger_stated_w,
                     manifest_sessions, can_format)
     (out_dir / "campaign.toml").write_text(tomli_w.dumps(man), encoding="utf-8")
     truth = {

@@ -10,7 +10,6 @@ the coolant temperature. A vehicle file whose engine map is not built in gets it
 from __future__ import annotations
 
 import json
-import re
 import shutil
 import tomllib
 from datetime import UTC, datetime, timedelta
@@ -23,18 +22,17 @@ import numpy as np
 from hhvalid import units as u
 from hhvalid.cycles import DriveCycle, load_cycle
 from hhvalid.errors import HhvalidError
-from hhvalid.rig import canbus, logger
+from hhvalid.rig import canbus, logger, records
 from hhvalid.rig import effects as fx
 from hhvalid.rig.independent import drive, engine, j1939
 from hhvalid.rig.independent import loop as L
 from hhvalid.rig.independent import params as P
-from hhvalid.vehicle import MECHANISM_PARAMETERS, Vehicle, save_vehicle
+from hhvalid.vehicle import Vehicle, save_vehicle
 
 DEFAULT_VEHICLE = "medium-lorry"
 CAN_GAIN_SPREAD = 0.025        # this ECU's always-present fuel-rate gain error: uniform ±2.5 %
 CAN_OFFSET_L_PER_H = 0.08
 CAN_DELAY_S = (0.10, 0.30)
-FUEL_SHEET_ML = 3.0
 LOGGER_SUPPLY_V = 27.8
 SESSION_SPACING_H = 2.5
 P_HP_OFFSET_BAR = 0.4          # pressure transmitter zero offset of this rig's install [bar]
@@ -101,7 +99,7 @@ def _manifest(campaign: str, cycle: str, test_date: str, nominal: Vehicle, logge
                    "belt_efficiency": nominal.auxiliary.belt_efficiency},
         "fuel": {"density_kg_per_m3": nominal.engine.fuel_density_kg_per_m3, "lhv_j_per_kg": nominal.engine.lhv_j_per_kg},
         "uncertainty": {"mass_kg": 30.0, "road_load_pct": 2.0, "scale_resolution_g": 1.0,
-                        "dispensed_g": FUEL_SHEET_ML * nominal.engine.fuel_density_kg_per_m3 * 1e-3},
+                        "dispensed_g": records.FUEL_SHEET_ML * nominal.engine.fuel_density_kg_per_m3 * 1e-3},
         "csv": {"delimiter": ";", "decimal": ",", "header_rows": 1, "unit_row": 2, "time_column": "Time"},
         "channels": ch, "sessions": sessions,
     }
@@ -196,22 +194,15 @@ def synth_independent(out_dir: Path, *, seed: int, effects: dict[str, dict] | No
             entry["can_file"] = f"{sid}.{can_format}"
         manifest_sessions.append(entry)
         ctruth = drive.cycle_truth(r, density)
-        for c in ctruth:
-            noise_g = FUEL_SHEET_ML * density * 1e-3 * rng.standard_normal()
-            sheet.append(f"{sid},{c['index']},{c['t_start_s']:.2f},{c['t_end_s']:.2f},"
-                         f"{round(c['fuel_kg'] * 1e3 + noise_g):.0f}")
+        sheet.extend(records.fuel_sheet_rows(sid, ctruth, density, rng))
         truth_sessions[sid] = {"configuration": conf, "start_time_utc": start.isoformat(),
                                "initial_pressure_pa": r.initial_pressure_pa, "cycles": ctruth}
         if conf == "hybrid" or not vehicle_truth:
-            vehicle_truth = {d: true.get(d) for ds in MECHANISM_PARAMETERS.values() for d in ds}
-            vehicle_truth.update({"road_load.f0_n": true.road_load.f0_n,
-                                  "road_load.f2_n_per_m2_per_s2": true.road_load.f2_n_per_m2_per_s2,
-                                  "auxiliary.logger_power_w": logger_true_w,
-                                  "ddpm.pto_position": true.ddpm.pto_position})
+            vehicle_truth = records.vehicle_truth(true, logger_true_w, **{"ddpm.pto_position": true.ddpm.pto_position})
     (out_dir / "fuel_sheet.csv").write_text("\n".join(sheet) + "\n", encoding="utf-8")
     import tomli_w
 
-    cid = re.sub(r"[^A-Za-z0-9_.\-]", "-", out_dir.name).strip("-") or "rig-campaign"
+    cid = records.campaign_id(out_dir)
     man = _manifest(cid, manifest_cycle, test_date, nominal, logger_stated_w, manifest_sessions, clutch_switch)
     (out_dir / "campaign.toml").write_text(tomli_w.dumps(man), encoding="utf-8")
     truth = {
