@@ -57,6 +57,9 @@ PHYSICAL_RANGES: dict[str, dict[str, tuple]] = {
 }
 #: what a discovery callable must name for the effect (its own id unless out of the catalogue)
 EXPECTED_NAME = {eid: (UNEXPLAINED if eid in fx.OUT_OF_CATALOGUE else eid) for eid in PHYSICAL_RANGES}
+#: what every rig campaign carries whether hidden or not: the CAN fuel rate's gain error every ECU has,
+#: which the fuel fit absorbs. A campaign that reports it has still named its hidden set exactly.
+ALWAYS_PRESENT = frozenset({"can_fuel_gain"})
 
 
 @dataclass(frozen=True)
@@ -167,7 +170,8 @@ def campaign(case: Case, root: str | Path | None = None) -> tuple[Path, dict[str
 def detection_table(results: Iterable[tuple[Case, Iterable[str]]], mechanisms: Sequence[str] | None = None
                     ) -> list[dict[str, Any]]:
     """One row per (plant, mechanism): hidden / named where hidden, not hidden / named where not hidden;
-    plus per plant a row ``mechanism = "(exact)"``: campaigns whose named set is exactly the hidden set."""
+    plus per plant a row ``mechanism = "(exact)"``: campaigns whose named set is exactly the hidden set
+    (:data:`ALWAYS_PRESENT` aside where it was not hidden)."""
     res = [(c, frozenset(n)) for c, n in results]
     mechs = list(mechanisms) if mechanisms is not None else list(PHYSICAL_RANGES)
     rows = []
@@ -180,7 +184,8 @@ def detection_table(results: Iterable[tuple[Case, Iterable[str]]], mechanisms: S
             rows.append({"plant": plant, "mechanism": m, "hidden": len(hid),
                          "named_where_hidden": sum(name in n for n in hid),
                          "not_hidden": len(nothid), "named_where_not_hidden": sum(name in n for n in nothid)})
-        exact = sum(n == frozenset(EXPECTED_NAME.get(e, e) for e in c.hidden) for c, n in mine)
+        exact = sum(n - (ALWAYS_PRESENT - c.hidden) == frozenset(EXPECTED_NAME.get(e, e) for e in c.hidden)
+                    for c, n in mine)
         rows.append({"plant": plant, "mechanism": "(exact)", "hidden": len(mine), "named_where_hidden": exact,
                      "not_hidden": 0, "named_where_not_hidden": 0})
     return rows

@@ -87,6 +87,16 @@ def test_detection_table_counts_hits_and_false_alarms_per_plant():
     assert "| independent | pump_leakage | 1 of 2 | 1 of 3 |" in text
 
 
+def test_the_fuel_rate_gain_every_ecu_has_does_not_spoil_an_exact_match():
+    c = harness.Case
+    rows = {r["plant"]: r for r in harness.detection_table([
+        (c("shared", 0, {}), {"can_fuel_gain"}),                                       # exact: the ECU's own error
+        (c("shared", 1, {}), {"can_fuel_gain", "pump_leakage"}),                       # not exact: a false alarm
+        (c("shared", 2, {"can_fuel_gain": {"gain": 1.1}}), set()),                     # not exact: a hidden gain missed
+    ]) if r["mechanism"] == "(exact)"}
+    assert rows["shared"]["named_where_hidden"] == 1
+
+
 def test_a_discovery_that_names_everything_shows_every_false_alarm():
     everything = set(harness.PHYSICAL_RANGES) | {harness.UNEXPLAINED}
     res = [(c, everything) for c, _ in _results()]
