@@ -119,19 +119,35 @@ class CanTruth:
     brake: np.ndarray
 
 
-def _u16(x: np.ndarray) -> np.ndarray:
+def u16_field(x: np.ndarray) -> np.ndarray:
+    """A J1939 2-byte field: rounded, clipped to the valid range (0xFAFF and above are reserved)."""
     return np.clip(np.round(x), 0, 0xFAFF).astype(np.uint16)
 
 
-def _u8(x: np.ndarray) -> np.ndarray:
+def u8_field(x: np.ndarray) -> np.ndarray:
+    """A J1939 1-byte field: rounded, clipped to the valid range (0xFA and above are reserved)."""
     return np.clip(np.round(x), 0, 0xFA).astype(np.uint8)
 
 
+def held_at(t_plant: np.ndarray, x: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """``x`` as a state the ECU holds: the last plant value at or before each send time ``t``."""
+    return x[np.clip(np.searchsorted(t_plant, t, side="right") - 1, 0, t_plant.size - 1)]
+
+
+def merged_frames(parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]]
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Frames of every message in time order, from the interface's start on (it logs nothing before)."""
+    t_all = np.concatenate([p[0] for p in parts])
+    order = np.argsort(t_all, kind="stable")
+    ids = np.concatenate([p[1] for p in parts])[order]
+    data = np.concatenate([p[2] for p in parts])[order]
+    t_all = t_all[order]
+    keep = t_all >= 0.0
+    return t_all[keep], ids[keep], data[keep]
+
+
 def _sample(t_plant: np.ndarray, x: np.ndarray, t: np.ndarray, held: bool = False) -> np.ndarray:
-    if held:
-        idx = np.clip(np.searchsorted(t_plant, t, side="right") - 1, 0, t_plant.size - 1)
-        return x[idx]
-    return np.interp(t, t_plant, x)
+    return held_at(t_plant, x, t) if held else np.interp(t, t_plant, x)
 
 
 def build_frames(t_plant: np.ndarray, truth: CanTruth, gear_ratios: np.ndarray, offset_s: float,
@@ -153,41 +169,35 @@ def build_frames(t_plant: np.ndarray, truth: CanTruth, gear_ratios: np.ndarray, 
             rpm = _sample(t_plant, truth.engine_speed_rpm, t)
             pct = _sample(t_plant, truth.torque_pct, t)
             data[:, 0] = 0xF0  # torque mode 0, high-resolution torque not available
-            data[:, 1] = _u8(np.maximum(pct, 0.0) + 125.0)
-            data[:, 2] = _u8(pct + 125.0)
-            raw = _u16(rpm / 0.125)
+            data[:, 1] = u8_field(np.maximum(pct, 0.0) + 125.0)
+            data[:, 2] = u8_field(pct + 125.0)
+            raw = u16_field(rpm / 0.125)
             data[:, 3], data[:, 4] = raw & 0xFF, raw >> 8
             data[:, 5] = 0x00
         elif fid == LFE1_ID:
             q = _sample(t_plant, truth.fuel_rate_l_per_h, t)
-            raw = _u16(q / 0.05)
+            raw = u16_field(q / 0.05)
             data[:, 0], data[:, 1] = raw & 0xFF, raw >> 8
             kmh = _sample(t_plant, truth.speed_kmh, t)
             fe = np.where(q > 0.05, kmh / np.maximum(q, 0.05), 0.0)
-            raw = _u16(np.minimum(fe, 125.5) * 512.0)
+            raw = u16_field(np.minimum(fe, 125.5) * 512.0)
             data[:, 2], data[:, 3] = raw & 0xFF, raw >> 8
         elif fid == ETC2_ID:
             g = _sample(t_plant, truth.gear, t, held=True).astype(int)
-            data[:, 0] = _u8(g + 125.0)
+            data[:, 0] = u8_field(g + 125.0)
             ratio = gear_ratios[np.clip(g - 1, 0, gear_ratios.size - 1)]
-            raw = _u16(ratio / 0.001)
+            raw = u16_field(ratio / 0.001)
             data[:, 1], data[:, 2] = raw & 0xFF, raw >> 8
-            data[:, 3] = _u8(g + 125.0)
+            data[:, 3] = u8_field(g + 125.0)
         else:
             kmh = _sample(t_plant, truth.speed_kmh, t)
-            raw = _u16(kmh * 256.0)
+            raw = u16_field(kmh * 256.0)
             data[:, 0] = 0xF3  # parking brake off (00 in bits 3-4), others n/a
             data[:, 1], data[:, 2] = raw & 0xFF, raw >> 8
             br = _sample(t_plant, truth.brake, t, held=True) > 0.5
             data[:, 3] = np.where(br, 0xDF, 0xCF).astype(np.uint8)  # bits 5-6 = 01 pressed / 00 released
         parts.append((t - offset_s, np.full(n, fid, dtype=np.uint32), data))
-    t_all = np.concatenate([p[0] for p in parts])
-    order = np.argsort(t_all, kind="stable")
-    ids = np.concatenate([p[1] for p in parts])[order]
-    data = np.concatenate([p[2] for p in parts])[order]
-    t_all = t_all[order]
-    keep = t_all >= 0.0  # the interface logs only after it was started
-    return t_all[keep], ids[keep], data[keep]
+    return merged_frames(parts)
 
 
 def _messages(epoch_s: float, t: np.ndarray, ids: np.ndarray, data: np.ndarray):

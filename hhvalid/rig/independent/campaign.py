@@ -84,7 +84,7 @@ def _logger_truths(r: drive.Run, hybrid: bool, logger_w: float, p_lp: float, t_w
 def _manifest(campaign: str, cycle: str, test_date: str, nominal: Vehicle, logger_w: float,
               sessions: list[dict[str, Any]], clutch_switch: bool) -> dict[str, Any]:
     ch: dict[str, Any] = {s.canonical: {"source": "logger", "name": s.name} for s in logger.SENSORS}
-    for canon, (name, unit) in j1939.can_channels(clutch_switch).items():
+    for canon, (name, unit) in j1939.can_channels().items():
         ch[canon] = {"source": "can", "name": name, **({"unit": unit} if unit else {})}
     return {
         "schema_version": 1, "campaign": campaign,

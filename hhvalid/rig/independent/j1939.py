@@ -25,6 +25,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hhvalid import units as u
+from hhvalid.rig.canbus import held_at, merged_frames, u8_field, u16_field
+
 EEC1_ID = 0x0CF00400
 LFE1_ID = 0x18FEF200
 ETC2_ID = 0x18F00503
@@ -110,8 +113,12 @@ BA_ "SPN" SG_ 2566843904 EngCoolantTemp 110;
 """
 
 
-def can_channels(clutch_switch: bool) -> dict[str, tuple[str, str | None]]:
-    """Canonical signal → (DBC ``Message.Signal``, unit) for the manifest."""
+def can_channels() -> dict[str, tuple[str, str | None]]:
+    """Canonical signal → (DBC ``Message.Signal``, unit) for the manifest.
+
+    The clutch switch is mapped whether or not the truck sends it: "not available" on every frame is
+    what such a truck logs, and ingest makes that signal absent.
+    """
     ch: dict[str, tuple[str, str | None]] = {
         "engine_speed_rad_per_s": ("EEC1.EngSpeed", "rpm"),
         "engine_torque_nm": ("EEC1.ActualEngPercentTorque", "%"),
@@ -121,9 +128,8 @@ def can_channels(clutch_switch: bool) -> dict[str, tuple[str, str | None]]:
         "wheel_speed_can_m_per_s": ("CCVS1.WheelBasedVehicleSpeed", "km/h"),
         "brake": ("CCVS1.BrakeSwitch", None),
         "coolant_temp_k": ("ET1.EngCoolantTemp", "degC"),
+        "clutch_switch": ("CCVS1.ClutchSwitch", None),
     }
-    # the channel is mapped either way: "not available" on every frame is what such a truck logs
-    ch["clutch_switch"] = ("CCVS1.ClutchSwitch", None)
     return ch
 
 
@@ -142,18 +148,6 @@ class BusTruth:
     coolant_c: np.ndarray
 
 
-def _u16(x: np.ndarray) -> np.ndarray:
-    return np.clip(np.round(x), 0, 0xFAFF).astype(np.uint16)
-
-
-def _u8(x: np.ndarray) -> np.ndarray:
-    return np.clip(np.round(x), 0, 0xFA).astype(np.uint8)
-
-
-def _held(t_plant: np.ndarray, x: np.ndarray, t: np.ndarray) -> np.ndarray:
-    return x[np.clip(np.searchsorted(t_plant, t, side="right") - 1, 0, t_plant.size - 1)]
-
-
 def frames(t_plant: np.ndarray, truth: BusTruth, gear_ratios: np.ndarray, offset_s: float, clutch_switch: bool,
            rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """All frames: (t_can_s sorted, ids, data (n, 8) uint8); stamped ``t − offset_s`` by the interface."""
@@ -168,58 +162,52 @@ def frames(t_plant: np.ndarray, truth: BusTruth, gear_ratios: np.ndarray, offset
             rpm = np.interp(t, t_plant, truth.engine_speed_rpm)
             pct = TORQUE_GAIN * np.interp(t, t_plant, truth.torque_pct) + TORQUE_OFFSET_PCT
             data[:, 0] = 0xF0
-            data[:, 1] = _u8(np.maximum(pct, 0.0) + 125.0)
-            data[:, 2] = _u8(pct + 125.0)
-            raw = _u16(rpm / 0.125)
+            data[:, 1] = u8_field(np.maximum(pct, 0.0) + 125.0)
+            data[:, 2] = u8_field(pct + 125.0)
+            raw = u16_field(rpm / 0.125)
             data[:, 3], data[:, 4] = raw & 0xFF, raw >> 8
             data[:, 5] = 0x00
         elif fid == LFE1_ID:
             q = np.interp(t, t_plant, truth.fuel_rate_l_per_h)
-            raw = _u16(q / 0.05)
+            raw = u16_field(q / 0.05)
             data[:, 0], data[:, 1] = raw & 0xFF, raw >> 8
             kmh = np.interp(t, t_plant, truth.speed_kmh) * WHEEL_SPEED_SCALE
             fe = np.where(q > 0.05, kmh / np.maximum(q, 0.05), 0.0)
-            raw = _u16(np.minimum(fe, 125.5) * 512.0)
+            raw = u16_field(np.minimum(fe, 125.5) * 512.0)
             data[:, 2], data[:, 3] = raw & 0xFF, raw >> 8
         elif fid == ETC2_ID:
-            cur = np.round(_held(t_plant, truth.current_gear, t)).astype(int)
-            sel = np.round(_held(t_plant, truth.selected_gear, t)).astype(int)
-            data[:, 0] = _u8(sel + 125.0)
+            cur = np.round(held_at(t_plant, truth.current_gear, t)).astype(int)
+            sel = np.round(held_at(t_plant, truth.selected_gear, t)).astype(int)
+            data[:, 0] = u8_field(sel + 125.0)
             ratio = gear_ratios[np.clip(cur - 1, 0, gear_ratios.size - 1)]
-            raw = np.where(cur > 0, _u16(ratio / 0.001), 0xFFFF).astype(np.uint16)
+            raw = np.where(cur > 0, u16_field(ratio / 0.001), 0xFFFF).astype(np.uint16)
             data[:, 1], data[:, 2] = raw & 0xFF, raw >> 8
-            data[:, 3] = _u8(cur + 125.0)
+            data[:, 3] = u8_field(cur + 125.0)
         elif fid == CCVS1_ID:
             kmh = np.interp(t, t_plant, truth.speed_kmh) * WHEEL_SPEED_SCALE
-            raw = _u16(kmh * 256.0)
+            raw = u16_field(kmh * 256.0)
             data[:, 0] = 0xF3
             data[:, 1], data[:, 2] = raw & 0xFF, raw >> 8
-            br = _held(t_plant, truth.brake, t) > 0.5
+            br = held_at(t_plant, truth.brake, t) > 0.5
             brake_bits = np.where(br, 0b01, 0b00)
             if clutch_switch:
-                clutch_bits = np.where(_held(t_plant, truth.clutch_open, t) > 0.5, 0b01, 0b00)
+                clutch_bits = np.where(held_at(t_plant, truth.clutch_open, t) > 0.5, 0b01, 0b00)
             else:
                 clutch_bits = np.full(n, 0b11)
             # byte 4: bits 1-2 cruise active, 3-4 cruise enable (both n/a), 5-6 brake, 7-8 clutch
             data[:, 3] = (0b1111 | (brake_bits << 4) | (clutch_bits << 6)).astype(np.uint8)
         else:
             c = np.interp(t, t_plant, truth.coolant_c)
-            data[:, 0] = _u8(c + 40.0)
+            data[:, 0] = u8_field(c + 40.0)
         parts.append((t - offset_s, np.full(n, fid, dtype=np.uint32), data))
-    t_all = np.concatenate([p[0] for p in parts])
-    order = np.argsort(t_all, kind="stable")
-    ids = np.concatenate([p[1] for p in parts])[order]
-    data = np.concatenate([p[2] for p in parts])[order]
-    t_all = t_all[order]
-    keep = t_all >= 0.0
-    return t_all[keep], ids[keep], data[keep]
+    return merged_frames(parts)
 
 
 def ecu_fuel_l_per_h(t: np.ndarray, fuel_kg_per_s: np.ndarray, density: float, gain: float, offset_l_per_h: float,
                      delay_s: float, dt: float) -> np.ndarray:
     """The ECU's fuel rate: injected quantity summed over its 100 ms task (a moving sum), delayed, with
     a gain and an offset [l/h]."""
-    q = fuel_kg_per_s / density / (1.0e-3 / 3600.0)
+    q = fuel_kg_per_s / density / u.L_PER_H
     w = max(int(round(0.1 / dt)), 1)
     c = np.cumsum(np.concatenate([[0.0], q]))
     avg = np.empty_like(q)
