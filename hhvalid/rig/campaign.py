@@ -210,16 +210,10 @@ def synth_campaign(out_dir: str | Path, seed: int = 0, effects: dict[str, dict] 
     ss = np.random.SeedSequence(seed)
     rng_meas = np.random.default_rng(ss.spawn(1)[0])
     # the measurement chain: always a real ECU's fuel-rate error; effects make it worse
-    can_gain = 1.0 + rng_meas.uniform(-CAN_GAIN_SPREAD, CAN_GAIN_SPREAD)
-    can_offset = rng_meas.uniform(-CAN_OFFSET_L_PER_H, CAN_OFFSET_L_PER_H)
-    can_delay = rng_meas.uniform(*CAN_DELAY_S)
-    if "can_fuel_gain" in eff:
-        e = eff["can_fuel_gain"]
-        assert isinstance(e, fx.CanFuelGain)
-        can_gain, can_offset = e.gain, can_offset + e.offset_l_per_h
-    clock_offset = eff["can_time_offset"].offset_s if "can_time_offset" in eff else 0.0  # type: ignore[attr-defined]
-    lp = eff.get("logger_power")
-    logger_true_w = lp.true_power_w(logger_stated_w) if isinstance(lp, fx.LoggerPower) else logger_stated_w
+    chain = records.measurement_chain(rng_meas, eff, logger_stated_w, gain_spread=CAN_GAIN_SPREAD,
+                                      offset_l_per_h=CAN_OFFSET_L_PER_H, delay_range_s=CAN_DELAY_S)
+    can_gain, can_offset, can_delay = chain.can_gain, chain.can_offset_l_per_h, chain.can_delay_s
+    clock_offset, logger_true_w = chain.clock_offset_s, chain.logger_true_w
     dbc_bytes = canbus.DBC_TEXT.encode("ascii")
     (out_dir / "j1939.dbc").write_bytes(dbc_bytes)
     save_vehicle(nominal, out_dir / "vehicle.toml")
@@ -282,9 +276,7 @@ def synth_campaign(out_dir: str | Path, seed: int = 0, effects: dict[str, dict] 
     (out_dir / "campaign.toml").write_text(tomli_w.dumps(man), encoding="utf-8")
     truth = {
         "seed": seed, "effects": fx.effect_params(eff), "vehicle_truth": vehicle_truth,
-        "measurement": {"can_time_offset_s": clock_offset, "can_fuel_gain": can_gain,
-                        "can_fuel_offset_m3_per_s": can_offset * u.L_PER_H, "can_fuel_delay_s": can_delay,
-                        "logger_power_w": logger_true_w, "logger_power_stated_w": logger_stated_w},
+        "measurement": chain.truth(),
         "rig": {"step_s": step_s, "rate_hz": rate_hz, "can_format": can_format, "cycle": drive_cycle.id,
                 "cycles": cycles, "vehicle": vehicle, "test_date": test_date},
         "sessions": truth_sessions,

@@ -127,16 +127,10 @@ def synth_independent(out_dir: Path, *, seed: int, effects: dict[str, dict] | No
     nominal = _with_map_beside(nominal, out_dir)
     ss = np.random.SeedSequence([seed, 0x1DE9])  # never the shared plant's streams for the same seed
     rng_meas = np.random.default_rng(ss.spawn(1)[0])
-    can_gain = 1.0 + rng_meas.uniform(-CAN_GAIN_SPREAD, CAN_GAIN_SPREAD)
-    can_offset = rng_meas.uniform(-CAN_OFFSET_L_PER_H, CAN_OFFSET_L_PER_H)
-    can_delay = rng_meas.uniform(*CAN_DELAY_S)
-    e_gain = eff.get("can_fuel_gain")
-    if isinstance(e_gain, fx.CanFuelGain):
-        can_gain, can_offset = e_gain.gain, can_offset + e_gain.offset_l_per_h
-    e_clock = eff.get("can_time_offset")
-    clock_offset = e_clock.offset_s if isinstance(e_clock, fx.CanTimeOffset) else 0.0
-    e_log = eff.get("logger_power")
-    logger_true_w = e_log.true_power_w(logger_stated_w) if isinstance(e_log, fx.LoggerPower) else logger_stated_w
+    chain = records.measurement_chain(rng_meas, eff, logger_stated_w, gain_spread=CAN_GAIN_SPREAD,
+                                      offset_l_per_h=CAN_OFFSET_L_PER_H, delay_range_s=CAN_DELAY_S)
+    can_gain, can_offset, can_delay = chain.can_gain, chain.can_offset_l_per_h, chain.can_delay_s
+    clock_offset, logger_true_w = chain.clock_offset_s, chain.logger_true_w
     e_fan = eff.get("coolant_fan")
     fan_w = e_fan.power_w if isinstance(e_fan, fx.CoolantFan) else 0.0
     dbc_bytes = j1939.DBC_TEXT.encode("ascii")
@@ -209,9 +203,7 @@ def synth_independent(out_dir: Path, *, seed: int, effects: dict[str, dict] | No
         "seed": seed, "plant": "independent", "effects": fx.effect_params(eff),
         "out_of_catalogue": sorted(e for e in eff if e in fx.OUT_OF_CATALOGUE),
         "vehicle_truth": vehicle_truth,
-        "measurement": {"can_time_offset_s": clock_offset, "can_fuel_gain": can_gain,
-                        "can_fuel_offset_m3_per_s": can_offset * u.L_PER_H, "can_fuel_delay_s": can_delay,
-                        "logger_power_w": logger_true_w, "logger_power_stated_w": logger_stated_w,
+        "measurement": {**chain.truth(),
                         "hp_pressure_offset_pa": P_HP_OFFSET_BAR * u.BAR,
                         "wheel_speed_scale": j1939.WHEEL_SPEED_SCALE,
                         "clutch_switch_available": clutch_switch},
