@@ -11,7 +11,7 @@ import csv
 import io
 import math
 import re
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -219,26 +219,23 @@ def render_page(page: Page, plotly_src: str, csv_prefix: str, template: str = "p
                                                csv_prefix=csv_prefix)
 
 
-def page_tables(page: Page) -> list[TableBlock]:
-    out: list[TableBlock] = []
+def _page_blocks(page: Page) -> Iterator[Any]:
+    """Every block of the page in reading order, a card's facts table and figure included."""
     for section in page.sections:
         for block in section.blocks:
-            if isinstance(block, TableBlock):
-                out.append(block)
-            elif isinstance(block, Cards):
-                out.extend(c.facts for c in block.cards if c.facts is not None)
-    return out
+            if isinstance(block, Cards):
+                for c in block.cards:
+                    yield from (b for b in (c.facts, c.figure) if b is not None)
+            else:
+                yield block
+
+
+def page_tables(page: Page) -> list[TableBlock]:
+    return [b for b in _page_blocks(page) if isinstance(b, TableBlock)]
 
 
 def page_figures(page: Page) -> list[FigureBlock]:
-    out: list[FigureBlock] = []
-    for section in page.sections:
-        for block in section.blocks:
-            if isinstance(block, FigureBlock):
-                out.append(block)
-            elif isinstance(block, Cards):
-                out.extend(c.figure for c in block.cards if c.figure is not None)
-    return out
+    return [b for b in _page_blocks(page) if isinstance(b, FigureBlock)]
 
 
 def write_page(page: Page, path: Path, reports_root: Path) -> list[Path]:
