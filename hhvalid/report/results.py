@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+from hhvalid.report.render import Section
 from hhvalid.report.stages import StageOutcome
 
 
@@ -40,3 +41,12 @@ class StageValue:
     json: dict[str, Any]
     traces: Any = None
     raw: Any = None
+
+
+def stage_value(outcome: StageOutcome, id: str, title: str) -> tuple[Any, Section | None]:
+    """``(value, None)`` when the stage gave a value, else ``(None, section)``: the section ``id`` that
+    says the stage is not available (or failed), with its one-line reason. Every report section opens
+    with it."""
+    if outcome.ok:
+        return outcome.value, None
+    return None, Section.not_available(id, title, outcome.status, f"{outcome.stage}: {outcome.reason}")

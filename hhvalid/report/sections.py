@@ -19,22 +19,14 @@ from hhvalid.report import figures
 from hhvalid.report.energy_flow import NODES, EnergyFlow, cycle_energy_flow, sankey_links
 from hhvalid.report.names import key_words, mechanism_name, words
 from hhvalid.report.render import Block, Bullets, FigureBlock, Section, TableBlock, Text, table
-from hhvalid.report.results import CampaignResults
+from hhvalid.report.results import CampaignResults, stage_value
 from hhvalid.report.sections_validation import error_figure
-from hhvalid.report.stages import StageOutcome
 from hhvalid.report.tables import Column, designed_table, fmt_interval, fmt_num, quantity_table
 from hhvalid.report.tables import key as tkey
 from hhvalid.report.verdict import summary_sentences
 from hhvalid.units import MJ, RPM
 
 Builder = Callable[[CampaignResults], Section]
-
-
-def _needs(outcome: StageOutcome, id: str, title: str) -> Section | None:
-    """The 'not available' section when ``outcome`` has no value, else None."""
-    if outcome.ok:
-        return None
-    return Section.not_available(id, title, outcome.status, f"{outcome.stage}: {outcome.reason}")
 
 
 def prepared(res: CampaignResults) -> PreparedCampaign:
@@ -183,7 +175,7 @@ def data_quality(res: CampaignResults) -> Section:
 
 
 def quarantine(res: CampaignResults) -> Section:
-    miss = _needs(res.prepared, "quarantine", "Quarantined and excluded")
+    _, miss = stage_value(res.prepared, "quarantine", "Quarantined and excluded")
     if miss:
         return miss
     prep = prepared(res)
@@ -217,7 +209,7 @@ FUEL_POINT_COLUMNS = (
 
 
 def fuel_fit(res: CampaignResults) -> Section:
-    miss = _needs(res.prepared, "fuel", "Fuel measurement fit")
+    _, miss = stage_value(res.prepared, "fuel", "Fuel measurement fit")
     if miss:
         return miss
     fit = prepared(res).fuel_fit
@@ -275,7 +267,7 @@ def j2951_table(id: str, title: str, cycles: list[CycleData]) -> TableBlock:
 
 
 def drive_quality(res: CampaignResults) -> Section:
-    miss = _needs(res.prepared, "drive", "Speed demand vs measured (SAE J2951)")
+    _, miss = stage_value(res.prepared, "drive", "Speed demand vs measured (SAE J2951)")
     if miss:
         return miss
     prep = prepared(res)
@@ -297,7 +289,7 @@ def drive_quality(res: CampaignResults) -> Section:
 
 # -- operating points -------------------------------------------------------------------------------
 def operating_points(res: CampaignResults) -> Section:
-    miss = _needs(res.prepared, "operating", "Operating points")
+    _, miss = stage_value(res.prepared, "operating", "Operating points")
     if miss:
         return miss
     prep = prepared(res)
@@ -356,7 +348,7 @@ def configuration_flows(prep: PreparedCampaign) -> dict[str, tuple[EnergyFlow, i
 
 
 def energy_flow(res: CampaignResults) -> Section:
-    miss = _needs(res.prepared, "energy", "Energy flow")
+    _, miss = stage_value(res.prepared, "energy", "Energy flow")
     if miss:
         return miss
     flows = configuration_flows(prepared(res))

@@ -18,8 +18,7 @@ import pandas as pd
 from hhvalid.report import figures
 from hhvalid.report.names import humanize, key_words, mechanism_name, metric_label, parameter_label, words
 from hhvalid.report.render import Block, Bullets, Card, Cards, FigureBlock, Section, TableBlock, Text
-from hhvalid.report.results import CampaignResults
-from hhvalid.report.sections_validation import stage_value
+from hhvalid.report.results import CampaignResults, stage_value
 from hhvalid.report.sweep_page import sweep_figure
 from hhvalid.report.tables import (
     Column,

@@ -16,17 +16,10 @@ import pandas as pd
 
 from hhvalid.report import figures
 from hhvalid.report.render import Block, FigureBlock, Section, Text
-from hhvalid.report.results import CampaignResults, StageValue
-from hhvalid.report.stages import StageOutcome
+from hhvalid.report.results import CampaignResults, stage_value
 from hhvalid.report.tables import Column, designed_table, finite, fmt_interval, fmt_num, key, pct_of
 from hhvalid.report.verdict import economy_sentence, improvement_sentence, signed
 from hhvalid.units import BAR, MJ, ZERO_CELSIUS_K, G
-
-
-def stage_value(outcome: StageOutcome, id: str, title: str) -> tuple[StageValue | None, Section | None]:
-    if outcome.ok:
-        return outcome.value, None
-    return None, Section.not_available(id, title, outcome.status, f"{outcome.stage}: {outcome.reason}")
 
 
 def _rss(*xs: Any) -> float | None:
