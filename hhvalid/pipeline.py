@@ -7,7 +7,7 @@ fuel sheet, or no session at all).
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -126,3 +126,28 @@ def prepare_campaign(campaign_dir: str | Path, cache_dir: str | Path | None = No
     prep, _ = prepare_with_details(Path(campaign_dir), Path(cache_dir) if cache_dir is not None else None, raster_s,
                        progress, timeout_s)
     return prep
+
+
+def split_cycles(cycles: Sequence[CycleData]) -> tuple[list[CycleData], list[CycleData]]:
+    """(calibration, held-out) cycles: the one split rule of calibration and discovery.
+
+    The last cycle (by index) of every session with at least two cycles is held out; when no session has
+    two, the last session's cycle is held out, provided a cycle is left to calibrate on. Both lists run
+    session by session (in order of first appearance), by index within a session; every cycle is in
+    exactly one of them.
+    """
+    by_session: dict[str, list[CycleData]] = {}
+    for c in cycles:
+        by_session.setdefault(c.session_id, []).append(c)
+    cal: list[CycleData] = []
+    held: list[CycleData] = []
+    for mine in by_session.values():
+        mine = sorted(mine, key=lambda c: c.index)
+        if len(mine) >= 2:
+            cal.extend(mine[:-1])
+            held.append(mine[-1])
+        else:
+            cal.extend(mine)
+    if not held and len(cal) >= 2:
+        held, cal = [cal[-1]], cal[:-1]
+    return cal, held

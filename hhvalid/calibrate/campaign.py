@@ -13,8 +13,9 @@ ddpm.loss_scale                  0.3 : 3        DDPM mechanical losses vs the lo
 engine.idle_extra_power_w        −1000 : 3000 W auxiliary load at idle (idle_fuel_offset)
 ===============================  =============  ==========================================================
 
-Split (FASTSim holds out 25–33 %): by default the last usable cycle of every session with at least
-two is held out for validation, the others calibrate; ``split`` may name the validation cycles
+Split (FASTSim holds out 25–33 %): by default :func:`hhvalid.pipeline.split_cycles`, the rule discovery
+uses too (the last usable cycle of every session with at least two is held out for validation, or the
+last session's cycle when no session has two; the others calibrate); ``split`` may name the validation cycles
 (``{"validation": [keys]}``) or both sets. The held-out cycles are scored before (the variant as
 given) and after calibration with the same residual blocks, and by their fuel error.
 The calibrated vehicle is the campaign vehicle with the fitted values; each carries
@@ -33,6 +34,7 @@ import numpy as np
 from hhvalid.calibrate.fit import FitResult, default_residuals, fit_parameters, pressure_scales
 from hhvalid.contracts import CycleData, PreparedCampaign
 from hhvalid.errors import HhvalidError
+from hhvalid.pipeline import split_cycles
 from hhvalid.validate import cooling
 from hhvalid.validate.simulation import (
     CALIBRATED_TAG,
@@ -116,20 +118,14 @@ def resolve_parameters(params: dict[str, tuple[float, float] | None] | None) -> 
     return out
 
 
-def split_cycles(cycles: Sequence[CycleData], split: dict[str, Sequence[str]] | Sequence[str] | None
+def choose_split(cycles: Sequence[CycleData], split: dict[str, Sequence[str]] | Sequence[str] | None
                  ) -> tuple[list[CycleData], list[CycleData]]:
-    """(calibration, validation) cycles (module docstring)."""
-    by_key = {c.key: c for c in cycles}
+    """(calibration, validation) cycles: ``split`` as named, or by default
+    :func:`hhvalid.pipeline.split_cycles` (the rule discovery uses too)."""
     if split is None:
-        val = []
-        for sid in dict.fromkeys(c.session_id for c in cycles):
-            mine = sorted((c for c in cycles if c.session_id == sid), key=lambda c: c.index)
-            if len(mine) >= 2:
-                val.append(mine[-1].key)
-    elif isinstance(split, dict):
-        val = list(split.get("validation", []))
-    else:
-        val = list(split)
+        return split_cycles(cycles)
+    by_key = {c.key: c for c in cycles}
+    val = list(split.get("validation", [])) if isinstance(split, dict) else list(split)
     unknown = [k for k in val if k not in by_key]
     if unknown:
         raise HhvalidError(f"validation cycle(s) {', '.join(unknown)} are not usable cycles", field="split",
@@ -210,7 +206,7 @@ def calibrate_campaign(prep: PreparedCampaign, params: dict[str, tuple[float, fl
     if not cycles:
         raise HhvalidError("no usable cycle with measured fuel to calibrate on", file=prep.campaign_dir)
     bounds = resolve_parameters(params)
-    cal, val = split_cycles(cycles, split)
+    cal, val = choose_split(cycles, split)
     notes = []
     if not any(c.configuration == "hybrid" for c in cal):
         dropped = [n for n in bounds if n.split(".")[0] in HYDRAULIC_SECTIONS]

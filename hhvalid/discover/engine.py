@@ -41,7 +41,7 @@ round screens the rest against the extended model. At the end the accepted trace
 (idle load) are re-fitted jointly on the calibration cycles with calibrate's ``fit_parameters``;
 mechanisms with a direct estimator (per-event excess, p–V, torque plateau, leakage sag, validate's
 cooling fit, the steady-cruise road-load regression) are re-estimated on the calibration cycles; the
-gain is measured on the held-out cycles (the last usable cycle of each session).
+gain is measured on the held-out cycles (:func:`hhvalid.pipeline.split_cycles`, the rule calibration uses too).
 
 Road load is tested in steady cruise only (≥ 2.5 s from any other sample, so no transient's fuel
 shifted by the CAN delay leaks in) and, when the runs cannot split F0 from F2 (collinear over a
@@ -67,6 +67,7 @@ from hhvalid.discover.runner import METRIC_NAMES, CampaignModel, channel_metric
 from hhvalid.discover.stats import hac_ols, holm, variance_inflation
 from hhvalid.discover.unexplained import scan
 from hhvalid.errors import HhvalidError
+from hhvalid.pipeline import split_cycles
 from hhvalid.validate.uncertainty import fuel_measurement_u_kg
 from hhvalid.vehicle import Vehicle
 
@@ -77,24 +78,6 @@ VIF_LIMIT = 5.0  # r² > 0.8 between two regressors: attribute with a joint regr
 MAX_ROUNDS = 5
 
 Progress = Callable[[str], None]
-
-
-def split_cycles(cycles: list[CycleData]) -> tuple[list[CycleData], list[CycleData]]:
-    """Calibration / held-out split by cycle: the last usable cycle of each session is held out."""
-    held, cal = [], []
-    by_session: dict[str, list[CycleData]] = {}
-    for c in cycles:
-        by_session.setdefault(c.session_id, []).append(c)
-    for cs in by_session.values():
-        cs = sorted(cs, key=lambda c: c.index)
-        if len(cs) >= 2:
-            held.append(cs[-1])
-            cal.extend(cs[:-1])
-        else:
-            cal.extend(cs)
-    if not held and len(cal) >= 2:  # one cycle per session: hold out the last session's cycle
-        held, cal = [cal[-1]], cal[:-1]
-    return cal, held
 
 
 def _screen(m: Mechanism, model: CampaignModel, overrides: dict[str, Any], rng: np.random.Generator
