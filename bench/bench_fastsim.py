@@ -114,7 +114,7 @@ def _hhvalid_side(cycle: str, step_s: float, repeats: int) -> dict:
     core = _best_time(lambda: simulate(veh, t, v, with_series=False), repeats)
     framed = _best_time(lambda: simulate(veh, t, v), repeats)
     return {"steps": len(t), "first_call_s": first, "best_s": core, "framed_s": framed,
-            "steps_per_s": len(t) / core, "km_per_l": float(res.summary["km_per_l"]), "t": t, "v": v}
+            "steps_per_s": len(t) / core, "km_per_l": float(res.summary.km_per_l), "t": t, "v": v}
 
 
 def main() -> None:

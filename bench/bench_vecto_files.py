@@ -62,8 +62,8 @@ def main() -> None:
             vecto = simulate(apply_variant(veh, variant), cyc.time_s, cyc.speed_m_per_s, with_series=False)
             ours = simulate(apply_variant(load_vehicle("paper-truck"), variant), cyc.time_s, cyc.speed_m_per_s,
                             with_series=False)
-            print(f"{variant:16s} {args.cycle}: VECTO engine {vecto.summary['km_per_l']:.3f} km/l, "
-                  f"hhvalid map {ours.summary['km_per_l']:.3f} km/l")
+            print(f"{variant:16s} {args.cycle}: VECTO engine {vecto.summary.km_per_l:.3f} km/l, "
+                  f"hhvalid map {ours.summary.km_per_l:.3f} km/l")
     print(f"vecto_stated_point_max_diff: value={100 * diff.max():.2e} %")
 
 

@@ -147,7 +147,7 @@ def _score(prep: PreparedCampaign, cycles: list[CycleData], vehs: dict[str, Vehi
     for c in cycles:
         sim = simulate_cycle(vehs[c.configuration], c)
         cost.append(float(sum(np.sum(b**2) for b in fn(c, sim, prep))))
-        errs.append(100.0 * (sim.summary["fuel_kg"] / float(c.measured_fuel_kg) - 1.0))  # type: ignore[arg-type]
+        errs.append(100.0 * (sim.summary.fuel_kg / float(c.measured_fuel_kg) - 1.0))  # type: ignore[arg-type]
     return {"cost_per_cycle": float(np.mean(cost)), "fuel_rms_error_pct": float(np.sqrt(np.mean(np.square(errs)))),
             "fuel_error_pct": dict(zip([c.key for c in cycles], errs))}
 

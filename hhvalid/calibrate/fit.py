@@ -155,7 +155,7 @@ def default_residuals(weights: dict[str, float] | None = None, names: Sequence[s
         u_d = fuel_measurement_u_kg(prep, cycle)
         blocks = []
         if w["fuel"] > 0:
-            blocks.append(np.array([w["fuel"] * (sim.summary["fuel_kg"] - cycle.measured_fuel_kg) / u_d]))
+            blocks.append(np.array([w["fuel"] * (sim.summary.fuel_kg - cycle.measured_fuel_kg) / u_d]))
         tr = trace_errors(cycle, sim, prep)
         p_scale = (pressure_scale or {}).get(cycle.key, PRESSURE_SCALE_PA)
         for name, scale in (("cumulative_fuel", u_d), ("pressure", p_scale)):
@@ -183,7 +183,7 @@ def calibration_level(names: Sequence[str], weights: dict[str, float] | None = N
 
 
 def _cycle_summary(cycle: CycleData, sim: Any, prep: PreparedCampaign) -> dict[str, float]:
-    out = {"model_fuel_kg": float(sim.summary["fuel_kg"])}
+    out = {"model_fuel_kg": float(sim.summary.fuel_kg)}
     if cycle.measured_fuel_kg is not None:
         out["measured_fuel_kg"] = float(cycle.measured_fuel_kg)
         out["fuel_error_pct"] = 100.0 * (out["model_fuel_kg"] / cycle.measured_fuel_kg - 1.0)

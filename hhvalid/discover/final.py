@@ -23,6 +23,7 @@ from hhvalid.discover.fitting import (
     pv_metric,
 )
 from hhvalid.discover.runner import METRIC_NAMES, CampaignModel, channel_metric
+from hhvalid.discover.traces import CycleTrace
 from hhvalid.validate.uncertainty import fuel_measurement_u_kg, t_interval
 
 #: mechanisms whose value comes from their signature's own estimator rather than trace least squares
@@ -151,6 +152,11 @@ def _two_method_value(m: Mechanism, model: CampaignModel, overrides: dict[str, A
     return out
 
 
+def _run_fuel_kg(tr: CycleTrace) -> float:
+    """The simulated fuel of a trace's run [kg] (NaN when the trace holds no run summary)."""
+    return float(tr.sim_summary.fuel_kg) if tr.sim_summary is not None else float("nan")
+
+
 def _per_cycle_events(m: Mechanism, model: CampaignModel, overrides: dict[str, Any]
                       ) -> dict[str, tuple[float, float]]:
     """95 % interval of the per-downshift fuel from the cycles' fuel balances, as a change from the
@@ -163,16 +169,16 @@ def _per_cycle_events(m: Mechanism, model: CampaignModel, overrides: dict[str, A
     u_sys = []
     for c in cycles:
         tr = model.trace(c, overrides)
-        n = float(tr.sim_summary.get("n_downshifts") or 0)
+        n = float(tr.sim_summary.n_downshifts if tr.sim_summary is not None else 0)
         if n < 5 or c.measured_fuel_kg is None:
             continue
         veh = model.vehicle_for(c, overrides)
-        s0 = float(tr.sim_summary["fuel_kg"])
+        s0 = _run_fuel_kg(tr)
         dm = model.trace(c, {**overrides, "mass.test_mass_kg": veh.mass.test_mass_kg + unc.mass_kg})
         rl = 1.0 + unc.road_load_pct / 100.0
         dr = model.trace(c, {**overrides, "road_load.f0_scale": veh.road_load.f0_scale * rl,
                              "road_load.f2_scale": veh.road_load.f2_scale * rl})
-        u_s = float(np.hypot(dm.sim_summary["fuel_kg"] - s0, dr.sim_summary["fuel_kg"] - s0))
+        u_s = float(np.hypot(_run_fuel_kg(dm) - s0, _run_fuel_kg(dr) - s0))
         u_sys.append(1000.0 * float(np.hypot(u_s, fuel_measurement_u_kg(model.prep, c))) / n)
     out = {}
     for p, vals in per.items():

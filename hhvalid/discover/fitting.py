@@ -294,8 +294,10 @@ def event_balance(model: CampaignModel, m: Mechanism, overrides: dict[str, Any],
         if c.measured_fuel_kg is None:
             continue
         tr = model.trace(c, overrides)
-        n = float(tr.sim_summary.get("n_downshifts") or np.sum(np.diff(np.round(tr.sim["gear"])) < 0))
-        s_kg = float(tr.sim_summary.get("fuel_kg", np.nansum(tr.sim["fuel_rate_kg_per_s"]) * tr.dt_s))
+        run = tr.sim_summary
+        n = float(run.n_downshifts if run is not None and run.n_downshifts
+                  else np.sum(np.diff(np.round(tr.sim["gear"])) < 0))
+        s_kg = float(run.fuel_kg if run is not None else np.nansum(tr.sim["fuel_rate_kg_per_s"]) * tr.dt_s)
         if n < 5:
             continue
         for p in m.parameters:

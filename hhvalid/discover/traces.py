@@ -9,7 +9,7 @@ from the model, so a mechanism's "where" is a property of the test, not of the h
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
 
@@ -17,6 +17,7 @@ import numpy as np
 import pandas as pd
 
 from hhvalid.drivesignals import clutch_engaged, engaged_gear, gearbox_input_speed_rad_per_s, shift_events
+from hhvalid.model.simulate import SimResult, SimSummary
 
 #: model series columns held (zero-order) rather than interpolated when resampled
 HELD_SIM = ("gear", "engine_on", "clutch_engaged", "mode", "downshift")
@@ -37,7 +38,7 @@ class CycleTrace:
     meas: dict[str, np.ndarray]
     sim: dict[str, np.ndarray]
     measured_fuel_kg: float | None = None
-    sim_summary: dict[str, Any] = field(default_factory=dict)
+    sim_summary: SimSummary | None = None  # the run's totals, where the trace came from a SimResult
 
     # -- residuals --------------------------------------------------------------------------------
     def fuel_residual(self) -> np.ndarray:
@@ -198,7 +199,7 @@ def make_trace(cycle: Any, sim_result: Any, dt_s: float | None = None,
         # initial value, not a prediction
         series = series.drop(columns=[c for c in GAS_STATE if c in series.columns])
     sim = _resample(series, t - t[0])
-    summary = dict(getattr(sim_result, "summary", {}) or {})
+    summary = sim_result.summary if isinstance(sim_result, SimResult) else None
     return CycleTrace(key=cycle.key, session_id=cycle.session_id, configuration=cycle.configuration,
                       index=cycle.index, dt_s=dt, time_s=t, meas=meas, sim=sim,
                       measured_fuel_kg=cycle.measured_fuel_kg, sim_summary=summary)

@@ -10,12 +10,12 @@ driveline efficiency at which stored energy replaces engine work; the method is 
 
 from __future__ import annotations
 
-from typing import Any
+import dataclasses
 
 import numpy as np
 
 from hhvalid.model import accumulator
-from hhvalid.model.simulate import SimResult, fuel_economy, simulate
+from hhvalid.model.simulate import ChargeSustaining, SimResult, fuel_economy, simulate
 from hhvalid.vehicle import Vehicle
 
 MAX_RUNS = 8
@@ -25,22 +25,21 @@ PATH_EFFICIENCY = 0.9
 
 def _imbalance(res: SimResult) -> float:
     s = res.summary
-    return float(s["stored_energy_end_j"] - s["stored_energy_start_j"])
+    return float(s.stored_energy_end_j - s.stored_energy_start_j)
 
 
 def simulate_charge_sustaining(vehicle: Vehicle, time_s, speed_m_per_s, grade_rad=None,
                                tolerance_j: float | None = None, *, with_series: bool = True) -> SimResult:
     """:func:`simulate` with the initial pressure chosen so the stored energy ends where it started.
 
-    ``summary["charge_sustaining"]``: method ("secant", "equivalent_fuel" or "not_hybrid"), runs,
+    ``summary.charge_sustaining`` (:class:`ChargeSustaining`): method ("secant", "equivalent_fuel" or "not_hybrid"), runs,
     converged, initial_pressure_pa, delta_stored_energy_j, fuel_correction_kg.
     """
     if not vehicle.ddpm.enabled:
         res = simulate(vehicle, time_s, speed_m_per_s, grade_rad, with_series=with_series)
-        res.summary["charge_sustaining"] = {"method": "not_hybrid", "runs": 1, "converged": True,
-                                            "initial_pressure_pa": None, "delta_stored_energy_j": 0.0,
-                                            "fuel_correction_kg": 0.0}
-        return res
+        cs = ChargeSustaining(method="not_hybrid", runs=1, converged=True, initial_pressure_pa=None,
+                              delta_stored_energy_j=0.0, fuel_correction_kg=0.0)
+        return dataclasses.replace(res, summary=dataclasses.replace(res.summary, charge_sustaining=cs))
     lo, hi = accumulator.pressure_limits_pa(vehicle)
 
     def run(p0: float) -> tuple[float, SimResult, float]:
@@ -48,7 +47,7 @@ def simulate_charge_sustaining(vehicle: Vehicle, time_s, speed_m_per_s, grade_ra
         return p0, r, _imbalance(r)
 
     def tol(r: SimResult) -> float:
-        return tolerance_j if tolerance_j is not None else 2e-3 * max(r.summary["acc_delivered_j"], 1e5)
+        return tolerance_j if tolerance_j is not None else 2e-3 * max(r.summary.acc_delivered_j, 1e5)
 
     tried = [run(lo + 0.35 * (hi - lo)), run(lo + 0.65 * (hi - lo))]
     converged = any(abs(f) <= tol(r) for _, r, f in tried)
@@ -73,12 +72,11 @@ def simulate_charge_sustaining(vehicle: Vehicle, time_s, speed_m_per_s, grade_ra
     if with_series:
         final = simulate(vehicle, time_s, speed_m_per_s, grade_rad, initial_pressure_pa=p0, with_series=True)
         runs += 1
-    s: dict[str, Any] = final.summary
+    s = final.summary
     if corr:
-        s["fuel_kg_uncorrected"] = s["fuel_kg"]
-        s["fuel_kg"] = s["fuel_kg"] + corr
-        s.update(fuel_economy(vehicle, s["fuel_kg"], s["distance_m"]))
-    s["charge_sustaining"] = {"method": method, "runs": runs, "converged": converged,
-                              "initial_pressure_pa": float(p0), "delta_stored_energy_j": float(delta),
-                              "fuel_correction_kg": float(corr)}
-    return final
+        fuel_kg = s.fuel_kg + corr
+        fuel_l, km_per_l = fuel_economy(vehicle, fuel_kg, s.distance_m)
+        s = dataclasses.replace(s, fuel_kg_uncorrected=s.fuel_kg, fuel_kg=fuel_kg, fuel_l=fuel_l, km_per_l=km_per_l)
+    cs = ChargeSustaining(method=method, runs=runs, converged=converged, initial_pressure_pa=float(p0),
+                          delta_stored_energy_j=float(delta), fuel_correction_kg=float(corr))
+    return dataclasses.replace(final, summary=dataclasses.replace(s, charge_sustaining=cs))

@@ -22,6 +22,7 @@ from hhvalid.errors import HhvalidError
 from hhvalid.jsonutil import jsonable
 from hhvalid.model import simulate_charge_sustaining
 from hhvalid.model.paper import paper_table
+from hhvalid.model.simulate import TraceMiss
 from hhvalid.model.sweep import STEP_S, run_sweep, sim_inputs, variant_vehicle
 from hhvalid.paths import assert_not_under_raw, atomic_write_bytes, atomic_write_text
 
@@ -52,11 +53,9 @@ def write_series(series: pd.DataFrame, path: Path) -> Path:
     return path
 
 
-def _trace_miss(summary: dict[str, Any]) -> dict[str, Any]:
-    tm = dict(summary.get("trace_miss") or {})
-    times = [float(x) for x in tm.get("times_s", [])]
-    return {"n_samples": int(tm.get("n_samples", 0)), "duration_s": float(tm.get("duration_s", 0.0)),
-            "max_shortfall_n": float(tm.get("max_shortfall_n", 0.0)), "times_s": times}
+def _trace_miss(tm: TraceMiss) -> dict[str, Any]:
+    return {"n_samples": tm.n_samples, "duration_s": tm.duration_s, "max_shortfall_n": tm.max_shortfall_n,
+            "times_s": list(tm.times_s)}
 
 
 def simulate_command(cycle: str, vehicle: str, variant: str, stop_start: bool = False,
@@ -73,21 +72,21 @@ def simulate_command(cycle: str, vehicle: str, variant: str, stop_start: bool = 
     if out is not None:
         out = _checked_out_path(Path(out), (".parquet", ".csv"), "out")
     res = simulate_charge_sustaining(veh, t, v, with_series=out is not None)
-    s = dict(res.summary)
+    s = res.summary
     result = {
         "schema_version": SCHEMA_VERSION,
         "cycle": {"id": cyc.id, "stand_in": cyc.stand_in, "description": cyc.description,
                   "duration_s": cyc.duration_s},
         "vehicle": veh.vehicle.id, "variant": variant, "stop_start": stop_start, "step_s": step_s,
-        "km_per_l": float(s["km_per_l"]),
-        "fuel_l": float(s["fuel_l"]),
-        "fuel_kg": float(s["fuel_kg"]),
-        "distance_km": float(units.from_si(s["distance_m"], "km", units.LENGTH)),
-        "acc_delivered_mj": float(units.from_si(s["acc_delivered_j"], "mj", units.ENERGY)),
-        "acc_absorbed_mj": float(units.from_si(s["acc_absorbed_j"], "mj", units.ENERGY)),
-        "n_downshifts": int(s.get("n_downshifts", 0)),
-        "trace_miss": _trace_miss(s),
-        "charge_sustaining": jsonable(s.get("charge_sustaining") or {}),
+        "km_per_l": float(s.km_per_l),
+        "fuel_l": float(s.fuel_l),
+        "fuel_kg": float(s.fuel_kg),
+        "distance_km": float(units.from_si(s.distance_m, "km", units.LENGTH)),
+        "acc_delivered_mj": float(units.from_si(s.acc_delivered_j, "mj", units.ENERGY)),
+        "acc_absorbed_mj": float(units.from_si(s.acc_absorbed_j, "mj", units.ENERGY)),
+        "n_downshifts": s.n_downshifts,
+        "trace_miss": _trace_miss(s.trace_miss),
+        "charge_sustaining": jsonable(s.charge_sustaining.to_json() if s.charge_sustaining else {}),
         "out": None,
     }
     if out is not None and res.series is not None:

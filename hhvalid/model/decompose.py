@@ -31,6 +31,7 @@ import pandas as pd
 
 from hhvalid.model import accumulator, ddpm, roadload
 from hhvalid.model.core import STANDSTILL_M_PER_S
+from hhvalid.model.simulate import SimSummary
 from hhvalid.vehicle import Vehicle
 
 PHASES = ("standstill", "launch", "cruise", "braking", "shift")
@@ -207,7 +208,7 @@ def braking_energies_j(vehicle: Vehicle, series: pd.DataFrame) -> list[dict[str,
              "friction_j": float(fb[a:b].sum())} for a, b in _brakings_to_stop(vehicle, series)]
 
 
-def decompose(vehicle: Vehicle, series: pd.DataFrame, summary: dict[str, Any] | None = None) -> dict[str, Any]:
+def decompose(vehicle: Vehicle, series: pd.DataFrame, summary: SimSummary | None = None) -> dict[str, Any]:
     """Everything above for one run (SI); with ``summary``, the fuel closure against the run's total."""
     fuel = fuel_by_phase_kg(vehicle, series)
     out: dict[str, Any] = {"fuel_by_phase_kg": fuel, "fuel_kg": float(sum(fuel.values())),
@@ -218,8 +219,8 @@ def decompose(vehicle: Vehicle, series: pd.DataFrame, summary: dict[str, Any] | 
         out["braking_start_pressure_pa"] = braking_start_pressures_pa(vehicle, series)
         out["brakings_to_stop"] = braking_energies_j(vehicle, series)
     if summary is not None:
-        cs = summary.get("charge_sustaining") or {}
-        out["charge_correction_kg"] = float(cs.get("fuel_correction_kg", 0.0))
-        out["fuel_closure_kg"] = out["fuel_kg"] + out["charge_correction_kg"] - float(summary["fuel_kg"])
-        out["n_restarts"] = int(summary.get("n_restarts", 0))
+        cs = summary.charge_sustaining
+        out["charge_correction_kg"] = float(cs.fuel_correction_kg) if cs is not None else 0.0
+        out["fuel_closure_kg"] = out["fuel_kg"] + out["charge_correction_kg"] - float(summary.fuel_kg)
+        out["n_restarts"] = summary.n_restarts
     return out

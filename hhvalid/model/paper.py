@@ -34,6 +34,7 @@ from hhvalid import units
 from hhvalid.cycles import DriveCycle, load_cycle, window
 from hhvalid.model.charge import simulate_charge_sustaining
 from hhvalid.model.decompose import PHASES, decompose
+from hhvalid.model.simulate import SimSummary
 from hhvalid.model.sweep import (
     STEP_S,
     economy_gain_pct,
@@ -218,24 +219,24 @@ def _best(df: Any) -> tuple[float, str]:
 
 def model_values(runs: dict[str, Any]) -> tuple[dict[str, float], dict[str, str]]:
     """Row id → model value, and row id → extra note (e.g. the pre-charge the sweep chose)."""
-    b_mid, b_full = runs["baseline_mid"]["km_per_l"], runs["baseline_full"]["km_per_l"]
+    b_mid, b_full = runs["baseline_mid"].km_per_l, runs["baseline_full"].km_per_l
 
     def gain(name: str, base: float) -> float:
-        return economy_gain_pct(runs[name]["km_per_l"], base)
+        return economy_gain_pct(runs[name].km_per_l, base)
 
     g_ddpm, g_swash = gain("counterpart_mid", b_mid), gain("swash_mid", b_mid)
     wltp_gain, wltp_pre = _best(runs["wltp"])
     wltp_ss_gain, wltp_ss_pre = _best(runs["wltp_ss"])
     values = {
         "baseline_je05_midtown_km_per_l": b_mid,
-        "improved_je05_midtown_km_per_l": runs["improved_mid"]["km_per_l"],
+        "improved_je05_midtown_km_per_l": runs["improved_mid"].km_per_l,
         "improved_je05_midtown_gain_pct": gain("improved_mid", b_mid),
-        "improved_je05_midtown_accumulator_mj": _mj(runs["improved_mid"]["acc_delivered_j"]),
+        "improved_je05_midtown_accumulator_mj": _mj(runs["improved_mid"].acc_delivered_j),
         "spec_je05_gain_pct": gain("initial_full", b_full),
         "spec_je05_midtown_gain_pct": gain("initial_mid", b_mid),
-        "optimised_je05_midtown_km_per_l": runs["optimised_mid"]["km_per_l"],
+        "optimised_je05_midtown_km_per_l": runs["optimised_mid"].km_per_l,
         "optimised_je05_midtown_gain_pct": gain("optimised_mid", b_mid),
-        "optimised_ss_je05_midtown_km_per_l": runs["optimised_ss_mid"]["km_per_l"],
+        "optimised_ss_je05_midtown_km_per_l": runs["optimised_ss_mid"].km_per_l,
         "optimised_ss_je05_midtown_gain_pct": gain("optimised_ss_mid", b_mid),
         "wltp_gain_pct": wltp_gain,
         "wltp_ss_gain_pct": wltp_ss_gain,
@@ -252,7 +253,7 @@ def model_values(runs: dict[str, Any]) -> tuple[dict[str, float], dict[str, str]
 
 def limits(runs: dict[str, Any]) -> list[dict[str, Any]]:
     """Diagnostics beside the table: what the optimised rows reach once storage no longer limits them."""
-    b_mid = runs["baseline_mid"]["km_per_l"]
+    b_mid = runs["baseline_mid"].km_per_l
     out = []
     for name, row, what in (("optimised_storage_mid", "optimised_je05_midtown_gain_pct", "optimised"),
                             ("optimised_ss_storage_mid", "optimised_ss_je05_midtown_gain_pct",
@@ -261,21 +262,21 @@ def limits(runs: dict[str, Any]) -> list[dict[str, Any]]:
         out.append({"id": f"{name.removesuffix('_mid')}_je05_midtown_gain_pct", "row": row,
                     "description": f"{what}, accumulator {STORAGE_CEILING_FACTOR:g}× larger (storage not "
                                    "limiting), JE05 midtown",
-                    "model": economy_gain_pct(s["km_per_l"], b_mid), "unit": "%",
-                    "acc_delivered_mj": _mj(s["acc_delivered_j"]),
-                    "friction_brake_mj": _mj(s["friction_brake_energy_j"])})
+                    "model": economy_gain_pct(s.km_per_l, b_mid), "unit": "%",
+                    "acc_delivered_mj": _mj(s.acc_delivered_j),
+                    "friction_brake_mj": _mj(s.friction_brake_energy_j)})
     for name, _variant, _ss, _ov, row, what in DIAGNOSTICS:
         s = runs[name]
         out.append({"id": f"{name.removesuffix('_mid')}_je05_midtown_gain_pct", "row": row,
-                    "description": f"{what}, JE05 midtown", "model": economy_gain_pct(s["km_per_l"], b_mid),
-                    "unit": "%", "km_per_l": s["km_per_l"], "acc_delivered_mj": _mj(s["acc_delivered_j"]),
-                    "friction_brake_mj": _mj(s["friction_brake_energy_j"])})
+                    "description": f"{what}, JE05 midtown", "model": economy_gain_pct(s.km_per_l, b_mid),
+                    "unit": "%", "km_per_l": s.km_per_l, "acc_delivered_mj": _mj(s.acc_delivered_j),
+                    "friction_brake_mj": _mj(s.friction_brake_energy_j)})
     return out
 
 
 def _charge_sustaining_notes(runs: dict[str, Any]) -> str:
-    fallbacks = [k for k, s in runs.items() if isinstance(s, dict)
-                 and (s.get("charge_sustaining") or {}).get("method") == "equivalent_fuel"]
+    fallbacks = [k for k, s in runs.items() if isinstance(s, SimSummary)
+                 and s.charge_sustaining is not None and s.charge_sustaining.method == "equivalent_fuel"]
     return f"; equivalent-fuel correction used for: {', '.join(fallbacks)}" if fallbacks else ""
 
 
@@ -355,11 +356,11 @@ def _kj(j: float) -> float:
     return j / 1e3
 
 
-def decomposition_in_user_units(veh: Vehicle, d: dict[str, Any], s: dict[str, Any]) -> dict[str, Any]:
+def decomposition_in_user_units(veh: Vehicle, d: dict[str, Any], s: SimSummary) -> dict[str, Any]:
     """A :func:`hhvalid.model.decompose.decompose` result in g, s, km, MJ, kJ and bar."""
     off = d["engine_off"]
     out: dict[str, Any] = {
-        "km_per_l": float(s["km_per_l"]),
+        "km_per_l": float(s.km_per_l),
         "fuel_g": (d["fuel_kg"] + d.get("charge_correction_kg", 0.0)) / units.G,
         "fuel_by_phase_g": {k: x / units.G for k, x in d["fuel_by_phase_kg"].items()},
         "charge_correction_g": d.get("charge_correction_kg", 0.0) / units.G,

@@ -13,6 +13,7 @@ the left-rectangle rule to reproduce the summary totals. State columns (``hp_pre
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
@@ -29,10 +30,111 @@ from hhvalid.vehicle import Vehicle
 
 
 @dataclass(frozen=True)
-class SimResult:
-    """summary: totals (SI, see docs/architecture.md "Model API"); series: DataFrame indexed by time_s."""
+class TraceMissEpisode:
+    """One stretch where the powertrain could not deliver the demanded wheel force."""
 
-    summary: dict[str, Any]
+    t_start_s: float
+    t_end_s: float
+    max_shortfall_n: float
+
+
+@dataclass(frozen=True)
+class TraceMiss:
+    """Where the run missed the speed trace: samples, time, the largest force shortfall and the episodes."""
+
+    n_samples: int
+    duration_s: float
+    max_shortfall_n: float
+    episodes: tuple[TraceMissEpisode, ...] = ()
+
+    @property
+    def times_s(self) -> tuple[float, ...]:
+        """Start time of every episode [s]."""
+        return tuple(ep.t_start_s for ep in self.episodes)
+
+    def to_json(self) -> dict[str, Any]:
+        return {"n_samples": self.n_samples, "duration_s": self.duration_s, "max_shortfall_n": self.max_shortfall_n,
+                "times_s": list(self.times_s), "episodes": [dataclasses.asdict(ep) for ep in self.episodes]}
+
+    @classmethod
+    def from_json(cls, j: dict[str, Any]) -> TraceMiss:
+        return cls(int(j["n_samples"]), float(j["duration_s"]), float(j["max_shortfall_n"]),
+                   tuple(TraceMissEpisode(**ep) for ep in j.get("episodes", [])))
+
+
+@dataclass(frozen=True)
+class ChargeSustaining:
+    """How a predictive run was made charge-sustaining (:mod:`hhvalid.model.charge`).
+
+    ``method``: "secant", "equivalent_fuel" or "not_hybrid"; ``initial_pressure_pa`` is None without an
+    accumulator; ``fuel_correction_kg`` is the equivalent fuel of the stored-energy change left over.
+    """
+
+    method: str
+    runs: int
+    converged: bool
+    initial_pressure_pa: float | None
+    delta_stored_energy_j: float
+    fuel_correction_kg: float
+
+    def to_json(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+@dataclass(frozen=True)
+class SimSummary:
+    """The totals of one run (SI). ``fuel_kg`` (and ``fuel_l``, ``km_per_l``) include a charge-sustaining
+    correction where one was applied; ``fuel_kg_uncorrected`` then holds the simulated fuel."""
+
+    distance_m: float
+    duration_s: float
+    fuel_kg: float
+    fuel_l: float
+    km_per_l: float
+    acc_delivered_j: float
+    acc_absorbed_j: float
+    stored_energy_start_j: float
+    stored_energy_end_j: float
+    n_downshifts: int
+    n_restarts: int
+    downshift_fuel_kg: float
+    rev_match_fuel_kg: float
+    initial_pressure_pa: float
+    final_pressure_pa: float
+    final_gas_temp_k: float
+    trace_miss: TraceMiss
+    friction_brake_energy_j: float
+    engine_on_time_s: float
+    fuel_kg_uncorrected: float | None = None
+    charge_sustaining: ChargeSustaining | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        """The summary as JSON (the keys of the fields; the optional two only where set)."""
+        out: dict[str, Any] = {}
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if value is None and f.name in _OPTIONAL_SUMMARY_FIELDS:
+                continue
+            out[f.name] = value.to_json() if hasattr(value, "to_json") else value
+        return out
+
+    @classmethod
+    def from_json(cls, j: dict[str, Any]) -> SimSummary:
+        kw = {f.name: j[f.name] for f in dataclasses.fields(cls) if f.name in j}
+        kw["trace_miss"] = TraceMiss.from_json(j["trace_miss"])
+        if j.get("charge_sustaining") is not None:
+            kw["charge_sustaining"] = ChargeSustaining(**j["charge_sustaining"])
+        return cls(**kw)
+
+
+_OPTIONAL_SUMMARY_FIELDS = ("fuel_kg_uncorrected", "charge_sustaining")
+
+
+@dataclass(frozen=True)
+class SimResult:
+    """summary: the run's totals; series: DataFrame indexed by time_s (None when not asked for)."""
+
+    summary: SimSummary
     series: pd.DataFrame | None
 
 
@@ -89,17 +191,15 @@ def _check_trace(time_s: np.ndarray, speed: np.ndarray, grade: np.ndarray) -> No
                            hint="the model drives forward only; clip reverse creep to 0 before simulating")
 
 
-def _trace_miss(t_start: np.ndarray, dt: np.ndarray, miss: np.ndarray) -> dict[str, Any]:
+def _trace_miss(t_start: np.ndarray, dt: np.ndarray, miss: np.ndarray) -> TraceMiss:
     on = miss > 0
     episodes = []
     if on.any():
         edges = np.diff(np.r_[0, on.astype(np.int8), 0])
         for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)):
-            episodes.append({"t_start_s": float(t_start[a]), "t_end_s": float(t_start[b - 1] + dt[b - 1]),
-                             "max_shortfall_n": float(miss[a:b].max())})
-    return {"n_samples": int(on.sum()), "duration_s": float(dt[on].sum()),
-            "max_shortfall_n": float(miss.max()) if miss.size else 0.0,
-            "times_s": [ep["t_start_s"] for ep in episodes], "episodes": episodes}
+            episodes.append(TraceMissEpisode(float(t_start[a]), float(t_start[b - 1] + dt[b - 1]),
+                                             float(miss[a:b].max())))
+    return TraceMiss(int(on.sum()), float(dt[on].sum()), float(miss.max()) if miss.size else 0.0, tuple(episodes))
 
 
 def simulate(vehicle: Vehicle, time_s, speed_m_per_s, grade_rad=None,
@@ -147,31 +247,31 @@ def simulate(vehicle: Vehicle, time_s, speed_m_per_s, grade_rad=None,
     return SimResult(summary, series)
 
 
-def fuel_economy(vehicle: Vehicle, fuel_kg: float, distance_m: float) -> dict[str, float]:
-    """``fuel_l`` and ``km_per_l`` of ``fuel_kg`` burnt over ``distance_m`` (inf km/l without fuel)."""
+def fuel_economy(vehicle: Vehicle, fuel_kg: float, distance_m: float) -> tuple[float, float]:
+    """``(fuel_l, km_per_l)`` of ``fuel_kg`` burnt over ``distance_m`` (inf km/l without fuel)."""
     fuel_l = fuel_kg / vehicle.engine.fuel_density_kg_per_m3 * 1e3
-    return {"fuel_l": fuel_l, "km_per_l": (distance_m / 1e3) / fuel_l if fuel_l > 0 else float("inf")}
+    return fuel_l, (distance_m / 1e3) / fuel_l if fuel_l > 0 else float("inf")
 
 
-def _summary(vehicle: Vehicle, t, dt, v_mid, out, state, tot, p0: float) -> dict[str, Any]:
+def _summary(vehicle: Vehicle, t, dt, v_mid, out, state, tot, p0: float) -> SimSummary:
     distance = float(np.sum(v_mid * dt))
     fuel_kg = float(np.sum(out[5] * dt))
     hybrid = vehicle.ddpm.enabled
     e_start = float(accumulator.stored_energy_j(vehicle, state[0, 0], state[1, 0])) if hybrid else 0.0
     e_end = float(accumulator.stored_energy_j(vehicle, state[0, -1], state[1, -1])) if hybrid else 0.0
-    return {
-        "distance_m": distance, "duration_s": float(t[-1] - t[0]), "fuel_kg": fuel_kg,
-        **fuel_economy(vehicle, fuel_kg, distance),
-        "acc_delivered_j": float(tot[1]), "acc_absorbed_j": float(tot[2]),
-        "stored_energy_start_j": e_start, "stored_energy_end_j": e_end,
-        "n_downshifts": int(tot[3]), "n_restarts": int(tot[4]),
-        "downshift_fuel_kg": float(tot[5]), "rev_match_fuel_kg": float(tot[6]),
-        "initial_pressure_pa": float(state[0, 0]) if hybrid else p0,
-        "final_pressure_pa": float(state[0, -1]), "final_gas_temp_k": float(state[1, -1]),
-        "trace_miss": _trace_miss(t[:-1], dt, out[11]),
-        "friction_brake_energy_j": float(np.sum(out[10] * v_mid * dt)),
-        "engine_on_time_s": float(np.sum(out[3] * dt)),
-    }
+    fuel_l, km_per_l = fuel_economy(vehicle, fuel_kg, distance)
+    return SimSummary(
+        distance_m=distance, duration_s=float(t[-1] - t[0]), fuel_kg=fuel_kg, fuel_l=fuel_l, km_per_l=km_per_l,
+        acc_delivered_j=float(tot[1]), acc_absorbed_j=float(tot[2]),
+        stored_energy_start_j=e_start, stored_energy_end_j=e_end,
+        n_downshifts=int(tot[3]), n_restarts=int(tot[4]),
+        downshift_fuel_kg=float(tot[5]), rev_match_fuel_kg=float(tot[6]),
+        initial_pressure_pa=float(state[0, 0]) if hybrid else p0,
+        final_pressure_pa=float(state[0, -1]), final_gas_temp_k=float(state[1, -1]),
+        trace_miss=_trace_miss(t[:-1], dt, out[11]),
+        friction_brake_energy_j=float(np.sum(out[10] * v_mid * dt)),
+        engine_on_time_s=float(np.sum(out[3] * dt)),
+    )
 
 
 def _series(t: np.ndarray, v: np.ndarray, out: np.ndarray, state: np.ndarray) -> pd.DataFrame:

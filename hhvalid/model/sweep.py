@@ -27,6 +27,7 @@ from hhvalid import units
 from hhvalid.cycles import DriveCycle, load_cycle, resample
 from hhvalid.errors import HhvalidError
 from hhvalid.model import apply_variant, pressure_limits_pa, simulate_charge_sustaining
+from hhvalid.model.simulate import SimSummary
 from hhvalid.stats.comparison import relative_change_pct
 from hhvalid.vehicle import Vehicle, load_vehicle
 
@@ -88,10 +89,10 @@ def variant_vehicle(vehicle: Vehicle | str, variant: str, stop_start: bool = Fal
     return apply_variant(veh, variant, stop_start=stop_start)
 
 
-def predictive_summary(veh: Vehicle, time_s: np.ndarray, speed_m_per_s: np.ndarray) -> dict[str, Any]:
+def predictive_summary(veh: Vehicle, time_s: np.ndarray, speed_m_per_s: np.ndarray) -> SimSummary:
     """Summary of a charge-sustaining run (a baseline vehicle has nothing to sustain: one plain run)."""
 
-    return dict(simulate_charge_sustaining(veh, time_s, speed_m_per_s, with_series=False).summary)
+    return simulate_charge_sustaining(veh, time_s, speed_m_per_s, with_series=False).summary
 
 
 def fuel_saving_pct(fuel_kg: float, baseline_fuel_kg: float) -> float:
@@ -155,13 +156,13 @@ def _check_pressure_window(veh: Vehicle) -> None:
                            field="accumulator.precharge_pa", hint="lower the pre-charge or raise p_max")
 
 
-def _row_values(s: dict[str, Any]) -> dict[str, Any]:
-    cs = s.get("charge_sustaining") or {}
+def _row_values(s: SimSummary) -> dict[str, Any]:
+    cs = s.charge_sustaining
     return {
-        "fuel_kg": s["fuel_kg"], "fuel_l": s["fuel_l"], "km_per_l": s["km_per_l"],
-        "acc_delivered_j": s["acc_delivered_j"], "acc_absorbed_j": s["acc_absorbed_j"],
-        "cs_method": cs.get("method", ""), "cs_converged": bool(cs.get("converged", True)),
-        "trace_miss_s": s.get("trace_miss", {}).get("duration_s", 0.0),
+        "fuel_kg": s.fuel_kg, "fuel_l": s.fuel_l, "km_per_l": s.km_per_l,
+        "acc_delivered_j": s.acc_delivered_j, "acc_absorbed_j": s.acc_absorbed_j,
+        "cs_method": cs.method if cs else "", "cs_converged": cs.converged if cs else True,
+        "trace_miss_s": s.trace_miss.duration_s,
         "error": "",
     }
 
@@ -214,13 +215,13 @@ def run_sweep(cycle: DriveCycle | str, precharge_bar: Sequence[float] | str,
     rows = _execute(tasks, scheduler, n, connect_timeout_s)
     df = pd.DataFrame(rows)
     ok = df["error"].eq("") if "error" in df else pd.Series(True, index=df.index)
-    df["fuel_saving_pct"] = np.where(ok, fuel_saving_pct(df.get("fuel_kg", np.nan), baseline["fuel_kg"]), np.nan)
-    df["economy_gain_pct"] = np.where(ok, economy_gain_pct(df.get("km_per_l", np.nan), baseline["km_per_l"]),
+    df["fuel_saving_pct"] = np.where(ok, fuel_saving_pct(df.get("fuel_kg", np.nan), baseline.fuel_kg), np.nan)
+    df["economy_gain_pct"] = np.where(ok, economy_gain_pct(df.get("km_per_l", np.nan), baseline.km_per_l),
                                       np.nan)
     df = df.sort_values(list(SWEEP_COLUMNS[::-1])).reset_index(drop=True)
     df.attrs.update({"cycle": cyc.id, "stand_in": cyc.stand_in, "variant": variant,
                      "stop_start": stop_start, "vehicle": veh.vehicle.id,
-                     "baseline_km_per_l": baseline["km_per_l"], "baseline_fuel_kg": baseline["fuel_kg"]})
+                     "baseline_km_per_l": baseline.km_per_l, "baseline_fuel_kg": baseline.fuel_kg})
     return df
 
 

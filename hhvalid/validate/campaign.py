@@ -99,7 +99,7 @@ def _sensitivity_improvement(cvs: list[CycleValidation], rho: float) -> dict[str
             if c.cycle.configuration != cfg:
                 continue
             s = c.sim.summary if run is None else c.sensitivity[run]
-            vals.append(float(km_per_l(s["distance_m"], s["fuel_kg"], rho)))
+            vals.append(float(km_per_l(s.distance_m, s.fuel_kg, rho)))
         return float(np.mean(vals))
 
     if not all(c.sensitivity for c in cvs):
@@ -214,6 +214,8 @@ def _model_sag(w: cool.CoolingWindow, cvs: list[CycleValidation], session_frame:
     for c in cvs:
         if c.cycle.t_start_logger_s <= w.t_start_s and w.t_end_s <= c.cycle.t_end_logger_s:
             ser = c.sim.series
+            if ser is None:
+                raise ValueError("the model sag needs the run's time series (simulate with_series=True)")
             tc = grid - c.cycle.t_start_logger_s
             pm = np.interp(tc, ser.index.to_numpy(float), ser["hp_pressure_pa"].to_numpy(float))
             out["model_pa"] = pm.tolist()

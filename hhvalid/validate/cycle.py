@@ -19,6 +19,7 @@ from hhvalid.contracts import CycleData, PreparedCampaign
 from hhvalid.drivesignals import shift_events
 from hhvalid.errors import HhvalidError
 from hhvalid.model.accumulator import stored_energy_j
+from hhvalid.model.simulate import SimResult, SimSummary
 from hhvalid.stats.comparison import is_resolved, validation_u
 from hhvalid.validate.energy import (
     FLOW_ENERGY_REL_U,
@@ -39,8 +40,8 @@ class CycleValidation:
     cycle: CycleData
     record: dict[str, Any]           # the JSON row (validation.json configurations.<c>.cycles[])
     trace: pd.DataFrame              # test vs model traces for the report
-    sim: Any                         # the nominal SimResult
-    sensitivity: dict[str, Any]      # name → SimResult summary of the perturbed runs
+    sim: SimResult                   # the nominal run
+    sensitivity: dict[str, SimSummary]  # name → summary of the perturbed runs
 
 
 def _distance_m(cycle: CycleData) -> float:
@@ -82,24 +83,24 @@ def validate_cycle(prep: PreparedCampaign, cycle: CycleData, veh: Vehicle, *, se
     dist = _distance_m(cycle)
     d_kg = float(cycle.measured_fuel_kg)
     fe_t = float(km_per_l(dist, d_kg, rho))
-    fe_m = float(km_per_l(s["distance_m"], s["fuel_kg"], rho))
+    fe_m = float(km_per_l(s.distance_m, s.fuel_kg, rho))
     u_d_kg = fuel_measurement_u_kg(prep, cycle)
-    sens: dict[str, Any] = {}
+    sens: dict[str, SimSummary] = {}
     u_in_fe = u_num_fe = 0.0
     if sensitivity:
         for name, v in sensitivity_vehicles(prep, veh).items():
             sens[name] = simulate_cycle(v, cycle).summary
         raster = float(np.median(np.diff(cycle.frame.index.to_numpy(float))))
         sens["half_step"] = simulate_cycle(veh, cycle, raster_s=raster / 2).summary
-        fe_of = {k: float(km_per_l(v["distance_m"], v["fuel_kg"], rho)) for k, v in sens.items()}
+        fe_of = {k: float(km_per_l(v.distance_m, v.fuel_kg, rho)) for k, v in sens.items()}
         u_in_fe = math.hypot(fe_of["mass"] - fe_m, fe_of["road_load"] - fe_m)
         u_num_fe = abs(fe_of["half_step"] - fe_m)
     rec: dict[str, Any] = {
         "key": cycle.key, "session": cycle.session_id, "cycle": cycle.index, "distance_m": dist,
-        "test_fuel_kg": d_kg, "model_fuel_kg": s["fuel_kg"], "test_km_per_l": fe_t, "model_km_per_l": fe_m,
+        "test_fuel_kg": d_kg, "model_fuel_kg": s.fuel_kg, "test_km_per_l": fe_t, "model_km_per_l": fe_m,
         "error_pct": 100.0 * (fe_m / fe_t - 1.0),
         "u_D_pct": 100.0 * u_d_kg / d_kg, "u_input_pct": 100.0 * u_in_fe / fe_t, "u_num_pct": 100.0 * u_num_fe / fe_t,
-        "model_downshifts": s["n_downshifts"], "trace_miss_s": s["trace_miss"]["duration_s"],
+        "model_downshifts": s.n_downshifts, "trace_miss_s": s.trace_miss.duration_s,
         "j2951": dict(cycle.j2951)}
     rec["u_val_pct"] = validation_u(rec["u_num_pct"], rec["u_input_pct"], rec["u_D_pct"])
     rec["resolved"] = is_resolved(rec["error_pct"], rec["u_val_pct"])
@@ -118,15 +119,15 @@ def _test_downshifts(cycle: CycleData) -> int:
     return shift_events(fr.index.to_numpy(float), fr["gear"].to_numpy(float), speed).n_downshifts
 
 
-def _hybrid_part(prep: PreparedCampaign, cycle: CycleData, veh: Vehicle, sim: Any, sens: dict[str, Any],
-                 gas_temp_k: tuple[float, float] | None, d_kg: float, dist: float, rho: float) -> dict[str, Any]:
+def _hybrid_part(prep: PreparedCampaign, cycle: CycleData, veh: Vehicle, sim: SimResult,
+                 sens: dict[str, SimSummary], gas_temp_k: tuple[float, float] | None, d_kg: float, dist: float, rho: float) -> dict[str, Any]:
     s = sim.summary
     out: dict[str, Any] = {}
     e_t0, e_t1 = _stored_test_j(veh, cycle, gas_temp_k)
-    e_m0, e_m1 = float(s["stored_energy_start_j"]), float(s["stored_energy_end_j"])
+    e_m0, e_m1 = float(s.stored_energy_start_j), float(s.stored_energy_end_j)
     d_corr = corrected_fuel_kg(d_kg, e_t0, e_t1, veh)
-    s_corr = corrected_fuel_kg(s["fuel_kg"], e_m0, e_m1, veh)
-    fe_tc, fe_mc = float(km_per_l(dist, d_corr, rho)), float(km_per_l(s["distance_m"], s_corr, rho))
+    s_corr = corrected_fuel_kg(s.fuel_kg, e_m0, e_m1, veh)
+    fe_tc, fe_mc = float(km_per_l(dist, d_corr, rho)), float(km_per_l(s.distance_m, s_corr, rho))
     out["corrected"] = {"test_km_per_l": fe_tc, "model_km_per_l": fe_mc, "error_pct": 100.0 * (fe_mc / fe_tc - 1),
                         "test_stored_change_j": e_t1 - e_t0, "model_stored_change_j": e_m1 - e_m0,
                         "test_fuel_kg": d_corr, "model_fuel_kg": s_corr}
@@ -137,23 +138,25 @@ def _hybrid_part(prep: PreparedCampaign, cycle: CycleData, veh: Vehicle, sim: An
     if e_test is not None:
         u_in = u_num = 0.0
         if sens:
-            u_in = math.hypot(sens["mass"]["acc_delivered_j"] - s["acc_delivered_j"],
-                              sens["road_load"]["acc_delivered_j"] - s["acc_delivered_j"])
-            u_num = abs(sens["half_step"]["acc_delivered_j"] - s["acc_delivered_j"])
+            u_in = math.hypot(sens["mass"].acc_delivered_j - s.acc_delivered_j,
+                              sens["road_load"].acc_delivered_j - s.acc_delivered_j)
+            u_num = abs(sens["half_step"].acc_delivered_j - s.acc_delivered_j)
         u_d = FLOW_ENERGY_REL_U * e_test.delivered_j
         out["accumulator"] = {
-            "method": e_test.method, "test_delivered_j": e_test.delivered_j, "model_delivered_j": s["acc_delivered_j"],
-            "test_absorbed_j": e_test.absorbed_j, "model_absorbed_j": s["acc_absorbed_j"],
+            "method": e_test.method, "test_delivered_j": e_test.delivered_j, "model_delivered_j": s.acc_delivered_j,
+            "test_absorbed_j": e_test.absorbed_j, "model_absorbed_j": s.acc_absorbed_j,
             "u_D_j": u_d, "u_input_j": u_in, "u_num_j": u_num,
             "test_closure_pct": closure_pct(e_test, e_t0, e_t1),
-            "model_closure_pct": closure_pct(AccumulatorEnergy(s["acc_delivered_j"], s["acc_absorbed_j"], "model"),
+            "model_closure_pct": closure_pct(AccumulatorEnergy(s.acc_delivered_j, s.acc_absorbed_j, "model"),
                                              e_m0, e_m1)}
     return out
 
 
-def _trace(cycle: CycleData, sim: Any) -> pd.DataFrame:
+def _trace(cycle: CycleData, sim: SimResult) -> pd.DataFrame:
     """Test vs model on a TRACE_STEP_S grid: cumulative fuel [kg], HP pressure [Pa], gear, speed [m/s]."""
     ser = sim.series
+    if ser is None:
+        raise ValueError("the test vs model trace needs the run's time series (simulate with_series=True)")
     t_m = ser.index.to_numpy(float)
     t_t = cycle.frame.index.to_numpy(float)
     t_t = t_t - t_t[0]

@@ -118,7 +118,8 @@ def simulate_cycle(vehicle: Vehicle, cycle: CycleData, *, raster_s: float | None
 
     Returns
     -------
-    The model's ``SimResult`` (``summary`` dict, ``series`` frame indexed by cycle time [s]).
+    The model's ``SimResult`` (``summary``, a :class:`~hhvalid.model.simulate.SimSummary`; ``series``,
+    a frame indexed by cycle time [s]).
     """
 
     t, v = measured_speed(cycle)

@@ -30,6 +30,6 @@ def model_campaign(prep, overrides, variant="hybrid-improved", seed=0, fuel_sigm
                                                 ser["fuel_rate_kg_per_s"].to_numpy(float))
         if c.configuration == "hybrid":
             frame["hp_pressure_pa"] = ser["hp_pressure_pa"].to_numpy(float) + rng.normal(0, p_sigma_pa, len(frame))
-        fuel = sim.summary["fuel_kg"] + rng.normal(0, fuel_sigma_kg)
+        fuel = sim.summary.fuel_kg + rng.normal(0, fuel_sigma_kg)
         cycles.append(dataclasses.replace(c, frame=frame, measured_fuel_kg=fuel, logger_fuel_kg=0.0))
     return dataclasses.replace(prep, cycles=tuple(cycles), fuel_fit=None)

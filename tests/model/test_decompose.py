@@ -62,7 +62,7 @@ def test_phases_sum_to_the_cycle_fuel(runs, name):
     veh, res = runs[name]
     d = decompose(veh, res.series, res.summary)
     # the series' left-rectangle integral is the summary's own sum: only summation order differs
-    assert d["fuel_kg"] == pytest.approx(res.summary["fuel_kg"], rel=1e-12)
+    assert d["fuel_kg"] == pytest.approx(res.summary.fuel_kg, rel=1e-12)
     assert abs(d["fuel_closure_kg"]) < 1e-12
     assert all(x >= 0 for x in d["fuel_by_phase_kg"].values())
 
@@ -72,7 +72,7 @@ def test_fuel_closure_with_the_charge_sustaining_correction(truck):
     veh = apply_variant(truck, "hybrid-optimised")
     res = simulate_charge_sustaining(veh, t, v)
     d = decompose(veh, res.series, res.summary)
-    assert d["fuel_kg"] + d["charge_correction_kg"] == pytest.approx(res.summary["fuel_kg"], rel=1e-12)
+    assert d["fuel_kg"] + d["charge_correction_kg"] == pytest.approx(res.summary.fuel_kg, rel=1e-12)
 
 
 @pytest.mark.parametrize("name", ["optimised", "ss"])
@@ -80,8 +80,8 @@ def test_accumulator_energy_closes(runs, name):
     veh, res = runs[name]
     a = accumulator_energy(veh, res.series)
     # the port energies are the core's own counters, recomputed from the series
-    assert a["in_j"] == pytest.approx(res.summary["acc_absorbed_j"], rel=1e-9)
-    assert a["out_j"] == pytest.approx(res.summary["acc_delivered_j"], rel=1e-9)
+    assert a["in_j"] == pytest.approx(res.summary.acc_absorbed_j, rel=1e-9)
+    assert a["out_j"] == pytest.approx(res.summary.acc_delivered_j, rel=1e-9)
     assert a["in_j"] > 1e4 and a["out_j"] > 1e4
     # in − out = leakage + Δp·(oil into the gas); the oil volume comes from the (p, T) state through the
     # equation of state, independently of the counters: what is left is the EOS inversion's round-off
@@ -101,12 +101,11 @@ def test_friction_braking_reasons_add_up(runs):
     for name in ("baseline", "optimised", "ss"):
         veh, res = runs[name]
         fb = decompose(veh, res.series)["friction_braking"]
-        assert fb["total_j"] == pytest.approx(res.summary["friction_brake_energy_j"], rel=1e-9)
+        assert fb["total_j"] == pytest.approx(res.summary.friction_brake_energy_j, rel=1e-9)
         parts = fb["slow_j"] + fb["shift_j"] + fb["full_j"] + fb["torque_limit_j"]
         assert parts == pytest.approx(fb["total_j"], rel=1e-12, abs=1e-9)
     # the hybrid regenerates what the baseline brakes by friction
-    assert runs["optimised"][1].summary["friction_brake_energy_j"] < runs["baseline"][1].summary[
-        "friction_brake_energy_j"]
+    assert runs["optimised"][1].summary.friction_brake_energy_j < runs["baseline"][1].summary.friction_brake_energy_j
 
 
 def test_stop_and_braking_pressures(runs):

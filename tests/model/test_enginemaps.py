@@ -107,7 +107,7 @@ def test_vecto_and_csv_and_grid_agree_over_wltc_3b(truck, vecto_truck, csv_truck
     cyc = load_cycle("wltc-3b-no-xh")
     runs = {name: simulate(apply_variant(v, variant), cyc.time_s, cyc.speed_m_per_s)
             for name, v in (("grid", truck), ("vecto", vecto_truck), ("csv", csv_truck))}
-    fuel = {k: r.summary["fuel_kg"] for k, r in runs.items()}
+    fuel = {k: r.summary.fuel_kg for k, r in runs.items()}
     # the criterion: the VECTO files and the scattered g/h CSV state the same map
     assert fuel["vecto"] == pytest.approx(fuel["csv"], rel=5e-3)
     # against the gridded built-in map: the interpolation difference is the mean absolute difference of

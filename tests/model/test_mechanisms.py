@@ -31,10 +31,10 @@ def test_downshift_fuel_per_shift(hybrid, midtown) -> None:  # noqa: ANN001
     t, v = midtown
     off = _run(hybrid, t, v, **{"engine.downshift_fuel_g": 0.0}).summary
     on = _run(hybrid, t, v, **{"engine.downshift_fuel_g": 1.0}).summary
-    assert on["n_downshifts"] > 10
+    assert on.n_downshifts > 10
     # 1 g per downshift, all of it injected (a downshift inside another's window adds to what is left)
-    assert (on["fuel_kg"] - off["fuel_kg"]) * 1e3 == pytest.approx(on["n_downshifts"], rel=1e-6)
-    assert on["downshift_fuel_kg"] * 1e3 == pytest.approx(on["n_downshifts"])
+    assert (on.fuel_kg - off.fuel_kg) * 1e3 == pytest.approx(on.n_downshifts, rel=1e-6)
+    assert on.downshift_fuel_kg * 1e3 == pytest.approx(on.n_downshifts)
 
 
 def test_idle_extra_power_only_at_standstill(hybrid, midtown, map_slope) -> None:  # noqa: ANN001
@@ -60,16 +60,16 @@ def test_logger_power_is_an_alternator_load(truck, hybrid, midtown, map_slope) -
         s = res.series.iloc[:-1]
         fuelled = (s["fuel_rate_kg_per_s"] > 0).to_numpy() & s["engine_on"].to_numpy()
         fuelled_s = float(np.sum(np.diff(t)[fuelled]))
-        assert fuelled_s < 0.95 * a["engine_on_time_s"]  # overrun is a real share of the cycle
+        assert fuelled_s < 0.95 * a.engine_on_time_s  # overrun is a real share of the cycle
         rpm = s["engine_speed_rad_per_s"].to_numpy()[fuelled] * 60.0 / (2.0 * np.pi)
         per_s = np.diff(t)[fuelled] / map_slope(rpm)
         expected = 500.0 / (0.55 * 0.98 * LHV) * float(np.sum(per_s))
         if veh.ddpm.enabled:
             # in overrun the load then comes out of the regenerated energy, paid back later in fuel
-            assert expected < b["fuel_kg"] - a["fuel_kg"] < 1.15 * expected
+            assert expected < b.fuel_kg - a.fuel_kg < 1.15 * expected
         else:
             # in the baseline it only takes the place of friction braking
-            assert b["fuel_kg"] - a["fuel_kg"] == pytest.approx(expected, rel=0.03)
+            assert b.fuel_kg - a.fuel_kg == pytest.approx(expected, rel=0.03)
 
 
 def test_rev_match_fuel(truck, midtown) -> None:  # noqa: ANN001
@@ -77,15 +77,15 @@ def test_rev_match_fuel(truck, midtown) -> None:  # noqa: ANN001
     base = apply_variant(truck, "baseline")
     on = _run(base, t, v).summary
     off = _run(base, t, v, **{"engine.rev_match_fuel": False}).summary
-    assert on["rev_match_fuel_kg"] > 0 and off["rev_match_fuel_kg"] == 0
-    assert on["fuel_kg"] - off["fuel_kg"] == pytest.approx(on["rev_match_fuel_kg"], rel=0.1)
+    assert on.rev_match_fuel_kg > 0 and off.rev_match_fuel_kg == 0
+    assert on.fuel_kg - off.fuel_kg == pytest.approx(on.rev_match_fuel_kg, rel=0.1)
 
 
 @pytest.mark.parametrize("param", ["road_load.f0_scale", "road_load.f2_scale", "ddpm.loss_scale"])
 def test_loads_and_losses_cost_fuel(hybrid, midtown, param: str) -> None:  # noqa: ANN001
     t, v = midtown
-    lo = _run(hybrid, t, v, **{param: 1.0}).summary["fuel_kg"]
-    hi = _run(hybrid, t, v, **{param: 1.3}).summary["fuel_kg"]
+    lo = _run(hybrid, t, v, **{param: 1.0}).summary.fuel_kg
+    hi = _run(hybrid, t, v, **{param: 1.3}).summary.fuel_kg
     assert hi > lo * 1.002
 
 
@@ -95,7 +95,7 @@ def test_pto_torque_limit_clips_and_costs_recovery(hybrid, midtown) -> None:  # 
     narrow = _run(hybrid, t, v, **{"ddpm.pto_torque_limit_nm": 120.0})
     assert narrow.series["pm_torque_nm"].abs().max() <= 120.0 + 1e-6
     assert wide.series["pm_torque_nm"].abs().max() > 150.0
-    assert narrow.summary["acc_absorbed_j"] < 0.9 * wide.summary["acc_absorbed_j"]
+    assert narrow.summary.acc_absorbed_j < 0.9 * wide.summary.acc_absorbed_j
 
 
 def _standstill_drop(veh, make_ramp, **over) -> float:  # noqa: ANN001
@@ -144,7 +144,7 @@ def test_clutched_motoring(hybrid, midtown) -> None:  # noqa: ANN001
     assert not ((cs["mode"] == 2) & ~cs["clutch_engaged"]).any()
     fs = free.series
     assert ((fs["mode"] == 2) & ~fs["clutch_engaged"]).sum() > 20  # hydraulic launches
-    assert free.summary["fuel_kg"] < clutched.summary["fuel_kg"]
+    assert free.summary.fuel_kg < clutched.summary.fuel_kg
 
 
 def test_stop_start_turns_the_engine_off(truck, midtown) -> None:  # noqa: ANN001
@@ -152,5 +152,5 @@ def test_stop_start_turns_the_engine_off(truck, midtown) -> None:  # noqa: ANN00
     opt = apply_variant(truck, "hybrid-optimised")
     ss = apply_variant(truck, "hybrid-optimised", stop_start=True)
     a, b = _run(opt, t, v).summary, _run(ss, t, v).summary
-    assert b["engine_on_time_s"] < a["engine_on_time_s"] - 100
-    assert b["n_restarts"] > 5 and b["fuel_kg"] < a["fuel_kg"]
+    assert b.engine_on_time_s < a.engine_on_time_s - 100
+    assert b.n_restarts > 5 and b.fuel_kg < a.fuel_kg

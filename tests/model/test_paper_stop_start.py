@@ -88,22 +88,22 @@ def test_engine_off_at_rest_and_on_the_hydraulic_launch_then_restarts(launch_run
     # it restarted because the accumulator ran down: at the restart the pressure is near p_min
     p_min, _ = accumulator.pressure_limits_pa(veh)
     assert s["hp_pressure_pa"].to_numpy()[first_on] < p_min + veh.controller.pressure_band_pa
-    assert res.summary["n_restarts"] >= 1
+    assert res.summary.n_restarts >= 1
     # the crank: for RESTART_TIME_S the engine carries only its auxiliary load (300 W: a few N·m), then pulls
     te = s["engine_torque_nm"].to_numpy()
     crank = (t >= t[first_on]) & (t < t[first_on] + RESTART_TIME_S - 1e-9)
     assert crank.sum() == round(RESTART_TIME_S / 0.1) and (te[crank] < 10.0).all()
     assert te[(t > t[first_on] + RESTART_TIME_S) & (t < t[first_on] + 3.0)].max() > 30.0
     # the truck followed the trace through the restart (the crank's missing traction is caught up later)
-    assert res.summary["trace_miss"]["duration_s"] == 0.0
+    assert res.summary.trace_miss.duration_s == 0.0
 
 
 def test_restart_fuel_is_counted(launch_runs):
     res, free, veh = launch_runs
-    n = res.summary["n_restarts"]
-    assert n == free.summary["n_restarts"] >= 1
+    n = res.summary.n_restarts
+    assert n == free.summary.n_restarts >= 1
     # restart fuel changes no state: the runs differ by exactly n restarts' fuel
-    assert res.summary["fuel_kg"] - free.summary["fuel_kg"] == pytest.approx(n * veh.engine.restart_fuel_g * 1e-3,
+    assert res.summary.fuel_kg - free.summary.fuel_kg == pytest.approx(n * veh.engine.restart_fuel_g * 1e-3,
                                                                            rel=1e-9)
 
 
@@ -112,4 +112,4 @@ def test_no_engine_stop_without_stop_start(truck):
     t, v = launch_trace()
     p_min, p_max = accumulator.pressure_limits_pa(veh)
     res = simulate(veh, t, v, initial_pressure_pa=p_min + 0.5 * (p_max - p_min))
-    assert res.series["engine_on"].all() and res.summary["n_restarts"] == 0
+    assert res.series["engine_on"].all() and res.summary.n_restarts == 0

@@ -29,7 +29,7 @@ def test_initial_preset_is_values_of_the_schedule(truck, midtown) -> None:  # no
         "driveline.coasting_downshift_engine_speed_rad_per_s": e.max_speed_rad_per_s,
         "driveline.braking_downshift_to_engine_speed_rad_per_s": d.upshift_engine_speed_rad_per_s,
         "driveline.lowest_braking_gear": 1}), t, v)
-    assert preset.summary["fuel_kg"] == values.summary["fuel_kg"]
+    assert preset.summary.fuel_kg == values.summary.fuel_kg
     np.testing.assert_array_equal(preset.series["gear"].to_numpy(), values.series["gear"].to_numpy())
     # and the preset is not the realistic schedule (the control: the comparison can fail)
     real = _run(truck, t, v)
@@ -51,7 +51,7 @@ def test_lowest_braking_gear_holds_the_gear(truck, midtown) -> None:  # noqa: AN
     v_low = np.minimum(low["vehicle_speed_m_per_s"].to_numpy(), low["vehicle_speed_m_per_s"].shift(-1).to_numpy())
     down_while_braking = (low["gear"].to_numpy() < was) & braking_low & (v_low > launch)
     assert (low["gear"].to_numpy()[down_while_braking] >= 3).all()
-    assert _run(truck, t, v).summary["n_downshifts"] > low["downshift"].sum()
+    assert _run(truck, t, v).summary.n_downshifts > low["downshift"].sum()
 
 
 def test_coasting_and_braking_downshift_speeds_apart() -> None:
@@ -74,7 +74,7 @@ def test_flat_shift_lines_equal_the_fixed_speeds(truck, midtown, tmp_path) -> No
     fixed = _run(truck, t, v)
     np.testing.assert_array_equal(lines.series["gear"].to_numpy(), fixed.series["gear"].to_numpy())
     # rpm → rad/s → rpm round trip is exact to a few ulp, so the fuel is equal to round-off
-    assert lines.summary["fuel_kg"] == pytest.approx(fixed.summary["fuel_kg"], rel=1e-12)
+    assert lines.summary.fuel_kg == pytest.approx(fixed.summary.fuel_kg, rel=1e-12)
 
 
 def _upshift_speeds_rpm(vehicle, t, v):  # noqa: ANN001, ANN202

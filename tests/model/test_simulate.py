@@ -32,12 +32,12 @@ def _left(series, col: str) -> float:  # noqa: ANN001
 def test_contract_and_totals(truck, midtown) -> None:  # noqa: ANN001
     t, v = midtown
     res = simulate(apply_variant(truck, "hybrid-improved"), t, v)
-    assert set(SUMMARY_KEYS) <= set(res.summary)
+    assert set(SUMMARY_KEYS) <= set(res.summary.to_json())
     assert set(SERIES_COLUMNS) <= set(res.series.columns)
     assert res.series.index.name == "time_s" and len(res.series) == t.size
-    assert res.summary["distance_m"] == pytest.approx(np.trapezoid(v, t))
-    assert _left(res.series, "fuel_rate_kg_per_s") == pytest.approx(res.summary["fuel_kg"], rel=1e-9)
-    assert res.summary["fuel_l"] == pytest.approx(res.summary["fuel_kg"] / 0.832)
+    assert res.summary.distance_m == pytest.approx(np.trapezoid(v, t))
+    assert _left(res.series, "fuel_rate_kg_per_s") == pytest.approx(res.summary.fuel_kg, rel=1e-9)
+    assert res.summary.fuel_l == pytest.approx(res.summary.fuel_kg / 0.832)
     assert set(res.series["mode"].unique()) <= {0, 1, 2}
     regen = res.series["mode"] == 1
     assert (res.series.loc[regen, "pm_torque_nm"] <= 0).all()
@@ -55,11 +55,11 @@ def test_lossless_regeneration_equals_stored_energy_change(truck, make_ramp) -> 
     s = res.summary
     shaft = res.series["pm_torque_nm"] * res.series["pm_shaft_speed_rad_per_s"]
     shaft_j = float(np.sum(shaft.to_numpy()[:-1] * np.diff(t)))
-    delta = s["stored_energy_end_j"] - s["stored_energy_start_j"]
-    assert s["acc_absorbed_j"] > 1e5
+    delta = s.stored_energy_end_j - s.stored_energy_start_j
+    assert s.acc_absorbed_j > 1e5
     # losses off: shaft work into the pump = hydraulic energy = stored energy change (1 %: explicit step)
-    assert -shaft_j == pytest.approx(s["acc_absorbed_j"] - s["acc_delivered_j"], rel=1e-6)
-    assert delta == pytest.approx(s["acc_absorbed_j"] - s["acc_delivered_j"], rel=0.01)
+    assert -shaft_j == pytest.approx(s.acc_absorbed_j - s.acc_delivered_j, rel=1e-6)
+    assert delta == pytest.approx(s.acc_absorbed_j - s.acc_delivered_j, rel=0.01)
 
 
 @pytest.mark.parametrize("variant", ["baseline", "hybrid-improved"])
@@ -72,9 +72,9 @@ def test_fuel_energy_covers_wheel_energy(truck, midtown, variant: str) -> None: 
         equivalent_mass_kg(veh, 0.0) * np.diff(v) / dt
     wheel_pos = float(np.sum(np.maximum(force * vm, 0.0) * dt))
     s = res.summary
-    recovered = s["acc_delivered_j"] + max(s["stored_energy_start_j"] - s["stored_energy_end_j"], 0.0)
+    recovered = s.acc_delivered_j + max(s.stored_energy_start_j - s.stored_energy_end_j, 0.0)
     best = EngineMap.for_vehicle(veh).best_efficiency(veh.engine.lhv_j_per_kg)
-    assert s["fuel_kg"] * veh.engine.lhv_j_per_kg >= (wheel_pos - recovered) / best
+    assert s.fuel_kg * veh.engine.lhv_j_per_kg >= (wheel_pos - recovered) / best
 
 
 @pytest.mark.parametrize("variant", ["hybrid-improved", "hybrid-optimised", "swashplate"])
@@ -94,11 +94,11 @@ def test_pressure_limits_and_no_motoring_below_p_min(truck, midtown, variant: st
 def test_charge_sustaining(truck, midtown) -> None:  # noqa: ANN001
     t, v = midtown
     res = simulate_charge_sustaining(apply_variant(truck, "hybrid-improved"), t, v)
-    cs = res.summary["charge_sustaining"]
-    assert cs["method"] == "secant" and cs["converged"] and cs["runs"] <= 9
+    cs = res.summary.charge_sustaining
+    assert cs.method == "secant" and cs.converged and cs.runs <= 9
     s = res.summary
-    assert abs(s["stored_energy_end_j"] - s["stored_energy_start_j"]) <= 2e-3 * s["acc_delivered_j"]
-    assert s["initial_pressure_pa"] == pytest.approx(cs["initial_pressure_pa"])
+    assert abs(s.stored_energy_end_j - s.stored_energy_start_j) <= 2e-3 * s.acc_delivered_j
+    assert s.initial_pressure_pa == pytest.approx(cs.initial_pressure_pa)
 
 
 def test_charge_sustaining_fallback_is_reported(truck) -> None:  # noqa: ANN001
@@ -106,13 +106,13 @@ def test_charge_sustaining_fallback_is_reported(truck) -> None:  # noqa: ANN001
     t = np.arange(0.0, 60.0, 0.1)
     v = np.clip(11.0 - 0.5 * t, 0.0, None)
     res = simulate_charge_sustaining(apply_variant(truck, "hybrid-improved"), t, v)
-    cs = res.summary["charge_sustaining"]
-    assert cs["method"] == "equivalent_fuel" and not cs["converged"]
+    cs = res.summary.charge_sustaining
+    assert cs.method == "equivalent_fuel" and not cs.converged
     # the best run (smallest imbalance) is kept and corrected by the fuel-equivalent of its imbalance
     e = truck.engine
-    assert abs(cs["delta_stored_energy_j"]) > 2e-3 * max(res.summary["acc_delivered_j"], 1e5)
-    assert cs["fuel_correction_kg"] == pytest.approx(-cs["delta_stored_energy_j"] / (0.9 * e.willans_slope * e.lhv_j_per_kg))
-    assert res.summary["fuel_kg"] == pytest.approx(res.summary["fuel_kg_uncorrected"] + cs["fuel_correction_kg"])
+    assert abs(cs.delta_stored_energy_j) > 2e-3 * max(res.summary.acc_delivered_j, 1e5)
+    assert cs.fuel_correction_kg == pytest.approx(-cs.delta_stored_energy_j / (0.9 * e.willans_slope * e.lhv_j_per_kg))
+    assert res.summary.fuel_kg == pytest.approx(res.summary.fuel_kg_uncorrected + cs.fuel_correction_kg)
 
 
 @pytest.fixture(scope="module")
@@ -122,7 +122,7 @@ def economy(truck, midtown) -> dict[str, float]:  # noqa: ANN001
     for name, ss in (("baseline", False), ("hybrid-initial", False), ("hybrid-improved", False),
                      ("hybrid-optimised", False), ("hybrid-optimised", True), ("swashplate", False)):
         res = simulate_charge_sustaining(apply_variant(truck, name, stop_start=ss), t, v, with_series=False)
-        out[name + ("+ss" if ss else "")] = res.summary["km_per_l"]
+        out[name + ("+ss" if ss else "")] = res.summary.km_per_l
     return out
 
 
@@ -147,15 +147,15 @@ def test_trace_miss_is_flagged_not_hidden(truck, make_ramp) -> None:  # noqa: AN
     t = np.arange(0.0, 40.0, 0.1)
     v = np.minimum(2.5 * t, 25.0)
     res = simulate(apply_variant(truck, "baseline"), t, v)
-    miss = res.summary["trace_miss"]
-    assert miss["n_samples"] > 10 and miss["max_shortfall_n"] > 1000 and miss["duration_s"] > 1.0
-    assert miss["episodes"] and miss["times_s"][0] < 10.0
+    miss = res.summary.trace_miss
+    assert miss.n_samples > 10 and miss.max_shortfall_n > 1000 and miss.duration_s > 1.0
+    assert miss.episodes and miss.times_s[0] < 10.0
     flagged = res.series["trace_miss_n"] > 0
     emap = EngineMap.for_vehicle(truck)
     at_full = emap.max_torque_nm(res.series.loc[flagged, "engine_speed_rad_per_s"])
     assert np.allclose(res.series.loc[flagged, "engine_torque_nm"], at_full, rtol=1e-6, atol=1e-6)
-    ok = simulate(apply_variant(truck, "baseline"), *make_ramp()).summary["trace_miss"]
-    assert ok["n_samples"] == 0
+    ok = simulate(apply_variant(truck, "baseline"), *make_ramp()).summary.trace_miss
+    assert ok.n_samples == 0
 
 
 def test_input_errors(truck) -> None:  # noqa: ANN001
@@ -197,21 +197,21 @@ def test_pto_position(truck, midtown) -> None:  # noqa: ANN001
     s = out.series
     # on the gearbox input the DDPM cannot fill wheel torque while the box is in neutral; on the output it can
     assert not ((inp["mode"] != 0) & inp["shifting"]).any()
-    assert ((s["mode"] != 0) & s["shifting"]).sum() > 10
+    assert ((s.mode != 0) & s.shifting).sum() > 10
     # on the output side it turns at propshaft speed, independent of the gear
     v_mid = 0.5 * (v[:-1] + v[1:])  # interval values (see hhvalid.model.simulate)
     expected = v_mid / truck.driveline.wheel_radius_m * truck.driveline.final_drive_ratio
     moving = v_mid > 1.0
-    np.testing.assert_allclose(s["pm_shaft_speed_rad_per_s"].to_numpy()[:-1][moving], expected[moving], rtol=1e-9)
-    assert out.summary["acc_absorbed_j"] > 0.5e6
+    np.testing.assert_allclose(s.pm_shaft_speed_rad_per_s.to_numpy()[:-1][moving], expected[moving], rtol=1e-9)
+    assert out.summary.acc_absorbed_j > 0.5e6
 
 
 def test_grade_and_initial_gas_temperature(truck, make_ramp, map_slope) -> None:  # noqa: ANN001
     t = np.arange(0.0, 60.0, 0.1)
     v = np.full(t.size, 12.0)  # steady 43 km/h
     veh = apply_variant(truck, "baseline")
-    flat = simulate(veh, t, v).summary["fuel_kg"]
-    uphill = simulate(veh, t, v, grade_rad=np.full(t.size, np.arctan(0.02))).summary["fuel_kg"]
+    flat = simulate(veh, t, v).summary.fuel_kg
+    uphill = simulate(veh, t, v, grade_rad=np.full(t.size, np.arctan(0.02))).summary.fuel_kg
     # 2 % grade: m·g·h of extra work; in total no better than the map's best efficiency, at the margin
     # the Willans slope e(n) at the engine's speed through the driveline (0.97 × 0.97), within 5 %
     # (e falls at high load)

@@ -85,8 +85,8 @@ def test_tiny_sweep_local(local_sweep, short_cycle):
          "ddpm.displacement_m3_per_rev": 96e-6})
     direct = predictive_summary(veh, t, v)
     row = df[(df.precharge_bar == 220) & (df.displacement_cc == 96)].iloc[0]
-    assert row["fuel_kg"] == pytest.approx(direct["fuel_kg"], rel=1e-12)
-    assert row["fuel_saving_pct"] == pytest.approx(fuel_saving_pct(direct["fuel_kg"], base["fuel_kg"]),
+    assert row["fuel_kg"] == pytest.approx(direct.fuel_kg, rel=1e-12)
+    assert row["fuel_saving_pct"] == pytest.approx(fuel_saving_pct(direct.fuel_kg, base.fuel_kg),
                                                    rel=1e-12)
     # the overrides reach the model: the displacement changes the result
     a = df[(df.precharge_bar == 220) & (df.displacement_cc == 60)].iloc[0]

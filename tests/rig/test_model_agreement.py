@@ -27,11 +27,11 @@ def test_clean_rig_cycle_and_model_agree_on_fuel(configuration, variant):
     s = res.summary
     # the paper's improved model was within 1.6 % (diesel) and 2.1 % (hybrid) of its truck; a few
     # percent is what a quasi-static model owes a forward-facing truck
-    assert s["fuel_kg"] == pytest.approx(c["fuel_kg"], rel=0.04)
-    assert abs(s["n_downshifts"] - c["n_downshifts"]) <= 2   # same shift map on the same speed
+    assert s.fuel_kg == pytest.approx(c["fuel_kg"], rel=0.04)
+    assert abs(s.n_downshifts - c["n_downshifts"]) <= 2   # same shift map on the same speed
     if configuration == "hybrid":
         # the rig loses regeneration while a braking downshift is in neutral; the paper's model was 10 % high
-        assert s["acc_delivered_j"] == pytest.approx(c["acc_delivered_j"], rel=0.2)
+        assert s.acc_delivered_j == pytest.approx(c["acc_delivered_j"], rel=0.2)
         assert c["acc_delivered_j"] > 0.8e6
 
 
@@ -62,13 +62,13 @@ def test_rig_and_model_agree_on_the_fuel_cost_of_a_road_load_error(configuration
     rl = veh.road_load
     de_wheel = 0.1 * np.trapezoid(np.where(moving, rl.f0_n * v + rl.f2_n_per_m2_per_s2 * v**3, 0.0), t)
     rig_saved = brake0 - brake1
-    model_saved = nominal["friction_brake_energy_j"] - scaled["friction_brake_energy_j"]
+    model_saved = nominal.friction_brake_energy_j - scaled.friction_brake_energy_j
     # the braking phases absorb part of the extra road-load work (≈ 13-20 % on JE05 midtown), so what
     # the brakes and the accumulator take falls by a like amount on both sides; in the hybrid the split
     # between the two follows how much room the accumulator has at each stop, which the rig's and the
     # model's controllers leave a few bar apart, so only their sum is compared
     rig_sink = rig_saved - (c1["acc_absorbed_j"] - c0["acc_absorbed_j"])
-    model_sink = model_saved - (scaled["acc_absorbed_j"] - nominal["acc_absorbed_j"])
+    model_sink = model_saved - (scaled.acc_absorbed_j - nominal.acc_absorbed_j)
     assert 0.0 < rig_sink < 0.3 * de_wheel
     assert model_sink == pytest.approx(rig_sink, abs=0.05 * de_wheel)
     if configuration == "baseline":
@@ -76,7 +76,7 @@ def test_rig_and_model_agree_on_the_fuel_cost_of_a_road_load_error(configuration
     eta = veh.driveline.gearbox_efficiency * veh.driveline.final_drive_efficiency
     expect_kg = (de_wheel - rig_saved) / (eta * veh.engine.willans_slope * veh.engine.lhv_j_per_kg)
     d_rig = c1["fuel_kg"] - c0["fuel_kg"]
-    d_model = scaled["fuel_kg"] - nominal["fuel_kg"]
+    d_model = scaled.fuel_kg - nominal.fuel_kg
     # the Willans slope is the map's mean marginal efficiency, not its local one (physics.md §4.1): 10 %
     assert d_rig == pytest.approx(expect_kg, rel=0.10)
     # same speed trace, same shift map; the model's gear choice may flip on a few accelerations when

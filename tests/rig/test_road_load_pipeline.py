@@ -46,8 +46,8 @@ def test_model_with_the_true_scales_pays_the_rigs_extra_fuel(preps):
     d_rig, d_model = [], []
     for c in prep.usable_cycles():
         veh = cycle_vehicle(prep, c.configuration)
-        nominal = simulate_cycle(veh, c).summary["fuel_kg"]
-        scaled = simulate_cycle(veh.with_overrides(scales), c).summary["fuel_kg"]
+        nominal = simulate_cycle(veh, c).summary.fuel_kg
+        scaled = simulate_cycle(veh.with_overrides(scales), c).summary.fuel_kg
         d_model.append(scaled - nominal)
         d_rig.append(_true_fuel_kg(truth, c.session_id, c.index) - _true_fuel_kg(truth0, c.session_id, c.index))
     d_rig_g, d_model_g = 1e3 * np.array(d_rig), 1e3 * np.array(d_model)

@@ -47,7 +47,7 @@ def test_measured_inputs(clean_prep):
     assert np.trapezoid(v, t) == pytest.approx(np.trapezoid(np.clip(raw, 0, None), t), rel=1e-3)
     p0 = start_pressure_pa(c)
     sim = simulate_cycle(cycle_vehicle(prep, "hybrid"), c)
-    assert sim.summary["initial_pressure_pa"] == pytest.approx(p0, rel=1e-6)
+    assert sim.summary.initial_pressure_pa == pytest.approx(p0, rel=1e-6)
     broken = dataclasses.replace(c, frame=c.frame.drop(columns=["hp_pressure_pa"]))
     with pytest.raises(HhvalidError, match="hp_pressure_pa"):
         simulate_cycle(cycle_vehicle(prep, "hybrid"), broken)
