@@ -36,17 +36,23 @@ def relative_change_pct(value: float | np.ndarray, reference: float | np.ndarray
 
 @dataclass(frozen=True)
 class VV20:
-    """One V&V 20 comparison: E = S − D with its validation uncertainty (same unit as S and D)."""
+    """One V&V 20 comparison: E = S − D with its validation uncertainty u_val and whether it is resolved.
+
+    ``relative=False``: S, D and the u's in one unit, E = S − D in that unit. ``relative=True``: the u's
+    in percent of D, and E = 100·(S/D − 1) [%] (a fuel economy's error, read against u_val in % of the
+    test value). The validation tables compute E, u_val and "resolved" here and nowhere else.
+    """
 
     s: float
     d: float
     u_num: float
     u_input: float
     u_d: float
+    relative: bool = False
 
     @property
     def e(self) -> float:
-        return self.s - self.d
+        return float(relative_change_pct(self.s, self.d)) if self.relative else self.s - self.d
 
     @property
     def u_val(self) -> float:

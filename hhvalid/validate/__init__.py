@@ -1,14 +1,17 @@
 """Validation: the paper's tables from test data, with ASME V&V 20 uncertainty.
 
 ``validate_campaign(prep, variant="hybrid-improved", vehicle=None) -> ValidationResult``
-(:mod:`hhvalid.validate.campaign`); ``ValidationResult.to_json()`` is ``validation.json`` and
+(:mod:`hhvalid.validate.campaign`), a frozen record whose blocks are the typed records of
+:mod:`hhvalid.validate.records` (each comparison a :class:`~hhvalid.stats.comparison.VV20`);
+``ValidationResult.to_json()`` is ``validation.json`` and
 ``ValidationResult.traces`` holds, per cycle key, a frame of ``time_s``, ``test_fuel_kg``/``model_fuel_kg``
 (cumulative), ``test_hp_pressure_pa``/``model_hp_pressure_pa``, ``test_gear``/``model_gear``,
 ``test_speed_m_per_s`` for the report. ``hhvalid.validate.commands.validate_command`` writes the file.
 
 Each cycle is simulated on its measured speed, the campaign's dyno coefficients, the model's own gear
 strategy and from the measured start pressure (:mod:`hhvalid.validate.simulation`). E = S − D and
-u_val = √(u_num² + u_input² + u_D²) (:mod:`hhvalid.validate.uncertainty`); "resolved" means |E| > 2·u_val.
+u_val = √(u_num² + u_input² + u_D²); "resolved" means |E| > 2·u_val; all three are computed by
+:class:`~hhvalid.stats.comparison.VV20` alone.
 
 ``validation.json`` keys (``schema_version`` 1); percentages are of the test value; null = not available:
 

@@ -21,12 +21,23 @@ import numpy as np
 import pandas as pd
 
 from hhvalid import units as u
-from hhvalid.contracts import CycleData, PreparedCampaign
+from hhvalid.contracts import CycleData, FuelFit, PreparedCampaign
 from hhvalid.errors import HhvalidError
-from hhvalid.stats.comparison import is_resolved, validation_u
+from hhvalid.stats.comparison import VV20
 from hhvalid.validate import cooling as cool
 from hhvalid.validate.cycle import CycleValidation, validate_cycle
 from hhvalid.validate.energy import precharge_check
+from hhvalid.validate.records import (
+    AccumulatorValidation,
+    ConfigurationValidation,
+    CoolingValidation,
+    CorrectedEconomy,
+    CycleRecord,
+    ImprovementPair,
+    ImprovementValidation,
+    ModelSag,
+    SessionPrecharge,
+)
 from hhvalid.validate.simulation import cycle_vehicle
 from hhvalid.validate.uncertainty import cov_pct, improvement_pct, improvement_u_pct, km_per_l
 from hhvalid.vehicle import Vehicle
@@ -36,58 +47,77 @@ SCHEMA_VERSION = 1
 
 @dataclass(frozen=True)
 class ValidationResult:
-    """The validation of one campaign against one variant; ``to_json()`` is ``validation.json``."""
+    """The validation of one campaign against one variant; ``to_json()`` is ``validation.json``.
+
+    A block that is not available (no hybrid, or no baseline, configuration; no accumulator signal; no
+    cooling window) is None. ``traces`` and ``cycles`` are for the report and are not written.
+    """
 
     campaign: str
     variant: str
-    data: dict[str, Any]
+    vehicle: str
+    configurations: dict[str, ConfigurationValidation]
+    fuel_fit: FuelFit | None
+    improvement: ImprovementValidation | None = None
+    accumulator_energy: AccumulatorValidation | None = None
+    cooling: CoolingValidation | None = None
+    calibration_level: int = 0    # the vehicle's parameters as given
     traces: dict[str, pd.DataFrame] = field(default_factory=dict)
     cycles: tuple[CycleValidation, ...] = ()
 
     def to_json(self) -> dict[str, Any]:
-        return {"schema_version": SCHEMA_VERSION, "campaign": self.campaign, "variant": self.variant, **self.data}
+        out: dict[str, Any] = {"schema_version": SCHEMA_VERSION, "campaign": self.campaign, "variant": self.variant,
+                               "vehicle": self.vehicle, "calibration_level": self.calibration_level,
+                               "configurations": {k: c.to_json() for k, c in self.configurations.items()},
+                               "fuel_fit": _fuel_fit_json(self.fuel_fit)}
+        for name in ("improvement", "accumulator_energy", "cooling"):
+            block = getattr(self, name)
+            if block is not None:
+                out[name] = block.to_json()
+        out["repeatability"] = {cfg: {"fe_cov_pct": c.repeatability_cov_pct, "distance_cov_pct": c.distance_cov_pct}
+                                for cfg, c in self.configurations.items()}
+        return out
 
 
-def _mean_u(recs: list[dict[str, Any]], key: str) -> float:
-    return float(np.mean([r[key] for r in recs]))
+def _fuel_fit_json(f: FuelFit | None) -> dict[str, Any] | None:
+    if f is None:
+        return None
+    return {"a": f.a, "a_se": f.a_se, "b_kg_per_s": f.b_kg_per_s, "b_kept": f.b_kept, "b_test": f.b_test,
+            "n": f.n, "residual_se_kg": f.residual_se_kg}
 
 
-def _configuration(recs: list[dict[str, Any]]) -> dict[str, Any]:
+def _configuration(recs: list[CycleRecord]) -> ConfigurationValidation:
     """Aggregate per-cycle rows of one configuration (module docstring)."""
     n = len(recs)
-    fe_t = float(np.mean([r["test_km_per_l"] for r in recs]))
-    fe_m = float(np.mean([r["model_km_per_l"] for r in recs]))
-    u_d = math.sqrt(sum(r["u_D_pct"] ** 2 for r in recs)) / n
-    u_in, u_num = _mean_u(recs, "u_input_pct"), _mean_u(recs, "u_num_pct")
-    u_val = validation_u(u_num, u_in, u_d)
-    err = 100.0 * (fe_m / fe_t - 1.0)
-    out: dict[str, Any] = {
-        "n_cycles": n, "test_km_per_l": fe_t, "model_km_per_l": fe_m, "error_pct": err, "u_val_pct": u_val,
-        "u_D_pct": u_d, "u_input_pct": u_in, "u_num_pct": u_num, "resolved": is_resolved(err, u_val),
-        "repeatability_cov_pct": cov_pct([r["test_km_per_l"] for r in recs]),
-        "distance_cov_pct": cov_pct([r["distance_m"] for r in recs]),
-        "cycles": recs}
-    if all("corrected" in r for r in recs):
-        ct = float(np.mean([r["corrected"]["test_km_per_l"] for r in recs]))
-        cm = float(np.mean([r["corrected"]["model_km_per_l"] for r in recs]))
-        out["corrected"] = {"test_km_per_l": ct, "model_km_per_l": cm, "error_pct": 100.0 * (cm / ct - 1.0),
-                            "note": "corrected to zero net change in stored energy (SAE J2711 style)"}
-    return out
+    fe_t = float(np.mean([r.test_km_per_l for r in recs]))
+    fe_m = float(np.mean([r.model_km_per_l for r in recs]))
+    u_d = math.sqrt(sum(r.fuel_economy.u_d ** 2 for r in recs)) / n
+    u_in = float(np.mean([r.fuel_economy.u_input for r in recs]))
+    u_num = float(np.mean([r.fuel_economy.u_num for r in recs]))
+    corr = [r.corrected for r in recs if r.corrected is not None]
+    corrected = None
+    if len(corr) == n:
+        corrected = CorrectedEconomy(test_km_per_l=float(np.mean([c.test_km_per_l for c in corr])),
+                                     model_km_per_l=float(np.mean([c.model_km_per_l for c in corr])))
+    return ConfigurationValidation(
+        cycles=tuple(recs), fuel_economy=VV20(s=fe_m, d=fe_t, u_num=u_num, u_input=u_in, u_d=u_d, relative=True),
+        repeatability_cov_pct=cov_pct([r.test_km_per_l for r in recs]),
+        distance_cov_pct=cov_pct([r.distance_m for r in recs]), corrected=corrected)
 
 
-def _scatter_pct(recs: list[dict[str, Any]]) -> float:
+def _scatter_pct(recs: tuple[CycleRecord, ...]) -> float:
     """Standard error of the mean test km/l from the cycle-to-cycle scatter [% of the mean]."""
-    v = np.array([r["test_km_per_l"] for r in recs])
+    v = np.array([r.test_km_per_l for r in recs])
     return float(100.0 * v.std(ddof=1) / math.sqrt(v.size) / v.mean()) if v.size > 1 else 0.0
 
 
-def _improvement(base: dict[str, Any], hyb: dict[str, Any], key: str = "") -> dict[str, Any]:
-    b = base if not key else base.get(key, base)
-    h = hyb if not key else hyb[key]
-    t_pct = improvement_pct(h["test_km_per_l"], b["test_km_per_l"])
-    m_pct = improvement_pct(h["model_km_per_l"], b["model_km_per_l"])
-    return {"test_pct": t_pct, "model_pct": m_pct, "error_points": m_pct - t_pct,
-            "error_rel_pct": 100.0 * (m_pct - t_pct) / t_pct if t_pct != 0 else float("nan")}
+def _improvement(base: CorrectedEconomy, hyb: CorrectedEconomy) -> ImprovementPair:
+    return ImprovementPair(test_pct=improvement_pct(hyb.test_km_per_l, base.test_km_per_l),
+                           model_pct=improvement_pct(hyb.model_km_per_l, base.model_km_per_l))
+
+
+def _economy(c: ConfigurationValidation) -> CorrectedEconomy:
+    return CorrectedEconomy(test_km_per_l=c.fuel_economy.d, model_km_per_l=c.fuel_economy.s)
 
 
 def _sensitivity_improvement(cvs: list[CycleValidation], rho: float) -> dict[str, float]:
@@ -109,56 +139,55 @@ def _sensitivity_improvement(cvs: list[CycleValidation], rho: float) -> dict[str
             for run in ("mass", "road_load", "half_step")}
 
 
-def _improvement_u(base: dict[str, Any], hyb: dict[str, Any], sens: dict[str, float]) -> dict[str, Any]:
+def _improvement_validation(base: ConfigurationValidation, hyb: ConfigurationValidation,
+                            sens: dict[str, float]) -> ImprovementValidation:
     """u_val of the improvement [points]: u_D propagated from both means (independent); u_input and
     u_num from the perturbed runs, where mass, road load and step change both configurations at once
     (their correlation largely cancels in the ratio), falling back to quadrature when not run."""
-    fb, fh = base["test_km_per_l"], hyb["test_km_per_l"]
+    fb, fh = base.fuel_economy.d, hyb.fuel_economy.d
+    b, h = base.fuel_economy, hyb.fuel_economy
 
-    def prop(part: str) -> float:
-        return improvement_u_pct(fh, fh * hyb[part] / 100, fb, fb * base[part] / 100)
+    def prop(u_h: float, u_b: float) -> float:
+        return improvement_u_pct(fh, fh * u_h / 100, fb, fb * u_b / 100)
 
-    u = {"u_D_pct": prop("u_D_pct")}
+    u_d = prop(h.u_d, b.u_d)
     if sens:
-        u["u_input_pct"] = math.hypot(sens["mass"], sens["road_load"])
-        u["u_num_pct"] = abs(sens["half_step"])
+        u_in, u_num = math.hypot(sens["mass"], sens["road_load"]), abs(sens["half_step"])
     else:
-        u["u_input_pct"], u["u_num_pct"] = prop("u_input_pct"), prop("u_num_pct")
-    u_val = validation_u(u["u_num_pct"], u["u_input_pct"], u["u_D_pct"])
-    sc_b, sc_h = _scatter_pct(base["cycles"]), _scatter_pct(hyb["cycles"])
-    u_test = improvement_u_pct(fh, fh * math.hypot(hyb["u_D_pct"], sc_h) / 100,
-                               fb, fb * math.hypot(base["u_D_pct"], sc_b) / 100)
-    return {**u, "u_val_pct": u_val, "u_test_pct": u_test}
+        u_in, u_num = prop(h.u_input, b.u_input), prop(h.u_num, b.u_num)
+    sc_b, sc_h = _scatter_pct(base.cycles), _scatter_pct(hyb.cycles)
+    u_test = improvement_u_pct(fh, fh * math.hypot(h.u_d, sc_h) / 100, fb, fb * math.hypot(b.u_d, sc_b) / 100)
+    pair = _improvement(_economy(base), _economy(hyb))
+    corrected = None
+    if hyb.corrected is not None:
+        corrected = _improvement(base.corrected or _economy(base), hyb.corrected)
+    return ImprovementValidation(
+        comparison=VV20(s=pair.model_pct, d=pair.test_pct, u_num=u_num, u_input=u_in, u_d=u_d),
+        u_test_pct=u_test, corrected=corrected)
 
 
-def _accumulator(recs: list[dict[str, Any]]) -> dict[str, Any] | None:
-    acc = [r["accumulator"] for r in recs if "accumulator" in r]
+def _accumulator(recs: tuple[CycleRecord, ...]) -> AccumulatorValidation | None:
+    acc = [r.accumulator for r in recs if r.accumulator is not None]
     if not acc:
         return None
     n = len(acc)
-    t_d = float(np.mean([a["test_delivered_j"] for a in acc]))
-    m_d = float(np.mean([a["model_delivered_j"] for a in acc]))
-    t_a = float(np.mean([a["test_absorbed_j"] for a in acc]))
-    m_a = float(np.mean([a["model_absorbed_j"] for a in acc]))
-    u_d = math.sqrt(sum(a["u_D_j"] ** 2 for a in acc)) / n
-    u_in = float(np.mean([a["u_input_j"] for a in acc]))
-    u_num = float(np.mean([a["u_num_j"] for a in acc]))
-    u_val = validation_u(u_num, u_in, u_d)
-    err = 100.0 * (m_d / t_d - 1.0) if t_d > 0 else float("nan")
-    return {"test_mj": t_d / u.MJ, "model_mj": m_d / u.MJ, "error_pct": err,
-            "u_val_pct": 100.0 * u_val / t_d if t_d > 0 else float("nan"),
-            "resolved": is_resolved(m_d - t_d, u_val), "method": acc[0]["method"],
-            "note": "energy delivered by the accumulator (motoring), mean per hybrid cycle",
-            "absorbed": {"test_mj": t_a / u.MJ, "model_mj": m_a / u.MJ,
-                         "error_pct": 100.0 * (m_a / t_a - 1.0) if t_a > 0 else float("nan")},
-            "closure": {"test_pct": float(np.nanmean([a["test_closure_pct"] for a in acc])),
-                        "model_pct": float(np.nanmean([a["model_closure_pct"] for a in acc])),
-                        "note": "(absorbed − delivered − Δstored)/absorbed: heat loss, leakage, flow error"}}
+    delivered = VV20(s=float(np.mean([a.delivered.s for a in acc])), d=float(np.mean([a.delivered.d for a in acc])),
+                     u_num=float(np.mean([a.delivered.u_num for a in acc])),
+                     u_input=float(np.mean([a.delivered.u_input for a in acc])),
+                     u_d=math.sqrt(sum(a.delivered.u_d ** 2 for a in acc)) / n)
+    return AccumulatorValidation(
+        method=acc[0].method, delivered=delivered,
+        test_absorbed_j=float(np.mean([a.test_absorbed_j for a in acc])),
+        model_absorbed_j=float(np.mean([a.model_absorbed_j for a in acc])),
+        test_closure_pct=float(np.nanmean([a.test_closure_pct for a in acc])),
+        model_closure_pct=float(np.nanmean([a.model_closure_pct for a in acc])))
 
 
-def _session_thermal(prep: PreparedCampaign, veh: Vehicle) -> tuple[list[cool.CoolingFit], dict, list[dict]]:
+def _session_thermal(prep: PreparedCampaign, veh: Vehicle
+                     ) -> tuple[list[cool.CoolingFit], dict, list[SessionPrecharge]]:
     """Per hybrid session: τ fit, gas-temperature reconstruction (fitted τ) and the pre-charge check."""
-    fits, checks = [], []
+    fits: list[cool.CoolingFit] = []
+    checks: list[SessionPrecharge] = []
     temps: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     acc = veh.accumulator
     for sd in prep.sessions:
@@ -175,52 +204,45 @@ def _session_thermal(prep: PreparedCampaign, veh: Vehicle) -> tuple[list[cool.Co
         temps[sd.session_id] = (t, temp)
         chk = precharge_check(sd.frame, temp, veh)
         if chk is not None:
-            checks.append({"session": sd.session_id, **chk.to_json()})
+            checks.append(SessionPrecharge(sd.session_id, chk))
         if fit is not None:
             fits.append(fit)
     return fits, temps, checks
 
 
-def _cooling(prep: PreparedCampaign, veh: Vehicle, fits: list[cool.CoolingFit], checks: list[dict],
-             cvs: list[CycleValidation]) -> dict[str, Any]:
+def _cooling(prep: PreparedCampaign, veh: Vehicle, fits: list[cool.CoolingFit], checks: list[SessionPrecharge],
+             cvs: list[CycleValidation]) -> CoolingValidation:
     """The ``cooling`` block: pooled and per-session τ, sag test vs fit vs model, plot arrays."""
-    sessions, windows = [], []
     frames = {sd.session_id: sd.frame for sd in prep.sessions}
+    sags = []
     for fit in fits:
-        sj = fit.to_json()
         mine = [c for c in cvs if c.cycle.session_id == fit.session_id]
-        for w, wj in zip(fit.windows, sj["windows"]):
-            wj.update(_model_sag(w, mine, frames[fit.session_id]))
-            windows.append({k: wj[k] for k in ("session", "t_start_s", "time_s", "test_pa", "model_pa")})
-            for k in ("time_s", "test_pa", "model_pa", "session"):
-                wj.pop(k, None)
-        sessions.append(sj)
+        sags.append(tuple(_model_sag(w, mine, frames[fit.session_id]) for w in fit.windows))
     tau, ci = cool.pooled_tau(fits)
-    return {"tau_s": tau, "tau_ci_s": list(ci), "model_tau_s": veh.accumulator.tau_s,
-            "method": "one τ per session across its standstill-after-charge windows, P∞ from the gas law at "
-                      "wall temperature; pooled inverse-variance in log τ",
-            "sessions": sessions, "windows": windows, "precharge": checks}
+    return CoolingValidation(tau_s=tau, tau_ci_s=(ci[0], ci[1]), model_tau_s=veh.accumulator.tau_s,
+                             method="one τ per session across its standstill-after-charge windows, P∞ from the "
+                                    "gas law at wall temperature; pooled inverse-variance in log τ",
+                             fits=tuple(fits), sags=tuple(sags), precharge=tuple(checks))
 
 
-def _model_sag(w: cool.CoolingWindow, cvs: list[CycleValidation], session_frame: pd.DataFrame) -> dict[str, Any]:
+def _model_sag(w: cool.CoolingWindow, cvs: list[CycleValidation], session_frame: pd.DataFrame) -> ModelSag:
     """Model sag over the same window (cycle time = session time − cycle start) and arrays for the plot."""
-    out: dict[str, Any] = {"session": w.session_id}
     t_s = session_frame.index.to_numpy(float)
     m = (t_s >= w.t_start_s) & (t_s <= w.t_end_s)
     grid = np.arange(w.t_start_s, w.t_end_s + 1e-9, 1.0)
-    out["time_s"] = (grid - w.t_start_s).tolist()
-    out["test_pa"] = np.interp(grid, t_s[m], session_frame["hp_pressure_pa"].to_numpy(float)[m]).tolist()
-    out["model_pa"] = None
-    for c in cvs:
+    test_pa = np.interp(grid, t_s[m], session_frame["hp_pressure_pa"].to_numpy(float)[m])
+    model_pa, sag_bar = None, None
+    for c in cvs:  # the last cycle covering the window
         if c.cycle.t_start_logger_s <= w.t_start_s and w.t_end_s <= c.cycle.t_end_logger_s:
             ser = c.sim.series
             if ser is None:
                 raise ValueError("the model sag needs the run's time series (simulate with_series=True)")
             tc = grid - c.cycle.t_start_logger_s
-            pm = np.interp(tc, ser.index.to_numpy(float), ser["hp_pressure_pa"].to_numpy(float))
-            out["model_pa"] = pm.tolist()
-            out["sag_model_bar"] = float(pm[0] - pm[-1]) / u.BAR
-    return out
+            model_pa = np.interp(tc, ser.index.to_numpy(float), ser["hp_pressure_pa"].to_numpy(float))
+            sag_bar = float(model_pa[0] - model_pa[-1]) / u.BAR
+    return ModelSag(session_id=w.session_id, t_start_s=w.t_start_s, time_s=tuple((grid - w.t_start_s).tolist()),
+                    test_pa=tuple(test_pa.tolist()), model_pa=None if model_pa is None else tuple(model_pa.tolist()),
+                    sag_model_bar=sag_bar)
 
 
 def _gas_temp_at(temps: dict[str, tuple[np.ndarray, np.ndarray]], c: CycleData) -> tuple[float, float] | None:
@@ -243,7 +265,7 @@ def validate_campaign(prep: PreparedCampaign, variant: str = "hybrid-improved", 
                                 for cfg in {c.configuration for c in use}}
     fits: list[cool.CoolingFit] = []
     temps: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-    checks: list[dict] = []
+    checks: list[SessionPrecharge] = []
     if "hybrid" in vehs:
         fits, temps, checks = _session_thermal(prep, vehs["hybrid"])
     cvs: list[CycleValidation] = []
@@ -258,39 +280,18 @@ def validate_campaign(prep: PreparedCampaign, variant: str = "hybrid-improved", 
 
 
 def _assemble(prep: PreparedCampaign, variant: str, vehs: dict[str, Vehicle], cvs: list[CycleValidation],
-              cooling: dict[str, Any] | None) -> ValidationResult:
-    confs: dict[str, Any] = {}
+              cooling: CoolingValidation | None) -> ValidationResult:
+    confs: dict[str, ConfigurationValidation] = {}
     for cfg in ("baseline", "hybrid"):
         recs = [c.record for c in cvs if c.cycle.configuration == cfg]
         if recs:
             confs[cfg] = _configuration(recs)
-    data: dict[str, Any] = {"vehicle": next(iter(vehs.values())).vehicle.id, "calibration_level": 0,
-                            "configurations": confs,
-                            "fuel_fit": _fuel_fit(prep)}
+    improvement = None
     if "baseline" in confs and "hybrid" in confs:
-        imp = _improvement(confs["baseline"], confs["hybrid"])
         sens = _sensitivity_improvement(cvs, prep.manifest.fuel.density_kg_per_m3)
-        imp.update(_improvement_u(confs["baseline"], confs["hybrid"], sens))
-        imp["test_ci_pct"] = [imp["test_pct"] - 2 * imp["u_test_pct"], imp["test_pct"] + 2 * imp["u_test_pct"]]
-        imp["resolved"] = is_resolved(imp["error_points"], imp["u_val_pct"])
-        if "corrected" in confs["hybrid"]:
-            imp["corrected"] = _improvement(confs["baseline"], confs["hybrid"], "corrected")
-        data["improvement"] = imp
-    if "hybrid" in confs:
-        acc = _accumulator(confs["hybrid"]["cycles"])
-        if acc is not None:
-            data["accumulator_energy"] = acc
-    if cooling is not None:
-        data["cooling"] = cooling
-    data["repeatability"] = {cfg: {"fe_cov_pct": c["repeatability_cov_pct"], "distance_cov_pct": c["distance_cov_pct"]}
-                             for cfg, c in confs.items()}
-    return ValidationResult(campaign=prep.manifest.campaign, variant=variant, data=data,
+        improvement = _improvement_validation(confs["baseline"], confs["hybrid"], sens)
+    acc = _accumulator(confs["hybrid"].cycles) if "hybrid" in confs else None
+    return ValidationResult(campaign=prep.manifest.campaign, variant=variant,
+                            vehicle=next(iter(vehs.values())).vehicle.id, configurations=confs,
+                            fuel_fit=prep.fuel_fit, improvement=improvement, accumulator_energy=acc, cooling=cooling,
                             traces={c.cycle.key: c.trace for c in cvs}, cycles=tuple(cvs))
-
-
-def _fuel_fit(prep: PreparedCampaign) -> dict[str, Any] | None:
-    f = prep.fuel_fit
-    if f is None:
-        return None
-    return {"a": f.a, "a_se": f.a_se, "b_kg_per_s": f.b_kg_per_s, "b_kept": f.b_kept, "b_test": f.b_test,
-            "n": f.n, "residual_se_kg": f.residual_se_kg}

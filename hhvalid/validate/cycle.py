@@ -8,9 +8,9 @@ together); and on half the time step (numerical uncertainty by step halving, ``u
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -20,7 +20,7 @@ from hhvalid.drivesignals import shift_events
 from hhvalid.errors import HhvalidError
 from hhvalid.model.accumulator import stored_energy_j
 from hhvalid.model.simulate import SimResult, SimSummary
-from hhvalid.stats.comparison import is_resolved, validation_u
+from hhvalid.stats.comparison import VV20
 from hhvalid.validate.energy import (
     FLOW_ENERGY_REL_U,
     AccumulatorEnergy,
@@ -28,6 +28,7 @@ from hhvalid.validate.energy import (
     closure_pct,
     corrected_fuel_kg,
 )
+from hhvalid.validate.records import CycleAccumulator, CycleCorrected, CycleRecord
 from hhvalid.validate.simulation import cumulative_fuel_kg, simulate_cycle
 from hhvalid.validate.uncertainty import fuel_measurement_u_kg, km_per_l
 from hhvalid.vehicle import Vehicle
@@ -38,7 +39,7 @@ TRACE_STEP_S = 0.5  # traces kept for the report (the report decimates further)
 @dataclass(frozen=True)
 class CycleValidation:
     cycle: CycleData
-    record: dict[str, Any]           # the JSON row (validation.json configurations.<c>.cycles[])
+    record: CycleRecord              # its to_json() is the row of validation.json configurations.<c>.cycles[]
     trace: pd.DataFrame              # test vs model traces for the report
     sim: SimResult                   # the nominal run
     sensitivity: dict[str, SimSummary]  # name → summary of the perturbed runs
@@ -95,19 +96,15 @@ def validate_cycle(prep: PreparedCampaign, cycle: CycleData, veh: Vehicle, *, se
         fe_of = {k: float(km_per_l(v.distance_m, v.fuel_kg, rho)) for k, v in sens.items()}
         u_in_fe = math.hypot(fe_of["mass"] - fe_m, fe_of["road_load"] - fe_m)
         u_num_fe = abs(fe_of["half_step"] - fe_m)
-    rec: dict[str, Any] = {
-        "key": cycle.key, "session": cycle.session_id, "cycle": cycle.index, "distance_m": dist,
-        "test_fuel_kg": d_kg, "model_fuel_kg": s.fuel_kg, "test_km_per_l": fe_t, "model_km_per_l": fe_m,
-        "error_pct": 100.0 * (fe_m / fe_t - 1.0),
-        "u_D_pct": 100.0 * u_d_kg / d_kg, "u_input_pct": 100.0 * u_in_fe / fe_t, "u_num_pct": 100.0 * u_num_fe / fe_t,
-        "model_downshifts": s.n_downshifts, "trace_miss_s": s.trace_miss.duration_s,
-        "j2951": dict(cycle.j2951)}
-    rec["u_val_pct"] = validation_u(rec["u_num_pct"], rec["u_input_pct"], rec["u_D_pct"])
-    rec["resolved"] = is_resolved(rec["error_pct"], rec["u_val_pct"])
-    if "gear" in cycle.frame.columns:
-        rec["test_downshifts"] = _test_downshifts(cycle)
+    fe = VV20(s=fe_m, d=fe_t, u_num=100.0 * u_num_fe / fe_t, u_input=100.0 * u_in_fe / fe_t,
+              u_d=100.0 * u_d_kg / d_kg, relative=True)
+    rec = CycleRecord(key=cycle.key, session=cycle.session_id, cycle=cycle.index, distance_m=dist, test_fuel_kg=d_kg,
+                      model_fuel_kg=s.fuel_kg, fuel_economy=fe, model_downshifts=s.n_downshifts,
+                      trace_miss_s=s.trace_miss.duration_s, j2951=dict(cycle.j2951),
+                      test_downshifts=_test_downshifts(cycle) if "gear" in cycle.frame.columns else None)
     if cycle.configuration == "hybrid" and veh.ddpm.enabled:
-        rec.update(_hybrid_part(prep, cycle, veh, sim, sens, gas_temp_k, d_kg, dist, rho))
+        corrected, acc = _hybrid_part(prep, cycle, veh, sim, sens, gas_temp_k, d_kg, dist, rho)
+        rec = dataclasses.replace(rec, corrected=corrected, accumulator=acc)
     return CycleValidation(cycle, rec, _trace(cycle, sim), sim, sens)
 
 
@@ -120,36 +117,33 @@ def _test_downshifts(cycle: CycleData) -> int:
 
 
 def _hybrid_part(prep: PreparedCampaign, cycle: CycleData, veh: Vehicle, sim: SimResult,
-                 sens: dict[str, SimSummary], gas_temp_k: tuple[float, float] | None, d_kg: float, dist: float, rho: float) -> dict[str, Any]:
+                 sens: dict[str, SimSummary], gas_temp_k: tuple[float, float] | None, d_kg: float, dist: float,
+                 rho: float) -> tuple[CycleCorrected, CycleAccumulator | None]:
     s = sim.summary
-    out: dict[str, Any] = {}
     e_t0, e_t1 = _stored_test_j(veh, cycle, gas_temp_k)
     e_m0, e_m1 = float(s.stored_energy_start_j), float(s.stored_energy_end_j)
     d_corr = corrected_fuel_kg(d_kg, e_t0, e_t1, veh)
     s_corr = corrected_fuel_kg(s.fuel_kg, e_m0, e_m1, veh)
     fe_tc, fe_mc = float(km_per_l(dist, d_corr, rho)), float(km_per_l(s.distance_m, s_corr, rho))
-    out["corrected"] = {"test_km_per_l": fe_tc, "model_km_per_l": fe_mc, "error_pct": 100.0 * (fe_mc / fe_tc - 1),
-                        "test_stored_change_j": e_t1 - e_t0, "model_stored_change_j": e_m1 - e_m0,
-                        "test_fuel_kg": d_corr, "model_fuel_kg": s_corr}
+    corrected = CycleCorrected(test_km_per_l=fe_tc, model_km_per_l=fe_mc, test_stored_change_j=e_t1 - e_t0,
+                               model_stored_change_j=e_m1 - e_m0, test_fuel_kg=d_corr, model_fuel_kg=s_corr)
     try:
         e_test: AccumulatorEnergy | None = accumulator_energy(cycle.frame, veh)
     except HhvalidError:
         e_test = None
-    if e_test is not None:
-        u_in = u_num = 0.0
-        if sens:
-            u_in = math.hypot(sens["mass"].acc_delivered_j - s.acc_delivered_j,
-                              sens["road_load"].acc_delivered_j - s.acc_delivered_j)
-            u_num = abs(sens["half_step"].acc_delivered_j - s.acc_delivered_j)
-        u_d = FLOW_ENERGY_REL_U * e_test.delivered_j
-        out["accumulator"] = {
-            "method": e_test.method, "test_delivered_j": e_test.delivered_j, "model_delivered_j": s.acc_delivered_j,
-            "test_absorbed_j": e_test.absorbed_j, "model_absorbed_j": s.acc_absorbed_j,
-            "u_D_j": u_d, "u_input_j": u_in, "u_num_j": u_num,
-            "test_closure_pct": closure_pct(e_test, e_t0, e_t1),
-            "model_closure_pct": closure_pct(AccumulatorEnergy(s.acc_delivered_j, s.acc_absorbed_j, "model"),
-                                             e_m0, e_m1)}
-    return out
+    if e_test is None:
+        return corrected, None
+    u_in = u_num = 0.0
+    if sens:
+        u_in = math.hypot(sens["mass"].acc_delivered_j - s.acc_delivered_j,
+                          sens["road_load"].acc_delivered_j - s.acc_delivered_j)
+        u_num = abs(sens["half_step"].acc_delivered_j - s.acc_delivered_j)
+    delivered = VV20(s=s.acc_delivered_j, d=e_test.delivered_j, u_num=u_num, u_input=u_in,
+                     u_d=FLOW_ENERGY_REL_U * e_test.delivered_j)
+    return corrected, CycleAccumulator(
+        method=e_test.method, delivered=delivered, test_absorbed_j=e_test.absorbed_j,
+        model_absorbed_j=s.acc_absorbed_j, test_closure_pct=closure_pct(e_test, e_t0, e_t1),
+        model_closure_pct=closure_pct(AccumulatorEnergy(s.acc_delivered_j, s.acc_absorbed_j, "model"), e_m0, e_m1))
 
 
 def _trace(cycle: CycleData, sim: SimResult) -> pd.DataFrame:

@@ -36,11 +36,11 @@ def test_downshifts_through_neutral_counted_once(clean_prep):
     n_ref = int(np.sum(np.diff(g[np.isfinite(g)]) < 0))
     assert direct.n_downshifts == n_ref > 10 and direct.n_upshifts > 10
     clean = validate_cycle(prep, cyc, veh, sensitivity=False).record
-    assert clean["test_downshifts"] == n_ref
+    assert clean.test_downshifts == n_ref
 
     neutral = replace(cyc, frame=_with_neutral_shifts(cyc.frame))
     gn = neutral.frame["gear"].to_numpy(float)
     # the old count (every drop of the logged gear) reads every upshift through neutral as a downshift
     assert int(np.sum(np.diff(gn) < 0)) >= n_ref + direct.n_upshifts
     rec = validate_cycle(prep, neutral, veh, sensitivity=False).record
-    assert rec["test_downshifts"] == n_ref
+    assert rec.test_downshifts == n_ref
