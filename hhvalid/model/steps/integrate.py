@@ -1,0 +1,94 @@
+"""Integrate step: the accumulator gas over the interval, the timers, the energy counters, and the
+interval's record in the output arrays (the only step that writes arrays).
+
+Output rows (``OUT_NAMES``) are interval values; the state rows (p, T, V_gas) are the state at each
+sample, written at the end of the interval for the next sample.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+from numba import njit
+
+from hhvalid.model import gas
+from hhvalid.model.accumulator import step_gas
+from hhvalid.model.steps.limits import Shift
+
+OUT_NAMES = ("gear", "engine_speed", "engine_torque", "engine_on", "clutch", "fuel_rate", "pm_torque",
+             "pm_speed", "pm_x", "mode", "friction_brake_force", "trace_miss_n", "downshift", "q_pm",
+             "dp", "shifting")
+# totals: fuel, delivered, absorbed, n_down, restarts, shift_fuel, rev_match_fuel, deficit_lost
+TOTAL_NAMES = ("fuel_kg", "delivered_j", "absorbed_j", "n_downshifts", "n_restarts", "downshift_fuel_kg",
+               "rev_match_fuel_kg", "deficit_lost_j")
+
+
+class Carry(NamedTuple):
+    """The state the loop carries into the next interval."""
+
+    p: float
+    t_gas: float
+    v_gas: float
+    shift: Shift
+    restart_timer_s: float
+    deficit_j: float
+    mode_timer_s: float
+
+
+@njit(cache=True, forceinline=True)
+def record_state(state, k, p, t_gas, v_gas):
+    """The accumulator state at sample ``k``."""
+    state[0, k], state[1, k], state[2, k] = p, t_gas, v_gas
+
+
+@njit(cache=True, forceinline=True)
+def integrate_step(m, k, h, drv, lim, hyd, eng, sh, mode, mode_timer, t_gas, v_gas):
+    """Close interval ``k`` (of ``h`` s): step the gas with the DDPM's flow (or keep its trial step),
+    count the energies and fuel, advance the timers, write the outputs. Returns :class:`Carry`."""
+    prm, tot = m.prm, m.tot
+    if hyd.stepped:
+        t_gas, v_gas = hyd.t_next, hyd.v_next
+    else:
+        q_in = (hyd.q_pm if mode == 1 else -hyd.q_pm) - hyd.q_leak
+        t_gas, v_gas = step_gas(t_gas, v_gas, q_in, h, prm.gas_mass, prm.v_empty, prm.t_wall, prm.tau, prm.tau_exp,
+                                prm.rho_pre)
+    p = gas.pressure_pa_scalar(v_gas / prm.gas_mass, t_gas)
+    deficit_j = eng.deficit_j
+    if not drv.moving and deficit_j > 0.0:
+        tot[7] += deficit_j  # traction owed at a stop is lost
+        deficit_j = 0.0
+    tot[0] += eng.fuel * h
+    tot[1] += hyd.delivered_j
+    tot[2] += hyd.absorbed_j
+    if drv.downshift:
+        tot[3] += 1.0
+    if eng.restarted:
+        tot[4] += 1.0
+    tot[5] += drv.downshift_fuel_kg
+    tot[6] += drv.rev_match_fuel_kg
+    _record(m, k, drv, lim, hyd, eng, mode)
+    record_state(m.state, k + 1, p, t_gas, v_gas)
+    shift = Shift(max(sh.timer_s - h, 0.0), sh.length_s, sh.w_from, sh.fall_s, eng.extra_left_kg,
+                  sh.extra_rate_kg_per_s)
+    return Carry(p, t_gas, v_gas, shift, max(eng.restart_timer_s - h, 0.0), deficit_j, mode_timer + h)
+
+
+@njit(cache=True, forceinline=True)
+def _record(m, k, drv, lim, hyd, eng, mode):
+    out = m.out
+    out[0, k] = drv.gear
+    out[1, k] = eng.w_e if eng.on else 0.0
+    out[2, k] = eng.t_e
+    out[3, k] = 1.0 if eng.on else 0.0
+    out[4, k] = 1.0 if drv.clutch else 0.0
+    out[5, k] = eng.fuel
+    out[6, k] = hyd.t_pm
+    out[7, k] = lim.w_pm if m.prm.hybrid > 0.5 else 0.0
+    out[8, k] = hyd.x if mode == 2 else -hyd.x
+    out[9, k] = mode
+    out[10, k] = eng.fb
+    out[11, k] = eng.miss
+    out[12, k] = 1.0 if drv.downshift else 0.0
+    out[13, k] = hyd.q_pm
+    out[14, k] = lim.dp
+    out[15, k] = 1.0 if drv.shifting else 0.0
