@@ -2,15 +2,29 @@
 
     python scripts/make_sample_campaign.py            # from the repository root
 
-The rig (hhvalid.rig) drives a clean paper-truck: baseline (PTO disengaged) and hybrid sessions of
-warm-up + 3 JE05-midtown cycles each, on the hybrid-improved vehicle, i.e. with the three causes the
-paper found relative to its first model (realistic gear strategy, downshift fuelling, motoring only
-clutched in) and the foam-filled accumulator's nominal cooling. No hidden effect is switched on.
-The paper measured 6.05 km/l diesel, 7.47 km/l hybrid, +23.5 % and ≈1.3 MJ from the accumulator per
-cycle; the rig's truth for this campaign is 6.10 km/l, 7.48 km/l, +22.6 % and 1.51 MJ (the hybrid gain
-is set by the vehicle file's hybrid system). The script prints the truth beside the paper's values. The truth goes to
-``tests/data/sample-je05-midtown.truth.json`` (outside raw_logs/: the pipeline never reads it).
-Same script, same bytes.
+The rig (hhvalid.rig, shared plant) drives the paper-truck: baseline (PTO disengaged) and hybrid
+sessions of warm-up + 3 JE05-midtown cycles each, on the hybrid-improved vehicle, i.e. with the three
+causes the paper found relative to its first model (realistic gear strategy, downshift fuelling,
+motoring only clutched in) in the vehicle file. Like the paper's truck, the rig's truck differs from that
+improved model in ways the paper left open, two hidden causes from the rig's catalogue (``HIDDEN``):
+
+* ``road_load_error``: the dyno applies a road load 8 % above the coefficients the vehicle file and the
+  manifest state (F0 = 505 N, F2 = 2.18 N/(m/s)², the JE05 convention for 6.6 t): a set-up from the
+  laden box body's own coast-down, whose tyres and drag exceed the convention's. Both configurations
+  burn more than the model says.
+* ``pump_leakage``: the DDPM leaks 14 times the loss model's nominal (0.28 l/min instead of 0.02 l/min at
+  300 bar: worn poppet seats). The accumulator returns less than the model says, and the hybrid burns more.
+
+With the stated (vehicle-file) coefficients the improved model gives the paper's improved model, 6.14
+and 7.63 km/l (+24.3 %). The amplitudes were chosen with the rig's truth: the road load puts the diesel
+test on the paper's 6.05 km/l (the rig truth 6.052 km/l; validate: the model 1.7 % optimistic, the paper
+1.6 %), the leak puts the accumulator energy the paper's ≈10 % below the model's (the rig truth
+1.43 MJ against the model's 1.55 MJ; validate: 8.1 % of the model value). On
+this truck every MJ the accumulator does not return costs about 2 MJ of fuel, so the same leak takes
+the hybrid test to 7.31 km/l, not the paper's 7.47 (docs/paper-comparison.md, "The validation table
+from the sample"). The script prints the truth beside the paper's values and the hidden causes with
+their amplitudes. The truth goes to ``tests/data/sample-je05-midtown.truth.json`` (outside raw_logs/:
+the pipeline never reads it). Same script, same bytes.
 """
 
 from __future__ import annotations
@@ -26,10 +40,9 @@ ROOT = Path(__file__).resolve().parent.parent
 NAME = "sample-je05-midtown"
 SEED = 2021          # the paper's year; any fixed seed gives a reproducible campaign
 RATE_HZ = 200        # fast analog group; dyno group 100 Hz, slow group 10 Hz
-# the dyno's road-load setting for this campaign: F0 above the vehicle file's 505 N (a box body on a warm
-# but not hot dyno, within 6 %), chosen with the rig's truth so the diesel baseline lands near the paper's
-# 6.05 km/l; F2 and the inertia (fully laden 6.6 t) as the vehicle file
-DYNO = {"f0_n": 535.0, "f1_n_per_m_per_s": 0.0, "f2_n_per_m2_per_s2": 2.18, "test_mass_kg": 6600.0}
+# the hidden causes (hhvalid.rig.EFFECTS) and their amplitudes, the physical story in the docstring
+HIDDEN = {"road_load_error": {"f0_scale": 1.08, "f2_scale": 1.08}, "pump_leakage": {"k": 14.0}}
+# the paper's test (doi 10.1177/09544070211026196, validation of the improved model)
 PAPER = {"baseline km/l": 6.05, "hybrid km/l": 7.47, "improvement %": 23.5, "acc delivered MJ": 1.292}
 
 
@@ -52,14 +65,17 @@ def main() -> None:
     args = ap.parse_args()
     if args.out.exists():
         shutil.rmtree(args.out)
-    synth_campaign(args.out, seed=SEED, effects={}, rate_hz=RATE_HZ, can_format="blf",
+    synth_campaign(args.out, seed=SEED, effects=HIDDEN, rate_hz=RATE_HZ, can_format="blf",
                    sessions=("baseline", "hybrid"), cycles=3, cycle="je05-midtown", truth_path=args.truth,
-                   step_s=0.002, vehicle="paper-truck", test_date="2026-06-01", dyno=DYNO)
+                   step_s=0.002, vehicle="paper-truck", test_date="2026-06-01")
     truth = json.loads(args.truth.read_text(encoding="utf-8"))
     size = sum(p.stat().st_size for p in args.out.iterdir())
     print(f"{args.out}: {size / 1e6:.1f} MB")
     for k, v in summary(truth).items():
         print(f"  {k:18s} rig truth {v:7.3f}   paper {PAPER[k]:7.3f}")
+    print("hidden causes (rig truth; the vehicle file states 1 for each):")
+    for eid, params in truth["effects"].items():
+        print(f"  {eid:18s} " + ", ".join(f"{k} = {v:g}" for k, v in params.items()))
 
 
 if __name__ == "__main__":
