@@ -19,6 +19,9 @@ kept while braking); the integrate step's ``out``, ``state`` and ``tot``
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
+from numba import config
 from numba.core import types
 from numba.experimental import structref
 
@@ -39,6 +42,9 @@ class CoreRecord(structref.StructRefProxy):
     order."""
 
     def __new__(cls, *values):
+        if config.DISABLE_JIT:
+            # the pure-Python run (NUMBA_DISABLE_JIT=1: debugging, coverage) has no structref machinery
+            return SimpleNamespace(**dict(zip(FIELDS, values, strict=True)))
         return structref.StructRefProxy.__new__(cls, *values)
 
 
