@@ -1,12 +1,19 @@
-"""The model-form allowance: ``hhvalid validate`` on clean campaigns of the independent rig plant.
+"""The model-form allowance: ``hhvalid validate`` and discovery's identifications on clean rig campaigns.
 
-    python bench/bench_model_form.py [--seeds 0,1,2] [--cycles 2] [--write]
+    python bench/bench_model_form.py [--part validate|discovery] [--seeds 0,1,2] [--cycles 2]
+                                     [--plants shared,independent] [--write]
 
 Builds (or reuses, under ``$HHVALID_HARNESS_CACHE`` or the temporary folder) clean independent-plant
 campaigns for every seed and both PTO positions, validates each against ``hybrid-improved`` and prints
 per cycle the fuel-economy error E (model − test, % of test), the accumulator delivered-energy error and the
 HP pressure rms error, then rms and max |E| per quantity. ``--write`` stores them in
 ``hhvalid/data/model_form_allowance.toml`` (read by :func:`hhvalid.allowance.load_allowance`).
+
+``--part discovery`` instead takes the detection harness's clean campaigns (:func:`hhvalid.harness.cases`,
+default PTO position) of ``--plants`` and ``--seeds`` and measures, on the cycles discovery's acceptance
+gate judges, each identified parameter's |estimate − stated| and the unexplained scan's |mean residual|
+per condition family (:mod:`hhvalid.discover.model_form`); ``--write`` stores the largest in the file's
+``[discovery]`` table, which the acceptance gate and the scan read.
 """
 
 from __future__ import annotations
@@ -27,8 +34,13 @@ def main() -> None:
     ap.add_argument("--seeds", default="0,1,2")
     ap.add_argument("--cycles", type=int, default=2)
     ap.add_argument("--write", action="store_true")
+    ap.add_argument("--part", choices=("validate", "discovery"), default="validate")
+    ap.add_argument("--plants", default="shared,independent")
     a = ap.parse_args()
     seeds = [int(s) for s in a.seeds.split(",")]
+    if a.part == "discovery":
+        discovery(a, seeds)
+        return
     dirs, names = [], []
     for pos in POSITIONS:
         for s in seeds:
@@ -48,6 +60,27 @@ def main() -> None:
         p = harness.write_allowance(m, ROOT / "hhvalid" / "data" / "model_form_allowance.toml", cmd,
                                     [f"{n} (rate 50 Hz, step 5 ms, warm-up + {a.cycles} cycles je05-midtown)"
                                      for n in names])
+        print("wrote", p)
+
+
+def discovery(a: argparse.Namespace, seeds: list[int]) -> None:
+    plants = a.plants.split(",")
+    dirs, names = [], []
+    for c in harness.cases(plants=plants, mechanisms=[], seeds=[], clean_seeds=seeds, cycles=a.cycles):
+        d, _ = harness.campaign(c)
+        dirs.append(d)
+        names.append(f"{c.label} (rate 50 Hz, step 5 ms, warm-up + {a.cycles} cycles je05-midtown)")
+        print(f"built {c.label}: {d}", flush=True)
+    with tempfile.TemporaryDirectory() as cache:
+        m = harness.measure_discovery_allowance(dirs, cache)
+    for r in m["rows"]:
+        print(json.dumps(r))
+    print("parameters", json.dumps(m["parameters"]))
+    print("unexplained", json.dumps(m["unexplained"], ensure_ascii=False))
+    if a.write:
+        cmd = (f"python bench/bench_model_form.py --part discovery --plants {a.plants} --seeds {a.seeds} "
+               f"--cycles {a.cycles} --write")
+        p = harness.write_discovery_allowance(m, ROOT / "hhvalid" / "data" / "model_form_allowance.toml", cmd, names)
         print("wrote", p)
 
 

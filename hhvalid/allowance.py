@@ -7,6 +7,13 @@ gives the rms and the maximum of |E| (model − test) over the clean cycles, and
 
 Quantities: ``fuel_economy_pct.baseline``, ``fuel_economy_pct.hybrid`` (km/l, % of test),
 ``accumulator_energy_pct`` (delivered energy, % of test), ``pressure_rmse_pa`` (HP pressure, per cycle).
+
+The ``[discovery]`` table holds what discovery itself reads off clean campaigns of both rig plants
+(:mod:`hhvalid.discover.model_form`, written by :func:`hhvalid.harness.write_discovery_allowance`):
+``[discovery.parameters]`` the largest |estimate − stated| of each identified parameter on its natural
+scale (:func:`discovery_allowance`), ``[discovery.unexplained]`` the largest |mean residual| per metric and
+condition family of the unexplained scan (:func:`unexplained_allowance`); with the command that measured
+them and the campaigns.
 """
 
 from __future__ import annotations
@@ -79,3 +86,25 @@ def load_allowance(path: str | Path | None = None) -> Allowance:
             raise HhvalidError("rms, max_abs and n must be numbers", file=p, field=f"quantities.{name}") from None
     meas = raw.get("measured", {})
     return Allowance(q, str(meas.get("command", "")), tuple(meas.get("campaigns", ())), str(p))
+
+
+def _discovery_table(path: str | Path | None, name: str) -> dict[str, float]:
+    p = Path(path) if path is not None else default_path()
+    if not p.is_file():
+        return {}
+    try:
+        raw = tomllib.loads(p.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise HhvalidError(f"not valid TOML: {exc}", file=p) from None
+    table = raw.get("discovery", {}).get(name, {})
+    return {str(k): float(v) for k, v in table.items() if isinstance(v, int | float) and not isinstance(v, bool)}
+
+
+def discovery_allowance(path: str | Path | None = None) -> dict[str, float]:
+    """``{dotted parameter: allowance on its natural scale}`` from ``[discovery.parameters]`` (none without)."""
+    return _discovery_table(path, "parameters")
+
+
+def unexplained_allowance(path: str | Path | None = None) -> dict[str, float]:
+    """``{"<metric> | <condition family>": |mean residual| in SI}`` from ``[discovery.unexplained]``."""
+    return _discovery_table(path, "unexplained")

@@ -20,6 +20,7 @@ import json
 import math
 import os
 import tempfile
+import tomllib
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -27,8 +28,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import tomli_w
 
 import hhvalid
+from hhvalid.discover.model_form import clean_deviations
 from hhvalid.errors import HhvalidError
 from hhvalid.pipeline import prepare_campaign
 from hhvalid.rig import effects as fx
@@ -267,17 +270,59 @@ def measure_model_form(campaign_dirs: Sequence[str | Path], cache_root: str | Pa
             "accumulator_energy_pct": _spread(acc), "pressure_rmse_pa": _spread(prmse), "rows": rows}
 
 
-def write_allowance(measured: dict[str, Any], path: str | Path, command: str, campaigns: Sequence[str]) -> Path:
-    """Write the allowance TOML (data, with a comment naming the command and the campaigns)."""
-    import tomli_w
+def measure_discovery_allowance(campaign_dirs: Sequence[str | Path], cache_root: str | Path) -> dict[str, Any]:
+    """Per identified parameter and per unexplained-scan family, the largest clean-campaign deviation
+    (:func:`hhvalid.discover.model_form.clean_deviations`) over the (clean) campaigns; plus the rows."""
+    params: dict[str, float] = {}
+    unexplained: dict[str, float] = {}
+    rows = []
+    for d in campaign_dirs:
+        dev = clean_deviations(prepare_campaign(d, cache_dir=Path(cache_root) / Path(d).name))
+        rows.append({"campaign": str(d), **dev})
+        for k, v in dev["parameters"].items():
+            params[k] = max(params.get(k, 0.0), float(v))
+        for k, v in dev["unexplained"].items():
+            unexplained[k] = max(unexplained.get(k, 0.0), float(v))
+    return {"parameters": params, "unexplained": unexplained, "rows": rows}
 
-    doc = {"schema_version": 1, "measured": {"command": command, "campaigns": list(campaigns)},
-           "quantities": {k: v for k, v in measured.items() if k != "rows"}}
-    head = ("# Model-form allowance: |E| = |model - test| of hhvalid validate on clean campaigns of the rig's\n"
-            "# independent plant (a truck the model has never seen). Discovery reads it (hhvalid.allowance).\n"
-            f"# Measured with: {command}\n"
-            "# Campaigns (plant/seed/PTO position): " + ", ".join(campaigns) + "\n"
-            "# rms and max_abs over the cycles; n = number of cycles. Units in the key names (pct = % of test).\n")
-    p = Path(path)
+
+def _read_toml(p: Path) -> dict[str, Any]:
+    return tomllib.loads(p.read_text(encoding="utf-8")) if p.is_file() else {}
+
+
+def _write_allowance_doc(p: Path, doc: dict[str, Any]) -> Path:
+    meas, disc = doc.get("measured", {}), doc.get("discovery", {})
+    head = ("# Model-form allowance, measured on clean rig campaigns (no hidden effect): what the model's form\n"
+            "# gets wrong on a truck, read by hhvalid.allowance. [quantities]: |E| = |model - test| of hhvalid\n"
+            "# validate (rms and max_abs over the cycles, n = cycles; pct = % of test) on the independent plant.\n"
+            "# [discovery]: the largest |estimate - stated| of discovery's identified parameters (natural scale:\n"
+            "# log for tau, leakage scale, pre-charge; W for the idle load) and of the unexplained scan's mean\n"
+            "# residual per metric | condition family (SI), over clean campaigns of both plants.\n")
+    if meas:
+        head += f"# [quantities] measured with: {meas.get('command', '')}\n"
+    if disc:
+        head += f"# [discovery] measured with: {disc.get('command', '')}\n"
     p.write_text(head + tomli_w.dumps(doc), encoding="utf-8")
     return p
+
+
+def write_allowance(measured: dict[str, Any], path: str | Path, command: str, campaigns: Sequence[str]) -> Path:
+    """Write the validate part of the allowance TOML (``[measured]``, ``[quantities]``), keeping the file's
+    ``[discovery]`` table; a comment names the commands."""
+    p = Path(path)
+    doc = _read_toml(p)
+    doc.update({"schema_version": 1, "measured": {"command": command, "campaigns": list(campaigns)},
+                "quantities": {k: v for k, v in measured.items() if k != "rows"}})
+    return _write_allowance_doc(p, doc)
+
+
+def write_discovery_allowance(measured: dict[str, Any], path: str | Path, command: str,
+                              campaigns: Sequence[str]) -> Path:
+    """Write the ``[discovery]`` table of the allowance TOML (keeping the validate part)."""
+    p = Path(path)
+    doc = _read_toml(p)
+    doc["schema_version"] = 1
+    doc["discovery"] = {"command": command, "campaigns": list(campaigns),
+                        "parameters": dict(sorted(measured["parameters"].items())),
+                        "unexplained": dict(sorted(measured["unexplained"].items()))}
+    return _write_allowance_doc(p, doc)

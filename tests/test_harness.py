@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import tomllib
+from importlib import resources
+
 import numpy as np
 import pytest
 
 from hhvalid import harness
-from hhvalid.allowance import load_allowance
+from hhvalid.allowance import discovery_allowance, load_allowance, unexplained_allowance
 from hhvalid.errors import HhvalidError
 from hhvalid.rig.effects import EFFECTS, OUT_OF_CATALOGUE
 
@@ -134,3 +137,28 @@ def test_allowance_round_trip_and_bad_files(tmp_path):
         load_allowance(tmp_path / "b.toml")
     with pytest.raises(HhvalidError, match="not found"):
         load_allowance(tmp_path / "none.toml")
+
+
+def test_discovery_allowance_round_trip_keeps_the_validate_part(tmp_path):
+    m = {"fuel_economy_pct": {"hybrid": {"rms": 2.0, "max_abs": 3.0, "n": 4}}, "rows": []}
+    p = harness.write_allowance(m, tmp_path / "a.toml", "cmd v", ["c1"])
+    d = {"parameters": {"accumulator.tau_s": 0.5}, "unexplained": {"hp_pressure_pa | standstill": 1e5}, "rows": []}
+    harness.write_discovery_allowance(d, p, "cmd d", ["c1", "c2"])
+    assert load_allowance(p).get("fuel_economy_pct.hybrid").max_abs == 3.0   # validate part kept
+    assert discovery_allowance(p) == {"accumulator.tau_s": 0.5}
+    assert unexplained_allowance(p) == {"hp_pressure_pa | standstill": 1e5}
+    harness.write_allowance(m, p, "cmd v2", ["c1"])   # and the other way round
+    assert discovery_allowance(p) == {"accumulator.tau_s": 0.5} and load_allowance(p).command == "cmd v2"
+    assert "# [discovery] measured with: cmd d" in p.read_text(encoding="utf-8")
+
+
+def test_the_shipped_discovery_allowance_names_its_measurement():
+    doc = tomllib.loads((resources.files("hhvalid") / "data" / "model_form_allowance.toml").read_text(encoding="utf-8"))
+    disc = doc["discovery"]
+    assert "bench_model_form.py --part discovery" in disc["command"]
+    # clean controls of both plants, ≥ 3 seeds each
+    assert sum(c.startswith("shared/") for c in disc["campaigns"]) >= 3
+    assert sum(c.startswith("independent/") for c in disc["campaigns"]) >= 3
+    params = discovery_allowance()
+    assert {"accumulator.tau_s", "ddpm.leakage_scale", "accumulator.precharge_pa"} <= set(params)
+    assert all(v >= 0 for v in params.values()) and unexplained_allowance()

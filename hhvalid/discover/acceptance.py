@@ -3,14 +3,16 @@
 A mechanism's reported 95 % interval (the one in ``findings.json``) is judged on the parameter's natural
 scale — log for scales, time constants and the other strictly positive multiplicative quantities, linear
 for additive ones that may be zero (a downshift's extra fuel, an idle load). It must lie wholly on one
-side of the stated value (the start model's) *and* its near edge must be farther from it than the
+side of the stated value (the start model's; for a mechanism with a physical sign, on the side it acts:
+a leak larger, a pre-charge lower, an idle load extra) *and* its near edge must be farther from it than the
 **model-form allowance**: the deviation discovery estimates for that parameter on clean campaigns, where
 the truck has no hidden effect and any estimate off the stated value is the model's form (its equations
 against the plant's), not a mechanism.
 
-The allowance per parameter comes from the ``[discovery]`` table of ``hhvalid/data/model_form_allowance.toml``
-when it has one (``"ddpm.leakage_scale" = 0.25``: measured with :func:`allowance_from_clean` on clean
-campaigns of a plant that shares no code with the model), else from :data:`MEASURED_ALLOWANCE` below.
+The allowance per parameter comes from the ``[discovery.parameters]`` table of
+``hhvalid/data/model_form_allowance.toml`` when it has one (measured by ``bench/bench_model_form.py --part
+discovery`` with :mod:`hhvalid.discover.model_form` on clean campaigns of both rig plants, on the cycles
+the gate judges), else from :data:`MEASURED_ALLOWANCE` below.
 The file's cycle-level quantities (fuel-economy, accumulator-energy and pressure errors of ``validate``,
 :mod:`hhvalid.allowance`) are not turned into parameter allowances: a cycle's model-form error is the sum
 of every subsystem's, and charging all of it to one parameter would hide any mechanism smaller than it.
@@ -19,10 +21,11 @@ of every subsystem's, and charging all of it to one parameter would hide any mec
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
-from importlib import resources
 from typing import Any, Literal
+
+from hhvalid.allowance import discovery_allowance
+from hhvalid.discover.catalogue import CATALOGUE
 
 Scale = Literal["log", "linear"]
 
@@ -68,25 +71,26 @@ MEASURED_ALLOWANCE: dict[str, float] = {
 ALLOWANCE_FILE = "model_form_allowance.toml"
 
 
+#: the physical sign of each parameter's mechanism (the catalogue's: +1 only larger than stated, −1 only
+#: smaller, 0 either way). The gate and the clean-campaign deviations are measured in that direction.
+SIGN: dict[str, int] = {p: m.sign for m in CATALOGUE.values() for p in m.parameters}
+
+
+def directed(parameter: str, change: float) -> float:
+    """A change from the stated value (natural scale) as a deviation in the direction the sign accepts."""
+    sign = SIGN.get(parameter, 0)
+    return abs(change) if sign == 0 else max(sign * change, 0.0)
+
+
 def scale_of(parameter: str) -> Scale:
     return "log" if parameter in LOG_PARAMETERS else "linear"
 
 
-def _file_allowance() -> dict[str, float]:
-    """``{parameter: allowance}`` from the ``[discovery]`` table of the data file (none without it)."""
-    path = resources.files("hhvalid") / "data" / ALLOWANCE_FILE
-    if not path.is_file():
-        return {}
-    table = tomllib.loads(path.read_text(encoding="utf-8")).get("discovery", {})
-    return {str(k): float(v) for k, v in table.items()
-            if isinstance(v, int | float) and not isinstance(v, bool)}
-
-
 def allowance(parameter: str) -> tuple[float, str]:
     """(allowance on the natural scale, its source)."""
-    f = _file_allowance()
+    f = discovery_allowance()
     if parameter in f:
-        return f[parameter], f"hhvalid/data/{ALLOWANCE_FILE}"
+        return f[parameter], f"hhvalid/data/{ALLOWANCE_FILE} [discovery.parameters]"
     return MEASURED_ALLOWANCE.get(parameter, 0.0), "clean campaigns of the existing rig plant (acceptance.py)"
 
 
@@ -125,7 +129,9 @@ def judge_interval(parameter: str, ci: tuple[float, float] | None, stated: float
         return IntervalVerdict(parameter, sc, float(stated), (math.nan, math.nan), a, src, math.nan)
     lo, hi = sorted((float(ci[0]), float(ci[1])))
     s, nlo, nhi = _natural(float(stated), sc), _natural(lo, sc), _natural(hi, sc)
-    margin = max(nlo - s, s - nhi)  # > 0 only when the interval lies wholly on one side
+    # > 0 only when the interval lies wholly on one side (a signed mechanism's: on the side it acts)
+    sign = SIGN.get(parameter, 0)
+    margin = nlo - s if sign > 0 else s - nhi if sign < 0 else max(nlo - s, s - nhi)
     return IntervalVerdict(parameter, sc, float(stated), (lo, hi), a, src, float(margin))
 
 
@@ -141,8 +147,8 @@ def allowance_from_clean(findings: list[dict[str, Any]]) -> dict[str, float]:
 
 def _deviation(parameter: str, value: float, stated: float) -> float | None:
     if scale_of(parameter) == "linear":
-        return abs(value - stated)
-    return abs(math.log(value / stated)) if value > 0 and stated > 0 else None
+        return directed(parameter, value - stated)
+    return directed(parameter, math.log(value / stated)) if value > 0 and stated > 0 else None
 
 
 def clean_deviations(findings_json: dict[str, Any]) -> dict[str, float]:

@@ -7,9 +7,18 @@ standard errors (panel: cycles are separate series). A condition is reported whe
 
 - its Holm-adjusted p-value (across all metric × condition pairs) is below ``alpha``, and
 - it concentrates the residual: its share of the squared residual exceeds its share of the time by
-  ``min_concentration`` (1.5×), and its mean is at least ``min_size`` of the metric's overall RMS.
+  ``min_concentration`` (1.5×), and its mean is at least ``min_size`` of the metric's overall RMS, and
+- its 95 % interval's near edge lies farther from zero than the **model-form allowance** of that metric
+  in that condition family: the largest |mean residual| the same scan finds on clean campaigns of both
+  rig plants (``[discovery_unexplained]`` of ``hhvalid/data/model_form_allowance.toml``, measured with
+  ``bench/bench_model_form.py --part discovery``; :mod:`hhvalid.discover.model_form`). The closed-loop
+  pressure of a truck the model has never seen is off by ~10 bar in its warm-up third (its controller
+  is not the model's) on every clean seed; that is model form, not an unexplained load. A family the
+  clean campaigns did not measure takes the metric's largest allowance.
 
-The size is the mean residual inside the condition, in SI (kg/s, Pa).
+The size is the mean residual inside the condition, in SI (kg/s, Pa). Quantile bands are named by their
+thresholds (``coolant temperature > 90 °C``) and grouped into families by their third
+(``coolant temperature: upper third``), which the allowance is keyed on.
 """
 
 from __future__ import annotations
@@ -20,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from hhvalid.allowance import unexplained_allowance
 from hhvalid.discover.stats import hac_ols, holm
 from hhvalid.discover.traces import CycleTrace
 
@@ -46,8 +56,16 @@ def _third(k: int, tr: CycleTrace) -> np.ndarray:
     return (np.arange(tr.time_s.size) * 3 // max(tr.time_s.size, 1)) == k
 
 
-def conditions(traces: Sequence[CycleTrace], idle_rad_per_s: float) -> dict[str, ConditionFn]:
-    """Named condition masks; quantile bands use thresholds pooled over all traces."""
+Z95 = 1.959964  # two-sided 95 % normal quantile (the size interval)
+
+
+def family_key(metric: str, family: str) -> str:
+    """The allowance key of a metric in a condition family."""
+    return f"{metric} | {family}"
+
+
+def conditions(traces: Sequence[CycleTrace], idle_rad_per_s: float) -> dict[str, tuple[str, ConditionFn]]:
+    """Named condition masks with their family; quantile bands use thresholds pooled over all traces."""
     conds: dict[str, ConditionFn] = {
         "gear shift (±2 s)": lambda tr: _near(tr.gear_changes(), tr.time_s.size, int(round(2 / tr.dt_s)))
         if "gear" in tr.meas else None,
@@ -59,6 +77,7 @@ def conditions(traces: Sequence[CycleTrace], idle_rad_per_s: float) -> dict[str,
     for lo, hi in SPEED_BANDS_M_PER_S:
         label = f"speed {lo * 3.6:.0f}–{hi * 3.6:.0f} km/h" if hi < 100 else f"speed > {lo * 3.6:.0f} km/h"
         conds[label] = partial(_band, "vehicle_speed_m_per_s", lo, hi)
+    out = {k: (k, fn) for k, fn in conds.items()}
     for sig, name, unit_fmt in (("hp_pressure_pa", "pressure", lambda x: f"{x / 1e5:.0f} bar"),
                                 ("coolant_temp_k", "coolant temperature", lambda x: f"{x - 273.15:.0f} °C")):
         arrs = [tr.meas[sig] for tr in traces if sig in tr.meas]
@@ -67,21 +86,23 @@ def conditions(traces: Sequence[CycleTrace], idle_rad_per_s: float) -> dict[str,
         if vals.size < 30 or np.ptp(vals) <= 0:
             continue
         q1, q2 = np.quantile(vals, [1 / 3, 2 / 3])
-        for lo, hi, tag in ((-np.inf, q1, f"< {unit_fmt(q1)}"), (q1, q2, f"{unit_fmt(q1)}–{unit_fmt(q2)}"),
-                            (q2, np.inf, f"> {unit_fmt(q2)}")):
-            conds[f"{name} {tag}"] = partial(_band, sig, lo, hi)
+        for lo, hi, tag, third in ((-np.inf, q1, f"< {unit_fmt(q1)}", "lower"),
+                                   (q1, q2, f"{unit_fmt(q1)}–{unit_fmt(q2)}", "middle"),
+                                   (q2, np.inf, f"> {unit_fmt(q2)}", "upper")):
+            out[f"{name} {tag}"] = (f"{name}: {third} third", partial(_band, sig, lo, hi))
     for k, tag in enumerate(("first", "middle", "last")):
-        conds[f"time: {tag} third of the cycle"] = partial(_third, k)
-    return conds
+        label = f"time: {tag} third of the cycle"
+        out[label] = (label, partial(_third, k))
+    return out
 
 
 def _metrics(tr: CycleTrace) -> dict[str, np.ndarray | None]:
     return {"fuel_rate_kg_per_s": tr.fuel_residual(), "hp_pressure_pa": tr.pressure_residual()}
 
 
-def scan(traces: Sequence[CycleTrace], idle_rad_per_s: float, alpha: float = 0.01,
-         min_concentration: float = 1.5, min_size: float = 0.1) -> list[dict[str, Any]]:
-    """Conditions where the residual concentrates (see the module docstring)."""
+def condition_rows(traces: Sequence[CycleTrace], idle_rad_per_s: float) -> list[dict[str, Any]]:
+    """Every metric × condition pair: the mean residual inside the condition, its Newey–West standard
+    error and unadjusted p-value, its share of the squared residual and of the time, the metric's RMS."""
     conds = conditions(traces, idle_rad_per_s)
     rows: list[dict[str, Any]] = []
     for metric in ("fuel_rate_kg_per_s", "hp_pressure_pa"):
@@ -98,7 +119,7 @@ def scan(traces: Sequence[CycleTrace], idle_rad_per_s: float, alpha: float = 0.0
             continue
         rms = float(np.sqrt(np.mean(allr**2)))
         ss_total = float(np.sum(allr**2))
-        for name, fn in conds.items():
+        for name, (family, fn) in conds.items():
             ys, gs = [], []
             for g, (tr, r) in enumerate(per):
                 m = fn(tr)
@@ -115,19 +136,42 @@ def scan(traces: Sequence[CycleTrace], idle_rad_per_s: float, alpha: float = 0.0
             fit = hac_ols(y, np.ones((y.size, 1)), groups=np.concatenate(gs))
             share = float(np.sum(y**2) / ss_total) if ss_total > 0 else 0.0
             time_share = y.size / allr.size
-            rows.append({"metric": metric, "condition": name, "size": float(fit.beta[0]),
+            rows.append({"metric": metric, "condition": name, "family": family, "size": float(fit.beta[0]),
                          "se": float(fit.se[0]), "p": float(fit.p[0]), "share_of_squared_residual": share,
                          "time_share": float(time_share), "rms": rms})
+    return rows
+
+
+def allowance_of(metric: str, family: str, table: dict[str, float]) -> float:
+    """The model-form allowance of ``metric`` in ``family``: the measured one, else the metric's largest."""
+    key = family_key(metric, family)
+    if key in table:
+        return float(table[key])
+    same = [v for k, v in table.items() if k.startswith(f"{metric} | ")]
+    return float(max(same)) if same else 0.0
+
+
+def scan(traces: Sequence[CycleTrace], idle_rad_per_s: float, alpha: float = 0.01,
+         min_concentration: float = 1.5, min_size: float = 0.1,
+         allowance: dict[str, float] | None = None) -> list[dict[str, Any]]:
+    """Conditions where the residual concentrates beyond the model-form allowance (module docstring);
+    ``allowance`` ({:func:`family_key`: |size|}) defaults to the measured one in the data file."""
+    rows = condition_rows(traces, idle_rad_per_s)
     if not rows:
         return []
+    table = unexplained_allowance() if allowance is None else allowance
     adj = holm([r["p"] for r in rows])
     out = []
     for row, pa in zip(rows, adj):
         conc = row["share_of_squared_residual"] / max(row["time_share"], 1e-12)
-        if pa < alpha and conc >= min_concentration and abs(row["size"]) >= min_size * row["rms"]:
-            out.append({"metric": row["metric"], "condition": row["condition"], "size": row["size"],
-                        "size_ci": [row["size"] - 1.96 * row["se"], row["size"] + 1.96 * row["se"]],
-                        "p_value_holm": float(pa), "concentration": float(conc),
+        allowed = allowance_of(row["metric"], row["family"], table)
+        near_edge = abs(row["size"]) - Z95 * row["se"]
+        if (pa < alpha and conc >= min_concentration and abs(row["size"]) >= min_size * row["rms"]
+                and near_edge > allowed):
+            out.append({"metric": row["metric"], "condition": row["condition"], "family": row["family"],
+                        "size": row["size"],
+                        "size_ci": [row["size"] - Z95 * row["se"], row["size"] + Z95 * row["se"]],
+                        "allowance": allowed, "p_value_holm": float(pa), "concentration": float(conc),
                         "time_share": row["time_share"],
                         "statement": f"unexplained residual, concentrated in {row['condition']}"})
     out.sort(key=lambda d: -d["concentration"])

@@ -15,7 +15,7 @@ from hhvalid.discover.fitting import fold_groups
 
 @pytest.fixture
 def no_file(monkeypatch):
-    monkeypatch.setattr(acceptance, "_file_allowance", lambda: {})
+    monkeypatch.setattr(acceptance, "discovery_allowance", lambda: {})
 
 
 def test_log_scale_interval_must_clear_the_allowance(no_file):
@@ -28,8 +28,12 @@ def test_log_scale_interval_must_clear_the_allowance(no_file):
     assert v.scale == "log" and not v.excludes and 0 < v.margin < a
     far = math.exp(2.0 * a)
     assert acceptance.judge_interval("ddpm.leakage_scale", (far, 5.0), 1.0).excludes
-    # below the stated value counts the same on the log scale
-    assert acceptance.judge_interval("ddpm.leakage_scale", (0.2, 1 / far), 1.0).excludes
+    # a leak is a mechanism only when larger than stated: an interval below it never passes
+    assert not acceptance.judge_interval("ddpm.leakage_scale", (0.2, 1 / far), 1.0).excludes
+    # τ may be off either way: below the stated value counts the same on the log scale
+    t = acceptance.MEASURED_ALLOWANCE["accumulator.tau_s"]
+    assert acceptance.judge_interval("accumulator.tau_s", (100.0, 500.0 * math.exp(-2 * t)), 500.0).excludes
+    assert acceptance.judge_interval("accumulator.tau_s", (500.0 * math.exp(2 * t), 5e3), 500.0).excludes
 
 
 def test_linear_scale_for_additive_parameters(no_file):
@@ -41,7 +45,7 @@ def test_linear_scale_for_additive_parameters(no_file):
 
 
 def test_allowance_file_overrides_the_measured_default(monkeypatch):
-    monkeypatch.setattr(acceptance, "_file_allowance", lambda: {"ddpm.leakage_scale": 0.9})  # its [discovery] table
+    monkeypatch.setattr(acceptance, "discovery_allowance", lambda: {"ddpm.leakage_scale": 0.9})  # [discovery.parameters]
     assert acceptance.allowance("ddpm.leakage_scale")[0] == 0.9
     assert not acceptance.judge_interval("ddpm.leakage_scale", (2.0, 3.0), 1.0).excludes  # log 2 = 0.69
 
@@ -91,7 +95,7 @@ def testwithin_condition_placebo_can_fail_and_can_reject():
     assert (1 + np.sum(np.abs(tp1) >= abs(t1))) / (1 + tp1.size) < 0.01
 
 
-def test_allowance_from_clean_takes_the_largest_deviation_on_the_natural_scale():
+def test_allowance_from_clean_takes_the_largest_deviation_on_the_natural_scale_in_the_mechanisms_direction():
     def clean(leak_change, idle_change):
         return {"rejected": [
             {"mechanism": "pump_leakage", "amplitude": {"ddpm.leakage_scale": leak_change},
@@ -101,8 +105,9 @@ def test_allowance_from_clean_takes_the_largest_deviation_on_the_natural_scale()
             {"mechanism": "gear_strategy", "amplitude": {"driveline.gear_strategy": "initial"},
              "stated": {"driveline.gear_strategy": "realistic"}}]}
     a = acceptance.allowance_from_clean([clean(0.1, -40.0), clean(-0.2, 25.0)])
-    assert a["ddpm.leakage_scale"] == pytest.approx(abs(math.log(0.8)))
-    assert a["engine.idle_extra_power_w"] == pytest.approx(40.0)
+    # a leak and an idle load count only when larger than stated (the sign check rejects the rest)
+    assert a["ddpm.leakage_scale"] == pytest.approx(math.log(1.1))
+    assert a["engine.idle_extra_power_w"] == pytest.approx(25.0)
     assert "driveline.gear_strategy" not in a
 
 

@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 
 from hhvalid.discover import accumulator_id as aid
-from hhvalid.discover.acceptance import MEASURED_ALLOWANCE
+from hhvalid.discover.acceptance import allowance
 from hhvalid.model.accumulator import simulate_gas
 from hhvalid.model.ddpm import coefficients_for
 from hhvalid.vehicle import load_vehicle
@@ -114,18 +114,18 @@ def test_independent_plant_leakage_is_identified_from_logged_inputs():
     res, truth = _identify_campaign({"pump_leakage": {"k": 20.0}}, seed=0, cycles=1)
     assert truth["vehicle_truth"][aid.LEAKAGE] == 20.0
     assert res.ci[aid.LEAKAGE][0] > res.stated[aid.LEAKAGE]
-    assert _log_dev(res, aid.LEAKAGE) > MEASURED_ALLOWANCE[aid.LEAKAGE], res.ci[aid.LEAKAGE]
+    assert _log_dev(res, aid.LEAKAGE) > allowance(aid.LEAKAGE)[0], res.ci[aid.LEAKAGE]
     for name in (aid.PRECHARGE, aid.TAU):
         lo, hi = res.ci[name]
         assert lo <= truth["vehicle_truth"][name] <= hi, (name, res.ci[name])
 
 
 def test_independent_plant_clean_control_blames_nothing():
-    # clean truck, seed 2 (the discovery clean control's campaign): no accumulator parameter's interval
-    # lies beyond the stated value by more than its model-form allowance
-    res, _ = _identify_campaign({}, seed=2)
+    # clean truck, seed 7 (outside the seeds 0–6 the allowance was measured on, so it is a fresh draw): no
+    # accumulator parameter's interval lies beyond the stated value by more than its model-form allowance
+    res, _ = _identify_campaign({}, seed=7)
     for name in (aid.PRECHARGE, aid.TAU, aid.LEAKAGE):
-        assert _log_dev(res, name) <= MEASURED_ALLOWANCE[name], (name, res.values[name], res.ci[name])
+        assert _log_dev(res, name) <= allowance(name)[0], (name, res.values[name], res.ci[name])
 
 
 def test_existing_plant_precharge_loss_is_identified_with_an_interval_that_covers_it():
@@ -135,6 +135,6 @@ def test_existing_plant_precharge_loss_is_identified_with_an_interval_that_cover
     true_pa = truth["vehicle_truth"][aid.PRECHARGE]
     lo, hi = res.ci[aid.PRECHARGE]
     assert lo <= true_pa <= hi, (true_pa, res.ci[aid.PRECHARGE])
-    assert math.log(res.stated[aid.PRECHARGE] / hi) > MEASURED_ALLOWANCE[aid.PRECHARGE]
+    assert math.log(res.stated[aid.PRECHARGE] / hi) > allowance(aid.PRECHARGE)[0]
     for name in (aid.TAU, aid.LEAKAGE):
         assert _log_dev(res, name) == 0.0, (name, res.ci[name])

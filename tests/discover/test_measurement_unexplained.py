@@ -100,3 +100,30 @@ def test_resting_accumulator_of_baseline_cycles_is_not_a_pressure_residual():
     assert not [h for h in unexplained.scan(base, idle_rad_per_s=80.0) if h["metric"] == "hp_pressure_pa"]
     hyb = with_pressure(_trace(rng), "hybrid")
     assert np.allclose(hyb.pressure_residual(), hyb.meas["hp_pressure_pa"] - 220e5)
+
+
+def test_unexplained_must_clear_the_model_form_allowance_of_its_condition():
+    # a 2e-4 kg/s standstill offset is found with no allowance; the same offset within the model-form
+    # allowance measured for that metric and condition family is model form, not an unexplained load
+    rng = np.random.default_rng(3)
+    traces = [_trace(rng, offset_at_standstill=2e-4), _trace(rng, offset_at_standstill=2e-4)]
+    key = unexplained.family_key("fuel_rate_kg_per_s", "standstill")
+    hit = unexplained.scan(traces, idle_rad_per_s=80.0, allowance={})
+    assert hit and hit[0]["condition"] == "standstill" and hit[0]["allowance"] == 0.0
+    assert not [h for h in unexplained.scan(traces, idle_rad_per_s=80.0, allowance={key: 2.5e-4})
+                if h["condition"] == "standstill"]
+    # a family the clean campaigns did not measure takes the metric's largest allowance
+    other = unexplained.family_key("fuel_rate_kg_per_s", "braking")
+    assert unexplained.allowance_of("fuel_rate_kg_per_s", "standstill", {other: 3e-4}) == 3e-4
+    assert unexplained.allowance_of("hp_pressure_pa", "standstill", {other: 3e-4}) == 0.0
+
+
+def test_quantile_bands_are_grouped_by_their_third():
+    rng = np.random.default_rng(4)
+    traces = [_trace(rng), _trace(rng)]
+    for tr in traces:
+        tr.meas["coolant_temp_k"] = np.linspace(350.0, 365.0, tr.time_s.size)
+    fams = {name: fam for name, (fam, _fn) in unexplained.conditions(traces, 80.0).items()}
+    assert sorted(f for f in fams.values() if f.startswith("coolant")) == [
+        "coolant temperature: lower third", "coolant temperature: middle third", "coolant temperature: upper third"]
+    assert fams["standstill"] == "standstill"
