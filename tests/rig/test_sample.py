@@ -1,9 +1,10 @@
 """The shipped sample campaign (raw_logs/sample-je05-midtown) is complete, consistent with its truth and
 resembles the paper's test (doi 10.1177/09544070211026196: 6.05 km/l diesel, 7.47 km/l hybrid, +23.5 %,
-1.292 MJ from the accumulator per cycle)."""
+1.292 MJ from the accumulator per cycle), with the hidden causes scripts/make_sample_campaign.py states."""
 
 from __future__ import annotations
 
+import importlib.util
 import json
 from pathlib import Path
 
@@ -11,11 +12,23 @@ import numpy as np
 import pytest
 
 from hhvalid.manifest import load_manifest
+from hhvalid.vehicle import load_vehicle
 from tests.rig import readers as rd
 
 ROOT = Path(__file__).resolve().parents[2]
 SAMPLE = ROOT / "raw_logs" / "sample-je05-midtown"
 TRUTH = ROOT / "tests" / "data" / "sample-je05-midtown.truth.json"
+SCRIPT = ROOT / "scripts" / "make_sample_campaign.py"
+# the hidden causes of the sample (scripts/make_sample_campaign.py, its docstring gives the physics)
+HIDDEN = {"road_load_error": {"f0_scale": 1.08, "f2_scale": 1.08}, "pump_leakage": {"k": 14.0}}
+
+
+def _script():
+    spec = importlib.util.spec_from_file_location("make_sample_campaign", SCRIPT)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
 
 
 @pytest.fixture(scope="module")
@@ -33,7 +46,27 @@ def test_sample_is_complete_and_small(truth):
     m = load_manifest(SAMPLE)
     assert [(s.configuration, s.cycles, s.warmup) for s in m.sessions] == [("baseline", 3, True), ("hybrid", 3, True)]
     assert sum(p.stat().st_size for p in SAMPLE.iterdir()) < 20e6
-    assert truth["effects"] == {}  # a clean truck: the paper's three causes are in its vehicle file
+    # the paper's three causes are in the vehicle file; what the paper left open is hidden
+    assert truth["effects"] == HIDDEN
+
+
+def test_the_committed_truth_is_the_scripts():
+    mod = _script()
+    assert mod.HIDDEN == HIDDEN  # the committed campaign and truth come from the script as it stands
+    assert set(mod.summary(json.loads(TRUTH.read_text(encoding="utf-8")))) == set(mod.PAPER)
+
+
+def test_the_hidden_causes_are_hidden(truth):
+    # the truck the rig drove: the effects applied to the vehicle file's values
+    vt = truth["vehicle_truth"]
+    assert vt["road_load.f0_scale"] == vt["road_load.f2_scale"] == 1.08
+    assert vt["ddpm.leakage_scale"] == 14.0
+    # what the test team states: the campaign's vehicle file and manifest carry the nominal values
+    stated = load_vehicle(SAMPLE / "vehicle.toml")
+    assert stated.road_load.f0_scale == stated.road_load.f2_scale == 1.0
+    assert stated.ddpm.leakage_scale == 1.0
+    m = load_manifest(SAMPLE)
+    assert (m.dyno.f0_n, m.dyno.f2_n_per_m2_per_s2) == (505.0, 2.18)  # the vehicle file's JE05 convention
 
 
 def test_sample_files_agree_with_truth(truth):
@@ -48,7 +81,12 @@ def test_sample_files_agree_with_truth(truth):
 
 def test_sample_resembles_the_paper(truth):
     kb, kh = _mean(truth, "baseline", "km_per_l"), _mean(truth, "hybrid", "km_per_l")
-    assert kb == pytest.approx(6.05, rel=0.04)
+    # the road load's amplitude was chosen with this truth: the diesel on the paper's 6.05 km/l (1 %: the
+    # cycle-to-cycle spread of the rig's driver is ~0.3 %)
+    assert kb == pytest.approx(6.05, rel=0.01)
+    # the leak costs the hybrid fuel (about 2 MJ of fuel per MJ the accumulator does not return): 2 %
+    # below the paper's 7.47 km/l, so 4 %
     assert kh == pytest.approx(7.47, rel=0.04)
     assert 0.18 < kh / kb - 1 < 0.28          # the paper: +23.5 %
-    assert 1.0e6 < _mean(truth, "hybrid", "acc_delivered_j") < 1.7e6   # the paper: 1.292 MJ
+    # the leak: the accumulator returns less than the model's 1.55 MJ, as the paper's 1.292 MJ against 1.435
+    assert 1.30e6 < _mean(truth, "hybrid", "acc_delivered_j") < 1.50e6
