@@ -1,7 +1,7 @@
 """Speed of the model: compile time and per-run time of a hybrid JE05-midtown run at 10 Hz.
 
     python bench/bench_model_speed.py [--repeats 200] [--variant hybrid-improved] [--step 0.1]
-                                      [--baseline DIR] [--rounds 3]
+                                      [--baseline DIR] [--rounds 3] [--compare-only]
 
 Compile time is measured in a fresh interpreter with an empty numba cache (``NUMBA_CACHE_DIR`` set to
 a temporary folder), and again in a fresh interpreter with the project's warm cache (what the CLI
@@ -13,7 +13,9 @@ printed beside it. Target: < 5 ms.
 ``--baseline DIR``: a folder holding another version of the ``hhvalid`` package (for instance
 ``git archive <commit> hhvalid | tar -x -C DIR``); the per-run timing of both versions then runs in
 fresh interpreters, alternating for ``--rounds`` rounds so that both see the same load, and the steps/s
-are printed side by side with their ratio (the model's speed target: within 10 % of the baseline).
+are printed side by side with their ratio per round, its median over the rounds (the figure to quote:
+robust to a round that another process slowed down) and the ratio of the best rounds (the model's
+speed target: within 10 % of the baseline). ``--compare-only`` stops after that comparison.
 
 Last line: ``model_run: value=X ms``.
 """
@@ -82,8 +84,11 @@ def compare(args: argparse.Namespace) -> None:
         here.append(steps_per_s(args.variant, args.step, args.repeats, None))
     print(f"steps/s (best of {args.repeats} runs, per round): baseline {' '.join(f'{x:.3g}' for x in base)}; "
           f"this tree {' '.join(f'{x:.3g}' for x in here)}")
+    ratios = [h / b for h, b in zip(here, base, strict=True)]
+    print(f"ratio per round (this tree / baseline): {' '.join(f'{r:.3f}' for r in ratios)}")
     print(f"steps/s best: baseline {max(base):.4g}  this tree {max(here):.4g}  "
-          f"ratio {max(here) / max(base):.3f} (load average {os.getloadavg()[0]:.1f})")
+          f"ratio of the best {max(here) / max(base):.3f}, median ratio {float(np.median(ratios)):.3f} "
+          f"(load average {os.getloadavg()[0]:.1f})")
 
 
 def first_call_s(variant: str, step: float, cache_dir: str | None) -> tuple[float, float]:
@@ -103,9 +108,12 @@ def main() -> None:
     ap.add_argument("--step", type=float, default=0.1)
     ap.add_argument("--baseline", default=None, help="folder holding another version of the hhvalid package")
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--compare-only", action="store_true", help="with --baseline: only the side-by-side steps/s")
     args = ap.parse_args()
     if args.baseline is not None:
         compare(args)
+        if args.compare_only:
+            return
 
     with tempfile.TemporaryDirectory() as tmp:
         imp_cold, cold = first_call_s(args.variant, args.step, tmp)
