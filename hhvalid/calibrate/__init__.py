@@ -5,7 +5,9 @@
 ``fit_parameters(prep, cycles, params, base_vehicles, residual_fn=None) -> FitResult``
 (:mod:`hhvalid.calibrate.fit`, the machinery discovery reuses); the model-free optimiser with its
 intervals is :mod:`hhvalid.stats.least_squares`. ``hhvalid.calibrate.commands.calibrate_command``
-writes ``reports/<campaign>/calibration.json`` and ``calibrated-vehicle.toml``.
+writes ``reports/<campaign>/calibration.json`` and ``calibrated-vehicle.toml``. The results are frozen
+records (``CalibrationResult`` with its ``Holdout`` and ``HoldoutScore``, ``FitResult`` with a ``CycleFit``
+per cycle); ``to_json()`` writes the keys below.
 
 ``calibration.json`` keys (``schema_version`` 1): ``campaign``, ``variant``, ``calibration_level``
 (FASTSim: 0 parameters only, 1 cycle aggregates, 2 time-resolved traces, 3 with thermal) and

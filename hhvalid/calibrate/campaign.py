@@ -71,6 +71,49 @@ LEVEL_TEXT = {0: "0: parameters only (nothing fitted)", 1: "1: cycle aggregates 
 
 
 @dataclass(frozen=True)
+class HoldoutScore:
+    """Held-out cycles scored with the calibration's residual blocks and by their fuel error."""
+
+    cost_per_cycle: float                 # mean Σr² per cycle (residuals in units of their uncertainty)
+    fuel_rms_error_pct: float
+    fuel_error_pct: dict[str, float]      # cycle key → (model / measured − 1) [%]
+
+    def to_json(self) -> dict[str, Any]:
+        return {"cost_per_cycle": self.cost_per_cycle, "fuel_rms_error_pct": self.fuel_rms_error_pct,
+                "fuel_error_pct": dict(self.fuel_error_pct)}
+
+    @classmethod
+    def from_json(cls, j: dict[str, Any]) -> HoldoutScore:
+        return cls(j["cost_per_cycle"], j["fuel_rms_error_pct"], dict(j["fuel_error_pct"]))
+
+
+@dataclass(frozen=True)
+class Holdout:
+    """The validation cycles before (the variant as given) and after calibration; scores None without any."""
+
+    cycles: tuple[str, ...]
+    before: HoldoutScore | None = None
+    after: HoldoutScore | None = None
+
+    @property
+    def improved(self) -> bool | None:
+        if self.before is None or self.after is None:
+            return None
+        return bool(self.after.cost_per_cycle < self.before.cost_per_cycle)
+
+    def to_json(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"cycles": list(self.cycles)}
+        if self.before is not None and self.after is not None:
+            out.update(before=self.before.to_json(), after=self.after.to_json(), improved=self.improved)
+        return out
+
+    @classmethod
+    def from_json(cls, j: dict[str, Any]) -> Holdout:
+        scores = [HoldoutScore.from_json(j[k]) if k in j else None for k in ("before", "after")]
+        return cls(tuple(j["cycles"]), *scores)
+
+
+@dataclass(frozen=True)
 class CalibrationResult:
     campaign: str
     variant: str
@@ -78,7 +121,7 @@ class CalibrationResult:
     vehicle: Vehicle
     calibration_cycles: tuple[str, ...]
     validation_cycles: tuple[str, ...]
-    holdout: dict[str, Any]
+    holdout: Holdout
     stated: dict[str, float]
     bounds: dict[str, tuple[float, float]]
     notes: tuple[str, ...] = ()
@@ -97,7 +140,7 @@ class CalibrationResult:
                 "calibration_level": self.level, "calibration_level_text": LEVEL_TEXT[self.level],
                 "parameters": params,
                 "split": {"calibration": list(self.calibration_cycles), "validation": list(self.validation_cycles)},
-                "holdout": self.holdout,
+                "holdout": self.holdout.to_json(),
                 "fit": None if self.fit is None else {k: v for k, v in self.fit.to_json().items()
                                                        if k not in ("parameters",)},
                 "notes": list(self.notes)}
@@ -140,7 +183,7 @@ def choose_split(cycles: Sequence[CycleData], split: dict[str, Sequence[str]] | 
 
 
 def _score(prep: PreparedCampaign, cycles: list[CycleData], vehs: dict[str, Vehicle],
-           names: Sequence[str], p_scale: dict[str, float]) -> dict[str, Any]:
+           names: Sequence[str], p_scale: dict[str, float]) -> HoldoutScore:
     """Held-out score: mean residual cost per cycle (the calibration's blocks) and fuel errors."""
     fn = default_residuals(names=names, pressure_scale=p_scale)
     cost, errs = [], []
@@ -148,8 +191,8 @@ def _score(prep: PreparedCampaign, cycles: list[CycleData], vehs: dict[str, Vehi
         sim = simulate_cycle(vehs[c.configuration], c)
         cost.append(float(sum(np.sum(b**2) for b in fn(c, sim, prep))))
         errs.append(100.0 * (sim.summary.fuel_kg / float(c.measured_fuel_kg) - 1.0))  # type: ignore[arg-type]
-    return {"cost_per_cycle": float(np.mean(cost)), "fuel_rms_error_pct": float(np.sqrt(np.mean(np.square(errs)))),
-            "fuel_error_pct": dict(zip([c.key for c in cycles], errs))}
+    return HoldoutScore(cost_per_cycle=float(np.mean(cost)), fuel_rms_error_pct=float(np.sqrt(np.mean(np.square(errs)))),
+                        fuel_error_pct=dict(zip([c.key for c in cycles], errs)))
 
 
 def _prior_residual(bounds: dict[str, tuple[float, float]], stated: dict[str, float]) -> Any:
@@ -251,12 +294,11 @@ def calibrate_campaign(prep: PreparedCampaign, params: dict[str, tuple[float, fl
         calibrated = base.with_overrides(dict(fit.values)).model_copy(
             update={"vehicle": base.vehicle.model_copy(update={"sources": sources})})
         after = {cfg: cycle_vehicle(prep, cfg, variant, calibrated) for cfg in vehs}  # type: ignore[arg-type]
-    holdout: dict[str, Any] = {"cycles": [c.key for c in val]}
+    holdout = Holdout(cycles=tuple(c.key for c in val))
     if val:
         p_scale = pressure_scales(prep, val, vehs)  # the same scales before and after
-        holdout["before"] = _score(prep, val, vehs, list(bounds), p_scale)
-        holdout["after"] = _score(prep, val, after, list(bounds), p_scale)
-        holdout["improved"] = bool(holdout["after"]["cost_per_cycle"] < holdout["before"]["cost_per_cycle"])
+        holdout = Holdout(cycles=holdout.cycles, before=_score(prep, val, vehs, list(bounds), p_scale),
+                          after=_score(prep, val, after, list(bounds), p_scale))
     else:
         notes.append("no held-out cycle (every session has a single usable cycle)")
     return CalibrationResult(campaign=prep.manifest.campaign, variant=variant, fit=fit, vehicle=calibrated,

@@ -38,6 +38,7 @@ import numpy as np
 
 from hhvalid.contracts import CycleData, PreparedCampaign
 from hhvalid.errors import HhvalidError
+from hhvalid.model.simulate import SimResult
 from hhvalid.stats.least_squares import CoreFit, ParamSpec, solve
 from hhvalid.validate.simulation import HYDRAULIC_SECTIONS, cumulative_fuel_kg, simulate_cycle
 from hhvalid.validate.uncertainty import fuel_measurement_u_kg
@@ -55,6 +56,37 @@ ResidualFn = Callable[[CycleData, Any, PreparedCampaign], list[np.ndarray]]
 
 
 @dataclass(frozen=True)
+class CycleFit:
+    """One calibration cycle at the fitted values: model vs measured fuel and the trace misfits (RMS)."""
+
+    model_fuel_kg: float
+    measured_fuel_kg: float | None = None
+    rms_cumulative_fuel_kg: float | None = None   # the cumulative-fuel shape block, where fuel rate is logged
+    rms_pressure_pa: float | None = None          # the HP pressure block, hybrid cycles
+
+    @property
+    def fuel_error_pct(self) -> float:
+        """(model / measured − 1) [%], NaN without a measured fuel."""
+        m = self.measured_fuel_kg
+        return float("nan") if m is None else 100.0 * (self.model_fuel_kg / m - 1.0)
+
+    def to_json(self) -> dict[str, float]:
+        out = {"model_fuel_kg": self.model_fuel_kg}
+        if self.measured_fuel_kg is not None:
+            out["measured_fuel_kg"] = self.measured_fuel_kg
+            out["fuel_error_pct"] = self.fuel_error_pct
+        for key, value in (("rms_cumulative_fuel", self.rms_cumulative_fuel_kg), ("rms_pressure", self.rms_pressure_pa)):
+            if value is not None:
+                out[key] = value
+        return out
+
+    @classmethod
+    def from_json(cls, j: dict[str, float]) -> CycleFit:
+        return cls(model_fuel_kg=j["model_fuel_kg"], measured_fuel_kg=j.get("measured_fuel_kg"),
+                   rms_cumulative_fuel_kg=j.get("rms_cumulative_fuel"), rms_pressure_pa=j.get("rms_pressure"))
+
+
+@dataclass(frozen=True)
 class FitResult:
     """Fitted values, 95 % intervals, covariance and per-cycle residuals of a calibration."""
 
@@ -65,7 +97,7 @@ class FitResult:
     cov: np.ndarray
     level: int
     cycles: tuple[str, ...]
-    residuals: dict[str, dict[str, float]]
+    residuals: dict[str, CycleFit]        # cycle key → the cycle at the fitted values
     success: bool
     message: str
     nfev: int
@@ -81,7 +113,7 @@ class FitResult:
                                    "at_bound": n in self.at_bound,
                                    "identifiable": self.identifiable.get(n, True)} for n in self.names},
                 "cov": self.cov.tolist(), "level": self.level, "cycles": list(self.cycles),
-                "residuals": self.residuals, "success": self.success, "message": self.message,
+                "residuals": {k: r.to_json() for k, r in self.residuals.items()}, "success": self.success, "message": self.message,
                 "nfev": self.nfev, "n_eff": self.n_eff, "s2": self.s2, "ci_method": self.ci_method}
 
 
@@ -182,14 +214,11 @@ def calibration_level(names: Sequence[str], weights: dict[str, float] | None = N
     return 2
 
 
-def _cycle_summary(cycle: CycleData, sim: Any, prep: PreparedCampaign) -> dict[str, float]:
-    out = {"model_fuel_kg": float(sim.summary.fuel_kg)}
-    if cycle.measured_fuel_kg is not None:
-        out["measured_fuel_kg"] = float(cycle.measured_fuel_kg)
-        out["fuel_error_pct"] = 100.0 * (out["model_fuel_kg"] / cycle.measured_fuel_kg - 1.0)
-    for k, e in trace_errors(cycle, sim, prep).items():
-        out[f"rms_{k}"] = float(np.sqrt(np.nanmean(e**2)))
-    return out
+def _cycle_summary(cycle: CycleData, sim: SimResult, prep: PreparedCampaign) -> CycleFit:
+    rms = {k: float(np.sqrt(np.nanmean(e**2))) for k, e in trace_errors(cycle, sim, prep).items()}
+    return CycleFit(model_fuel_kg=float(sim.summary.fuel_kg),
+                    measured_fuel_kg=None if cycle.measured_fuel_kg is None else float(cycle.measured_fuel_kg),
+                    rms_cumulative_fuel_kg=rms.get("cumulative_fuel"), rms_pressure_pa=rms.get("pressure"))
 
 
 def fit_parameters(prep: PreparedCampaign, cycles: Sequence[CycleData], params: dict[str, tuple[float, float]],

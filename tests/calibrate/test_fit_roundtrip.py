@@ -60,8 +60,8 @@ def test_held_out_cycles_validate_better_after_calibration(clean_prep):
     data = model_campaign(prep, {"engine.idle_extra_power_w": 800.0, "road_load.f0_scale": 1.12}, seed=3)
     res = calibrate_campaign(data, {"engine.idle_extra_power_w": None, "road_load.f0_scale": None})
     h = res.holdout
-    assert set(res.validation_cycles) == set(h["cycles"]) and not set(res.validation_cycles) & set(res.calibration_cycles)
-    assert h["improved"] and h["after"]["fuel_rms_error_pct"] < h["before"]["fuel_rms_error_pct"]
+    assert set(res.validation_cycles) == set(h.cycles) and not set(res.validation_cycles) & set(res.calibration_cycles)
+    assert h.improved and h.after.fuel_rms_error_pct < h.before.fuel_rms_error_pct
     # the calibrated vehicle carries the values, marked as calibrated
     assert res.vehicle.road_load.f0_scale == pytest.approx(res.fit.values["road_load.f0_scale"])
     assert res.vehicle.vehicle.sources["road_load.f0_scale"].startswith("calibrated")
