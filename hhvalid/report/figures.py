@@ -15,6 +15,7 @@ from plotly.subplots import make_subplots
 from tsdownsample import MinMaxLTTBDownsampler
 
 from hhvalid import units as u
+from hhvalid.stats.comparison import K_COVERAGE
 from hhvalid.units import BAR, KMH
 
 #: points per decimated trace; ~2 000 keeps a 765 s cycle's shape at the pixel level of an 1100 px plot
@@ -227,7 +228,7 @@ def error_chart(labels: Sequence[str], error_pct: Sequence[float | None], u_val_
     for g in dict.fromkeys(groups):
         idx = [i for i, gg in enumerate(groups) if gg == g]
         e = [error_pct[i] for i in idx]
-        u2 = [2.0 * u if u is not None else None for u in (u_val_pct[i] for i in idx)]
+        u2 = [K_COVERAGE * u if u is not None else None for u in (u_val_pct[i] for i in idx)]
         fig.add_trace(go.Scatter(
             x=e, y=[y[i] for i in idx], mode="markers", name=g,
             marker={"color": MODEL_COLOUR if g.startswith("campaign") else TEST_COLOUR,

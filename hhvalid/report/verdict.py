@@ -12,6 +12,7 @@ from typing import Any
 
 from hhvalid.report.names import mechanism_name, metric_label, parameter_label
 from hhvalid.report.tables import as_mapping, finite, fmt_interval, fmt_num
+from hhvalid.stats.comparison import is_resolved
 
 
 def signed(x: Any, u: Any = None) -> str:
@@ -22,7 +23,7 @@ def signed(x: Any, u: Any = None) -> str:
 def resolved_words(e: Any, u: Any) -> str:
     if not (finite(e) and finite(u)):
         return "uncertainty not known"
-    return "resolved: |E| > 2·u_val" if abs(e) > 2.0 * u else "not resolved: |E| ≤ 2·u_val"
+    return "resolved: |E| > 2·u_val" if is_resolved(float(e), float(u)) else "not resolved: |E| ≤ 2·u_val"
 
 
 def economy_sentence(confs: Mapping[str, Any], variant: str) -> str:
