@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 from functools import cache
+from pathlib import Path
 
 import pytest
 
@@ -141,20 +142,77 @@ def test_findings_json_contract(tmp_path):
         assert set(u) >= {"metric", "condition", "size"}
 
 
-@pytest.mark.slow
-def test_sample_campaign_from_initial_names_the_papers_causes():
-    # the paper (doi 10.1177/09544070211026196, "Model improvement"): gear strategy, downshift
-    # fuelling and motoring only with the engine clutched in, and nothing else
-    from pathlib import Path
+SAMPLE = Path(__file__).resolve().parents[2] / "raw_logs" / "sample-je05-midtown"
+SAMPLE_TRUTH = Path(__file__).resolve().parents[2] / "tests" / "data" / "sample-je05-midtown.truth.json"
+# the paper (doi 10.1177/09544070211026196, "Model improvement"): what it found by hand from its first model
+PAPERS_CAUSES = {"clutched_motoring", "downshift_fuelling", "gear_strategy"}
+
+
+@pytest.fixture(scope="module")
+def sample_discovery(ingest_cache):
+    """Discovery on the shipped sample from the paper's first and from its improved model, and the truth."""
+    import json
 
     from hhvalid.discover import discover_campaign
     from hhvalid.pipeline import prepare_campaign
 
-    sample = Path(__file__).resolve().parents[2] / "raw_logs" / "sample-je05-midtown"
-    if not (sample / "campaign.toml").is_file():
+    if not (SAMPLE / "campaign.toml").is_file():
         pytest.skip("the sample campaign is not in raw_logs/")
-    j = discover_campaign(prepare_campaign(sample), from_variant="hybrid-initial").to_json()
-    assert sorted(named(j)) == ["clutched_motoring", "downshift_fuelling", "gear_strategy"], j["rejected"]
+    prep = prepare_campaign(SAMPLE, cache_dir=ingest_cache / SAMPLE.name)
+    out = {v: discover_campaign(prep, from_variant=v).to_json() for v in ("hybrid-initial", "hybrid-improved")}
+    return out, json.loads(SAMPLE_TRUTH.read_text(encoding="utf-8"))
+
+
+def _truth_of(truth: dict, name: str) -> float:
+    return float(truth["vehicle_truth"][name])
+
+
+@pytest.mark.slow
+def test_sample_campaign_from_initial_names_the_papers_causes(sample_discovery):
+    # the paper's three causes, and beyond them only what the sample's truck hides (the paper left it open)
+    res, truth = sample_discovery
+    found = set(named(res["hybrid-initial"]))
+    assert PAPERS_CAUSES <= found, res["hybrid-initial"]["rejected"]
+    assert found - PAPERS_CAUSES <= set(truth["effects"]), found
+
+
+@pytest.mark.slow
+def test_sample_campaign_from_improved_names_only_what_the_truck_hides(sample_discovery):
+    res, truth = sample_discovery
+    j = res["hybrid-improved"]
+    hidden = set(truth["effects"])  # road_load_error, pump_leakage (scripts/make_sample_campaign.py)
+    found = set(named(j))
+    assert found <= hidden, found  # nothing the truck does not have; none of the paper's causes again
+    assert "pump_leakage" in found, j["rejected"]
+    leak = next(f for f in j["findings"] if f["mechanism"] == "pump_leakage")["parameter"]
+    # 3 %: the accumulator identification's spread between held-out folds on this campaign (±2 %)
+    assert leak["value"] == pytest.approx(_truth_of(truth, "ddpm.leakage_scale"), rel=0.03)
+    for f in j["findings"]:
+        assert f["gain"]["after"] < f["gain"]["before"]  # a held-out gain for each fix
+    assert j["gain"]["metrics"]["cycle_fuel_error_kg"]["after"] < j["gain"]["metrics"]["cycle_fuel_error_kg"]["before"]
+    # the road load: its signature is plain and its amplitude interval holds the truth, whether or not its
+    # reported interval clears the model-form allowance (docs/paper-comparison.md)
+    if "road_load_error" not in found:
+        r = next(r for r in j["rejected"] if r["mechanism"] == "road_load_error")
+        assert r["p_value"] < 1e-6
+        lo, hi = r["amplitude_ci"]["road_load.f0_scale"]
+        assert lo < _truth_of(truth, "road_load.f0_scale") - 1 < hi
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason=(
+    "hhvalid/discover: (1) road_load_error's reported interval on the sample (f0 1.019-1.104, truth 1.08) "
+    "does not clear the model-form allowance of 0.055 (log scale), so an 8 % road load is not named although "
+    "its signature has p ~ 1e-107; (2) pump_leakage's reported interval (cooling-fit profile, "
+    "14.02-14.28) is narrower than its fold-to-fold spread and misses the truth 14 by 0.2 %"))
+def test_sample_campaign_from_improved_names_exactly_the_hidden_causes_with_the_truth_inside(sample_discovery):
+    res, truth = sample_discovery
+    j = res["hybrid-improved"]
+    assert sorted(named(j)) == sorted(truth["effects"])
+    for f in j["findings"]:
+        for p in f["parameters"]:
+            lo, hi = p["interval"]["ci"]
+            assert lo <= _truth_of(truth, p["name"]) <= hi, (p["name"], lo, hi)
 
 
 def test_a_session_copied_under_a_second_name_is_left_out(tmp_path):
