@@ -80,7 +80,7 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
     out = np.zeros((16, n))
     state = np.zeros((3, n + 1))
     tot = np.zeros(8)  # integrate.TOTAL_NAMES
-    m = CoreRecord(prm, ratios, sg, tg, fg, full_load, motoring, coeffs, shift_t, shift_down, shift_up,
+    m = CoreRecord(ratios, sg, tg, fg, full_load, motoring, coeffs, shift_t, shift_down, shift_up,
                    np.empty(ng), np.full(ng, prm.upshift), np.full(ng, prm.downshift), out, state, tot)
     t_gas = t0_k
     v_gas = min(prm.gas_mass * gas.specific_volume_scalar(p0_pa, t0_k), prm.v_empty)
@@ -92,20 +92,20 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
     for k in range(n):
         vk, h, f_k = v[k], dt[k], f_wheel_static[k]
         # ---- limits
-        drv, sh = gear_step(m, vk, h, f_k, gear, sh, engine_on)
+        drv, sh = gear_step(prm, m, vk, h, f_k, gear, sh, engine_on)
         gear = drv.gear
-        lim = pm_limits(m, vk, drv, p)
+        lim = pm_limits(prm, m, vk, drv, p)
         # ---- demand
-        dem = demand_step(m, f_k, accel[k], drv, lim, engine_on)
+        dem = demand_step(prm, m, f_k, accel[k], drv, lim, engine_on)
         # ---- split
         mode, ctrl, mode_timer, req, engine_on = split(law, prm, dem.t_ref, dem.drag_ref, vk, p, ctrl, mode_timer,
                                                        engine_on, drv.moving, drv.clutch, drv.shifting, lim.avail)
         # ---- solve
-        hyd = ddpm_step(m, h, mode, req, lim, p, t_gas, v_gas)
-        eng = engine_step(m, h, drv, lim, dem, hyd, sh, engine_on, restart_timer, deficit_j, p, t_gas, v_gas)
+        hyd = ddpm_step(prm, m, h, mode, req, lim, p, t_gas, v_gas)
+        eng = engine_step(prm, m, h, drv, lim, dem, hyd, sh, engine_on, restart_timer, deficit_j, p, t_gas, v_gas)
         engine_on = eng.on
         # ---- integrate
-        c = integrate_step(m, k, h, drv, lim, hyd, eng, sh, mode, mode_timer, t_gas, v_gas)
+        c = integrate_step(prm, m, k, h, drv, lim, hyd, eng, sh, mode, mode_timer, t_gas, v_gas)
         p, t_gas, v_gas, sh = c.p, c.t_gas, c.v_gas, c.shift
         restart_timer, deficit_j, mode_timer = c.restart_timer_s, c.deficit_j, c.mode_timer_s
     return out, state, tot

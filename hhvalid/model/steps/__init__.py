@@ -12,5 +12,5 @@ The core calls them in a fixed order for every interval of the trace:
 Each step is a numba function over the typed parameter record (:class:`hhvalid.model.core.CoreParams`)
 and scalars; it returns its results as a small NamedTuple of scalars (numba passes those by value, so the
 loop's state lives in registers), and only the integrate step writes arrays. The engine and gearbox
-tables travel in one record, :class:`.limits.Tables`.
+tables and the loop's arrays travel in one record, :class:`.record.CoreRecord`.
 """

@@ -34,10 +34,9 @@ class Demand(NamedTuple):
 
 
 @njit(cache=True, forceinline=True)
-def demand_step(m, f_k, accel_k, drv, lim, engine_on):
+def demand_step(prm, m, f_k, accel_k, drv, lim, engine_on):
     """The interval's demand (module docstring) from the static wheel force ``f_k`` [N] and the
     acceleration [m/s²], after the limits step (``drv``, ``lim``)."""
-    prm = m.prm
     r, i_tot = prm.wheel_radius, drv.i_tot
     j_e = prm.engine_inertia
     f_w = f_k + (j_e * i_tot * i_tot / (r * r) * accel_k if drv.clutch and engine_on else 0.0)

@@ -42,10 +42,10 @@ def record_state(state, k, p, t_gas, v_gas):
 
 
 @njit(cache=True, forceinline=True)
-def integrate_step(m, k, h, drv, lim, hyd, eng, sh, mode, mode_timer, t_gas, v_gas):
+def integrate_step(prm, m, k, h, drv, lim, hyd, eng, sh, mode, mode_timer, t_gas, v_gas):
     """Close interval ``k`` (of ``h`` s): step the gas with the DDPM's flow (or keep its trial step),
     count the energies and fuel, advance the timers, write the outputs. Returns :class:`Carry`."""
-    prm, tot = m.prm, m.tot
+    tot = m.tot
     if hyd.stepped:
         t_gas, v_gas = hyd.t_next, hyd.v_next
     else:
@@ -66,7 +66,7 @@ def integrate_step(m, k, h, drv, lim, hyd, eng, sh, mode, mode_timer, t_gas, v_g
         tot[4] += 1.0
     tot[5] += drv.downshift_fuel_kg
     tot[6] += drv.rev_match_fuel_kg
-    _record(m, k, drv, lim, hyd, eng, mode)
+    _record(prm, m, k, drv, lim, hyd, eng, mode)
     record_state(m.state, k + 1, p, t_gas, v_gas)
     shift = Shift(max(sh.timer_s - h, 0.0), sh.length_s, sh.w_from, sh.fall_s, eng.extra_left_kg,
                   sh.extra_rate_kg_per_s)
@@ -74,7 +74,7 @@ def integrate_step(m, k, h, drv, lim, hyd, eng, sh, mode, mode_timer, t_gas, v_g
 
 
 @njit(cache=True, forceinline=True)
-def _record(m, k, drv, lim, hyd, eng, mode):
+def _record(prm, m, k, drv, lim, hyd, eng, mode):
     out = m.out
     out[0, k] = drv.gear
     out[1, k] = eng.w_e if eng.on else 0.0
@@ -83,7 +83,7 @@ def _record(m, k, drv, lim, hyd, eng, mode):
     out[4, k] = 1.0 if drv.clutch else 0.0
     out[5, k] = eng.fuel
     out[6, k] = hyd.t_pm
-    out[7, k] = lim.w_pm if m.prm.hybrid > 0.5 else 0.0
+    out[7, k] = lim.w_pm if prm.hybrid > 0.5 else 0.0
     out[8, k] = hyd.x if mode == 2 else -hyd.x
     out[9, k] = mode
     out[10, k] = eng.fb

@@ -60,9 +60,9 @@ class PmLimits(NamedTuple):
 
 
 @njit(cache=True, forceinline=True)
-def _driving_shift_speeds(m, f_k):
+def _driving_shift_speeds(prm, m, f_k):
     """Shift lines evaluated at the torque each gear would need (into ``m.up_g``/``m.down_g``)."""
-    prm, omega_in, up_g, down_g = m.prm, m.omega_in, m.up_g, m.down_g
+    omega_in, up_g, down_g = m.omega_in, m.up_g, m.down_g
     r = prm.wheel_radius
     for g in range(omega_in.shape[0]):
         w_g = max(omega_in[g], prm.idle_speed)
@@ -72,9 +72,9 @@ def _driving_shift_speeds(m, f_k):
 
 
 @njit(cache=True, forceinline=True)
-def _next_gear(m, vk, f_k, braking, gear):
+def _next_gear(prm, m, vk, f_k, braking, gear):
     """The shift map's gear, corrected for load."""
-    prm, omega_in = m.prm, m.omega_in
+    omega_in = m.omega_in
     r, eta_g, eta_fd, idle_w = prm.wheel_radius, prm.eta_gearbox, prm.eta_final, prm.idle_speed
     coasting = False
     if braking and prm.coasting_downshift != prm.braking_downshift:
@@ -83,7 +83,7 @@ def _next_gear(m, vk, f_k, braking, gear):
         drag_wheel = (interp1(w_c, m.sg, m.motoring) - prm.aux_power_w / w_c) * m.ratios[gear - 1] / (eta_g * eta_fd)
         coasting = f_k * r >= drag_wheel
     if m.shift_t.shape[0] > 0 and not braking:
-        _driving_shift_speeds(m, f_k)
+        _driving_shift_speeds(prm, m, f_k)
     new_gear = select_gear_schedule(gear, vk, braking, coasting, omega_in, m.up_g, m.down_g, prm.braking_downshift,
                                     prm.coasting_downshift, prm.braking_to, int(prm.lowest_braking_gear),
                                     prm.engine_max_speed, prm.launch_speed)
@@ -95,16 +95,16 @@ def _next_gear(m, vk, f_k, braking, gear):
 
 
 @njit(cache=True, forceinline=True)
-def gear_step(m, vk, h, f_k, gear, sh, engine_on):
+def gear_step(prm, m, vk, h, f_k, gear, sh, engine_on):
     """Gear, shift window, clutch and engine speed of the interval (``m``: the run's record,
     :mod:`hhvalid.model.steps.record`). Returns (:class:`Driveline`, :class:`Shift`)."""
-    prm, omega_in = m.prm, m.omega_in
+    omega_in = m.omega_in
     idle_w, j_e = prm.idle_speed, prm.engine_inertia
     moving = vk > STANDSTILL_M_PER_S
     for g in range(omega_in.shape[0]):
         omega_in[g] = vk / prm.wheel_radius * m.ratios[g]
     braking = f_k < 0.0
-    new_gear = _next_gear(m, vk, f_k, braking, gear)
+    new_gear = _next_gear(prm, m, vk, f_k, braking, gear)
     shift_timer, shift_len, shift_w_from, shift_fall_s = sh.timer_s, sh.length_s, sh.w_from, sh.fall_s
     extra_left, extra_rate = sh.extra_left_kg, sh.extra_rate_kg_per_s
     down, ds_fuel, rm_fuel = False, 0.0, 0.0
@@ -146,9 +146,8 @@ def gear_step(m, vk, h, f_k, gear, sh, engine_on):
 
 
 @njit(cache=True, forceinline=True)
-def pm_limits(m, vk, drv, p):
+def pm_limits(prm, m, vk, drv, p):
     """The DDPM's reference shaft and speed, the pressure across it, and whether it can work."""
-    prm = m.prm
     if prm.pto_output > 0.5:
         ref_ratio, ref_eta = prm.final_ratio, prm.eta_final
     else:

@@ -1,19 +1,20 @@
-"""The record every step reads: the typed parameter record, the vehicle's tables and the loop's arrays.
+"""The record of arrays every step reads: the vehicle's tables and the loop's own arrays.
 
 A numba structref, a reference to one struct made once per run inside the compiled core: a step
-receives one pointer however many fields it reads. With the steps compiled ``forceinline`` (LLVM's
-``alwaysinline``, applied after numba pruned the reference counting inside each step) handing the
-record to a step costs no call, no copy of the 53 parameters and no reference counting of its arrays.
-(A NamedTuple of the same fields runs the loop 2.3× slower: each call would copy and count all of it.)
+receives one pointer however many arrays it reads. The steps are compiled ``forceinline`` (LLVM's
+``alwaysinline``, applied after numba pruned the reference counting inside each step), so handing them
+the record costs no call and no reference counting of its arrays; the typed parameter record
+(:class:`hhvalid.model.core.CoreParams`, floats only) goes beside it by value, where the compiler keeps
+its fields in registers. (Measured on the JE05-midtown stand-in: a NamedTuple holding the same arrays
+ran the loop 2.3× slower, the parameters inside the structref 4-13 % slower by variant, all bit-identical.)
 
-Fields (``FIELDS``): ``prm`` (:class:`hhvalid.model.core.CoreParams`); the tables ``ratios`` (total ratio
-per gear), ``sg``/``tg``/``fg`` (engine map speed and torque grids [rad/s, N·m], fuel grid [kg/s]),
-``full_load`` and ``motoring`` (curves over ``sg`` [N·m]), ``coeffs`` (DDPM loss coefficients,
-:data:`hhvalid.model.ddpm.COEFF_NAMES`), the shift lines ``shift_t``/``shift_down``/``shift_up`` (engine
-torque → driving down/up-shift speeds; empty = the fixed speeds of ``prm``); the limits step's
-``omega_in`` (input speed per gear, scratch) and ``up_g``/``down_g`` (driving shift speeds per gear,
-kept while braking); the integrate step's ``out``, ``state`` and ``tot``
-(:data:`hhvalid.model.steps.integrate.OUT_NAMES`, p/T/V_gas per sample,
+Fields (``FIELDS``): the tables ``ratios`` (total ratio per gear), ``sg``/``tg``/``fg`` (engine map
+speed and torque grids [rad/s, N·m], fuel grid [kg/s]), ``full_load`` and ``motoring`` (curves over
+``sg`` [N·m]), ``coeffs`` (DDPM loss coefficients, :data:`hhvalid.model.ddpm.COEFF_NAMES`), the shift
+lines ``shift_t``/``shift_down``/``shift_up`` (engine torque → driving down/up-shift speeds; empty = the
+fixed speeds of the parameter record); the limits step's ``omega_in`` (input speed per gear, scratch)
+and ``up_g``/``down_g`` (driving shift speeds per gear, kept while braking); the integrate step's
+``out``, ``state`` and ``tot`` (:data:`hhvalid.model.steps.integrate.OUT_NAMES`, p/T/V_gas per sample,
 :data:`~hhvalid.model.steps.integrate.TOTAL_NAMES`).
 """
 
@@ -25,7 +26,7 @@ from numba import config
 from numba.core import types
 from numba.experimental import structref
 
-FIELDS = ("prm", "ratios", "sg", "tg", "fg", "full_load", "motoring", "coeffs", "shift_t", "shift_down",
+FIELDS = ("ratios", "sg", "tg", "fg", "full_load", "motoring", "coeffs", "shift_t", "shift_down",
           "shift_up", "omega_in", "up_g", "down_g", "out", "state", "tot")
 
 
@@ -42,7 +43,7 @@ class CoreRecord(structref.StructRefProxy):
     order."""
 
     def __new__(cls, *values):
-        if config.DISABLE_JIT:
+        if getattr(config, "DISABLE_JIT", False):  # numba sets its config names at run time
             # the pure-Python run (NUMBA_DISABLE_JIT=1: debugging, coverage) has no structref machinery
             return SimpleNamespace(**dict(zip(FIELDS, values, strict=True)))
         return structref.StructRefProxy.__new__(cls, *values)

@@ -65,10 +65,10 @@ def pm_solve(req_shaft_nm, w, dp, disp, p0, p1, x_cap):
 
 
 @njit(cache=True, forceinline=True)
-def ddpm_step(m, h, mode, req, lim, p, t_gas, v_gas):
+def ddpm_step(prm, m, h, mode, req, lim, p, t_gas, v_gas):
     """The DDPM in ``mode`` (0 idle, 1 regen, 2 motor) asked for ``req`` [N·m] at its shaft, with the
     accumulator at (p, T, V_gas) at the start of the interval of ``h`` s."""
-    prm, coeffs = m.prm, m.coeffs
+    coeffs = m.coeffs
     hybrid, kind, disp = prm.hybrid > 0.5, int(prm.kind), prm.displacement
     mass, v_empty = prm.gas_mass, prm.v_empty
     w_pm, dp = lim.w_pm, lim.dp

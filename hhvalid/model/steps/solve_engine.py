@@ -93,10 +93,9 @@ def shift_fuel(a, h, length, w_from, w_to, fall_s, load_w, overrun, idle_w, sg, 
 
 
 @njit(cache=True, forceinline=True)
-def _operating_point(m, h, drv, dem, sh, t_e_in, t_demand, restart_timer, deficit_j):
+def _operating_point(prm, m, h, drv, dem, sh, t_e_in, t_demand, restart_timer, deficit_j):
     """The running engine's torque, speed, friction brake force, trace miss, traction still owed and
     fuel rate for the torque ``t_e_in`` it is asked for at the gearbox input."""
-    prm = m.prm
     r, eta_g, eta_fd, i_tot = prm.wheel_radius, prm.eta_gearbox, prm.eta_final, drv.i_tot
     sg, full_load, motoring = m.sg, m.full_load, m.motoring
     fb, miss = 0.0, 0.0
@@ -134,9 +133,8 @@ def _operating_point(m, h, drv, dem, sh, t_e_in, t_demand, restart_timer, defici
 
 
 @njit(cache=True, forceinline=True)
-def engine_step(m, h, drv, lim, dem, hyd, sh, engine_on, restart_timer, deficit_j, p, t_gas, v_gas):
+def engine_step(prm, m, h, drv, lim, dem, hyd, sh, engine_on, restart_timer, deficit_j, p, t_gas, v_gas):
     """The engine's interval after the DDPM (``hyd``) took its share of the demand (``dem``)."""
-    prm = m.prm
     eta_g, eta_fd, moving, w_in = prm.eta_gearbox, prm.eta_final, drv.moving, drv.w_in
     t_rem_ref = dem.t_ref - hyd.t_pm_ref if moving else 0.0
     if prm.pto_output > 0.5:
@@ -168,7 +166,7 @@ def engine_step(m, h, drv, lim, dem, hyd, sh, engine_on, restart_timer, deficit_
         t_e_in = 0.0
     t_e, w_e, fb, miss = 0.0, drv.w_e, 0.0, 0.0
     if engine_on:
-        t_e, w_e, fb, miss, deficit_j, f = _operating_point(m, h, drv, dem, sh, t_e_in, t_demand,
+        t_e, w_e, fb, miss, deficit_j, f = _operating_point(prm, m, h, drv, dem, sh, t_e_in, t_demand,
                                                             restart_timer, deficit_j)
         fuel += f
     if (not drv.clutch or dem.declutched or not engine_on) and t_rem_ref < 0.0 and moving:
