@@ -43,7 +43,7 @@ from hhvalid.vehicle import save_vehicle
 Progress = Callable[[str, int, int], None]
 
 CAMPAIGN_SECTIONS: tuple[Callable[[CampaignResults], Section | None], ...] = (
-    S.summary, V.validation_tables, R.findings, V.cooling, V.validation_traces, S.fuel_fit, S.data_quality,
+    S.summary, V.validation_tables, R.findings, R.findings_next, V.cooling, V.validation_traces, S.fuel_fit, S.data_quality,
     S.quarantine, S.drive_quality, R.measurement_chain, R.calibration, S.operating_points,
     S.energy_flow, R.sweep, S.provenance,
 )
@@ -111,13 +111,18 @@ def collect(campaign_dir: Path, *, vehicle: str | None = None, variant: str = "h
         progress("discover", 4, steps)
         discovery = cached("discover", {"from_variant": from_variant}, lambda: _stage_value(
             stage_function("discover")(prep, from_variant=from_variant)))
+        # the paper's second step: what its validated model still lacks (the same search, from `variant`)
+        discovery_next = cached(f"discover from {variant}", {"from_variant": variant}, lambda: _stage_value(
+            stage_function("discover")(prep, from_variant=variant))) if variant != from_variant else None
     else:
         validation, calibration, discovery = (skipped(s, prep_outcome) for s in ("validate", "calibrate", "discover"))
+        discovery_next = None
     progress("maps", 5, steps)
     sweep_csv = fastpath.sweep_csv(campaign_dir, root)
     return CampaignResults(
         campaign_id=Path(campaign_dir).resolve().name, campaign_dir=str(campaign_dir), check=check,
         prepared=prep_outcome, validation=validation, calibration=calibration, discovery=discovery,
+        discovery_next=discovery_next,
         maps=_maps(prep.vehicle if prep_outcome.ok else None),
         sweep=run_stage("sweep", lambda: _load_sweep(sweep_csv)) if sweep_csv.is_file() else None,
         provenance=_provenance(campaign_dir, prep if prep_outcome.ok else None,
@@ -235,6 +240,11 @@ def _write_json_results(res: CampaignResults, out_dir: Path) -> list[Path]:
             p = out_dir / f"{name}.json"
             atomic_write_text(p, json.dumps(jsonable(outcome.value.json), indent=2, allow_nan=False))
             written.append(p)
+    nxt = res.discovery_next
+    if nxt is not None and nxt.ok:
+        p = out_dir / f"findings-from-{nxt.value.json.get('from_variant', 'validated')}.json"
+        atomic_write_text(p, json.dumps(jsonable(nxt.value.json), indent=2, allow_nan=False))
+        written.append(p)
     if res.check.ok:
         p = out_dir / "check.json"
         atomic_write_text(p, json.dumps(jsonable(res.check.value), indent=2, allow_nan=False))

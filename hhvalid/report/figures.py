@@ -218,7 +218,7 @@ BAND_COLOUR = "rgba(31,119,180,0.18)"
 
 
 def error_chart(labels: Sequence[str], error_pct: Sequence[float | None], u_val_pct: Sequence[float | None],
-                groups: Sequence[str], title: str, x_title: str = "model error E = S − D [%]") -> go.Figure:
+                groups: Sequence[str], title: str, x_title: str = "model error E = S/D − 1 [%]") -> go.Figure:
     """E ± 2·u_val per row (configuration, then its cycles), with the zero line: ASME V&V 20's reading.
 
     A row whose bar crosses zero is not resolved: the model's error is inside the validation uncertainty.

@@ -15,7 +15,9 @@ class CampaignResults:
 
     ``prepared.value`` is a :class:`hhvalid.contracts.PreparedCampaign`; ``validation.value``,
     ``calibration.value`` and ``discovery.value`` are :class:`StageValue`; ``check.value`` is the dict of
-    :func:`hhvalid.check.check_campaign`.
+    :func:`hhvalid.check.check_campaign`. ``discovery_next`` is the second step of the paper's story:
+    discovery again from the validated variant (what its improved model still lacks), or None when the
+    first discovery already started there.
     """
 
     campaign_id: str
@@ -26,12 +28,13 @@ class CampaignResults:
     calibration: StageOutcome
     discovery: StageOutcome
     sweep: StageOutcome | None = None
+    discovery_next: StageOutcome | None = None
     maps: dict[str, Any] = field(default_factory=dict)  # "engine": (speed, torque, z, label), "ddpm": ...
     provenance: dict[str, Any] = field(default_factory=dict)
 
     def outcomes(self) -> list[StageOutcome]:
         out = [self.check, self.prepared, self.validation, self.calibration, self.discovery]
-        return out + ([self.sweep] if self.sweep is not None else [])
+        return out + [o for o in (self.discovery_next, self.sweep) if o is not None]
 
 
 @dataclass(frozen=True)

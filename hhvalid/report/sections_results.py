@@ -19,6 +19,7 @@ from hhvalid.report import figures
 from hhvalid.report.names import humanize, key_words, mechanism_name, metric_label, parameter_label, words
 from hhvalid.report.render import Block, Bullets, Card, Cards, FigureBlock, Section, TableBlock, Text
 from hhvalid.report.results import CampaignResults, stage_value
+from hhvalid.report.stages import StageOutcome
 from hhvalid.report.sweep_page import sweep_figure
 from hhvalid.report.tables import (
     Column,
@@ -168,8 +169,34 @@ def _amplitude(r: Mapping[str, Any]) -> str:
 
 
 def findings(res: CampaignResults) -> Section:
-    title = "Findings: what the model gets wrong, and the gain of each fix"
-    dis, miss = stage_value(res.discovery, "findings", title)
+    return _findings(res.discovery, "findings", "Findings: what the model gets wrong, and the gain of each fix")
+
+
+def findings_next(res: CampaignResults) -> Section | None:
+    """The paper's second step: discovery again from the validated variant, i.e. what the paper's improved
+    model still lacks (named, fitted, with the held-out errors of the model it extends). Its tables and
+    figures carry the prefix ``next-`` so that both steps stand on one page."""
+    if res.discovery_next is None:
+        return None
+    start = res.discovery_next.value.json.get("from_variant") if res.discovery_next.ok else None
+    title = f"Findings from the validated model{f' ({start})' if start else ''}: what it still lacks"
+    sec = _findings(res.discovery_next, "findings-next", title)
+    return dataclasses.replace(sec, blocks=tuple(_prefixed(b, "next-") for b in sec.blocks))
+
+
+def _prefixed(block: Any, prefix: str) -> Any:
+    """``block`` with its table and figure ids prefixed (one page holds both discovery steps)."""
+    if isinstance(block, TableBlock | FigureBlock):
+        return dataclasses.replace(block, id=prefix + block.id)
+    if isinstance(block, Cards):
+        return Cards(tuple(dataclasses.replace(
+            c, facts=_prefixed(c.facts, prefix) if c.facts is not None else None,
+            figure=_prefixed(c.figure, prefix) if c.figure is not None else None) for c in block.cards))
+    return block
+
+
+def _findings(outcome: StageOutcome, sid: str, title: str) -> Section:
+    dis, miss = stage_value(outcome, sid, title)
     if miss:
         return miss
     assert dis is not None
@@ -221,7 +248,7 @@ def findings(res: CampaignResults) -> Section:
                            "A mechanism is accepted only if it improves held-out cycles, has the physical sign, "
                            "beats its placebo and survives the multiple-testing correction.", "note"))
     said = findings_sentences(j)  # the cards give each fix; the section opens with the causes and the total
-    return Section("findings", title, blocks=tuple(blocks), verdict=" ".join(s for s in said
+    return Section(sid, title, blocks=tuple(blocks), verdict=" ".join(s for s in said
                                                                              if not s.startswith("Each fix")))
 
 

@@ -27,12 +27,27 @@ def _rss(*xs: Any) -> float | None:
     return math.sqrt(sum(x * x for x in v)) if v else None
 
 
+def of_model_pct(test: Any, model: Any) -> float | None:
+    """The paper's error: (S − D)/S, in % of the model value (validate's ``error_pct`` is of the test value)."""
+    return 100.0 * (float(model) - float(test)) / float(model) if finite(test) and finite(model) and model else None
+
+
+#: how validate's errors are defined, and how the paper's are (doi 10.1177/09544070211026196, Tables 6 and 7)
+ERROR_DEFINITION = (
+    "E = 100·(S/D − 1), % of the test value, S the model's and D the test's value: positive when the model's "
+    "fuel economy (or accumulator energy) is above the test's, i.e. the model is optimistic, the paper's sign. "
+    "The paper quotes its errors of the model value, 100·(S − D)/S (its accumulator row: (1.435 − 1.292)/1.435 "
+    "= 10 %; its fuel-economy rows state 1.6 % and 2.1 %, from its rounded 6.14 against 6.05 km/l diesel "
+    "and 7.63 against 7.47 km/l hybrid 1.5 % and 2.1 %), shown beside E.")
+
 CONFIG_COLUMNS = (
     Column("configuration", kind="text", get=key("configuration")),
     Column("cycles", "count", kind="count", get=key("n_cycles")),
     Column("test", "km/l", get=key("test_km_per_l"), u=pct_of(key("test_km_per_l"), key("u_D_pct"))),
     Column("model", "km/l", get=key("model_km_per_l"), u=pct_of(key("model_km_per_l"), key("u_input_pct"))),
-    Column("error E = S − D", "%", get=key("error_pct"), u=key("u_val_pct")),
+    Column("error E = S/D − 1, of the test value", "%", get=key("error_pct"), u=key("u_val_pct")),
+    Column("error (S − D)/S, of the model value (the paper's)", "%",
+           get=lambda r: of_model_pct(r.get("test_km_per_l"), r.get("model_km_per_l")), u=key("u_val_pct")),
     Column("u_val", "%", get=key("u_val_pct"), u=key("u_val_pct")),
     Column("u_D (test)", "%", get=key("u_D_pct"), u=key("u_D_pct")),
     Column("u_input", "%", get=key("u_input_pct"), u=key("u_input_pct")),
@@ -77,7 +92,7 @@ def error_figure(j: Mapping[str, Any], id: str = "validation-error") -> FigureBl
         return None
     return FigureBlock(id, figures.error_chart(
         labels, e, u, groups, "Fuel economy: model error with its validation interval"),
-        caption="E = S − D (model minus test) with ±2·u_val (ASME V&V 20). An interval that spans the zero "
+        caption="E = 100·(S/D − 1), model against test in % of the test value (positive: the model is optimistic), with ±2·u_val (ASME V&V 20). An interval that spans the zero "
                 "line is an error the test cannot resolve.")
 
 
@@ -120,7 +135,7 @@ def table7(j: Mapping[str, Any]) -> Block | None:
     imp = j.get("improvement")
     if isinstance(imp, Mapping):
         u = imp.get("u_val_pct")
-        rows.append(("hybrid improvement [%] (error and u_val in points)", imp.get("test_pct"),
+        rows.append(("hybrid improvement [%] (error S − D and u_val in points)", imp.get("test_pct"),
                      imp.get("model_pct"), imp.get("error_points"), u, u))
     acc = j.get("accumulator_energy")
     if isinstance(acc, Mapping):
@@ -136,13 +151,19 @@ def table7(j: Mapping[str, Any]) -> Block | None:
     if not rows:
         return None
     # u: u_val in the error's unit; ua: the same uncertainty in the quantity's own unit (sets its digits)
-    recs = [{"q": q, "t": t, "m": m, "e": e, "u": u, "ua": ua} for q, t, m, e, u, ua in rows]
+    recs = [{"q": q, "t": t, "m": m, "e": e, "u": u, "ua": ua,
+             "em": None if q.startswith("hybrid improvement") else of_model_pct(t, m)}
+            for q, t, m, e, u, ua in rows]
     cols = (Column("quantity", kind="text", get=key("q")),
             Column("test", get=key("t"), u=key("ua")),
             Column("model", get=key("m"), u=key("ua")),
-            Column("error E = S − D", get=key("e"), u=key("u")),
+            Column("error E (points; % of the test value)", get=key("e"), u=key("u")),
+            Column("error (S − D)/S, % of the model value (the paper's)", get=key("em"), u=key("u")),
             Column("u_val", get=key("u"), u=key("u")))
-    t = designed_table("table7", "Improvement and accumulator energy (the paper's Table 7 shape)", cols, recs)
+    t = designed_table("table7", "Improvement and accumulator energy (the paper's Table 7 shape)", cols, recs,
+                       note="The improvement's error is model − test in percentage points (the paper: 24.3 − 23.5 "
+                            "= 0.8 points, the model over-predicts the improvement); the energies' as in Table 6. "
+                            + ERROR_DEFINITION)
     return dataclasses.replace(t, row_units=True)
 
 
@@ -159,7 +180,8 @@ def validation_tables(res: CampaignResults) -> Section:
     blocks: list[Block] = []
     if configs:
         blocks.append(designed_table("fuel_economy", "Fuel economy (the paper's Table 6 shape)", CONFIG_COLUMNS,
-                                     configs, note="u_val combines u_D (test), u_input and u_num in quadrature"))
+                                     configs, note="u_val combines u_D (test), u_input and u_num in quadrature. "
+                                     + ERROR_DEFINITION))
     fig = error_figure(j)
     if fig:
         blocks.append(fig)

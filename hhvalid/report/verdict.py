@@ -37,7 +37,7 @@ def economy_sentence(confs: Mapping[str, Any], variant: str) -> str:
         parts.append(f"{what} within {signed(e, u)} % ± {fmt_num(u, u)} % ({resolved_words(e, u)})")
     if not parts:
         return ""
-    return f"The model ({variant}) predicts " + " and ".join(parts) + " (E = S − D ± u_val)."
+    return f"The model ({variant}) predicts " + " and ".join(parts) + " (E ± u_val, E = 100·(S/D − 1) in % of the test value: positive, the model is optimistic)."
 
 
 def improvement_sentence(imp: Mapping[str, Any]) -> str:

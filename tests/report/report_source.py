@@ -22,6 +22,7 @@ from tests.report.fixtures import results
 
 REPO = Path(__file__).resolve().parents[2]
 SAMPLE = REPO / "raw_logs" / "sample-je05-midtown"
+SAMPLE_TRUTH = REPO / "tests" / "data" / "sample-je05-midtown.truth.json"
 
 
 def sample_available() -> bool:

@@ -22,7 +22,8 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from tests.report.report_source import SAMPLE, sample_available, sample_report
+from hhvalid.report.names import metric_label
+from tests.report.report_source import SAMPLE, SAMPLE_TRUTH, sample_available, sample_report
 from tests.report.test_browser import ARGS, CHROMIUM, _browser_or_skip
 
 pytestmark = pytest.mark.browser
@@ -141,6 +142,9 @@ def test_sample_report_reads_as_an_engineering_document(sample_root: Path, tmp_p
 
     out = sample_root / SAMPLE.name
     findings = json.loads((out / "findings.json").read_text(encoding="utf-8"))
+    # the paper's second step: discovery again from the validated model (what the truck still hides)
+    findings_next = json.loads((out / "findings-from-hybrid-improved.json").read_text(encoding="utf-8"))
+    hidden = set(json.loads(SAMPLE_TRUTH.read_text(encoding="utf-8"))["effects"])
     shots = os.environ.get("HHVALID_SCREENSHOT_DIR")
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS, headless=True)
@@ -148,20 +152,29 @@ def test_sample_report_reads_as_an_engineering_document(sample_root: Path, tmp_p
             page, errors = _open(browser, out / "index.html")
             _check_page(page, "index.html")
             verdict = page.locator("#summary p.verdict").inner_text()
-            # the sample's hidden effects (scripts/make_sample_campaign.py), found from hybrid-initial
+            # the paper's three causes (in the sample's vehicle file, missing from hybrid-initial), found from
+            # hybrid-initial; beyond them only the truck's hidden causes (scripts/make_sample_campaign.py)
             for cause in ("gear strategy", "clutched motoring", "downshift fuelling"):
                 assert cause in verdict, f"the verdict does not name {cause!r}: {verdict}"
-            assert len(findings["findings"]) == 3
+            first = {f["mechanism"] for f in findings["findings"]}
+            assert first - {"gear_strategy", "clutched_motoring", "downshift_fuelling"} <= hidden, first
+            nxt = {f["mechanism"] for f in findings_next["findings"]}
+            assert findings_next["from_variant"] == "hybrid-improved" and nxt and nxt <= hidden, nxt
+            nxt_verdict = page.locator("#findings-next p.verdict").inner_text()
+            assert "Starting from hybrid-improved" in nxt_verdict
+            for m in nxt:
+                assert m.replace("_", " ") in nxt_verdict, (m, nxt_verdict)
             for f in findings["findings"]:
                 b, a = f["gain"]["before"], f["gain"]["after"]
-                k = 1e3 if f["gain"]["metric"].rstrip(" ()SEA").endswith("_kg") else 100.0
+                k = metric_label(f["gain"]["metric"])[2]  # SI → the unit the report shows (g, bar, %)
                 sb, sa = _three_digits(b * k, a * k)
                 assert f"{sb} → {sa}" in verdict, f"{f['mechanism']}: held-out {sb} → {sa} not in the verdict"
             for s in page.locator("main > section[data-status='ok']").all():
                 sid = s.get_attribute("id")
                 if sid not in ("provenance", "operating"):  # records and maps, not conclusions
                     assert s.locator("p.verdict").count() == 1, f"section {sid} opens without its verdict"
-            assert page.locator(".card").count() == 3
+            assert page.locator("#findings .card").count() == len(findings["findings"])
+            assert page.locator("#findings-next .card").count() == len(findings_next["findings"])
             assert page.locator("details.tbl").count() >= 2  # long tables folded under their figures
             assert errors == []
             if shots:
