@@ -249,8 +249,8 @@ def simulate(vehicle: Vehicle, time_s, speed_m_per_s, grade_rad=None,
 
 def fuel_economy(vehicle: Vehicle, fuel_kg: float, distance_m: float) -> tuple[float, float]:
     """``(fuel_l, km_per_l)`` of ``fuel_kg`` burnt over ``distance_m`` (inf km/l without fuel)."""
-    fuel_l = fuel_kg / vehicle.engine.fuel_density_kg_per_m3 * 1e3
-    return fuel_l, (distance_m / 1e3) / fuel_l if fuel_l > 0 else float("inf")
+    fuel_l = fuel_kg / vehicle.engine.fuel_density_kg_per_m3 * units.L_PER_M3
+    return fuel_l, (distance_m / units.M_PER_KM) / fuel_l if fuel_l > 0 else float("inf")
 
 
 def _summary(vehicle: Vehicle, t, dt, v_mid, out, state, tot, p0: float) -> SimSummary:
