@@ -19,6 +19,7 @@ from hhvalid.report.render import Block, FigureBlock, Section, Text
 from hhvalid.report.results import CampaignResults, stage_value
 from hhvalid.report.tables import Column, designed_table, finite, fmt_interval, fmt_num, key, pct_of
 from hhvalid.report.verdict import economy_sentence, improvement_sentence, signed
+from hhvalid.stats.comparison import K_COVERAGE
 from hhvalid.units import BAR, MJ, ZERO_CELSIUS_K, G
 
 
@@ -98,7 +99,7 @@ def error_figure(j: Mapping[str, Any], id: str = "validation-error") -> FigureBl
 
 def _interval(v: Any, u: Any) -> tuple[Any, Any, Any]:
     if finite(v) and finite(u):
-        return v, v - 2.0 * u, v + 2.0 * u
+        return v, v - K_COVERAGE * u, v + K_COVERAGE * u
     return v, None, None
 
 
