@@ -38,13 +38,19 @@ class CorrectedEconomy:
 
 
 @dataclass(frozen=True)
-class CycleCorrected(CorrectedEconomy):
-    """One hybrid cycle's corrected economy with the stored-energy changes and fuels behind it."""
+class CycleCorrected:
+    """One hybrid cycle's corrected economy [km/l] with the stored-energy changes and fuels behind it."""
 
-    test_stored_change_j: float = 0.0
-    model_stored_change_j: float = 0.0
-    test_fuel_kg: float = 0.0
-    model_fuel_kg: float = 0.0
+    test_km_per_l: float
+    model_km_per_l: float
+    test_stored_change_j: float
+    model_stored_change_j: float
+    test_fuel_kg: float
+    model_fuel_kg: float
+
+    @property
+    def error_pct(self) -> float:
+        return float(relative_change_pct(self.model_km_per_l, self.test_km_per_l))
 
     def to_json(self) -> dict[str, Any]:
         return {"test_km_per_l": self.test_km_per_l, "model_km_per_l": self.model_km_per_l,
