@@ -20,7 +20,7 @@ and 7.63 km/l (+24.3 %). The amplitudes were chosen with the rig's truth: the ro
 test on the paper's 6.05 km/l (the rig truth 6.052 km/l; validate: the model 1.7 % optimistic, the paper
 1.6 %), the leak puts the accumulator energy the paper's ≈10 % below the model's (the rig truth
 1.43 MJ against the model's 1.55 MJ; validate: 8.1 % of the model value). On
-this truck every MJ the accumulator does not return costs about 2 MJ of fuel, so the same leak takes
+this truck every MJ the accumulator does not return costs about 2.4 MJ of fuel, so the same leak takes
 the hybrid test to 7.31 km/l, not the paper's 7.47 (docs/paper-comparison.md, "The validation table
 from the sample"). The script prints the truth beside the paper's values and the hidden causes with
 their amplitudes. The truth goes to ``tests/data/sample-je05-midtown.truth.json`` (outside raw_logs/:

@@ -84,7 +84,7 @@ def test_sample_resembles_the_paper(truth):
     # the road load's amplitude was chosen with this truth: the diesel on the paper's 6.05 km/l (1 %: the
     # cycle-to-cycle spread of the rig's driver is ~0.3 %)
     assert kb == pytest.approx(6.05, rel=0.01)
-    # the leak costs the hybrid fuel (about 2 MJ of fuel per MJ the accumulator does not return): 2 %
+    # the leak costs the hybrid fuel (about 2.4 MJ of fuel per MJ the accumulator does not return): 2 %
     # below the paper's 7.47 km/l, so 4 %
     assert kh == pytest.approx(7.47, rel=0.04)
     assert 0.18 < kh / kb - 1 < 0.28          # the paper: +23.5 %
