@@ -60,7 +60,7 @@ def drop_in_rig_session(campaign: Path, seed: int = 2022) -> str:
     from tests.report.campaign_edit import drop_in_session as drop_in
 
     tmp = campaign.parent / "new-session"
-    synth_campaign(tmp / "c", seed=seed, effects={}, rate_hz=sample.RATE_HZ, can_format="blf",
+    synth_campaign(tmp / "c", seed=seed, effects=sample.HIDDEN, rate_hz=sample.RATE_HZ, can_format="blf",
                    sessions=("hybrid",), cycles=3, cycle="je05-midtown", truth_path=tmp / "t.json",
                    step_s=0.002, vehicle="paper-truck", test_date="2026-06-02", dyno=sample.DYNO)
     m = tomllib.loads((campaign / "campaign.toml").read_text(encoding="utf-8"))

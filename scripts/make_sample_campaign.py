@@ -40,6 +40,9 @@ ROOT = Path(__file__).resolve().parent.parent
 NAME = "sample-je05-midtown"
 SEED = 2021          # the paper's year; any fixed seed gives a reproducible campaign
 RATE_HZ = 200        # fast analog group; dyno group 100 Hz, slow group 10 Hz
+# the dyno setting the manifest and the vehicle file state: the vehicle file's JE05-convention road load and
+# the laden test mass (the dyno's true load is road_load_error's scale times this)
+DYNO = {"f0_n": 505.0, "f1_n_per_m_per_s": 0.0, "f2_n_per_m2_per_s2": 2.18, "test_mass_kg": 6600.0}
 # the hidden causes (hhvalid.rig.EFFECTS) and their amplitudes, the physical story in the docstring
 HIDDEN = {"road_load_error": {"f0_scale": 1.08, "f2_scale": 1.08}, "pump_leakage": {"k": 14.0}}
 # the paper's test (doi 10.1177/09544070211026196, validation of the improved model)
@@ -67,7 +70,7 @@ def main() -> None:
         shutil.rmtree(args.out)
     synth_campaign(args.out, seed=SEED, effects=HIDDEN, rate_hz=RATE_HZ, can_format="blf",
                    sessions=("baseline", "hybrid"), cycles=3, cycle="je05-midtown", truth_path=args.truth,
-                   step_s=0.002, vehicle="paper-truck", test_date="2026-06-01")
+                   step_s=0.002, vehicle="paper-truck", test_date="2026-06-01", dyno=DYNO)
     truth = json.loads(args.truth.read_text(encoding="utf-8"))
     size = sum(p.stat().st_size for p in args.out.iterdir())
     print(f"{args.out}: {size / 1e6:.1f} MB")
