@@ -16,6 +16,7 @@ from hhvalid.report.results import CampaignResults
 
 #: (section id, title, JSON file) of each stage result the appendix lists
 RESULTS = (("raw-validation", "validation.json", "validation"), ("raw-findings", "findings.json", "discovery"),
+           ("raw-findings-next", "findings-from-<variant>.json", "discovery_next"),
            ("raw-calibration", "calibration.json", "calibration"), ("raw-check", "check.json", "check"))
 
 
@@ -35,6 +36,10 @@ def appendix_page(res: CampaignResults) -> Page:
     sections = []
     for sid, title, attr in RESULTS:
         outcome = getattr(res, attr)
+        if outcome is None:  # no second discovery: the first one started from the validated variant
+            continue
+        if attr == "discovery_next" and outcome.ok:
+            title = f"findings-from-{outcome.value.json.get('from_variant', 'validated')}.json"
         if not outcome.ok:
             sections.append(Section.not_available(sid, title, outcome.status, outcome.reason))
             continue
