@@ -38,11 +38,10 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
-from hhvalid.model import gas
 from hhvalid.model.controller import RESTART_TIME_S, split, stop_start_off, stop_start_restart
 from hhvalid.model.steps.demand import demand_step
-from hhvalid.model.steps.integrate import OUT_NAMES, integrate_step, record_state
-from hhvalid.model.steps.limits import STANDSTILL_M_PER_S, Shift, gear_step, pm_limits
+from hhvalid.model.steps.integrate import OUT_NAMES, initial_carry, integrate_step
+from hhvalid.model.steps.limits import STANDSTILL_M_PER_S, gear_step, pm_limits
 from hhvalid.model.steps.record import CoreRecord
 from hhvalid.model.steps.solve_ddpm import ddpm_step
 from hhvalid.model.steps.solve_engine import engine_step
@@ -82,30 +81,22 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
     tot = np.zeros(8)  # integrate.TOTAL_NAMES
     m = CoreRecord(ratios, sg, tg, fg, full_load, motoring, coeffs, shift_t, shift_down, shift_up,
                    np.empty(ng), np.full(ng, prm.upshift), np.full(ng, prm.downshift), out, state, tot)
-    t_gas = t0_k
-    v_gas = min(prm.gas_mass * gas.specific_volume_scalar(p0_pa, t0_k), prm.v_empty)
-    p = gas.pressure_pa_scalar(v_gas / prm.gas_mass, t_gas)
-    record_state(state, 0, p, t_gas, v_gas)
-    gear, mode, ctrl, engine_on = 1, 0, 0, True
-    mode_timer, restart_timer, deficit_j = 1e9, 0.0, 0.0
-    sh = Shift(0.0, 0.0, prm.idle_speed, 0.0, 0.0, 0.0)
+    c = initial_carry(prm, m, p0_pa, t0_k)  # the state carried from one interval to the next
     for k in range(n):
         vk, h, f_k = v[k], dt[k], f_wheel_static[k]
         # ---- limits
-        drv, sh = gear_step(prm, m, vk, h, f_k, gear, sh, engine_on)
-        gear = drv.gear
-        lim = pm_limits(prm, m, vk, drv, p)
+        drv, sh = gear_step(prm, m, vk, h, f_k, c.gear, c.shift, c.engine_on)
+        lim = pm_limits(prm, m, vk, drv, c.p)
         # ---- demand
-        dem = demand_step(prm, m, f_k, accel[k], drv, lim, engine_on)
+        dem = demand_step(prm, m, f_k, accel[k], drv, lim, c.engine_on)
         # ---- split
-        mode, ctrl, mode_timer, req, engine_on = split(law, prm, dem.t_ref, dem.drag_ref, vk, p, ctrl, mode_timer,
-                                                       engine_on, drv.moving, drv.clutch, drv.shifting, lim.avail)
+        mode, ctrl, mode_timer, req, engine_on = split(law, prm, dem.t_ref, dem.drag_ref, vk, c.p, c.ctrl,
+                                                       c.mode_timer_s, c.engine_on, drv.moving, drv.clutch,
+                                                       drv.shifting, lim.avail)
         # ---- solve
-        hyd = ddpm_step(prm, m, h, mode, req, lim, p, t_gas, v_gas)
-        eng = engine_step(prm, m, h, drv, lim, dem, hyd, sh, engine_on, restart_timer, deficit_j, p, t_gas, v_gas)
-        engine_on = eng.on
+        hyd = ddpm_step(prm, m, h, mode, req, lim, c.p, c.t_gas, c.v_gas)
+        eng = engine_step(prm, m, h, drv, lim, dem, hyd, sh, engine_on, c.restart_timer_s, c.deficit_j, c.p,
+                          c.t_gas, c.v_gas)
         # ---- integrate
-        c = integrate_step(prm, m, k, h, drv, lim, hyd, eng, sh, mode, mode_timer, t_gas, v_gas)
-        p, t_gas, v_gas, sh = c.p, c.t_gas, c.v_gas, c.shift
-        restart_timer, deficit_j, mode_timer = c.restart_timer_s, c.deficit_j, c.mode_timer_s
+        c = integrate_step(prm, m, k, h, drv, lim, hyd, eng, sh, mode, ctrl, mode_timer, c.t_gas, c.v_gas)
     return out, state, tot

@@ -24,15 +24,32 @@ TOTAL_NAMES = ("fuel_kg", "delivered_j", "absorbed_j", "n_downshifts", "n_restar
 
 
 class Carry(NamedTuple):
-    """The state the loop carries into the next interval."""
+    """The state the loop carries into the next interval: the accumulator gas (p, T, V_gas), the gear and
+    the shift window, the engine (on, cranking time left, traction owed) and the controller (its mode,
+    its wanted mode and the time in it)."""
 
     p: float
     t_gas: float
     v_gas: float
+    gear: int
     shift: Shift
+    engine_on: bool
     restart_timer_s: float
     deficit_j: float
+    mode: int
+    ctrl: int
     mode_timer_s: float
+
+
+@njit(cache=True)
+def initial_carry(prm, m, p0_pa, t0_k):
+    """The state before the first interval: the gas at p0 and T0 (its volume within the shell's), 1st
+    gear, the engine on, the DDPM idle and free to change mode at once. Records the state of sample 0."""
+    t_gas = t0_k
+    v_gas = min(prm.gas_mass * gas.specific_volume_scalar(p0_pa, t0_k), prm.v_empty)
+    p = gas.pressure_pa_scalar(v_gas / prm.gas_mass, t_gas)
+    record_state(m.state, 0, p, t_gas, v_gas)
+    return Carry(p, t_gas, v_gas, 1, Shift(0.0, 0.0, prm.idle_speed, 0.0, 0.0, 0.0), True, 0.0, 0.0, 0, 0, 1e9)
 
 
 @njit(cache=True, forceinline=True)
@@ -42,7 +59,7 @@ def record_state(state, k, p, t_gas, v_gas):
 
 
 @njit(cache=True, forceinline=True)
-def integrate_step(prm, m, k, h, drv, lim, hyd, eng, sh, mode, mode_timer, t_gas, v_gas):
+def integrate_step(prm, m, k, h, drv, lim, hyd, eng, sh, mode, ctrl, mode_timer, t_gas, v_gas):
     """Close interval ``k`` (of ``h`` s): step the gas with the DDPM's flow (or keep its trial step),
     count the energies and fuel, advance the timers, write the outputs. Returns :class:`Carry`."""
     tot = m.tot
@@ -70,7 +87,8 @@ def integrate_step(prm, m, k, h, drv, lim, hyd, eng, sh, mode, mode_timer, t_gas
     record_state(m.state, k + 1, p, t_gas, v_gas)
     shift = Shift(max(sh.timer_s - h, 0.0), sh.length_s, sh.w_from, sh.fall_s, eng.extra_left_kg,
                   sh.extra_rate_kg_per_s)
-    return Carry(p, t_gas, v_gas, shift, max(eng.restart_timer_s - h, 0.0), deficit_j, mode_timer + h)
+    return Carry(p, t_gas, v_gas, drv.gear, shift, eng.on, max(eng.restart_timer_s - h, 0.0), deficit_j, mode, ctrl,
+                 mode_timer + h)
 
 
 @njit(cache=True, forceinline=True)
