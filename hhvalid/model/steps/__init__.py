@@ -9,8 +9,9 @@ The core calls them in a fixed order for every interval of the trace:
                :mod:`.solve_engine` engine torque, stop-start restart, trace miss, friction brakes, fuel
     integrate  :mod:`.integrate`   accumulator gas, timers, energy counters, the output record
 
-Each step is a numba function over the typed parameter record (:class:`hhvalid.model.core.CoreParams`)
-and scalars; it returns its results as a small NamedTuple of scalars (numba passes those by value, so the
-loop's state lives in registers), and only the integrate step writes arrays. The engine and gearbox
-tables and the loop's arrays travel in one record, :class:`.record.CoreRecord`.
+Each step is a numba function of the typed parameter record (:class:`hhvalid.model.core.CoreParams`,
+by value), the run's record of arrays (:class:`.record.CoreRecord`) and scalars; it returns its results
+as a small NamedTuple of scalars, and the state the loop carries from one interval to the next is one
+too (:class:`.integrate.Carry`). Only the integrate step writes results. The steps are compiled
+``forceinline``: the loop runs as one function, as fast as when it was written as one.
 """

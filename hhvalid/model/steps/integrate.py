@@ -1,5 +1,6 @@
 """Integrate step: the accumulator gas over the interval, the timers, the energy counters, and the
-interval's record in the output arrays (the only step that writes arrays).
+interval's record in the output arrays (the only step that writes results; the limits step keeps
+its per-gear scratch in the record).
 
 Output rows (``OUT_NAMES``) are interval values; the state rows (p, T, V_gas) are the state at each
 sample, written at the end of the interval for the next sample.
