@@ -75,7 +75,7 @@ def key_results(res: CampaignResults) -> tuple[tuple[str, str, Any, Any], ...]:
             u_t = c.get("test_km_per_l", 0) * (c.get("u_D_pct") or 0) / 100 or None
             out.append((f"{conf} fuel economy, test", "km/l", c.get("test_km_per_l"), u_t))
             out.append((f"{conf} fuel economy, model", "km/l", c.get("model_km_per_l"), u_t))
-            out.append((f"{conf} model error E ± u_val", "%",
+            out.append((f"{conf} model error E ± u_val (E = S/D − 1 of the test value; + = model optimistic)", "%",
                         f"{fmt_num(c.get('error_pct'), c.get('u_val_pct'))} ± "
                         f"{fmt_num(c.get('u_val_pct'), c.get('u_val_pct'))}", None))
         imp = j.get("improvement", {})
@@ -87,6 +87,10 @@ def key_results(res: CampaignResults) -> tuple[tuple[str, str, Any, Any], ...]:
             u = acc.get("test_mj", 0) * (acc.get("u_val_pct") or 0) / 100 or None
             out.append(("accumulator energy per cycle, test", "MJ", acc.get("test_mj"), u))
             out.append(("accumulator energy per cycle, model", "MJ", acc.get("model_mj"), u))
+            t_mj, m_mj = acc.get("test_mj"), acc.get("model_mj")
+            if isinstance(t_mj, float) and isinstance(m_mj, float) and m_mj:
+                out.append(("accumulator energy, model error (S − D)/S of the model value (the paper's)", "%",
+                            100.0 * (m_mj - t_mj) / m_mj, acc.get("u_val_pct")))
         out.append(("model variant", "", str(j.get("variant")), None))
     if res.discovery.ok:
         dj = res.discovery.value.json
