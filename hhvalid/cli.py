@@ -433,6 +433,8 @@ def synth(
         "--pto-position", help="gearbox_input | gearbox_output (independent plant).")] = None,
     no_clutch_switch: Annotated[bool, typer.Option(
         "--no-clutch-switch", help="Send the clutch switch as J1939 'not available' (independent plant).")] = False,
+    coast_down: Annotated[bool, typer.Option(
+        "--coast-down", help="End each session with the dyno coast-down (80 km/h, neutral, to 10 km/h).")] = False,
     as_json: JsonFlag = False,
 ) -> None:
     """A realistic virtual campaign from the rig, optionally with hidden effects."""
@@ -444,7 +446,7 @@ def synth(
     with _spinner(f"driving the virtual rolling road into {out_dir}"):
         result = func(out_dir, seed, list(effect or []), rate_hz, can_format,
                       [x.strip() for x in sessions.split(",") if x.strip()], cycles, cycle, truth,
-                      plant, vehicle, pto_position, not no_clutch_switch)
+                      plant, vehicle, pto_position, not no_clutch_switch, coast_down)
     _emit(result, as_json, f"synth {out_dir}")
 
 

@@ -19,7 +19,7 @@ from hhvalid import units as u
 from hhvalid.cycles import DriveCycle, load_cycle
 from hhvalid.errors import HhvalidError
 from hhvalid.model.variants import apply_variant
-from hhvalid.rig import canbus, logger, records, session
+from hhvalid.rig import canbus, coastdown, logger, records, session
 from hhvalid.rig import effects as fx
 from hhvalid.rig import plant as shared_plant
 from hhvalid.rig import truck as T
@@ -159,7 +159,8 @@ def synth_campaign(out_dir: str | Path, seed: int = 0, effects: dict[str, dict] 
                    vehicle: str | None = None, test_date: str = "2026-06-01",
                    logger_stated_w: float = LOGGER_STATED_W, dyno: dict[str, float] | None = None,
                    warmup: bool = True, logger_format: str = "mf4", plant: str = "shared",
-                   pto_position: str | None = None, clutch_switch: bool = True) -> Path:
+                   pto_position: str | None = None, clutch_switch: bool = True,
+                   coast_down: bool = False) -> Path:
     """Write a campaign folder made by the rig and its truth JSON; returns the campaign folder.
 
     ``effects``: ``{id: {param: value}}`` of :data:`hhvalid.rig.EFFECTS` (default: a clean truck).
@@ -172,6 +173,9 @@ def synth_campaign(out_dir: str | Path, seed: int = 0, effects: dict[str, dict] 
     bus; default vehicle ``medium-lorry``). ``vehicle``: a vehicle id or file (default: the plant's truck).
     ``pto_position`` ("gearbox_input" | "gearbox_output", independent plant only) overrides the vehicle
     file's; ``clutch_switch`` False sends the independent truck's clutch switch as "not available".
+    ``coast_down``: each session ends with the test plan's dyno coast-down (:mod:`hhvalid.rig.coastdown`:
+    to 80 km/h, neutral, no brake, down to 10 km/h); its window goes to the truth as
+    ``sessions.<id>.coast_down``. Off by default (the campaigns without it are unchanged).
     """
     if plant not in PLANTS:
         raise HhvalidError(f"unknown plant {plant!r}", field="plant", hint=f"use one of {', '.join(PLANTS)}")
@@ -197,7 +201,7 @@ def synth_campaign(out_dir: str | Path, seed: int = 0, effects: dict[str, dict] 
                                  step_s=step_s, vehicle=vid, nominal=_with_dyno(load_vehicle(vid), dyno),
                                  test_date=test_date, logger_stated_w=logger_stated_w, warmup=warmup,
                                  logger_format=logger_format, pto_position=pto_position,
-                                 clutch_switch=clutch_switch)
+                                 clutch_switch=clutch_switch, coast_down=coast_down)
     vehicle = vehicle or "paper-truck"
     eff = fx.make_effects(effects)
     nominal = _with_dyno(load_vehicle(vehicle), dyno)
@@ -231,7 +235,7 @@ def synth_campaign(out_dir: str | Path, seed: int = 0, effects: dict[str, dict] 
         veh_true = fx.true_vehicle(veh_stated, eff)
         tr = T.build_truck(veh_true, conf, logger_power_w=logger_true_w,
                            controller_p_min_pa=veh_stated.accumulator.p_min_factor * veh_stated.accumulator.precharge_pa)
-        run = session.run_session(tr, drive_cycle, cycles, step_s, rng, warmup=warmup)
+        run = session.run_session(tr, drive_cycle, cycles, step_s, rng, warmup=warmup, coast_down=coast_down)
         truths = _session_truths(run, conf, logger_true_w, rng)
         start = _start_time(test_date, k)
         epoch = start.timestamp()
@@ -245,7 +249,7 @@ def synth_campaign(out_dir: str | Path, seed: int = 0, effects: dict[str, dict] 
         t_can, ids, data = canbus.build_frames(run.time_s, can_truth, tr.gear_ratios, clock_offset, rng)
         mf4 = out_dir / f"{sid}.{logger_format}"
         comment = (f"Rolling-road test, session {sid} ({conf}), cycle {drive_cycle.id}: "
-                   f"{'warm-up + ' if warmup else ''}{cycles}")
+                   f"{'warm-up + ' if warmup else ''}{cycles}{' + dyno coast-down' if coast_down else ''}")
         bus = canbus.mdf_bus_frames(t_can, ids, data) if can_format == "mf4" else None
         if logger_format == "csv":
             logger.write_csv(mf4, run.time_s, truths, rate_hz, rng)
@@ -266,6 +270,8 @@ def synth_campaign(out_dir: str | Path, seed: int = 0, effects: dict[str, dict] 
         sheet.extend(records.fuel_sheet_rows(sid, ctruth, density, rng))
         truth_sessions[sid] = {"configuration": conf, "start_time_utc": start.isoformat(),
                                "initial_pressure_pa": run.initial_pressure_pa, "cycles": ctruth}
+        if run.coast_down is not None:
+            truth_sessions[sid]["coast_down"] = coastdown.truth_entry(run.coast_down)
         if conf == "hybrid" or not vehicle_truth:
             vehicle_truth = records.vehicle_truth(veh_true, logger_true_w)
     (out_dir / "fuel_sheet.csv").write_text("\n".join(sheet) + "\n", encoding="utf-8")

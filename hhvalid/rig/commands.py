@@ -40,10 +40,11 @@ def synth_command(out_dir: str | Path, seed: int = 0, effects: list[str] | None 
                   can_format: str = "blf", sessions: tuple[str, ...] | list[str] = ("baseline", "hybrid"),
                   cycles: int = 2, cycle: str = "je05-midtown", truth: str | Path | None = None,
                   plant: str = "shared", vehicle: str | None = None, pto_position: str | None = None,
-                  clutch_switch: bool = True) -> dict[str, Any]:
+                  clutch_switch: bool = True, coast_down: bool = False) -> dict[str, Any]:
     """Build a rig campaign; returns a JSON-able summary (folder, truth file, files, per-cycle truth).
 
-    ``plant``: "shared" (default) or "independent" (another truck, its own physics and J1939 bus)."""
+    ``plant``: "shared" (default) or "independent" (another truck, its own physics and J1939 bus);
+    ``coast_down``: each session ends with the dyno coast-down (:mod:`hhvalid.rig.coastdown`)."""
 
     parsed: dict[str, dict[str, Any]] = {}
     for spec in effects or []:
@@ -55,7 +56,8 @@ def synth_command(out_dir: str | Path, seed: int = 0, effects: list[str] | None 
     truth_path = Path(truth) if truth else out.parent / (out.name + ".truth.json")
     campaign = synth_campaign(out, seed=seed, effects=parsed, rate_hz=rate_hz, can_format=can_format,
                               sessions=tuple(sessions), cycles=cycles, cycle=cycle, truth_path=truth_path,
-                              plant=plant, vehicle=vehicle, pto_position=pto_position, clutch_switch=clutch_switch)
+                              plant=plant, vehicle=vehicle, pto_position=pto_position, clutch_switch=clutch_switch,
+                              coast_down=coast_down)
     t = json.loads(truth_path.read_text(encoding="utf-8"))
     return {
         "campaign_dir": str(campaign), "truth": str(truth_path), "plant": plant,

@@ -21,6 +21,10 @@ What happens each step:
   affine loss model; leakage whenever the PTO is engaged and HP is pressurised.
 * **Accumulator**: gas volume and temperature with the thermal time constant (docs/physics.md §1.5).
 * **Vehicle**: m_eff·dv/dt = drive − road load − friction brake on the dyno.
+* **Coast-down** (the test plan's dyno road-load check, where ``coast_end_m_per_s`` > 0): the driver
+  selects neutral and lifts off both pedals until the roller falls to that speed; the clutch is open,
+  the gearbox input (and the PTO on it) is disconnected from the wheels and the engine idles. The
+  J1939 current gear reads 0.
 """
 
 from __future__ import annotations
@@ -165,8 +169,11 @@ def _gas_step(p: np.ndarray, v_gas: float, t_gas: float, q_net: float, dt: float
 @njit(cache=True)
 def run(p: np.ndarray, ratios: np.ndarray, sg: np.ndarray, tg: np.ndarray, fg: np.ndarray,
         full_nm: np.ndarray, mot_nm: np.ndarray, pm_kind: int, pm_coeffs: np.ndarray,
-        dt: float, v_target: np.ndarray, a_ff: np.ndarray, v_gas0: float, t_gas0: float) -> np.ndarray:
-    """Integrate the plant over ``len(v_target)`` steps; returns an (n, N_OUT) array of true states."""
+        dt: float, v_target: np.ndarray, a_ff: np.ndarray, v_gas0: float, t_gas0: float,
+        coast_end_m_per_s: np.ndarray) -> np.ndarray:
+    """Integrate the plant over ``len(v_target)`` steps; returns an (n, N_OUT) array of true states.
+
+    ``coast_end_m_per_s``: per step, 0 to drive, else a coast-down in neutral down to that speed."""
     n = v_target.shape[0]
     out = np.zeros((n, N_OUT))
     k_ratio = p[T.P_FINAL] / p[T.P_R_WHEEL]
@@ -210,6 +217,11 @@ def run(p: np.ndarray, ratios: np.ndarray, sg: np.ndarray, tg: np.ndarray, fg: n
         err = v_target[i] - v_seen
         m_eff_nom = m_wheels + (j_e * (k_ratio * ratios[gear - 1]) ** 2 if clutch == CLUTCH_LOCKED else 0.0)
         f_cmd, integ, stopping = _driver_force(p, v_target[i], a_ff[i], v_seen, err, m_eff_nom, integ, dt)
+        coasting = coast_end_m_per_s[i] > 0.0 and v > coast_end_m_per_s[i]
+        if coasting:  # neutral, both feet off: no request, the controller's integral reset
+            f_cmd, integ, stopping = 0.0, 0.0, False
+            clutch = CLUTCH_OPEN
+            shift_phase = 0
         brake_pedal = f_cmd < -50.0
         # ---------------- gearbox state ----------------
         w_wheel_in = v * k_ratio  # input speed per unit gear ratio
@@ -271,6 +283,8 @@ def run(p: np.ndarray, ratios: np.ndarray, sg: np.ndarray, tg: np.ndarray, fg: n
         # ---------------- DDPM controller ----------------
         pto_on = hybrid
         w_pm = (w_e if clutch == CLUTCH_LOCKED else w_in) * p[T.P_PTO_RATIO]
+        if coasting:
+            w_pm = 0.0  # in neutral with the clutch open the input shaft turns with neither end
         dp = p_hp - p[T.P_P_LP]
         mode_time += dt
         in_gear_drive = shift_phase == 0 or shift_phase == 3 or shift_phase == 1
@@ -379,7 +393,7 @@ def run(p: np.ndarray, ratios: np.ndarray, sg: np.ndarray, tg: np.ndarray, fg: n
         o = out[i]
         o[O_V] = v
         o[O_A] = acc
-        o[O_GEAR] = gear
+        o[O_GEAR] = 0.0 if coasting else gear
         o[O_CLUTCH] = clutch
         o[O_W_ENG] = w_e
         o[O_T_ENG] = t_ind

@@ -3,7 +3,8 @@
 Timeline (logger time, s): ``lead_s`` idle, the warm-up cycle (index 0), then each cycle after a
 ``soak_s`` standstill, and ``tail_s`` idle at the end. The driver follows the demand with preview,
 a per-cycle speed bias (≈0.3 % distance spread, as the paper's professional driver) and slow
-random wander; the plant's true states come back with the cycle windows and per-cycle truth.
+random wander; the plant's true states come back with the cycle windows and per-cycle truth. With
+``coast_down`` the test plan's dyno coast-down (:mod:`hhvalid.rig.coastdown`) follows the tail idle.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import numpy as np
 
 from hhvalid import units as u
 from hhvalid.cycles import DriveCycle
-from hhvalid.rig import plant
+from hhvalid.rig import coastdown, plant
 from hhvalid.rig import truck as T
 
 LEAD_S = 20.0
@@ -37,6 +38,8 @@ class SessionRun:
     windows: list[tuple[int, float, float]]   # (index, t_start_s, t_end_s); 0 = warm-up
     truck: T.Truck
     initial_pressure_pa: float
+    #: the coast-down the plant drove (start, end [s], speed at start, at end [m/s]), None without one
+    coast_down: tuple[float, float, float, float] | None = None
 
 
 def timeline(cycle: DriveCycle, cycles: int, dt: float, warmup: bool = True) -> tuple[np.ndarray, np.ndarray, list]:
@@ -85,18 +88,30 @@ def driver_target(t: np.ndarray, cycle: DriveCycle, windows: list, rng: np.rando
 
 
 def run_session(truck: T.Truck, cycle: DriveCycle, cycles: int, dt: float, rng: np.random.Generator,
-                initial_pressure_pa: float | None = None, warmup: bool = True) -> SessionRun:
-    """Drive (warm-up +) ``cycles`` cycles; the accumulator starts at rest at wall temperature."""
+                initial_pressure_pa: float | None = None, warmup: bool = True,
+                coast_down: bool = False) -> SessionRun:
+    """Drive (warm-up +) ``cycles`` cycles; the accumulator starts at rest at wall temperature.
+    ``coast_down``: then the dyno coast-down in the tail (the cycles' time axis unchanged)."""
     t, demand, windows = timeline(cycle, cycles, dt, warmup)
     target, accel = driver_target(t, cycle, windows, rng, dt)
     p = truck.params
+    coast = np.zeros(t.size)
+    if coast_down:
+        m_eff = p[T.P_MASS] + p[T.P_WHEEL_INERTIA] / p[T.P_R_WHEEL] ** 2  # neutral: no engine inertia
+        cd = coastdown.tail(float(t[-1]), dt, coastdown.coast_time_s(m_eff, p[T.P_F0], p[T.P_F1], p[T.P_F2]))
+        t = np.concatenate([t, cd.time_s])
+        demand = np.concatenate([demand, np.zeros(cd.time_s.size)])
+        target = np.concatenate([target, cd.target_m_per_s])
+        accel = np.concatenate([accel, cd.accel_m_per_s2])
+        coast = np.concatenate([coast, cd.coast_end_m_per_s])
     p0 = initial_pressure_pa if initial_pressure_pa is not None else p[T.P_P_MIN] + 2 * p[T.P_P_BAND]
     v_gas0, t_gas0 = T.initial_gas_state(truck, p0)
     em = truck.engine
     states = plant.run(p, truck.gear_ratios, em.speed_grid_rad_per_s, em.torque_grid_nm,
                        em.fuel_grid_kg_per_s, em.full_load_torque_nm, em.motoring_torque_nm,
-                       truck.pm_kind, truck.pm_coeffs, dt, target, accel, v_gas0, t_gas0)
-    return SessionRun(t, demand, states, windows, truck, p0)
+                       truck.pm_kind, truck.pm_coeffs, dt, target, accel, v_gas0, t_gas0, coast)
+    window = coastdown.coast_window(t, states[:, plant.O_V], coast) if coast_down else None
+    return SessionRun(t, demand, states, windows, truck, p0, window)
 
 
 def cycle_truth(run: SessionRun, fuel_density_kg_per_m3: float) -> list[dict[str, Any]]:

@@ -22,7 +22,7 @@ import numpy as np
 from hhvalid import units as u
 from hhvalid.cycles import DriveCycle, load_cycle
 from hhvalid.errors import HhvalidError
-from hhvalid.rig import canbus, logger, records
+from hhvalid.rig import canbus, coastdown, logger, records
 from hhvalid.rig import effects as fx
 from hhvalid.rig.independent import drive, engine, j1939
 from hhvalid.rig.independent import loop as L
@@ -109,7 +109,7 @@ def synth_independent(out_dir: Path, *, seed: int, effects: dict[str, dict] | No
                       sessions: tuple[str, ...], cycles: int, cycle: str | DriveCycle, truth_path: Path,
                       step_s: float, vehicle: str, nominal: Vehicle, test_date: str, logger_stated_w: float,
                       warmup: bool, logger_format: str, pto_position: str | None = None,
-                      clutch_switch: bool = True) -> Path:
+                      clutch_switch: bool = True, coast_down: bool = False) -> Path:
     """Write the campaign (arguments as :func:`hhvalid.rig.campaign.synth_campaign`, already checked);
     ``nominal`` is the vehicle file ``vehicle`` as the test team states it (dyno settings applied)."""
     eff = fx.make_effects(effects, out_of_catalogue=True)
@@ -155,7 +155,7 @@ def synth_independent(out_dir: Path, *, seed: int, effects: dict[str, dict] | No
         if isinstance(e_fan, fx.CoolantFan):
             params[P.P_FAN_ON_K] = e_fan.on_c + u.ZERO_CELSIUS_K
             params[P.P_FAN_OFF_K] = e_fan.off_c + u.ZERO_CELSIUS_K
-        r = drive.run(true, params, drive_cycle, cycles, step_s, rng, warmup=warmup)
+        r = drive.run(true, params, drive_cycle, cycles, step_s, rng, warmup=warmup, coast_down=coast_down)
         s = r.states
         start = day + timedelta(hours=8.5 + SESSION_SPACING_H * k)
         bus = j1939.BusTruth(
@@ -177,7 +177,8 @@ def synth_independent(out_dir: Path, *, seed: int, effects: dict[str, dict] | No
         else:
             logger.write_mdf(log_path, start, r.time_s, truths, rate_hz, rng,
                              comment=f"Rolling-road test, session {sid} ({conf}), cycle {drive_cycle.id}: "
-                                     f"{'warm-up + ' if warmup else ''}{cycles}",
+                                     f"{'warm-up + ' if warmup else ''}{cycles}"
+                                     f"{' + dyno coast-down' if coast_down else ''}",
                              can_frames=frames, can_times_s=t_can if frames is not None else None,
                              dbc_bytes=dbc_bytes if frames is not None else None)
         entry: dict[str, Any] = {"id": sid, "configuration": conf, "logger_file": log_path.name, "cycles": cycles,
@@ -191,6 +192,8 @@ def synth_independent(out_dir: Path, *, seed: int, effects: dict[str, dict] | No
         sheet.extend(records.fuel_sheet_rows(sid, ctruth, density, rng))
         truth_sessions[sid] = {"configuration": conf, "start_time_utc": start.isoformat(),
                                "initial_pressure_pa": r.initial_pressure_pa, "cycles": ctruth}
+        if r.coast_down is not None:
+            truth_sessions[sid]["coast_down"] = coastdown.truth_entry(r.coast_down)
         if conf == "hybrid" or not vehicle_truth:
             vehicle_truth = records.vehicle_truth(true, logger_true_w, **{"ddpm.pto_position": true.ddpm.pto_position})
     (out_dir / "fuel_sheet.csv").write_text("\n".join(sheet) + "\n", encoding="utf-8")

@@ -2,7 +2,8 @@
 
 Timeline (logger time, s): ``LEAD_S`` idle, the warm-up cycle (index 0), each further cycle after a
 ``SOAK_S`` standstill, ``TAIL_S`` idle at the end. This driver previews the demand by ``PREVIEW_S``,
-drives each cycle with its own speed bias and a slow wander (a second-order random process).
+drives each cycle with its own speed bias and a slow wander (a second-order random process). With
+``coast_down`` the test plan's dyno coast-down (:mod:`hhvalid.rig.coastdown`) follows the tail idle.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from hhvalid.cycles import DriveCycle
+from hhvalid.rig import coastdown
 from hhvalid.rig.independent import engine as E
 from hhvalid.rig.independent import loop as L
 from hhvalid.rig.independent import nitrogen as N
@@ -38,6 +40,8 @@ class Run:
     params: np.ndarray
     gear_ratios: np.ndarray
     initial_pressure_pa: float
+    #: the coast-down driven (start, end [s], speed at start, at end [m/s]), None without one
+    coast_down: tuple[float, float, float, float] | None = None
 
 
 def timeline(cycle: DriveCycle, cycles: int, dt: float, warmup: bool) -> tuple[np.ndarray, np.ndarray, list]:
@@ -88,9 +92,19 @@ def initial_gas(params: np.ndarray, pressure_pa: float) -> tuple[float, float]:
 
 
 def run(vehicle: Vehicle, params: np.ndarray, cycle: DriveCycle, cycles: int, dt: float,
-        rng: np.random.Generator, warmup: bool = True) -> Run:
+        rng: np.random.Generator, warmup: bool = True, coast_down: bool = False) -> Run:
     t, demand, windows = timeline(cycle, cycles, dt, warmup)
     tgt, acc = target(t, cycle, windows, rng)
+    coast = np.zeros(t.size)
+    if coast_down:  # after the tail idle, so the cycles keep their places
+        m_eff = float(params[P.P_MASS] + params[P.P_WHEEL_J] / params[P.P_R_WHEEL] ** 2)
+        cd = coastdown.tail(float(t[-1]), dt, coastdown.coast_time_s(
+            m_eff, float(params[P.P_F0]), float(params[P.P_F1]), float(params[P.P_F2])))
+        t = np.concatenate([t, cd.time_s])
+        demand = np.concatenate([demand, np.zeros(cd.time_s.size)])
+        tgt = np.concatenate([tgt, cd.target_m_per_s])
+        acc = np.concatenate([acc, cd.accel_m_per_s2])
+        coast = np.concatenate([coast, cd.coast_end_m_per_s])
     et = E.engine_tables(vehicle)
     gt = N.gas_table()
     p0 = START_PRESSURE_FACTOR * float(params[P.P_P_MIN])
@@ -98,8 +112,9 @@ def run(vehicle: Vehicle, params: np.ndarray, cycle: DriveCycle, cycles: int, dt
     ratios = np.asarray(vehicle.driveline.gear_ratios, float)
     states = L.run(params, ratios, et.fuel_kg_per_s, et.w0, et.dw, et.t0, et.dtq, et.full_nm, et.motoring_nm,
                    gt.p_pa, gt.u_j_per_kg, gt.cv_j_per_kg_k, gt.t0_k, gt.dt_k, gt.rho0, gt.drho, dt, tgt, acc,
-                   v0, t0)
-    return Run(t, demand, states, windows, params, ratios, p0)
+                   v0, t0, coast)
+    window = coastdown.coast_window(t, states[:, L.O_V], coast) if coast_down else None
+    return Run(t, demand, states, windows, params, ratios, p0, window)
 
 
 def cycle_truth(r: Run, fuel_density_kg_per_m3: float) -> list[dict[str, Any]]:

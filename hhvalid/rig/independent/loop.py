@@ -21,6 +21,9 @@ Everything here is this truck's own; the project's model never sees it. Per step
   the clutch open up to the hand-over speed.
 * **Accumulator**: nitrogen from the reference equation of state, first law with its own wall heat
   transfer (:mod:`.nitrogen`); leakage through the unit while the isolation valve is open.
+* **Coast-down** (the test plan's dyno check, where ``coast_end`` > 0): current gear 0, clutch open,
+  both pedals released until the roller falls to that speed; the AMT pre-selects a gear afterwards.
+  An input-side PTO stands with the input shaft; one on the output turns with the wheels, idling.
 * **Cooling**: coolant heated by the engine, thermostat and roller-speed cooling air; the fan switches
   on with the coolant temperature and loads the engine by ``P_FAN_W`` (an out-of-catalogue effect).
 """
@@ -163,8 +166,10 @@ def _preselect(p: np.ndarray, ratios: np.ndarray, v: float, k: float) -> int:
 def run(p: np.ndarray, ratios: np.ndarray, ftab: np.ndarray, ew0: float, edw: float, et0: float, edt: float,
         full_nm: np.ndarray, mot_nm: np.ndarray, p_tab: np.ndarray, u_tab: np.ndarray, cv_tab: np.ndarray,
         gt0: float, gdt: float, gr0: float, gdr: float, dt: float, v_target: np.ndarray, a_ff: np.ndarray,
-        v_gas0: float, t_gas0: float) -> np.ndarray:
-    """Integrate the truck over ``len(v_target)`` steps; returns an (n, N_OUT) array of true states."""
+        v_gas0: float, t_gas0: float, coast_end: np.ndarray) -> np.ndarray:
+    """Integrate the truck over ``len(v_target)`` steps; returns an (n, N_OUT) array of true states.
+
+    ``coast_end`` [m/s]: per step, 0 to drive, else a coast-down in neutral down to that speed."""
     n = v_target.shape[0]
     out = np.zeros((n, N_OUT))
     k = p[P_FINAL] / p[P_R_WHEEL]
@@ -212,6 +217,7 @@ def run(p: np.ndarray, ratios: np.ndarray, ftab: np.ndarray, ew0: float, edw: fl
     e_abs = 0.0
     dist = 0.0
     extra_left = 0.0
+    was_coasting = False
     for i in range(n):
         # ---------------- driver ----------------
         v_seen = out[i - n_delay, O_V] if i >= n_delay else 0.0
@@ -224,6 +230,19 @@ def run(p: np.ndarray, ratios: np.ndarray, ftab: np.ndarray, ew0: float, edw: fl
             integ = min(max(integ + err * dt, -3.0), 3.0)
             f_cmd = (m_w * a_ff[i] + _road_n(p[P_F0_STATED], p[P_F1], p[P_F2_STATED], v_seen)
                      + m * (p[P_KP] * err + p[P_KI] * integ))
+        coasting = coast_end[i] > 0.0 and v > coast_end[i]
+        if coasting:  # neutral, both feet off: no request, the controller's integral reset
+            f_cmd = 0.0
+            integ = 0.0
+            stopping = False
+            gear = 0
+            clutch = CLUTCH_OPEN
+            phase = 0
+            sel = _preselect(p, ratios, v, k)
+        elif was_coasting:  # the coast is over: the AMT engages its pre-selected gear
+            phase = 4
+            ph_time = 0.0
+        was_coasting = coasting
         brake_pedal = f_cmd < -p[P_BRAKE_PEDAL_N]
         # ---------------- gearbox ----------------
         downshift = 0.0
@@ -287,6 +306,8 @@ def run(p: np.ndarray, ratios: np.ndarray, ftab: np.ndarray, ew0: float, edw: fl
         # ---------------- PTO speed and pressure hysteresis ----------------
         w_out = v * k
         w_pm = (w_out if at_output else w_in) * p[P_PTO_RATIO] if hybrid else 0.0
+        if coasting and not at_output:
+            w_pm = 0.0  # in neutral with the clutch open the input shaft turns with neither end
         dp = p_hp - p[P_P_LP]
         if p_hp < p[P_P_MIN]:
             motor_en = False
