@@ -11,8 +11,19 @@ stated) is regressed on the stated ``F0`` and ``F2·v²`` columns, so the coeffi
 scales; their standard errors are Newey–West with the windows as groups (panel HAC,
 :func:`hhvalid.discover.stats.hac_ols`), the 95 % interval is formed on the log scale.
 
+Coasts are searched in the cycles and, where the campaign's sessions hold them, outside the cycle
+windows: the test plan's dyno coast-down (SAE J2263, the WLTP dyno-setting check: from ~80 km/h in
+neutral, no brake, down to ~10 km/h) runs after the last cycle. Each coast is cut into 10 km/h speed
+bands, as the WLTP coast-down evaluates it (UN GTR 15 Annex 4: one force per band v ± 5 km/h, then F on
+(1, v²)); each band is a window of the panel HAC. The bands only cut the Newey–West autocovariance sum
+at their borders: the residual's correlation length (the 1 s difference window, a few samples beyond)
+is short against a band (≥ ``MIN_COAST_S``, 10–40 s on a coast-down), so a long coast is not claimed
+to hold more information than it does; the interval is the normal-quantile Newey–West one whatever the
+number of windows. The manifest's test-mass uncertainty scales F = −m_eff·a on every window alike and
+is added in quadrature on the log scale (it does not average out).
+
 An AMT's shift neutrals (0.3–1.5 s) are shorter than ``MIN_COAST_S`` and are not coasts. Without
-``MIN_WINDOWS`` coasts the result is not usable (``note`` says why); steady cruise through the engine
+``MIN_WINDOWS`` windows the result is not usable (``note`` says why); steady cruise through the engine
 torque is then the only route, and it carries the ECU's torque definition (indicated or brake, with or
 without accessories), so it is not taken here.
 """
@@ -26,6 +37,7 @@ from typing import Any
 import numpy as np
 from scipy import ndimage, stats
 
+from hhvalid import units as u
 from hhvalid.discover.stats import hac_ols
 from hhvalid.drivesignals import clutch_engaged, gearbox_input_speed_rad_per_s
 from hhvalid.model.roadload import equivalent_mass_kg
@@ -43,6 +55,8 @@ PM_ZERO_TORQUE_NM = 5.0
 COAST_DECEL_LIMIT_M_PER_S2 = 0.3
 #: fewer coast windows than this: F0 and F2 are not identified
 MIN_WINDOWS = 3
+#: width of the speed bands a coast is cut into [m/s] (10 km/h: the WLTP coast-down's v ± 5 km/h)
+BAND_M_PER_S = 10.0 * u.KMH
 
 
 @dataclass(frozen=True)
@@ -58,6 +72,21 @@ class RoadLoadId:
     source: str = "declutched coast-downs"
     note: str = ""
     windows: list[tuple[str, float, float]] = field(default_factory=list)  # (key, start s, length s)
+    #: distinct coasts behind the windows (a coast spans one or more speed bands)
+    n_coasts: int = 0
+    #: coasts outside the cycle windows (the test plan's dyno coast-down)
+    n_coast_downs: int = 0
+    #: relative standard uncertainty of m_eff (test mass) in the intervals
+    mass_u_rel: float = 0.0
+
+    @property
+    def ci_method(self) -> str:
+        """Which coasts and statistics the interval comes from."""
+        where = (f"{self.n_coast_downs} dyno coast-down(s) outside the cycles + "
+                 f"{self.n_coasts - self.n_coast_downs} in-cycle coast(s)")
+        return (f"{where}, {self.n_windows} windows (coast × 10 km/h band): F = −m_eff·a, F − F1·v on "
+                f"(F0, F2·v²), Newey–West by window ⊕ test-mass u {100 * self.mass_u_rel:.2g} %, log-scale "
+                "95 % interval (roadload_id)")
 
     @property
     def usable(self) -> bool:
@@ -66,9 +95,9 @@ class RoadLoadId:
     def to_json(self) -> dict[str, Any]:
         return {"f0_scale": self.f0_scale, "f2_scale": self.f2_scale, "f0_ci": list(self.f0_ci),
                 "f2_ci": list(self.f2_ci), "n_windows": self.n_windows, "n_samples": self.n_samples,
-                "source": self.source, "note": self.note,
-                "method": "F = −m_eff·a on declutched coasts, F − F1·v on (F0, F2·v²), Newey–West by window, "
-                          "log-scale interval"}
+                "source": self.source, "note": self.note, "n_coasts": self.n_coasts,
+                "n_coast_downs": self.n_coast_downs, "mass_u_rel": self.mass_u_rel,
+                "method": self.ci_method}
 
 
 def coast_mask(time_s: np.ndarray, speed_m_per_s: np.ndarray, driveline_open: np.ndarray,
@@ -83,10 +112,14 @@ def coast_mask(time_s: np.ndarray, speed_m_per_s: np.ndarray, driveline_open: np
         ok &= np.isfinite(b) & (b < 0.5)
     else:
         ok &= np.gradient(v, t) > -COAST_DECEL_LIMIT_M_PER_S2
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
     if pm_torque_nm is not None:
         tq = np.asarray(pm_torque_nm, float)
-        ok &= np.isfinite(tq) & (np.abs(tq) < PM_ZERO_TORQUE_NM)
-    dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
+        # the level over ±0.5 s (median): a torque sensor's noise spike (σ ≈ 1.5 N·m at 10 Hz reaches
+        # 5 N·m a few times a minute) is no torque, a carried torque lasts longer than half a second
+        size = max(int(round(1.0 / dt)) | 1, 1)
+        level = ndimage.median_filter(np.where(np.isfinite(tq), np.abs(tq), np.inf), size=size, mode="nearest")
+        ok &= np.isfinite(tq) & (level < PM_ZERO_TORQUE_NM)
     k = int(round(edge_s / dt))
     if k > 0:
         ok = ndimage.binary_erosion(ok, np.ones(2 * k + 1, bool), border_value=0)
@@ -110,14 +143,36 @@ def smoothed_accel(time_s: np.ndarray, speed_m_per_s: np.ndarray, half_window_s:
     return a
 
 
+def speed_bands(time_s: np.ndarray, speed_m_per_s: np.ndarray, band_m_per_s: float = BAND_M_PER_S,
+                min_s: float = MIN_COAST_S) -> list[np.ndarray]:
+    """One coast's samples cut into speed bands (index arrays, in time order); a piece shorter than
+    ``min_s`` joins its neighbour, so every window holds at least ``min_s`` of coast when the coast does."""
+    t = np.asarray(time_s, float)
+    band = np.floor(np.asarray(speed_m_per_s, float) / band_m_per_s)
+    cuts = np.flatnonzero(np.diff(band) != 0) + 1
+    pieces = [p for p in np.split(np.arange(t.size), cuts) if p.size]
+    merged: list[np.ndarray] = []
+    for p in pieces:
+        if merged and (t[merged[-1][-1]] - t[merged[-1][0]] < min_s or t[p[-1]] - t[p[0]] < min_s):
+            merged[-1] = np.concatenate([merged[-1], p])
+        else:
+            merged.append(p)
+    return merged
+
+
 def fit_coasts(speed: Sequence[np.ndarray], accel: Sequence[np.ndarray], m_eff_kg: float,
                f0_n: float, f1_n_per_m_per_s: float, f2_n_per_m2_per_s2: float,
-               level: float = 0.95) -> RoadLoadId:
-    """F0 and F2 scales from coast windows (one speed/acceleration array per window)."""
+               level: float = 0.95, mass_u_kg: float = 0.0) -> RoadLoadId:
+    """F0 and F2 scales from coast windows (one speed/acceleration array per window).
+
+    ``mass_u_kg``: standard uncertainty of m_eff (the test mass), shared by every window: added in
+    quadrature to each scale's log-scale standard error (F ∝ m_eff)."""
+    u_rel = float(mass_u_kg) / m_eff_kg if m_eff_kg > 0 else 0.0
     if len(speed) < MIN_WINDOWS:
         nan = (float("nan"), float("nan"))
         return RoadLoadId(float("nan"), float("nan"), nan, nan, len(speed), int(sum(map(len, speed))),
-                          note=f"{len(speed)} declutched coast(s) of ≥ {MIN_COAST_S:g} s: need ≥ {MIN_WINDOWS}")
+                          note=f"{len(speed)} declutched coast window(s) of ≥ {MIN_COAST_S:g} s: "
+                               f"need ≥ {MIN_WINDOWS}", mass_u_rel=u_rel)
     v = np.concatenate([np.asarray(s, float) for s in speed])
     a = np.concatenate([np.asarray(s, float) for s in accel])
     g = np.concatenate([np.full(len(s), i) for i, s in enumerate(speed)])
@@ -128,20 +183,56 @@ def fit_coasts(speed: Sequence[np.ndarray], accel: Sequence[np.ndarray], m_eff_k
     cis = []
     for b, se in zip(fit.beta, fit.se):
         if b > 0 and np.isfinite(se):
-            cis.append((float(b * np.exp(-q * se / b)), float(b * np.exp(q * se / b))))  # delta method on log b
+            se_log = float(np.hypot(se / b, u_rel))  # delta method on log b ⊕ the shared mass error
+            cis.append((float(b * np.exp(-q * se_log)), float(b * np.exp(q * se_log))))
         else:
             cis.append((float("nan"), float("nan")))
-    return RoadLoadId(float(fit.beta[0]), float(fit.beta[1]), cis[0], cis[1], len(speed), int(fit.n))
+    return RoadLoadId(float(fit.beta[0]), float(fit.beta[1]), cis[0], cis[1], len(speed), int(fit.n),
+                      mass_u_rel=u_rel)
 
 
-def identify_road_load(cycles: Sequence[Any], vehicle_for: Any, driveline_open_for: Any) -> RoadLoadId:
-    """Road load over ``cycles`` (:class:`hhvalid.contracts.CycleData`) from their logged coasts.
+@dataclass(frozen=True, eq=False)
+class SessionSpan:
+    """A session's samples outside its cycle windows, where the test plan's coast-down runs."""
+
+    key: str
+    frame: Any                 # the session's frame (logger time index)
+    vehicle: Any               # the stated vehicle of its configuration
+    outside: np.ndarray        # bool per sample: outside every cycle window of the session
+
+
+def _frame_coasts(key: str, frame: Any, open_: np.ndarray, keep: np.ndarray | None = None
+                  ) -> list[tuple[tuple[str, float, float], float, np.ndarray, np.ndarray]]:
+    """((key, start, length), start of its coast [s], speed, acceleration) per window: each coast in
+    ``frame`` cut into its speed bands."""
+    t = frame.index.to_numpy(float)
+    v = frame["vehicle_speed_m_per_s"].to_numpy(float)
+    allowed = np.asarray(open_, bool) if keep is None else np.asarray(open_, bool) & keep
+    mask = coast_mask(t, v, allowed, frame["brake"].to_numpy(float) if "brake" in frame else None,
+                      frame["pm_torque_nm"].to_numpy(float) if "pm_torque_nm" in frame else None)
+    a = smoothed_accel(t, v)
+    out = []
+    lab, n = ndimage.label(mask & np.isfinite(a))
+    for i in range(1, n + 1):
+        idx = np.flatnonzero(lab == i)
+        for band in speed_bands(t[idx], v[idx]):
+            j = idx[band]
+            out.append(((key, float(t[j[0]]), float(t[j[-1]] - t[j[0]])), float(t[idx[0]]), v[j], a[j]))
+    return out
+
+
+def identify_road_load(cycles: Sequence[Any], vehicle_for: Any, driveline_open_for: Any,
+                       sessions: Sequence[SessionSpan] = (), mass_u_kg: float = 0.0) -> RoadLoadId:
+    """Road load over ``cycles`` (:class:`hhvalid.contracts.CycleData`) and the ``sessions``' samples
+    outside their cycles, from their logged coasts.
 
     ``vehicle_for(cycle)``: the stated vehicle; ``driveline_open_for(cycle)``: bool per sample, the
     logged clutch open or the gear in neutral (:func:`hhvalid.drivesignals.clutch_engaged`, slip
-    fallback), or None when unknown.
+    fallback), or None when unknown. ``mass_u_kg``: the test mass's standard uncertainty.
     """
     speeds, accels, keys = [], [], []
+    coasts: set[tuple[str, float]] = set()
+    n_cd = 0
     veh = None
     for c in cycles:
         f = c.frame
@@ -151,26 +242,35 @@ def identify_road_load(cycles: Sequence[Any], vehicle_for: Any, driveline_open_f
         if open_ is None:
             continue
         veh = vehicle_for(c)
-        t = f.index.to_numpy(float)
-        v = f["vehicle_speed_m_per_s"].to_numpy(float)
-        mask = coast_mask(t, v, open_, f["brake"].to_numpy(float) if "brake" in f else None,
-                          f["pm_torque_nm"].to_numpy(float) if "pm_torque_nm" in f else None)
-        a = smoothed_accel(t, v)
-        lab, n = ndimage.label(mask & np.isfinite(a))
-        for i in range(1, n + 1):
-            idx = np.flatnonzero(lab == i)
-            speeds.append(v[idx])
-            accels.append(a[idx])
-            keys.append((c.key, float(t[idx[0]]), float(t[idx[-1]] - t[idx[0]])))
+        for w, start, v, a in _frame_coasts(c.key, f, open_):
+            speeds.append(v)
+            accels.append(a)
+            keys.append(w)
+            coasts.add((c.key, start))
+    for sp in sessions:
+        f = sp.frame
+        if "vehicle_speed_m_per_s" not in f:
+            continue
+        open_ = driveline_open(f, sp.vehicle)
+        if open_ is None:
+            continue
+        veh = veh or sp.vehicle
+        for w, start, v, a in _frame_coasts(sp.key, f, open_, keep=np.asarray(sp.outside, bool)):
+            speeds.append(v)
+            accels.append(a)
+            keys.append(w)
+            n_cd += (sp.key, start) not in coasts
+            coasts.add((sp.key, start))
     if veh is None:
         nan = (float("nan"), float("nan"))
         return RoadLoadId(float("nan"), float("nan"), nan, nan, 0, 0, note="no cycle with a known clutch state")
     rl = veh.road_load
     # the stated coefficients without the mechanism scales: the coefficients are the scales themselves
     out = fit_coasts(speeds, accels, float(equivalent_mass_kg(veh, 0.0)), rl.f0_n, rl.f1_n_per_m_per_s,
-                     rl.f2_n_per_m2_per_s2)
+                     rl.f2_n_per_m2_per_s2, mass_u_kg=mass_u_kg)
+    source = "declutched coast-downs" + (" (the test plan's dyno coast-down)" if n_cd else "")
     return RoadLoadId(out.f0_scale, out.f2_scale, out.f0_ci, out.f2_ci, out.n_windows, out.n_samples,
-                      out.source, out.note, keys)
+                      source, out.note, keys, n_coasts=len(coasts), n_coast_downs=n_cd, mass_u_rel=out.mass_u_rel)
 
 
 def driveline_open(frame: Any, vehicle: Any) -> np.ndarray | None:
@@ -194,11 +294,37 @@ def driveline_open(frame: Any, vehicle: Any) -> np.ndarray | None:
 
 #: parameters this module identifies, in the order of :class:`RoadLoadId`'s scales
 PARAMETERS = ("road_load.f0_scale", "road_load.f2_scale")
-CI_METHOD = ("declutched coast-downs: F = −m_eff·a, F − F1·v on (F0, F2·v²), Newey–West by coast window, "
-             "log-scale 95 % interval (roadload_id)")
+CI_METHOD = ("declutched coasts (the test plan's dyno coast-down outside the cycles, in-cycle coasts): "
+             "F = −m_eff·a, F − F1·v on (F0, F2·v²), Newey–West by coast × 10 km/h band window ⊕ the "
+             "test-mass uncertainty, log-scale 95 % interval (roadload_id)")
+
+
+def session_spans(model: Any, cycles: Sequence[Any]) -> list[SessionSpan]:
+    """The sessions of ``cycles`` outside every one of their cycle windows (warm-up and quarantined
+    cycles included, so no cycle's samples come in twice or unasked), with the stated vehicle."""
+    prep = model.prep
+    ignored = getattr(model, "ignored_sessions", {})
+    by_session: dict[str, Any] = {}
+    for c in cycles:
+        by_session.setdefault(c.session_id, c)
+    out = []
+    for s in prep.sessions:
+        if s.session_id not in by_session or s.session_id in ignored:
+            continue
+        t = s.frame.index.to_numpy(float)
+        outside = np.ones(t.size, bool)
+        for c in prep.cycles:
+            if c.session_id == s.session_id:
+                outside &= (t < c.t_start_logger_s) | (t > c.t_end_logger_s)
+        out.append(SessionSpan(s.session_id, s.frame, model.vehicle_for(by_session[s.session_id], {}), outside))
+    return out
 
 
 def identify_campaign(model: Any, cycles: Sequence[Any]) -> RoadLoadId:
-    """:func:`identify_road_load` over a discovery model's ``cycles`` (the vehicles as stated)."""
+    """:func:`identify_road_load` over a discovery model's ``cycles`` and their sessions' samples
+    outside the cycles (the vehicles as stated; the manifest's test-mass uncertainty)."""
+    unc = getattr(model.prep.manifest, "uncertainty", None)
     return identify_road_load(cycles, lambda c: model.vehicle_for(c, {}),
-                              lambda c: driveline_open(c.frame, model.vehicle_for(c, {})))
+                              lambda c: driveline_open(c.frame, model.vehicle_for(c, {})),
+                              sessions=session_spans(model, cycles),
+                              mass_u_kg=float(unc.mass_kg) if unc is not None else 0.0)

@@ -49,7 +49,8 @@ def test_round_trip_gives_f0_and_f2_back(scales):
     rng = np.random.default_rng(5)
     cycles = [_coast_cycle(veh, *scales, rng, f"baseline-1#{i}") for i in (1, 2)]
     res = rid.identify_road_load(cycles, lambda c: veh, lambda c: c.frame["open"].to_numpy() > 0.5)
-    assert res.usable and res.n_windows == 6
+    # six coasts, each cut into its 10 km/h bands (a 25 s coast from 25 m/s crosses two band borders)
+    assert res.usable and res.n_coasts == 6 and res.n_windows >= 6 and res.n_coast_downs == 0
     assert res.f0_ci[0] <= scales[0] <= res.f0_ci[1]
     assert res.f2_ci[0] <= scales[1] <= res.f2_ci[1]
     # the 1 s centred difference of an integrated curve is exact to O(dt²): a few % of F0 at most
@@ -87,3 +88,94 @@ def test_independent_plant_without_coasts_says_so_instead_of_guessing():
     model = CampaignModel(prepare_campaign(cdir))
     res = rid.identify_campaign(model, model.cycles)
     assert not res.usable and res.n_windows < rid.MIN_WINDOWS and "declutched coast" in res.note
+
+
+def test_a_coast_is_cut_into_speed_bands_each_a_window_of_min_length():
+    t = np.arange(0.0, 150.0, 0.1)
+    v = 22.0 - 0.13 * t  # 22 → 2.5 m/s: the coast-down's range
+    bands = rid.speed_bands(t, v)
+    assert len(bands) == 7  # 79 → 9 km/h: the bands 70-80, ..., 10-20 and the 9-10 piece joined to its neighbour
+    assert np.array_equal(np.concatenate(bands), np.arange(t.size))  # every sample in one window, in order
+    assert all(t[b[-1]] - t[b[0]] >= rid.MIN_COAST_S for b in bands)
+
+
+def test_a_torque_sensor_spike_does_not_break_a_coast():
+    t = np.arange(0.0, 60.0, 0.1)
+    tq = np.zeros(t.size)
+    tq[300] = 6.0  # one 100 ms spike above the zero-torque limit
+    mask = rid.coast_mask(t, 20.0 - 0.1 * t, np.ones(t.size, bool), pm_torque_nm=tq)
+    assert mask[280:320].all()
+    tq[300:320] = 30.0  # a torque held for 2 s is a torque
+    mask = rid.coast_mask(t, 20.0 - 0.1 * t, np.ones(t.size, bool), pm_torque_nm=tq)
+    assert not mask[300:320].any()
+
+
+def test_the_test_mass_uncertainty_widens_both_intervals_on_the_log_scale():
+    veh = load_vehicle("paper-truck")
+    rng = np.random.default_rng(5)
+    cycles = [_coast_cycle(veh, 1.0, 1.0, rng, f"baseline-1#{i}") for i in (1, 2)]
+    args = (cycles, lambda c: veh, lambda c: c.frame["open"].to_numpy() > 0.5)
+    bare, with_u = rid.identify_road_load(*args), rid.identify_road_load(*args, mass_u_kg=60.0)
+    m = float(equivalent_mass_kg(veh, 0.0))
+    for ci0, ci1 in ((bare.f0_ci, with_u.f0_ci), (bare.f2_ci, with_u.f2_ci)):
+        h0, h1 = 0.5 * np.log(ci0[1] / ci0[0]), 0.5 * np.log(ci1[1] / ci1[0])
+        assert h1 == pytest.approx(np.hypot(h0, 1.96 * 60.0 / m), rel=1e-3)
+
+
+#: a coast-down campaign of each plant: the warm-up and one cycle per session, 20 Hz logging
+COAST_DOWN = {"cycles": 1, "rate_hz": 20, "coast_down": True}
+#: the sample's hidden road load (scripts/make_sample_campaign.py): 8 % above F0 and F2 as stated
+HIDDEN = {"road_load_error": {"f0_scale": 1.08, "f2_scale": 1.08}}
+
+
+def _identify(effects: dict | None, seed: int, plant: str):
+    from hhvalid.discover.runner import CampaignModel
+    from hhvalid.pipeline import prepare_campaign
+    from hhvalid.rig.testing import cached_campaign
+
+    cdir, _truth = cached_campaign(effects=effects, seed=seed, plant=plant, **COAST_DOWN)
+    model = CampaignModel(prepare_campaign(cdir))
+    return rid.identify_campaign(model, model.cycles)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("plant", ["shared", "independent"])
+def test_the_dyno_coast_down_identifies_a_hidden_road_load_beyond_the_allowance(plant):
+    """Round trip: 8 % hidden on F0 and F2; the coast-downs after the cycles give both scales back
+    inside their intervals, and the intervals clear the model-form allowance (the gate's judge)."""
+    from hhvalid.discover.acceptance import judge_interval
+
+    res = _identify(HIDDEN, seed=0, plant=plant)
+    assert res.usable and res.n_coast_downs == 2 and res.n_windows >= rid.MIN_WINDOWS
+    for p, ci, truth in ((rid.PARAMETERS[0], res.f0_ci, 1.08), (rid.PARAMETERS[1], res.f2_ci, 1.08)):
+        assert ci[0] <= truth <= ci[1], (p, ci)
+        verdict = judge_interval(p, ci, 1.0)
+        assert verdict.excludes, (p, ci, verdict.margin, verdict.allowance)
+    assert "dyno coast-down" in res.ci_method and "dyno coast-down" in res.source
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("plant", ["shared", "independent"])
+def test_clean_coast_down_campaign_contains_the_stated_road_load(plant):
+    """Clean control: coast-downs on a truck as stated; both intervals hold 1 and nothing is named."""
+    from hhvalid.discover.acceptance import judge_interval
+
+    res = _identify(None, seed=1, plant=plant)
+    assert res.usable and res.n_coast_downs == 2
+    for p, ci in ((rid.PARAMETERS[0], res.f0_ci), (rid.PARAMETERS[1], res.f2_ci)):
+        assert ci[0] <= 1.0 <= ci[1], (p, ci)
+        assert not judge_interval(p, ci, 1.0).excludes
+
+
+@pytest.mark.slow
+def test_the_coast_down_is_found_without_a_clutch_switch():
+    """The independent truck's clutch switch "not available": neutral (current gear 0) alone opens it."""
+    from hhvalid.discover.runner import CampaignModel
+    from hhvalid.pipeline import prepare_campaign
+    from hhvalid.rig.testing import cached_campaign
+
+    cdir, _truth = cached_campaign(effects=HIDDEN, seed=0, plant="independent", clutch_switch=False, **COAST_DOWN)
+    model = CampaignModel(prepare_campaign(cdir))
+    res = rid.identify_campaign(model, model.cycles)
+    assert res.usable and res.n_coast_downs == 2
+    assert res.f0_ci[0] <= 1.08 <= res.f0_ci[1] and res.f2_ci[0] <= 1.08 <= res.f2_ci[1]
