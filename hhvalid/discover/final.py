@@ -61,8 +61,9 @@ def _logged_loads(model: CampaignModel, named: set[str], cycles: list[CycleData]
     if "road_load_error" in named:
         rl = roadload_id.identify_campaign(model, cycles)
         if rl.usable:
-            out.update({roadload_id.PARAMETERS[0]: (rl.f0_scale, rl.f0_ci, roadload_id.CI_METHOD),
-                        roadload_id.PARAMETERS[1]: (rl.f2_scale, rl.f2_ci, roadload_id.CI_METHOD)})
+            # which coasts (the test plan's dyno coast-down, in-cycle coasts) and how many windows
+            out.update({roadload_id.PARAMETERS[0]: (rl.f0_scale, rl.f0_ci, rl.ci_method),
+                        roadload_id.PARAMETERS[1]: (rl.f2_scale, rl.f2_ci, rl.ci_method)})
         else:
             kept["road_load_error"] = f"steady-cruise fuel through the engine map kept: {rl.note}"
     return out, kept
