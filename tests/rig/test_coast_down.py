@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
+from typer.testing import CliRunner
 
+from hhvalid.cli import app
 from hhvalid.pipeline import prepare_campaign
 from hhvalid.rig import coastdown
 from hhvalid.rig.testing import cached_campaign
@@ -73,3 +77,14 @@ def test_the_coast_down_is_logged_as_a_coast_in_neutral_outside_the_cycles(plant
         assert np.all(f["demand_speed_m_per_s"].to_numpy(float)[inside] == pytest.approx(0.0, abs=0.05))
         # the coast is no cycle: the segmentation still finds exactly the campaign's cycles
         assert all(c.t_end_logger_s < cd["t_start_s"] for c in prep.cycles if c.session_id == s.session_id)
+
+
+def test_synth_coast_down_flag(tmp_path):
+    """``hhvalid synth --coast-down``: the sessions end with the coast-down and the truth says where."""
+    out = tmp_path / "cd"
+    res = CliRunner().invoke(app, ["synth", str(out), "--sessions", "baseline", "--cycles", "1", "--rate-hz", "10",
+                                   "--coast-down", "--json"])
+    assert res.exit_code == 0, res.output
+    truth = json.loads((tmp_path / "cd.truth.json").read_text(encoding="utf-8"))
+    cd = truth["sessions"]["baseline-1"]["coast_down"]
+    assert cd["t_end_s"] - cd["t_start_s"] > 60.0  # 80 → 10 km/h under road load alone takes minutes
