@@ -72,14 +72,8 @@ ALLOWANCE_FILE = "model_form_allowance.toml"
 
 
 #: the physical sign of each parameter's mechanism (the catalogue's: +1 only larger than stated, −1 only
-#: smaller, 0 either way). The gate and the clean-campaign deviations are measured in that direction.
+#: smaller, 0 either way): the gate asks the interval to clear the stated value on that side
 SIGN: dict[str, int] = {p: m.sign for m in CATALOGUE.values() for p in m.parameters}
-
-
-def directed(parameter: str, change: float) -> float:
-    """A change from the stated value (natural scale) as a deviation in the direction the sign accepts."""
-    sign = SIGN.get(parameter, 0)
-    return abs(change) if sign == 0 else max(sign * change, 0.0)
 
 
 def scale_of(parameter: str) -> Scale:
@@ -147,8 +141,8 @@ def allowance_from_clean(findings: list[dict[str, Any]]) -> dict[str, float]:
 
 def _deviation(parameter: str, value: float, stated: float) -> float | None:
     if scale_of(parameter) == "linear":
-        return directed(parameter, value - stated)
-    return directed(parameter, math.log(value / stated)) if value > 0 and stated > 0 else None
+        return abs(value - stated)
+    return abs(math.log(value / stated)) if value > 0 and stated > 0 else None
 
 
 def clean_deviations(findings_json: dict[str, Any]) -> dict[str, float]:

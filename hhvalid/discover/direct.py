@@ -8,6 +8,7 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+from scipy import stats as sps
 
 from hhvalid.discover import stats
 from hhvalid.discover.catalogue import Mechanism
@@ -32,8 +33,6 @@ def screen_precharge(m: Mechanism, model: CampaignModel, overrides: dict[str, An
     (Student t). This signature uses the logs only, so a mis-modelled regeneration torque or
     controller cannot imitate it.
     """
-    from scipy import stats as sps
-
     est: list[float] = []
     keys = []
     p0 = float(model.value(m.parameters[0], overrides))
@@ -74,16 +73,25 @@ def screen_precharge(m: Mechanism, model: CampaignModel, overrides: dict[str, An
 
 PLATEAU_WIDTH = 0.03    # a clipped torque: the top 1 % of |T| lies within 3 % (sensor noise ≈ 1 %)
 TORQUE_U_REL = 0.01     # Type-B relative standard uncertainty of the logged DDPM torque (1 %)
+#: where the limit acts against where the torque is logged: a unit's logged torque is its own estimate
+#: (displacement × Δp, after the command's slew and lag), which sits up to 3.1 % below the torque limit it
+#: is clipped at (rig, hidden limits 341–420 N·m: plateau/limit 0.969–0.977 on the independent plant,
+#: 0.99–1.01 on the shared one, seeds 0–4). Rectangular over 3.1 %: u = 0.031/√3
+PLATEAU_DEFINITION_U_REL = 0.031 / 3 ** 0.5
 
 
 def screen_torque_plateau(m: Mechanism, model: CampaignModel, overrides: dict[str, Any], cycles: Sequence[Any]
                           ) -> Screen:
-    """A ceiling in the logged DDPM torque below the model's limit, where the model demands more.
+    """A ceiling in the logged DDPM torque below the model's limit.
 
     Plateau: the 99.0–99.9 % quantiles of the logged |T| lie within ``PLATEAU_WIDTH``; its level
-    (99.5 %) × the PTO ratio estimates the limit at the PTO shaft. Significance: the model's torque
-    exceeds the logged one where it demands more than the plateau (Newey–West); without a plateau
-    the mechanism is not indicated, whatever the torque difference (a softer controller is not a limit).
+    (99.5 %) × the PTO ratio estimates the limit at the PTO shaft. Significance: where the model demands
+    more than the plateau, the model's torque exceeds the logged one (Newey–West); where it never does
+    (a truck whose controller asks less than the model's), the flat top itself is the evidence: its level
+    against the stated limit, z = (limit − level·ratio)/u with u the plateau's standard error ⊕ the
+    torque's Type-B terms. No clean campaign of either rig plant has a flat top (top-1 % width 6–18 % on
+    seeds 0–6), so a plateau is not model form. Without a plateau the mechanism is not indicated,
+    whatever the torque difference (a softer controller is not a limit).
     """
     tm, ts, gs, keys = [], [], [], []
     for g, c in enumerate(cycles):
@@ -111,17 +119,25 @@ def screen_torque_plateau(m: Mechanism, model: CampaignModel, overrides: dict[st
     pinned = a >= 0.97 * level
     se = float(np.std(a[pinned], ddof=1) / np.sqrt(max(stats.effective_sample_size(a[pinned]), 1.0))) \
         if pinned.sum() > 2 else float("nan")
-    u = float(np.hypot(se, TORQUE_U_REL * level)) * ratio
+    u = float(np.sqrt(se**2 + (TORQUE_U_REL * level) ** 2 + (PLATEAU_DEFINITION_U_REL * level) ** 2)) * ratio
     ci = (est - 1.96 * u - limit0, est + 1.96 * u - limit0)
     where = f"{m.where}: top-1 % width {100 * width:.1f} %, plateau {level:.0f} N·m, {int(demand.sum())} samples above it"
-    if demand.sum() < 20:
-        return untestable(m, f"the model never demands more than the logged ceiling ({where})")
-    fit = stats.hac_ols((b - a)[demand], np.ones((int(demand.sum()), 1)), groups=grp[demand])
     plateau = width < PLATEAU_WIDTH
+    evidence = {"kind": "plateau", "level_nm": float(level), "width": width, "limit_model_nm": limit0,
+                "u_nm": u}
+    common: dict[str, Any] = dict(amplitude={name: est - limit0}, amplitude_ci={name: ci}, sign_ok=bool(plateau and est < limit0),
+                  cycle_keys=keys, start={name: limit0}, evidence=evidence)
+    if demand.sum() < 20:
+        if not plateau:
+            return untestable(m, f"the model never demands more than the logged ceiling and the logged torque "
+                                 f"has no flat top ({where})")
+        z = (limit0 - est) / u if u > 0 else float("inf")
+        p = float(2.0 * sps.norm.sf(abs(z)))
+        return Screen(m.id, "stated limit − logged flat top × PTO ratio [N·m]", float(limit0 - est), p,
+                      f"{where}; the logged flat top against the stated limit", n=int(pinned.sum()), p_hac=p,
+                      note="direct signature (logged torque flat top; the model never demands more)", **common)
+    fit = stats.hac_ols((b - a)[demand], np.ones((int(demand.sum()), 1)), groups=grp[demand])
     p = float(fit.p[0]) if plateau else 1.0
     return Screen(m.id, "model − logged |T| above the plateau [N·m]", float(fit.beta[0]), p, where,
-                  amplitude={name: est - limit0}, amplitude_ci={name: ci},
-                  sign_ok=bool(plateau and est < limit0), n=int(demand.sum()), p_hac=float(fit.p[0]),
-                  note="" if plateau else f"no torque plateau (top-1 % width {100 * width:.1f} %)",
-                  cycle_keys=keys, start={name: limit0},
-                  evidence={"kind": "plateau", "level_nm": float(level), "width": width, "limit_model_nm": limit0})
+                  n=int(demand.sum()), p_hac=float(fit.p[0]),
+                  note="" if plateau else f"no torque plateau (top-1 % width {100 * width:.1f} %)", **common)

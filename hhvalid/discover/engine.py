@@ -206,10 +206,46 @@ def discover_campaign(prep: PreparedCampaign, from_variant: str | None = None,
         raise HhvalidError("no usable cycle to analyse", file=prep.campaign_dir,
                            hint="run `hhvalid check` and look at the quarantine")
     rng = np.random.default_rng(seed)
-    overrides: dict[str, Any] = {}
-    accepted: list[tuple[Mechanism, sig.Screen, Loco]] = []
     last: dict[str, tuple[sig.Screen, str]] = {}
     pool = [m for m in CATALOGUE.values()]
+    every_cycle = model.cycles
+    screened, held_sessions, holdout = session_holdout(every_cycle)
+    model.cycles = screened  # held-out sessions stay unseen until the final gain
+    try:
+        accepted, overrides = _stepwise(model, pool, rng, last, say)
+    finally:
+        model.cycles = every_cycle
+    return _finish(prep, model, from_variant, accepted, overrides, last, say, held_sessions, holdout)
+
+
+def session_holdout(cycles: list[CycleData]) -> tuple[list[CycleData], list[CycleData], dict[str, Any]]:
+    """(cycles discovery screens, cycles held out before screening, the statement for ``findings.json``).
+
+    A configuration with two or more sessions gives its last session (in order of appearance) to the
+    held-out set before any screen sees it; a configuration with one session cannot, and the statement
+    says so (its held-out gain then comes from :func:`hhvalid.pipeline.split_cycles`' last cycle of the
+    session, which shares the session's state with the cycles screened)."""
+    order: dict[str, list[str]] = {}
+    for c in cycles:
+        ss = order.setdefault(c.configuration, [])
+        if c.session_id not in ss:
+            ss.append(c.session_id)
+    held = {ss[-1] for ss in order.values() if len(ss) >= 2}
+    statement = {cfg: {"sessions": ss, "held_out_before_screening": ss[-1] if len(ss) >= 2 else None,
+                       "note": (f"session {ss[-1]} held out before screening" if len(ss) >= 2 else
+                                "one session of this configuration: no session can be held out before "
+                                "screening; the held-out gain uses its last cycle (split_cycles)")}
+                 for cfg, ss in order.items()}
+    return ([c for c in cycles if c.session_id not in held], [c for c in cycles if c.session_id in held],
+            statement)
+
+
+def _stepwise(model: CampaignModel, pool: list[Mechanism], rng: np.random.Generator,
+              last: dict[str, tuple[sig.Screen, str]], say: Progress
+              ) -> tuple[list[tuple[Mechanism, sig.Screen, Loco]], dict[str, Any]]:
+    """The forward stepwise rounds over ``model.cycles`` (module docstring): accepted, overrides."""
+    overrides: dict[str, Any] = {}
+    accepted: list[tuple[Mechanism, sig.Screen, Loco]] = []
     for rnd in range(1, MAX_ROUNDS + 1):
         say(f"round {rnd}: screening {len(pool)} mechanisms")
         screens = {m.id: _screen(m, model, overrides, rng) for m in pool}
@@ -235,7 +271,7 @@ def discover_campaign(prep: PreparedCampaign, from_variant: str | None = None,
         pool = [x for x in pool if x.id != m.id]
         if not pool:
             break
-    return _finish(prep, model, from_variant, accepted, overrides, last, say)
+    return accepted, overrides
 
 
 def _resolve_collinear(passing: list[tuple[Mechanism, sig.Screen, Loco]], model: CampaignModel,
@@ -259,8 +295,13 @@ def _resolve_collinear(passing: list[tuple[Mechanism, sig.Screen, Loco]], model:
 
 def _finish(prep: PreparedCampaign, model: CampaignModel, from_variant: str | None,
             accepted: list[tuple[Mechanism, sig.Screen, Loco]], overrides: dict[str, Any],
-            last: dict[str, tuple[sig.Screen, str]], say: Progress) -> DiscoveryResult:
-    cal, held = split_cycles(model.cycles)
+            last: dict[str, tuple[sig.Screen, str]], say: Progress,
+            held_sessions: list[CycleData] | None = None, holdout: dict[str, Any] | None = None) -> DiscoveryResult:
+    keys = {c.key for c in held_sessions or []}
+    if keys:  # sessions held out before screening: calibrate on the screened ones, gain on those
+        cal, held = [c for c in model.cycles if c.key not in keys], list(held_sessions or [])
+    else:
+        cal, held = split_cycles(model.cycles)
     say("re-fitting the extended model on the calibration cycles")
     while True:
         findings, gain, final_overrides, refit = final_findings(model, accepted, overrides, cal, held)
@@ -291,7 +332,7 @@ def _finish(prep: PreparedCampaign, model: CampaignModel, from_variant: str | No
                            metric_definitions={**METRIC_NAMES, **{f"where:{k}": v for k, v in sig.WHERE_METRICS.items()}},
                            fit_note=_FIT_NOTE,
                            acceptance=_ACCEPTANCE, extended_vehicle=_extended(model, final_overrides),
-                           ignored_sessions=dict(model.ignored_sessions))
+                           ignored_sessions=dict(model.ignored_sessions), session_holdout=dict(holdout or {}))
 
 
 def interval_failure(finding: dict[str, Any]) -> str:

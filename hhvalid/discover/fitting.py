@@ -27,6 +27,7 @@ from hhvalid.discover.signatures import (
     MIN_WINDOW_S,
     WHERE_METRICS,
     WINDOWED,
+    flat_top_limit_metric,
     screen,
     sensitivity,
     where_mask,
@@ -338,6 +339,9 @@ def metric_of(model: CampaignModel, m: Mechanism, key: str, cycle: CycleData, ov
               vehicle: Any) -> float:
     """A held-out metric: ``where:<id>`` where the mechanism acts (signatures.where_metric), else a channel's."""
     tr = model.trace(cycle, overrides)
+    if key == "where:pto_torque_limit":  # the limit under test against the logged flat top
+        veh = model.vehicle_for(cycle, overrides)
+        return flat_top_limit_metric(tr, float(veh.ddpm.pto_torque_limit_nm), float(veh.ddpm.pto_ratio))
     if key.startswith("where:"):
         return where_metric(m, tr, vehicle)
     return channel_metric(tr, key, vehicle)

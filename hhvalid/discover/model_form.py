@@ -6,20 +6,19 @@ mechanism. :func:`clean_deviations` measures, on the cycles the acceptance gate 
 cycles of :func:`hhvalid.pipeline.split_cycles`, starting from the vehicle file as stated):
 
 * the accumulator identified from its logged inputs (:mod:`hhvalid.discover.accumulator_id`): pre-charge,
-  τ and leakage scale, on the natural scale (log for all three);
-* the idle load from settled standstill fuel (:mod:`hhvalid.discover.idle_id`) [W];
-
-each as the deviation in the direction its catalogue mechanism can be accepted in (``sign``: a leak only
-larger, a pre-charge only lower, an idle load only extra; τ either way, |estimate − stated|): a deviation
-the other way is rejected by the sign check whatever its size, so it says nothing about the allowance
-(a leakage scale at its lower bound, 0.01 of the stated one, is what a clean campaign with no visible
-leak gives);
+  τ and leakage scale, |estimate − stated| on the natural scale (log for all three);
+* the idle load from settled standstill fuel (:mod:`hhvalid.discover.idle_id`), |estimate − stated| [W];
 * the unexplained-residual scan (:mod:`hhvalid.discover.unexplained`): per metric and condition family,
   |mean residual inside the condition| over all cycles, at the start model.
 
+An estimate at its search bound is left out: it says the campaign cannot identify the parameter that way
+(a leakage scale at 0.01 of the stated one is what a clean campaign with no visible leak gives), not how
+far the model's form moves it. A deviation counts whatever its sign: an idle load read 300 W low on one
+truck is the CAN fuel rate's zero, which on another truck errs the other way.
+
 :func:`hhvalid.harness.measure_discovery_allowance` takes the largest over clean campaigns of both rig
-plants and writes them to ``hhvalid/data/model_form_allowance.toml`` (``[discovery]`` and
-``[discovery_unexplained]``), which :mod:`hhvalid.discover.acceptance` and the scan read.
+plants and writes them to ``hhvalid/data/model_form_allowance.toml`` (``[discovery.parameters]`` and
+``[discovery.unexplained]``), which :mod:`hhvalid.discover.acceptance` and the scan read.
 """
 
 from __future__ import annotations
@@ -29,7 +28,6 @@ from typing import Any
 
 from hhvalid.contracts import PreparedCampaign
 from hhvalid.discover import accumulator_id, idle_id
-from hhvalid.discover.acceptance import directed
 from hhvalid.discover.runner import CampaignModel
 from hhvalid.discover.unexplained import condition_rows, family_key
 from hhvalid.pipeline import split_cycles
@@ -49,11 +47,11 @@ def clean_deviations(prep: PreparedCampaign) -> dict[str, Any]:
     if acc is not None:
         for name, stated in acc.stated.items():
             d = _log_change(float(acc.values[name]), float(stated))
-            if math.isfinite(d):
-                params[name] = directed(name, d)
+            if math.isfinite(d) and name not in acc.fit.at_bound:
+                params[name] = abs(d)
     v, _ci, res = idle_id.identify_campaign(model, cal)
     if res.usable:
-        params[idle_id.PARAMETER] = directed(idle_id.PARAMETER, float(v) - float(model.value(idle_id.PARAMETER, {})))
+        params[idle_id.PARAMETER] = abs(float(v) - float(model.value(idle_id.PARAMETER, {})))
     idle = float(next(iter(model.base.values())).engine.idle_speed_rad_per_s)
     unexplained: dict[str, float] = {}
     for row in condition_rows(model.traces({}), idle):

@@ -1,4 +1,4 @@
-"""The result of discovery and its JSON form (``findings.json``, schema_version 2)."""
+"""The result of discovery and its JSON form (``findings.json``, schema_version 3)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,9 @@ from hhvalid.jsonutil import jsonable
 
 #: 2: parameters[].interval (the gate on the reported interval and its model-form allowance),
 #: gain.metric_key and gain.loco.by (session or cycle folds) with per-fold guards, rejected[].stated, start
-SCHEMA_VERSION = 2
+#: 3: unexplained[].family and .allowance (the model-form allowance of its condition family);
+#: session_holdout (per configuration: its sessions, the one held out before screening or why none is)
+SCHEMA_VERSION = 3
 
 
 @dataclass(frozen=True)
@@ -35,6 +37,7 @@ class DiscoveryResult:
     extended_vehicle: Any = None
     detectability: list[dict[str, Any]] | None = None
     ignored_sessions: dict[str, str] = field(default_factory=dict)
+    session_holdout: dict[str, Any] = field(default_factory=dict)
 
     @property
     def mechanisms(self) -> list[str]:
@@ -53,7 +56,7 @@ class DiscoveryResult:
                "calibration_cycles": self.calibration_cycles, "held_out_cycles": self.held_out_cycles,
                "acceptance": self.acceptance, "metrics": self.metric_definitions, "fit": self.fit_note,
                "refit": self.refit, "n_simulations": self.n_simulations, "evidence": self.evidence,
-               "ignored_sessions": self.ignored_sessions}
+               "ignored_sessions": self.ignored_sessions, "session_holdout": self.session_holdout}
         if self.detectability is not None:
             out["detectability"] = self.detectability
         return jsonable(out)

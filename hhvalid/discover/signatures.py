@@ -219,7 +219,8 @@ WHERE_METRICS = {
     "road_load_error": "cruise_fuel_rate_rms_kg_per_s (steady cruise, 2 s mean)",
     "accumulator_heat_loss": "standstill_pressure_sag_rms_pa (DDPM idle, from each stop's start)",
     "pump_leakage": "standstill_pressure_sag_rms_pa (DDPM idle, from each stop's start)",
-    "pto_torque_limit": "pm_torque_flat_top_rms_nm (logged |T| within 3 % of its ceiling)",
+    "pto_torque_limit": "pm_torque_flat_top_rms_nm (logged |T| within 3 % of its ceiling against the model's "
+                        "limit ÷ PTO ratio)",
 }
 PLATEAU_SHARE = 0.97  # a logged torque within 3 % of its 99.5 % level sits on the flat top
 
@@ -229,6 +230,30 @@ def metric_name(key: str) -> str:
     return WHERE_METRICS[key[len("where:"):]] if key.startswith("where:") else METRIC_NAMES[key]
 
 
+def flat_top_mask(tr: CycleTrace) -> np.ndarray | None:
+    """Samples where the logged |T| sits within 3 % of its 99.5 % level (None: too little DDPM activity)."""
+    a = np.abs(np.nan_to_num(tr.meas["pm_torque_nm"]))
+    active = a > 5.0
+    if active.sum() < 20:
+        return None
+    return a >= PLATEAU_SHARE * float(np.quantile(a[active], 0.995))
+
+
+def flat_top_limit_metric(tr: CycleTrace, limit_nm: float, pto_ratio: float) -> float:
+    """RMS of (logged |T| − the model's limit at the unit's shaft) on the logged flat top [N·m].
+
+    Where the truck's torque sits on its ceiling it was at its limit; the model's limit predicts that
+    ceiling whether or not the model's own controller demands as much (a truck that asks less than the
+    model would leave a closed-loop torque residual blind to the limit)."""
+    if "pm_torque_nm" not in tr.meas:
+        return float("nan")
+    mask = flat_top_mask(tr)
+    if mask is None or mask.sum() < 10:
+        return float("nan")
+    a = np.abs(np.nan_to_num(tr.meas["pm_torque_nm"]))[mask]
+    return float(np.sqrt(np.mean((a - limit_nm / pto_ratio) ** 2)))
+
+
 def where_metric(m: Mechanism, tr: CycleTrace, vehicle: Any) -> float:
     """RMS of the mechanism's channel residual inside the operating condition where it acts (from the
     logs only, so the samples are the same before and after a fix); NaN with too few samples."""
@@ -236,11 +261,10 @@ def where_metric(m: Mechanism, tr: CycleTrace, vehicle: Any) -> float:
     if r is None:
         return float("nan")
     if m.id == "pto_torque_limit":
-        a = np.abs(np.nan_to_num(tr.meas["pm_torque_nm"]))
-        active = a > 5.0
-        if active.sum() < 20:
+        top = flat_top_mask(tr)
+        if top is None:
             return float("nan")
-        mask = a >= PLATEAU_SHARE * float(np.quantile(a[active], 0.995))
+        mask = top
     else:
         mask = where_mask(m, tr, vehicle, np.zeros(tr.time_s.size))
     mask = mask & np.isfinite(r)

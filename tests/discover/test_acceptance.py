@@ -95,7 +95,7 @@ def testwithin_condition_placebo_can_fail_and_can_reject():
     assert (1 + np.sum(np.abs(tp1) >= abs(t1))) / (1 + tp1.size) < 0.01
 
 
-def test_allowance_from_clean_takes_the_largest_deviation_on_the_natural_scale_in_the_mechanisms_direction():
+def test_allowance_from_clean_takes_the_largest_deviation_on_the_natural_scale():
     def clean(leak_change, idle_change):
         return {"rejected": [
             {"mechanism": "pump_leakage", "amplitude": {"ddpm.leakage_scale": leak_change},
@@ -105,9 +105,8 @@ def test_allowance_from_clean_takes_the_largest_deviation_on_the_natural_scale_i
             {"mechanism": "gear_strategy", "amplitude": {"driveline.gear_strategy": "initial"},
              "stated": {"driveline.gear_strategy": "realistic"}}]}
     a = acceptance.allowance_from_clean([clean(0.1, -40.0), clean(-0.2, 25.0)])
-    # a leak and an idle load count only when larger than stated (the sign check rejects the rest)
-    assert a["ddpm.leakage_scale"] == pytest.approx(math.log(1.1))
-    assert a["engine.idle_extra_power_w"] == pytest.approx(25.0)
+    assert a["ddpm.leakage_scale"] == pytest.approx(abs(math.log(0.8)))
+    assert a["engine.idle_extra_power_w"] == pytest.approx(40.0)
     assert "driveline.gear_strategy" not in a
 
 
@@ -115,3 +114,22 @@ def test_a_finding_on_a_clean_campaign_counts_as_model_form():
     j = {"findings": [{"mechanism": "accumulator_heat_loss", "parameters": [
         {"name": "accumulator.tau_s", "value": 408.0, "interval": {"stated": 500.0}}]}], "rejected": []}
     assert acceptance.clean_deviations(j)["accumulator.tau_s"] == pytest.approx(math.log(500 / 408))
+
+
+def test_a_second_session_is_held_out_before_screening_and_a_single_one_is_said_to_be():
+    from hhvalid.discover.engine import session_holdout
+
+    def cyc(session, cfg, i):
+        return SimpleNamespace(key=f"{session}#{i}", session_id=session, configuration=cfg, index=i)
+
+    cycles = [cyc("baseline-1", "baseline", 0), cyc("baseline-1", "baseline", 1), cyc("hybrid-1", "hybrid", 0),
+              cyc("hybrid-1", "hybrid", 1), cyc("hybrid-2", "hybrid", 0), cyc("hybrid-2", "hybrid", 1)]
+    screened, held, statement = session_holdout(cycles)
+    assert [c.key for c in held] == ["hybrid-2#0", "hybrid-2#1"]
+    assert all(c.session_id != "hybrid-2" for c in screened) and len(screened) == 4
+    assert statement["hybrid"]["held_out_before_screening"] == "hybrid-2"
+    assert statement["baseline"]["held_out_before_screening"] is None
+    assert "one session" in statement["baseline"]["note"]
+    # one session per configuration (the rig's and the sample's campaigns): nothing is held out
+    screened, held, statement = session_holdout(cycles[:4])
+    assert held == [] and len(screened) == 4 and all(v["held_out_before_screening"] is None for v in statement.values())

@@ -120,7 +120,7 @@ def test_findings_json_contract(tmp_path):
     out = discover_command(cdir, reports_root=tmp_path)
     written = json.loads((tmp_path / cdir.name / "findings.json").read_text(encoding="utf-8"))
     assert written == out
-    assert written["schema_version"] == 2
+    assert written["schema_version"] == 3
     assert written["start"] == "the vehicle file as stated" and written["from_variant"] is None
     assert written["findings"], written["rejected"]  # the hidden idle offset is found: the loop below checks it
     for f in written["findings"]:
