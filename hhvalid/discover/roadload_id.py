@@ -162,11 +162,14 @@ def speed_bands(time_s: np.ndarray, speed_m_per_s: np.ndarray, band_m_per_s: flo
 
 def fit_coasts(speed: Sequence[np.ndarray], accel: Sequence[np.ndarray], m_eff_kg: float,
                f0_n: float, f1_n_per_m_per_s: float, f2_n_per_m2_per_s2: float,
-               level: float = 0.95, mass_u_kg: float = 0.0) -> RoadLoadId:
+               level: float = 0.95, mass_u_kg: float = 0.0,
+               pm_force: Sequence[np.ndarray] | None = None) -> RoadLoadId:
     """F0 and F2 scales from coast windows (one speed/acceleration array per window).
 
     ``mass_u_kg``: standard uncertainty of m_eff (the test mass), shared by every window: added in
-    quadrature to each scale's log-scale standard error (F ∝ m_eff)."""
+    quadrature to each scale's log-scale standard error (F ∝ m_eff). ``pm_force``: per window the DDPM's
+    force at the wheels [N] (+ driving; an idling unit that turns with the wheels drags), so the road
+    load is −m_eff·a + F_pm."""
     u_rel = float(mass_u_kg) / m_eff_kg if m_eff_kg > 0 else 0.0
     if len(speed) < MIN_WINDOWS:
         nan = (float("nan"), float("nan"))
@@ -177,6 +180,8 @@ def fit_coasts(speed: Sequence[np.ndarray], accel: Sequence[np.ndarray], m_eff_k
     a = np.concatenate([np.asarray(s, float) for s in accel])
     g = np.concatenate([np.full(len(s), i) for i, s in enumerate(speed)])
     y = -m_eff_kg * a - f1_n_per_m_per_s * v
+    if pm_force is not None:
+        y = y + np.concatenate([np.asarray(f, float) for f in pm_force])
     x = np.column_stack([np.full(v.size, f0_n), f2_n_per_m2_per_s2 * v * v])
     fit = hac_ols(y, x, groups=g)
     q = float(stats.norm.ppf(0.5 + level / 2))
@@ -201,23 +206,53 @@ class SessionSpan:
     outside: np.ndarray        # bool per sample: outside every cycle window of the session
 
 
+def pm_wheel_force_n(time_s: np.ndarray, speed_m_per_s: np.ndarray, pm_torque_nm: np.ndarray | None,
+                     pm_shaft_speed_rad_per_s: np.ndarray | None) -> np.ndarray:
+    """The DDPM's force at the wheels [N] from its logged torque and shaft speed, by power (T·ω/v), over
+    the same ±0.5 s as the acceleration. Where the unit turns with the wheels (a PTO on the gearbox
+    output, or on the input with a gear engaged) its idle drag (a few N·m) brakes the coast: on an
+    output PTO ≈ 5 % of F0. 0 where either channel is not logged (no unit fitted, or none measured: the
+    coast's load then holds whatever the unit drags); NaN at a sample where a logged channel is NaN
+    (unknown there, so not a coast sample)."""
+    v = np.asarray(speed_m_per_s, float)
+    if pm_torque_nm is None or pm_shaft_speed_rad_per_s is None:
+        return np.zeros(v.size)
+    tq = np.asarray(pm_torque_nm, float)
+    w = np.asarray(pm_shaft_speed_rad_per_s, float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        f = np.where(v > MIN_SPEED_M_PER_S, tq * w / v, 0.0)
+    t = np.asarray(time_s, float)
+    k = max(int(round(1.0 / float(np.median(np.diff(t))))), 1) if t.size > 1 else 1
+    ok = np.isfinite(f)
+    # a running mean that does not carry a NaN past its window (scipy's running sum would)
+    total = ndimage.uniform_filter1d(np.where(ok, f, 0.0), size=k, mode="nearest")
+    share = ndimage.uniform_filter1d(ok.astype(float), size=k, mode="nearest")
+    return np.where(share > 1.0 - 1e-9, total / np.maximum(share, 1e-12), np.nan)
+
+
 def _frame_coasts(key: str, frame: Any, open_: np.ndarray, keep: np.ndarray | None = None
-                  ) -> list[tuple[tuple[str, float, float], float, np.ndarray, np.ndarray]]:
-    """((key, start, length), start of its coast [s], speed, acceleration) per window: each coast in
-    ``frame`` cut into its speed bands."""
+                  ) -> list[tuple[tuple[str, float, float], float, np.ndarray, np.ndarray, np.ndarray]]:
+    """((key, start, length), start of its coast [s], speed, acceleration, DDPM force at the wheels) per
+    window: each coast in ``frame`` cut into its speed bands."""
     t = frame.index.to_numpy(float)
     v = frame["vehicle_speed_m_per_s"].to_numpy(float)
     allowed = np.asarray(open_, bool) if keep is None else np.asarray(open_, bool) & keep
     mask = coast_mask(t, v, allowed, frame["brake"].to_numpy(float) if "brake" in frame else None,
                       frame["pm_torque_nm"].to_numpy(float) if "pm_torque_nm" in frame else None)
     a = smoothed_accel(t, v)
+    f_pm = pm_wheel_force_n(t, v, frame["pm_torque_nm"].to_numpy(float) if "pm_torque_nm" in frame else None,
+                            frame["pm_shaft_speed_rad_per_s"].to_numpy(float)
+                            if "pm_shaft_speed_rad_per_s" in frame else None)
+    # a coast is one run of the open driveline: a torque or brake blip inside it cuts windows, not coasts
+    episode, _ = ndimage.label(allowed & (v > MIN_SPEED_M_PER_S))
     out = []
-    lab, n = ndimage.label(mask & np.isfinite(a))
+    lab, n = ndimage.label(mask & np.isfinite(a) & np.isfinite(f_pm))
     for i in range(1, n + 1):
         idx = np.flatnonzero(lab == i)
+        start = float(t[np.flatnonzero(episode == episode[idx[0]])[0]])
         for band in speed_bands(t[idx], v[idx]):
             j = idx[band]
-            out.append(((key, float(t[j[0]]), float(t[j[-1]] - t[j[0]])), float(t[idx[0]]), v[j], a[j]))
+            out.append(((key, float(t[j[0]]), float(t[j[-1]] - t[j[0]])), start, v[j], a[j], f_pm[j]))
     return out
 
 
@@ -230,7 +265,7 @@ def identify_road_load(cycles: Sequence[Any], vehicle_for: Any, driveline_open_f
     logged clutch open or the gear in neutral (:func:`hhvalid.drivesignals.clutch_engaged`, slip
     fallback), or None when unknown. ``mass_u_kg``: the test mass's standard uncertainty.
     """
-    speeds, accels, keys = [], [], []
+    speeds, accels, forces, keys = [], [], [], []
     coasts: set[tuple[str, float]] = set()
     n_cd = 0
     veh = None
@@ -242,9 +277,10 @@ def identify_road_load(cycles: Sequence[Any], vehicle_for: Any, driveline_open_f
         if open_ is None:
             continue
         veh = vehicle_for(c)
-        for w, start, v, a in _frame_coasts(c.key, f, open_):
+        for w, start, v, a, fp in _frame_coasts(c.key, f, open_):
             speeds.append(v)
             accels.append(a)
+            forces.append(fp)
             keys.append(w)
             coasts.add((c.key, start))
     for sp in sessions:
@@ -255,9 +291,10 @@ def identify_road_load(cycles: Sequence[Any], vehicle_for: Any, driveline_open_f
         if open_ is None:
             continue
         veh = veh or sp.vehicle
-        for w, start, v, a in _frame_coasts(sp.key, f, open_, keep=np.asarray(sp.outside, bool)):
+        for w, start, v, a, fp in _frame_coasts(sp.key, f, open_, keep=np.asarray(sp.outside, bool)):
             speeds.append(v)
             accels.append(a)
+            forces.append(fp)
             keys.append(w)
             n_cd += (sp.key, start) not in coasts
             coasts.add((sp.key, start))
@@ -267,7 +304,7 @@ def identify_road_load(cycles: Sequence[Any], vehicle_for: Any, driveline_open_f
     rl = veh.road_load
     # the stated coefficients without the mechanism scales: the coefficients are the scales themselves
     out = fit_coasts(speeds, accels, float(equivalent_mass_kg(veh, 0.0)), rl.f0_n, rl.f1_n_per_m_per_s,
-                     rl.f2_n_per_m2_per_s2, mass_u_kg=mass_u_kg)
+                     rl.f2_n_per_m2_per_s2, mass_u_kg=mass_u_kg, pm_force=forces)
     source = "declutched coast-downs" + (" (the test plan's dyno coast-down)" if n_cd else "")
     return RoadLoadId(out.f0_scale, out.f2_scale, out.f0_ci, out.f2_ci, out.n_windows, out.n_samples,
                       source, out.note, keys, n_coasts=len(coasts), n_coast_downs=n_cd, mass_u_rel=out.mass_u_rel)

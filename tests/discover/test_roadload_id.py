@@ -179,3 +179,32 @@ def test_the_coast_down_is_found_without_a_clutch_switch():
     res = rid.identify_campaign(model, model.cycles)
     assert res.usable and res.n_coast_downs == 2
     assert res.f0_ci[0] <= 1.08 <= res.f0_ci[1] and res.f2_ci[0] <= 1.08 <= res.f2_ci[1]
+
+
+def test_the_ddpm_drag_at_the_wheels_is_its_power_over_the_speed():
+    t = np.arange(0.0, 10.0, 0.1)
+    v = np.full(t.size, 20.0)
+    f = rid.pm_wheel_force_n(t, v, np.full(t.size, -3.0), np.full(t.size, 300.0))
+    assert f == pytest.approx(np.full(t.size, -3.0 * 300.0 / 20.0))  # T·ω/v: −45 N of drag
+    assert np.all(rid.pm_wheel_force_n(t, v, None, None) == 0.0)  # no DDPM logged: none fitted
+    assert np.all(rid.pm_wheel_force_n(t, v, np.zeros(t.size), None) == 0.0)  # no shaft speed: no correction
+    w = np.full(t.size, 300.0)
+    w[50] = np.nan  # a logged channel's missing sample: unknown there (±0.5 s around it)
+    f = rid.pm_wheel_force_n(t, v, np.full(t.size, -3.0), w)
+    assert np.isnan(f[50]) and np.isfinite(f[:40]).all() and np.isfinite(f[60:]).all()
+
+
+@pytest.mark.slow
+def test_an_output_pto_idling_through_the_coast_down_is_not_road_load():
+    """On the gearbox output the idling DDPM turns with the wheels; its drag (≈ 5 % of F0 on the hybrid
+    session's coast-down) is taken out through its logged torque × shaft speed, so a clean truck stays clean."""
+    from hhvalid.discover.runner import CampaignModel
+    from hhvalid.pipeline import prepare_campaign
+    from hhvalid.rig.testing import cached_campaign
+
+    cdir, _truth = cached_campaign(seed=1, plant="independent", pto_position="gearbox_output", **COAST_DOWN)
+    model = CampaignModel(prepare_campaign(cdir))
+    hybrid = [c for c in model.cycles if c.configuration == "hybrid"]
+    res = rid.identify_campaign(model, hybrid)
+    assert res.usable and res.n_coast_downs == 1
+    assert res.f0_ci[0] <= 1.0 <= res.f0_ci[1] and res.f2_ci[0] <= 1.0 <= res.f2_ci[1]
