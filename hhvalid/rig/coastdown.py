@@ -1,8 +1,8 @@
 """The dyno coast-down of the rig's test plan: the road-load setting checked after the last cycle.
 
-A chassis dyno's road-load setting is verified by a coast-down (SAE J2263 §8, the WLTP dyno-setting
-check, UN R154 Annex B4 §8.1): accelerate to a set speed, hold it until steady, shift to neutral and
-coast without brake to a low speed, then stop. The rig drives it in the session's tail, after the last
+A chassis dyno's road-load setting is verified by a coast-down (SAE J2263; the WLTP dyno-setting check,
+UN GTR No. 15 Annex 4): accelerate to a set speed, hold it until steady, shift to neutral and coast
+without brake to a low speed, then stop. The rig drives it in the session's tail, after the last
 cycle's idle, so the warm-up and the cycles keep their places on the time axis. The demand shown to
 the driver stays 0 through it (the speed trace shows cycles only); the coast is found from the logged
 signals (current gear 0, clutch switch, brake switch), never from the truth.
@@ -18,7 +18,8 @@ import numpy as np
 
 from hhvalid import units as u
 
-#: the set speed the coast starts from [m/s] (WLTP dyno check for a class-3 speed range: 80 km/h)
+#: the set speed the coast starts from [m/s]: the coast covers every speed JE05 midtown drives (≤ 45 km/h)
+#: and most of the whole JE05 (≤ 88 km/h)
 SET_SPEED_M_PER_S = 80.0 * u.KMH
 #: the coast ends at this roller speed [m/s] (J2263 stops timing at 15 km/h; 10 km/h keeps the F0 end)
 END_SPEED_M_PER_S = 10.0 * u.KMH
