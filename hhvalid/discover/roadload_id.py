@@ -3,10 +3,12 @@
 Where the driveline is open (logged clutch open, or the gear in neutral) and no brake acts (the brake
 switch when logged) and the DDPM carries no torque, the roller decelerates under the road load alone:
 
-    F(v) = −m_eff · a,      m_eff = m + (J_wheels + J_driveline)/r²   (gear ratio 0)
+    F(v) = −m_eff · a + F_pm,      m_eff = m + (J_wheels + J_driveline)/r²   (gear ratio 0)
 
-with ``a`` the slope of a straight line through the roller speed over each coast window (its edges
-trimmed by ``EDGE_S``: a clutch opening or a shift's torque ramp is not a coast). ``F − F1·v`` (F1 as
+with ``a`` the ±0.5 s centred difference of the roller speed inside each coast (its edges trimmed by
+``EDGE_S``: a clutch opening or a shift's torque ramp is not a coast) and ``F_pm`` the DDPM's logged
+force at the wheels (torque × shaft speed / roller speed: an idling unit that turns with the wheels
+drags). ``F − F1·v`` (F1 as
 stated) is regressed on the stated ``F0`` and ``F2·v²`` columns, so the coefficients are the F0 and F2
 scales; their standard errors are Newey–West with the windows as groups (panel HAC,
 :func:`hhvalid.discover.stats.hac_ols`), the 95 % interval is formed on the log scale.
