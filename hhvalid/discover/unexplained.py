@@ -52,6 +52,12 @@ def _band(signal: str, lo: float, hi: float, tr: CycleTrace) -> np.ndarray | Non
     return (x >= lo) & (x < hi)
 
 
+def _band_above(signal: str, lo: float, tr: CycleTrace) -> np.ndarray | None:
+    if signal not in tr.meas:
+        return None
+    return tr.meas[signal] > lo
+
+
 def _third(k: int, tr: CycleTrace) -> np.ndarray:
     return (np.arange(tr.time_s.size) * 3 // max(tr.time_s.size, 1)) == k
 
@@ -85,11 +91,16 @@ def conditions(traces: Sequence[CycleTrace], idle_rad_per_s: float) -> dict[str,
         vals = vals[np.isfinite(vals)]
         if vals.size < 30 or np.ptp(vals) <= 0:
             continue
-        q1, q2 = np.quantile(vals, [1 / 3, 2 / 3])
+        q1, q2, q9 = np.quantile(vals, [1 / 3, 2 / 3, 0.9])
         for lo, hi, tag, third in ((-np.inf, q1, f"< {unit_fmt(q1)}", "lower"),
                                    (q1, q2, f"{unit_fmt(q1)}–{unit_fmt(q2)}", "middle"),
                                    (q2, np.inf, f"> {unit_fmt(q2)}", "upper")):
             out[f"{name} {tag}"] = (f"{name}: {third} third", partial(_band, sig, lo, hi))
+        # a load that switches on near the top of a signal's range (a fan above its switch temperature)
+        # is diluted over a third; the top tenth, strictly above its threshold (ties at a thermostat's
+        # set point stay out), isolates it
+        if q9 > q2:
+            out[f"{name} > {unit_fmt(q9)} (top tenth)"] = (f"{name}: top tenth", partial(_band_above, sig, q9))
     for k, tag in enumerate(("first", "middle", "last")):
         label = f"time: {tag} third of the cycle"
         out[label] = (label, partial(_third, k))
