@@ -195,7 +195,7 @@ def detection_table(results: Iterable[tuple[Case, Iterable[str]]], mechanisms: S
 
 
 def named_in_findings(findings: dict[str, Any]) -> frozenset[str]:
-    """Mechanism ids a ``findings.json`` (hhvalid discover, schema 2) names: accepted findings, significant
+    """Mechanism ids a ``findings.json`` (hhvalid discover, schema 2 or 3) names: accepted findings, significant
     measurement-chain entries, and :data:`UNEXPLAINED` when an unexplained residual is reported."""
     names = {str(f["mechanism"]) for f in findings.get("findings", [])}
     names |= {str(m["id"]) for m in findings.get("measurement", []) if m.get("significant")}
