@@ -35,7 +35,7 @@ def main() -> None:
                       "prepare_s": round(t1 - t0, 2), "discover_s": round(t2 - t1, 2),
                       "target_s": TARGET_S, "ratio_to_target": round((t2 - t1) / TARGET_S, 3),
                       "n_simulations": res.n_simulations, "findings": res.mechanisms,
-                      "rejected": {r["mechanism"]: r["why"] for r in res.rejected}}, indent=2))
+                      "rejected": {r.mechanism: r.why for r in res.rejected}}, indent=2))
     print(f"discover_sample: value={t2 - t0:.2f} s")
 
 

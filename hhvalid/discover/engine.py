@@ -62,6 +62,7 @@ from hhvalid.discover.catalogue import CATALOGUE, Mechanism
 from hhvalid.discover.final import final_findings
 from hhvalid.discover.fitting import GUARD_CHANNELS, Loco, estimate, loco
 from hhvalid.discover.measurement import measurement_section
+from hhvalid.discover.records import Finding, Rejected
 from hhvalid.discover.result import DiscoveryResult
 from hhvalid.discover.runner import METRIC_NAMES, CampaignModel, channel_metric
 from hhvalid.discover.stats import hac_ols, holm, variance_inflation
@@ -305,7 +306,7 @@ def _finish(prep: PreparedCampaign, model: CampaignModel, from_variant: str | No
     say("re-fitting the extended model on the calibration cycles")
     while True:
         findings, gain, final_overrides, refit = final_findings(model, accepted, overrides, cal, held)
-        failing = {f["mechanism"]: why for f in findings if (why := interval_failure(f))}
+        failing = {f.mechanism: why for f in findings if (why := interval_failure(f))}
         if not failing:
             break
         # the reported interval is the gate: a mechanism whose interval does not clear the stated value by
@@ -316,16 +317,17 @@ def _finish(prep: PreparedCampaign, model: CampaignModel, from_variant: str | No
         accepted = [a for a in accepted if a[0].id not in failing]
     idle = float(next(iter(model.base.values())).engine.idle_speed_rad_per_s)
     unexplained = scan(model.traces(final_overrides), idle)
-    rejected = [{"mechanism": mid, "why": why, "statistic": s.statistic, "p_value": s.p_value,
-                 "p_placebo": s.p_placebo, "p_hac": s.p_hac, "amplitude": s.amplitude,
-                 "amplitude_ci": s.amplitude_ci, "where": s.where,
-                 "stated": {p: model.value(p, {}) for p in CATALOGUE[mid].parameters}}
-                for mid, (s, why) in last.items()]
+    rejected = tuple(Rejected(mechanism=mid, why=why, statistic=s.statistic, p_value=s.p_value,
+                              p_placebo=s.p_placebo, p_hac=s.p_hac, amplitude=dict(s.amplitude),
+                              amplitude_ci=dict(s.amplitude_ci), where=s.where,
+                              stated={p: model.value(p, {}) for p in CATALOGUE[mid].parameters})
+                     for mid, (s, why) in last.items())
     meas = measurement_section(prep.sessions, prep.fuel_fit, float(prep.manifest.logger.nominal_power_w))
     evidence = {m.id: s.evidence for m, s, _ in accepted}
     evidence.update({mid: s.evidence for mid, (s, _) in last.items() if s.evidence})
     return DiscoveryResult(campaign=str(prep.manifest.campaign), from_variant=from_variant,
-                           findings=findings, measurement=meas, rejected=rejected, unexplained=unexplained,
+                           findings=tuple(findings), measurement=meas, rejected=rejected,
+                           unexplained=tuple(unexplained),
                            gain=gain, overrides=final_overrides, evidence=evidence,
                            calibration_cycles=[c.key for c in cal], held_out_cycles=[c.key for c in held],
                            n_simulations=model.n_simulations, refit=refit,
@@ -335,21 +337,21 @@ def _finish(prep: PreparedCampaign, model: CampaignModel, from_variant: str | No
                            ignored_sessions=dict(model.ignored_sessions), session_holdout=dict(holdout or {}))
 
 
-def interval_failure(finding: dict[str, Any]) -> str:
+def interval_failure(finding: Finding) -> str:
     """Why a finding's reported interval fails the gate ("" when it passes; structural: no interval)."""
-    if finding["kind"] == "structural":
+    if finding.kind == "structural":
         return ""
-    verdicts = [p.get("interval") or {} for p in finding["parameters"]]
-    if any(v.get("excludes_stated_beyond_allowance") for v in verdicts):
+    if any(p.interval is not None and p.interval.excludes for p in finding.parameters):
         return ""
     parts = []
-    for p, v in zip(finding["parameters"], verdicts):
-        if not v or p.get("ci") is None:
-            parts.append(f"{p['name']}: no reported interval")
+    for p in finding.parameters:
+        v = p.interval
+        if v is None or p.ci is None:
+            parts.append(f"{p.name}: no reported interval")
             continue
-        lo, hi = v["ci"]
-        parts.append(f"{p['name']} {lo:.4g}…{hi:.4g} against the stated {v['stated']:.4g} "
-                     f"(margin {v['margin']:.3g} ≤ allowance {v['allowance']:.3g}, {v['scale']} scale)")
+        lo, hi = v.ci
+        parts.append(f"{p.name} {lo:.4g}…{hi:.4g} against the stated {v.stated:.4g} "
+                     f"(margin {v.margin:.3g} ≤ allowance {v.allowance:.3g}, {v.scale} scale)")
     return "reported interval does not exclude the stated value beyond the model-form allowance: " + "; ".join(parts)
 
 

@@ -22,6 +22,16 @@ from hhvalid.discover.fitting import (
     metric_of,
     pv_metric,
 )
+from hhvalid.discover.records import (
+    Finding,
+    FindingEvidence,
+    FindingGain,
+    Gain,
+    LocoFold,
+    LocoSummary,
+    MetricChange,
+    ParameterEstimate,
+)
 from hhvalid.discover.runner import METRIC_NAMES, CampaignModel, channel_metric
 from hhvalid.discover.traces import CycleTrace
 from hhvalid.validate.uncertainty import fuel_measurement_u_kg, t_interval
@@ -230,7 +240,7 @@ def _per_cycle_changes(m: Mechanism, s: sig.Screen) -> dict[str, tuple[float, fl
 
 def final_findings(model: CampaignModel, accepted: list[tuple[Mechanism, sig.Screen, Loco]],
                    overrides: dict[str, Any], cal: list[CycleData], held: list[CycleData]
-                   ) -> tuple[list[dict[str, Any]], dict[str, Any], dict[str, Any], dict[str, Any] | None]:
+                   ) -> tuple[list[Finding], Gain, dict[str, Any], dict[str, Any] | None]:
     """Findings, overall gain, final overrides and the joint re-fit (JSON) of the extended model."""
     structural = {k: v for m, s, _ in accepted if m.kind == "structural" for k, v in s.alternative.items()}
     fitted = [m for m, _, _ in accepted if m.kind == "continuous" and m.id not in DIRECT_ESTIMATORS]
@@ -282,33 +292,31 @@ def final_findings(model: CampaignModel, accepted: list[tuple[Mechanism, sig.Scr
             ci = {p: logged[p][1] for p in params if p in logged}
         plist = []
         for p in params:
-            v = final.get(p, model.value(p, {}))
-            entry: dict[str, Any] = {"name": p, "value": v, "from_value": model.value(p, {})}
+            ci_method: str | None = None
             if p in ci:
-                entry["ci"] = [float(ci[p][0]), float(ci[p][1])]
-                entry["ci_method"] = (logged[p][2] if p in logged else
-                                      accumulator_id.CI_METHOD if acc_fit is not None and m.id in acc_named else
-                                      "hull of the per-downshift fuel balance (t over cycles ⊕ u_D, u_input) "
-                                      "and the superposed-epoch bootstrap"
-                                      if m.kind == "event" else
-                                      "validate's cooling fit of the standstill sags, pooled"
-                                      if m.id == "accumulator_heat_loss" else
-                                      "validate's cooling fit profiled in the leakage scale (τ held)"
-                                      if m.id == "pump_leakage" and leak_ci else
-                                      "Student t over charging events (p–V)" if m.id == "precharge_loss" else
-                                      "plateau level ± torque uncertainty" if m.id == "pto_torque_limit" else
-                                      "Newey–West steady-cruise regression ⊕ between-cycle spread"
-                                      if m.id in sig.COMMON_SCALE else
-                                      "Newey–West sensitivity regression ∪ Student t over cycles")
-            else:
-                entry["ci"] = None
+                ci_method = (logged[p][2] if p in logged else
+                             accumulator_id.CI_METHOD if acc_fit is not None and m.id in acc_named else
+                             "hull of the per-downshift fuel balance (t over cycles ⊕ u_D, u_input) "
+                             "and the superposed-epoch bootstrap"
+                             if m.kind == "event" else
+                             "validate's cooling fit of the standstill sags, pooled"
+                             if m.id == "accumulator_heat_loss" else
+                             "validate's cooling fit profiled in the leakage scale (τ held)"
+                             if m.id == "pump_leakage" and leak_ci else
+                             "Student t over charging events (p–V)" if m.id == "precharge_loss" else
+                             "plateau level ± torque uncertainty" if m.id == "pto_torque_limit" else
+                             "Newey–West steady-cruise regression ⊕ between-cycle spread"
+                             if m.id in sig.COMMON_SCALE else
+                             "Newey–West sensitivity regression ∪ Student t over cycles")
             if m.id in kept_closed_loop:  # the logs could not identify it apart from the engine map: say so
-                entry["ci_method"] = f"{entry.get('ci_method', '')} ({kept_closed_loop[m.id]})".strip()
-            if p in fit_ci:
-                entry["ci_least_squares"] = [float(fit_ci[p][0]), float(fit_ci[p][1])]
-            if m.kind != "structural":  # the gate: this interval, the reported one (acceptance.py)
-                entry["interval"] = judge_interval(p, ci.get(p), float(model.value(p, {}))).to_json()
-            plist.append(entry)
+                ci_method = f"{ci_method or ''} ({kept_closed_loop[m.id]})".strip()
+            plist.append(ParameterEstimate(
+                name=p, value=final.get(p, model.value(p, {})), from_value=model.value(p, {}),
+                ci=(float(ci[p][0]), float(ci[p][1])) if p in ci else None, ci_method=ci_method,
+                ci_least_squares=(float(fit_ci[p][0]), float(fit_ci[p][1])) if p in fit_ci else None,
+                # the gate: this interval, the reported one (acceptance.py)
+                interval=judge_interval(p, ci.get(p), float(model.value(p, {})))
+                if m.kind != "structural" else None))
         rel_held = _among(model, m, held)
         channel = lc.metric
         without = {k: v for k, v in final.items() if k not in params}
@@ -322,24 +330,25 @@ def final_findings(model: CampaignModel, accepted: list[tuple[Mechanism, sig.Scr
             before = _mean_metric(model, without, rel_held, channel, m) if rel_held else None
             after = _mean_metric(model, final, rel_held, channel, m) if rel_held else None
         from_variant = _mean_metric(model, {}, rel_held, channel, m) if rel_held and channel != "pv" else None
-        gain = {"metric": sig.metric_name(channel), "metric_key": channel, "before": before, "after": after,
-                "from_variant": from_variant, "attribution": "extended model without → with this mechanism",
-                "held_out": [c.key for c in rel_held],
-                "loco": {"mean_gain": lc.mean_gain, "share_improved": lc.share_improved, "by": lc.by,
-                         "folds": [{"held_out": f.held_out, "before": f.before, "after": f.after,
-                                    "gain": f.gain, "estimate": f.estimate,
-                                    "guards": {METRIC_NAMES[k]: list(v) for k, v in f.guards.items()}}
-                                   for f in lc.folds]}}
-        findings.append({"mechanism": m.id, "kind": m.kind, "story": m.story,
-                         "evidence": {"statistic": s.statistic_name, "value": s.statistic,
-                                      "p_value": s.p_value, "p_placebo": s.p_placebo, "p_hac": s.p_hac,
-                                      "where": s.where, "n": s.n,
-                                      # F0/F2-style splits: the split regression and whether the runs separate it
-                                      **({"split": s.evidence["split"]} if "split" in s.evidence else {})},
-                         "parameter": plist[0], "parameters": plist, "gain": gain})
-    overall: dict[str, Any] = {"held_out": [c.key for c in held], "metrics": {}}
+        gain = FindingGain(
+            metric=sig.metric_name(channel), metric_key=channel, before=before, after=after,
+            from_variant=from_variant, attribution="extended model without → with this mechanism",
+            held_out=tuple(c.key for c in rel_held),
+            loco=LocoSummary(mean_gain=lc.mean_gain, share_improved=lc.share_improved, by=lc.by,
+                             folds=tuple(LocoFold(held_out=f.held_out, before=f.before, after=f.after,
+                                                  gain=f.gain, estimate=f.estimate,
+                                                  guards={METRIC_NAMES[k]: v for k, v in f.guards.items()})
+                                         for f in lc.folds)))
+        evidence = FindingEvidence(statistic=s.statistic_name, value=s.statistic, p_value=s.p_value,
+                                   p_placebo=s.p_placebo, p_hac=s.p_hac, where=s.where, n=s.n,
+                                   # F0/F2-style splits: the split regression and whether the runs separate it
+                                   split=s.evidence.get("split"))
+        findings.append(Finding(mechanism=m.id, kind=m.kind, story=m.story, evidence=evidence,
+                                parameters=tuple(plist), gain=gain))
+    metrics = {}
     for ch in ("fuel", "cumulative_fuel", "pressure", "gear"):
         b, a = _mean_metric(model, {}, held, ch), _mean_metric(model, final, held, ch)
         if np.isfinite(b):
-            overall["metrics"][METRIC_NAMES[ch]] = {"before": b, "after": a}
+            metrics[METRIC_NAMES[ch]] = MetricChange(before=b, after=a)
+    overall = Gain(held_out=tuple(c.key for c in held), metrics=metrics)
     return findings, overall, final, refit_json

@@ -14,6 +14,7 @@ import numpy as np
 from scipy import stats as sps
 
 from hhvalid.contracts import ClockOffset, FuelFit, SessionData
+from hhvalid.discover.records import MeasurementEntry, SessionOffset, SessionPower
 from hhvalid.discover.stats import hac_ols
 
 Z95 = float(sps.norm.ppf(0.975))
@@ -26,12 +27,9 @@ LOGGER_I_REL = 0.01
 
 
 def _entry(mid: str, estimate: float | None, stated: float | None, ci: tuple[float, float] | None,
-           significant: bool, unit: str, **extra: Any) -> dict[str, Any]:
-    out: dict[str, Any] = {"id": mid, "estimate": estimate, "stated": stated,
-                           "ci": list(ci) if ci is not None else None, "significant": bool(significant),
-                           "unit": unit}
-    out.update(extra)
-    return out
+           significant: bool, unit: str, **extra: Any) -> MeasurementEntry:
+    return MeasurementEntry(id=mid, estimate=estimate, stated=stated, ci=(ci[0], ci[1]) if ci is not None else None,
+                            significant=bool(significant), unit=unit, **extra)
 
 
 def pooled_offset(offsets: Sequence[ClockOffset]) -> tuple[float, float, float]:
@@ -57,12 +55,12 @@ def pooled_offset(offsets: Sequence[ClockOffset]) -> tuple[float, float, float]:
     return mean, se, birge
 
 
-def can_time_offset(sessions: Sequence[SessionData]) -> dict[str, Any]:
+def can_time_offset(sessions: Sequence[SessionData]) -> MeasurementEntry:
     """Pooled CAN-vs-logger clock offset (``t_logger = t_can + offset``) against the stated 0 s."""
     offs = [s.clock_offset for s in sessions if s.clock_offset is not None]
-    per = [{"session": s.session_id, "offset_s": s.clock_offset.offset_s, "u_s": s.clock_offset.u_s,
-            "method": s.clock_offset.method, "applied": s.clock_offset.applied}
-           for s in sessions if s.clock_offset is not None]
+    per = tuple(SessionOffset(session=s.session_id, offset_s=s.clock_offset.offset_s, u_s=s.clock_offset.u_s,
+                              method=s.clock_offset.method, applied=s.clock_offset.applied)
+                for s in sessions if s.clock_offset is not None)
     mean, se, birge = pooled_offset(offs)
     if not np.isfinite(mean):
         return _entry("can_time_offset", None, 0.0, None, False, "s", sessions=per,
@@ -72,7 +70,7 @@ def can_time_offset(sessions: Sequence[SessionData]) -> dict[str, Any]:
                   birge_ratio=birge, note="applied by ingest before every other stage")
 
 
-def can_fuel_gain(fit: FuelFit | None) -> dict[str, Any]:
+def can_fuel_gain(fit: FuelFit | None) -> MeasurementEntry:
     """Slope of dispensed fuel on ∫CAN fuel (stated 1), with the offset the fit kept, if any."""
     if fit is None:
         return _entry("can_fuel_gain", None, 1.0, None, False, "-", note="no fuel fit (no fuel sheet points)")
@@ -83,12 +81,12 @@ def can_fuel_gain(fit: FuelFit | None) -> dict[str, Any]:
     extra: dict[str, Any] = {"n_points": fit.n, "offset_kept": bool(fit.b_kept), "offset_test": fit.b_test}
     if fit.b_kept:
         extra["offset_kg_per_s"] = fit.b_kg_per_s
-        extra["offset_ci_kg_per_s"] = list(fit.b_ci)
+        extra["offset_ci_kg_per_s"] = (fit.b_ci[0], fit.b_ci[1])
     return _entry("can_fuel_gain", float(fit.a), 1.0, (float(ci[0]), float(ci[1])),
                   not (ci[0] <= 1.0 <= ci[1]), "-", note="absorbed by the fuel fit", **extra)
 
 
-def logger_power(sessions: Sequence[SessionData], stated_w: float) -> dict[str, Any]:
+def logger_power(sessions: Sequence[SessionData], stated_w: float) -> MeasurementEntry:
     """Mean logged U·I over all sessions against the manifest's nominal power.
 
     Per session the mean and its Newey–West standard error (the supply current is autocorrelated);
@@ -96,7 +94,9 @@ def logger_power(sessions: Sequence[SessionData], stated_w: float) -> dict[str, 
     standard error; the sensors' Type-B uncertainty (:data:`LOGGER_U_REL`, :data:`LOGGER_I_REL`) is
     added in quadrature, as GUM prescribes for a systematic calibration error shared by all samples.
     """
-    means, ses, per = [], [], []
+    means: list[float] = []
+    ses: list[float] = []
+    per: list[SessionPower] = []
     for s in sessions:
         f = s.frame
         if "logger_voltage_v" not in f or "logger_current_a" not in f:
@@ -109,7 +109,7 @@ def logger_power(sessions: Sequence[SessionData], stated_w: float) -> dict[str, 
         fit = hac_ols(p[::step], np.ones((p[::step].size, 1)))
         means.append(float(p.mean()))
         ses.append(float(fit.se[0]))
-        per.append({"session": s.session_id, "power_w": float(p.mean()), "se_w": float(fit.se[0])})
+        per.append(SessionPower(session=s.session_id, power_w=float(p.mean()), se_w=float(fit.se[0])))
     if not means:
         return _entry("logger_power", None, float(stated_w), None, False, "W",
                       note="logger supply voltage and current are not logged; the manifest's value is used")
@@ -120,10 +120,10 @@ def logger_power(sessions: Sequence[SessionData], stated_w: float) -> dict[str, 
     u = float(np.sqrt(max(se_prop, se_between) ** 2 + u_cal**2))
     ci = (m - Z95 * u, m + Z95 * u)
     return _entry("logger_power", m, float(stated_w), ci, not (ci[0] <= stated_w <= ci[1]), "W",
-                  sessions=per, note="from logged U·I; the fuel stage corrects measured fuel with it")
+                  sessions=tuple(per), note="from logged U·I; the fuel stage corrects measured fuel with it")
 
 
 def measurement_section(sessions: Sequence[SessionData], fuel_fit: FuelFit | None,
-                        stated_logger_w: float) -> list[dict[str, Any]]:
+                        stated_logger_w: float) -> tuple[MeasurementEntry, ...]:
     """The three measurement-chain entries of ``findings.json``."""
-    return [can_time_offset(sessions), can_fuel_gain(fuel_fit), logger_power(sessions, stated_logger_w)]
+    return (can_time_offset(sessions), can_fuel_gain(fuel_fit), logger_power(sessions, stated_logger_w))

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from hhvalid.allowance import unexplained_allowance
+from hhvalid.discover.records import Unexplained
 from hhvalid.discover.stats import hac_ols, holm
 from hhvalid.discover.traces import CycleTrace
 
@@ -164,7 +165,7 @@ def allowance_of(metric: str, family: str, table: dict[str, float]) -> float:
 
 def scan(traces: Sequence[CycleTrace], idle_rad_per_s: float, alpha: float = 0.01,
          min_concentration: float = 1.5, min_size: float = 0.1,
-         allowance: dict[str, float] | None = None) -> list[dict[str, Any]]:
+         allowance: dict[str, float] | None = None) -> list[Unexplained]:
     """Conditions where the residual concentrates beyond the model-form allowance (module docstring);
     ``allowance`` ({:func:`family_key`: |size|}) defaults to the measured one in the data file."""
     rows = condition_rows(traces, idle_rad_per_s)
@@ -172,18 +173,18 @@ def scan(traces: Sequence[CycleTrace], idle_rad_per_s: float, alpha: float = 0.0
         return []
     table = unexplained_allowance() if allowance is None else allowance
     adj = holm([r["p"] for r in rows])
-    out = []
+    out: list[Unexplained] = []
     for row, pa in zip(rows, adj):
         conc = row["share_of_squared_residual"] / max(row["time_share"], 1e-12)
         allowed = allowance_of(row["metric"], row["family"], table)
         near_edge = abs(row["size"]) - Z95 * row["se"]
         if (pa < alpha and conc >= min_concentration and abs(row["size"]) >= min_size * row["rms"]
                 and near_edge > allowed):
-            out.append({"metric": row["metric"], "condition": row["condition"], "family": row["family"],
-                        "size": row["size"],
-                        "size_ci": [row["size"] - Z95 * row["se"], row["size"] + Z95 * row["se"]],
-                        "allowance": allowed, "p_value_holm": float(pa), "concentration": float(conc),
-                        "time_share": row["time_share"],
-                        "statement": f"unexplained residual, concentrated in {row['condition']}"})
-    out.sort(key=lambda d: -d["concentration"])
+            out.append(Unexplained(metric=row["metric"], condition=row["condition"], family=row["family"],
+                                   size=row["size"],
+                                   size_ci=(row["size"] - Z95 * row["se"], row["size"] + Z95 * row["se"]),
+                                   allowance=allowed, p_value_holm=float(pa), concentration=float(conc),
+                                   time_share=row["time_share"],
+                                   statement=f"unexplained residual, concentrated in {row['condition']}"))
+    out.sort(key=lambda u: -u.concentration)
     return out

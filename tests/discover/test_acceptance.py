@@ -11,6 +11,7 @@ import pytest
 from hhvalid.discover import acceptance
 from hhvalid.discover.engine import interval_failure
 from hhvalid.discover.fitting import fold_groups
+from hhvalid.discover.records import Finding, FindingEvidence, FindingGain, LocoSummary, ParameterEstimate
 
 
 @pytest.fixture
@@ -50,15 +51,24 @@ def test_allowance_file_overrides_the_measured_default(monkeypatch):
     assert not acceptance.judge_interval("ddpm.leakage_scale", (2.0, 3.0), 1.0).excludes  # log 2 = 0.69
 
 
+def _finding(kind, parameters):
+    gain = FindingGain("fuel", "fuel", 1.0, 0.5, 1.0, "", (), LocoSummary(0.5, 1.0, "cycle", ()))
+    return Finding("road_load_error", kind, "", FindingEvidence("t", 3.0, 0.001, 0.01, 0.001, "cruise", 10),
+                   tuple(parameters), gain)
+
+
 def test_a_finding_fails_unless_one_of_its_intervals_clears(no_file):
-    ok = acceptance.judge_interval("road_load.f0_scale", (1.08, 1.12), 1.0).to_json()
-    bad = acceptance.judge_interval("road_load.f2_scale", (0.98, 1.12), 1.0).to_json()
-    f = {"kind": "continuous", "parameters": [{"name": "road_load.f0_scale", "ci": [1.08, 1.12], "interval": ok},
-                                              {"name": "road_load.f2_scale", "ci": [0.98, 1.12], "interval": bad}]}
-    assert interval_failure(f) == ""
-    f["parameters"] = f["parameters"][1:]
-    assert "does not exclude" in interval_failure(f)
-    assert interval_failure({"kind": "structural", "parameters": []}) == ""
+    ok = acceptance.judge_interval("road_load.f0_scale", (1.08, 1.12), 1.0)
+    bad = acceptance.judge_interval("road_load.f2_scale", (0.98, 1.12), 1.0)
+    f0 = ParameterEstimate("road_load.f0_scale", 1.1, 1.0, (1.08, 1.12), interval=ok)
+    f2 = ParameterEstimate("road_load.f2_scale", 1.05, 1.0, (0.98, 1.12), interval=bad)
+    assert interval_failure(_finding("continuous", [f0, f2])) == ""
+    why = interval_failure(_finding("continuous", [f2]))
+    assert "does not exclude" in why and "road_load.f2_scale 0.98…1.12 against the stated 1" in why
+    no_ci = ParameterEstimate("road_load.f2_scale", 1.0, 1.0, None, interval=acceptance.judge_interval(
+        "road_load.f2_scale", None, 1.0))
+    assert "road_load.f2_scale: no reported interval" in interval_failure(_finding("continuous", [no_ci]))
+    assert interval_failure(_finding("structural", [])) == ""
 
 
 def test_folds_are_sessions_when_there_are_two():

@@ -30,10 +30,10 @@ def test_pooled_offset_inflates_by_birge_ratio():
 def test_can_time_offset_significance():
     s = [_session("a", ClockOffset(0.35, 0.01, "xcorr")), _session("b", ClockOffset(0.34, 0.012, "xcorr"))]
     e = measurement.can_time_offset(s)
-    assert e["significant"] and e["ci"][0] < 0.345 < e["ci"][1]
+    assert e.significant and e.ci[0] < 0.345 < e.ci[1]
     s0 = [_session("a", ClockOffset(0.004, 0.01, "xcorr")), _session("b", ClockOffset(-0.003, 0.01, "xcorr"))]
-    assert not measurement.can_time_offset(s0)["significant"]
-    assert measurement.can_time_offset([_session("a")])["estimate"] is None
+    assert not measurement.can_time_offset(s0).significant
+    assert measurement.can_time_offset([_session("a")]).estimate is None
 
 
 def test_logger_power_against_stated():
@@ -41,20 +41,20 @@ def test_logger_power_against_stated():
     stated = 300.0
     hi = measurement.logger_power([_session("a", power_w=500.0, rng=rng), _session("b", power_w=500.0, rng=rng)],
                                   stated)
-    assert hi["significant"] and hi["estimate"] == pytest.approx(500.0, rel=0.01)
+    assert hi.significant and hi.estimate == pytest.approx(500.0, rel=0.01)
     ok = measurement.logger_power([_session("a", power_w=300.0, rng=rng), _session("b", power_w=300.0, rng=rng)],
                                   stated)
-    assert not ok["significant"] and ok["ci"][0] < stated < ok["ci"][1]
+    assert not ok.significant and ok.ci[0] < stated < ok.ci[1]
 
 
 def test_can_fuel_gain_from_fit():
     pts = pd.DataFrame()
     fit = FuelFit(1.08, 0.01, 0.0, 0.0, False, "F-test p=0.6", 6, 5, 0.002, pts, a_ci=(1.055, 1.105))
     e = measurement.can_fuel_gain(fit)
-    assert e["significant"] and e["estimate"] == 1.08
+    assert e.significant and e.estimate == 1.08
     fit1 = FuelFit(1.004, 0.01, 0.0, 0.0, False, "F-test p=0.6", 6, 5, 0.002, pts)
     e1 = measurement.can_fuel_gain(fit1)  # CI from a_se with Student t on 5 dof
-    assert not e1["significant"] and e1["ci"][1] - e1["ci"][0] == pytest.approx(2 * 2.5706 * 0.01, rel=1e-3)
+    assert not e1.significant and e1.ci[1] - e1.ci[0] == pytest.approx(2 * 2.5706 * 0.01, rel=1e-3)
 
 
 def _trace(rng, n=6000, offset_at_standstill=0.0):
@@ -72,8 +72,8 @@ def test_unexplained_finds_standstill_offset_and_nothing_on_noise():
     rng = np.random.default_rng(1)
     hit = unexplained.scan([_trace(rng, offset_at_standstill=2e-4), _trace(rng, offset_at_standstill=2e-4)],
                            idle_rad_per_s=80.0)
-    assert hit and hit[0]["condition"] == "standstill"
-    assert hit[0]["size_ci"][0] < 2e-4 < hit[0]["size_ci"][1]
+    assert hit and hit[0].condition == "standstill"
+    assert hit[0].size_ci[0] < 2e-4 < hit[0].size_ci[1]
     assert unexplained.scan([_trace(rng), _trace(rng)], idle_rad_per_s=80.0) == []
 
 
@@ -97,7 +97,7 @@ def test_resting_accumulator_of_baseline_cycles_is_not_a_pressure_residual():
 
     base = [with_pressure(_trace(rng), "baseline") for _ in range(2)]
     assert all(tr.pressure_residual() is None for tr in base)
-    assert not [h for h in unexplained.scan(base, idle_rad_per_s=80.0) if h["metric"] == "hp_pressure_pa"]
+    assert not [h for h in unexplained.scan(base, idle_rad_per_s=80.0) if h.metric == "hp_pressure_pa"]
     hyb = with_pressure(_trace(rng), "hybrid")
     assert np.allclose(hyb.pressure_residual(), hyb.meas["hp_pressure_pa"] - 220e5)
 
@@ -109,9 +109,9 @@ def test_unexplained_must_clear_the_model_form_allowance_of_its_condition():
     traces = [_trace(rng, offset_at_standstill=2e-4), _trace(rng, offset_at_standstill=2e-4)]
     key = unexplained.family_key("fuel_rate_kg_per_s", "standstill")
     hit = unexplained.scan(traces, idle_rad_per_s=80.0, allowance={})
-    assert hit and hit[0]["condition"] == "standstill" and hit[0]["allowance"] == 0.0
+    assert hit and hit[0].condition == "standstill" and hit[0].allowance == 0.0
     assert not [h for h in unexplained.scan(traces, idle_rad_per_s=80.0, allowance={key: 2.5e-4})
-                if h["condition"] == "standstill"]
+                if h.condition == "standstill"]
     # a family the clean campaigns did not measure takes the metric's largest allowance
     other = unexplained.family_key("fuel_rate_kg_per_s", "braking")
     assert unexplained.allowance_of("fuel_rate_kg_per_s", "standstill", {other: 3e-4}) == 3e-4
