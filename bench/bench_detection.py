@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 
 from hhvalid import harness
+from hhvalid.discover.result import DiscoveryResult
 
 
 def main() -> None:
@@ -40,7 +41,7 @@ def main() -> None:
         def discover(folder: Path) -> frozenset[str]:
             t0 = time.perf_counter()
             data = discover_command(folder, from_variant=a.from_variant, reports_root=reports)
-            names = harness.named_in_findings(data)
+            names = harness.named_in_findings(DiscoveryResult.from_json(data))
             print(f"{folder.name}: {sorted(names)} ({time.perf_counter() - t0:.0f} s)", flush=True)
             return names
 

@@ -32,6 +32,7 @@ import tomli_w
 
 import hhvalid
 from hhvalid.discover.model_form import clean_deviations
+from hhvalid.discover.result import DiscoveryResult
 from hhvalid.errors import HhvalidError
 from hhvalid.pipeline import prepare_campaign
 from hhvalid.rig import effects as fx
@@ -194,12 +195,13 @@ def detection_table(results: Iterable[tuple[Case, Iterable[str]]], mechanisms: S
     return rows
 
 
-def named_in_findings(findings: dict[str, Any]) -> frozenset[str]:
-    """Mechanism ids a ``findings.json`` (hhvalid discover, schema 2 or 3) names: accepted findings, significant
+def named_in_findings(result: DiscoveryResult) -> frozenset[str]:
+    """Mechanism ids a discovery result names (a ``findings.json`` read with
+    :meth:`~hhvalid.discover.result.DiscoveryResult.from_json`): accepted findings, significant
     measurement-chain entries, and :data:`UNEXPLAINED` when an unexplained residual is reported."""
-    names = {str(f["mechanism"]) for f in findings.get("findings", [])}
-    names |= {str(m["id"]) for m in findings.get("measurement", []) if m.get("significant")}
-    if findings.get("unexplained"):
+    names = {f.mechanism for f in result.findings}
+    names |= {m.id for m in result.measurement if m.significant}
+    if result.unexplained:
         names.add(UNEXPLAINED)
     return frozenset(names)
 

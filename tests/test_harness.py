@@ -10,6 +10,17 @@ import pytest
 
 from hhvalid import harness
 from hhvalid.allowance import discovery_allowance, load_allowance, unexplained_allowance
+from hhvalid.discover.records import (
+    Finding,
+    FindingEvidence,
+    FindingGain,
+    Gain,
+    LocoSummary,
+    MeasurementEntry,
+    ParameterEstimate,
+    Unexplained,
+)
+from hhvalid.discover.result import DiscoveryResult
 from hhvalid.errors import HhvalidError
 from hhvalid.rig.effects import EFFECTS, OUT_OF_CATALOGUE
 
@@ -108,12 +119,24 @@ def test_a_discovery_that_names_everything_shows_every_false_alarm():
             assert r["named_where_not_hidden"] == r["not_hidden"]
 
 
-def test_named_in_findings_reads_findings_json():
-    data = {"findings": [{"mechanism": "pump_leakage"}],
-            "measurement": [{"id": "can_time_offset", "significant": True}, {"id": "logger_power", "significant": False}],
-            "unexplained": [{"statement": "unexplained residual, concentrated in speed > 50 km/h"}]}
-    assert harness.named_in_findings(data) == {"pump_leakage", "can_time_offset", "unexplained"}
-    assert harness.named_in_findings({"findings": [], "measurement": [], "unexplained": []}) == set()
+def _discovery(findings=(), measurement=(), unexplained=()):
+    gain = FindingGain("fuel", "fuel", 1.0, 0.5, 1.0, "", (), LocoSummary(0.5, 1.0, "cycle", ()))
+    ev = FindingEvidence("t", 3.0, 0.001, 0.01, 0.001, "standstill", 10)
+    found = tuple(Finding(m, "continuous", "", ev, (ParameterEstimate("ddpm.leakage_scale", 2.0, 1.0, None),), gain)
+                  for m in findings)
+    return DiscoveryResult(campaign="c", from_variant=None, findings=found, measurement=tuple(measurement),
+                           rejected=(), unexplained=tuple(unexplained), gain=Gain((), {}), overrides={})
+
+
+def test_named_in_findings_reads_a_discovery_result():
+    fan = Unexplained("fuel_rate_kg_per_s", "speed > 50 km/h", "speed", 2e-4, (1e-4, 3e-4), 5e-5, 1e-6, 3.0, 0.2,
+                      "unexplained residual, concentrated in speed > 50 km/h")
+    res = _discovery(["pump_leakage"], [MeasurementEntry("can_time_offset", 0.3, 0.0, (0.25, 0.35), True, "s"),
+                                        MeasurementEntry("logger_power", 300.0, 300.0, (290.0, 310.0), False, "W")],
+                     [fan])
+    assert harness.named_in_findings(res) == {"pump_leakage", "can_time_offset", "unexplained"}
+    assert harness.named_in_findings(DiscoveryResult.from_json(res.to_json())) == harness.named_in_findings(res)
+    assert harness.named_in_findings(_discovery()) == set()
 
 
 def test_the_shipped_allowance_loads():

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from collections.abc import Callable
 from pathlib import Path
@@ -48,11 +49,10 @@ def discover_command(campaign_dir: str | Path, from_variant: str | None = None, 
     say(f"discovering from {start_label(from_variant)}")
     result = discover_campaign(prep, from_variant=from_variant, vehicle=_vehicle(vehicle),
                                progress=say)
-    data = result.to_json()
     if detectability:
-
         say("detectability: synthesising rig campaigns of this design")
-        data["detectability"] = detectability_table(design_of(prep), DEFAULT_AMPLITUDES,
-                                                    seeds=list(range(seeds)), progress=say)
+        result = dataclasses.replace(result, detectability=detectability_table(
+            design_of(prep), DEFAULT_AMPLITUDES, seeds=list(range(seeds)), progress=say))
+    data = result.to_json()
     paths.atomic_write_text(out_dir / FINDINGS_NAME, json.dumps(data, indent=2, ensure_ascii=False))
     return data

@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from hhvalid.discover.engine import discover_campaign
+from hhvalid.discover.result import DiscoveryResult
 from hhvalid.errors import HhvalidError
 from hhvalid.pipeline import prepare_campaign
 from hhvalid.rig import synth_campaign
@@ -83,30 +84,30 @@ def effect_for(mechanism: str, amplitude: Any) -> dict[str, dict[str, Any]]:
     return {mechanism: {n: float(amplitude) for n in names}}
 
 
-def detected(result: Any, mechanism: str) -> bool:
-    j = result if isinstance(result, dict) else result.to_json()
-    if any(f["mechanism"] == mechanism for f in j["findings"]):
+def detected(result: DiscoveryResult, mechanism: str) -> bool:
+    """Is ``mechanism`` named: an accepted finding, or a significant measurement-chain entry?"""
+    if any(f.mechanism == mechanism for f in result.findings):
         return True
-    return any(e["id"] == mechanism and e["significant"] for e in j["measurement"])
+    return any(e.id == mechanism and e.significant for e in result.measurement)
 
 
 def run_once(design: dict[str, Any], effects: dict[str, dict[str, Any]], seed: int,
-             from_variant: str | None = None) -> dict[str, Any]:
-    """Synthesise one rig campaign of ``design`` with ``effects``, discover on it, return findings JSON."""
+             from_variant: str | None = None) -> DiscoveryResult:
+    """Synthesise one rig campaign of ``design`` with ``effects``, discover on it, return the result."""
 
     tmp = Path(tempfile.mkdtemp(prefix="hhvalid-detect-"))
     try:
         cdir = synth_campaign(tmp / "campaign", seed=seed, effects=effects, truth_path=tmp / "truth.json",
                               **{k: v for k, v in design.items() if k in DESIGN_KEYS})
         prep = prepare_campaign(cdir, cache_dir=tmp / "cache")
-        return discover_campaign(prep, from_variant=from_variant).to_json()
+        return discover_campaign(prep, from_variant=from_variant)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 
 
 def detectability_table(design: dict[str, Any], amplitudes: dict[str, list[Any]], seeds: Sequence[int],
                         from_variant: str | None = None, progress: Callable[[str], None] | None = None,
-                        runner: Callable[..., dict[str, Any]] | None = None) -> list[dict[str, Any]]:
+                        runner: Callable[..., DiscoveryResult] | None = None) -> list[dict[str, Any]]:
     """Power per mechanism and amplitude, and the smallest amplitude detected with ≥ 80 % power.
 
     ``amplitudes`` maps mechanism → grid (weakest first); ``seeds`` are the rig seeds per point.

@@ -3,6 +3,26 @@
 import pytest
 
 from hhvalid.discover import detectability as det
+from hhvalid.discover.records import (
+    Finding,
+    FindingEvidence,
+    FindingGain,
+    Gain,
+    LocoSummary,
+    MeasurementEntry,
+    ParameterEstimate,
+)
+from hhvalid.discover.result import DiscoveryResult
+
+
+def _result(findings=(), measurement=()):
+    """A discovery result naming ``findings`` (mechanism ids) with the ``measurement`` entries."""
+    gain = FindingGain("fuel", "fuel", 1.0, 0.5, 1.0, "", (), LocoSummary(0.5, 1.0, "cycle", ()))
+    ev = FindingEvidence("t", 3.0, 0.001, 0.01, 0.001, "downshifts", 10)
+    found = tuple(Finding(m, "event", "", ev, (ParameterEstimate("engine.downshift_fuel_g", 0.4, 0.0, None),), gain)
+                  for m in findings)
+    return DiscoveryResult(campaign="c", from_variant=None, findings=found, measurement=tuple(measurement),
+                           rejected=(), unexplained=(), gain=Gain((), {}), overrides={})
 
 
 def _runner(design, effects, seed, from_variant):
@@ -10,7 +30,7 @@ def _runner(design, effects, seed, from_variant):
     (mech, params), = effects.items()
     g = params.get("fuel_g", 0.0)
     hit = g >= 0.4 or (g >= 0.2 and seed % 2 == 0)
-    return {"findings": [{"mechanism": mech}] if hit else [], "measurement": []}
+    return _result([mech] if hit else [])
 
 
 def test_smallest_amplitude_with_80_percent_power():
@@ -32,5 +52,7 @@ def test_effect_parameters():
 
 
 def test_measurement_mechanisms_count_when_significant():
-    j = {"findings": [], "measurement": [{"id": "logger_power", "significant": True}]}
-    assert det.detected(j, "logger_power") and not det.detected(j, "can_time_offset")
+    res = _result(measurement=[MeasurementEntry("logger_power", 420.0, 300.0, (400.0, 440.0), True, "W"),
+                               MeasurementEntry("can_time_offset", 0.01, 0.0, (-0.02, 0.04), False, "s")])
+    assert det.detected(res, "logger_power") and not det.detected(res, "can_time_offset")
+    assert det.detected(_result(["pump_leakage"]), "pump_leakage") and not det.detected(_result(), "pump_leakage")

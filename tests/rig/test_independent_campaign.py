@@ -16,6 +16,7 @@ from typer.testing import CliRunner
 
 from hhvalid import harness
 from hhvalid.cli import app
+from hhvalid.discover.result import DiscoveryResult
 from hhvalid.rig.campaign import synth_campaign
 from hhvalid.rig.effects import EffectError
 from hhvalid.rig.independent import j1939
@@ -193,4 +194,4 @@ def test_output_pto_campaign_flows_through_discover(tmp_path):
     data = discover_command(folder, reports_root=tmp_path / "r")
     assert data["schema_version"] >= 2 and data["campaign"] == folder.name
     assert (tmp_path / "r" / folder.name / "findings.json").is_file()
-    assert isinstance(harness.named_in_findings(data), frozenset)
+    assert isinstance(harness.named_in_findings(DiscoveryResult.from_json(data)), frozenset)
