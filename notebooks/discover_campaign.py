@@ -31,37 +31,37 @@ from hhvalid.pipeline import prepare_campaign
 
 prep = prepare_campaign(CAMPAIGN)
 result = discover_campaign(prep, from_variant=FROM_VARIANT)
-findings = result.to_json()
-print("accepted:", [f["mechanism"] for f in findings["findings"]] or "none")
+print("accepted:", result.mechanisms or "none")
 
 # %% [markdown]
 # ## Accepted mechanisms, their fitted parameter and held-out gain
 
 # %%
-for f in findings["findings"]:
-    print(f["mechanism"], f.get("parameter"), f.get("gain"))
+for f in result.findings:
+    p, g = f.parameter, f.gain
+    print(f"{f.mechanism}: {p.name} {p.from_value} → {p.value} (95 % interval {p.ci}); "
+          f"held-out {g.metric} {g.before} → {g.after}")
 
 # %% [markdown]
 # ## Rejected candidates and why
 
 # %%
-for r in findings.get("rejected", []):
-    print(f"{r.get('mechanism', r.get('candidate'))}: {r.get('why')}")
+for r in result.rejected:
+    print(f"{r.mechanism}: {r.why}")
 
 # %% [markdown]
 # ## Measurement chain (CAN clock, CAN fuel gain, logger power)
 
 # %%
-for m in findings.get("measurement", []):
-    print(f"{m['id']}: estimate {m['estimate']:.4g} vs stated {m['stated']:.4g}, CI {m['ci']}, "
-          f"significant: {m['significant']}")
+for m in result.measurement:
+    print(f"{m.id}: estimate {m.estimate} vs stated {m.stated} [{m.unit}], CI {m.ci}, significant: {m.significant}")
 
 # %% [markdown]
 # ## Residual structure no mechanism explains
 
 # %%
-for u in findings.get("unexplained", []):
-    print(u.get("statement", u))
+for u in result.unexplained:
+    print(u.statement)
 
 # %% [markdown]
 # ## The evidence plots, as in the report
@@ -69,6 +69,6 @@ for u in findings.get("unexplained", []):
 # %%
 from hhvalid.report.sections_results import evidence_blocks
 
-blocks = evidence_blocks(findings.get("evidence"), {f["mechanism"] for f in findings["findings"]})
+blocks = evidence_blocks(result.evidence, set(result.mechanisms))
 figs = [b.figure for b in blocks if hasattr(b, "figure")]
 figs[0] if figs else print("no epoch evidence")
