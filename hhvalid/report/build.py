@@ -34,7 +34,7 @@ from hhvalid.report.fastpath import SCHEMA_VERSION, input_key_parts, sha256_file
 from hhvalid.report.index_page import write_index
 from hhvalid.report.maps import ddpm_efficiency_map, engine_bsfc_map
 from hhvalid.report.render import Page, Section, write_page, write_plotly_js
-from hhvalid.report.results import CampaignResults, StageValue
+from hhvalid.report.results import CampaignResults, StageValue, findings_of
 from hhvalid.report.session_page import session_page
 from hhvalid.report.stages import StageOutcome, run_stage, skipped, stage_function
 from hhvalid.report.warmup import compile_in_background
@@ -274,7 +274,7 @@ def headline(res: CampaignResults) -> dict[str, Any]:
         h["improvement_test_pct"] = j.get("improvement", {}).get("test_pct")
         h["improvement_model_pct"] = j.get("improvement", {}).get("model_pct")
     if res.discovery.ok:
-        h["findings"] = ", ".join(str(f.get("mechanism")) for f in res.discovery.value.json.get("findings", []))
+        h["findings"] = ", ".join(findings_of(res.discovery.value).mechanisms)
     return h
 
 

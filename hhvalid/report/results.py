@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+from hhvalid.discover.result import DiscoveryResult
 from hhvalid.report.render import Section
 from hhvalid.report.stages import StageOutcome
 
@@ -44,6 +45,11 @@ class StageValue:
     json: dict[str, Any]
     traces: Any = None
     raw: Any = None
+
+
+def findings_of(value: StageValue) -> DiscoveryResult:
+    """The discovery stage's ``findings.json`` read back as records (:mod:`hhvalid.discover.records`)."""
+    return DiscoveryResult.from_json(value.json)
 
 
 def stage_value(outcome: StageOutcome, id: str, title: str) -> tuple[Any, Section | None]:

@@ -19,7 +19,7 @@ from hhvalid.report import figures
 from hhvalid.report.energy_flow import NODES, EnergyFlow, cycle_energy_flow, sankey_links
 from hhvalid.report.names import key_words, mechanism_name, words
 from hhvalid.report.render import Block, Bullets, FigureBlock, Section, TableBlock, Text, table
-from hhvalid.report.results import CampaignResults, stage_value
+from hhvalid.report.results import CampaignResults, findings_of, stage_value
 from hhvalid.report.sections_validation import error_figure
 from hhvalid.report.tables import Column, designed_table, fmt_interval, fmt_num, quantity_table
 from hhvalid.report.tables import key as tkey
@@ -36,7 +36,7 @@ def prepared(res: CampaignResults) -> PreparedCampaign:
 # -- summary ----------------------------------------------------------------------------------------
 def summary(res: CampaignResults) -> Section:
     vj = res.validation.value.json if res.validation.ok else None
-    dj = res.discovery.value.json if res.discovery.ok else None
+    dj = findings_of(res.discovery.value) if res.discovery.ok else None
     sentences = summary_sentences(vj, dj)
     blocks: list[Block] = []
     key = key_results(res)
@@ -93,9 +93,9 @@ def key_results(res: CampaignResults) -> tuple[tuple[str, str, Any, Any], ...]:
                             100.0 * (m_mj - t_mj) / m_mj, acc.get("u_val_pct")))
         out.append(("model variant", "", str(j.get("variant")), None))
     if res.discovery.ok:
-        dj = res.discovery.value.json
-        acc_f = [mechanism_name(str(f.get("mechanism"))) for f in dj.get("findings", [])]
-        label = f"mechanisms found, from {dj['from_variant']}" if dj.get("from_variant") else "mechanisms found"
+        found = findings_of(res.discovery.value)
+        acc_f = [mechanism_name(m) for m in found.mechanisms]
+        label = f"mechanisms found, from {found.from_variant}" if found.from_variant else "mechanisms found"
         out.append((label, "", ", ".join(acc_f) or "none", None))
     return tuple(out)
 

@@ -15,10 +15,11 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from hhvalid.discover.records import Finding, FindingGain, Rejected
 from hhvalid.report import figures
 from hhvalid.report.names import humanize, key_words, mechanism_name, metric_label, parameter_label, words
 from hhvalid.report.render import Block, Bullets, Card, Cards, FigureBlock, Section, TableBlock, Text
-from hhvalid.report.results import CampaignResults, stage_value
+from hhvalid.report.results import CampaignResults, findings_of, stage_value
 from hhvalid.report.stages import StageOutcome
 from hhvalid.report.sweep_page import sweep_figure
 from hhvalid.report.tables import (
@@ -88,15 +89,15 @@ def evidence_blocks(evidence: Any, accepted: set[str]) -> list[Block]:
     return blocks
 
 
-def _fold_figure(mech: str, gain: Mapping[str, Any]) -> FigureBlock | None:
-    folds = (gain.get("loco") or {}).get("folds") if isinstance(gain.get("loco"), Mapping) else None
+def _fold_figure(mech: str, gain: FindingGain) -> FigureBlock | None:
+    folds = gain.loco.folds
     if not folds:
         return None
-    label, unit, k = metric_label(str(gain.get("metric", "")))
-    b = [f.get("before") * k if finite(f.get("before")) else None for f in folds]
-    a = [f.get("after") * k if finite(f.get("after")) else None for f in folds]
+    label, unit, k = metric_label(gain.metric)
+    b = [f.before * k if finite(f.before) else None for f in folds]
+    a = [f.after * k if finite(f.after) else None for f in folds]
     return FigureBlock(f"folds-{mech}", figures.before_after(
-        [str(f.get("held_out")) for f in folds], b, a, f"{mechanism_name(mech)}: held-out {label}, per fold",
+        [f.held_out for f in folds], b, a, f"{mechanism_name(mech)}: held-out {label}, per fold",
         f"held-out error [{unit or '–'}]"),
         caption="Leave one cycle out: each bar pair is a cycle the mechanism was not fitted on.")
 
@@ -105,65 +106,61 @@ def _word(v: Any) -> str:
     return ("yes" if v else "no") if isinstance(v, bool) else str(v)
 
 
-def _facts(mech: str, f: Mapping[str, Any]) -> TableBlock:
+def _facts(mech: str, f: Finding) -> TableBlock:
     rows: list[tuple[str, str, Any, Any]] = []
-    for p in f.get("parameters") or ([f["parameter"]] if isinstance(f.get("parameter"), Mapping) else []):
-        label, unit, k = parameter_label(str(p.get("name", "")))
-        v = p.get("value")
+    for p in f.parameters:
+        label, unit, k = parameter_label(p.name)
+        v = p.value
         if isinstance(v, bool | str):
-            rows.append((label, "", f"{_word(p.get('from_value'))} → {_word(v)}" if "from_value" in p else _word(v),
-                         None))
+            rows.append((label, "", f"{_word(p.from_value)} → {_word(v)}", None))
         elif finite(v):
-            u = _ci_u(p.get("ci"))
+            u = _ci_u(p.ci)
             rows.append((label, unit, float(v) * k, None if u is None else u * k))
-            if u is not None:
-                rows.append((f"{label}, 95 % interval", unit, fmt_interval(p["ci"][0] * k, p["ci"][1] * k), None))
-            if finite(p.get("from_value")):
-                rows.append((f"{label}, before", unit, float(p["from_value"]) * k, None if u is None else u * k))
-    g = as_mapping(f.get("gain"))
-    label, unit, k = metric_label(str(g.get("metric", "")))
-    if finite(g.get("before")) and finite(g.get("after")):
-        ref = three_sig_u(g["before"] * k, g["after"] * k)
-        rows.append((f"held-out {label}, without", unit, g["before"] * k, ref))
-        rows.append((f"held-out {label}, with", unit, g["after"] * k, ref))
-    loco = as_mapping(g.get("loco"))
-    if finite(loco.get("share_improved")):
-        rows.append(("held-out folds improved", "%", 100.0 * loco["share_improved"], None))
-    if finite(loco.get("mean_gain")):
-        rows.append(("mean held-out gain", "%", 100.0 * loco["mean_gain"], None))
-    ev = as_mapping(f.get("evidence"))
-    if finite(ev.get("p_value")):
-        rows.append(("p-value of the signature", "–", ev["p_value"], None))
+            if u is not None and p.ci is not None:
+                rows.append((f"{label}, 95 % interval", unit, fmt_interval(p.ci[0] * k, p.ci[1] * k), None))
+            if finite(p.from_value):
+                rows.append((f"{label}, before", unit, float(p.from_value) * k, None if u is None else u * k))
+    g = f.gain
+    label, unit, k = metric_label(g.metric)
+    if finite(g.before) and finite(g.after):
+        ref = three_sig_u(g.before * k, g.after * k)
+        rows.append((f"held-out {label}, without", unit, g.before * k, ref))
+        rows.append((f"held-out {label}, with", unit, g.after * k, ref))
+    if finite(g.loco.share_improved):
+        rows.append(("held-out folds improved", "%", 100.0 * g.loco.share_improved, None))
+    if finite(g.loco.mean_gain):
+        rows.append(("mean held-out gain", "%", 100.0 * g.loco.mean_gain, None))
+    if finite(f.evidence.p_value):
+        rows.append(("p-value of the signature", "–", f.evidence.p_value, None))
     return quantity_table(f"finding-{mech}", "Numbers", rows)
 
 
-def finding_cards(acc: Sequence[Mapping[str, Any]], evidence: Mapping[str, Any]) -> Cards:
+def finding_cards(acc: Sequence[Finding], evidence: Mapping[str, Any]) -> Cards:
     cards = []
     for f in acc:
-        mech = str(f.get("mechanism", "?"))
+        mech = f.mechanism
         name = mechanism_name(mech)
-        ev, g, p = as_mapping(f.get("evidence")), as_mapping(f.get("gain")), as_mapping(f.get("parameter"))
+        g = f.gain
+        said = gain_phrase(g.metric, g.before, g.after)
         sentences = [s for s in (
-            f"What the model gets wrong: {f['story']}." if f.get("story") else "",
-            f"Where it shows: {humanize(ev['where'])}." if ev.get("where") else "",
-            f"The fix: {parameter_phrase(p)}." if p else "",
-            f"Held out: {gain_phrase(g)}." if gain_phrase(g) else "") if s]
+            f"What the model gets wrong: {f.story}." if f.story else "",
+            f"Where it shows: {humanize(f.evidence.where)}." if f.evidence.where else "",
+            f"The fix: {parameter_phrase(f.parameter)}.",
+            f"Held out: {said}." if said else "") if s]
         sea = as_mapping(evidence.get(mech))
         fig = _sea_figure(mech, sea, f"{name}: residual around the events") if sea else None
         fig = fig or _fold_figure(mech, g)
-        cards.append(Card(f"{name[:1].upper()}{name[1:]} ({words(str(f.get('kind', '')))})", tuple(sentences),
+        cards.append(Card(f"{name[:1].upper()}{name[1:]} ({words(f.kind)})", tuple(sentences),
                           _facts(mech, f), fig))
     return Cards(tuple(cards))
 
 
-def _amplitude(r: Mapping[str, Any]) -> str:
-    amp, ci = r.get("amplitude") or {}, r.get("amplitude_ci") or {}
+def _amplitude(r: Rejected) -> str:
     parts = []
-    for name, v in amp.items() if isinstance(amp, Mapping) else ():
+    for name, v in r.amplitude.items():
         label, unit, k = parameter_label(name)
         if finite(v):
-            c = ci.get(name) if isinstance(ci, Mapping) else None
-            u = _ci_u(c)
+            u = _ci_u(r.amplitude_ci.get(name))
             parts.append(f"{label} {fmt_num(v * k, None if u is None else u * k)} {unit}".rstrip())
     return "; ".join(parts)
 
@@ -178,7 +175,7 @@ def findings_next(res: CampaignResults) -> Section | None:
     figures carry the prefix ``next-`` so that both steps stand on one page."""
     if res.discovery_next is None:
         return None
-    start = res.discovery_next.value.json.get("from_variant") if res.discovery_next.ok else None
+    start = findings_of(res.discovery_next.value).from_variant if res.discovery_next.ok else None
     title = f"Findings from the validated model{f' ({start})' if start else ''}: what it still lacks"
     sec = _findings(res.discovery_next, "findings-next", title)
     return dataclasses.replace(sec, blocks=tuple(_prefixed(b, "next-") for b in sec.blocks))
@@ -200,20 +197,17 @@ def _findings(outcome: StageOutcome, sid: str, title: str) -> Section:
     if miss:
         return miss
     assert dis is not None
-    j = dis.json
-    acc = [f for f in j.get("findings", []) if isinstance(f, Mapping)]
-    evidence = as_mapping(j.get("evidence"))
+    j = findings_of(dis)
+    acc = j.findings
+    evidence = j.evidence
     blocks: list[Block] = []
     if acc:
         blocks.append(finding_cards(acc, evidence))
-    gain = j.get("gain")
-    if isinstance(gain, Mapping) and isinstance(gain.get("metrics"), Mapping):
+    if j.gain.metrics:
         rows = []
-        for metric, v in gain["metrics"].items():
-            if not isinstance(v, Mapping):
-                continue
+        for metric, v in j.gain.metrics.items():
             label, unit, k = metric_label(metric)
-            b, a = v.get("before"), v.get("after")
+            b, a = v.before, v.after
             rows.append({"m": f"{label} [{unit}]" if unit else f"{label} [–]",
                          "b": b * k if finite(b) else None, "a": a * k if finite(a) else None,
                          "c": 100.0 * (a - b) / b if finite(a) and finite(b) and b else None})
@@ -222,27 +216,26 @@ def _findings(outcome: StageOutcome, sid: str, title: str) -> Section:
             Column("before", get=key("b"), u=lambda r: three_sig_u(r["b"], r["a"])),
             Column("after", get=key("a"), u=lambda r: three_sig_u(r["b"], r["a"])),
             Column("change", "%", get=key("c"), u=lambda r: 0.1)), rows,
-            note="held-out cycles: " + ", ".join(map(str, gain.get("held_out", []))))
+            note="held-out cycles: " + ", ".join(j.gain.held_out))
         blocks.append(dataclasses.replace(t, row_units=True))
-    rej = [r for r in j.get("rejected") or [] if isinstance(r, Mapping)]
+    rej = j.rejected
     if rej:
         blocks.append(Bullets("Rejected candidates", tuple(
-            f"{mechanism_name(r.get('mechanism', r.get('candidate', '?')))}: {humanize(r.get('why', 'no reason given'))}"
-            for r in rej)))
+            f"{mechanism_name(r.mechanism)}: {humanize(r.why or 'no reason given')}" for r in rej)))
         blocks.append(designed_table("rejected", "Rejected candidates, their statistics", (
-            Column("mechanism", kind="text", get=lambda r: mechanism_name(r.get("mechanism", r.get("candidate", "?")))),
+            Column("mechanism", kind="text", get=key("mechanism")),
             Column("p-value", "–", get=key("p_value"), sig=2),
             Column("p-value against placebo", "–", get=key("p_placebo"), sig=2),
-            Column("size of the signature", kind="text", get=_amplitude),
-            Column("where", kind="text", get=key("where"))), rej, fold=True))
-    blocks.extend(b for b in evidence_blocks(evidence, {str(f.get("mechanism")) for f in acc})
-                  if not (isinstance(b, FigureBlock) and any(b.id == f"evidence-{f.get('mechanism')}" for f in acc)))
-    unexplained = [u for u in j.get("unexplained") or [] if isinstance(u, Mapping)]
-    if unexplained:
+            Column("size of the signature", kind="text", get=key("size")),
+            Column("where", kind="text", get=key("where"))),
+            [{"mechanism": mechanism_name(r.mechanism), "p_value": r.p_value, "p_placebo": r.p_placebo,
+              "size": _amplitude(r), "where": r.where} for r in rej], fold=True))
+    blocks.extend(b for b in evidence_blocks(evidence, set(j.mechanisms))
+                  if not (isinstance(b, FigureBlock) and any(b.id == f"evidence-{f.mechanism}" for f in acc)))
+    if j.unexplained:
         blocks.append(Bullets("Unexplained residual", tuple(
-            humanize(u.get("statement") or f"{u.get('metric', '?')} where {u.get('condition', '?')}: "
-                f"{fmt_num(u.get('size'))}") for u in unexplained)))
-    cal, held = j.get("calibration_cycles") or [], j.get("held_out_cycles") or []
+            humanize(u.statement or f"{u.metric} where {u.condition}: {fmt_num(u.size)}") for u in j.unexplained)))
+    cal, held = j.calibration_cycles, j.held_out_cycles
     if cal or held:
         blocks.append(Text(f"Fitted on {', '.join(map(str, cal))}; held out {', '.join(map(str, held))}. "
                            "A mechanism is accepted only if it improves held-out cycles, has the physical sign, "
@@ -263,14 +256,14 @@ def measurement_chain(res: CampaignResults) -> Section:
     if miss:
         return miss
     assert dis is not None
-    rows = [r for r in dis.json.get("measurement", []) if isinstance(r, Mapping)]
+    rows = findings_of(dis).measurement
     if not rows:
         return Section.not_available("measurement", title, "empty", "discover reported no measurement results")
     recs = []
     for r in rows:
-        unit = str(r.get("unit") or "–")
-        name = MEASUREMENT_NAMES.get(str(r.get("id")), words(str(r.get("id", "?"))))
-        recs.append({**r, "name": f"{name} [{unit}]"})
+        unit = r.unit or "–"
+        name = MEASUREMENT_NAMES.get(r.id, words(r.id))
+        recs.append({**r.to_json(), "name": f"{name} [{unit}]"})
     sig = [r["name"].split(" [")[0] for r in recs if r.get("significant")]
     verdict = ("Every measurement-chain estimate agrees with its stated value." if not sig else
                "Differs from its stated value: " + ", ".join(sig) + ".")

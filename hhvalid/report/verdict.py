@@ -1,17 +1,19 @@
 """The report's conclusions in sentences, generated from the results (never written by hand).
 
-Each function reads a stage's documented JSON keys and returns sentences a reader can quote, or an empty
+Each function reads a stage's documented JSON keys (discovery: its records, :mod:`hhvalid.discover.records`) and returns sentences a reader can quote, or an empty
 list where the stage gave nothing to conclude from. Numbers carry the digits their uncertainty allows.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from typing import Any
 
+from hhvalid.discover.records import ParameterEstimate
+from hhvalid.discover.result import DiscoveryResult
 from hhvalid.report.names import mechanism_name, metric_label, parameter_label
-from hhvalid.report.tables import as_mapping, finite, fmt_interval, fmt_num
+from hhvalid.report.tables import finite, fmt_interval, fmt_num
 from hhvalid.stats.comparison import is_resolved
 
 
@@ -50,12 +52,11 @@ def improvement_sentence(imp: Mapping[str, Any]) -> str:
             f"({resolved_words(e, u)}).")
 
 
-def gain_phrase(gain: Mapping[str, Any]) -> str:
+def gain_phrase(metric: str, before: float | None, after: float | None) -> str:
     """``gear mismatch while moving 17 → 3.9 % of moving time``."""
-    before, after = gain.get("before"), gain.get("after")
     if not (finite(before) and finite(after)):
         return ""
-    label, unit, k = metric_label(str(gain.get("metric", "")))
+    label, unit, k = metric_label(metric)
     b, a = float(before) * k, float(after) * k
     d = three_digits(max(abs(b), abs(a)))
     return f"{label} {b:.{d}f} → {a:.{d}f} {unit}".rstrip()
@@ -66,17 +67,16 @@ def three_digits(x: float) -> int:
     return max(0, 2 - math.floor(math.log10(x))) if x > 0 and math.isfinite(x) else 0
 
 
-def parameter_phrase(param: Mapping[str, Any]) -> str:
-    name = str(param.get("name", ""))
-    label, unit, k = parameter_label(name)
-    v = param.get("value")
+def parameter_phrase(param: ParameterEstimate) -> str:
+    label, unit, k = parameter_label(param.name)
+    v = param.value
     if isinstance(v, bool) or isinstance(v, str):
-        frm = param.get("from_value")
+        frm = param.from_value
         return f"{label}: {_word(frm)} → {_word(v)}" if frm is not None else f"{label}: {_word(v)}"
     if not finite(v):
         return ""
-    ci = param.get("ci")
-    if isinstance(ci, list | tuple) and len(ci) == 2 and all(finite(x) for x in ci):
+    ci = param.ci
+    if ci is not None and all(finite(x) for x in ci):
         return (f"{label} {fmt_num(float(v) * k, abs(ci[1] - ci[0]) * k / 4.0)} {unit} "
                 f"(95 % interval {fmt_interval(ci[0] * k, ci[1] * k)} {unit})")
     return f"{label} {fmt_num(float(v) * k)} {unit}"
@@ -88,36 +88,33 @@ def _word(v: Any) -> str:
     return str(v)
 
 
-def findings_sentences(dj: Mapping[str, Any]) -> list[str]:
-    acc: Sequence[Mapping[str, Any]] = [f for f in dj.get("findings", []) if isinstance(f, Mapping)]
-    start = dj.get("from_variant") or "the model"
+def findings_sentences(res: DiscoveryResult) -> list[str]:
+    acc = res.findings
+    start = res.from_variant or "the model"
     if not acc:
         return [f"Starting from {start}, no mechanism passed the held-out test: nothing the model gets wrong "
                 "was found beyond the uncertainty."]
     n = len(acc)
-    names = [mechanism_name(f.get("mechanism", "?")) for f in acc]
-    stories = [f"{nm} ({f['story']})" if f.get("story") else nm for nm, f in zip(names, acc, strict=True)]
+    names = [mechanism_name(f.mechanism) for f in acc]
+    stories = [f"{nm} ({f.story})" if f.story else nm for nm, f in zip(names, acc, strict=True)]
     count = {1: "one cause was", 2: "two causes were", 3: "three causes were", 4: "four causes were"}.get(
         n, f"{n} causes were")
     out = [f"Starting from {start}, {count} found: " + "; ".join(stories) + "."]
     fixes = []
     for nm, f in zip(names, acc, strict=True):
-        p = as_mapping(f.get("parameter"))
-        g = gain_phrase(as_mapping(f.get("gain")))
-        pp = parameter_phrase(p)
+        g = gain_phrase(f.gain.metric, f.gain.before, f.gain.after)
+        pp = parameter_phrase(f.parameter)
         fixes.append(f"{nm}: {pp}{', held out ' + g if g else ''}")
     out.append("Each fix and its held-out gain: " + "; ".join(fixes) + ".")
-    gain = dj.get("gain")
-    if isinstance(gain, Mapping) and isinstance(gain.get("metrics"), Mapping):
-        phrases = [gain_phrase({"metric": m, **v}) for m, v in gain["metrics"].items() if isinstance(v, Mapping)]
-        phrases = [p for p in phrases if p]
-        held = ", ".join(map(str, gain.get("held_out", [])))
-        if phrases:
-            out.append(f"Together, on the held-out cycles ({held}): " + "; ".join(phrases) + ".")
+    phrases = [gain_phrase(m, v.before, v.after) for m, v in res.gain.metrics.items()]
+    phrases = [p for p in phrases if p]
+    held = ", ".join(res.gain.held_out)
+    if phrases:
+        out.append(f"Together, on the held-out cycles ({held}): " + "; ".join(phrases) + ".")
     return out
 
 
-def summary_sentences(validation: Mapping[str, Any] | None, discovery: Mapping[str, Any] | None) -> list[str]:
+def summary_sentences(validation: Mapping[str, Any] | None, discovery: DiscoveryResult | None) -> list[str]:
     out: list[str] = []
     if validation:
         s = economy_sentence(validation.get("configurations") or {}, str(validation.get("variant", "model")))

@@ -18,6 +18,21 @@ from hhvalid.contracts import (
     Quarantine,
     SessionData,
 )
+from hhvalid.discover.acceptance import judge_interval
+from hhvalid.discover.records import (
+    Finding,
+    FindingEvidence,
+    FindingGain,
+    Gain,
+    LocoFold,
+    LocoSummary,
+    MeasurementEntry,
+    MetricChange,
+    ParameterEstimate,
+    Rejected,
+    Unexplained,
+)
+from hhvalid.discover.result import DiscoveryResult
 from hhvalid.manifest import Manifest
 from hhvalid.report.results import CampaignResults, StageValue
 from hhvalid.report.stages import StageOutcome
@@ -133,25 +148,35 @@ def validation_value(prep: PreparedCampaign) -> StageValue:
 
 
 def findings_value() -> StageValue:
+    """A findings.json (schema 3) made from the records, with markup in a condition and a LOCO fold figure."""
     lag = np.linspace(-2.0, 4.0, 25)
-    j = {"schema_version": 1, "from_variant": "hybrid-initial",
-         "findings": [{"mechanism": "downshift_fuelling",
-                       "evidence": {"statistic": 5.2, "p_value": 1e-4, "where": "after gear decrements"},
-                       "parameter": {"name": "engine.downshift_fuel_g", "value": 0.8, "ci": [0.6, 1.0]},
-                       "gain": {"metric": "fuel rmse", "before": 3.1, "after": 1.2, "held_out": True}}],
-         "evidence": {"downshift_fuelling": {"kind": "sea", "lags_s": lag.tolist(),
-                                             "mean_kg_per_s": (1e-3 * np.exp(-lag**2)).tolist(),
-                                             "placebo_lo_kg_per_s": (-1e-4 + 0 * lag).tolist(),
-                                             "placebo_hi_kg_per_s": (1e-4 + 0 * lag).tolist(), "n_placebo": 999},
-                      "idle_fuel_offset": {"kind": "regression", "beta": [0.1], "se": [0.2], "t": 0.5,
-                                           "t_placebo_q": [-1.9, 0.0, 1.9]}},
-         "gain": {"held_out": ["base1#2"], "metrics": {"fuel_rate_rmse_kg_per_s": {"before": 3e-4, "after": 2e-4}}},
-         "calibration_cycles": ["base1#1", "hyb1#1"], "held_out_cycles": ["base1#2"],
-         "measurement": [{"id": "can_time_offset", "estimate": 0.12, "stated": 0.0, "ci": [0.1, 0.14],
-                          "significant": True}],
-         "rejected": [{"candidate": "idle_fuel_offset", "why": "no held-out gain"}],
-         "unexplained": [{"metric": "fuel rate", "condition": f"braking {MARKUP}", "size": 0.02}]}
-    return StageValue(json=j)
+    fold = LocoFold("base1#2", 3.1e-4, 1.2e-4, 1.0 - 1.2 / 3.1, {"engine.downshift_fuel_g": 0.8}, {})
+    finding = Finding(
+        "downshift_fuelling", "event", "the ECU adds fuel during downshifts",
+        FindingEvidence("sea_mean", 5.2, 1e-4, 1e-3, 2e-4, "after gear decrements", 40),
+        (ParameterEstimate("engine.downshift_fuel_g", 0.8, 0.0, (0.6, 1.0), ci_method="fuel balance",
+                           interval=judge_interval("engine.downshift_fuel_g", (0.6, 1.0), 0.0)),),
+        FindingGain("fuel rmse", "fuel", 3.1e-4, 1.2e-4, 3.3e-4, "extended model without → with this mechanism",
+                    ("base1#2",), LocoSummary(0.6, 1.0, "cycle", (fold,))))
+    rejected = Rejected("idle_fuel_offset", "no held-out gain", 0.5, 0.6, 0.5, 0.6,
+                        {"engine.idle_extra_power_w": 40.0}, {"engine.idle_extra_power_w": (-60.0, 140.0)},
+                        "idle", {"engine.idle_extra_power_w": 0.0})
+    unexplained = Unexplained("fuel_rate_kg_per_s", f"braking {MARKUP}", "braking", 2e-5, (1e-5, 3e-5), 5e-6,
+                              1e-4, 2.0, 0.1, f"unexplained residual, concentrated in braking {MARKUP}")
+    res = DiscoveryResult(
+        campaign="fixture-campaign", from_variant="hybrid-initial", findings=(finding,),
+        measurement=(MeasurementEntry("can_time_offset", 0.12, 0.0, (0.1, 0.14), True, "s",
+                                      note="applied by ingest before every other stage"),),
+        rejected=(rejected,), unexplained=(unexplained,),
+        gain=Gain(("base1#2",), {"fuel_rate_rmse_kg_per_s": MetricChange(3e-4, 2e-4)}), overrides={},
+        evidence={"downshift_fuelling": {"kind": "sea", "lags_s": lag.tolist(),
+                                         "mean_kg_per_s": (1e-3 * np.exp(-lag**2)).tolist(),
+                                         "placebo_lo_kg_per_s": (-1e-4 + 0 * lag).tolist(),
+                                         "placebo_hi_kg_per_s": (1e-4 + 0 * lag).tolist(), "n_placebo": 999},
+                  "idle_fuel_offset": {"kind": "regression", "beta": [0.1], "se": [0.2], "t": 0.5,
+                                       "t_placebo_q": [-1.9, 0.0, 1.9]}},
+        calibration_cycles=["base1#1", "hyb1#1"], held_out_cycles=["base1#2"])
+    return StageValue(json=res.to_json(), raw=res)
 
 
 def calibration_value() -> StageValue:

@@ -6,6 +6,15 @@ import math
 
 import pytest
 
+from hhvalid.discover.records import (
+    Finding,
+    FindingEvidence,
+    FindingGain,
+    Gain,
+    LocoSummary,
+    ParameterEstimate,
+)
+from hhvalid.discover.result import DiscoveryResult
 from hhvalid.report.names import humanize, mechanism_name, metric_label, parameter_label
 from hhvalid.report.tables import Column, designed_table, fmt_interval, fmt_num, key, pct_of, quantity_table
 from hhvalid.report.verdict import findings_sentences, gain_phrase, summary_sentences
@@ -57,13 +66,23 @@ def test_machine_keys_become_words() -> None:
     assert text == "mean -4.0 % on fuel rate RMS error [g/s], road load F0 scale; file baseline-1.mf4"
 
 
-FINDINGS = {"from_variant": "hybrid-initial", "findings": [
-    {"mechanism": "gear_strategy", "story": "the AMT shifts differently from the model's map",
-     "parameter": {"name": "driveline.gear_strategy", "value": "realistic", "from_value": "initial"},
-     "gain": {"metric": "gear_mismatch_fraction (moving)", "before": 0.1704, "after": 0.0387}},
-    {"mechanism": "downshift_fuelling", "story": "the ECU adds fuel during downshifts",
-     "parameter": {"name": "engine.downshift_fuel_g", "value": 0.509, "ci": [0.277, 0.670]},
-     "gain": {"metric": "|fuel excess per logged downshift|_kg (SEA)", "before": 5.53e-4, "after": 3.6e-5}}]}
+def _finding(mechanism, story, parameter, metric, before, after):
+    gain = FindingGain(metric, "fuel", before, after, before, "", (), LocoSummary(0.5, 1.0, "cycle", ()))
+    return Finding(mechanism, "event", story, FindingEvidence("t", 3.0, 1e-4, 1e-3, 1e-4, "", 10), (parameter,), gain)
+
+
+def _discovery(findings=()):
+    return DiscoveryResult(campaign="c", from_variant="hybrid-initial", findings=tuple(findings), measurement=(),
+                           rejected=(), unexplained=(), gain=Gain((), {}), overrides={})
+
+
+FINDINGS = _discovery([
+    _finding("gear_strategy", "the AMT shifts differently from the model's map",
+             ParameterEstimate("driveline.gear_strategy", "realistic", "initial", None),
+             "gear_mismatch_fraction (moving)", 0.1704, 0.0387),
+    _finding("downshift_fuelling", "the ECU adds fuel during downshifts",
+             ParameterEstimate("engine.downshift_fuel_g", 0.509, 0.0, (0.277, 0.670)),
+             "|fuel excess per logged downshift|_kg (SEA)", 5.53e-4, 3.6e-5)])
 
 
 def test_the_verdict_names_each_cause_its_fix_and_its_held_out_gain() -> None:
@@ -72,11 +91,11 @@ def test_the_verdict_names_each_cause_its_fix_and_its_held_out_gain() -> None:
     assert "gear mismatch while moving 17.0 → 3.9 % of moving time" in text
     assert "engine downshift fuel 0.509 g (95 % interval 0.28 to 0.67 g)" in text  # u = width/4 = 0.098
     assert "fuel excess per downshift 0.553 → 0.036 g" in text
-    assert gain_phrase({"metric": "x", "before": None, "after": 1.0}) == ""
+    assert gain_phrase("x", None, 1.0) == ""
 
 
 def test_no_finding_says_so_and_no_result_says_nothing() -> None:
-    assert "no mechanism passed the held-out test" in findings_sentences({"findings": []})[0]
+    assert "no mechanism passed the held-out test" in findings_sentences(_discovery())[0]
     assert summary_sentences(None, None) == []
     v = {"variant": "hybrid-improved", "configurations": {"hybrid": {"error_pct": 2.5, "u_val_pct": 0.8}}}
     assert "within +2.50 % ± 0.80 % (resolved: |E| > 2·u_val)" in summary_sentences(v, None)[0]
