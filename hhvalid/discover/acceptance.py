@@ -21,11 +21,15 @@ of every subsystem's, and charging all of it to one parameter would hide any mec
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 from hhvalid.allowance import discovery_allowance
 from hhvalid.discover.catalogue import CATALOGUE
+
+if TYPE_CHECKING:  # typing only: result → records → this module (IntervalVerdict); no import at run time
+    from hhvalid.discover.result import DiscoveryResult
 
 Scale = Literal["log", "linear"]
 
@@ -129,12 +133,12 @@ def judge_interval(parameter: str, ci: tuple[float, float] | None, stated: float
     return IntervalVerdict(parameter, sc, float(stated), (lo, hi), a, src, float(margin))
 
 
-def allowance_from_clean(findings: list[dict[str, Any]]) -> dict[str, float]:
-    """Per parameter the largest clean-campaign deviation (:func:`clean_deviations`) over ``findings``
-    (the ``findings.json`` of clean campaigns)."""
+def allowance_from_clean(results: Sequence[DiscoveryResult]) -> dict[str, float]:
+    """Per parameter the largest clean-campaign deviation (:func:`clean_deviations`) over the discovery
+    ``results`` of clean campaigns (a ``findings.json`` read with ``DiscoveryResult.from_json``)."""
     out: dict[str, float] = {}
-    for j in findings:
-        for p, d in clean_deviations(j).items():
+    for res in results:
+        for p, d in clean_deviations(res).items():
             out[p] = max(out.get(p, 0.0), d)
     return out
 
@@ -145,23 +149,22 @@ def _deviation(parameter: str, value: float, stated: float) -> float | None:
     return abs(math.log(value / stated)) if value > 0 and stated > 0 else None
 
 
-def clean_deviations(findings_json: dict[str, Any]) -> dict[str, float]:
+def clean_deviations(result: DiscoveryResult) -> dict[str, float]:
     """|estimate − stated| on the natural scale per parameter of a clean campaign: the screens' estimates
     (``rejected[].amplitude``, a change from ``rejected[].stated``) and any finding's value (on a clean
     campaign a finding is model form by definition)."""
     out: dict[str, float] = {}
-    for f in findings_json.get("findings", []):
-        for p in f.get("parameters", []):
-            iv = p.get("interval") or {}
-            if isinstance(p.get("value"), int | float) and "stated" in iv:
-                d = _deviation(p["name"], float(p["value"]), float(iv["stated"]))
+    for f in result.findings:
+        for est in f.parameters:
+            if isinstance(est.value, int | float) and est.interval is not None:
+                d = _deviation(est.name, float(est.value), float(est.interval.stated))
                 if d is not None:
-                    out[p["name"]] = max(out.get(p["name"], 0.0), d)
-    for r in findings_json.get("rejected", []):
-        for p, d in (r.get("amplitude") or {}).items():
+                    out[est.name] = max(out.get(est.name, 0.0), d)
+    for r in result.rejected:
+        for p, d in r.amplitude.items():
             if not isinstance(d, int | float) or isinstance(d, bool):
                 continue
-            stated = (r.get("stated") or {}).get(p)
+            stated = r.stated.get(p)
             if not isinstance(stated, int | float):
                 continue
             dev = _deviation(p, float(stated) + float(d), float(stated))

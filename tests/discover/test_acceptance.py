@@ -11,7 +11,16 @@ import pytest
 from hhvalid.discover import acceptance
 from hhvalid.discover.engine import interval_failure
 from hhvalid.discover.fitting import fold_groups
-from hhvalid.discover.records import Finding, FindingEvidence, FindingGain, LocoSummary, ParameterEstimate
+from hhvalid.discover.records import (
+    Finding,
+    FindingEvidence,
+    FindingGain,
+    Gain,
+    LocoSummary,
+    ParameterEstimate,
+    Rejected,
+)
+from hhvalid.discover.result import DiscoveryResult
 
 
 @pytest.fixture
@@ -105,15 +114,20 @@ def testwithin_condition_placebo_can_fail_and_can_reject():
     assert (1 + np.sum(np.abs(tp1) >= abs(t1))) / (1 + tp1.size) < 0.01
 
 
+def _clean(findings=(), rejected=()):
+    return DiscoveryResult(campaign="clean", from_variant=None, findings=tuple(findings), measurement=(),
+                           rejected=tuple(rejected), unexplained=(), gain=Gain((), {}), overrides={})
+
+
+def _rejected(mechanism, parameter, change, stated):
+    return Rejected(mechanism, "no held-out gain", 1.0, 0.5, 0.5, 0.5, {parameter: change}, {}, "", {parameter: stated})
+
+
 def test_allowance_from_clean_takes_the_largest_deviation_on_the_natural_scale():
     def clean(leak_change, idle_change):
-        return {"rejected": [
-            {"mechanism": "pump_leakage", "amplitude": {"ddpm.leakage_scale": leak_change},
-             "stated": {"ddpm.leakage_scale": 1.0}},
-            {"mechanism": "idle_fuel_offset", "amplitude": {"engine.idle_extra_power_w": idle_change},
-             "stated": {"engine.idle_extra_power_w": 0.0}},
-            {"mechanism": "gear_strategy", "amplitude": {"driveline.gear_strategy": "initial"},
-             "stated": {"driveline.gear_strategy": "realistic"}}]}
+        return _clean(rejected=[_rejected("pump_leakage", "ddpm.leakage_scale", leak_change, 1.0),
+                                _rejected("idle_fuel_offset", "engine.idle_extra_power_w", idle_change, 0.0),
+                                _rejected("gear_strategy", "driveline.gear_strategy", "initial", "realistic")])
     a = acceptance.allowance_from_clean([clean(0.1, -40.0), clean(-0.2, 25.0)])
     assert a["ddpm.leakage_scale"] == pytest.approx(abs(math.log(0.8)))
     assert a["engine.idle_extra_power_w"] == pytest.approx(40.0)
@@ -121,8 +135,9 @@ def test_allowance_from_clean_takes_the_largest_deviation_on_the_natural_scale()
 
 
 def test_a_finding_on_a_clean_campaign_counts_as_model_form():
-    j = {"findings": [{"mechanism": "accumulator_heat_loss", "parameters": [
-        {"name": "accumulator.tau_s", "value": 408.0, "interval": {"stated": 500.0}}]}], "rejected": []}
+    tau = ParameterEstimate("accumulator.tau_s", 408.0, 500.0, (390.0, 430.0),
+                            interval=acceptance.judge_interval("accumulator.tau_s", (390.0, 430.0), 500.0))
+    j = _clean(findings=[_finding("continuous", [tau])])
     assert acceptance.clean_deviations(j)["accumulator.tau_s"] == pytest.approx(math.log(500 / 408))
 
 
