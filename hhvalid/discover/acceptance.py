@@ -22,16 +22,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Literal
 
 from hhvalid.allowance import discovery_allowance
 from hhvalid.discover.catalogue import CATALOGUE
-
-if TYPE_CHECKING:  # typing only: result → records → this module (IntervalVerdict); no import at run time
-    from hhvalid.discover.result import DiscoveryResult
-
-Scale = Literal["log", "linear"]
+from hhvalid.discover.records import IntervalVerdict, Scale
+from hhvalid.discover.result import DiscoveryResult
 
 #: parameters judged in log space (ratios): scales, τ, pressures and torque limits
 LOG_PARAMETERS = frozenset({
@@ -90,27 +85,6 @@ def allowance(parameter: str) -> tuple[float, str]:
     if parameter in f:
         return f[parameter], f"hhvalid/data/{ALLOWANCE_FILE} [discovery.parameters]"
     return MEASURED_ALLOWANCE.get(parameter, 0.0), "clean campaigns of the existing rig plant (acceptance.py)"
-
-
-@dataclass(frozen=True)
-class IntervalVerdict:
-    parameter: str
-    scale: Scale
-    stated: float
-    ci: tuple[float, float]
-    allowance: float
-    allowance_source: str
-    #: distance of the interval's near edge from the stated value on the natural scale (<0: contains it)
-    margin: float
-
-    @property
-    def excludes(self) -> bool:
-        return bool(math.isfinite(self.margin) and self.margin > self.allowance)
-
-    def to_json(self) -> dict[str, Any]:
-        return {"scale": self.scale, "stated": self.stated, "ci": list(self.ci), "allowance": self.allowance,
-                "allowance_source": self.allowance_source, "margin": self.margin,
-                "excludes_stated_beyond_allowance": self.excludes}
 
 
 def _natural(x: float, scale: Scale) -> float:

@@ -15,11 +15,10 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
-
-from hhvalid.discover.acceptance import IntervalVerdict, Scale
+from typing import Any, Literal
 
 Interval = tuple[float, float]
+Scale = Literal["log", "linear"]
 
 
 def _pair(x: Sequence[Any] | None) -> Interval | None:
@@ -35,13 +34,38 @@ def _num(x: Any) -> float:
     return math.nan if x is None else float(x)
 
 
-def verdict_from_json(parameter: str, d: Mapping[str, Any]) -> IntervalVerdict:
-    """An :class:`~hhvalid.discover.acceptance.IntervalVerdict` from its JSON (``parameters[].interval``);
-    ``excludes_stated_beyond_allowance`` follows from margin and allowance, as when it was written."""
-    scale: Scale = "log" if d["scale"] == "log" else "linear"
-    lo, hi = d["ci"]
-    return IntervalVerdict(parameter, scale, _num(d["stated"]), (_num(lo), _num(hi)), _num(d["allowance"]),
-                           str(d["allowance_source"]), _num(d["margin"]))
+@dataclass(frozen=True)
+class IntervalVerdict:
+    """The acceptance gate's verdict on a reported interval (:func:`hhvalid.discover.acceptance.judge_interval`):
+    on the parameter's natural scale, the near edge's distance from the stated value (``margin``) against
+    the model-form allowance."""
+
+    parameter: str
+    scale: Scale
+    stated: float
+    ci: tuple[float, float]
+    allowance: float
+    allowance_source: str
+    #: distance of the interval's near edge from the stated value on the natural scale (<0: contains it)
+    margin: float
+
+    @property
+    def excludes(self) -> bool:
+        return bool(math.isfinite(self.margin) and self.margin > self.allowance)
+
+    def to_json(self) -> dict[str, Any]:
+        return {"scale": self.scale, "stated": self.stated, "ci": list(self.ci), "allowance": self.allowance,
+                "allowance_source": self.allowance_source, "margin": self.margin,
+                "excludes_stated_beyond_allowance": self.excludes}
+
+    @classmethod
+    def from_json(cls, parameter: str, d: Mapping[str, Any]) -> IntervalVerdict:
+        """The verdict on ``parameter`` from its JSON (``parameters[].interval``; null was NaN);
+        ``excludes_stated_beyond_allowance`` follows from margin and allowance, as when it was written."""
+        scale: Scale = "log" if d["scale"] == "log" else "linear"
+        lo, hi = d["ci"]
+        return cls(parameter, scale, _num(d["stated"]), (_num(lo), _num(hi)), _num(d["allowance"]),
+                   str(d["allowance_source"]), _num(d["margin"]))
 
 
 @dataclass(frozen=True)
@@ -74,7 +98,7 @@ class ParameterEstimate:
         iv = d.get("interval")
         return cls(name=d["name"], value=d["value"], from_value=d["from_value"], ci=_pair(d["ci"]),
                    ci_method=d.get("ci_method"), ci_least_squares=_pair(d.get("ci_least_squares")),
-                   interval=verdict_from_json(d["name"], iv) if iv is not None else None)
+                   interval=IntervalVerdict.from_json(d["name"], iv) if iv is not None else None)
 
 
 @dataclass(frozen=True)
