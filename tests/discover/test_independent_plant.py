@@ -12,31 +12,32 @@ from functools import cache
 
 from hhvalid.discover import discover_campaign
 from hhvalid.discover.catalogue import CATALOGUE
+from hhvalid.discover.result import DiscoveryResult
 from hhvalid.pipeline import prepare_campaign
 from hhvalid.rig.testing import cached_campaign
 
 
 @cache
-def _run(effects_json: str, seed: int) -> tuple[dict, dict]:
+def _run(effects_json: str, seed: int) -> tuple[DiscoveryResult, dict]:
     cdir, truth = cached_campaign(effects=json.loads(effects_json), seed=seed, plant="independent")
-    return discover_campaign(prepare_campaign(cdir)).to_json(), truth
+    return discover_campaign(prepare_campaign(cdir)), truth
 
 
 def test_clean_truck_names_no_model_mechanism_and_no_unexplained_residual():
-    j, _ = _run("{}", 7)
-    assert not [f["mechanism"] for f in j["findings"] if f["mechanism"] in CATALOGUE], j["findings"]
-    assert j["unexplained"] == [], j["unexplained"]
+    res, _ = _run("{}", 7)
+    assert not [m for m in res.mechanisms if m in CATALOGUE], res.findings
+    assert res.unexplained == (), res.unexplained
 
 
 def test_pto_limit_is_named_from_the_logged_flat_top_where_the_model_never_demands_it():
     # true limit 0.72 × the stated 500 N·m; the truck's controller asks less than the model's, so the model
     # never reaches the logged ceiling: the flat top itself is the evidence, its level the estimate
-    j, truth = _run(json.dumps({"pto_torque_limit": {"scale": 0.7209}}), 0)
-    assert [f["mechanism"] for f in j["findings"] if f["mechanism"] in CATALOGUE] == ["pto_torque_limit"], j["rejected"]
-    f = j["findings"][0]
-    assert "flat top" in f["evidence"]["where"]
-    p = f["parameters"][0]
+    res, truth = _run(json.dumps({"pto_torque_limit": {"scale": 0.7209}}), 0)
+    assert [m for m in res.mechanisms if m in CATALOGUE] == ["pto_torque_limit"], res.rejected
+    f = res.findings[0]
+    assert "flat top" in f.evidence.where
+    p = f.parameters[0]
     true_nm = truth["vehicle_truth"]["ddpm.pto_torque_limit_nm"]
-    assert p["ci"][0] <= true_nm <= p["ci"][1], (true_nm, p["ci"])
-    assert p["interval"]["excludes_stated_beyond_allowance"]
-    assert f["gain"]["after"] < f["gain"]["before"], f["gain"]
+    assert p.ci is not None and p.ci[0] <= true_nm <= p.ci[1], (true_nm, p.ci)
+    assert p.interval is not None and p.interval.excludes
+    assert f.gain.before is not None and f.gain.after is not None and f.gain.after < f.gain.before, f.gain
