@@ -26,7 +26,7 @@ coast-down lengthens each session, so the session's later noise draws (logger, f
 the campaign without it; at the former × 1.08 validate's diesel read +0.80 %, off the paper's, and the
 road load was re-chosen on the same seed (× 1.085, 1.09, 1.10, 1.11: +1.58, +1.51, +1.41, +2.07 %; at
 × 1.085 validate's test side is within 0.2 % of the rig truth in both configurations). On this truck
-every MJ the accumulator does not return costs about 2.4 MJ of fuel, so the same leak takes the hybrid
+every MJ the accumulator does not return costs about 2.3 MJ of fuel, so the same leak takes the hybrid
 test to 7.30 km/l, not the paper's 7.47 (docs/paper-comparison.md, "The validation table from the
 sample"). The script prints the truth beside the paper's values and the hidden causes with their
 amplitudes. The truth goes to ``tests/data/sample-je05-midtown.truth.json`` (outside raw_logs/: the

@@ -191,7 +191,8 @@ def test_sample_campaign_from_improved_names_only_what_the_truck_hides(sample_di
         assert f["gain"]["after"] < f["gain"]["before"]  # a held-out gain for each fix
     assert j["gain"]["metrics"]["cycle_fuel_error_kg"]["after"] < j["gain"]["metrics"]["cycle_fuel_error_kg"]["before"]
     # the road load: its signature is plain and its amplitude interval holds the truth, whether or not its
-    # reported interval clears the model-form allowance (docs/paper-comparison.md)
+    # reported interval clears the model-form allowance (named on the sample since its coast-downs:
+    # docs/paper-comparison.md)
     if "road_load_error" not in found:
         r = next(r for r in j["rejected"] if r["mechanism"] == "road_load_error")
         assert r["p_value"] < 1e-6
@@ -200,15 +201,14 @@ def test_sample_campaign_from_improved_names_only_what_the_truck_hides(sample_di
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=(
-    "hhvalid/discover: (1) road_load_error's reported interval on the sample (f0 1.019-1.104, truth 1.08) "
-    "does not clear the model-form allowance of 0.055 (log scale), so an 8 % road load is not named although "
-    "its signature has p ~ 1e-107; (2) pump_leakage's reported interval (cooling-fit profile, "
-    "14.02-14.28) is narrower than its fold-to-fold spread and misses the truth 14 by 0.2 %"))
 def test_sample_campaign_from_improved_names_exactly_the_hidden_causes_with_the_truth_inside(sample_discovery):
+    # the sample's sessions end with the dyno coast-down (scripts/make_sample_campaign.py): the road load's
+    # interval comes from it and clears the allowance; both reported intervals hold the truth file's values
     res, truth = sample_discovery
     j = res["hybrid-improved"]
     assert sorted(named(j)) == sorted(truth["effects"])
+    rl = next(f for f in j["findings"] if f["mechanism"] == "road_load_error")["parameter"]
+    assert "coast-down" in rl["ci_method"], rl["ci_method"]
     for f in j["findings"]:
         for p in f["parameters"]:
             lo, hi = p["interval"]["ci"]

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from hhvalid.manifest import load_manifest
+from hhvalid.rig import coastdown
 from hhvalid.vehicle import load_vehicle
 from tests.rig import readers as rd
 
@@ -20,7 +21,7 @@ SAMPLE = ROOT / "raw_logs" / "sample-je05-midtown"
 TRUTH = ROOT / "tests" / "data" / "sample-je05-midtown.truth.json"
 SCRIPT = ROOT / "scripts" / "make_sample_campaign.py"
 # the hidden causes of the sample (scripts/make_sample_campaign.py, its docstring gives the physics)
-HIDDEN = {"road_load_error": {"f0_scale": 1.08, "f2_scale": 1.08}, "pump_leakage": {"k": 14.0}}
+HIDDEN = {"road_load_error": {"f0_scale": 1.085, "f2_scale": 1.085}, "pump_leakage": {"k": 14.0}}
 
 
 def _script():
@@ -59,7 +60,7 @@ def test_the_committed_truth_is_the_scripts():
 def test_the_hidden_causes_are_hidden(truth):
     # the truck the rig drove: the effects applied to the vehicle file's values
     vt = truth["vehicle_truth"]
-    assert vt["road_load.f0_scale"] == vt["road_load.f2_scale"] == 1.08
+    assert vt["road_load.f0_scale"] == vt["road_load.f2_scale"] == 1.085
     assert vt["ddpm.leakage_scale"] == 14.0
     # what the test team states: the campaign's vehicle file and manifest carry the nominal values
     stated = load_vehicle(SAMPLE / "vehicle.toml")
@@ -81,8 +82,8 @@ def test_sample_files_agree_with_truth(truth):
 
 def test_sample_resembles_the_paper(truth):
     kb, kh = _mean(truth, "baseline", "km_per_l"), _mean(truth, "hybrid", "km_per_l")
-    # the road load's amplitude was chosen with this truth: the diesel on the paper's 6.05 km/l (1 %: the
-    # cycle-to-cycle spread of the rig's driver is ~0.3 %)
+    # the road load's amplitude was chosen with validate and this truth (scripts/make_sample_campaign.py):
+    # the diesel on the paper's 6.05 km/l (1 %: the cycle-to-cycle spread of the rig's driver is ~0.3 %)
     assert kb == pytest.approx(6.05, rel=0.01)
     # the leak costs the hybrid fuel (about 2.4 MJ of fuel per MJ the accumulator does not return): 2 %
     # below the paper's 7.47 km/l, so 4 %
@@ -90,3 +91,34 @@ def test_sample_resembles_the_paper(truth):
     assert 0.18 < kh / kb - 1 < 0.28          # the paper: +23.5 %
     # the leak: the accumulator returns less than the model's 1.55 MJ, as the paper's 1.292 MJ against 1.435
     assert 1.30e6 < _mean(truth, "hybrid", "acc_delivered_j") < 1.50e6
+
+
+def test_each_session_ends_with_the_dyno_coast_down(truth):
+    """The test plan's coast-down (scripts/make_sample_campaign.py, coast_down=True) after the last cycle:
+    the logged roller speed coasts from 80 to 10 km/h in the time the dyno's true load gives, not the
+    stated one (the road-load check discovery's interval comes from)."""
+    stated = load_vehicle(SAMPLE / "vehicle.toml")
+    m_eff = stated.mass.test_mass_kg + (stated.mass.wheel_inertia_kg_m2 + stated.mass.driveline_inertia_kg_m2) \
+        / stated.driveline.wheel_radius_m ** 2  # neutral: wheels and driveline, no engine
+    vt = truth["vehicle_truth"]
+    f0, f2 = vt["road_load.f0_n"], vt["road_load.f2_n_per_m2_per_s2"]
+    for sid, s in truth["sessions"].items():
+        cd = s["coast_down"]
+        assert cd["t_start_s"] > max(c["t_end_s"] for c in s["cycles"])
+        t, v_kmh, _ = rd.mdf_channel(SAMPLE / f"{sid}.mf4", "Roller_Speed")
+        # 0.5 s means: the logger's speed noise (≈ 0.02 km/h) well below the coast's 0.3 km/h per s at its end
+        assert rd.window_mean(t, v_kmh, cd["t_start_s"], cd["t_start_s"] + 0.5) == pytest.approx(80.0, abs=0.5)
+        assert rd.window_mean(t, v_kmh, cd["t_end_s"] - 0.5, cd["t_end_s"]) == pytest.approx(10.0, abs=0.5)
+        sel = (t >= cd["t_start_s"]) & (t <= cd["t_end_s"])
+        step = int(round(1.0 / np.median(np.diff(t))))
+        assert np.all(np.diff(v_kmh[sel][::step]) < 0.0)  # no drive, no brake: slower every second
+        # the coast logged (first logged sample at or below 10 km/h) against ∫ m_eff / F dv
+        below = t[sel][v_kmh[sel] <= 10.0]
+        logged_s = below[0] - cd["t_start_s"]
+        true_s = coastdown.coast_time_s(m_eff, f0 * vt["road_load.f0_scale"], 0.0, f2 * vt["road_load.f2_scale"],
+                                        cd["speed_start_m_per_s"], cd["speed_end_m_per_s"])
+        stated_s = coastdown.coast_time_s(m_eff, f0, 0.0, f2, cd["speed_start_m_per_s"], cd["speed_end_m_per_s"])
+        # 1 s: the speed noise at the end (0.02 km/h at 0.3 km/h per s) and one logger sample; the true and
+        # the stated load differ by 8.5 % (≈ 12 s)
+        assert logged_s == pytest.approx(true_s, abs=1.0), (sid, logged_s, true_s, stated_s)
+        assert abs(logged_s - stated_s) > 10.0
