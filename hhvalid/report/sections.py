@@ -351,6 +351,13 @@ def configuration_flows(prep: PreparedCampaign) -> dict[str, tuple[EnergyFlow, i
     return out
 
 
+def _flow_caption(basis: str) -> str:
+    # a baseline session logs no DDPM channels: say so rather than name a basis that is not there
+    if basis == "not logged":
+        return "Measured; no accumulator energy (the DDPM's torque and flow are not logged)."
+    return f"Measured; accumulator energy from {basis}."
+
+
 def energy_flow(res: CampaignResults) -> Section:
     _, miss = stage_value(res.prepared, "energy", "Energy flow")
     if miss:
@@ -363,7 +370,7 @@ def energy_flow(res: CampaignResults) -> Section:
         links = [(s, d, v / MJ) for s, d, v in sankey_links(flow)]
         blocks.append(FigureBlock(f"sankey-{conf}", figures.sankey(
             NODES, links, f"{conf}: mean energy flow per cycle ({n} cycles)", "MJ"),
-            caption=f"Measured; accumulator energy from {flow.accumulator_basis}."))
+            caption=_flow_caption(flow.accumulator_basis)))
     verdict = ""
     if "hybrid" in flows:
         h = flows["hybrid"][0]

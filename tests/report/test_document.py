@@ -176,6 +176,9 @@ def test_sample_report_reads_as_an_engineering_document(sample_root: Path, tmp_p
             assert page.locator("#findings .card").count() == len(findings["findings"])
             assert page.locator("#findings-next .card").count() == len(findings_next["findings"])
             assert page.locator("details.tbl").count() >= 2  # long tables folded under their figures
+            # the baseline logs no DDPM channels: its energy-flow caption says so instead of naming a basis
+            captions = " ".join(page.locator("div.caption").all_inner_texts())
+            assert "from not logged" not in captions and "not logged" in captions, captions[:400]
             assert errors == []
             if shots:
                 Path(shots).mkdir(parents=True, exist_ok=True)
