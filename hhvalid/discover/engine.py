@@ -76,7 +76,9 @@ ALPHA = 0.05
 MIN_GAIN = 0.01
 MIN_SHARE_IMPROVED = 2.0 / 3.0
 VIF_LIMIT = 5.0  # r² > 0.8 between two regressors: attribute with a joint regression
-MAX_ROUNDS = 5
+# one mechanism is accepted per round and the rounds stop when none passes, so the limit binds only on a
+# truck with more differences than this (the catalogue's nine model mechanisms)
+MAX_ROUNDS = 9
 
 Progress = Callable[[str], None]
 
@@ -272,6 +274,10 @@ def _stepwise(model: CampaignModel, pool: list[Mechanism], rng: np.random.Genera
         pool = [x for x in pool if x.id != m.id]
         if not pool:
             break
+    else:
+        for mid, (s, why) in list(last.items()):
+            if not why:  # passed every test of the last round but another was accepted in it
+                last[mid] = (s, f"passed its screen in round {MAX_ROUNDS}, the last one, but was not accepted")
     return accepted, overrides
 
 

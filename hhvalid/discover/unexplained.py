@@ -8,6 +8,9 @@ standard errors (panel: cycles are separate series). A condition is reported whe
 - its Holm-adjusted p-value (across all metric × condition pairs) is below ``alpha``, and
 - it concentrates the residual: its share of the squared residual exceeds its share of the time by
   ``min_concentration`` (1.5×), and its mean is at least ``min_size`` of the metric's overall RMS, and
+- it holds at least ``min_time_share`` (2 %) of the time: a band squeezed between tied quantiles (the
+  pressure resting at its lower limit puts two thirds' thresholds 1 bar apart) or a few stray samples
+  is not a condition an engineer can act on, and
 - its 95 % interval's near edge lies farther from zero than the **model-form allowance** of that metric
   in that condition family: the largest |mean residual| the same scan finds on clean campaigns of both
   rig plants (``[discovery_unexplained]`` of ``hhvalid/data/model_form_allowance.toml``, measured with
@@ -164,7 +167,7 @@ def allowance_of(metric: str, family: str, table: dict[str, float]) -> float:
 
 
 def scan(traces: Sequence[CycleTrace], idle_rad_per_s: float, alpha: float = 0.01,
-         min_concentration: float = 1.5, min_size: float = 0.1,
+         min_concentration: float = 1.5, min_size: float = 0.1, min_time_share: float = 0.02,
          allowance: dict[str, float] | None = None) -> list[Unexplained]:
     """Conditions where the residual concentrates beyond the model-form allowance (module docstring);
     ``allowance`` ({:func:`family_key`: |size|}) defaults to the measured one in the data file."""
@@ -179,7 +182,7 @@ def scan(traces: Sequence[CycleTrace], idle_rad_per_s: float, alpha: float = 0.0
         allowed = allowance_of(row["metric"], row["family"], table)
         near_edge = abs(row["size"]) - Z95 * row["se"]
         if (pa < alpha and conc >= min_concentration and abs(row["size"]) >= min_size * row["rms"]
-                and near_edge > allowed):
+                and row["time_share"] >= min_time_share and near_edge > allowed):
             out.append(Unexplained(metric=row["metric"], condition=row["condition"], family=row["family"],
                                    size=row["size"],
                                    size_ci=(row["size"] - Z95 * row["se"], row["size"] + Z95 * row["se"]),

@@ -128,3 +128,21 @@ def test_quantile_bands_are_grouped_by_their_third():
         "coolant temperature: lower third", "coolant temperature: middle third", "coolant temperature: top tenth",
         "coolant temperature: upper third"]
     assert fams["standstill"] == "standstill"
+
+
+def test_a_condition_holding_too_little_of_the_time_is_not_reported():
+    # the same standstill offset confined to 60 samples of 12000 (0.5 % of the time, e.g. a pressure band
+    # squeezed between tied quantiles) is significant and concentrated, but not a condition to act on
+    rng = np.random.default_rng(5)
+    traces = []
+    for _ in range(2):
+        tr = _trace(rng)
+        v = tr.meas["vehicle_speed_m_per_s"]
+        v[(v < 0.1) & (np.arange(v.size) >= 30)] = 1.0  # only the first 30 samples stay at standstill
+        tr.meas["fuel_rate_kg_per_s"][:30] += 2e-3
+        traces.append(tr)
+    rows = [r for r in unexplained.condition_rows(traces, 80.0) if r["condition"] == "standstill"]
+    assert rows and rows[0]["time_share"] < 0.02 and rows[0]["p"] < 1e-6
+    assert not [h for h in unexplained.scan(traces, 80.0, allowance={}) if h.condition == "standstill"]
+    assert [h for h in unexplained.scan(traces, 80.0, allowance={}, min_time_share=0.0)
+            if h.condition == "standstill"]
