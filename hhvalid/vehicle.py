@@ -160,7 +160,12 @@ class Accumulator(_Section):
     precharge_pa: float = Field(gt=0)
     precharge_temp_k: float = 293.15
     p_max_pa: float = Field(gt=0)
-    p_min_factor: float = Field(1.1, ge=1.0, description="p_min = factor × pre-charge")
+    p_min_factor: float = Field(1.1, ge=1.0, description="p_min = factor × the controller's pre-charge")
+    # The controller's pressure window is a calibration of the truck's ECU, set for the pre-charge the
+    # accumulator was filled to; nitrogen leaking through the bladder lowers the gas's pre-charge but not
+    # the thresholds (Vehicle.with_overrides).
+    controller_precharge_pa: float | None = Field(
+        None, gt=0, description="pre-charge the controller's p_min was calibrated for; unset: precharge_pa")
     tau_s: float = Field(gt=0)
     tau_pressure_exponent: float = Field(0.0, ge=0, description="τ(p) = τ·(ρ/ρ_precharge)^exponent")
     wall_temp_k: float = 303.15
@@ -205,8 +210,17 @@ class Vehicle(_Section):
                                hint=f"known: {', '.join(parameter_names(self))}") from None
 
     def with_overrides(self, overrides: dict[str, Any]) -> Vehicle:
-        """A new vehicle with dotted parameters replaced (validated)."""
+        """A new vehicle with dotted parameters replaced (validated).
+
+        An override of ``accumulator.precharge_pa`` changes the gas, not the controller: unless
+        ``accumulator.controller_precharge_pa`` is overridden too (a redesign whose controller is set up
+        for the new pre-charge), the controller keeps the pressure window it was calibrated for.
+        """
         data = self.model_dump()
+        acc = data["accumulator"]
+        if ("accumulator.precharge_pa" in overrides and "accumulator.controller_precharge_pa" not in overrides
+                and acc["controller_precharge_pa"] is None):
+            acc["controller_precharge_pa"] = acc["precharge_pa"]
         for dotted, value in overrides.items():
             section, _, name = dotted.partition(".")
             if section not in data or not isinstance(data[section], dict) or name not in data[section]:

@@ -87,7 +87,9 @@ MEANINGS: dict[str, tuple[str, str]] = {
     "accumulator.precharge_pa": ("Pa", "gas pre-charge at precharge_temp_k"),
     "accumulator.precharge_temp_k": ("K", "temperature of the pre-charge"),
     "accumulator.p_max_pa": ("Pa", "operating maximum pressure"),
-    "accumulator.p_min_factor": ("-", "p_min = factor × pre-charge"),
+    "accumulator.p_min_factor": ("-", "p_min = factor × the controller's pre-charge"),
+    "accumulator.controller_precharge_pa": ("Pa", "pre-charge the controller's p_min was calibrated for "
+                                                  "(unset: precharge_pa)"),
     "accumulator.tau_s": ("s", "thermal time constant of the gas"),
     "accumulator.tau_pressure_exponent": ("-", "τ(p) = τ·(ρ/ρ_precharge)^exponent"),
     "accumulator.wall_temp_k": ("K", "wall/oil temperature the gas relaxes to"),

@@ -39,9 +39,12 @@ def precharge_state(vehicle) -> tuple[float, float]:
 
 
 def pressure_limits_pa(vehicle) -> tuple[float, float]:
-    """(p_min, p_max) [Pa]; p_min = p_min_factor × pre-charge (bladder must not bottom, docs/physics.md §6)."""
+    """(p_min, p_max) [Pa] of the controller; p_min = p_min_factor × the pre-charge the controller was
+    calibrated for (bladder must not bottom, docs/physics.md §6): ``controller_precharge_pa``, unset for a
+    controller set up for the gas's own ``precharge_pa``. A truck that lost nitrogen keeps its thresholds."""
     acc = vehicle.accumulator
-    return acc.p_min_factor * acc.precharge_pa, acc.p_max_pa
+    calibrated = acc.precharge_pa if acc.controller_precharge_pa is None else acc.controller_precharge_pa
+    return acc.p_min_factor * calibrated, acc.p_max_pa
 
 
 def gas_volume_m3(vehicle, pressure_pa, gas_temp_k=None) -> np.ndarray:

@@ -32,6 +32,7 @@ import numpy as np
 
 from hhvalid import units
 from hhvalid.cycles import DriveCycle, load_cycle, window
+from hhvalid.model import accumulator
 from hhvalid.model.charge import simulate_charge_sustaining
 from hhvalid.model.decompose import PHASES, decompose
 from hhvalid.model.simulate import SimSummary
@@ -57,12 +58,14 @@ STORAGE_CEILING_FACTOR = 4.0
 ISOTHERMAL_TAU_S = 0.2
 # what-if runs on JE05 midtown (name, variant, stop-start, overrides, row, description): which limit binds
 DIAGNOSTICS = (
-    ("optimised_150bar_mid", "hybrid-optimised", False, {"accumulator.precharge_pa": 150.0e5},
+    ("optimised_150bar_mid", "hybrid-optimised", False,
+     {"accumulator.precharge_pa": 150.0e5, "accumulator.controller_precharge_pa": None},
      "optimised_je05_midtown_gain_pct", "optimised at 150 bar pre-charge instead of 250 (the model's storage optimum)"),
     ("optimised_isothermal_mid", "hybrid-optimised", False, {"accumulator.tau_s": ISOTHERMAL_TAU_S},
      "optimised_je05_midtown_gain_pct", "optimised, near-isothermal gas (more energy per fill)"),
     ("optimised_isothermal_150bar_mid", "hybrid-optimised", False,
-     {"accumulator.tau_s": ISOTHERMAL_TAU_S, "accumulator.precharge_pa": 150.0e5},
+     {"accumulator.tau_s": ISOTHERMAL_TAU_S, "accumulator.precharge_pa": 150.0e5,
+      "accumulator.controller_precharge_pa": None},
      "optimised_je05_midtown_gain_pct", "optimised, near-isothermal gas, 150 bar pre-charge"),
     ("improved_isothermal_mid", "hybrid-improved", False, {"accumulator.tau_s": ISOTHERMAL_TAU_S},
      "improved_je05_midtown_gain_pct", "the validated improved model with the same near-isothermal gas"),
@@ -373,8 +376,7 @@ def decomposition_in_user_units(veh: Vehicle, d: dict[str, Any], s: SimSummary) 
     }
     if "accumulator" in d:
         a = d["accumulator"]
-        p_min, p_max = (_bar(x) for x in (veh.accumulator.p_min_factor * veh.accumulator.precharge_pa,
-                                           veh.accumulator.p_max_pa))
+        p_min, p_max = (_bar(x) for x in accumulator.pressure_limits_pa(veh))
         out["accumulator"] = {"in_mj": _mj(a["in_j"]), "out_mj": _mj(a["out_j"]),
                               "leakage_kj": _kj(a["leakage_j"]), "thermal_loss_kj": _kj(a["thermal_loss_j"]),
                               "stored_change_kj": _kj(a["stored_change_j"]), "closure_kj": _kj(a["closure_j"]),
@@ -454,7 +456,8 @@ def explain_rows(veh: Vehicle, runs: dict[str, Any], cycles: dict[str, DriveCycl
             say(f"decomposing {variant}{' + stop-start' if ss else ''} on {cid}")
             v = variant_vehicle(veh, variant, ss)
             if name in best_pre:
-                v = v.with_overrides({"accumulator.precharge_pa": best_pre[name]})
+                v = v.with_overrides({"accumulator.precharge_pa": best_pre[name],
+                                      "accumulator.controller_precharge_pa": None})
             _, t, spd = sim_inputs(cycles[cid], step_s)
             res = simulate_charge_sustaining(v, t, spd, with_series=True)
             assert res.series is not None

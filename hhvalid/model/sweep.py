@@ -119,9 +119,11 @@ class _Task:
     configs: tuple[tuple[float, float, float], ...]
 
 
-def _overrides(precharge_bar: float, volume_l: float, displacement_cc: float) -> dict[str, float]:
+def _overrides(precharge_bar: float, volume_l: float, displacement_cc: float) -> dict[str, float | None]:
+    # a design: its controller is calibrated for its own pre-charge (controller_precharge_pa unset)
     return {
         "accumulator.precharge_pa": float(units.to_si(precharge_bar, "bar", units.PRESSURE)),
+        "accumulator.controller_precharge_pa": None,
         "accumulator.volume_m3": float(units.to_si(volume_l, "l", units.VOLUME)),
         "ddpm.displacement_m3_per_rev": float(units.to_si(displacement_cc, "cc", units.VOLUME)),
     }
@@ -182,6 +184,9 @@ def run_sweep(cycle: DriveCycle | str, precharge_bar: Sequence[float] | str,
               scheduler: Any = None, *, stop_start: bool = False, workers: int | None = None,
               step_s: float = STEP_S, connect_timeout_s: float = 10.0) -> pd.DataFrame:
     """Fuel saving vs baseline for every (pre-charge [bar], volume [l], displacement [cc/rev]).
+
+    Each configuration is a design whose controller is set up for its own pre-charge (p_min =
+    p_min_factor × the swept pre-charge), not the stated truck with nitrogen lost.
 
     Parameters
     ----------

@@ -122,9 +122,15 @@ def test_leakage_decays_pressure_at_standstill_beyond_cooling(hybrid, make_ramp)
 
 def test_precharge_sets_p_min_and_pressures(hybrid, midtown) -> None:  # noqa: ANN001
     t, v = midtown
-    low = _run(hybrid, t, v, p0=260e5, **{"accumulator.precharge_pa": 170e5}).series
+    # a redesign: the controller is set up for the lower pre-charge, so it may empty the store further
+    low = _run(hybrid, t, v, p0=260e5, **{"accumulator.precharge_pa": 170e5,
+                                          "accumulator.controller_precharge_pa": None}).series
     nom = _run(hybrid, t, v, p0=260e5).series
     assert low["hp_pressure_pa"].min() < 0.99 * nom["hp_pressure_pa"].min()
+    # a nitrogen loss alone: the controller keeps its thresholds, the store is emptied to the same p_min
+    # (both stop motoring at p_min, each within one 0.1 s step's discharge of it: 0.2 bar is ample)
+    leaked = _run(hybrid, t, v, p0=260e5, **{"accumulator.precharge_pa": 170e5}).series
+    assert leaked["hp_pressure_pa"].min() == pytest.approx(nom["hp_pressure_pa"].min(), abs=0.2e5)
 
 
 def test_gear_strategy_initial_regenerates_at_higher_speed(hybrid, midtown) -> None:  # noqa: ANN001

@@ -80,9 +80,10 @@ def test_tiny_sweep_local(local_sweep, short_cycle):
     # the sweep's numbers are exactly those of a direct charge-sustaining run of that configuration
     _, t, v = sim_inputs(short_cycle, 0.2)
     base = predictive_summary(variant_vehicle("paper-truck", "baseline"), t, v)
+    # a swept configuration is a design: its controller is set up for its own pre-charge
     veh = variant_vehicle("paper-truck", "hybrid-initial").with_overrides(
-        {"accumulator.precharge_pa": 220e5, "accumulator.volume_m3": 35e-3,
-         "ddpm.displacement_m3_per_rev": 96e-6})
+        {"accumulator.precharge_pa": 220e5, "accumulator.controller_precharge_pa": None,
+         "accumulator.volume_m3": 35e-3, "ddpm.displacement_m3_per_rev": 96e-6})
     direct = predictive_summary(veh, t, v)
     row = df[(df.precharge_bar == 220) & (df.displacement_cc == 96)].iloc[0]
     assert row["fuel_kg"] == pytest.approx(direct.fuel_kg, rel=1e-12)
