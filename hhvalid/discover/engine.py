@@ -130,9 +130,8 @@ def _judge(m: Mechanism, s: sig.Screen, p_holm: float, model: CampaignModel, ove
 
 #: mechanisms identified from the logs alone (the p–V of logged flow and pressure, the logged torque's flat
 #: top), not through the closed-loop model's sensitivity: the trajectory-fudge guard does not apply (the
-#: closed loop's pressure mixes every subsystem's mismatch; on the existing plant with a 12 % pre-charge loss
-#: hidden, the p–V finds −19.5 bar of the true −24 bar while the closed-loop pressure RMS rises 9 → 23 bar);
-#: their guard values are recorded in the folds
+#: closed loop's pressure mixes every subsystem's mismatch, the controller's included); their guard values
+#: are recorded in the folds
 LOGGED_INPUT_SIGNATURES = ("precharge_loss", "pto_torque_limit")
 #: "no worse" on the held-out pressure RMS: within 1 % of it (the fold-to-fold scatter of a clean
 #: campaign's pressure RMS under a fuel-side change is below 0.1 %); cycle fuel: within the cycle's
