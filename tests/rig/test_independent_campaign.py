@@ -165,10 +165,14 @@ def test_synth_command_line_selects_the_plant(tmp_path, monkeypatch):
     res = runner.invoke(app, ["synth", str(tmp_path / "c"), "--plant", "independent", "--pto-position",
                               "gearbox_output", "--no-clutch-switch", "--vehicle", "medium-lorry"])
     assert res.exit_code == 0, res.output
-    assert got["synth_command"][9:] == ("independent", "medium-lorry", "gearbox_output", False)
+    # (plant, vehicle, pto_position, clutch_switch, coast_down)
+    assert got["synth_command"][9:] == ("independent", "medium-lorry", "gearbox_output", False, False)
     got.clear()
     res = runner.invoke(app, ["synth", str(tmp_path / "d")])
-    assert res.exit_code == 0 and got["synth_command"][9:] == ("shared", None, None, True)  # the default plant
+    assert res.exit_code == 0 and got["synth_command"][9:] == ("shared", None, None, True, False)  # the default plant
+    got.clear()
+    res = runner.invoke(app, ["synth", str(tmp_path / "f"), "--coast-down"])
+    assert res.exit_code == 0 and got["synth_command"][13] is True  # the test plan's dyno coast-down
     res = runner.invoke(app, ["synth", str(tmp_path / "e"), "--plant", "other"])
     assert res.exit_code == cli.EXIT_ERROR and "--plant" in res.stderr
 
