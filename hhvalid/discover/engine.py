@@ -64,6 +64,7 @@ from hhvalid.discover.fitting import GUARD_CHANNELS, Loco, estimate, loco
 from hhvalid.discover.measurement import measurement_section
 from hhvalid.discover.records import Finding, Rejected
 from hhvalid.discover.result import DiscoveryResult
+from hhvalid.discover.roadload_first import COAST_METRIC, cycle_fuel_guard, decide_first
 from hhvalid.discover.runner import METRIC_NAMES, CampaignModel, channel_metric
 from hhvalid.discover.stats import hac_ols, holm, variance_inflation
 from hhvalid.discover.unexplained import scan
@@ -214,7 +215,15 @@ def discover_campaign(prep: PreparedCampaign, from_variant: str | None = None,
     screened, held_sessions, holdout = session_holdout(every_cycle)
     model.cycles = screened  # held-out sessions stay unseen until the final gain
     try:
-        accepted, overrides = _stepwise(model, pool, rng, last, say)
+        # road load from the logged coast-downs first, when they identify it: the rounds then start with it
+        start, first, no = decide_first(model, screened) if CATALOGUE["road_load_error"] in pool else ({}, None, None)
+        if first is not None or no is not None:
+            say("road load decided from the logged coast-downs before the closed-loop rounds")
+            pool = [m for m in pool if m.id != "road_load_error"]
+        if no is not None:
+            last["road_load_error"] = no
+        pre = [(CATALOGUE["road_load_error"], *first)] if first is not None else []
+        accepted, overrides = _stepwise(model, pool, rng, last, say, start, pre)
     finally:
         model.cycles = every_cycle
     return _finish(prep, model, from_variant, accepted, overrides, last, say, held_sessions, holdout)
@@ -243,11 +252,14 @@ def session_holdout(cycles: list[CycleData]) -> tuple[list[CycleData], list[Cycl
 
 
 def _stepwise(model: CampaignModel, pool: list[Mechanism], rng: np.random.Generator,
-              last: dict[str, tuple[sig.Screen, str]], say: Progress
+              last: dict[str, tuple[sig.Screen, str]], say: Progress, start: dict[str, Any] | None = None,
+              decided: list[tuple[Mechanism, sig.Screen, Loco]] | None = None
               ) -> tuple[list[tuple[Mechanism, sig.Screen, Loco]], dict[str, Any]]:
-    """The forward stepwise rounds over ``model.cycles`` (module docstring): accepted, overrides."""
-    overrides: dict[str, Any] = {}
-    accepted: list[tuple[Mechanism, sig.Screen, Loco]] = []
+    """The forward stepwise rounds over ``model.cycles`` (module docstring): accepted, overrides.
+
+    ``start``/``decided``: overrides and mechanisms decided from the logged inputs before the rounds."""
+    overrides: dict[str, Any] = dict(start or {})
+    accepted: list[tuple[Mechanism, sig.Screen, Loco]] = list(decided or [])
     for rnd in range(1, MAX_ROUNDS + 1):
         say(f"round {rnd}: screening {len(pool)} mechanisms")
         screens = {m.id: _screen(m, model, overrides, rng) for m in pool}
@@ -312,6 +324,11 @@ def _finish(prep: PreparedCampaign, model: CampaignModel, from_variant: str | No
     while True:
         findings, gain, final_overrides, refit = final_findings(model, accepted, overrides, cal, held)
         failing = {f.mechanism: why for f in findings if (why := interval_failure(f))}
+        if not failing and any(lc.metric == COAST_METRIC for _, _, lc in accepted):
+            # the road load decided first: the cycle-fuel guard with every accepted mechanism in (judged
+            # once the others' intervals have passed, so "everything" is what the model ends with)
+            if why := cycle_fuel_guard(model, final_overrides, held):
+                failing["road_load_error"] = why
         if not failing:
             break
         # the reported interval is the gate: a mechanism whose interval does not clear the stated value by

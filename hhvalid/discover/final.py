@@ -32,9 +32,10 @@ from hhvalid.discover.records import (
     MetricChange,
     ParameterEstimate,
 )
+from hhvalid.discover.roadload_first import COAST_METRIC, ROUTE, coast_metric
 from hhvalid.discover.runner import METRIC_NAMES, CampaignModel, channel_metric
 from hhvalid.discover.traces import CycleTrace
-from hhvalid.validate.uncertainty import fuel_measurement_u_kg, t_interval
+from hhvalid.validate.uncertainty import fuel_measurement_shared_u_kg, t_interval
 
 #: mechanisms whose value comes from their signature's own estimator rather than trace least squares
 DIRECT_ESTIMATORS = SCREEN_ESTIMATORS
@@ -79,10 +80,20 @@ def _logged_loads(model: CampaignModel, named: set[str], cycles: list[CycleData]
     return out, kept
 
 
-def _parameter_ci(m: Mechanism, model: CampaignModel, overrides: dict[str, Any], cycles: list[CycleData]
-                  ) -> dict[str, tuple[float, float]]:
+def _road_load_u_rel(logged: dict[str, tuple[float, tuple[float, float], str]]) -> float | None:
+    """Relative standard uncertainty of a road load identified from the coasts (the larger of F0's and
+    F2's, from their log-scale 95 % intervals); None when the logs did not identify it."""
+    us = [(np.log(ci[1]) - np.log(ci[0])) / (2 * 1.96) for p, (_v, ci, _m) in logged.items()
+          if p in roadload_id.PARAMETERS and ci[0] > 0]
+    return float(max(us)) if us else None
+
+
+def _parameter_ci(m: Mechanism, model: CampaignModel, overrides: dict[str, Any], cycles: list[CycleData],
+                  road_load_u_rel: float | None = None) -> dict[str, tuple[float, float]]:
     """95 % interval of each parameter at its fitted value: the Newey–West sensitivity regression
-    (event: the SEA bootstrap over events) of the remaining residual, around the fitted value."""
+    (event: the SEA bootstrap over events) of the remaining residual, around the fitted value.
+    ``road_load_u_rel``: the road load's relative standard uncertainty when the logs identified it (the
+    coast-downs), else the manifest's stated one is used (:func:`_per_cycle_events`)."""
     rel = _among(model, m, cycles)
     if not rel:
         return {}
@@ -96,7 +107,8 @@ def _parameter_ci(m: Mechanism, model: CampaignModel, overrides: dict[str, Any],
     if m.id in sig.COMMON_SCALE:
         return {p: (float(model.value(p, overrides)) + lo, float(model.value(p, overrides)) + hi)
                 for p, (lo, hi) in hac_between_cycles(m, s).items()}
-    per_cycle = _per_cycle_changes(m, s) if m.kind != "event" else _per_cycle_events(m, model, overrides)
+    per_cycle = (_per_cycle_changes(m, s) if m.kind != "event" else
+                 _per_cycle_events(m, model, overrides, road_load_u_rel))
     for p in m.parameters:
         if p in s.amplitude_ci:
             v = float(model.value(p, overrides))
@@ -168,12 +180,16 @@ def _run_fuel_kg(tr: CycleTrace) -> float:
     return float(tr.sim_summary.fuel_kg) if tr.sim_summary is not None else float("nan")
 
 
-def _per_cycle_events(m: Mechanism, model: CampaignModel, overrides: dict[str, Any]
-                      ) -> dict[str, tuple[float, float]]:
+def _per_cycle_events(m: Mechanism, model: CampaignModel, overrides: dict[str, Any],
+                      road_load_u_rel: float | None = None) -> dict[str, tuple[float, float]]:
     """95 % interval of the per-downshift fuel from the cycles' fuel balances, as a change from the
     current value: Student t over the usable cycles ⊕ the balance's systematic uncertainty — u_D of
     the dispensed fuel and u_input of the model's cycle fuel from the manifest's stated mass and
-    road-load uncertainties (ASME V&V 20), both shared by every cycle, per model downshift."""
+    road-load uncertainties (ASME V&V 20), per model downshift. Only u_D's shared part enters the
+    systematic term (:func:`~hhvalid.validate.uncertainty.fuel_measurement_shared_u_kg`): its dispensing
+    scatter and scale resolution differ from cycle to cycle and are already in the cycles' spread. A road
+    load identified from the logged coast-downs carries its own (smaller) uncertainty, ``road_load_u_rel``,
+    instead of the manifest's stated one: the model's road load is then the identified one."""
     cycles = model.relevant_for(m)
     per = event_balance(model, m, overrides, cycles)
     unc = model.prep.manifest.uncertainty
@@ -186,11 +202,11 @@ def _per_cycle_events(m: Mechanism, model: CampaignModel, overrides: dict[str, A
         veh = model.vehicle_for(c, overrides)
         s0 = _run_fuel_kg(tr)
         dm = model.trace(c, {**overrides, "mass.test_mass_kg": veh.mass.test_mass_kg + unc.mass_kg})
-        rl = 1.0 + unc.road_load_pct / 100.0
+        rl = 1.0 + (unc.road_load_pct / 100.0 if road_load_u_rel is None else road_load_u_rel)
         dr = model.trace(c, {**overrides, "road_load.f0_scale": veh.road_load.f0_scale * rl,
                              "road_load.f2_scale": veh.road_load.f2_scale * rl})
         u_s = float(np.hypot(_run_fuel_kg(dm) - s0, _run_fuel_kg(dr) - s0))
-        u_sys.append(1000.0 * float(np.hypot(u_s, fuel_measurement_u_kg(model.prep, c))) / n)
+        u_sys.append(1000.0 * float(np.hypot(u_s, fuel_measurement_shared_u_kg(c))) / n)
     out = {}
     for p, vals in per.items():
         if len(vals) >= 2:
@@ -278,10 +294,12 @@ def final_findings(model: CampaignModel, accepted: list[tuple[Mechanism, sig.Scr
         final.update({accumulator_id.MECHANISMS[i]: acc_fit.values[accumulator_id.MECHANISMS[i]] for i in acc_named})
     logged, kept_closed_loop = _logged_loads(model, {m.id for m, _, _ in accepted}, cal_cycles)
     final.update({p: v for p, (v, _, _) in logged.items()})
+    # a road load decided first from the coast-downs is the model's road load, known to its own interval
+    rl_u = _road_load_u_rel(logged) if any(lc.metric == COAST_METRIC for _, _, lc in accepted) else None
     findings = []
     for m, s, lc in accepted:
         params = [p for p in m.parameters]
-        ci = _parameter_ci(m, model, final, cal_cycles) if m.kind != "structural" else {}
+        ci = _parameter_ci(m, model, final, cal_cycles, rl_u) if m.kind != "structural" else {}
         if m.kind == "event":
             final.update(_two_method_value(m, model, final, cal_cycles))
         if m.id == "pump_leakage" and leak_ci:
@@ -308,6 +326,8 @@ def final_findings(model: CampaignModel, accepted: list[tuple[Mechanism, sig.Scr
                              "Newey–West steady-cruise regression ⊕ between-cycle spread"
                              if m.id in sig.COMMON_SCALE else
                              "Newey–West sensitivity regression ∪ Student t over cycles")
+            if lc.metric == COAST_METRIC and ci_method:  # which route decided the mechanism
+                ci_method = f"{ci_method}; {ROUTE}"
             if m.id in kept_closed_loop:  # the logs could not identify it apart from the engine map: say so
                 ci_method = f"{ci_method or ''} ({kept_closed_loop[m.id]})".strip()
             plist.append(ParameterEstimate(
@@ -321,7 +341,10 @@ def final_findings(model: CampaignModel, accepted: list[tuple[Mechanism, sig.Scr
         channel = lc.metric
         without = {k: v for k, v in final.items() if k not in params}
         # attribution: the extended model without this mechanism → the extended model
-        if channel == "pv":
+        if channel == COAST_METRIC:  # road load decided from the coasts: its gain where it acts alone
+            before = coast_metric(model, without, rel_held) if rel_held else None
+            after = coast_metric(model, final, rel_held) if rel_held else None
+        elif channel == "pv":
             pv = [pv_metric(model, m, without, c, {p: final[p] for p in params}) for c in rel_held]
             pv = [x for x in pv if np.all(np.isfinite(x))]
             before = float(np.mean([x[0] for x in pv])) if pv else None
@@ -329,7 +352,8 @@ def final_findings(model: CampaignModel, accepted: list[tuple[Mechanism, sig.Scr
         else:
             before = _mean_metric(model, without, rel_held, channel, m) if rel_held else None
             after = _mean_metric(model, final, rel_held, channel, m) if rel_held else None
-        from_variant = _mean_metric(model, {}, rel_held, channel, m) if rel_held and channel != "pv" else None
+        from_variant = (coast_metric(model, {}, rel_held) if channel == COAST_METRIC else
+                        _mean_metric(model, {}, rel_held, channel, m)) if rel_held and channel != "pv" else None
         gain = FindingGain(
             metric=sig.metric_name(channel), metric_key=channel, before=before, after=after,
             from_variant=from_variant, attribution="extended model without → with this mechanism",

@@ -267,49 +267,79 @@ def identify_road_load(cycles: Sequence[Any], vehicle_for: Any, driveline_open_f
     logged clutch open or the gear in neutral (:func:`hhvalid.drivesignals.clutch_engaged`, slip
     fallback), or None when unknown. ``mass_u_kg``: the test mass's standard uncertainty.
     """
-    speeds, accels, forces, keys = [], [], [], []
-    coasts: set[tuple[str, float]] = set()
-    n_cd = 0
-    veh = None
-    for c in cycles:
-        f = c.frame
-        if "vehicle_speed_m_per_s" not in f:
-            continue
-        open_ = driveline_open_for(c)
-        if open_ is None:
-            continue
-        veh = vehicle_for(c)
-        for w, start, v, a, fp in _frame_coasts(c.key, f, open_):
-            speeds.append(v)
-            accels.append(a)
-            forces.append(fp)
-            keys.append(w)
-            coasts.add((c.key, start))
-    for sp in sessions:
-        f = sp.frame
-        if "vehicle_speed_m_per_s" not in f:
-            continue
-        open_ = driveline_open(f, sp.vehicle)
-        if open_ is None:
-            continue
-        veh = veh or sp.vehicle
-        for w, start, v, a, fp in _frame_coasts(sp.key, f, open_, keep=np.asarray(sp.outside, bool)):
-            speeds.append(v)
-            accels.append(a)
-            forces.append(fp)
-            keys.append(w)
-            n_cd += (sp.key, start) not in coasts
-            coasts.add((sp.key, start))
-    if veh is None:
+    w = _coast_windows(cycles, vehicle_for, driveline_open_for, sessions)
+    if w.vehicle is None:
         nan = (float("nan"), float("nan"))
         return RoadLoadId(float("nan"), float("nan"), nan, nan, 0, 0, note="no cycle with a known clutch state")
-    rl = veh.road_load
+    rl = w.vehicle.road_load
     # the stated coefficients without the mechanism scales: the coefficients are the scales themselves
-    out = fit_coasts(speeds, accels, float(equivalent_mass_kg(veh, 0.0)), rl.f0_n, rl.f1_n_per_m_per_s,
-                     rl.f2_n_per_m2_per_s2, mass_u_kg=mass_u_kg, pm_force=forces)
-    source = "declutched coast-downs" + (" (the test plan's dyno coast-down)" if n_cd else "")
+    out = fit_coasts(w.speeds, w.accels, float(equivalent_mass_kg(w.vehicle, 0.0)), rl.f0_n, rl.f1_n_per_m_per_s,
+                     rl.f2_n_per_m2_per_s2, mass_u_kg=mass_u_kg, pm_force=w.forces)
+    source = "declutched coast-downs" + (" (the test plan's dyno coast-down)" if w.n_coast_downs else "")
     return RoadLoadId(out.f0_scale, out.f2_scale, out.f0_ci, out.f2_ci, out.n_windows, out.n_samples,
-                      source, out.note, keys, n_coasts=len(coasts), n_coast_downs=n_cd, mass_u_rel=out.mass_u_rel)
+                      source, out.note, w.keys, n_coasts=w.n_coasts, n_coast_downs=w.n_coast_downs,
+                      mass_u_rel=out.mass_u_rel)
+
+
+@dataclass
+class _Windows:
+    speeds: list[np.ndarray] = field(default_factory=list)
+    accels: list[np.ndarray] = field(default_factory=list)
+    forces: list[np.ndarray] = field(default_factory=list)
+    keys: list[tuple[str, float, float]] = field(default_factory=list)
+    n_coasts: int = 0
+    n_coast_downs: int = 0
+    vehicle: Any = None
+
+
+def _coast_windows(cycles: Sequence[Any], vehicle_for: Any, driveline_open_for: Any,
+                   sessions: Sequence[SessionSpan] = ()) -> _Windows:
+    """The coast windows of ``cycles`` and of the ``sessions`` outside their cycles (identify_road_load)."""
+    out = _Windows()
+    coasts: set[tuple[str, float]] = set()
+
+    def add(key: str, frame: Any, open_: np.ndarray, keep: np.ndarray | None) -> int:
+        new = 0
+        for w, start, v, a, fp in _frame_coasts(key, frame, open_, keep=keep):
+            out.speeds.append(v)
+            out.accels.append(a)
+            out.forces.append(fp)
+            out.keys.append(w)
+            new += (key, start) not in coasts
+            coasts.add((key, start))
+        return new
+
+    for c in cycles:
+        open_ = driveline_open_for(c) if "vehicle_speed_m_per_s" in c.frame else None
+        if open_ is None:
+            continue
+        out.vehicle = vehicle_for(c)
+        add(c.key, c.frame, open_, None)
+    for sp in sessions:
+        open_ = driveline_open(sp.frame, sp.vehicle) if "vehicle_speed_m_per_s" in sp.frame else None
+        if open_ is None:
+            continue
+        out.vehicle = out.vehicle or sp.vehicle
+        out.n_coast_downs += add(sp.key, sp.frame, open_, np.asarray(sp.outside, bool))
+    out.n_coasts = len(coasts)
+    return out
+
+
+def coast_force_rms_n(model: Any, cycles: Sequence[Any], f0_scale: float, f2_scale: float) -> float:
+    """RMS [N] of the coast force residual over the coasts of ``cycles`` and of their sessions outside the
+    cycles (the dyno coast-down): −m_eff·a + F_pm − F1·v against f0_scale·F0 + f2_scale·F2·v² of the
+    stated vehicle. The held-out metric of a road load decided from the coasts: measured where the road
+    load acts alone (the open driveline), apart from the engine map. NaN without a coast window."""
+    w = _coast_windows(cycles, lambda c: model.vehicle_for(c, {}),
+                       lambda c: driveline_open(c.frame, model.vehicle_for(c, {})),
+                       sessions=session_spans(model, cycles))
+    if w.vehicle is None or not w.speeds:
+        return float("nan")
+    rl = w.vehicle.road_load
+    v, a, fp = (np.concatenate(x) for x in (w.speeds, w.accels, w.forces))
+    res = (-float(equivalent_mass_kg(w.vehicle, 0.0)) * a + fp - rl.f1_n_per_m_per_s * v
+           - f0_scale * rl.f0_n - f2_scale * rl.f2_n_per_m2_per_s2 * v * v)
+    return float(np.sqrt(np.mean(res * res)))
 
 
 def driveline_open(frame: Any, vehicle: Any) -> np.ndarray | None:

@@ -38,8 +38,15 @@ def fuel_measurement_u_kg(prep: PreparedCampaign, cycle: CycleData) -> float:
     else:
         u_disp = unc.dispensed_g * u.G
     res = unc.scale_resolution_g * u.G
-    u_log = LOGGER_SHARE_REL_U * float(cycle.logger_fuel_kg or 0.0)
+    u_log = fuel_measurement_shared_u_kg(cycle)
     return math.sqrt(u_disp**2 + 2.0 * res**2 / 12.0 + u_log**2)
+
+
+def fuel_measurement_shared_u_kg(cycle: CycleData) -> float:
+    """The part of a cycle's u_D [kg] every cycle shares: the logger share's (one alternator efficiency
+    for the campaign). Dispensing scatter and scale resolution are drawn afresh at each weighing, so a
+    statistic over several cycles' balances already holds them in its spread."""
+    return LOGGER_SHARE_REL_U * float(cycle.logger_fuel_kg or 0.0)
 
 
 def km_per_l(distance_m: float | np.ndarray, fuel_kg: float | np.ndarray,

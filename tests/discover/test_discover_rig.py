@@ -171,9 +171,22 @@ def _truth_of(truth: dict, name: str) -> float:
 def test_sample_campaign_from_initial_names_the_papers_causes(sample_discovery):
     # the paper's three causes, and beyond them only what the sample's truck hides (the paper left it open)
     res, truth = sample_discovery
-    found = set(named(res["hybrid-initial"]))
-    assert PAPERS_CAUSES <= found, res["hybrid-initial"]["rejected"]
+    j = res["hybrid-initial"]
+    found = set(named(j))
+    assert PAPERS_CAUSES <= found, j["rejected"]
     assert found - PAPERS_CAUSES <= set(truth["effects"]), found
+    # the road load is decided from the dyno coast-downs before the closed-loop rounds, so downshift
+    # fuelling is fitted with it right and does not absorb its fuel: every hidden cause is named too,
+    # and the downshift fuel's interval holds the stated value of the improved model the truck runs
+    assert found == PAPERS_CAUSES | set(truth["effects"]), j["rejected"]
+    rl = next(f for f in j["findings"] if f["mechanism"] == "road_load_error")
+    assert "logged-input route" in rl["parameters"][0]["ci_method"]
+    for f in j["findings"]:
+        for p in f["parameters"]:
+            if p["name"] in ("engine.downshift_fuel_g", "road_load.f0_scale", "road_load.f2_scale",
+                             "ddpm.leakage_scale"):
+                lo, hi = p["interval"]["ci"]
+                assert lo <= _truth_of(truth, p["name"]) <= hi, (p["name"], lo, hi)
 
 
 @pytest.mark.slow

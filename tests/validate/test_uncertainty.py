@@ -8,6 +8,7 @@ from hhvalid.stats.comparison import VV20, is_resolved, validation_u
 from hhvalid.validate.uncertainty import (
     cov_pct,
     fe_u_from_fuel_u,
+    fuel_measurement_shared_u_kg,
     improvement_pct,
     improvement_u_pct,
     km_per_l,
@@ -55,3 +56,12 @@ def test_repeatability_statistics():
     m, um = mean_and_u([1.0, 2.0], [0.3, 0.4])
     assert m == 1.5 and um == pytest.approx(0.25)
     assert math.isnan(cov_pct([1.0]))
+
+
+def test_the_shared_part_of_u_d_is_the_logger_share_alone():
+    # 10 % of a 20 g logger share is 2 g, the same for every cycle; dispensing scatter and scale
+    # resolution are drawn at each weighing and belong to the cycles' spread, not to a shared term
+    from types import SimpleNamespace
+
+    assert fuel_measurement_shared_u_kg(SimpleNamespace(logger_fuel_kg=0.020)) == pytest.approx(0.002)
+    assert fuel_measurement_shared_u_kg(SimpleNamespace(logger_fuel_kg=None)) == 0.0
