@@ -186,8 +186,8 @@ METRIC_NAMES = {"fuel": "fuel_rate_rmse_kg_per_s (2 s mean)", "pressure": "hp_pr
                 "pv": "|pre-charge from the held-out p–V − model|_pa",
                 "sea": "|fuel excess per logged downshift|_kg (SEA)",
                 "declutched_motoring": "motoring-while-declutched disagreement (share of moving time)",
-                "coast_force": "coast_force_rms_n (declutched coasts and the dyno coast-down: −m_eff·a + F_pm − "
-                               "F1·v − road load)"}
+                # the residual −m_eff·a + F_pm − F1·v − road load (roadload_id.coast_force_rms_n)
+                "coast_force": "coast_force_rms_n (declutched coasts and the dyno coast-down)"}
 
 
 def channel_metric(tr: CycleTrace, channel: str, vehicle: Vehicle | None = None) -> float:

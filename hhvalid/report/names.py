@@ -15,7 +15,7 @@ from hhvalid.units import BAR, KW, L_PER_H, G
 SUFFIX_UNITS: tuple[tuple[str, str, float], ...] = (
     ("_m3_per_s", "l/h", 1.0 / L_PER_H), ("_kg_per_s", "g/s", 1.0 / G), ("_rad_per_s", "rad/s", 1.0), ("_m_per_s", "m/s", 1.0),
     ("_fraction", "%", 100.0), ("_kg", "g", 1.0 / G), ("_pa", "bar", 1.0 / BAR), ("_bar", "bar", 1.0),
-    ("_nm", "N·m", 1.0), ("_w", "kW", 1.0 / KW), ("_j", "kJ", 1.0e-3), ("_mj", "MJ", 1.0), ("_g", "g", 1.0),
+    ("_nm", "N·m", 1.0), ("_n", "N", 1.0), ("_w", "kW", 1.0 / KW), ("_j", "kJ", 1.0e-3), ("_mj", "MJ", 1.0), ("_g", "g", 1.0),
     ("_s", "s", 1.0), ("_m", "m", 1.0), ("_k", "K", 1.0), ("_a", "A", 1.0), ("_v", "V", 1.0), ("_pct", "%", 1.0), ("_scale", "–", 1.0),
 )
 
@@ -36,6 +36,7 @@ METRIC_WORDS = {
     "cycle_fuel_error_kg": "cycle fuel error",
     "hp_pressure_rmse_pa": "accumulator pressure RMS error",
     "pm_torque_rmse_nm": "DDPM torque RMS error",
+    "coast_force_rms_n": "coast force residual RMS",
 }
 
 
