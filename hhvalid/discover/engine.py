@@ -60,7 +60,7 @@ from hhvalid.contracts import CycleData, PreparedCampaign
 from hhvalid.discover import signatures as sig
 from hhvalid.discover.catalogue import CATALOGUE, Mechanism
 from hhvalid.discover.final import final_findings
-from hhvalid.discover.fitting import GUARD_CHANNELS, Loco, estimate, loco
+from hhvalid.discover.fitting import GUARD_CHANNELS, MIN_GAIN, MIN_SHARE_IMPROVED, Loco, estimate, loco
 from hhvalid.discover.measurement import measurement_section
 from hhvalid.discover.records import Finding, Rejected
 from hhvalid.discover.result import DiscoveryResult
@@ -74,8 +74,6 @@ from hhvalid.validate.uncertainty import fuel_measurement_u_kg
 from hhvalid.vehicle import Vehicle
 
 ALPHA = 0.05
-MIN_GAIN = 0.01
-MIN_SHARE_IMPROVED = 2.0 / 3.0
 VIF_LIMIT = 5.0  # r² > 0.8 between two regressors: attribute with a joint regression
 # one mechanism is accepted per round and the rounds stop when none passes, so the limit binds only on a
 # truck with more differences than this (the catalogue's nine model mechanisms)
@@ -110,7 +108,7 @@ def _judge(m: Mechanism, s: sig.Screen, p_holm: float, model: CampaignModel, ove
     lc = loco(model, m, overrides, cycles, alternative=s.alternative or None, screen=s)
     if not lc.folds:
         return f"held-out gain not measurable ({'; '.join(lc.notes)})", lc
-    if not (lc.mean_gain >= MIN_GAIN and lc.share_improved >= MIN_SHARE_IMPROVED - 1e-9):
+    if not lc.improves:
         return (f"no held-out gain: mean {100 * lc.mean_gain:.1f} % on {sig.metric_name(lc.metric)}, "
                 f"improved in {100 * lc.share_improved:.0f} % of {len(lc.folds)} {lc.by} folds"), lc
     # guards on continuous mechanisms: a scale that shifts a whole trajectory can win on its own metric while

@@ -59,6 +59,11 @@ class Fold:
         return 1.0 - self.after / self.before if self.before > 0 else float("nan")
 
 
+#: the held-out gain a fix must show where it acts: ≥ 1 % on average and on ≥ 2/3 of the folds
+MIN_GAIN = 0.01
+MIN_SHARE_IMPROVED = 2.0 / 3.0
+
+
 @dataclass(frozen=True)
 class Loco:
     metric: str
@@ -80,6 +85,11 @@ class Loco:
     def share_improved(self) -> float:
         g = self.gains
         return float(np.mean(g > 0)) if g.size else 0.0
+
+    @property
+    def improves(self) -> bool:
+        """The held-out gain rule (:data:`MIN_GAIN` on average, :data:`MIN_SHARE_IMPROVED` of the folds)."""
+        return self.mean_gain >= MIN_GAIN and self.share_improved >= MIN_SHARE_IMPROVED - 1e-9
 
     def stability(self, reference: dict[str, float]) -> tuple[bool, float]:
         """Fold estimates share the sign of the change and scatter < half its size (CV < 0.5)."""

@@ -11,7 +11,7 @@ extra fuel through cycle fuel) would absorb its fuel and make the road-load fix 
 2. **held-out gain where it acts**: leave one session out, re-identify on the others, and compare the
    held-out session's coast force residual (:data:`COAST_METRIC`, RMS of −m_eff·a + F_pm − F1·v − road
    load over its coasts and its dyno coast-down) with the stated road load against the identified one:
-   ≥ ``MIN_GAIN`` on average and on ≥ 2/3 of the folds;
+   :attr:`hhvalid.discover.fitting.Loco.improves`, the rule every finding's held-out gain meets;
 3. the override then enters the model the closed-loop rounds start from; the cycle-fuel guard is judged
    at the end, with every accepted mechanism in (:func:`cycle_fuel_guard`).
 
@@ -40,8 +40,6 @@ MECHANISM = "road_load_error"
 #: the held-out metric key of the direct route (defined in runner.METRIC_NAMES)
 COAST_METRIC = "coast_force"
 ROUTE = "decided from the logged coasts before the closed-loop rounds (logged-input route)"
-MIN_GAIN = 0.01
-MIN_SHARE_IMPROVED = 2.0 / 3.0
 
 
 def _screen(rl: roadload_id.RoadLoadId, stated: dict[str, float]) -> Screen:
@@ -104,7 +102,7 @@ def decide_first(model: CampaignModel, cycles: list[CycleData]
                           f"(margin {v.margin:.3g} ≤ allowance {v.allowance:.3g}, {v.scale} scale)" for v in verdicts)
         return {}, None, (s, f"{ROUTE}: the coast-down interval does not exclude the stated value beyond the "
                              f"model-form allowance: {parts}")
-    if not (lc.mean_gain >= MIN_GAIN and lc.share_improved >= MIN_SHARE_IMPROVED - 1e-9):
+    if not lc.improves:
         return {}, None, (s, f"{ROUTE}: no held-out gain: mean {100 * lc.mean_gain:.1f} % on "
                              f"{METRIC_NAMES[COAST_METRIC]}, improved in {100 * lc.share_improved:.0f} % of "
                              f"{len(lc.folds)} session folds")
