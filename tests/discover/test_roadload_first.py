@@ -18,13 +18,13 @@ TWO_CYCLES = {"cycles": 2, "rate_hz": 20, "coast_down": True}
 ONE_CYCLE = {"cycles": 1, "rate_hz": 20, "coast_down": True}
 
 
-def _model(effects: dict | None, seed: int, **kw):
+def _model(effects: dict | None, seed: int, from_variant: str | None = "hybrid-initial", **kw):
     from hhvalid.discover.runner import CampaignModel
     from hhvalid.pipeline import prepare_campaign
     from hhvalid.rig.testing import cached_campaign
 
     cdir, truth = cached_campaign(effects=effects, seed=seed, **kw)
-    return CampaignModel(prepare_campaign(cdir), "hybrid-initial"), truth
+    return CampaignModel(prepare_campaign(cdir), from_variant), truth
 
 
 @pytest.mark.slow
@@ -70,3 +70,21 @@ def test_without_a_coast_down_the_closed_loop_route_is_kept():
     """No dyno coast-down in the sessions: nothing is decided first (the closed-loop rounds decide)."""
     model, _ = _model(HIDDEN, 0)
     assert roadload_first.decide_first(model, model.cycles) == ({}, None, None)
+
+
+@pytest.mark.slow
+def test_the_independent_plants_road_load_is_decided_first_and_its_clean_truck_is_not():
+    """The same route on the truck the model has never seen (its own plant and J1939; the vehicle file as
+    stated): 8 % hidden is decided first with the truth inside and a held-out coast gain; the clean
+    truck's coast-downs reject it."""
+    model, truth = _model(HIDDEN, 0, from_variant=None, plant="independent", **ONE_CYCLE)
+    start, accepted, rejected = roadload_first.decide_first(model, model.cycles)
+    assert rejected is None and accepted is not None, rejected
+    assert set(start) == set(roadload_id.PARAMETERS)
+    for p, v in start.items():
+        assert v == pytest.approx(truth["vehicle_truth"][p], rel=0.02)  # ≈ 2 half-widths of its interval
+    _screen, lc = accepted
+    assert lc.by == "session" and len(lc.folds) >= 2 and lc.improves
+    clean, _ = _model(None, 1, from_variant=None, plant="independent", **ONE_CYCLE)
+    start, accepted, rejected = roadload_first.decide_first(clean, clean.cycles)
+    assert start == {} and accepted is None and rejected is not None
