@@ -171,25 +171,57 @@ def campaign(case: Case, root: str | Path | None = None) -> tuple[Path, dict[str
     return final / name, json.loads((final / "truth.json").read_text(encoding="utf-8"))
 
 
-def detection_table(results: Iterable[tuple[Case, Iterable[str]]], mechanisms: Sequence[str] | None = None
+def truth_in_interval(result: DiscoveryResult, vehicle_truth: dict[str, Any]) -> frozenset[str]:
+    """Findings whose every reported parameter interval holds the rig's true value of that parameter
+    (``truth.json`` ``vehicle_truth``, in the vehicle file's names); structural findings, which have no
+    interval, count when their value is the true setting."""
+    out = set()
+    for f in result.findings:
+        ok = bool(f.parameters)
+        for est in f.parameters:
+            true = vehicle_truth.get(est.name)
+            if true is None:
+                ok = False
+            elif est.ci is None:
+                ok = ok and est.value == true
+            else:
+                lo, hi = sorted(float(x) for x in est.ci)
+                ok = ok and isinstance(true, int | float) and lo <= float(true) <= hi
+        if ok:
+            out.add(f.mechanism)
+    return frozenset(out)
+
+
+def _as_outcome(x: tuple) -> tuple[Case, frozenset[str], frozenset[str] | None]:
+    return (x[0], frozenset(x[1]), frozenset(x[2]) if len(x) > 2 and x[2] is not None else None)
+
+
+def detection_table(results: Iterable[tuple], mechanisms: Sequence[str] | None = None
                     ) -> list[dict[str, Any]]:
-    """One row per (plant, mechanism): hidden / named where hidden, not hidden / named where not hidden;
-    plus per plant a row ``mechanism = "(exact)"``: campaigns whose named set is exactly the hidden set
-    (:data:`ALWAYS_PRESENT` aside where it was not hidden)."""
-    res = [(c, frozenset(n)) for c, n in results]
+    """One row per (plant, mechanism): hidden / named where hidden, not hidden / named where not hidden,
+    and, where the results carry it (``(case, named, truth_in_interval)``), named alone with the truth in
+    its reported interval; plus per plant a row ``mechanism = "(exact)"``: campaigns whose named set is
+    exactly the hidden set (:data:`ALWAYS_PRESENT` aside where it was not hidden)."""
+    res = [_as_outcome(tuple(r)) for r in results]
     mechs = list(mechanisms) if mechanisms is not None else list(PHYSICAL_RANGES)
     rows = []
-    for plant in [p for p in PLANTS if any(c.plant == p for c, _ in res)]:
-        mine = [(c, n) for c, n in res if c.plant == plant]
+    for plant in [p for p in PLANTS if any(c.plant == p for c, _, _ in res)]:
+        mine = [(c, n, cov) for c, n, cov in res if c.plant == plant]
         for m in mechs:
             name = EXPECTED_NAME.get(m, m)
-            hid = [n for c, n in mine if m in c.hidden]
-            nothid = [n for c, n in mine if m not in c.hidden]
-            rows.append({"plant": plant, "mechanism": m, "hidden": len(hid),
-                         "named_where_hidden": sum(name in n for n in hid),
-                         "not_hidden": len(nothid), "named_where_not_hidden": sum(name in n for n in nothid)})
+            hid = [(c, n, cov) for c, n, cov in mine if m in c.hidden]
+            nothid = [n for c, n, _ in mine if m not in c.hidden]
+            row: dict[str, Any] = {"plant": plant, "mechanism": m, "hidden": len(hid),
+                                   "named_where_hidden": sum(name in n for _, n, _ in hid),
+                                   "not_hidden": len(nothid),
+                                   "named_where_not_hidden": sum(name in n for n in nothid)}
+            if hid and all(cov is not None for _, _, cov in hid) and name != UNEXPLAINED:
+                # named alone (the fuel-gain report every ECU has aside) and the truth inside its interval
+                row["named_alone_truth_in_interval"] = sum(
+                    n - (ALWAYS_PRESENT - c.hidden) == {name} and name in (cov or ()) for c, n, cov in hid)
+            rows.append(row)
         exact = sum(n - (ALWAYS_PRESENT - c.hidden) == frozenset(EXPECTED_NAME.get(e, e) for e in c.hidden)
-                    for c, n in mine)
+                    for c, n, _ in mine)
         rows.append({"plant": plant, "mechanism": "(exact)", "hidden": len(mine), "named_where_hidden": exact,
                      "not_hidden": 0, "named_where_not_hidden": 0})
     return rows
@@ -206,23 +238,39 @@ def named_in_findings(result: DiscoveryResult) -> frozenset[str]:
     return frozenset(names)
 
 
-def run_detection(case_list: Iterable[Case], discover: Callable[[Path], Iterable[str]],
+def outcome(case: Case, found: DiscoveryResult | Iterable[str], truth: dict[str, Any]
+            ) -> tuple[Case, frozenset[str], frozenset[str] | None]:
+    """(case, named ids, findings with the truth in their interval — None when ``found`` is only names)."""
+    if isinstance(found, DiscoveryResult):
+        return case, named_in_findings(found), truth_in_interval(found, truth.get("vehicle_truth", {}))
+    return case, frozenset(found), None
+
+
+def run_detection(case_list: Iterable[Case], discover: Callable[[Path], DiscoveryResult | Iterable[str]],
                   root: str | Path | None = None, mechanisms: Sequence[str] | None = None
-                  ) -> tuple[list[dict[str, Any]], list[tuple[Case, frozenset[str]]]]:
-    """Build every case, run ``discover`` on it, and tabulate; returns (table rows, per-case results)."""
+                  ) -> tuple[list[dict[str, Any]], list[tuple[Case, frozenset[str], frozenset[str] | None]]]:
+    """Build every case, run ``discover`` on it (a findings record, or the ids it names), and tabulate;
+    returns (table rows, per-case (case, named, truth in interval))."""
     results = []
     for c in case_list:
-        folder, _ = campaign(c, root)
-        results.append((c, frozenset(discover(folder))))
+        folder, truth = campaign(c, root)
+        results.append(outcome(c, discover(folder), truth))
     return detection_table(results, mechanisms), results
 
 
 def format_table(rows: Sequence[dict[str, Any]]) -> str:
-    """The table as Markdown: | plant | mechanism | named where hidden | named where not hidden |."""
-    lines = ["| plant | mechanism | named where hidden | named where not hidden |", "|---|---|---|---|"]
+    """The table as Markdown: | plant | mechanism | named where hidden | named where not hidden | and, where
+    the rows carry it, | named alone, truth in interval |."""
+    cov = any("named_alone_truth_in_interval" in r for r in rows)
+    lines = ["| plant | mechanism | named where hidden | named where not hidden |"
+             + (" named alone, truth in interval |" if cov else ""), "|---|---|---|---|" + ("---|" if cov else "")]
     for r in rows:
         nh = "—" if r["mechanism"] == "(exact)" else f"{r['named_where_not_hidden']} of {r['not_hidden']}"
-        lines.append(f"| {r['plant']} | {r['mechanism']} | {r['named_where_hidden']} of {r['hidden']} | {nh} |")
+        line = f"| {r['plant']} | {r['mechanism']} | {r['named_where_hidden']} of {r['hidden']} | {nh} |"
+        if cov:
+            t = r.get("named_alone_truth_in_interval")
+            line += f" {t} of {r['hidden']} |" if t is not None else " — |"
+        lines.append(line)
     return "\n".join(lines)
 
 

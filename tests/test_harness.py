@@ -185,3 +185,42 @@ def test_the_shipped_discovery_allowance_names_its_measurement():
     params = discovery_allowance()
     assert {"accumulator.tau_s", "ddpm.leakage_scale", "accumulator.precharge_pa"} <= set(params)
     assert all(v >= 0 for v in params.values()) and unexplained_allowance()
+
+
+def _leak_finding(ci, value=2.0):
+    gain = FindingGain("fuel", "fuel", 1.0, 0.5, 1.0, "", (), LocoSummary(0.5, 1.0, "cycle", ()))
+    ev = FindingEvidence("t", 3.0, 0.001, 0.01, 0.001, "standstill", 10)
+    return Finding("pump_leakage", "continuous", "", ev, (ParameterEstimate("ddpm.leakage_scale", value, 1.0, ci),),
+                   gain)
+
+
+def _with(findings):
+    return DiscoveryResult(campaign="c", from_variant=None, findings=tuple(findings), measurement=(), rejected=(),
+                           unexplained=(), gain=Gain((), {}), overrides={})
+
+
+def test_truth_in_interval_reads_the_rigs_true_value():
+    truth = {"ddpm.leakage_scale": 14.0}
+    assert harness.truth_in_interval(_with([_leak_finding((12.0, 16.0))]), truth) == {"pump_leakage"}
+    assert harness.truth_in_interval(_with([_leak_finding((16.0, 12.0))]), truth) == {"pump_leakage"}  # any order
+    assert harness.truth_in_interval(_with([_leak_finding((2.0, 5.0))]), truth) == frozenset()   # misses the truth
+    assert harness.truth_in_interval(_with([_leak_finding(None)]), truth) == frozenset()          # no interval
+    assert harness.truth_in_interval(_with([_leak_finding((12.0, 16.0))]), {}) == frozenset()     # truth unknown
+
+
+def test_the_table_counts_named_alone_with_the_truth_in_its_interval():
+    c = harness.Case
+    leak = {"pump_leakage": {"k": 14.0}}
+    truth = {"vehicle_truth": {"ddpm.leakage_scale": 14.0}}
+    results = [
+        harness.outcome(c("shared", 0, leak), _with([_leak_finding((12.0, 16.0))]), truth),   # alone, covered
+        harness.outcome(c("shared", 1, leak), _with([_leak_finding((2.0, 5.0))]), truth),     # alone, missed
+        (c("shared", 2, leak), {"pump_leakage", "idle_fuel_offset"}, {"pump_leakage"}),     # covered, not alone
+        (c("shared", 3, leak), {"pump_leakage", "can_fuel_gain"}, {"pump_leakage"}),        # the ECU's gain aside
+    ]
+    row = next(r for r in harness.detection_table(results) if r["mechanism"] == "pump_leakage")
+    assert (row["named_where_hidden"], row["named_alone_truth_in_interval"], row["hidden"]) == (4, 2, 4)
+    assert "| shared | pump_leakage | 4 of 4 | 0 of 0 | 2 of 4 |" in harness.format_table([row])
+    # names only (no findings record): the column is left out rather than counted as misses
+    names_only = harness.detection_table([(c("shared", 0, leak), {"pump_leakage"})])
+    assert "named_alone_truth_in_interval" not in next(r for r in names_only if r["mechanism"] == "pump_leakage")
