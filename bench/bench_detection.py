@@ -3,7 +3,8 @@ and named alone with the rig's true value inside the reported interval.
 
     python bench/bench_detection.py [--plants shared,independent] [--seeds 0,1,2,3,4] [--amplitudes 2]
                                     [--clean-seeds 0,1,2] [--mechanisms a,b] [--pairs a+b,c+d] [--cycles 2]
-                                    [--no-coast-down] [--from-variant V] [--jobs 2] [--out results.jsonl]
+                                    [--no-coast-down] [--random-amplitudes] [--from-variant V] [--jobs 2]
+                                    [--out results.jsonl]
 
 Campaigns come from :func:`hhvalid.harness.cases` (each mechanism alone per seed, the first amplitude near
 the mild end of its physical range, the second anywhere in it, plus clean controls and the given pairs) and
@@ -49,6 +50,8 @@ def main() -> None:
     ap.add_argument("--pairs", default="", help="mechanisms hidden together, e.g. pump_leakage+idle_fuel_offset")
     ap.add_argument("--cycles", type=int, default=2)
     ap.add_argument("--no-coast-down", action="store_true")
+    ap.add_argument("--random-amplitudes", action="store_true",
+                    help="every amplitude anywhere in its physical range (default: the first near the mild end)")
     ap.add_argument("--from-variant", default=None)
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--out", default="")
@@ -60,7 +63,7 @@ def main() -> None:
     case_list = harness.cases(plants=a.plants.split(","), seeds=[int(s) for s in a.seeds.split(",")],
                               mechanisms=a.mechanisms.split(",") if a.mechanisms else None,
                               amplitudes=a.amplitudes, clean_seeds=[int(s) for s in a.clean_seeds.split(",") if s],
-                              pairs=pairs, **kw)
+                              pairs=pairs, near_limit_first=not a.random_amplitudes, **kw)
     results = []
     out = Path(a.out).open("a", encoding="utf-8") if a.out else None
     with ProcessPoolExecutor(max_workers=max(a.jobs, 1)) as pool:

@@ -224,3 +224,12 @@ def test_the_table_counts_named_alone_with_the_truth_in_its_interval():
     # names only (no findings record): the column is left out rather than counted as misses
     names_only = harness.detection_table([(c("shared", 0, leak), {"pump_leakage"})])
     assert "named_alone_truth_in_interval" not in next(r for r in names_only if r["mechanism"] == "pump_leakage")
+
+
+def test_random_amplitudes_are_drawn_over_the_whole_range():
+    cs = harness.cases(plants=["shared"], mechanisms=["pump_leakage"], seeds=range(40), amplitudes=1,
+                       clean_seeds=[], near_limit_first=False)
+    lo, hi, _ = harness.PHYSICAL_RANGES["pump_leakage"]["k"]
+    f = [np.log(c.effects["pump_leakage"]["k"] / lo) / np.log(hi / lo) for c in cs]
+    # 40 uniform draws: none above the first quarter has probability 0.25**40
+    assert max(f) > 0.25 and all(0.0 <= x <= 1.0 for x in f)
