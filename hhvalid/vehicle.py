@@ -153,6 +153,10 @@ class DDPM(_Section):
     loss_coefficients: dict[str, float] = Field(default_factory=dict)
     lp_pressure_pa: float = Field(3.0e5, ge=0)
     shift_assist: bool = True
+    # A valve between the accumulator and the unit (supplier data): it closes once the unit has not stroked
+    # for this long and opens on the next stroke; leakage flows only while it is open (docs/physics.md §3.4).
+    isolation_valve_close_delay_s: float | None = Field(
+        None, ge=0, description="isolation valve closes after the unit has not stroked this long; unset: none")
 
 
 class Accumulator(_Section):

@@ -83,6 +83,8 @@ MEANINGS: dict[str, tuple[str, str]] = {
     "ddpm.loss_coefficients": ("-", "overrides of hhvalid/model/ddpm.py's loss coefficients"),
     "ddpm.lp_pressure_pa": ("Pa", "low-pressure reservoir pressure"),
     "ddpm.shift_assist": ("bool", "the pump/motor speeds the engine up or down during shifts"),
+    "ddpm.isolation_valve_close_delay_s": ("s", "isolation valve between accumulator and unit: closes after "
+                                                "the unit has not stroked this long (unset: no valve)"),
     "accumulator.volume_m3": ("m³", "accumulator volume (35 l = 35e-3)"),
     "accumulator.precharge_pa": ("Pa", "gas pre-charge at precharge_temp_k"),
     "accumulator.precharge_temp_k": ("K", "temperature of the pre-charge"),

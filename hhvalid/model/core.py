@@ -14,7 +14,8 @@ for each interval of the trace, calls the steps of :mod:`hhvalid.model.steps` in
 
 The loop holds no physics: it carries the state from one interval to the next (the gear, the shift
 window, the controller's mode, the engine on/off, the gas) and hands each step the records the steps
-before it returned. Sign conventions: pm torque/displacement > 0 motoring (accumulator → shaft); mode 0
+before it returned (and the time since the DDPM last stroked, which an isolation valve closes on).
+Sign conventions: pm torque/displacement > 0 motoring (accumulator → shaft); mode 0
 idle, 1 regen, 2 motor.
 
 Stop-start (``engine.stop_start``, the paper's rule, :func:`hhvalid.model.controller.stop_start_off` and
@@ -59,7 +60,7 @@ PARAM_NAMES = (
     "loss_scale", "leakage_scale", "p_lp", "shift_assist", "gas_mass", "v_empty", "t_wall", "tau",
     "tau_exp", "rho_pre", "p_min", "p_max", "torque_band", "pressure_band", "min_mode_time",
     "regen_min_speed", "clutched_motoring", "aux_power_w", "logger_power_w", "alt_eff", "belt_eff",
-    "final_ratio", "coasting_downshift", "braking_to", "lowest_braking_gear",
+    "final_ratio", "coasting_downshift", "braking_to", "lowest_braking_gear", "iso_delay",
 )
 # the typed parameter record the compiled loop reads by field name (a NamedTuple of floats: numba
 # passes it by value and folds each field access to a struct load, as fast as the old indexed vector)
@@ -94,9 +95,10 @@ def run_core(dt, v, f_wheel_static, accel, ratios, sg, tg, fg, full_load, motori
                                                        c.mode_timer_s, c.engine_on, drv.moving, drv.clutch,
                                                        drv.shifting, lim.avail)
         # ---- solve
-        hyd = ddpm_step(prm, m, h, mode, req, lim, c.p, c.t_gas, c.v_gas)
+        hyd = ddpm_step(prm, m, h, mode, req, lim, c.p, c.t_gas, c.v_gas, c.pm_idle_s)
         eng = engine_step(prm, m, h, drv, lim, dem, hyd, sh, engine_on, c.restart_timer_s, c.deficit_j, c.p,
                           c.t_gas, c.v_gas)
         # ---- integrate
-        c = integrate_step(prm, m, k, h, drv, lim, hyd, eng, sh, mode, ctrl, mode_timer, c.t_gas, c.v_gas)
+        c = integrate_step(prm, m, k, h, drv, lim, hyd, eng, sh, mode, ctrl, mode_timer, c.t_gas, c.v_gas,
+                           c.pm_idle_s)
     return out, state, tot

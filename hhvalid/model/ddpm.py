@@ -13,6 +13,11 @@ whenever the PTO is engaged and the HP side is pressurised, even at x = 0 (the D
 its only isolation), which is why a leaky unit shows pressure decay at standstill beyond cooling.
 A swashplate unit is isolated by a valve while idle, so its leakage flows only while it strokes.
 
+Isolation valve (vehicle data, ``ddpm.isolation_valve_close_delay_s``, docs/physics.md §3.4): some
+installations put a valve between the accumulator and the unit that closes once the unit has not stroked
+for the close delay and opens on the next stroke. With it, leakage flows only while the valve is open
+(:func:`isolation_valve_open`); unset, the rule above holds unchanged (:func:`leaks_when_idle`).
+
 Coefficient vector (``coefficients_for``), one layout for both kinds, indices in ``COEFF_INDEX``.
 """
 
@@ -75,6 +80,26 @@ def coefficients_for(vehicle) -> np.ndarray:
     c.update(d.loss_coefficients)
     c["displacement_m3_per_rev"] = disp
     return np.array([c[n] for n in COEFF_NAMES], dtype=np.float64)
+
+
+def leaks_when_idle(vehicle) -> bool:
+    """Does the unit leak while it does not stroke, without an isolation valve (its kind's rule)."""
+    return bool(coefficients_for(vehicle)[C_LEAK_WHEN_IDLE] > 0.5)
+
+
+def isolation_valve_open(time_s: np.ndarray, stroking: np.ndarray, close_delay_s: float) -> np.ndarray:
+    """Where an isolation valve with ``close_delay_s`` is open: while the unit strokes and until it has
+    not stroked for the close delay (closed before the first stroke: the valve starts shut).
+
+    ``time_s`` are the samples' times, ``stroking`` whether the unit strokes at each."""
+    t = np.asarray(time_s, float)
+    on = np.asarray(stroking, bool)
+    if t.shape != on.shape:
+        raise ValueError(f"time_s has {t.size} samples, stroking {on.size}")
+    idx = np.where(on, np.arange(t.size), -1)
+    last = np.maximum.accumulate(idx) if t.size else idx
+    since = np.where(last >= 0, t - t[np.maximum(last, 0)], np.inf)
+    return since <= close_delay_s
 
 
 @njit(cache=True)

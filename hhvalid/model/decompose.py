@@ -125,7 +125,14 @@ def accumulator_energy(vehicle: Vehicle, series: pd.DataFrame) -> dict[str, floa
     e_in = float(np.sum((dp * q * dt)[mode == 1]))
     e_out = float(np.sum((dp * q * dt)[mode == 2]))
     coeffs = ddpm.coefficients_for(vehicle)
-    leaks = (mode != 0) | (coeffs[ddpm.COEFF_NAMES.index("leak_when_idle")] > 0.5)
+    delay = pm.isolation_valve_close_delay_s
+    if delay is None:
+        leaks = (mode != 0) | ddpm.leaks_when_idle(vehicle)
+    else:  # the core's valve: open while stroking and until the close delay after the last stroke ended
+        stroked = series["pm_displacement_fraction"].to_numpy(float)[:-1] != 0.0
+        ends = np.where(stroked, t[1:], -np.inf)
+        last_end = np.maximum.accumulate(np.r_[-np.inf, ends[:-1]])
+        leaks = (mode != 0) | (t[:-1] - last_end < delay)
     q_leak = np.array([ddpm.leakage_flow_m3_per_s(x, coeffs, pm.leakage_scale) for x in dp]) * leaks
     e_leak = float(np.sum(dp * q_leak * dt))
     v_gas = np.asarray(accumulator.gas_volume_m3(vehicle, p, temp), float)

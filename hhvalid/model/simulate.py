@@ -170,6 +170,8 @@ def pack_parameters(vehicle: Vehicle) -> CoreParams:
         "braking_downshift": sch.braking_downshift_rad_per_s,
         "coasting_downshift": sch.coasting_downshift_rad_per_s, "braking_to": sch.braking_to_rad_per_s,
         "lowest_braking_gear": sch.lowest_braking_gear,
+        # no isolation valve: < 0 (the compiled step keeps the unit's own leakage rule)
+        "iso_delay": -1.0 if pm.isolation_valve_close_delay_s is None else pm.isolation_valve_close_delay_s,
     }
     return CoreParams(*(float(values[n]) for n in PARAM_NAMES))
 

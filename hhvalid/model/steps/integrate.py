@@ -27,7 +27,8 @@ TOTAL_NAMES = ("fuel_kg", "delivered_j", "absorbed_j", "n_downshifts", "n_restar
 class Carry(NamedTuple):
     """The state the loop carries into the next interval: the accumulator gas (p, T, V_gas), the gear and
     the shift window, the engine (on, cranking time left, traction owed) and the controller (its mode,
-    its wanted mode and the time in it)."""
+    its wanted mode and the time in it), and the time since the DDPM last stroked (an isolation valve
+    closes on it)."""
 
     p: float
     t_gas: float
@@ -40,6 +41,7 @@ class Carry(NamedTuple):
     mode: int
     ctrl: int
     mode_timer_s: float
+    pm_idle_s: float
 
 
 @njit(cache=True)
@@ -50,7 +52,9 @@ def initial_carry(prm, m, p0_pa, t0_k):
     v_gas = min(prm.gas_mass * gas.specific_volume_scalar(p0_pa, t0_k), prm.v_empty)
     p = gas.pressure_pa_scalar(v_gas / prm.gas_mass, t_gas)
     record_state(m.state, 0, p, t_gas, v_gas)
-    return Carry(p, t_gas, v_gas, 1, Shift(0.0, 0.0, prm.idle_speed, 0.0, 0.0, 0.0), True, 0.0, 0.0, 0, 0, 1e9)
+    # the DDPM has not stroked before the run: an isolation valve starts closed
+    return Carry(p, t_gas, v_gas, 1, Shift(0.0, 0.0, prm.idle_speed, 0.0, 0.0, 0.0), True, 0.0, 0.0, 0, 0, 1e9,
+                 1e9)
 
 
 @njit(cache=True, forceinline=True)
@@ -60,7 +64,7 @@ def record_state(state, k, p, t_gas, v_gas):
 
 
 @njit(cache=True, forceinline=True)
-def integrate_step(prm, m, k, h, drv, lim, hyd, eng, sh, mode, ctrl, mode_timer, t_gas, v_gas):
+def integrate_step(prm, m, k, h, drv, lim, hyd, eng, sh, mode, ctrl, mode_timer, t_gas, v_gas, pm_idle_s):
     """Close interval ``k`` (of ``h`` s): step the gas with the DDPM's flow (or keep its trial step),
     count the energies and fuel, advance the timers, write the outputs. Returns :class:`Carry`."""
     tot = m.tot
@@ -89,7 +93,7 @@ def integrate_step(prm, m, k, h, drv, lim, hyd, eng, sh, mode, ctrl, mode_timer,
     shift = Shift(max(sh.timer_s - h, 0.0), sh.length_s, sh.w_from, sh.fall_s, eng.extra_left_kg,
                   sh.extra_rate_kg_per_s)
     return Carry(p, t_gas, v_gas, drv.gear, shift, eng.on, max(eng.restart_timer_s - h, 0.0), deficit_j, mode, ctrl,
-                 mode_timer + h)
+                 mode_timer + h, 0.0 if hyd.x > 0.0 else pm_idle_s + h)
 
 
 @njit(cache=True, forceinline=True)

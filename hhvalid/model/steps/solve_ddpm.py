@@ -65,16 +65,23 @@ def pm_solve(req_shaft_nm, w, dp, disp, p0, p1, x_cap):
 
 
 @njit(cache=True, forceinline=True)
-def ddpm_step(prm, m, h, mode, req, lim, p, t_gas, v_gas):
+def ddpm_step(prm, m, h, mode, req, lim, p, t_gas, v_gas, idle_s):
     """The DDPM in ``mode`` (0 idle, 1 regen, 2 motor) asked for ``req`` [N·m] at its shaft, with the
-    accumulator at (p, T, V_gas) at the start of the interval of ``h`` s."""
+    accumulator at (p, T, V_gas) at the start of the interval of ``h`` s, ``idle_s`` after its last stroke.
+
+    Leakage flows while the unit strokes and, at x = 0, where its kind leaks when idle; with an isolation
+    valve (``prm.iso_delay`` ≥ 0) while it strokes and until it has not stroked for the close delay."""
     coeffs = m.coeffs
     hybrid, kind, disp = prm.hybrid > 0.5, int(prm.kind), prm.displacement
     mass, v_empty = prm.gas_mass, prm.v_empty
     w_pm, dp = lim.w_pm, lim.dp
     x, t_pm, q_pm = 0.0, 0.0, 0.0
     q_leak = 0.0
-    if hybrid and (coeffs[C_LEAK_WHEN_IDLE] > 0.5 or mode != 0):
+    if prm.iso_delay < 0.0:
+        leaks = coeffs[C_LEAK_WHEN_IDLE] > 0.5 or mode != 0
+    else:  # the valve opens on a stroke and closes after the close delay without one
+        leaks = mode != 0 or idle_s < prm.iso_delay
+    if hybrid and leaks:
         q_leak = leakage_flow_m3_per_s(dp, coeffs, prm.leakage_scale)
     stepped = False
     t_next, v_next = t_gas, v_gas
