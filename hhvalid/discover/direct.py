@@ -5,17 +5,19 @@ plateau of the logged DDPM torque (PTO torque limit). Both read the logs; they s
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from scipy import stats as sps
 
 from hhvalid.discover import stats
-from hhvalid.discover.catalogue import Mechanism
 from hhvalid.discover.runner import CampaignModel
 from hhvalid.discover.screen import Screen, untestable
 from hhvalid.validate.cooling import gas_temperature_k
 from hhvalid.validate.energy import precharge_check
+
+if TYPE_CHECKING:  # the mechanisms import these screens: the type only
+    from hhvalid.discover.mechanisms.base import Mechanism
 
 # -- p–V: pre-charge from charging events -----------------------------------------------------------
 

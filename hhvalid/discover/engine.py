@@ -13,7 +13,7 @@ the residuals of the current model; a mechanism is *accepted* only if all of the
    average and on ≥ ``MIN_SHARE_IMPROVED`` (2/3) of the folds; for continuous mechanisms the held-out
    pressure RMS (within ``GUARD_PRESSURE_REL``) and, for fuel-side ones, the cycle fuel error (within
    u_D) are no worse (:func:`guard_failure`; not for those identified from the logs alone,
-   ``LOGGED_INPUT_SIGNATURES``);
+   ``Mechanism.logged_inputs``);
 4. **stable**: fold estimates share the sign of the change, with a coefficient of variation < 0.5;
 5. **separable**: a collinear candidate (VIF > ``VIF_LIMIT`` on a shared channel) that also passes
    makes both "not separable with these runs" unless a joint regression keeps only one significant;
@@ -62,6 +62,7 @@ from hhvalid.discover.catalogue import CATALOGUE, Mechanism
 from hhvalid.discover.final import final_findings
 from hhvalid.discover.fitting import GUARD_CHANNELS, MIN_GAIN, MIN_SHARE_IMPROVED, Loco, estimate, loco
 from hhvalid.discover.measurement import measurement_section
+from hhvalid.discover.mechanisms import where_metric_definitions
 from hhvalid.discover.records import Finding, Rejected
 from hhvalid.discover.result import DiscoveryResult
 from hhvalid.discover.roadload_first import COAST_METRIC, cycle_fuel_guard, decide_first
@@ -109,13 +110,16 @@ def _judge(m: Mechanism, s: sig.Screen, p_holm: float, model: CampaignModel, ove
     if not lc.folds:
         return f"held-out gain not measurable ({'; '.join(lc.notes)})", lc
     if not lc.improves:
-        return (f"no held-out gain: mean {100 * lc.mean_gain:.1f} % on {sig.metric_name(lc.metric)}, "
+        return (f"no held-out gain: mean {100 * lc.mean_gain:.1f} % on {m.metric_definition(lc.metric)}, "
                 f"improved in {100 * lc.share_improved:.0f} % of {len(lc.folds)} {lc.by} folds"), lc
     # guards on continuous mechanisms: a scale that shifts a whole trajectory can win on its own metric while
     # the cycle's fuel or pressure gets worse (a trajectory fudge). Event and structural mechanisms are
     # judged on their discrete logged evidence; from a preset they are parts of one story whose cycle fuel
-    # moves only when all are in (gear strategy without downshift fuelling), so the guard is recorded for them
-    guarded = m.kind == "continuous" and m.id not in LOGGED_INPUT_SIGNATURES
+    # moves only when all are in (gear strategy without downshift fuelling), so the guard is recorded for them.
+    # Mechanisms identified from the logs alone (the p–V of logged flow and pressure, the logged torque's flat
+    # top), not through the closed-loop model's sensitivity, are not guarded either: the closed loop's
+    # pressure mixes every subsystem's mismatch, the controller's included; their guard values are recorded
+    guarded = m.kind == "continuous" and not m.logged_inputs
     worse = guard_failure(lc, model, cycles, fuel_side=m.channel == "fuel") if guarded else ""
     if worse:
         return worse, lc
@@ -127,11 +131,6 @@ def _judge(m: Mechanism, s: sig.Screen, p_holm: float, model: CampaignModel, ove
     return None, lc
 
 
-#: mechanisms identified from the logs alone (the p–V of logged flow and pressure, the logged torque's flat
-#: top), not through the closed-loop model's sensitivity: the trajectory-fudge guard does not apply (the
-#: closed loop's pressure mixes every subsystem's mismatch, the controller's included); their guard values
-#: are recorded in the folds
-LOGGED_INPUT_SIGNATURES = ("precharge_loss", "pto_torque_limit")
 #: "no worse" on the held-out pressure RMS: within 1 % of it (the fold-to-fold scatter of a clean
 #: campaign's pressure RMS under a fuel-side change is below 0.1 %); cycle fuel: within the cycle's
 #: measured-fuel standard uncertainty u_D (hhvalid.validate.uncertainty.fuel_measurement_u_kg)
@@ -351,7 +350,7 @@ def _finish(prep: PreparedCampaign, model: CampaignModel, from_variant: str | No
                            gain=gain, overrides=final_overrides, evidence=evidence,
                            calibration_cycles=[c.key for c in cal], held_out_cycles=[c.key for c in held],
                            n_simulations=model.n_simulations, refit=refit,
-                           metric_definitions={**METRIC_NAMES, **{f"where:{k}": v for k, v in sig.WHERE_METRICS.items()}},
+                           metric_definitions={**METRIC_NAMES, **where_metric_definitions()},
                            fit_note=_FIT_NOTE,
                            acceptance=_ACCEPTANCE, extended_vehicle=_extended(model, final_overrides),
                            ignored_sessions=dict(model.ignored_sessions), session_holdout=dict(holdout or {}))

@@ -7,21 +7,11 @@ from typing import Any
 import numpy as np
 
 from hhvalid.contracts import CycleData
-from hhvalid.discover import accumulator_id, idle_id, roadload_id
+from hhvalid.discover import accumulator_id, roadload_id
 from hhvalid.discover import signatures as sig
 from hhvalid.discover.acceptance import judge_interval
-from hhvalid.discover.catalogue import Mechanism
-from hhvalid.discover.fitting import (
-    SCREEN_ESTIMATORS,
-    Loco,
-    cooling_tau,
-    estimate,
-    event_balance,
-    fit_mechanisms,
-    leakage_from_cooling,
-    metric_of,
-    pv_metric,
-)
+from hhvalid.discover.fitting import Loco, estimate, event_balance, fit_mechanisms, metric_of, pv_metric
+from hhvalid.discover.mechanisms.base import Logged, Mechanism
 from hhvalid.discover.records import (
     Finding,
     FindingEvidence,
@@ -36,9 +26,6 @@ from hhvalid.discover.roadload_first import COAST_METRIC, ROUTE, coast_metric
 from hhvalid.discover.runner import METRIC_NAMES, CampaignModel, channel_metric
 from hhvalid.discover.traces import CycleTrace
 from hhvalid.validate.uncertainty import fuel_measurement_shared_u_kg, t_interval
-
-#: mechanisms whose value comes from their signature's own estimator rather than trace least squares
-DIRECT_ESTIMATORS = SCREEN_ESTIMATORS
 
 
 def _among(model: CampaignModel, m: Mechanism, cycles: list[CycleData]) -> list[CycleData]:
@@ -56,31 +43,22 @@ def _mean_metric(model: CampaignModel, overrides: dict[str, Any], cycles: list[C
     return float(np.mean(vals)) if vals else float("nan")
 
 
-def _logged_loads(model: CampaignModel, named: set[str], cycles: list[CycleData]
-                  ) -> tuple[dict[str, tuple[float, tuple[float, float], str]], dict[str, str]]:
-    """Idle and road load identified from the logs alone (idle_id, roadload_id), apart from the engine map's
-    closed loop: ``{parameter: (value, 95 % interval, ci_method)}`` and, per mechanism kept on its
-    closed-loop estimate, why (road load without enough declutched coasts)."""
-    out: dict[str, tuple[float, tuple[float, float], str]] = {}
+def _logged_loads(model: CampaignModel, named: list[Mechanism], cycles: list[CycleData]
+                  ) -> tuple[dict[str, Logged], dict[str, str]]:
+    """Parameters identified from the logs alone (each mechanism's ``logged_identification``: idle load,
+    road load), apart from the engine map's closed loop: ``{parameter: (value, 95 % interval, ci_method)}``
+    and, per mechanism kept on its closed-loop estimate, why (road load without enough declutched coasts)."""
+    out: dict[str, Logged] = {}
     kept: dict[str, str] = {}
-    if "idle_fuel_offset" in named:
-        v, ci, res = idle_id.identify_campaign(model, cycles)
-        if res.usable:
-            out[idle_id.PARAMETER] = (v, ci, idle_id.CI_METHOD)
-        else:
-            kept["idle_fuel_offset"] = f"closed-loop estimate kept: {res.note}"
-    if "road_load_error" in named:
-        rl = roadload_id.identify_campaign(model, cycles)
-        if rl.usable:
-            # which coasts (the test plan's dyno coast-down, in-cycle coasts) and how many windows
-            out.update({roadload_id.PARAMETERS[0]: (rl.f0_scale, rl.f0_ci, rl.ci_method),
-                        roadload_id.PARAMETERS[1]: (rl.f2_scale, rl.f2_ci, rl.ci_method)})
-        else:
-            kept["road_load_error"] = f"steady-cruise fuel through the engine map kept: {rl.note}"
+    for m in named:
+        values, why = m.logged_identification(model, cycles)
+        out.update(values)
+        if why is not None:
+            kept[m.id] = why
     return out, kept
 
 
-def _road_load_u_rel(logged: dict[str, tuple[float, tuple[float, float], str]]) -> float | None:
+def _road_load_u_rel(logged: dict[str, Logged]) -> float | None:
     """Relative standard uncertainty of a road load identified from the coasts (the larger of F0's and
     F2's, from their log-scale 95 % intervals); None when the logs did not identify it."""
     us = [(np.log(ci[1]) - np.log(ci[0])) / (2 * 1.96) for p, (_v, ci, _m) in logged.items()
@@ -97,14 +75,14 @@ def _parameter_ci(m: Mechanism, model: CampaignModel, overrides: dict[str, Any],
     rel = _among(model, m, cycles)
     if not rel:
         return {}
-    if m.id == "accumulator_heat_loss":  # the cooling fit's own interval (pooled over cycles)
-        _tau, ci = cooling_tau(model, {k: v for k, v in overrides.items() if k not in m.parameters}, rel)
-        return {m.parameters[0]: ci} if np.all(np.isfinite(ci)) else {}
-    if m.id in DIRECT_ESTIMATORS:  # logs-only estimators: screened without their own parameter
+    own = m.own_interval(model, overrides, rel)
+    if own is not None:  # the mechanism's own estimator's interval (heat loss: the pooled cooling fit)
+        return own
+    if m.direct_estimator:  # logs-only estimators: screened without their own parameter
         overrides = {k: v for k, v in overrides.items() if k not in m.parameters}
     s = sig.screen(m, model, overrides, rel, np.random.default_rng(0))
     out = {}
-    if m.id in sig.COMMON_SCALE:
+    if m.common_scale:
         return {p: (float(model.value(p, overrides)) + lo, float(model.value(p, overrides)) + hi)
                 for p, (lo, hi) in hac_between_cycles(m, s).items()}
     per_cycle = (_per_cycle_changes(m, s) if m.kind != "event" else
@@ -120,15 +98,14 @@ def _parameter_ci(m: Mechanism, model: CampaignModel, overrides: dict[str, Any],
                 lo, hi = min(lo, per_cycle[p][0]), max(hi, per_cycle[p][1])
             elif p in per_cycle:  # between-cycle scatter: what one cycle's noise model cannot see
                 lo, hi = min(lo, per_cycle[p][0]), max(hi, per_cycle[p][1])
-            if m.id in VIA_MARGINAL_EFFICIENCY:
+            if m.via_marginal_efficiency:
                 lo, hi = _widened(lo, hi, WILLANS_U_REL * abs(v - float(model.value(p, {}))))
                 lo, hi = _widened(lo, hi, _can_zero_u_w(model))
             out[p] = (v + lo, v + hi)
     return out
 
 
-#: loads inferred from fuel through the engine's marginal (Willans) efficiency e
-VIA_MARGINAL_EFFICIENCY = ("idle_fuel_offset",)
+#: loads inferred from fuel through the engine's marginal (Willans) efficiency e (``via_marginal_efficiency``):
 #: e within 0.40–0.46 for a diesel (docs/physics.md §4.1), rectangular: u(e)/e = 0.03/√3/0.43 ≈ 4 %
 WILLANS_U_REL = 0.04
 
@@ -259,8 +236,8 @@ def final_findings(model: CampaignModel, accepted: list[tuple[Mechanism, sig.Scr
                    ) -> tuple[list[Finding], Gain, dict[str, Any], dict[str, Any] | None]:
     """Findings, overall gain, final overrides and the joint re-fit (JSON) of the extended model."""
     structural = {k: v for m, s, _ in accepted if m.kind == "structural" for k, v in s.alternative.items()}
-    fitted = [m for m, _, _ in accepted if m.kind == "continuous" and m.id not in DIRECT_ESTIMATORS]
-    events = [m for m, _, _ in accepted if m.kind == "event" or m.id in DIRECT_ESTIMATORS]
+    fitted = [m for m, _, _ in accepted if m.kind == "continuous" and not m.direct_estimator]
+    events = [m for m, _, _ in accepted if m.kind == "event" or m.direct_estimator]
     final = dict(overrides)
     refit_json = None
     fit_ci: dict[str, tuple[float, float]] = {}
@@ -274,25 +251,23 @@ def final_findings(model: CampaignModel, accepted: list[tuple[Mechanism, sig.Scr
             final = {**start, **fit.values}
             fit_ci = dict(fit.ci)
             refit_json = fit.to_json()
-    leak_ci: dict[str, tuple[float, float]] = {}
-    for m in events:  # event mechanisms: the per-event excess estimator (fitting.estimate)
-        ov = {k: v for k, v in final.items() if k not in m.parameters} if m.id in DIRECT_ESTIMATORS else final
+    refined_ci: dict[str, dict[str, tuple[float, float]]] = {}
+    for m in events:  # event mechanisms and direct estimators: their own estimator (fitting.estimate)
+        ov = {k: v for k, v in final.items() if k not in m.parameters} if m.direct_estimator else final
         rel = _among(model, m, cal_cycles) or _among(model, m, list(model.cycles))
         est = estimate(model, m, ov, rel)
-        if est and m.id == "pump_leakage":  # refine with the cooling fit's profile (τ held at the model's)
-            k, kci = leakage_from_cooling(model, ov, rel, est[m.parameters[0]])
-            if np.isfinite(k) and np.all(np.isfinite(kci)):
-                est = {m.parameters[0]: k}
-                leak_ci[m.parameters[0]] = kci
-        if est:
+        if est:  # a second method's refinement and its interval (leakage: the cooling fit's profile)
+            est, own_ci = m.refine(model, ov, rel, est)
+            if own_ci:
+                refined_ci[m.id] = own_ci
             final.update(est)
     # accumulator mechanisms: estimate and interval identified from the logged inputs (accumulator_id),
     # not through the closed loop, whose pressure carries every other subsystem's mismatch
-    acc_named = {m.id for m, _, _ in accepted} & set(accumulator_id.REPORTED)
+    acc_named = [m for m, _, _ in accepted if m.accumulator_identified]
     acc_fit = accumulator_id.identify_campaign(model, final, cal_cycles) if acc_named else None
     if acc_fit is not None:
-        final.update({accumulator_id.MECHANISMS[i]: acc_fit.values[accumulator_id.MECHANISMS[i]] for i in acc_named})
-    logged, kept_closed_loop = _logged_loads(model, {m.id for m, _, _ in accepted}, cal_cycles)
+        final.update({p: acc_fit.values[p] for m in acc_named for p in m.parameters})
+    logged, kept_closed_loop = _logged_loads(model, [m for m, _, _ in accepted], cal_cycles)
     final.update({p: v for p, (v, _, _) in logged.items()})
     # a road load decided first from the coast-downs is the model's road load, known to its own interval
     rl_u = _road_load_u_rel(logged) if any(lc.metric == COAST_METRIC for _, _, lc in accepted) else None
@@ -302,9 +277,9 @@ def final_findings(model: CampaignModel, accepted: list[tuple[Mechanism, sig.Scr
         ci = _parameter_ci(m, model, final, cal_cycles, rl_u) if m.kind != "structural" else {}
         if m.kind == "event":
             final.update(_two_method_value(m, model, final, cal_cycles))
-        if m.id == "pump_leakage" and leak_ci:
-            ci = dict(leak_ci)
-        if acc_fit is not None and m.id in acc_named:
+        if m.id in refined_ci:
+            ci = dict(refined_ci[m.id])
+        if acc_fit is not None and m in acc_named:
             ci = {p: acc_fit.ci[p] for p in params if p in acc_fit.ci}
         if any(p in logged for p in params):
             ci = {p: logged[p][1] for p in params if p in logged}
@@ -313,19 +288,9 @@ def final_findings(model: CampaignModel, accepted: list[tuple[Mechanism, sig.Scr
             ci_method: str | None = None
             if p in ci:
                 ci_method = (logged[p][2] if p in logged else
-                             accumulator_id.CI_METHOD if acc_fit is not None and m.id in acc_named else
-                             "hull of the per-downshift fuel balance (t over cycles ⊕ u_D, u_input) "
-                             "and the superposed-epoch bootstrap"
-                             if m.kind == "event" else
-                             "validate's cooling fit of the standstill sags, pooled"
-                             if m.id == "accumulator_heat_loss" else
-                             "validate's cooling fit profiled in the leakage scale (τ held)"
-                             if m.id == "pump_leakage" and leak_ci else
-                             "Student t over charging events (p–V)" if m.id == "precharge_loss" else
-                             "plateau level ± torque uncertainty" if m.id == "pto_torque_limit" else
-                             "Newey–West steady-cruise regression ⊕ between-cycle spread"
-                             if m.id in sig.COMMON_SCALE else
-                             "Newey–West sensitivity regression ∪ Student t over cycles")
+                             accumulator_id.CI_METHOD if acc_fit is not None and m in acc_named else
+                             m.refined_interval_method if m.id in refined_ci and m.refined_interval_method else
+                             m.interval_method)
             if lc.metric == COAST_METRIC and ci_method:  # which route decided the mechanism
                 ci_method = f"{ci_method}; {ROUTE}"
             if m.id in kept_closed_loop:  # the logs could not identify it apart from the engine map: say so
@@ -355,7 +320,7 @@ def final_findings(model: CampaignModel, accepted: list[tuple[Mechanism, sig.Scr
         from_variant = (coast_metric(model, {}, rel_held) if channel == COAST_METRIC else
                         _mean_metric(model, {}, rel_held, channel, m)) if rel_held and channel != "pv" else None
         gain = FindingGain(
-            metric=sig.metric_name(channel), metric_key=channel, before=before, after=after,
+            metric=m.metric_definition(channel), metric_key=channel, before=before, after=after,
             from_variant=from_variant, attribution="extended model without → with this mechanism",
             held_out=tuple(c.key for c in rel_held),
             loco=LocoSummary(mean_gain=lc.mean_gain, share_improved=lc.share_improved, by=lc.by,

@@ -4,7 +4,7 @@ Held-out protocol: leave one *session* out when the mechanism's cycles span two 
 cycles of a session share the truck's state and the day), else leave one cycle out (every cycle is
 simulated from its own measured start pressure on its own measured speed; samples are never split).
 A mechanism's parameters are fitted on the other folds and its metric is measured on the left-out one
-where the mechanism acts (:data:`hhvalid.discover.signatures.WHERE_METRICS`; event and structural
+where the mechanism acts (its ``held_out_metric``, :mod:`hhvalid.discover.mechanisms`; event and structural
 mechanisms: their own direct metric): ``gain = 1 − metric_after / metric_before``, with the cycle fuel
 error and the pressure RMS recorded as guards. Structural switches have nothing to fit: each cycle is
 its own fold.
@@ -14,35 +14,22 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from hhvalid.calibrate.fit import FitResult, fit_parameters
 from hhvalid.contracts import CycleData
-from hhvalid.discover.catalogue import CATALOGUE, Mechanism
 from hhvalid.discover.direct import screen_precharge
 from hhvalid.discover.runner import CampaignModel, channel_metric, channel_residual, logger_efficiency
-from hhvalid.discover.signatures import (
-    MIN_WINDOW_S,
-    WHERE_METRICS,
-    WINDOWED,
-    flat_top_limit_metric,
-    screen,
-    sensitivity,
-    where_mask,
-    where_metric,
-    within_windows,
-)
+from hhvalid.discover.signatures import MIN_WINDOW_S, sensitivity, within_windows
 from hhvalid.discover.traces import make_trace
 from hhvalid.validate.cooling import fit_session_tau, pooled_tau
 
+if TYPE_CHECKING:  # the mechanisms call these fits through their hooks: the type only
+    from hhvalid.discover.mechanisms.base import Mechanism
+
 FIT_STEP_S = 1.0  # residual samples fed to least squares (the 2 s fuel mean is not thinner than this)
-#: mechanisms estimated by their signature test itself rather than by trace least squares. Road load:
-#: the fuel it costs is linear in the scales (Willans), and its screen fits one common scale in steady
-#: cruise when the runs cannot split F0 from F2 — free least squares would split them arbitrarily.
-SCREEN_ESTIMATORS = ("precharge_loss", "pto_torque_limit", "pump_leakage", "accumulator_heat_loss",
-                     "road_load_error")
 
 
 @dataclass(frozen=True)
@@ -114,10 +101,10 @@ def _masks(model: CampaignModel, mechs: Sequence[Mechanism], overrides: dict[str
         rel = {c.key for c in model.relevant_for(m)}
         cyc = [c for c in cycles if c.key in rel]
         for c, (tr, phis) in zip(cyc, sensitivity(model, m, overrides, cyc)):
-            mk = where_mask(m, tr, model.vehicle_for(c, overrides), phis[0])
+            mk = m.where_mask(tr, model.vehicle_for(c, overrides), phis[0])
             key = (c.key, m.channel)
             prev = out.get(key)
-            out[key] = (mk | prev[0], prev[1] and m.id in WINDOWED) if prev else (mk, m.id in WINDOWED)
+            out[key] = (mk | prev[0], prev[1] and m.windowed) if prev else (mk, m.windowed)
     return out
 
 
@@ -186,24 +173,14 @@ def fit_mechanisms(model: CampaignModel, mechs: Sequence[Mechanism], overrides: 
 
 def estimate(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], cycles: Sequence[CycleData],
              max_nfev: int = 15) -> dict[str, float] | None:
-    """Parameter values of ``m`` fitted on ``cycles``.
+    """Parameter values of ``m`` fitted on ``cycles`` (the mechanism's ``estimate`` hook).
 
-    Event mechanisms use the superposed-epoch excess per event as the estimator (value = current +
-    excess, iterated twice): least squares on the whole trace would spread the per-event fuel over the
-    model's *own* events, which differ in number and timing from the truck's.
+    By default a direct estimator takes its signature's own estimate; event mechanisms use the
+    dispensed-fuel balance per event (:func:`event_estimate`): least squares on the whole trace would
+    spread the per-event fuel over the model's *own* events, which differ in number and timing from the
+    truck's; the others are fitted by trace least squares (:func:`fit_mechanisms`).
     """
-    if m.id == "accumulator_heat_loss":
-        tau, _ci = cooling_tau(model, overrides, cycles)
-        return None if not np.isfinite(tau) else {m.parameters[0]: tau}
-    if m.id in SCREEN_ESTIMATORS:  # their signature's own estimate (see final.DIRECT_ESTIMATORS)
-        s0 = screen(m, model, overrides, cycles, np.random.default_rng(0))
-        if not s0.amplitude:
-            return None
-        return {p: float(model.value(p, overrides)) + s0.amplitude[p] for p in m.parameters}
-    if m.kind == "event":
-        return _event_estimate(model, m, overrides, cycles)
-    fit = fit_mechanisms(model, [m], overrides, cycles, max_nfev=max_nfev)
-    return None if fit is None else {p: fit.values[p] for p in m.parameters}
+    return m.estimate(model, overrides, cycles, max_nfev=max_nfev)
 
 
 def _differs(a: Any, b: Any) -> bool:
@@ -249,49 +226,6 @@ def cooling_tau(model: CampaignModel, overrides: dict[str, Any], cycles: Sequenc
     return pooled_tau(fits) if fits else (float("nan"), (float("nan"), float("nan")))
 
 
-def leakage_from_cooling(model: CampaignModel, overrides: dict[str, Any], cycles: Sequence[CycleData],
-                         start: float) -> tuple[float, tuple[float, float]]:
-    """Leakage scale at which validate's cooling fit of the logged sags returns the model's τ.
-
-    The cooling fit accounts for the stated leakage; with τ held at the model's value, the sag it
-    cannot explain by cooling is leakage: a secant search in log(scale) on log τ̂(scale) = log τ.
-    The interval maps τ̂'s interval through the local slope d log τ̂ / d log scale.
-    """
-    name = "ddpm.leakage_scale"
-    ref = model.base.get("hybrid") or next(iter(model.base.values()))
-    target = float(np.log(model.value("accumulator.tau_s", overrides)))
-
-    def log_tau(log_k: float) -> tuple[float, tuple[float, float]]:
-        tau, ci = cooling_tau(model, {**overrides, name: float(np.exp(log_k))}, cycles)
-        return float(np.log(tau)), ci
-
-    lo_b, hi_b = (float(np.log(b)) for b in _leakage_bounds(ref))
-    x0 = float(np.log(max(start, 1e-3)))
-    f0, _ = log_tau(x0)
-    x1 = x0 + (0.1 if f0 < target else -0.1)
-    f1, ci1 = log_tau(x1)
-    for _ in range(6):
-        if not (np.isfinite(f0) and np.isfinite(f1)) or f1 == f0:
-            return float("nan"), (float("nan"), float("nan"))
-        x2 = float(np.clip(x1 - (f1 - target) * (x1 - x0) / (f1 - f0), lo_b, hi_b))
-        x0, f0 = x1, f1
-        x1 = x2
-        f1, ci1 = log_tau(x1)
-        if abs(f1 - target) < 0.01:
-            break
-    slope = (f1 - f0) / (x1 - x0) if x1 != x0 else float("nan")
-    if not (np.isfinite(slope) and slope > 0 and np.all(np.isfinite(ci1))):
-        return float(np.exp(x1)), (float("nan"), float("nan"))
-    se_logtau = (np.log(ci1[1]) - np.log(ci1[0])) / (2 * 1.96)
-    half = 1.96 * se_logtau / slope + abs(f1 - target) / slope
-    return float(np.exp(x1)), (float(np.exp(x1 - half)), float(np.exp(x1 + half)))
-
-
-def _leakage_bounds(vehicle: Any) -> tuple[float, float]:
-    """The catalogue's bounds on the pump leakage scale."""
-    return CATALOGUE["pump_leakage"].bounds(vehicle)[0]
-
-
 def event_balance(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], cycles: Sequence[CycleData]
                   ) -> dict[str, list[float]]:
     """Per cycle: the per-downshift fuel that closes the cycle's fuel balance (dispensed, logger-
@@ -317,7 +251,7 @@ def event_balance(model: CampaignModel, m: Mechanism, overrides: dict[str, Any],
     return out
 
 
-def _event_estimate(model: CampaignModel, m: Mechanism, overrides: dict[str, Any],
+def event_estimate(model: CampaignModel, m: Mechanism, overrides: dict[str, Any],
                     cycles: Sequence[CycleData]) -> dict[str, float] | None:
     """Mean over cycles of :func:`event_balance`, iterated twice (the model's shifts move with it)."""
     cur = dict(overrides)
@@ -347,13 +281,10 @@ GUARD_CHANNELS = ("cumulative_fuel", "pressure")
 
 def metric_of(model: CampaignModel, m: Mechanism, key: str, cycle: CycleData, overrides: dict[str, Any],
               vehicle: Any) -> float:
-    """A held-out metric: ``where:<id>`` where the mechanism acts (signatures.where_metric), else a channel's."""
+    """A held-out metric: ``where:<id>`` where the mechanism acts (its ``where_metric`` hook), else a channel's."""
     tr = model.trace(cycle, overrides)
-    if key == "where:pto_torque_limit":  # the limit under test against the logged flat top
-        veh = model.vehicle_for(cycle, overrides)
-        return flat_top_limit_metric(tr, float(veh.ddpm.pto_torque_limit_nm), float(veh.ddpm.pto_ratio))
     if key.startswith("where:"):
-        return where_metric(m, tr, vehicle)
+        return m.where_metric(model, tr, cycle, overrides, vehicle)
     return channel_metric(tr, key, vehicle)
 
 
@@ -363,7 +294,7 @@ def _mean(vals: Sequence[float]) -> float:
 
 
 def metric_key(m: Mechanism) -> str:
-    return f"where:{m.id}" if m.id in WHERE_METRICS else m.channel
+    return m.metric_key
 
 
 def loco(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], cycles: Sequence[CycleData],
@@ -395,7 +326,7 @@ def loco(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], cycles: 
     for held in groups:
         hk = {c.key for c in held}
         train = [x for x in cycles if x.key not in hk]
-        if screen is not None and getattr(screen, "design", None) and (m.id not in SCREEN_ESTIMATORS
+        if screen is not None and getattr(screen, "design", None) and (not m.direct_estimator
                                                                        or getattr(screen, "common", False)):
             # a common road-load scale keeps the screen's split decision in every fold: re-deciding on
             # three cycles would let a fold split F0/F2 the full runs cannot separate
@@ -406,7 +337,7 @@ def loco(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], cycles: 
         if est is None:
             continue
         after_ov = {**overrides, **est}
-        if m.id == "precharge_loss":
+        if key == "pv":  # the pre-charge from the held-out cycle's own p–V
             pv = [pv_metric(model, m, overrides, c, est) for c in held]
             before, after = _mean([x[0] for x in pv]), _mean([x[1] for x in pv])
         else:

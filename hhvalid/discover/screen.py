@@ -1,18 +1,19 @@
 """A signature screen's result (:class:`Screen`) and the signature windows shared by its users.
 
 A leaf of discovery: the screens (:mod:`hhvalid.discover.signatures`, :mod:`hhvalid.discover.direct`),
-the fits and the metrics read it; it imports nothing of discovery but the catalogue.
+the fits and the metrics read it; it imports nothing of discovery (the mechanism only as a type).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from hhvalid.discover.catalogue import Mechanism
+if TYPE_CHECKING:  # the mechanisms import the screens: the type only
+    from hhvalid.discover.mechanisms.base import Mechanism
 
 N_PLACEBO = 999
 SEA_PRE_S = 3.0   # baseline window before the response window

@@ -8,15 +8,12 @@ its 95 % interval, whether the amplitude has the physical sign, and evidence arr
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from hhvalid.discover import stats
-from hhvalid.discover.catalogue import Mechanism
-from hhvalid.discover.direct import screen_precharge, screen_torque_plateau
 from hhvalid.discover.runner import (
-    METRIC_NAMES,
     MOVING_AVERAGE_S,
     CampaignModel,
     channel_residual,
@@ -37,10 +34,10 @@ from hhvalid.discover.screen import (
 from hhvalid.discover.traces import (
     STANDSTILL_M_PER_S,
     CycleTrace,
-    motoring_declutched_measured,
-    motoring_declutched_simulated,
 )
-from hhvalid.model.ddpm import coefficients_for
+
+if TYPE_CHECKING:  # the mechanisms call these screens through their hooks: the type only
+    from hhvalid.discover.mechanisms.base import Mechanism
 
 # -- event: downshift fuelling ---------------------------------------------------------------------
 
@@ -105,36 +102,12 @@ def screen_downshift(m: Mechanism, traces: Sequence[CycleTrace], rng: np.random.
 
 # -- continuous: sensitivity regressors --------------------------------------------------------------
 
-def where_mask(m: Mechanism, tr: CycleTrace, vehicle: Any, phi: np.ndarray) -> np.ndarray:
-    """The operating condition (from the logs) in which mechanism ``m`` is tested."""
-    idle = float(vehicle.engine.idle_speed_rad_per_s)
+def standstill_pm_idle(tr: CycleTrace) -> np.ndarray:
+    """Standstill with the DDPM idle (where the accumulator's sag is its own: heat loss, leakage)."""
     still = tr.standstill()
-    if m.id == "idle_fuel_offset":
-        # settled idle only: the CAN fuel rate lags the engine by its reporting delay and hold (a few
-        # tenths of a second), so the first samples of a stop still read the overrun's fuel cut
-        return steady(still & tr.engine_on(idle), int(round(IDLE_SETTLE_S / tr.dt_s)))
-    if m.id == "road_load_error":
-        return steady(tr.cruise(), int(round(STEADY_GUARD_S / tr.dt_s)))
-    if m.id in ("accumulator_heat_loss", "pump_leakage"):
-        if "pm_displacement_fraction" in tr.meas:
-            still = still & (np.abs(np.nan_to_num(tr.meas["pm_displacement_fraction"])) < 0.05)
-        return still
-    if m.id == "precharge_loss":
-        p0 = float(vehicle.accumulator.precharge_pa)
-        return np.nan_to_num(tr.meas.get("hp_pressure_pa", np.zeros(tr.time_s.size))) > 1.05 * p0
-    if m.id == "pto_torque_limit":
-        return np.abs(phi) > 1.0  # [N·m]: where lowering the limit changes the model's torque
-    return np.ones(tr.time_s.size, bool)
-
-
-#: road load is tested in *steady* cruise: a cruise sample this close to a non-cruise one still carries
-#: the transient's fuel misplaced in time — the CAN rate's ECU delay and smoothing (≤ 0.6 s), half the
-#: 2 s residual mean and half the 1 s speed-difference stencil. On the rig's clean JE05-midtown
-#: campaign (seed 0) all cruise samples give F0 × 1.11 (p ≈ 5e-19), steady ones F0 × 1.01 (p = 0.7);
-#: with F0, F2 × 1.10 hidden, all cruise samples give F0 × 1.20, steady ones F0 × 1.10, F2 × 1.11.
-STEADY_GUARD_S = 2.5
-#: [s] guard around each standstill for the idle-load signature (see :func:`where_mask`)
-IDLE_SETTLE_S = 1.0
+    if "pm_displacement_fraction" in tr.meas:
+        still = still & (np.abs(np.nan_to_num(tr.meas["pm_displacement_fraction"])) < 0.05)
+    return still
 
 
 def steady(mask: np.ndarray, guard: int) -> np.ndarray:
@@ -145,11 +118,10 @@ def steady(mask: np.ndarray, guard: int) -> np.ndarray:
     return mask & ~near_out
 
 
-#: parameters whose split the runs may not separate: F0 (∝ 1) and F2 (∝ v²) over a low-speed urban
-#: cycle's steady cruise are nearly collinear. Unless the split regression separates them (VIF ≤
-#: ``COMMON_SCALE_VIF`` and each coefficient significant), one common scale of the road load is tested
+#: a mechanism's parameters whose split the runs may not separate (``Mechanism.common_scale``: F0 ∝ 1 and
+#: F2 ∝ v² over a low-speed urban cycle's steady cruise are nearly collinear). Unless the split regression
+#: separates them (VIF ≤ ``COMMON_SCALE_VIF`` and each coefficient significant), one common scale is tested
 #: and fitted — the part of the error both share, which is what the fuel sees.
-COMMON_SCALE = ("road_load_error",)
 COMMON_SCALE_VIF = 5.0
 COMMON_SCALE_ALPHA = 0.05
 
@@ -168,30 +140,7 @@ def _split_fit(y: np.ndarray, x: np.ndarray, groups: np.ndarray) -> dict[str, An
                         "not separable with these runs: one common scale of the parameters is fitted")}
 
 
-WINDOWED = ("accumulator_heat_loss", "pump_leakage")
-#: a regressor ∝ 1 over the whole drive has no null region for a circular shift to land in: its
-#: shifted copies still carry the effect, so only the Newey–West Wald test (and the held-out gain) decide
-NO_PLACEBO = ("road_load_error",)
 MIN_WINDOW_S = 10.0  # standstill windows shorter than this carry no dwell-time information
-
-
-GAS_STIFFNESS_EXPONENT = 1.7  # dp/dV of the gas ∝ p^(1 + 1/γ), γ ≈ 1.4 for a quick sag (docs/physics.md §1)
-
-
-def _leak_level_factor(tr: CycleTrace, vehicle: Any) -> np.ndarray:
-    """Rescale the model's leakage sensitivity to the *logged* pressure level.
-
-    Leakage flow ∝ Δp^n and the sag it causes ∝ flow · dp/dV; where the model's pressure level is
-    off (a mis-modelled regeneration before the standstill), its sag per unit leakage would be too,
-    so the regressor is evaluated at the logged level: × (p_logged/p_model)^(n + 1.7).
-    """
-    n = float(coefficients_for(vehicle)[8])
-    pm, ps = tr.meas.get("hp_pressure_pa"), tr.sim.get("hp_pressure_pa")
-    if pm is None or ps is None:
-        return np.ones(tr.time_s.size)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = np.where((ps > 1e5) & np.isfinite(pm), pm / ps, 1.0)
-    return np.clip(ratio, 0.2, 5.0) ** (n + GAS_STIFFNESS_EXPONENT)
 
 
 def within_windows(r: np.ndarray, x: np.ndarray, mask: np.ndarray, min_len: int
@@ -212,46 +161,10 @@ def within_windows(r: np.ndarray, x: np.ndarray, mask: np.ndarray, min_len: int
     return r2, x2, m2
 
 
-#: held-out metrics measured where each continuous mechanism acts (the observable its physics moves), not a
-#: cycle-wide short-window RMS that transients dominate and level effects barely move
-WHERE_METRICS = {
-    "idle_fuel_offset": "standstill_fuel_rate_rms_kg_per_s (settled idle, 2 s mean)",
-    "road_load_error": "cruise_fuel_rate_rms_kg_per_s (steady cruise, 2 s mean)",
-    "accumulator_heat_loss": "standstill_pressure_sag_rms_pa (DDPM idle, from each stop's start)",
-    "pump_leakage": "standstill_pressure_sag_rms_pa (DDPM idle, from each stop's start)",
-    "pto_torque_limit": "pm_torque_flat_top_rms_nm (logged |T| within 3 % of its ceiling against the model's "
-                        "limit ÷ PTO ratio)",
-}
-PLATEAU_SHARE = 0.97  # a logged torque within 3 % of its 99.5 % level sits on the flat top
-
-
-def metric_name(key: str) -> str:
-    """The definition of a held-out metric key (a channel, or ``where:<mechanism>``)."""
-    return WHERE_METRICS[key[len("where:"):]] if key.startswith("where:") else METRIC_NAMES[key]
-
-
-def flat_top_mask(tr: CycleTrace) -> np.ndarray | None:
-    """Samples where the logged |T| sits within 3 % of its 99.5 % level (None: too little DDPM activity)."""
-    a = np.abs(np.nan_to_num(tr.meas["pm_torque_nm"]))
-    active = a > 5.0
-    if active.sum() < 20:
-        return None
-    return a >= PLATEAU_SHARE * float(np.quantile(a[active], 0.995))
-
-
-def flat_top_limit_metric(tr: CycleTrace, limit_nm: float, pto_ratio: float) -> float:
-    """RMS of (logged |T| − the model's limit at the unit's shaft) on the logged flat top [N·m].
-
-    Where the truck's torque sits on its ceiling it was at its limit; the model's limit predicts that
-    ceiling whether or not the model's own controller demands as much (a truck that asks less than the
-    model would leave a closed-loop torque residual blind to the limit)."""
-    if "pm_torque_nm" not in tr.meas:
-        return float("nan")
-    mask = flat_top_mask(tr)
-    if mask is None or mask.sum() < 10:
-        return float("nan")
-    a = np.abs(np.nan_to_num(tr.meas["pm_torque_nm"]))[mask]
-    return float(np.sqrt(np.mean((a - limit_nm / pto_ratio) ** 2)))
+#: the held-out metric of the standstill sag (heat loss, leakage): measured where the mechanism acts (the
+#: observable its physics moves), not a cycle-wide short-window RMS that transients dominate and level
+#: effects barely move
+STANDSTILL_SAG_METRIC = "standstill_pressure_sag_rms_pa (DDPM idle, from each stop's start)"
 
 
 def where_metric(m: Mechanism, tr: CycleTrace, vehicle: Any) -> float:
@@ -260,15 +173,11 @@ def where_metric(m: Mechanism, tr: CycleTrace, vehicle: Any) -> float:
     r = channel_residual(tr, m.channel)
     if r is None:
         return float("nan")
-    if m.id == "pto_torque_limit":
-        top = flat_top_mask(tr)
-        if top is None:
-            return float("nan")
-        mask = top
-    else:
-        mask = where_mask(m, tr, vehicle, np.zeros(tr.time_s.size))
+    mask = m.metric_mask(tr, vehicle)
+    if mask is None:
+        return float("nan")
     mask = mask & np.isfinite(r)
-    if m.id in WINDOWED:
+    if m.windowed:
         r, _, mask = within_windows(np.nan_to_num(r), r[:, None], mask, int(round(MIN_WINDOW_S / tr.dt_s)))
     if mask.sum() < 10:
         return float("nan")
@@ -325,11 +234,9 @@ def screen_continuous(m: Mechanism, model: CampaignModel, overrides: dict[str, A
         if r is None:
             continue
         veh = model.vehicle_for(model.cycles[[c.key for c in model.cycles].index(tr.key)], overrides)
-        mask = where_mask(m, tr, veh, phis[0]) & np.isfinite(r)
-        x = np.column_stack(phis)
-        if m.id == "pump_leakage":
-            x = x * _leak_level_factor(tr, veh)[:, None]
-        if m.id in WINDOWED:
+        mask = m.where_mask(tr, veh, phis[0]) & np.isfinite(r)
+        x = m.regressors(np.column_stack(phis), tr, veh)
+        if m.windowed:
             r, x, mask = within_windows(r, x, mask, int(round(MIN_WINDOW_S / tr.dt_s)))
         mask &= np.all(np.isfinite(x), axis=1) & (np.abs(x).sum(axis=1) > 0)
         if mask.sum() < 20:
@@ -345,7 +252,7 @@ def screen_continuous(m: Mechanism, model: CampaignModel, overrides: dict[str, A
     y, x, groups = np.concatenate(ys), np.vstack(xs), np.concatenate(gs)
     split: dict[str, Any] = {}
     common = False
-    if m.id in COMMON_SCALE:
+    if m.common_scale:
         split = _split_fit(y, x, groups)
         common = not split["separable"]
     if common:  # one shared change: the sum of the sensitivities is the regressor of a common step
@@ -358,14 +265,14 @@ def screen_continuous(m: Mechanism, model: CampaignModel, overrides: dict[str, A
     p_hac = fit.wald_p()
     # placebo on the fitted combination of regressors, rotated within each cycle
     comb = [xm @ fit.beta for _, xm, _ in masks]
-    if m.id in WINDOWED:
+    if m.windowed:
         t_obs, t_pl = within_condition_placebo(masks, comb, rng)
     else:
         t_obs, t_pl = stats.circular_shift_placebo(
             [r for r, _, _ in masks], [np.where(mk, cb, 0.0) for (_, _, mk), cb in zip(masks, comb)],
             N_PLACEBO, max(int(round(MIN_SHIFT_S / sens[0][0].dt_s)), 1), rng, masks=[mk for _, _, mk in masks])
     p_pl = float((1 + np.sum(np.abs(t_pl) >= abs(t_obs))) / (1 + t_pl.size))
-    if m.id in NO_PLACEBO:
+    if not m.placebo:
         p_pl = float("nan")
     amp, amp_ci, start = {}, {}, {}
     ci = fit.ci()
@@ -395,10 +302,7 @@ def screen_continuous(m: Mechanism, model: CampaignModel, overrides: dict[str, A
 
 def alternative(m: Mechanism, model: CampaignModel, overrides: dict[str, Any]) -> dict[str, Any]:
     name = m.parameters[0]
-    cur = model.value(name, overrides)
-    if m.id == "gear_strategy":
-        return {name: "realistic" if cur == "initial" else "initial"}
-    return {name: not bool(cur)}
+    return {name: m.alternative_value(model.value(name, overrides))}
 
 
 def screen_structural(m: Mechanism, model: CampaignModel, overrides: dict[str, Any], cycles: Sequence[Any]
@@ -411,25 +315,14 @@ def screen_structural(m: Mechanism, model: CampaignModel, overrides: dict[str, A
     differs = False
     for g, c in enumerate(cycles):
         base, other = model.trace(c, overrides), model.trace(c, {**overrides, **alt})
-        if m.id == "gear_strategy":
-            if base.engaged_gear is None:
-                continue
-            gm = np.round(base.engaged_gear)  # NaN (unknown) agrees with neither setting
-            moving = (base.speed() > STANDSTILL_M_PER_S) & np.isfinite(gm)
-            d = ((np.round(other.sim["gear"]) == gm).astype(float) - (np.round(base.sim["gear"]) == gm))[moving]
-            differs |= bool(np.any(np.round(other.sim["gear"]) != np.round(base.sim["gear"])))
-        else:
-            logged = motoring_declutched_measured(base, model.vehicle_for(c, overrides).driveline)
-            if logged is None:
-                continue
-            meas, known = logged
-            mb, mo = motoring_declutched_simulated(base), motoring_declutched_simulated(other)
-            differs |= bool(np.any(mb != mo))
-            moving = (base.speed() > STANDSTILL_M_PER_S) & known
-            e = _episode_means((mo == meas).astype(float) - (mb == meas), moving & (mb != mo))
-            ep_means.append(e)
-            ep_groups.append(np.full(e.size, g))
-            d = ((mo == meas).astype(float) - (mb == meas))[moving]
+        part = m.agreement(model, c, base, other, overrides)
+        if part is None:
+            continue
+        d, diff, episodes = part
+        differs |= diff
+        if episodes is not None:
+            ep_means.append(episodes)
+            ep_groups.append(np.full(episodes.size, g))
         ys.append(d)
         gs.append(np.full(d.size, g))
         keys.append(c.key)
@@ -457,14 +350,14 @@ def screen_structural(m: Mechanism, model: CampaignModel, overrides: dict[str, A
                   amplitude={name: alt[name]}, cycle_keys=keys, alternative=alt, evidence=evidence)
 
 
-#: clutched motoring is tested on the episodes where the two settings' models disagree (the only samples
-#: that carry information about the choice): per episode the mean of agree(alternative) − agree(current)
-#: with the logged motoring-while-declutched, Newey–West over the episodes. Over all moving time the
-#: same signature is diluted by the ~98 % of samples where both settings agree with the logs.
+#: a structural switch with per-episode signatures (clutched motoring) is tested on the episodes where the
+#: two settings' models disagree (the only samples that carry information about the choice): per episode
+#: the mean of agree(alternative) − agree(current) with the logs, Newey–West over the episodes. Over all
+#: moving time the same signature is diluted by the ~98 % of samples where both settings agree.
 MIN_EPISODES = 5
 
 
-def _episode_means(d: np.ndarray, mask: np.ndarray) -> np.ndarray:
+def episode_means(d: np.ndarray, mask: np.ndarray) -> np.ndarray:
     """Mean of ``d`` over each contiguous run of ``mask``."""
     edges = np.flatnonzero(np.diff(np.r_[0, mask.astype(np.int8), 0]))
     return np.array([float(np.mean(d[a:b])) for a, b in zip(edges[::2], edges[1::2])])
@@ -475,12 +368,4 @@ def screen(m: Mechanism, model: CampaignModel, overrides: dict[str, Any], cycles
     """The signature test of mechanism ``m`` on ``cycles`` under the model with ``overrides``."""
     if not cycles:
         return untestable(m, f"needs {', '.join(m.needs) or 'cycles'} of {'/'.join(m.configurations)}")
-    if m.kind == "event":
-        return screen_downshift(m, model.traces(overrides, cycles), rng)
-    if m.kind == "structural":
-        return screen_structural(m, model, overrides, cycles)
-    if m.id == "precharge_loss":
-        return screen_precharge(m, model, overrides, cycles)
-    if m.id == "pto_torque_limit":
-        return screen_torque_plateau(m, model, overrides, cycles)
-    return screen_continuous(m, model, overrides, cycles, rng)
+    return m.screen(model, overrides, cycles, rng)

@@ -52,7 +52,7 @@ def test_split_fit_separates_independent_sensitivities_round_trip():
 def test_episode_means_one_value_per_run():
     d = np.array([1.0, 1.0, -1.0, 0.0, 1.0, 1.0, 1.0, -1.0])
     mask = np.array([True, True, True, False, False, True, True, False])
-    assert sig._episode_means(d, mask).tolist() == pytest.approx([1.0 / 3.0, 1.0])
+    assert sig.episode_means(d, mask).tolist() == pytest.approx([1.0 / 3.0, 1.0])
 
 
 def _common_screen(per_cycle_beta, se_hac):

@@ -1,0 +1,48 @@
+"""Idle fuel offset: an extra load at idle (auxiliaries).
+
+Tested on the fuel-rate residual at settled idle; reported from settled standstill fuel through the
+engine map (discover.idle_id) when the fuel fit knows the CAN zero, else from the trace fit, its interval
+widened for the engine's marginal efficiency and the CAN rate's zero.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from hhvalid.discover import idle_id
+from hhvalid.discover.mechanisms.base import Logged, Mechanism
+from hhvalid.discover.runner import CampaignModel
+from hhvalid.discover.signatures import steady
+from hhvalid.discover.traces import CycleTrace
+from hhvalid.vehicle import MECHANISM_PARAMETERS
+
+#: [s] guard around each standstill for the idle-load signature: the CAN fuel rate lags the engine by its
+#: reporting delay and hold (a few tenths of a second), so the first samples of a stop still read the
+#: overrun's fuel cut
+IDLE_SETTLE_S = 1.0
+
+
+class IdleFuelOffset(Mechanism):
+    def where_mask(self, tr: CycleTrace, vehicle: Any, phi: np.ndarray) -> np.ndarray:
+        idle = float(vehicle.engine.idle_speed_rad_per_s)
+        return steady(tr.standstill() & tr.engine_on(idle), int(round(IDLE_SETTLE_S / tr.dt_s)))
+
+    def logged_identification(self, model: CampaignModel, cycles: Sequence[Any]
+                              ) -> tuple[dict[str, Logged], str | None]:
+        v, ci, res = idle_id.identify_campaign(model, cycles)
+        if not res.usable:
+            return {}, f"closed-loop estimate kept: {res.note}"
+        return {idle_id.PARAMETER: (v, ci, idle_id.CI_METHOD)}, None
+
+
+MECHANISM = IdleFuelOffset(
+    "idle_fuel_offset", "continuous", MECHANISM_PARAMETERS["idle_fuel_offset"], "fuel", +1,
+    "extra load at idle (auxiliaries)", "fuel-rate residual at standstill with the engine on",
+    step=(1000.0,), log=(False,), needs=("engine_speed_rad_per_s",),
+    bound_rules=(lambda v: (v - 3000.0, v + 8000.0),),
+    rig_effect="idle_fuel_offset",
+    held_out_metric="standstill_fuel_rate_rms_kg_per_s (settled idle, 2 s mean)",
+    via_marginal_efficiency=True)
