@@ -1,13 +1,16 @@
-"""Acceptance on the reported interval: it must exclude the stated value by more than a model-form allowance.
+"""Acceptance on the reported interval: statistics widened by the model-form allowance, excluding the stated value.
 
-A mechanism's reported 95 % interval (the one in ``findings.json``) is judged on the parameter's natural
-scale — log for scales, time constants and the other strictly positive multiplicative quantities, linear
-for additive ones that may be zero (a downshift's extra fuel, an idle load). It must lie wholly on one
-side of the stated value (the start model's; for a mechanism with a physical sign, on the side it acts:
-a leak larger, a pre-charge lower, an idle load extra) *and* its near edge must be farther from it than the
-**model-form allowance**: the deviation discovery estimates for that parameter on clean campaigns, where
-the truck has no hidden effect and any estimate off the stated value is the model's form (its equations
-against the plant's), not a mechanism.
+A mechanism's reported 95 % interval (the one in ``findings.json`` and the report) is its estimator's
+statistical interval widened on each side by the **model-form allowance** on the parameter's natural scale
+(log for scales, time constants and the other strictly positive multiplicative quantities, linear for
+additive ones that may be zero: a downshift's extra fuel, an idle load). Model form is a bias of unknown
+sign bounded by what clean campaigns show, so it adds to the edges rather than in quadrature. That interval
+is the one judged: it must lie wholly on one side of the stated value (the start model's; for a mechanism
+with a physical sign, on the side it acts: a leak larger, a pre-charge lower, an idle load extra), which is
+the statistical interval's near edge lying farther from it than the allowance. The allowance is the
+deviation discovery estimates for that parameter on clean campaigns, where the truck has no hidden effect
+and any estimate off the stated value is the model's form (its equations against the plant's), not a
+mechanism.
 
 The allowance per parameter comes from the ``[discovery.parameters]`` table of
 ``hhvalid/data/model_form_allowance.toml`` when it has one (measured by ``bench/bench_model_form.py --part
@@ -93,18 +96,25 @@ def _natural(x: float, scale: Scale) -> float:
     return math.log(x) if x > 0 else -math.inf
 
 
+def _from_natural(x: float, scale: Scale) -> float:
+    return x if scale == "linear" else math.exp(x)
+
+
 def judge_interval(parameter: str, ci: tuple[float, float] | None, stated: float) -> IntervalVerdict:
-    """Does the reported interval exclude the stated value by more than the model-form allowance?"""
+    """The reported interval (the statistical ``ci`` widened by the model-form allowance on the natural
+    scale) and whether it excludes the stated value (on the mechanism's side when it has a sign)."""
     sc = scale_of(parameter)
     a, src = allowance(parameter)
+    nan = (math.nan, math.nan)
     if ci is None or not all(math.isfinite(float(c)) for c in ci):
-        return IntervalVerdict(parameter, sc, float(stated), (math.nan, math.nan), a, src, math.nan)
+        return IntervalVerdict(parameter, sc, float(stated), nan, a, src, math.nan, nan)
     lo, hi = sorted((float(ci[0]), float(ci[1])))
-    s, nlo, nhi = _natural(float(stated), sc), _natural(lo, sc), _natural(hi, sc)
-    # > 0 only when the interval lies wholly on one side (a signed mechanism's: on the side it acts)
+    s, nlo, nhi = _natural(float(stated), sc), _natural(lo, sc) - a, _natural(hi, sc) + a
+    # > 0 only when the reported interval lies wholly on one side (a signed mechanism's: the side it acts)
     sign = SIGN.get(parameter, 0)
     margin = nlo - s if sign > 0 else s - nhi if sign < 0 else max(nlo - s, s - nhi)
-    return IntervalVerdict(parameter, sc, float(stated), (lo, hi), a, src, float(margin))
+    reported = (_from_natural(nlo, sc), _from_natural(nhi, sc))
+    return IntervalVerdict(parameter, sc, float(stated), reported, a, src, float(margin), (lo, hi))
 
 
 def allowance_from_clean(results: Sequence[DiscoveryResult]) -> dict[str, float]:

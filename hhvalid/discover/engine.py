@@ -66,6 +66,7 @@ from hhvalid.discover.mechanisms import where_metric_definitions
 from hhvalid.discover.records import Finding, Rejected
 from hhvalid.discover.result import DiscoveryResult
 from hhvalid.discover.roadload_first import COAST_METRIC, cycle_fuel_guard, decide_first
+from hhvalid.discover.roadload_first import MECHANISM as DECIDED_FIRST
 from hhvalid.discover.runner import METRIC_NAMES, CampaignModel, channel_metric
 from hhvalid.discover.stats import hac_ols, holm, variance_inflation
 from hhvalid.discover.unexplained import scan
@@ -213,13 +214,14 @@ def discover_campaign(prep: PreparedCampaign, from_variant: str | None = None,
     model.cycles = screened  # held-out sessions stay unseen until the final gain
     try:
         # road load from the logged coast-downs first, when they identify it: the rounds then start with it
-        start, first, no = decide_first(model, screened) if CATALOGUE["road_load_error"] in pool else ({}, None, None)
+        rl = CATALOGUE[DECIDED_FIRST]
+        start, first, no = decide_first(model, screened) if rl in pool else ({}, None, None)
         if first is not None or no is not None:
             say("road load decided from the logged coast-downs before the closed-loop rounds")
-            pool = [m for m in pool if m.id != "road_load_error"]
+            pool = [m for m in pool if m is not rl]
         if no is not None:
-            last["road_load_error"] = no
-        pre = [(CATALOGUE["road_load_error"], *first)] if first is not None else []
+            last[rl.id] = no
+        pre = [(rl, *first)] if first is not None else []
         accepted, overrides = _stepwise(model, pool, rng, last, say, start, pre)
     finally:
         model.cycles = every_cycle
@@ -325,7 +327,7 @@ def _finish(prep: PreparedCampaign, model: CampaignModel, from_variant: str | No
             # the road load decided first: the cycle-fuel guard with every accepted mechanism in (judged
             # once the others' intervals have passed, so "everything" is what the model ends with)
             if why := cycle_fuel_guard(model, final_overrides, held):
-                failing["road_load_error"] = why
+                failing[DECIDED_FIRST] = why
         if not failing:
             break
         # the reported interval is the gate: a mechanism whose interval does not clear the stated value by
@@ -368,10 +370,8 @@ def interval_failure(finding: Finding) -> str:
         if v is None or p.ci is None:
             parts.append(f"{p.name}: no reported interval")
             continue
-        lo, hi = v.ci
-        parts.append(f"{p.name} {lo:.4g}…{hi:.4g} against the stated {v.stated:.4g} "
-                     f"(margin {v.margin:.3g} ≤ allowance {v.allowance:.3g}, {v.scale} scale)")
-    return "reported interval does not exclude the stated value beyond the model-form allowance: " + "; ".join(parts)
+        parts.append(v.describe())
+    return "reported interval (statistics ± model-form allowance) holds the stated value: " + "; ".join(parts)
 
 
 def _extended(model: CampaignModel, overrides: dict[str, Any]) -> Vehicle | None:
@@ -393,9 +393,9 @@ _ACCEPTANCE = {"alpha_family": ALPHA, "multiple_testing": "Holm across the mecha
                         "(each cycle starts from its measured state); per finding in gain.loco.by",
                "held_out_metric": "where the mechanism acts (metrics: where:<mechanism>); continuous ones: pressure "
                                   "RMS within 1 % and (fuel-side ones) cycle fuel within u_D no worse",
-               "interval": "the reported 95 % interval, on the natural scale (log for scales, τ, pressures, "
-                           "torque limits), must exclude the stated value by more than the model-form "
-                           "allowance (parameters[].interval)",
+               "interval": "the reported 95 % interval, the statistical one widened on each side by the "
+                           "model-form allowance on the natural scale (log for scales, τ, pressures, torque "
+                           "limits), must exclude the stated value (parameters[].interval)",
                "stability": "fold changes share the sign, CV < 0.5", "vif_limit": VIF_LIMIT,
                "placebo_draws": sig.N_PLACEBO}
 

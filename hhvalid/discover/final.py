@@ -295,13 +295,15 @@ def final_findings(model: CampaignModel, accepted: list[tuple[Mechanism, sig.Scr
                 ci_method = f"{ci_method}; {ROUTE}"
             if m.id in kept_closed_loop:  # the logs could not identify it apart from the engine map: say so
                 ci_method = f"{ci_method or ''} ({kept_closed_loop[m.id]})".strip()
+            # the gate's interval is the reported one: the statistical interval ⊕ the model-form allowance
+            verdict = judge_interval(p, ci.get(p), float(model.value(p, {}))) if m.kind != "structural" else None
+            reported = (verdict.ci if verdict is not None and p in ci else
+                        (float(ci[p][0]), float(ci[p][1])) if p in ci else None)
             plist.append(ParameterEstimate(
                 name=p, value=final.get(p, model.value(p, {})), from_value=model.value(p, {}),
-                ci=(float(ci[p][0]), float(ci[p][1])) if p in ci else None, ci_method=ci_method,
+                ci=reported, ci_method=ci_method,
                 ci_least_squares=(float(fit_ci[p][0]), float(fit_ci[p][1])) if p in fit_ci else None,
-                # the gate: this interval, the reported one (acceptance.py)
-                interval=judge_interval(p, ci.get(p), float(model.value(p, {})))
-                if m.kind != "structural" else None))
+                interval=verdict))
         rel_held = _among(model, m, held)
         channel = lc.metric
         without = {k: v for k, v in final.items() if k not in params}

@@ -1,4 +1,4 @@
-"""The typed records of ``findings.json`` (schema_version 3): findings, measurement chain, rejected
+"""The typed records of ``findings.json`` (schema_version 4): findings, measurement chain, rejected
 candidates, unexplained residuals and the overall held-out gain.
 
 Every record is frozen; ``to_json()`` gives the schema's dict (same keys, same order; optional keys
@@ -36,9 +36,13 @@ def _num(x: Any) -> float:
 
 @dataclass(frozen=True)
 class IntervalVerdict:
-    """The acceptance gate's verdict on a reported interval (:func:`hhvalid.discover.acceptance.judge_interval`):
-    on the parameter's natural scale, the near edge's distance from the stated value (``margin``) against
-    the model-form allowance."""
+    """The acceptance gate's verdict on a reported interval (:func:`hhvalid.discover.acceptance.judge_interval`).
+
+    ``ci`` is the reported 95 % interval: the estimator's statistical interval (``statistical``) widened on
+    each side by the model-form allowance on the parameter's natural scale, because model form is a bias
+    of unknown sign bounded by what clean campaigns show, not a scatter that averages out. ``margin`` is
+    the distance of that interval's near edge beyond the stated value (natural scale; < 0: it holds the
+    stated value); the gate passes when it is positive: the interval reported is the interval judged."""
 
     parameter: str
     scale: Scale
@@ -46,33 +50,42 @@ class IntervalVerdict:
     ci: tuple[float, float]
     allowance: float
     allowance_source: str
-    #: distance of the interval's near edge from the stated value on the natural scale (<0: contains it)
     margin: float
+    statistical: tuple[float, float] = (math.nan, math.nan)
 
     @property
     def excludes(self) -> bool:
-        return bool(math.isfinite(self.margin) and self.margin > self.allowance)
+        return bool(math.isfinite(self.margin) and self.margin > 0.0)
+
+    def describe(self) -> str:
+        """One line for a rejection reason: the reported interval, how it was formed, the stated value."""
+        lo, hi = self.ci
+        slo, shi = self.statistical
+        return (f"{self.parameter} {lo:.4g}…{hi:.4g} (statistical {slo:.4g}…{shi:.4g} ± allowance "
+                f"{self.allowance:.3g}, {self.scale} scale) against the stated {self.stated:.4g}")
 
     def to_json(self) -> dict[str, Any]:
-        return {"scale": self.scale, "stated": self.stated, "ci": list(self.ci), "allowance": self.allowance,
-                "allowance_source": self.allowance_source, "margin": self.margin,
-                "excludes_stated_beyond_allowance": self.excludes}
+        return {"scale": self.scale, "stated": self.stated, "ci_statistical": list(self.statistical),
+                "allowance": self.allowance, "allowance_source": self.allowance_source, "ci": list(self.ci),
+                "margin": self.margin, "excludes_stated": self.excludes}
 
     @classmethod
     def from_json(cls, parameter: str, d: Mapping[str, Any]) -> IntervalVerdict:
         """The verdict on ``parameter`` from its JSON (``parameters[].interval``; null was NaN);
-        ``excludes_stated_beyond_allowance`` follows from margin and allowance, as when it was written."""
+        ``excludes_stated`` follows from the margin, as when it was written."""
         scale: Scale = "log" if d["scale"] == "log" else "linear"
         lo, hi = d["ci"]
+        slo, shi = d["ci_statistical"]
         return cls(parameter, scale, _num(d["stated"]), (_num(lo), _num(hi)), _num(d["allowance"]),
-                   str(d["allowance_source"]), _num(d["margin"]))
+                   str(d["allowance_source"]), _num(d["margin"]), (_num(slo), _num(shi)))
 
 
 @dataclass(frozen=True)
 class ParameterEstimate:
     """One parameter of a finding: the extended model's value, the start model's, the reported 95 %
-    interval and how it was obtained, the joint least-squares interval, and the gate's verdict on it
-    (structural mechanisms: no interval)."""
+    interval (statistics ⊕ model-form allowance, :class:`IntervalVerdict`) and how its statistical part was
+    obtained, the joint least-squares interval, and the gate's verdict on it (structural mechanisms: no
+    interval)."""
 
     name: str
     value: Any  # the parameter's unit (hhvalid.vehicle); a setting's name for structural mechanisms

@@ -1,4 +1,4 @@
-"""The result of discovery and its JSON form (``findings.json``, schema_version 3)."""
+"""The result of discovery and its JSON form (``findings.json``, schema_version 4)."""
 
 from __future__ import annotations
 
@@ -14,7 +14,10 @@ from hhvalid.jsonutil import jsonable
 #: gain.metric_key and gain.loco.by (session or cycle folds) with per-fold guards, rejected[].stated, start
 #: 3: unexplained[].family and .allowance (the model-form allowance of its condition family);
 #: session_holdout (per configuration: its sessions, the one held out before screening or why none is)
-SCHEMA_VERSION = 3
+#: 4: parameters[].ci is the reported interval, statistics widened by the model-form allowance;
+#: parameters[].interval.ci_statistical holds the statistical part, .margin the reported edge's distance
+#: beyond the stated value and .excludes_stated the gate (was .excludes_stated_beyond_allowance)
+SCHEMA_VERSION = 4
 
 
 @dataclass(frozen=True)
@@ -72,7 +75,7 @@ class DiscoveryResult:
 
     @classmethod
     def from_json(cls, d: Mapping[str, Any]) -> DiscoveryResult:
-        """A result read back from its ``findings.json`` (schema 3); ``extended_vehicle`` is not in the
+        """A result read back from its ``findings.json`` (schema 4); ``extended_vehicle`` is not in the
         file (it is written as a vehicle file of its own) and stays None."""
         if d.get("schema_version") != SCHEMA_VERSION:
             raise HhvalidError(f"schema_version {d.get('schema_version')!r}, this version reads {SCHEMA_VERSION}",

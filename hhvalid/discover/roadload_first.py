@@ -98,10 +98,9 @@ def decide_first(model: CampaignModel, cycles: list[CycleData]
     s = _screen(rl, stated)
     verdicts = [judge_interval(p, ci, stated[p]) for p, ci in zip(roadload_id.PARAMETERS, (rl.f0_ci, rl.f2_ci))]
     if not any(v.excludes for v in verdicts):
-        parts = "; ".join(f"{v.parameter} {v.ci[0]:.4g}…{v.ci[1]:.4g} against the stated {v.stated:.4g} "
-                          f"(margin {v.margin:.3g} ≤ allowance {v.allowance:.3g}, {v.scale} scale)" for v in verdicts)
-        return {}, None, (s, f"{ROUTE}: the coast-down interval does not exclude the stated value beyond the "
-                             f"model-form allowance: {parts}")
+        parts = "; ".join(v.describe() for v in verdicts)
+        return {}, None, (s, f"{ROUTE}: the coast-down interval (statistics ± model-form allowance) holds the "
+                             f"stated value: {parts}")
     if not lc.improves:
         return {}, None, (s, f"{ROUTE}: no held-out gain: mean {100 * lc.mean_gain:.1f} % on "
                              f"{METRIC_NAMES[COAST_METRIC]}, improved in {100 * lc.share_improved:.0f} % of "

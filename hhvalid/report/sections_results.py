@@ -9,6 +9,7 @@ adds goes to the raw-data appendix (:mod:`hhvalid.report.appendix`), never into 
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -118,6 +119,14 @@ def _facts(mech: str, f: Finding) -> TableBlock:
             rows.append((label, unit, float(v) * k, None if u is None else u * k))
             if u is not None and p.ci is not None:
                 rows.append((f"{label}, 95 % interval", unit, fmt_interval(p.ci[0] * k, p.ci[1] * k), None))
+            iv = p.interval
+            if iv is not None and all(finite(x) for x in iv.statistical):
+                # the reported interval above is this one widened by the model-form allowance: say how
+                lo, hi = iv.statistical
+                rows.append((f"{label}, statistical 95 % interval", unit, fmt_interval(lo * k, hi * k), None))
+                a = (f"× / ÷ {math.exp(iv.allowance):.3g}" if iv.scale == "log" else
+                     f"± {fmt_num(iv.allowance * k)} {unit}".rstrip())
+                rows.append((f"{label}, model-form allowance (clean campaigns)", "", a, None))
             if finite(p.from_value):
                 rows.append((f"{label}, before", unit, float(p.from_value) * k, None if u is None else u * k))
     g = f.gain

@@ -35,7 +35,7 @@ def test_log_scale_interval_must_clear_the_allowance(no_file):
     # wholly above, but its near edge within the allowance of the stated value: not enough
     near = math.exp(0.5 * a)
     v = acceptance.judge_interval("ddpm.leakage_scale", (near, 5.0), 1.0)
-    assert v.scale == "log" and not v.excludes and 0 < v.margin < a
+    assert v.scale == "log" and not v.excludes and -a < v.margin < 0
     far = math.exp(2.0 * a)
     assert acceptance.judge_interval("ddpm.leakage_scale", (far, 5.0), 1.0).excludes
     # a leak is a mechanism only when larger than stated: an interval below it never passes
@@ -44,6 +44,19 @@ def test_log_scale_interval_must_clear_the_allowance(no_file):
     t = acceptance.MEASURED_ALLOWANCE["accumulator.tau_s"]
     assert acceptance.judge_interval("accumulator.tau_s", (100.0, 500.0 * math.exp(-2 * t)), 500.0).excludes
     assert acceptance.judge_interval("accumulator.tau_s", (500.0 * math.exp(2 * t), 5e3), 500.0).excludes
+
+
+def test_the_reported_interval_is_the_statistical_one_widened_by_the_allowance(no_file):
+    a = acceptance.MEASURED_ALLOWANCE["ddpm.leakage_scale"]
+    v = acceptance.judge_interval("ddpm.leakage_scale", (5.0, 2.0), 1.0)   # either order
+    assert v.statistical == (2.0, 5.0)
+    assert v.ci == pytest.approx((2.0 * math.exp(-a), 5.0 * math.exp(a)), rel=1e-12)  # log scale: a factor
+    # the gate on the reported interval is the statistical near edge beyond the allowance
+    assert v.margin == pytest.approx(math.log(2.0) - a, rel=1e-12)
+    w = acceptance.MEASURED_ALLOWANCE["engine.idle_extra_power_w"]
+    lin = acceptance.judge_interval("engine.idle_extra_power_w", (600.0, 900.0), 0.0)
+    assert lin.ci == pytest.approx((600.0 - w, 900.0 + w)) and lin.margin == pytest.approx(600.0 - w)
+    assert "statistical 600…900" in lin.describe() and "against the stated 0" in lin.describe()
 
 
 def test_linear_scale_for_additive_parameters(no_file):
@@ -73,7 +86,8 @@ def test_a_finding_fails_unless_one_of_its_intervals_clears(no_file):
     f2 = ParameterEstimate("road_load.f2_scale", 1.05, 1.0, (0.98, 1.12), interval=bad)
     assert interval_failure(_finding("continuous", [f0, f2])) == ""
     why = interval_failure(_finding("continuous", [f2]))
-    assert "does not exclude" in why and "road_load.f2_scale 0.98…1.12 against the stated 1" in why
+    assert "holds the stated value" in why and "road_load.f2_scale " in why
+    assert "(statistical 0.98…1.12 ± allowance" in why and "against the stated 1" in why
     no_ci = ParameterEstimate("road_load.f2_scale", 1.0, 1.0, None, interval=acceptance.judge_interval(
         "road_load.f2_scale", None, 1.0))
     assert "road_load.f2_scale: no reported interval" in interval_failure(_finding("continuous", [no_ci]))

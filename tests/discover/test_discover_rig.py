@@ -120,7 +120,7 @@ def test_findings_json_contract(tmp_path):
     out = discover_command(cdir, reports_root=tmp_path)
     written = json.loads((tmp_path / cdir.name / "findings.json").read_text(encoding="utf-8"))
     assert written == out
-    assert written["schema_version"] == 3
+    assert written["schema_version"] == 4
     assert written["start"] == "the vehicle file as stated" and written["from_variant"] is None
     assert written["findings"], written["rejected"]  # the hidden idle offset is found: the loop below checks it
     for f in written["findings"]:
@@ -128,9 +128,10 @@ def test_findings_json_contract(tmp_path):
         assert set(f["parameter"]) >= {"name", "value", "ci"}
         assert set(f["gain"]) >= {"metric", "metric_key", "before", "after", "held_out"}
         assert f["gain"]["loco"]["by"] in ("session", "cycle")
-        if f["kind"] != "structural":  # the gate is the reported interval, beyond the model-form allowance
+        if f["kind"] != "structural":  # the gate is the reported interval: statistics ± model-form allowance
             iv = f["parameter"]["interval"]
-            assert iv["ci"] == f["parameter"]["ci"] and iv["excludes_stated_beyond_allowance"]
+            assert iv["ci"] == f["parameter"]["ci"] and iv["excludes_stated"] and iv["margin"] > 0
+            assert iv["ci"][0] <= iv["ci_statistical"][0] <= iv["ci_statistical"][1] <= iv["ci"][1]
             assert set(iv) >= {"scale", "stated", "allowance", "allowance_source", "margin"}
             assert f["gain"]["metric_key"] in written["metrics"]
     for m in written["measurement"]:

@@ -15,13 +15,13 @@ from hhvalid.discover.result import SCHEMA_VERSION, DiscoveryResult
 from hhvalid.errors import HhvalidError
 from hhvalid.jsonutil import jsonable
 
-# findings.json schema 3 as the builders wrote it before the records (final.py, measurement.py, engine.py,
+# findings.json as the builders wrote it before the records (schema 3; schema 4 changed only the interval) (final.py, measurement.py, engine.py,
 # unexplained.py): keys in order; optional keys in brackets are absent when the builder had none
 FINDING_KEYS = ["mechanism", "kind", "story", "evidence", "parameter", "parameters", "gain"]
 EVIDENCE_KEYS = ["statistic", "value", "p_value", "p_placebo", "p_hac", "where", "n", "[split]"]
 PARAMETER_KEYS = ["name", "value", "from_value", "ci", "[ci_method]", "[ci_least_squares]", "[interval]"]
-INTERVAL_KEYS = ["scale", "stated", "ci", "allowance", "allowance_source", "margin",
-                 "excludes_stated_beyond_allowance"]
+INTERVAL_KEYS = ["scale", "stated", "ci_statistical", "allowance", "allowance_source", "ci", "margin",
+                 "excludes_stated"]
 GAIN_KEYS = ["metric", "metric_key", "before", "after", "from_variant", "attribution", "held_out", "loco"]
 LOCO_KEYS = ["mean_gain", "share_improved", "by", "folds"]
 FOLD_KEYS = ["held_out", "before", "after", "gain", "estimate", "guards"]
@@ -77,7 +77,7 @@ def test_records_are_frozen():
 def test_a_real_findings_json_has_the_schema_keys_in_order():
     res = _discovery()
     j = res.to_json()
-    assert j["schema_version"] == SCHEMA_VERSION == 3
+    assert j["schema_version"] == SCHEMA_VERSION == 4
     for f in j["findings"]:
         assert _in_schema_order(f, FINDING_KEYS) and _in_schema_order(f["evidence"], EVIDENCE_KEYS)
         assert f["parameter"] == f["parameters"][0]

@@ -54,7 +54,7 @@ def test_road_load_enters_the_model_before_the_first_closed_loop_round(monkeypat
         assert roadload_first.ROUTE in p["ci_method"], p["ci_method"]
         lo, hi = p["ci"]
         assert lo <= truth["vehicle_truth"][p["name"]] <= hi, (p["name"], lo, hi)
-        assert p["interval"]["excludes_stated_beyond_allowance"]
+        assert p["interval"]["excludes_stated"]
 
 
 @pytest.mark.slow
