@@ -26,7 +26,7 @@ any variant preset (hhvalid.validate.simulation.cycle_vehicle).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -35,7 +35,7 @@ from hhvalid.calibrate.fit import FitResult, default_residuals, fit_parameters, 
 from hhvalid.contracts import CycleData, PreparedCampaign
 from hhvalid.errors import HhvalidError
 from hhvalid.pipeline import split_cycles
-from hhvalid.validate import cooling
+from hhvalid.validate import coastdown, cooling
 from hhvalid.validate.simulation import (
     CALIBRATED_TAG,
     HYDRAULIC_SECTIONS,
@@ -114,6 +114,33 @@ class Holdout:
 
 
 @dataclass(frozen=True)
+class Measured:
+    """A parameter measured directly by a test-plan item (the dyno coast-down), not fitted to cycles: it is
+    set to its measurement before the fit, so the cycles cannot trade it against the fitted ones."""
+
+    name: str
+    value: float
+    ci: tuple[float, float]
+    method: str
+
+    def to_json(self, stated: float) -> dict[str, Any]:
+        return {"value": self.value, "ci": list(self.ci), "stated": stated, "source": "measured",
+                "method": self.method}
+
+
+def coast_down_parameters(prep: PreparedCampaign, cycles: Sequence[CycleData], vehicle_for: Any
+                          ) -> dict[str, Measured]:
+    """F0 and F2 scales from the test plan's dyno coast-downs of the sessions of ``cycles``
+    (:func:`hhvalid.validate.coastdown.identify_prepared`), or nothing where the sessions hold none."""
+    rl = coastdown.identify_prepared(prep, cycles, vehicle_for)
+    if not rl.usable or rl.n_coast_downs < 1:
+        return {}
+    f0, f2 = coastdown.PARAMETERS
+    return {f0: Measured(f0, rl.f0_scale, rl.f0_ci, rl.ci_method),
+            f2: Measured(f2, rl.f2_scale, rl.f2_ci, rl.ci_method)}
+
+
+@dataclass(frozen=True)
 class CalibrationResult:
     campaign: str
     variant: str
@@ -125,13 +152,15 @@ class CalibrationResult:
     stated: dict[str, float]
     bounds: dict[str, tuple[float, float]]
     notes: tuple[str, ...] = ()
+    #: parameters measured directly (the dyno coast-down's road load) instead of fitted
+    measured: dict[str, Measured] = field(default_factory=dict)
 
     @property
     def level(self) -> int:
         return self.fit.level if self.fit is not None else 0
 
     def to_json(self) -> dict[str, Any]:
-        params = {}
+        params: dict[str, Any] = {n: m.to_json(self.stated[n]) for n, m in self.measured.items()}
         if self.fit is not None:
             pj = self.fit.to_json()["parameters"]
             for n in self.fit.names:
@@ -260,6 +289,17 @@ def calibrate_campaign(prep: PreparedCampaign, params: dict[str, tuple[float, fl
     vehs = {cfg: cycle_vehicle(prep, cfg, variant, vehicle) for cfg in ("baseline", "hybrid")
             if any(c.configuration == cfg for c in cycles) and not (cfg == "hybrid" and variant == "baseline")}
     stated = {n: float(vehs.get("hybrid", next(iter(vehs.values()))).get(n)) for n in bounds}
+    # road load measured by the dyno coast-down is set, not fitted: cycle fuel would trade it against the
+    # idle load and downshift fuel (hhvalid.validate.coastdown; discovery decides it first the same way)
+    measured = {n: m for n, m in coast_down_parameters(prep, cal, lambda c: vehs.get(c.configuration) or next(iter(vehs.values()))).items()
+                if n in bounds} if any(n in bounds for n in coastdown.PARAMETERS) else {}
+    if measured:
+        bounds = {n: b for n, b in bounds.items() if n not in measured}
+    stated_vehs = vehs  # the held-out "before" score: the variant as given
+    if measured:
+        vehs = {cfg: v.with_overrides({n: m.value for n, m in measured.items()}) for cfg, v in vehs.items()}
+        notes.append(f"{', '.join(measured)} measured by the dyno coast-down (set, not fitted): "
+                     + next(iter(measured.values())).method)
     extra: Any = None
     tau_obs = None
     if "accumulator.tau_s" in bounds and "hybrid" in vehs:
@@ -285,22 +325,28 @@ def calibrate_campaign(prep: PreparedCampaign, params: dict[str, tuple[float, fl
                          "fit fewer parameters or add cycles")
     calibrated = base
     after = vehs
-    if fit is not None:
+    if fit is not None or measured:
         sources = dict(base.vehicle.sources)
-        for n in fit.names:
+        values = {n: m.value for n, m in measured.items()}
+        for n, m in measured.items():
+            sources[n] = (f"{CALIBRATED_TAG} on {prep.manifest.campaign}: measured by the dyno coast-down, "
+                          f"{m.value:.6g}, 95 % CI [{m.ci[0]:.6g}, {m.ci[1]:.6g}]")
+        for n in fit.names if fit is not None else ():
+            assert fit is not None
             lo, hi = fit.ci[n]
+            values[n] = fit.values[n]
             sources[n] = (f"{CALIBRATED_TAG} on {prep.manifest.campaign} ({variant}, level {fit.level}, "
                           f"cycles {', '.join(fit.cycles)}): {fit.values[n]:.6g}, 95 % CI [{lo:.6g}, {hi:.6g}]")
-        calibrated = base.with_overrides(dict(fit.values)).model_copy(
+        calibrated = base.with_overrides(values).model_copy(
             update={"vehicle": base.vehicle.model_copy(update={"sources": sources})})
         after = {cfg: cycle_vehicle(prep, cfg, variant, calibrated) for cfg in vehs}  # type: ignore[arg-type]
     holdout = Holdout(cycles=tuple(c.key for c in val))
     if val:
-        p_scale = pressure_scales(prep, val, vehs)  # the same scales before and after
-        holdout = Holdout(cycles=holdout.cycles, before=_score(prep, val, vehs, list(bounds), p_scale),
+        p_scale = pressure_scales(prep, val, stated_vehs)  # the same scales before and after
+        holdout = Holdout(cycles=holdout.cycles, before=_score(prep, val, stated_vehs, list(bounds), p_scale),
                           after=_score(prep, val, after, list(bounds), p_scale))
     else:
         notes.append("no held-out cycle (every session has a single usable cycle)")
     return CalibrationResult(campaign=prep.manifest.campaign, variant=variant, fit=fit, vehicle=calibrated,
                              calibration_cycles=tuple(c.key for c in cal), validation_cycles=tuple(c.key for c in val),
-                             holdout=holdout, stated=stated, bounds=bounds, notes=tuple(notes))
+                             holdout=holdout, stated=stated, bounds=bounds, notes=tuple(notes), measured=measured)

@@ -310,12 +310,14 @@ def calibration(res: CampaignResults) -> Section:
                      else p.get("value"), "ci": _scaled_pair(p.get("ci"), k), "stated": p.get("stated") * k
                      if finite(p.get("stated")) else None,
                      "bounds": _scaled_pair(p.get("bounds") or [p.get("lo"), p.get("hi")], k),
-                     "at_bound": p.get("at_bound"), "identifiable": p.get("identifiable")})
+                     "at_bound": p.get("at_bound"), "identifiable": p.get("identifiable"),
+                     "how": "measured: dyno coast-down" if p.get("source") == "measured" else "fitted to the cycles"})
     blocks: list[Block] = []
     if recs:
-        t = designed_table("parameters", "Fitted parameters", (
+        t = designed_table("parameters", "Calibrated parameters", (
             Column("parameter", kind="text", get=key("name")),
-            Column("fitted", get=key("value"), u=lambda r: _ci_u(r.get("ci"))),
+            Column("how", kind="text", get=key("how")),
+            Column("value", get=key("value"), u=lambda r: _ci_u(r.get("ci"))),
             Column("95 % interval", kind="interval", get=key("ci")),
             Column("stated", get=key("stated")),
             Column("bounds", kind="interval", get=key("bounds")),

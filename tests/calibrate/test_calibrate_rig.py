@@ -15,7 +15,7 @@ from hhvalid.calibrate import calibrate_campaign
 from hhvalid.calibrate.commands import calibrate_command, parse_params
 from hhvalid.errors import HhvalidError
 from hhvalid.pipeline import prepare_campaign
-from hhvalid.validate import validate_campaign
+from hhvalid.validate import coastdown, validate_campaign
 from hhvalid.validate.commands import validate_command
 
 CASES = [
@@ -71,3 +71,33 @@ def test_parameter_specs_are_checked():
         from hhvalid.calibrate.campaign import resolve_parameters
 
         resolve_parameters({"engine.willans_slope": None})
+
+
+#: the sample's hidden road load (scripts/make_sample_campaign.py): 8 % above F0 and F2 as stated; the rig's
+#: test plan ends each session with the dyno coast-down (hhvalid.rig.coastdown)
+COAST_DOWN = {"cycles": 1, "rate_hz": 20, "coast_down": True}
+ROAD_LOAD = {"road_load_error": {"f0_scale": 1.08, "f2_scale": 1.08}}
+ROAD_LOAD_AND_IDLE = ("road_load.f0_scale", "road_load.f2_scale", "engine.idle_extra_power_w")
+
+
+@pytest.mark.slow
+def test_the_dyno_coast_down_sets_the_road_load_and_the_cycles_fit_the_rest(rig_campaign, ingest_cache):
+    folder, truth = rig_campaign(ROAD_LOAD, seed=0, **COAST_DOWN)
+    prep = prepare_campaign(folder, cache_dir=ingest_cache / folder.name)
+    res = calibrate_campaign(prep, {n: None for n in ROAD_LOAD_AND_IDLE}, split={"validation": []})
+    assert set(res.measured) == set(coastdown.PARAMETERS)
+    assert res.fit is not None and res.fit.names == ("engine.idle_extra_power_w",)  # only the rest is fitted
+    j = res.to_json()["parameters"]
+    for n in coastdown.PARAMETERS:
+        lo, hi = res.measured[n].ci
+        assert lo <= truth["vehicle_truth"][n] <= hi, (n, lo, hi)  # the rig's true scale, 1.08
+        assert j[n]["source"] == "measured" and j[n]["stated"] == 1.0 and "coast-down" in j[n]["method"]
+        assert res.vehicle.get(n) == res.measured[n].value  # the calibrated vehicle carries it
+
+
+@pytest.mark.slow
+def test_without_a_coast_down_the_road_load_is_fitted_to_the_cycles(rig_campaign, ingest_cache):
+    folder, _ = rig_campaign(ROAD_LOAD, seed=0, cycles=1, rate_hz=20)   # the same test plan, no coast-down
+    prep = prepare_campaign(folder, cache_dir=ingest_cache / folder.name)
+    res = calibrate_campaign(prep, {n: None for n in ROAD_LOAD_AND_IDLE}, split={"validation": []})
+    assert not res.measured and res.fit is not None and set(res.fit.names) == set(ROAD_LOAD_AND_IDLE)
