@@ -141,16 +141,28 @@ def _summarise(u: np.ndarray, r: np.ndarray, jac_u: np.ndarray, specs: Sequence[
     s2 = float(np.sum(r**2) / dof) if dof > 0 else 1.0
     if s2_floor is not None:
         s2 = max(s2, s2_floor)
-    # covariance in unit space, pseudo-inverse so a flat direction shows as an infinite/huge se
+    at_bound = tuple(s.name for s, ui in zip(specs, u) if ui <= 1e-4 or ui >= 1 - 1e-4)
+    # covariance in unit space over the parameters inside their bounds: one held at a bound is an active
+    # constraint, fixed for the others' covariance (its own interval is unbounded); left in, its near-zero
+    # Jacobian column would make the whole matrix singular and every interval infinite
     jtj = jac_u.T @ jac_u
+    free = np.array([s.name not in at_bound for s in specs])
     ident = {}
-    try:
-        cov_u = np.linalg.inv(jtj) * s2
-        eig = np.linalg.eigvalsh(jtj)
-        singular = eig.min() <= 1e-12 * max(eig.max(), 1e-300)
-    except np.linalg.LinAlgError:
-        cov_u = np.full((p, p), np.inf)
-        singular = True
+    cov_u = np.full((p, p), np.inf)
+    singular = not free.any()
+    if free.any():
+        sub = jtj[np.ix_(free, free)]
+        try:
+            block = np.linalg.inv(sub) * s2
+            eig = np.linalg.eigvalsh(sub)
+            singular = bool(eig.min() <= 1e-12 * max(eig.max(), 1e-300))
+        except np.linalg.LinAlgError:
+            block = np.full(sub.shape, np.inf)
+            singular = True
+        fixed = ~free
+        cov_u[np.ix_(free, free)] = block
+        cov_u[np.ix_(free, fixed)] = 0.0
+        cov_u[np.ix_(fixed, free)] = 0.0
     tq = float(stats.t.ppf(0.5 + level / 2, dof)) if dof > 0 else float(stats.norm.ppf(0.5 + level / 2))
     se: dict[str, float] = {}
     ci: dict[str, tuple[float, float]] = {}
@@ -170,7 +182,6 @@ def _summarise(u: np.ndarray, r: np.ndarray, jac_u: np.ndarray, specs: Sequence[
         else:
             se[s.name] = float(se_u * (s.hi - s.lo))
             ci[s.name] = (v - tq * se[s.name], v + tq * se[s.name])
-    at_bound = tuple(s.name for s, ui in zip(specs, u) if ui <= 1e-4 or ui >= 1 - 1e-4)
     return CoreFit(names=names, values=values, se=se, ci=ci, cov=cov, residuals=r,
                    cost=float(0.5 * np.sum(r**2)), n_obs=n_obs, n_eff=ne, dof=dof, s2=s2, success=success,
                    message=message, nfev=nfev, at_bound=at_bound, identifiable=ident)

@@ -66,3 +66,29 @@ def test_effective_n_of_white_and_correlated_noise():
     for i in range(1, ar.size):
         ar[i] = 0.9 * ar[i - 1] + white[i]
     assert effective_n(ar) == pytest.approx(5000 * 0.1 / 1.9, rel=0.2)
+
+
+def test_a_parameter_held_at_its_bound_leaves_the_others_intervals_finite():
+    # a decay plus a leak-like drift whose true rate (0) lies below the drift's lower bound: the fit holds
+    # the drift at that bound, and the amplitude and τ keep the intervals of a fit with the drift fixed there
+    t = np.linspace(0, 300, 60)
+    truth = {"amp": 2.0, "tau_s": 80.0}
+    rng = np.random.default_rng(3)
+    sigma = 0.02
+    y = _exp_decay(truth, t) + rng.normal(0, sigma, t.size)
+    specs = [ParamSpec.auto("amp", 0.5, 5.0), ParamSpec.auto("tau_s", 5.0, 2000.0),
+             ParamSpec("drift_per_s", 3e-5, 1e-2, log=True)]
+
+    def model(th):
+        return (_exp_decay(th, t) - th["drift_per_s"] * t - y) / sigma
+
+    fit = solve(model, specs, x0={"drift_per_s": 1e-3}, diff_step=1e-4, max_nfev=300)
+    assert fit.at_bound == ("drift_per_s",) and not fit.identifiable["drift_per_s"]
+    fixed = solve(lambda th: model({**th, "drift_per_s": fit.values["drift_per_s"]}), specs[:2],
+                  diff_step=1e-4, max_nfev=300)
+    for k, v in truth.items():
+        lo, hi = fit.ci[k]
+        assert np.isfinite(lo) and np.isfinite(hi) and lo < v < hi, (k, fit.ci[k])
+        # the same interval as the fit with the bound parameter fixed (rtol: the two optimisers' end points)
+        np.testing.assert_allclose(fit.ci[k], fixed.ci[k], rtol=0.02)
+        assert fit.identifiable[k]
