@@ -10,7 +10,7 @@ from hhvalid.contracts import CycleData
 from hhvalid.discover import accumulator_id, roadload_id
 from hhvalid.discover import signatures as sig
 from hhvalid.discover.acceptance import judge_interval
-from hhvalid.discover.fitting import Loco, estimate, event_balance, fit_mechanisms, metric_of, pv_metric
+from hhvalid.discover.fitting import Loco, estimate, event_balance, fit_mechanisms, metric_of
 from hhvalid.discover.mechanisms.base import Logged, Mechanism
 from hhvalid.discover.records import (
     Finding,
@@ -308,19 +308,19 @@ def final_findings(model: CampaignModel, accepted: list[tuple[Mechanism, sig.Scr
         channel = lc.metric
         without = {k: v for k, v in final.items() if k not in params}
         # attribution: the extended model without this mechanism → the extended model
+        pairs = None
         if channel == COAST_METRIC:  # road load decided from the coasts: its gain where it acts alone
             before = coast_metric(model, without, rel_held) if rel_held else None
             after = coast_metric(model, final, rel_held) if rel_held else None
-        elif channel == "pv":
-            pv = [pv_metric(model, m, without, c, {p: final[p] for p in params}) for c in rel_held]
-            pv = [x for x in pv if np.all(np.isfinite(x))]
-            before = float(np.mean([x[0] for x in pv])) if pv else None
-            after = float(np.mean([x[1] for x in pv])) if pv else None
+        elif (pairs := m.held_out_pairs(model, without, final, rel_held)) is not None:
+            pairs = [x for x in pairs if np.all(np.isfinite(x))]  # an estimate against an estimate (p–V)
+            before = float(np.mean([x[0] for x in pairs])) if pairs else None
+            after = float(np.mean([x[1] for x in pairs])) if pairs else None
         else:
             before = _mean_metric(model, without, rel_held, channel, m) if rel_held else None
             after = _mean_metric(model, final, rel_held, channel, m) if rel_held else None
         from_variant = (coast_metric(model, {}, rel_held) if channel == COAST_METRIC else
-                        _mean_metric(model, {}, rel_held, channel, m)) if rel_held and channel != "pv" else None
+                        _mean_metric(model, {}, rel_held, channel, m)) if rel_held and pairs is None else None
         gain = FindingGain(
             metric=m.metric_definition(channel), metric_key=channel, before=before, after=after,
             from_variant=from_variant, attribution="extended model without → with this mechanism",

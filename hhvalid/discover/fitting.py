@@ -20,7 +20,6 @@ import numpy as np
 
 from hhvalid.calibrate.fit import FitResult, fit_parameters
 from hhvalid.contracts import CycleData
-from hhvalid.discover.direct import screen_precharge
 from hhvalid.discover.runner import CampaignModel, channel_metric, channel_residual, logger_efficiency
 from hhvalid.discover.signatures import MIN_WINDOW_S, sensitivity, within_windows
 from hhvalid.discover.traces import make_trace
@@ -195,17 +194,6 @@ def _clip(m: Mechanism, model: CampaignModel, overrides: dict[str, Any], name: s
     return float(np.clip(value, lo, hi))
 
 
-def pv_metric(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], held: CycleData,
-               est: dict[str, float]) -> tuple[float, float]:
-    """|pre-charge from the held-out cycle's p–V − the model's| before and after [Pa]."""
-    name = m.parameters[0]
-    s = screen_precharge(m, model, overrides, [held], min_events=2)
-    if not s.amplitude:
-        return float("nan"), float("nan")
-    p_hat = float(model.value(name, overrides)) + s.amplitude[name]
-    return abs(p_hat - float(model.value(name, overrides))), abs(p_hat - est[name])
-
-
 def cooling_tau(model: CampaignModel, overrides: dict[str, Any], cycles: Sequence[CycleData]
                 ) -> tuple[float, tuple[float, float]]:
     """Thermal time constant from the logged standstill sags (validate's cooling fit, one τ per cycle,
@@ -337,9 +325,9 @@ def loco(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], cycles: 
         if est is None:
             continue
         after_ov = {**overrides, **est}
-        if key == "pv":  # the pre-charge from the held-out cycle's own p–V
-            pv = [pv_metric(model, m, overrides, c, est) for c in held]
-            before, after = _mean([x[0] for x in pv]), _mean([x[1] for x in pv])
+        pairs = m.held_out_pairs(model, overrides, est, held)
+        if pairs is not None:  # an estimate against an estimate (the pre-charge from the held-out p–V)
+            before, after = _mean([x[0] for x in pairs]), _mean([x[1] for x in pairs])
         else:
             vehs = [model.vehicle_for(c, overrides) for c in held]
             before = _mean([metric_of(model, m, key, c, overrides, v) for c, v in zip(held, vehs)])

@@ -120,6 +120,13 @@ class Mechanism:
         """The held-out metric where it acts on one cycle's trace under ``overrides``."""
         return sig.where_metric(self, tr, vehicle)
 
+    def held_out_pairs(self, model: CampaignModel, overrides: dict[str, Any], est: dict[str, Any],
+                       cycles: Sequence[Any]) -> list[tuple[float, float]] | None:
+        """A held-out metric that compares estimates rather than traces: per held-out cycle (before,
+        after) for the model under ``overrides`` against the estimate ``est``; None (default): the
+        metric is a trace metric (:attr:`metric_key`)."""
+        return None
+
     # -- screen -------------------------------------------------------------------------------------
 
     def regressors(self, x: np.ndarray, tr: CycleTrace, vehicle: Any) -> np.ndarray:

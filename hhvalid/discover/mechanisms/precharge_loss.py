@@ -20,6 +20,17 @@ from hhvalid.discover.traces import CycleTrace
 from hhvalid.vehicle import MECHANISM_PARAMETERS
 
 
+def pv_metric(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], held: Any,
+              est: dict[str, float]) -> tuple[float, float]:
+    """|pre-charge from the held-out cycle's p–V − the model's| before and after [Pa]."""
+    name = m.parameters[0]
+    s = screen_precharge(m, model, overrides, [held], min_events=2)
+    if not s.amplitude:
+        return float("nan"), float("nan")
+    p_hat = float(model.value(name, overrides)) + s.amplitude[name]
+    return abs(p_hat - float(model.value(name, overrides))), abs(p_hat - est[name])
+
+
 class PrechargeLoss(Mechanism):
     def where_mask(self, tr: CycleTrace, vehicle: Any, phi: np.ndarray) -> np.ndarray:
         p0 = float(vehicle.accumulator.precharge_pa)
@@ -28,6 +39,10 @@ class PrechargeLoss(Mechanism):
     def screen(self, model: CampaignModel, overrides: dict[str, Any], cycles: Sequence[Any],
                rng: np.random.Generator) -> Screen:
         return screen_precharge(self, model, overrides, cycles)
+
+    def held_out_pairs(self, model: CampaignModel, overrides: dict[str, Any], est: dict[str, Any],
+                       cycles: Sequence[Any]) -> list[tuple[float, float]] | None:
+        return [pv_metric(model, self, overrides, c, est) for c in cycles]
 
 
 MECHANISM = PrechargeLoss(
