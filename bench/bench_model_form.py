@@ -1,7 +1,7 @@
 """The model-form allowance: ``hhvalid validate`` and discovery's identifications on clean rig campaigns.
 
     python bench/bench_model_form.py [--part validate|discovery] [--seeds 0,1,2] [--cycles 2]
-                                     [--plants shared,independent] [--write]
+                                     [--plants shared,independent] [--no-coast-down] [--write]
 
 Builds (or reuses, under ``$HHVALID_HARNESS_CACHE`` or the temporary folder) clean independent-plant
 campaigns for every seed and both PTO positions, validates each against ``hybrid-improved`` and prints
@@ -36,6 +36,8 @@ def main() -> None:
     ap.add_argument("--write", action="store_true")
     ap.add_argument("--part", choices=("validate", "discovery"), default="validate")
     ap.add_argument("--plants", default="shared,independent")
+    ap.add_argument("--no-coast-down", action="store_true",
+                    help="discovery part: sessions without the test plan's dyno coast-down (as the detection bench)")
     a = ap.parse_args()
     seeds = [int(s) for s in a.seeds.split(",")]
     if a.part == "discovery":
@@ -66,10 +68,12 @@ def main() -> None:
 def discovery(a: argparse.Namespace, seeds: list[int]) -> None:
     plants = a.plants.split(",")
     dirs, names = [], []
-    for c in harness.cases(plants=plants, mechanisms=[], seeds=[], clean_seeds=seeds, cycles=a.cycles):
+    kw = {"cycles": a.cycles, **({} if a.no_coast_down else {"coast_down": True})}
+    for c in harness.cases(plants=plants, mechanisms=[], seeds=[], clean_seeds=seeds, **kw):
         d, _ = harness.campaign(c)
         dirs.append(d)
-        names.append(f"{c.label} (rate 50 Hz, step 5 ms, warm-up + {a.cycles} cycles je05-midtown)")
+        plan = f"warm-up + {a.cycles} cycles je05-midtown{'' if a.no_coast_down else ' + dyno coast-down'}"
+        names.append(f"{c.label} (rate 50 Hz, step 5 ms, {plan})")
         print(f"built {c.label}: {d}", flush=True)
     with tempfile.TemporaryDirectory() as cache:
         m = harness.measure_discovery_allowance(dirs, cache)
@@ -79,7 +83,7 @@ def discovery(a: argparse.Namespace, seeds: list[int]) -> None:
     print("unexplained", json.dumps(m["unexplained"], ensure_ascii=False))
     if a.write:
         cmd = (f"python bench/bench_model_form.py --part discovery --plants {a.plants} --seeds {a.seeds} "
-               f"--cycles {a.cycles} --write")
+               f"--cycles {a.cycles}{' --no-coast-down' if a.no_coast_down else ''} --write")
         p = harness.write_discovery_allowance(m, ROOT / "hhvalid" / "data" / "model_form_allowance.toml", cmd, names)
         print("wrote", p)
 

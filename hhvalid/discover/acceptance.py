@@ -82,9 +82,18 @@ def scale_of(parameter: str) -> Scale:
     return "log" if parameter in LOG_PARAMETERS else "linear"
 
 
-def allowance(parameter: str) -> tuple[float, str]:
-    """(allowance on the natural scale, its source)."""
+#: identification routes with their own model-form allowance (``<parameter>@<route>`` in the file): the
+#: dyno coast-down measures road load apart from the engine map and the closed loop, so its clean-campaign
+#: deviation is far smaller than that of the cycle-fuel route the general allowance is measured on
+ROUTES = ("coast_down",)
+
+
+def allowance(parameter: str, route: str | None = None) -> tuple[float, str]:
+    """(allowance on the natural scale, its source); ``route``: the identification route (:data:`ROUTES`),
+    whose own measured allowance is used where the file has it, else the parameter's general one."""
     f = discovery_allowance()
+    if route is not None and f"{parameter}@{route}" in f:
+        return f[f"{parameter}@{route}"], f"hhvalid/data/{ALLOWANCE_FILE} [discovery.parameters] ({route})"
     if parameter in f:
         return f[parameter], f"hhvalid/data/{ALLOWANCE_FILE} [discovery.parameters]"
     return MEASURED_ALLOWANCE.get(parameter, 0.0), "clean campaigns of the existing rig plant (acceptance.py)"
@@ -100,11 +109,13 @@ def _from_natural(x: float, scale: Scale) -> float:
     return x if scale == "linear" else math.exp(x)
 
 
-def judge_interval(parameter: str, ci: tuple[float, float] | None, stated: float) -> IntervalVerdict:
-    """The reported interval (the statistical ``ci`` widened by the model-form allowance on the natural
-    scale) and whether it excludes the stated value (on the mechanism's side when it has a sign)."""
+def judge_interval(parameter: str, ci: tuple[float, float] | None, stated: float,
+                   route: str | None = None) -> IntervalVerdict:
+    """The reported interval (the statistical ``ci`` widened by the model-form allowance of ``route`` on
+    the natural scale) and whether it excludes the stated value (on the mechanism's side when it has a
+    sign)."""
     sc = scale_of(parameter)
-    a, src = allowance(parameter)
+    a, src = allowance(parameter, route)
     nan = (math.nan, math.nan)
     if ci is None or not all(math.isfinite(float(c)) for c in ci):
         return IntervalVerdict(parameter, sc, float(stated), nan, a, src, math.nan, nan)

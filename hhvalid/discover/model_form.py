@@ -8,6 +8,9 @@ cycles of :func:`hhvalid.pipeline.split_cycles`, starting from the vehicle file 
 * the accumulator identified from its logged inputs (:mod:`hhvalid.discover.accumulator_id`): pre-charge,
   τ and leakage scale, |estimate − stated| on the natural scale (log for all three);
 * the idle load from settled standstill fuel (:mod:`hhvalid.discover.idle_id`), |estimate − stated| [W];
+* where the sessions end with the dyno coast-down, the F0 and F2 scales it gives
+  (:mod:`hhvalid.discover.roadload_id`), |log scale| under ``<parameter>@coast_down``: that route's own
+  allowance, apart from the cycle-fuel route's;
 * the unexplained-residual scan (:mod:`hhvalid.discover.unexplained`): per metric and condition family,
   |mean residual inside the condition| over all cycles, at the start model.
 
@@ -27,7 +30,8 @@ import math
 from typing import Any
 
 from hhvalid.contracts import PreparedCampaign
-from hhvalid.discover import accumulator_id, idle_id
+from hhvalid.discover import accumulator_id, idle_id, roadload_id
+from hhvalid.discover.roadload_first import ALLOWANCE_ROUTE
 from hhvalid.discover.runner import CampaignModel
 from hhvalid.discover.unexplained import condition_rows, family_key
 from hhvalid.pipeline import split_cycles
@@ -49,6 +53,11 @@ def clean_deviations(prep: PreparedCampaign) -> dict[str, Any]:
             d = _log_change(float(acc.values[name]), float(stated))
             if math.isfinite(d) and name not in acc.fit.at_bound:
                 params[name] = abs(d)
+    rl = roadload_id.identify_campaign(model, cal)
+    if rl.usable and rl.n_coast_downs >= 1:  # the coast-down route has its own allowance (acceptance.ROUTES)
+        for name, scale in zip(roadload_id.PARAMETERS, (rl.f0_scale, rl.f2_scale)):
+            stated = float(model.value(name, {}))
+            params[f"{name}@{ALLOWANCE_ROUTE}"] = abs(_log_change(float(scale), stated))
     v, _ci, res = idle_id.identify_campaign(model, cal)
     if res.usable:
         params[idle_id.PARAMETER] = abs(float(v) - float(model.value(idle_id.PARAMETER, {})))

@@ -37,6 +37,8 @@ from hhvalid.discover.screen import Screen
 from hhvalid.validate.uncertainty import fuel_measurement_u_kg
 
 MECHANISM = "road_load_error"
+#: the model-form allowance of the coast-down route (hhvalid.discover.acceptance.ROUTES)
+ALLOWANCE_ROUTE = "coast_down"
 #: the held-out metric key of the direct route (defined in runner.METRIC_NAMES)
 COAST_METRIC = "coast_force"
 ROUTE = "decided from the logged coasts before the closed-loop rounds (logged-input route)"
@@ -96,7 +98,8 @@ def decide_first(model: CampaignModel, cycles: list[CycleData]
     if not lc.folds:
         return {}, None, None
     s = _screen(rl, stated)
-    verdicts = [judge_interval(p, ci, stated[p]) for p, ci in zip(roadload_id.PARAMETERS, (rl.f0_ci, rl.f2_ci))]
+    verdicts = [judge_interval(p, ci, stated[p], route=ALLOWANCE_ROUTE)
+                for p, ci in zip(roadload_id.PARAMETERS, (rl.f0_ci, rl.f2_ci))]
     if not any(v.excludes for v in verdicts):
         parts = "; ".join(v.describe() for v in verdicts)
         return {}, None, (s, f"{ROUTE}: the coast-down interval (statistics ± model-form allowance) holds the "

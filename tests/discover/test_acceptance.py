@@ -172,3 +172,15 @@ def test_a_second_session_is_held_out_before_screening_and_a_single_one_is_said_
     # one session per configuration (the rig's and the sample's campaigns): nothing is held out
     screened, held, statement = session_holdout(cycles[:4])
     assert held == [] and len(screened) == 4 and all(v["held_out_before_screening"] is None for v in statement.values())
+
+
+def test_a_route_with_its_own_measured_allowance_is_judged_on_it(monkeypatch):
+    # the coast-down measures road load apart from the engine map: its clean-campaign deviation is its own
+    table = {"road_load.f0_scale": 0.055, "road_load.f0_scale@coast_down": 0.004}
+    monkeypatch.setattr(acceptance, "discovery_allowance", lambda: table)
+    ci = (1.035, 1.055)  # a 4.5 % road load error, ± 1 %
+    assert not acceptance.judge_interval("road_load.f0_scale", ci, 1.0).excludes      # cycle-fuel route
+    v = acceptance.judge_interval("road_load.f0_scale", ci, 1.0, route="coast_down")
+    assert v.excludes and v.allowance == 0.004 and "(coast_down)" in v.allowance_source
+    # a route without its own measurement falls back on the parameter's general allowance
+    assert acceptance.allowance("road_load.f2_scale", "coast_down") == acceptance.allowance("road_load.f2_scale")
