@@ -34,11 +34,13 @@ import hhvalid
 from hhvalid.discover.model_form import clean_deviations
 from hhvalid.discover.result import DiscoveryResult
 from hhvalid.errors import HhvalidError
+from hhvalid.model.ddpm import COEFF_INDEX, coefficients_for
 from hhvalid.pipeline import prepare_campaign
 from hhvalid.rig import effects as fx
 from hhvalid.rig.campaign import synth_campaign
 from hhvalid.rig.testing import TEST_DEFAULTS, build_once
 from hhvalid.validate.campaign import validate_campaign
+from hhvalid.vehicle import Vehicle, load_vehicle
 
 PLANTS = ("shared", "independent")
 UNEXPLAINED = "unexplained"
@@ -173,6 +175,42 @@ def campaign(case: Case, root: str | Path | None = None) -> tuple[Path, dict[str
     return final / name, json.loads((final / "truth.json").read_text(encoding="utf-8"))
 
 
+def model_leakage_scale(truth: dict[str, Any], vehicle: Vehicle, where: str = "open") -> float | None:
+    """The independent plant's true leakage as the model's ``ddpm.leakage_scale`` for ``vehicle`` (the
+    stated one), None where the truth has no leakage record (the shared plant: its leak is the model's law).
+
+    The plant leaks q = k·q_ref·(Δp/Δp_ref)^1.25·(0.5 + 0.5·ω/ω_ref) while its isolation valve is open,
+    the model s·k_leak·Δp^n_leak (n_leak = 1 by default). The scale s that loses the oil the plant lost over
+    the hybrid cycles, at the plant's own operating points while the valve was open, is
+    s = (∫q dt / ∫Δp dt) / k_leak (``truth["leakage"]``, written by the rig). ``where``: ``"open"`` over
+    all the time the valve was open (strokes included), ``"idle"`` over the open time without a
+    displacement command (the seconds before the valve closes, where the close-step estimate reads the
+    leak). The two differ by the plant's speed term (an idle shaft at standstill leaks half) and its
+    Δp^1.25: the model's one scale cannot match both. Defined for a linear model law only: with
+    n_leak ≠ 1 the map would need ∫Δp^n dt, which the truth does not hold."""
+    if where not in ("open", "idle"):
+        raise HhvalidError(f"unknown leakage operating set {where!r}", field="where", hint="open or idle")
+    leak = truth.get("leakage") or {}
+    coef = leak.get("linear_coefficient_m3_per_s_pa" if where == "open" else "idle_linear_coefficient_m3_per_s_pa")
+    if coef is None:
+        return None
+    c = coefficients_for(vehicle)
+    if float(c[COEFF_INDEX["n_leak"]]) != 1.0:
+        raise HhvalidError("the leakage truth maps to a linear model law only", field="ddpm.loss_coefficients.n_leak",
+                           hint="leave n_leak at 1 to compare with the independent plant's truth")
+    return float(coef) / float(c[COEFF_INDEX["k_leak"]])
+
+
+def model_vehicle_truth(truth: dict[str, Any]) -> dict[str, Any]:
+    """``truth["vehicle_truth"]`` in the model's terms: on the independent plant the leakage scale is
+    :func:`model_leakage_scale` for the campaign's stated vehicle (the rig's ``vehicle``), not the plant's
+    own multiplier k on its nominal law."""
+    vt = dict(truth.get("vehicle_truth", {}))
+    if (truth.get("leakage") or {}).get("linear_coefficient_m3_per_s_pa") is not None:
+        vt["ddpm.leakage_scale"] = model_leakage_scale(truth, load_vehicle(truth["rig"]["vehicle"]))
+    return vt
+
+
 def truth_in_interval(result: DiscoveryResult, vehicle_truth: dict[str, Any]) -> frozenset[str]:
     """Findings whose every reported parameter interval holds the rig's true value of that parameter
     (``truth.json`` ``vehicle_truth``, in the vehicle file's names); structural findings, which have no
@@ -244,7 +282,7 @@ def outcome(case: Case, found: DiscoveryResult | Iterable[str], truth: dict[str,
             ) -> tuple[Case, frozenset[str], frozenset[str] | None]:
     """(case, named ids, findings with the truth in their interval — None when ``found`` is only names)."""
     if isinstance(found, DiscoveryResult):
-        return case, named_in_findings(found), truth_in_interval(found, truth.get("vehicle_truth", {}))
+        return case, named_in_findings(found), truth_in_interval(found, model_vehicle_truth(truth))
     return case, frozenset(found), None
 
 

@@ -25,6 +25,7 @@ from hhvalid.errors import HhvalidError
 from hhvalid.rig import canbus, coastdown, logger, records
 from hhvalid.rig import effects as fx
 from hhvalid.rig.independent import drive, engine, j1939
+from hhvalid.rig.independent import hydraulics as H
 from hhvalid.rig.independent import loop as L
 from hhvalid.rig.independent import params as P
 from hhvalid.vehicle import Vehicle, save_vehicle
@@ -47,6 +48,17 @@ def _variant_overrides(configuration: str) -> dict[str, Any]:
 def _stated(nominal: Vehicle, configuration: str) -> Vehicle:
     ov = _variant_overrides(configuration)
     return nominal.with_overrides(ov) if ov else nominal
+
+
+def _with_isolation_valve(nominal: Vehicle) -> Vehicle:
+    """The truck's isolation valve as its supplier states it (this truck has one; a vehicle file that
+    states a close delay keeps its own). Stated data, like the displacement: not a hidden effect."""
+    if nominal.ddpm.isolation_valve_close_delay_s is not None:
+        return nominal
+    stated = nominal.with_overrides({"ddpm.isolation_valve_close_delay_s": H.ISOLATION_DELAY_S})
+    sources = {**stated.vehicle.sources,
+               "ddpm.isolation_valve_close_delay_s": "supplier: the isolation valve closes 4 s after the last stroke"}
+    return stated.model_copy(update={"vehicle": stated.vehicle.model_copy(update={"sources": sources})})
 
 
 def _with_map_beside(nominal: Vehicle, out_dir: Path) -> Vehicle:
@@ -118,6 +130,7 @@ def synth_independent(out_dir: Path, *, seed: int, effects: dict[str, dict] | No
             raise HhvalidError(f"unknown PTO position {pto_position!r}", field="pto_position",
                                hint="gearbox_input or gearbox_output")
         nominal = nominal.with_overrides({"ddpm.pto_position": pto_position})
+    nominal = _with_isolation_valve(nominal)
     drive_cycle = cycle if isinstance(cycle, DriveCycle) else load_cycle(cycle)
     out_dir.mkdir(parents=True, exist_ok=True)
     manifest_cycle = cycle if isinstance(cycle, str) else drive_cycle.id
@@ -214,10 +227,30 @@ def synth_independent(out_dir: Path, *, seed: int, effects: dict[str, dict] | No
                 "cycle": drive_cycle.id, "cycles": cycles, "vehicle": vehicle,
                 "test_date": test_date, "pto_position": nominal.ddpm.pto_position},
         "sessions": truth_sessions,
+        "leakage": _leakage_truth(truth_sessions),
     }
     truth_path.parent.mkdir(parents=True, exist_ok=True)
     truth_path.write_text(json.dumps(truth, indent=1, sort_keys=True, default=_json_default) + "\n", encoding="utf-8")
     return out_dir
+
+
+def _leakage_truth(truth_sessions: dict[str, Any]) -> dict[str, Any]:
+    """The unit's true leakage over the hybrid cycles in terms any leakage law can be mapped to: the oil
+    lost through it (its own law, valve open), ∫Δp dt while open, and their ratio, the linear leakage
+    coefficient that loses the same oil while the valve is open (hhvalid.harness.model_vehicle_truth)."""
+    cyc = [c for s in truth_sessions.values() if s["configuration"] == "hybrid" for c in s["cycles"]]
+    leak = sum(c["leak_m3"] for c in cyc)
+    dp_s = sum(c["leak_open_dp_pa_s"] for c in cyc)
+    idle, idle_dp_s = sum(c["leak_idle_m3"] for c in cyc), sum(c["leak_idle_dp_pa_s"] for c in cyc)
+    return {"leak_m3": leak, "open_s": sum(c["leak_open_s"] for c in cyc), "open_dp_pa_s": dp_s,
+            "linear_coefficient_m3_per_s_pa": leak / dp_s if dp_s > 0.0 else None,
+            # open with no displacement command: the seconds before the valve closes
+            "idle_leak_m3": idle, "idle_open_dp_pa_s": idle_dp_s,
+            "idle_linear_coefficient_m3_per_s_pa": idle / idle_dp_s if idle_dp_s > 0.0 else None,
+            "isolation_valve_close_delay_s": H.ISOLATION_DELAY_S,
+            "law": "q = k·q_ref·(Δp/Δp_ref)^n·(0.5 + 0.5·ω/ω_ref) while the isolation valve is open",
+            "q_ref_m3_per_s": H.LEAK_REF_M3_PER_S, "dp_ref_pa": H.LEAK_DP_REF_PA, "n": H.LEAK_EXPONENT,
+            "w_ref_rad_per_s": H.LEAK_W_REF_RAD_PER_S}
 
 
 def _json_default(o: Any) -> Any:

@@ -16,6 +16,7 @@ import numpy as np
 from hhvalid.cycles import DriveCycle
 from hhvalid.rig import coastdown
 from hhvalid.rig.independent import engine as E
+from hhvalid.rig.independent import hydraulics as H
 from hhvalid.rig.independent import loop as L
 from hhvalid.rig.independent import nitrogen as N
 from hhvalid.rig.independent import params as P
@@ -140,5 +141,30 @@ def cycle_truth(r: Run, fuel_density_kg_per_m3: float) -> list[dict[str, Any]]:
             "n_downshifts": int(s[ia:ib + 1, L.O_DOWNSHIFT].sum()),
             "pressure_start_pa": float(s[ia, L.O_P_HP]), "pressure_end_pa": float(s[ib, L.O_P_HP]),
             "fan_on_fraction": float(s[ia:ib + 1, L.O_FAN].mean()),
+            **_leak_truth(r, ia, ib),
         })
     return out
+
+
+def _leak_truth(r: Run, ia: int, ib: int) -> dict[str, float]:
+    """The oil that leaked through the unit in samples ``ia..ib`` [m³] (its own law, valve open), the time
+    the valve was open [s] and ∫Δp dt over that time [Pa·s]: the leaked volume over ∫Δp dt is the linear
+    leakage coefficient [m³/(s·Pa)] that loses the same oil while the valve is open (docs/methods.md)."""
+    s = r.states[ia:ib + 1]
+    t = r.time_s
+    dt = np.r_[np.diff(t), t[-1] - t[-2]][ia:ib + 1]  # each sample's step (the loop's fixed step)
+    dp = s[:, L.O_P_HP] - float(r.params[P.P_P_LP])
+    opened = (s[:, L.O_VALVE] > 0.5) & (dp > 0.0)
+    scale = float(r.params[P.P_LEAK_SCALE])
+    q = np.array([H.leakage_m3_per_s(float(a), float(w), scale)
+                  for a, w in zip(dp[opened], s[opened, L.O_W_PM])])
+    leak_m3, dp_s = float(np.sum(q * dt[opened])), float(np.sum(dp[opened] * dt[opened]))
+    # the same while the valve is open and the unit idles (no displacement command): where a leak is
+    # seen apart from the flow the unit pumps, before the valve closes
+    idle = (s[opened, L.O_X_CMD] == 0.0)
+    # how far the law is from a linear one here: the 10/90 % time quantiles of q/Δp over the cycle's mean
+    rel = q / dp[opened] / (leak_m3 / dp_s) if q.size and leak_m3 > 0.0 else np.ones(1)
+    return {"leak_m3": leak_m3, "leak_open_s": float(np.sum(dt[opened])), "leak_open_dp_pa_s": dp_s,
+            "leak_idle_m3": float(np.sum((q * dt[opened])[idle])),
+            "leak_idle_dp_pa_s": float(np.sum((dp[opened] * dt[opened])[idle])),
+            "leak_linear_ratio_p10": float(np.quantile(rel, 0.1)), "leak_linear_ratio_p90": float(np.quantile(rel, 0.9))}
