@@ -5,7 +5,8 @@ displacement fraction, + motoring, i.e. oil out of the accumulator; D the displa
 logged shaft speed), is replayed from the cycle's logged start pressure (gas at the wall temperature)
 through the model's own accumulator (:func:`hhvalid.model.accumulator.simulate_gas`: BWR nitrogen,
 single thermal τ), less the DDPM leakage ``s·Q_leak(Δp)`` of the model's loss law at the logged pressure
-difference. Pre-charge (the gas mass), τ and the leakage scale s are fitted jointly to the logged
+difference where the stated unit leaks (behind a stated isolation valve, docs/physics.md §3.4: while the
+logged displacement strokes and for the valve's close delay after). Pre-charge (the gas mass), τ and the leakage scale s are fitted jointly to the logged
 pressure by least squares (:func:`hhvalid.stats.least_squares.solve`).
 
 No controller, PTO position or road load enters: a mis-modelled controller cannot imitate a leak,
@@ -21,10 +22,15 @@ change of gas specific volume, through the origin), the events of every cycle in
 
 Limits, measured on rig campaigns (warm-up + 1–2 cycles, 50 Hz; tests/discover/test_accumulator_id.py):
 on the existing plant (the model's own gas law) the intervals cover a hidden pre-charge loss, τ and
-leakage; on the independent plant, whose wall heat transfer is not a single τ and whose leakage obeys
-another law behind an isolation valve, a hidden τ of 60 s reads 46 s and lifts the leakage scale to
-3.5, and a hidden 20-fold leak reads ≈ 10 in the model's leakage law. Those are model form: what the
-model's single-τ gas and always-on leak can express of that truck.
+leakage. The independent plant's wall heat transfer is not a single τ (natural convection ∝ ΔT^⅓,
+stirred by the oil flow) and its unit sits behind an isolation valve (stated in its vehicle file). With
+the valve rule the replay's leak acts only while the unit strokes and for 4 s after, exactly where the
+stirred gas cools faster than a single τ: a clean truck's leakage scale reads 5.5–11 for a truth of
+0.9, τ 310–380 s for 500 s (seeds 0–2; the always-on rule read 2.1–4.5 and 315–415 s), and hidden
+leaks of 8–53 × nominal read ≈ the truth + 5 (bench/bench_leak_isolation.py). Those are model form: what
+the model's single-τ gas can express of that truck. Behind a stated valve discovery therefore reads the
+leak where the valve closes (:mod:`hhvalid.discover.valve_leak`), and the replay's leakage scale is a
+nuisance that keeps τ and the pre-charge from absorbing a leak.
 """
 
 from __future__ import annotations
@@ -39,7 +45,7 @@ import numpy as np
 from hhvalid.errors import HhvalidError
 from hhvalid.model import gas
 from hhvalid.model.accumulator import effective_volume_m3, simulate_gas
-from hhvalid.model.ddpm import C_LEAK_WHEN_IDLE, coefficients_for
+from hhvalid.model.ddpm import coefficients_for, isolation_valve_open, leaks_when_idle
 from hhvalid.stats.least_squares import CoreFit, ParamSpec, effective_n, solve
 from hhvalid.validate.cooling import gas_temperature_k
 
@@ -87,7 +93,7 @@ class CycleInputs:
     flow_in_m3_per_s: np.ndarray   # logged oil flow into the accumulator (+ charging)
     pressure_pa: np.ndarray        # logged HP pressure (NaN where not available)
     leak_dp_pa: np.ndarray         # pressure difference the leakage sees, from the logs
-    leak_active: np.ndarray        # where the model's leakage flows (the unit strokes, or always)
+    leak_active: np.ndarray        # where the model's leakage flows (strokes, valve open, or always)
     start_pressure_pa: float       # the logged start state (median over the quiet lead-in)
 
 
@@ -133,8 +139,9 @@ class AccumulatorId:
 def logged_inputs(key: str, frame: Any, vehicle: Any, leak_when_idle: bool | None = None) -> CycleInputs | None:
     """The accumulator inputs of one cycle's frame, or None when a needed channel is not logged.
 
-    ``leak_when_idle``: does the unit leak while it does not stroke (None: the model's rule for the
-    stated unit kind; False: only while the logged displacement is non-zero, an isolated unit).
+    ``leak_when_idle``: does the unit leak while it does not stroke (None: the stated unit's rule, i.e.
+    with a stated isolation valve while the logged displacement strokes and for the valve's close delay
+    after, else its kind's rule; True: always; False: only while the logged displacement strokes).
     """
     if not all(c in frame.columns for c in NEED):
         return None
@@ -151,8 +158,15 @@ def logged_inputs(key: str, frame: Any, vehicle: Any, leak_when_idle: bool | Non
     # the leakage sees HP − LP; a gap in either is bridged by the cycle's median HP / the stated LP
     lp_stated = float(vehicle.ddpm.lp_pressure_pa)
     dp = np.clip(np.nan_to_num(p, nan=float(np.nanmedian(p))) - np.nan_to_num(lp, nan=lp_stated), 0.0, None)
-    idle_leaks = coefficients_for(vehicle)[C_LEAK_WHEN_IDLE] > 0.5 if leak_when_idle is None else leak_when_idle
-    active = np.ones(t.size, bool) if idle_leaks else np.abs(np.nan_to_num(x)) > STROKE_X
+    stroking = np.abs(np.nan_to_num(x)) > STROKE_X
+    delay = vehicle.ddpm.isolation_valve_close_delay_s
+    if leak_when_idle is None and delay is not None:
+        # the valve the supplier states: open from a stroke until the close delay has passed without one
+        # (taken shut at the frame's start: a stroke before the frame is not in it)
+        active = isolation_valve_open(t, stroking, float(delay))
+    else:
+        idle_leaks = leaks_when_idle(vehicle) if leak_when_idle is None else leak_when_idle
+        active = np.ones(t.size, bool) if idle_leaks else stroking
     # one sample carries the sensor's noise into the whole replay: the start state is the median of the
     # logged pressure while no oil has yet moved (up to START_S), the first sample when oil moves at once
     moved = np.cumsum(np.abs(q)) > 0.0
@@ -297,10 +311,10 @@ def _residual_samples(ci: CycleInputs) -> np.ndarray:
 #: the catalogue mechanisms whose estimate and interval come from this identification
 MECHANISMS = {"precharge_loss": PRECHARGE, "accumulator_heat_loss": TAU, "pump_leakage": LEAKAGE}
 #: the mechanisms whose estimate and reported interval discovery takes from this fit. Leakage is fitted
-#: (it must be, or τ would absorb it) but not reported from here yet: τ and the leakage scale trade off
+#: (it must be, or τ would absorb it) but not reported from here: τ and the leakage scale trade off
 #: against each other (on the shared plant with a 20× leak hidden, τ comes out 341 s for 600 s and the leak
-#: 5 % high, its interval [20.3, 21.8] missing the truth), so pump_leakage keeps the cooling fit's profile
-#: until a joint rule separates the two.
+#: 5 % high, its interval [20.3, 21.8] missing the truth), so pump_leakage keeps the cooling fit's profile,
+#: or behind a stated isolation valve the valve-close estimate (discover.valve_leak).
 REPORTED = ("precharge_loss", "accumulator_heat_loss")
 CI_METHOD = ("logged DDPM flow replayed through the model's accumulator from each hybrid cycle's start; "
              "pre-charge, τ and leakage fitted jointly (AR(1) effective n summed over cycles)")

@@ -1,0 +1,134 @@
+"""DDPM leakage behind an isolation valve: the replay's valve rule, the valve-close estimate and its
+truth on the independent plant, and clean controls of both plants (hhvalid.discover.valve_leak)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from hhvalid import harness
+from hhvalid.discover import accumulator_id as aid
+from hhvalid.discover.acceptance import allowance
+from hhvalid.discover.runner import start_vehicle
+from hhvalid.discover.valve_leak import close_step_rms_pa, close_windows, valve_leak
+from hhvalid.model.accumulator import simulate_gas
+from hhvalid.model.ddpm import coefficients_for
+from hhvalid.pipeline import prepare_campaign
+from hhvalid.rig.testing import cached_campaign
+from hhvalid.vehicle import load_vehicle
+
+DELAY = "ddpm.isolation_valve_close_delay_s"
+RATE_HZ = 10.0
+
+
+def _valved_frame(vehicle, scale: float, seed: int) -> pd.DataFrame:
+    """Charging strokes (4–8 s) with stops between them, the unit behind a 4 s isolation valve: the
+    pressure is the model's accumulator under the stroke flow and the model's leak at ``scale`` while the
+    valve is open, with 0.15 bar white sensor noise (the rig's HP transducer)."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(0.0, 1500.0, 1.0 / RATE_HZ)
+    x = np.zeros(t.size)
+    w = np.full(t.size, 150.0)
+    start, sign = 20.0, -1.0
+    while start < t[-1] - 40.0:
+        length = rng.uniform(4.0, 8.0)
+        x[(t >= start) & (t < start + length)] = sign * rng.uniform(0.2, 0.5)
+        start += length + rng.uniform(15.0, 30.0)
+        sign = -sign  # charge, then discharge: the pressure stays in the accumulator's range
+    veh = vehicle.with_overrides({DELAY: 4.0})
+    q = -x * vehicle.ddpm.displacement_m3_per_rev * w / (2.0 * math.pi)
+    frame = pd.DataFrame({"pm_displacement_fraction": x, "pm_shaft_speed_rad_per_s": w}, index=pd.Index(t))
+    inp = aid.logged_inputs("c", frame.assign(hp_pressure_pa=250e5), veh)
+    assert inp is not None
+    c = coefficients_for(veh)
+    p = np.full(t.size, 250e5)
+    for _ in range(3):  # the leak at the trace's own pressure (a few bar at most: converged far below noise)
+        leak = np.where(inp.leak_active, scale * c[7] * np.clip(p - veh.ddpm.lp_pressure_pa, 0, None) ** c[8], 0)
+        p, _, _ = simulate_gas(veh, t, q - leak, 250e5)
+    return frame.assign(hp_pressure_pa=p + rng.normal(0.0, 0.15e5, t.size))
+
+
+def test_replay_leaks_only_where_the_stated_valve_is_open():
+    veh = load_vehicle("paper-truck")
+    t = np.arange(0.0, 30.0, 0.5)
+    x = np.where((t >= 5.0) & (t < 7.0), 0.4, 0.0)
+    frame = pd.DataFrame({"hp_pressure_pa": np.full(t.size, 250e5), "pm_displacement_fraction": x,
+                          "pm_shaft_speed_rad_per_s": np.full(t.size, 150.0)}, index=pd.Index(t))
+    bare = aid.logged_inputs("c", frame, veh)
+    valved = aid.logged_inputs("c", frame, veh.with_overrides({DELAY: 4.0}))
+    assert bare is not None and valved is not None
+    assert bare.leak_active.all()  # a bare Digital Displacement unit leaks through its poppets all along
+    # behind the valve: from the first stroke (5 s) to 4 s after the last stroking sample (6.5 s)
+    assert np.array_equal(np.flatnonzero(valved.leak_active), np.flatnonzero((t >= 5.0) & (t <= 10.5)))
+    assert np.array_equal(aid.leakage_flow(valved, veh, 1.0) > 0, valved.leak_active)
+
+
+@pytest.mark.parametrize("scale", [1.0, 30.0])
+def test_valve_close_estimate_reads_a_known_leak(scale):
+    # the model's own accumulator and leak law (no model form): the interval covers the scale it was made
+    # with, and only the 30-fold leak is told from the stated one
+    veh = load_vehicle("paper-truck").with_overrides({DELAY: 4.0})
+    frames = [(f"c{i}", _valved_frame(veh, scale, seed=i)) for i in range(3)]
+    res = valve_leak(frames, veh)
+    assert res is not None and res.n_windows >= 40
+    assert res.ci[0] <= scale <= res.ci[1], (res.scale, res.ci)
+    assert res.excludes(res.stated) == (scale > 1.0)
+    # the held-out metric falls at the true scale against the stated one where the leak is large
+    rms_stated = close_step_rms_pa("c0", frames[0][1], veh)
+    rms_true = close_step_rms_pa("c0", frames[0][1], veh.with_overrides({"ddpm.leakage_scale": scale}))
+    assert (rms_true < 0.5 * rms_stated) == (scale > 1.0)
+
+
+def test_no_valve_no_close_windows():
+    veh = load_vehicle("paper-truck")
+    frame = _valved_frame(veh.with_overrides({DELAY: 4.0}), 1.0, seed=0)
+    assert close_windows("c", frame, veh) == []
+    assert valve_leak([("c", frame)], veh) is None
+
+
+def _campaign(effects: dict, seed: int, plant: str = "independent"):
+    cdir, truth = cached_campaign(effects=effects, seed=seed, **({} if plant == "shared" else {"plant": plant}))
+    prep = prepare_campaign(cdir)
+    veh = start_vehicle(prep, "hybrid", None)
+    cycles = [(c.key, c.frame) for c in prep.usable_cycles() if c.configuration == "hybrid"]
+    return veh, cycles, truth
+
+
+def test_independent_truck_states_its_valve_and_its_leak_is_read_at_the_closes():
+    # pump leakage 30 × the plant's nominal law (mid-range of PHYSICAL_RANGES' 8–60), seed 0
+    veh, cycles, truth = _campaign({"pump_leakage": {"k": 30.0}}, seed=0)
+    assert veh.ddpm.isolation_valve_close_delay_s == 4.0  # stated data in the campaign's vehicle file
+    res = valve_leak(cycles, veh)
+    assert res is not None
+    # the truth in the model's law where the estimate reads it (the valve open, the unit idle):
+    # derived from both laws at the plant's own operating points, not the hidden k itself
+    s_idle = harness.model_leakage_scale(truth, veh, "idle")
+    s_open = harness.model_leakage_scale(truth, veh, "open")
+    assert s_idle is not None and s_open is not None and s_idle < s_open < 30.0
+    # found beyond the stated scale and the model-form allowance (the gate discovery applies) ...
+    assert math.log(res.ci[0] / res.stated) > allowance(aid.LEAKAGE)[0], res.ci
+    # ... and within 30 % of the idle truth: the plant's Δp^1.25 and speed terms are not the model's
+    # linear law, and the estimate weights the high-pressure closes; over seeds 0–4 at 8–53 × it reads
+    # 0.6–1.1 × the idle truth, on this seed 1.10 and 1.03 × at 11 and 14 × (bench/bench_leak_isolation.py)
+    assert abs(math.log(res.scale / s_idle)) < math.log(1.3), (res.scale, s_idle)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_clean_independent_truck_blames_no_leak(seed):
+    # clean control: the valve-close interval holds the stated scale once widened by the allowance
+    veh, cycles, _ = _campaign({}, seed=seed)
+    res = valve_leak(cycles, veh)
+    assert res is not None and res.n_windows >= 20
+    assert res.ci[0] <= res.stated * math.exp(allowance(aid.LEAKAGE)[0]), (res.scale, res.ci)
+
+
+def test_clean_shared_truck_has_no_valve_and_keeps_its_rule():
+    # the existing plant states no valve: no close estimate; its replay keeps the always-on rule
+    veh, cycles, _ = _campaign({}, seed=0, plant="shared")
+    assert veh.ddpm.isolation_valve_close_delay_s is None
+    assert valve_leak(cycles, veh) is None
+    inp = aid.logged_inputs(*cycles[0], veh)
+    assert inp is not None and inp.leak_active.all()
