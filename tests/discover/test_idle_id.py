@@ -70,7 +70,7 @@ def _campaign_idle(effects: dict, seed: int):
     cdir, truth = cached_campaign(effects=effects, seed=seed, plant="independent")
     prep = prepare_campaign(cdir)
     model = CampaignModel(prep)
-    return iid.identify_idle(model.cycles, lambda c: model.vehicle_for(c, {}), prep.fuel_fit), truth
+    return iid.identify_campaign(model, model.cycles)[2], truth
 
 
 @pytest.mark.slow
@@ -88,19 +88,107 @@ def test_independent_plant_clean_control_interval_covers_zero():
 
 
 class _Fit:
-    def __init__(self, b_free_se: float) -> None:
-        self.a, self.b_kept, self.b_free_kg_per_s, self.b_free_se = 1.0, False, 0.0, b_free_se
+    """The fuel fit's fields identify_idle reads: gain, the two-parameter offset and its cycle points."""
+
+    def __init__(self, b_free: float, b_free_se: float, points: pd.DataFrame | None = None, a: float = 1.0) -> None:
+        self.a, self.b_kept, self.b_kg_per_s = a, False, 0.0
+        self.b_free_kg_per_s, self.b_free_se = b_free, b_free_se
+        self.points = points if points is not None else pd.DataFrame(
+            {"can_integral_kg": [0.45, 0.47, 0.40, 0.42], "duration_s": [765.0] * 4, "dispensed_kg": [0.45, 0.47, 0.40, 0.42]})
+        self.n = len(self.points)
 
 
-def test_an_unknown_can_zero_gives_no_result_and_a_known_one_widens_the_interval():
+BIT = 832.0 * iid.CAN_RESOLUTION_L_PER_H * 1e-3 / 3600.0  # one J1939 bit of the LFE1 rate [kg/s]
+
+
+def test_a_read_bit_bounds_the_offset_and_the_fit_places_it_inside():
+    # the fit says +3 bits (−b/a), the fuel cut reads 1 bit: the offset stays within that bit
+    z = iid.can_offset(_Fit(-3 * BIT, 2 * BIT), BIT, BIT)
+    assert z.known and 0.5 * BIT <= z.mean_kg_per_s <= 1.5 * BIT
+    assert z.sd_kg_per_s <= BIT / np.sqrt(12.0) * 1.01  # never wider than the bit's rectangular u
+
+
+def test_a_zero_reading_bounds_the_offset_above_only():
+    # a negative offset is sent as 0 at fuel cut: only the fit's likelihood tells how far below it lies
+    z = iid.can_offset(_Fit(2 * BIT, 1 * BIT), 0.0, BIT)
+    assert z.known and z.mean_kg_per_s < -BIT and z.sd_kg_per_s > 0.3 * BIT
+    # without the fit's likelihood (n < 3) a zero reading leaves the offset unknown
+    assert not iid.can_offset(_Fit(float("nan"), float("nan")), 0.0, BIT).known
+    # the stated dispensing uncertainty sets the floor of the fit's standard error: 4 equally long cycles of
+    # 0.40–0.47 kg leave b nearly collinear with the gain, so 3 g per cycle is an offset of several bits;
+    # cycles whose mean rates differ fourfold (idle-heavy against motorway) separate the two
+    se = iid.stated_offset_se(_Fit(0.0, 1e-9), 3e-3)
+    spread = pd.DataFrame({"can_integral_kg": [0.2, 0.9, 0.22, 0.88], "duration_s": [765.0] * 4,
+                           "dispensed_kg": [0.2, 0.9, 0.22, 0.88]})
+    assert se > 2 * BIT and iid.stated_offset_se(_Fit(0.0, 1e-9, spread), 3e-3) < 0.2 * se
+    # a residual se far below it (2 dof, by chance) gives way to it
+    assert iid.can_offset(_Fit(0.0, 1e-9), 0.0, BIT, 3e-3).sd_kg_per_s > 0.3 * se
+
+
+def test_the_gain_is_refitted_without_the_offset():
+    pts = pd.DataFrame({"can_integral_kg": [0.5, 0.4], "duration_s": [1000.0, 1000.0], "dispensed_kg": [0.49, 0.39]})
+    # with the 1e-5 kg/s offset removed each CAN integral loses 0.01 kg, and then it matches the dispensed fuel
+    assert iid.gain_without_offset(_Fit(0.0, 1.0, pts), 1e-5) == pytest.approx(1.0)
+
+
+def test_the_map_reading_bound_is_the_linear_interpolation_bound():
+    tg = np.array([-50.0, 0.0, 50.0, 100.0])
+    # collinear segments: linear interpolation is exact
+    assert iid.map_interpolation_w(lambda w, t: 1e-4 + 1e-6 * t, tg, 80.0, 12.0) == pytest.approx(0.0, abs=1e-9)  # [W]: rounding
+
+    def kinked(w: float, t: float) -> float:  # fuel cut below 0 N·m, then 4e-6 kg/s per N·m, then 5e-6
+        return 0.0 if t < 0 else (8e-5 + 4e-6 * t if t <= 50 else 8e-5 + 2e-4 + 5e-6 * (t - 50))
+
+    # at 12 N·m in [0, 50]: f″ at 0 N·m = (4e-6 − 8e-5/50) / 50 = 4.8e-8 kg/s per (N·m)², larger than at 50;
+    # bound ½·12·38·4.8e-8 kg/s over the segment's 4e-6/80 kg/J
+    expect = 0.5 * 12.0 * 38.0 * (4e-6 - 8e-5 / 50.0) / 50.0 / (4e-6 / 80.0)
+    assert iid.map_interpolation_w(kinked, tg, 80.0, 12.0) == pytest.approx(expect, rel=1e-9)
+    assert iid.map_interpolation_w(kinked, tg, 80.0, 0.0) == 0.0  # at a node
+
+
+def _raw_cycle(veh, extra_w: float, offset_kg_per_s: float, gain: float, key: str) -> tuple[_Cycle, float, float]:
+    """Stops at idle, drives and overrun fuel cut, with the raw CAN rate an ECU sends: gain × true + offset,
+    never below zero. Returns the cycle, its true fuel [kg] and duration [s]."""
+    fm = iid.map_fuel(veh)
+    w_idle = float(veh.engine.idle_speed_rad_per_s)
+    q_idle = fm(w_idle, (iid.stated_idle_load_w(veh) + extra_w) / w_idle)
+    n = int(RATE_HZ)
+    v, w, tq, r = [], [], [], []
+    for _ in range(4):  # 20 s stop, 10 s drive, 6 s overrun fuel cut
+        v += [0.0] * 20 * n + [8.0] * 10 * n + [6.0] * 6 * n
+        w += [w_idle] * 20 * n + [150.0] * 16 * n
+        tq += [10.0] * 20 * n + [120.0] * 10 * n + [-30.0] * 6 * n
+        r += [q_idle] * 20 * n + [8 * q_idle] * 10 * n + [0.0] * 6 * n
+    r_a = np.array(r)
+    q = np.maximum(gain * r_a + offset_kg_per_s, 0.0) / 832.0  # [m³/s]
+    t = np.arange(r_a.size) / RATE_HZ
+    frame = pd.DataFrame({"vehicle_speed_m_per_s": v, "engine_speed_rad_per_s": w, "engine_torque_nm": tq,
+                          "can_fuel_rate_m3_per_s": q, "pm_torque_nm": np.zeros(t.size)}, index=pd.Index(t))
+    return _Cycle(key, frame, veh.auxiliary.logger_power_w), float(r_a.sum() / RATE_HZ), float(t[-1] + 1 / RATE_HZ)
+
+
+@pytest.mark.parametrize("offset_bits", [1.2, -1.5])
+def test_raw_can_round_trip_reads_the_zero_at_fuel_cut(offset_bits):
     veh = load_vehicle("paper-truck")
-    rng = np.random.default_rng(3)
-    cycles = [_standstill_cycle(veh, 1000.0, rng, f"hybrid-1#{i}") for i in (1, 2)]
-    unknown = iid.identify_idle(cycles, lambda c: veh, _Fit(float("nan")))
-    assert not unknown.usable and "zero is not known" in unknown.note
-    bare = iid.identify_idle(cycles, lambda c: veh)
-    # a zero known to 5e-6 kg/s (≈ 0.02 l/h) and the 0.05 l/h resolution: both widen, neither moves it
-    known = iid.identify_idle(cycles, lambda c: veh, _Fit(5e-6), density_kg_per_m3=832.0)
-    assert known.usable and known.extra_power_w == pytest.approx(bare.extra_power_w)
-    assert known.u_can_zero_w > 0.0
-    assert known.ci_w[1] - known.ci_w[0] > bare.ci_w[1] - bare.ci_w[0]
+    rows, cycles = [], []
+    for i, gain in enumerate((1.02, 1.02, 1.02)):
+        c, true_kg, dur = _raw_cycle(veh, 1000.0, offset_bits * BIT, gain, f"hybrid-1#{i + 1}")
+        can_kg = float(c.frame["can_fuel_rate_m3_per_s"].sum() * 832.0 / RATE_HZ)
+        rows.append({"can_integral_kg": can_kg, "duration_s": dur, "dispensed_kg": true_kg * (1 + 0.002 * (i - 1))})
+        cycles.append(c)
+    pts = pd.DataFrame(rows)
+    # the fit's offset: as the dispensed-fuel fit of such cycles gives it, a few bits either way and loose
+    fit = _Fit(-offset_bits * BIT + 0.5 * BIT, 2 * BIT, pts)
+    res = iid.identify_idle(cycles, lambda c: veh, fit, density_kg_per_m3=832.0)
+    assert res.usable and res.ci_w[0] <= 1000.0 <= res.ci_w[1]
+    if offset_bits > 0:  # the sent bit is the offset to within half a bit
+        assert abs(res.can_offset_kg_per_s - round(offset_bits) * BIT) <= 0.5 * BIT
+    else:  # sent as 0: only bounded above
+        assert res.can_offset_kg_per_s < 0.5 * BIT
+
+
+def test_a_fit_without_the_raw_can_rate_gives_no_result():
+    veh = load_vehicle("paper-truck")
+    cycles = [_standstill_cycle(veh, 1000.0, np.random.default_rng(3), "hybrid-1#1")]
+    res = iid.identify_idle(cycles, lambda c: veh, _Fit(0.0, 1e-6), density_kg_per_m3=832.0)
+    assert not res.usable and "not logged raw" in res.note
