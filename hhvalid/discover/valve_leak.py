@@ -69,6 +69,8 @@ class CloseWindow:
     time_s: np.ndarray
     pressure_pa: np.ndarray
     phi_pa: np.ndarray
+    dp_pa: np.ndarray              # the pressure difference the leak sees (logged HP − LP)
+    shaft_speed_rad_per_s: np.ndarray  # logged (NaN where not logged): where another law's speed term acts
 
 
 @dataclass(frozen=True)
@@ -82,6 +84,10 @@ class ValveLeak:
     cycle_keys: tuple[str, ...]
     #: each window's own estimate (its quadratic and φ alone), for the spread
     per_window: tuple[float, ...] = field(default_factory=tuple)
+    #: each window's weight in the pooled estimate (Σφ̃²): a leak scale s_w in window w is read as
+    #: Σ w·s_w / Σ w (how another leakage law maps onto the model's, hhvalid.harness)
+    weights: tuple[float, ...] = field(default_factory=tuple)
+    windows: tuple[CloseWindow, ...] = field(default_factory=tuple, repr=False)
 
     def excludes(self, value: float) -> bool:
         return not self.ci[0] <= value <= self.ci[1]
@@ -102,6 +108,8 @@ def close_windows(key: str, frame: Any, vehicle: Any) -> list[CloseWindow]:
     p = frame["hp_pressure_pa"].to_numpy(float)
     lp = frame["lp_pressure_pa"].to_numpy(float) if "lp_pressure_pa" in frame.columns else np.full(t.size, np.nan)
     lp = np.nan_to_num(lp, nan=float(vehicle.ddpm.lp_pressure_pa))
+    w = (frame["pm_shaft_speed_rad_per_s"].to_numpy(float) if "pm_shaft_speed_rad_per_s" in frame.columns
+         else np.full(t.size, np.nan))
     stroking = np.abs(x) > STROKE_X
     opened = isolation_valve_open(t, stroking, float(delay))
     c = coefficients_for(vehicle)
@@ -129,7 +137,7 @@ def close_windows(key: str, frame: Any, vehicle: Any) -> list[CloseWindow]:
         p_start, t_start = float(np.median(ps[:5])), float(temp[sel][0])
         with_leak, _, _ = simulate_gas(vehicle, ts, -q, p_start, t_start)
         without, _, _ = simulate_gas(vehicle, ts, np.zeros(ts.size), p_start, t_start)
-        out.append(CloseWindow(key, float(t_close), ts, ps, np.asarray(with_leak - without, float)))
+        out.append(CloseWindow(key, float(t_close), ts, ps, np.asarray(with_leak - without, float), dp, w[sel]))
     return out
 
 
@@ -157,7 +165,8 @@ def valve_leak(cycles: Sequence[tuple[str, Any]], vehicle: Any) -> ValveLeak | N
     half = float(stats.t.ppf(0.975, g - 1)) * math.sqrt(meat) / sxx
     own = tuple(float(fr @ yr / (fr @ fr)) if fr @ fr > 0 else float("nan") for yr, fr in parts)
     keys = tuple(dict.fromkeys(w.key for w in wins))
-    return ValveLeak(s, (s - half, s + half), float(vehicle.ddpm.leakage_scale), g, keys, own)
+    weights = tuple(float(fr @ fr) for _, fr in parts)
+    return ValveLeak(s, (s - half, s + half), float(vehicle.ddpm.leakage_scale), g, keys, own, weights, tuple(wins))
 
 
 def close_step_rms_pa(key: str, frame: Any, vehicle: Any) -> float:

@@ -103,16 +103,18 @@ def test_independent_truck_states_its_valve_and_its_leak_is_read_at_the_closes()
     assert veh.ddpm.isolation_valve_close_delay_s == 4.0  # stated data in the campaign's vehicle file
     res = valve_leak(cycles, veh)
     assert res is not None
-    # the truth in the model's law where the estimate reads it (the valve open, the unit idle):
-    # derived from both laws at the plant's own operating points, not the hidden k itself
-    s_idle = harness.model_leakage_scale(truth, veh, "idle")
+    # the truth in the model's law where the estimate reads it: both laws at the logged operating points
+    # of its own close windows, with its weights (not the hidden k itself); the open-idle time's mean and
+    # the whole open time's (strokes included, the plant's speed term higher) bracket it
+    s_idle = harness.model_leakage_scale_at_closes(truth, veh, res)
     s_open = harness.model_leakage_scale(truth, veh, "open")
     assert s_idle is not None and s_open is not None and s_idle < s_open < 30.0
+    assert s_idle == pytest.approx(harness.model_leakage_scale(truth, veh, "idle"), rel=0.03)
     # found beyond the stated scale and the model-form allowance (the gate discovery applies) ...
     assert math.log(res.ci[0] / res.stated) > allowance(aid.LEAKAGE)[0], res.ci
-    # ... and within 30 % of the idle truth: the plant's Δp^1.25 and speed terms are not the model's
-    # linear law, and the estimate weights the high-pressure closes; over seeds 0–4 at 8–53 × it reads
-    # 0.6–1.1 × the idle truth, on this seed 1.10 and 1.03 × at 11 and 14 × (bench/bench_leak_isolation.py)
+    # ... and within 30 % of that truth: the plant's Δp^1.25 and speed terms are not the model's linear
+    # law, and its gas is not one τ; over seeds 0–4 at 8–53 × the estimate reads 0.70–1.26 × it, on this
+    # seed 1.26 and 1.19 × at 11 and 14 × (bench/bench_leak_isolation.py)
     assert abs(math.log(res.scale / s_idle)) < math.log(1.3), (res.scale, s_idle)
 
 
