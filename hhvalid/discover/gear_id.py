@@ -41,7 +41,7 @@ gear, on cycles held out of the fit (:func:`held_out_agreement`).
 from __future__ import annotations
 
 from collections.abc import Callable, Collection, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
 import numpy as np
@@ -270,6 +270,16 @@ class Check:
         lo, hi = self.estimate.ci
         return float(max(lo - self.stated, self.stated - hi, 0.0))
 
+    def p_value(self, allowance: float = 0.0) -> float:
+        """Two-sided p of |deviation| beyond ``allowance`` on the interval's own scale (t, clusters − 1
+        degrees of freedom): below 1 − LEVEL exactly when :meth:`excludes` holds; NaN unidentified."""
+        e = self.estimate
+        if not e.identified:
+            return float("nan")
+        se = 0.5 * (e.ci[1] - e.ci[0]) / float(stats.t.ppf(0.5 + LEVEL / 2, e.n_clusters - 1))
+        t = (abs(self.deviation) - allowance) / se if se > 0 else np.inf
+        return float(2.0 * stats.t.sf(t, e.n_clusters - 1)) if t > 0 else 1.0
+
     def excludes(self, allowance: float = 0.0) -> bool:
         """The interval lies beyond the stated value by more than ``allowance`` (same unit)."""
         lo, hi = self.estimate.ci
@@ -424,11 +434,13 @@ def _ends_in_stop(ep: BrakingEpisode, t: np.ndarray, v: np.ndarray, braking: np.
 
 
 def identify_cycles(cycles: Sequence[Any], vehicle_for: Callable[[Any], Any],
-                    ramp_down_share: float = RAMP_DOWN_SHARE) -> ScheduleId:
+                    ramp_down_share: float = RAMP_DOWN_SHARE, stated_from: Sequence[Any] | None = None
+                    ) -> ScheduleId:
     """The schedule over ``cycles``; ``vehicle_for(cycle)`` is its stated vehicle. The truck's AMT is one
     for all sessions, so every cycle's shifts count; the stated schedule judged is the start model's on
     the configuration under test (a from-variant preset applies to hybrid cycles only): the first
-    non-baseline cycle's, presets applied, else the first cycle's."""
+    non-baseline cycle's, presets applied, else the first cycle's (of ``stated_from`` when given: the
+    cycles whose model the fit is to correct)."""
     if not cycles:
         raise ValueError("no cycles to identify the shift schedule from")
     events: list[ShiftEvent] = []
@@ -437,7 +449,8 @@ def identify_cycles(cycles: Sequence[Any], vehicle_for: Callable[[Any], Any],
         e, s = cycle_observations(c, vehicle_for(c), ramp_down_share)
         events += e
         stops += s
-    veh = vehicle_for(next((c for c in cycles if getattr(c, "configuration", "") != "baseline"), cycles[0]))
+    ref = list(stated_from or cycles)
+    veh = vehicle_for(next((c for c in ref if getattr(c, "configuration", "") != "baseline"), ref[0]))
     return identify_schedule(events, stops, shift_schedule(veh), float(veh.engine.max_speed_rad_per_s))
 
 
@@ -467,6 +480,35 @@ class Fold:
         return self.after - self.before
 
 
+def _agreement(time_s: Any, logged_gear: Any, gear_before: Any, gear_after: Any, speed_m_per_s: Any
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    t = np.asarray(time_s, float)
+    v = np.asarray(speed_m_per_s, float)
+    eg = engaged_gear(logged_gear, t, v)
+    moving = np.isfinite(v) & (v > STANDSTILL_M_PER_S) & np.isfinite(eg) & (eg >= 1)
+    ga, gb = np.round(np.asarray(gear_after, float)), np.round(np.asarray(gear_before, float))
+    return (ga == eg).astype(float) - (gb == eg), moving, ga != gb
+
+
+def agreement_change(time_s: Any, logged_gear: Any, gear_before: Any, gear_after: Any, speed_m_per_s: Any
+                     ) -> np.ndarray:
+    """Per moving sample with a known engaged gear: agree(after) − agree(before) with the logged engaged
+    gear (−1, 0 or +1); its mean is the gain in the share of moving time in the logged gear."""
+    d, moving, _ = _agreement(time_s, logged_gear, gear_before, gear_after, speed_m_per_s)
+    return d[moving]
+
+
+def agreement_episodes(time_s: Any, logged_gear: Any, gear_before: Any, gear_after: Any, speed_m_per_s: Any
+                       ) -> np.ndarray:
+    """Per episode where the two models' gears differ while moving: the mean of agree(after) −
+    agree(before). Only those samples carry information about the choice; over all moving time the
+    signature is diluted by the samples where both models agree (as clutched motoring's episodes)."""
+    d, moving, differ = _agreement(time_s, logged_gear, gear_before, gear_after, speed_m_per_s)
+    on = moving & differ
+    edges = np.flatnonzero(np.diff(np.r_[0, on.astype(np.int8), 0]))
+    return np.array([float(np.mean(d[a:b])) for a, b in zip(edges[::2], edges[1::2])])
+
+
 def trace_agreement(traces: Sequence[Any]) -> float:
     """Share of moving time in the logged gear over :class:`~hhvalid.discover.traces.CycleTrace` s."""
     agree = total = 0.0
@@ -484,6 +526,33 @@ def rejected(sid: ScheduleId, allowance: dict[str, float] | None = None) -> list
     return [c.parameter for c in sid.checks() if c.excludes(allow.get(c.parameter, 0.0))]
 
 
+PRESETS = ("realistic", "initial")
+
+
+def consistent_preset(sid: ScheduleId, vehicle: Any, allowance: dict[str, float] | None = None) -> str | None:
+    """The ``gear_strategy`` preset whose schedule the logged shifts do not reject (each of its values
+    inside its interval ± the allowance), the vehicle's own first; None when neither explains them."""
+    own = vehicle.driveline.gear_strategy
+    for preset in sorted(PRESETS, key=lambda p: p != own):
+        sched = shift_schedule(vehicle.with_overrides({"driveline.gear_strategy": preset}))
+        if not rejected(replace(sid, stated=sched), allowance):
+            return preset
+    return None
+
+
+def fitted_overrides(sid: ScheduleId, vehicle: Any, allowance: dict[str, float] | None = None) -> dict[str, Any]:
+    """What the model needs to run the schedule the logs show ({} when its own is not rejected): a preset
+    that the logs do not reject, said as the preset; else the rejected values fitted (their braking rule
+    as one) on top of the stated ones."""
+    bad = rejected(sid, allowance)
+    if not bad:
+        return {}
+    preset = consistent_preset(sid, vehicle, allowance)
+    if preset is not None:
+        return {"driveline.gear_strategy": preset}
+    return sid.overrides(bad)
+
+
 def held_out_agreement(model: Any, fit_cycles: Sequence[Any], held_cycles: Sequence[Any],
                        overrides: dict[str, Any] | None = None, allowance: dict[str, float] | None = None
                        ) -> Fold:
@@ -492,11 +561,13 @@ def held_out_agreement(model: Any, fit_cycles: Sequence[Any], held_cycles: Seque
     under the start model (with ``overrides``) and with the fitted schedule on top. With ``allowance``
     only the parameters :func:`rejected` beyond it take their fitted values (none: the fold is 0 gain)."""
     base = dict(overrides or {})
-    sid = identify_cycles(fit_cycles, lambda c: model.vehicle_for(c, base))
-    fitted = {**base, **sid.overrides(None if allowance is None else rejected(sid, allowance))}
+    sid = identify_cycles(fit_cycles, lambda c: model.vehicle_for(c, base), stated_from=held_cycles)
+    ref = next((c for c in held_cycles if getattr(c, "configuration", "") != "baseline"), held_cycles[0])
+    fitted = {**base, **(sid.overrides() if allowance is None else
+                         fitted_overrides(sid, model.vehicle_for(ref, base), allowance))}
     before = trace_agreement([model.trace(c, base) for c in held_cycles])
     after = trace_agreement([model.trace(c, fitted) for c in held_cycles])
-    return Fold(tuple(c.key for c in held_cycles), before, after, sid.overrides())
+    return Fold(tuple(c.key for c in held_cycles), before, after, {k: v for k, v in fitted.items() if k not in base})
 
 
 def session_folds(model: Any, cycles: Sequence[Any], overrides: dict[str, Any] | None = None,
