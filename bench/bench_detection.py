@@ -2,7 +2,8 @@
 and named alone with the rig's true value inside the reported interval.
 
     python bench/bench_detection.py [--plants shared,independent] [--seeds 0,1,2,3,4] [--amplitudes 2]
-                                    [--clean-seeds 0,1,2] [--mechanisms a,b] [--pairs a+b,c+d] [--cycles 2]
+                                    [--clean-seeds 0,1,2] [--mechanisms a,b] [--pairs a+b,c+d] [--pair-seeds 0,1,2]
+                                    [--cycles 2]
                                     [--no-coast-down] [--random-amplitudes] [--from-variant V] [--jobs 2]
                                     [--out results.jsonl]
 
@@ -48,6 +49,7 @@ def main() -> None:
     ap.add_argument("--clean-seeds", default="0,1,2")
     ap.add_argument("--mechanisms", default="")
     ap.add_argument("--pairs", default="", help="mechanisms hidden together, e.g. pump_leakage+idle_fuel_offset")
+    ap.add_argument("--pair-seeds", default="", help="seeds of the pairs (default: --seeds)")
     ap.add_argument("--cycles", type=int, default=2)
     ap.add_argument("--no-coast-down", action="store_true")
     ap.add_argument("--random-amplitudes", action="store_true",
@@ -63,7 +65,8 @@ def main() -> None:
     case_list = harness.cases(plants=a.plants.split(","), seeds=[int(s) for s in a.seeds.split(",")],
                               mechanisms=a.mechanisms.split(",") if a.mechanisms else None,
                               amplitudes=a.amplitudes, clean_seeds=[int(s) for s in a.clean_seeds.split(",") if s],
-                              pairs=pairs, near_limit_first=not a.random_amplitudes, **kw)
+                              pairs=pairs, near_limit_first=not a.random_amplitudes,
+                              pair_seeds=[int(x) for x in a.pair_seeds.split(",")] if a.pair_seeds else None, **kw)
     results = []
     out = Path(a.out).open("a", encoding="utf-8") if a.out else None
     with ProcessPoolExecutor(max_workers=max(a.jobs, 1)) as pool:

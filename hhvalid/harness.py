@@ -108,10 +108,11 @@ def draw_amplitude(mechanism: str, rng: np.random.Generator, near_limit: bool = 
 
 def cases(plants: Sequence[str] = PLANTS, mechanisms: Sequence[str] | None = None, seeds: Sequence[int] = range(5),
           amplitudes: int = 2, clean_seeds: Sequence[int] = range(3), pairs: Sequence[tuple[str, str]] = (),
-          draw_seed: int = 0, near_limit_first: bool = True, **kw: Any) -> list[Case]:
+          draw_seed: int = 0, near_limit_first: bool = True, pair_seeds: Sequence[int] | None = None,
+          **kw: Any) -> list[Case]:
     """Clean controls, each mechanism alone at ``amplitudes`` drawn amplitudes per seed (the first near the
     detectable limit unless ``near_limit_first`` is false: then all anywhere in the physical range), and the
-    given pairs hidden together; ``kw`` go to the campaign builder."""
+    given pairs hidden together (over ``pair_seeds``, default ``seeds``); ``kw`` go to the campaign builder."""
     rng = np.random.default_rng(draw_seed)
     mechs = list(mechanisms) if mechanisms is not None else list(PHYSICAL_RANGES)
     out: list[Case] = []
@@ -128,7 +129,7 @@ def cases(plants: Sequence[str] = PLANTS, mechanisms: Sequence[str] | None = Non
                     near = near_limit_first and a == 0
                     out.append(Case(plant, s, {m: draw_amplitude(m, rng, near_limit=near)}, dict(kw)))
         for m1, m2 in pairs:
-            for s in seeds:
+            for s in (seeds if pair_seeds is None else pair_seeds):
                 out.append(Case(plant, s, {m1: draw_amplitude(m1, rng), m2: draw_amplitude(m2, rng)}, dict(kw)))
     return out
 
