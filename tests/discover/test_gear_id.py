@@ -194,3 +194,61 @@ def test_clean_control_rejects_nothing(plant, seed, tmp_cache):
     assert e.ci[0] <= stated.braking_downshift_engine_speed_rad_per_s <= e.ci[1], e
     assert G.rejected(sid, G.ALLOWANCE_RAD_PER_S) == []
     assert sid.lowest_braking_gear == 1
+
+
+# -- what the model is extended with ------------------------------------------------------------------
+
+def _braking_shifts(w_from, w_to, n_clusters=3):
+    """Braking downshifts 3 → 2 (speeds as given) and driving upshifts at the stated 188.5 rad/s."""
+    ev = []
+    for k in range(n_clusters):
+        for i, (a, b) in enumerate(zip(w_from, w_to)):
+            d = 0.3 * ((i + k) % 3 - 1)  # a small shift-to-shift scatter
+            ev.append(G.ShiftEvent(f"c{k}", 10.0 * i, False, "braking", 3, 2, a + d, b + d, 4.0, -0.8))
+            ev.append(G.ShiftEvent(f"c{k}", 10.0 * i + 5, True, "driving", 1, 2, 188.5 + d, 110.0, 3.0, 0.5))
+    return ev
+
+
+@pytest.fixture(scope="module")
+def truck():
+    return load_vehicle("paper-truck")  # stated: up 188.5, braking threshold 83.8 rad/s, realistic
+
+
+def test_stated_schedule_held_extends_nothing(truck):
+    sid = G.identify_schedule(_braking_shifts([83.8, 84.0, 83.6], [130.0, 140.0, 150.0]), [],
+                              shift_schedule(truck), truck.engine.max_speed_rad_per_s)
+    assert sid.form == "threshold" and G.rejected(sid) == []
+    assert G.fitted_overrides(sid, truck) == {}
+
+
+def test_a_preset_the_shifts_do_not_reject_is_said_as_the_preset(truck):
+    # the initial rule: new-gear speeds at the stated up-shift speed, old-gear speeds spread over gear steps
+    sid = G.identify_schedule(_braking_shifts([110.0, 125.0, 140.0], [188.0, 188.5, 189.0]), [],
+                              shift_schedule(truck), truck.engine.max_speed_rad_per_s)
+    assert sid.form == "target" and G.PARAM_BRAKE in G.rejected(sid)
+    assert G.fitted_overrides(sid, truck) == {"driveline.gear_strategy": "initial"}
+
+
+def test_a_schedule_no_preset_explains_is_fitted(truck):
+    # a braking threshold at 110 rad/s: neither the stated 83.8 nor the initial target explains it
+    sid = G.identify_schedule(_braking_shifts([110.0, 110.2, 109.8], [160.0, 170.0, 180.0]), [],
+                              shift_schedule(truck), truck.engine.max_speed_rad_per_s)
+    ov = G.fitted_overrides(sid, truck)
+    assert ov["driveline.gear_strategy"] == "realistic"  # the values as given, no preset over them
+    assert ov[G.PARAM_BRAKE] == pytest.approx(110.0, abs=0.5)
+    assert ov[G.PARAM_BRAKE_TO] is None and ov[G.PARAM_UP] == truck.driveline.upshift_engine_speed_rad_per_s
+    veh = truck.with_overrides(ov)  # a valid vehicle whose schedule is the fitted one
+    assert shift_schedule(veh).braking_downshift_rad_per_s == pytest.approx(110.0, abs=0.5)
+
+
+def test_the_mechanism_names_the_hidden_rule_and_not_the_clean_one(tmp_cache):
+    from hhvalid.discover.mechanisms import CATALOGUE
+
+    m = CATALOGUE["gear_strategy"]
+    for effects, named in ((HIDDEN, True), ({}, False)):
+        model, _sid = _identified("independent", 0, effects, tmp_cache)
+        s = m.screen(model, {}, model.relevant_for(m), np.random.default_rng(0))
+        assert (s.p_value < 0.05 and s.sign_ok) is named, (s.p_value, s.evidence.get("folds"))
+        if named:
+            assert s.alternative == {"driveline.gear_strategy": "initial"}
+            assert all(f["gain"] > 0 for f in s.evidence["folds"])
