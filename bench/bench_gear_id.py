@@ -31,6 +31,7 @@ import json
 import math
 
 from hhvalid import harness
+from hhvalid.discover import gear_campaign as GC
 from hhvalid.discover import gear_id as G
 from hhvalid.discover.runner import CampaignModel
 from hhvalid.pipeline import prepare_campaign
@@ -57,11 +58,11 @@ def run(plant: str, seed: int, hidden: bool, from_variant: str | None, gain: boo
     folder, truth = harness.campaign(harness.Case(plant, seed, HIDDEN if hidden else {}))
     prep = prepare_campaign(folder)
     model = CampaignModel(prep, from_variant)
-    sid = G.identify_cycles(model.cycles, lambda c: model.vehicle_for(c, {}))
+    sid = GC.identify_cycles(model.cycles, lambda c: model.vehicle_for(c, {}))
     res = {"plant": plant, "seed": seed, "hidden": hidden, "id": sid,
            "truth": plant_truth(plant, prep.vehicle, hidden)}
     if gain:
-        res["folds"] = G.session_folds(model, model.cycles, allowance=G.ALLOWANCE_RAD_PER_S)
+        res["folds"] = GC.session_folds(model, model.cycles, allowance=G.ALLOWANCE_RAD_PER_S)
     return res
 
 

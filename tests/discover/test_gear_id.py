@@ -1,4 +1,4 @@
-"""The shift schedule identified from the logged gear (hhvalid.discover.gear_id): pure functions on synthetic
+"""The shift schedule identified from the logged gear (hhvalid.discover.gear_id, gear_campaign): pure functions on synthetic
 traces, a round trip through the model with known schedules, both rig plants with ``gear_strategy`` hidden
 (the truck runs the ``initial`` braking rule) and their clean controls.
 
@@ -16,6 +16,7 @@ import pytest
 
 from hhvalid import harness
 from hhvalid.cycles import load_cycle
+from hhvalid.discover import gear_campaign as GC
 from hhvalid.discover import gear_id as G
 from hhvalid.discover.runner import CampaignModel
 from hhvalid.model import apply_variant, simulate
@@ -164,7 +165,7 @@ def _identified(plant: str, seed: int, effects: dict, tmp_cache):
     folder, _truth = harness.campaign(harness.Case(plant, seed, effects))
     prep = prepare_campaign(folder, cache_dir=tmp_cache / folder.name)
     model = CampaignModel(prep, None)
-    return model, G.identify_cycles(model.cycles, lambda c: model.vehicle_for(c, {}))
+    return model, GC.identify_cycles(model.cycles, lambda c: model.vehicle_for(c, {}))
 
 
 @pytest.fixture(scope="module")
@@ -181,7 +182,7 @@ def test_hidden_initial_rule_identified(plant, seed, tmp_cache):
     e = sid.estimates[G.PARAM_BRAKE_TO]
     assert e.ci[0] <= stated.upshift_engine_speed_rad_per_s <= e.ci[1], e
     assert G.PARAM_BRAKE in G.rejected(sid, G.ALLOWANCE_RAD_PER_S)
-    folds = G.session_folds(model, model.cycles, allowance=G.ALLOWANCE_RAD_PER_S)
+    folds = GC.session_folds(model, model.cycles, allowance=G.ALLOWANCE_RAD_PER_S)
     assert len(folds) == 2 and all(f.gain > 0 for f in folds), [(f.held, f.before, f.after) for f in folds]
 
 

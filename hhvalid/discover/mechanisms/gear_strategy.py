@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from hhvalid.discover import gear_id
+from hhvalid.discover import gear_campaign, gear_id
 from hhvalid.discover import stats as dstats
 from hhvalid.discover.mechanisms.base import Agreement, Logged, Mechanism
 from hhvalid.discover.runner import CampaignModel
@@ -37,7 +37,7 @@ STATISTIC = "gain in agreement with the engaged CAN gear on held-out sessions [s
 
 def _identify(model: CampaignModel, overrides: dict[str, Any], cycles: Sequence[Any],
               stated_from: Sequence[Any] | None = None) -> gear_id.ScheduleId:
-    return gear_id.identify_cycles(cycles, lambda c: model.vehicle_for(c, overrides), stated_from=stated_from)
+    return gear_campaign.identify_cycles(cycles, lambda c: model.vehicle_for(c, overrides), stated_from=stated_from)
 
 
 def _reference(model: CampaignModel, overrides: dict[str, Any], cycles: Sequence[Any]) -> Any:
