@@ -1,7 +1,7 @@
 """The model-form allowance: ``hhvalid validate`` and discovery's identifications on clean rig campaigns.
 
     python bench/bench_model_form.py [--part validate|discovery] [--seeds 0,1,2] [--cycles 2]
-                                     [--plants shared,independent] [--no-coast-down] [--write]
+                                     [--plants shared,independent] [--no-coast-down] [--jobs 2] [--write]
 
 Builds (or reuses, under ``$HHVALID_HARNESS_CACHE`` or the temporary folder) clean independent-plant
 campaigns for every seed and both PTO positions, validates each against ``hybrid-improved`` and prints
@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import tempfile
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from hhvalid import harness
@@ -36,6 +37,7 @@ def main() -> None:
     ap.add_argument("--write", action="store_true")
     ap.add_argument("--part", choices=("validate", "discovery"), default="validate")
     ap.add_argument("--plants", default="shared,independent")
+    ap.add_argument("--jobs", type=int, default=1, help="discovery part: campaigns built side by side")
     ap.add_argument("--no-coast-down", action="store_true",
                     help="discovery part: sessions without the test plan's dyno coast-down (as the detection bench)")
     a = ap.parse_args()
@@ -69,8 +71,10 @@ def discovery(a: argparse.Namespace, seeds: list[int]) -> None:
     plants = a.plants.split(",")
     dirs, names = [], []
     kw = {"cycles": a.cycles, **({} if a.no_coast_down else {"coast_down": True})}
-    for c in harness.cases(plants=plants, mechanisms=[], seeds=[], clean_seeds=seeds, **kw):
-        d, _ = harness.campaign(c)
+    clean = harness.cases(plants=plants, mechanisms=[], seeds=[], clean_seeds=seeds, **kw)
+    with ProcessPoolExecutor(max_workers=max(a.jobs, 1)) as pool:  # campaigns built side by side
+        built = list(pool.map(harness.campaign, clean))
+    for c, (d, _) in zip(clean, built):
         dirs.append(d)
         plan = f"warm-up + {a.cycles} cycles je05-midtown{'' if a.no_coast_down else ' + dyno coast-down'}"
         names.append(f"{c.label} (rate 50 Hz, step 5 ms, {plan})")
