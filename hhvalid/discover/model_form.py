@@ -6,7 +6,9 @@ mechanism. :func:`clean_deviations` measures, on the cycles the acceptance gate 
 cycles of :func:`hhvalid.pipeline.split_cycles`, starting from the vehicle file as stated):
 
 * the accumulator identified from its logged inputs (:mod:`hhvalid.discover.accumulator_id`): pre-charge,
-  τ and leakage scale, |estimate − stated| on the natural scale (log for all three);
+  τ and leakage scale, |estimate − stated| on the natural scale (log for all three); behind a stated
+  isolation valve the leakage scale is the valve-close estimate's (:mod:`hhvalid.discover.valve_leak`),
+  the one discovery reports there (a reading at or below zero, no leak seen, is left out as unidentified);
 * the idle load from settled standstill fuel (:mod:`hhvalid.discover.idle_id`), |estimate − stated| [W];
 * where the sessions end with the dyno coast-down, the F0 and F2 scales it gives
   (:mod:`hhvalid.discover.roadload_id`), |log scale| under ``<parameter>@coast_down``: that route's own
@@ -34,6 +36,7 @@ from hhvalid.discover import accumulator_id, idle_id, roadload_id
 from hhvalid.discover.roadload_first import ALLOWANCE_ROUTE
 from hhvalid.discover.runner import CampaignModel
 from hhvalid.discover.unexplained import condition_rows, family_key
+from hhvalid.discover.valve_leak import valve_leak
 from hhvalid.pipeline import split_cycles
 
 
@@ -53,6 +56,13 @@ def clean_deviations(prep: PreparedCampaign) -> dict[str, Any]:
             d = _log_change(float(acc.values[name]), float(stated))
             if math.isfinite(d) and name not in acc.fit.at_bound:
                 params[name] = abs(d)
+    hybrid = [c for c in cal if c.configuration != "baseline"]
+    if hybrid and model.vehicle_for(hybrid[0], {}).ddpm.isolation_valve_close_delay_s is not None:
+        params.pop(accumulator_id.LEAKAGE, None)
+        vl = valve_leak([(c.key, c.frame) for c in hybrid], model.vehicle_for(hybrid[0], {}))
+        d = _log_change(vl.scale, vl.stated) if vl is not None else math.nan
+        if math.isfinite(d):
+            params[accumulator_id.LEAKAGE] = abs(d)
     rl = roadload_id.identify_campaign(model, cal)
     if rl.usable and rl.n_coast_downs >= 1:  # the coast-down route has its own allowance (acceptance.ROUTES)
         for name, scale in zip(roadload_id.PARAMETERS, (rl.f0_scale, rl.f2_scale)):
