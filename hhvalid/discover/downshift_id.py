@@ -1,0 +1,166 @@
+"""Fuel per downshift measured at the logged downshifts, against the model's fuel in the same window.
+
+The ECU's synchronisation fuel shows after each logged downshift (the engaged gear falls; timed at the
+AMT's neutral onset, :meth:`hhvalid.discover.traces.CycleTrace.measured_downshifts`): injected in
+neutral, reported by the CAN rate 0.1–0.35 s later as a 100 ms task sum (which keeps the integral), so
+it lands in a short response window after the event (``RESPONSE_LEAD_S``, ``RESPONSE_POST_S``). In a
+braking cascade the downshifts come ~2 s apart, so a one-sided window excess (response less the seconds
+before, as the screen's superposed epochs) counts a neighbour's pulse in its response or its baseline:
+on the independent plant it read 0.55–0.6 × the injected fuel. Here every logged downshift is a
+unit-mass box on the response window, the boxes add where they overlap, and the fuel residual is
+regressed on that pulse train; both are high-passed by one ``HIGH_PASS_S`` moving average first, so the
+slow residual a shift carries (the engine's load through it, the model's own shift seconds away) does not
+enter, and the coefficient is the mass per downshift.
+
+The model is run **without its own downshift fuel** (``engine.downshift_fuel_g = 0``): its shifts come
+at its own times and number (on the independent plant it makes ~30 shifts where the truck logs ~38, and
+only 40–55 % of its per-shift fuel lands in the logged windows), so subtracting a model that carries a
+per-shift fuel would remove a share that depends on how well the model's shift schedule matches, not on
+the ECU. Against the pulse-free model the coefficient is the ECU's fuel per downshift itself, read at the
+truck's own events.
+
+Where the campaign has baseline sessions (the PTO disengaged: the engine alone) they give the estimate:
+in hybrid sessions the DDPM's shift assist and braking regeneration act in the same windows and the
+model's hydraulic controller places them differently (on the independent plant the hybrid windows read
+~0.25 g per shift more than the baseline ones at the same ECU fuel), a second subsystem's form error in
+the measurement of the first. Without baseline sessions the hybrid ones are used and that is said.
+
+The interval is the regression's Newey–West (HAC) interval, autocovariances within each cycle (panel
+HAC: cycles are not one series), 95 %.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy import ndimage
+
+from hhvalid import units
+from hhvalid.discover.stats import hac_ols
+
+#: the parameter this module identifies
+PARAMETER = "engine.downshift_fuel_g"
+#: fewer logged downshifts than this in the preferred configuration: use all
+MIN_EVENTS = 20
+#: [s] the response window around the logged neutral onset: the synchronisation fuel is injected while in
+#: neutral (an AMT's 0.3–0.6 s), the CAN rate reports it 0.1–0.35 s later summed over 100 ms and held
+#: for its 100 ms broadcast, so 1.0 s after the onset holds it; 0.25 s before it covers the logger's gear
+#: sampling and a clock residual after ingest's offset correction
+RESPONSE_LEAD_S = 0.25
+RESPONSE_POST_S = 1.0
+#: [s] the high-pass that takes the slow residual (the engine's load through the shift, the model's own
+#: shift elsewhere) from both the residual and the pulse regressor: about three response windows
+HIGH_PASS_S = 4.0
+#: [s] samples this close to a logged downshift enter the regression
+NEAR_S = 4.0
+#: the configuration where the engine acts alone around a shift (manifest ``configuration``)
+ENGINE_ALONE = "baseline"
+CI_METHOD = ("fuel per logged downshift: the high-passed fuel residual against the model without its own "
+             f"downshift fuel, regressed on unit-mass pulses −{RESPONSE_LEAD_S:g}…+{RESPONSE_POST_S:g} s around "
+             "each logged neutral onset (a cascade's pulses add), baseline sessions where logged (the engine "
+             "alone); Newey–West interval within cycles (downshift_id)")
+
+
+@dataclass(frozen=True)
+class DownshiftId:
+    """The fuel per downshift [g] with its 95 % interval and what it was read from."""
+
+    fuel_g: float
+    ci_g: tuple[float, float]
+    n_events: int
+    cycles: tuple[str, ...]
+    configurations: tuple[str, ...]
+    note: str = ""
+
+    @property
+    def usable(self) -> bool:
+        return bool(np.isfinite(self.fuel_g) and np.all(np.isfinite(self.ci_g)))
+
+    def to_json(self) -> dict[str, Any]:
+        return {"fuel_g": self.fuel_g, "ci_g": list(self.ci_g), "n_events": self.n_events,
+                "cycles": list(self.cycles), "configurations": list(self.configurations), "note": self.note,
+                "method": CI_METHOD}
+
+
+def pulse_regressor(n: int, events: np.ndarray, dt_s: float, lead_s: float = RESPONSE_LEAD_S,
+                    post_s: float = RESPONSE_POST_S) -> np.ndarray:
+    """Σ over events of a unit-mass box [t − lead, t + post) [1/s]: the CAN fuel rate of 1 kg per event
+    (its regression coefficient is the mass per event). Overlapping boxes add (a braking cascade)."""
+    x = np.zeros(n)
+    nl, npost = max(int(round(lead_s / dt_s)), 0), max(int(round(post_s / dt_s)), 1)
+    width = (nl + npost) * dt_s
+    for e in np.asarray(events, int):
+        x[max(e - nl, 0):min(e + npost, n)] += 1.0 / width
+    return x
+
+
+def high_pass(x: np.ndarray, dt_s: float, window_s: float = HIGH_PASS_S) -> np.ndarray:
+    """``x`` less its centred moving average over ``window_s`` (NaN stays NaN; the average skips it)."""
+    x = np.asarray(x, float)
+    ok = np.isfinite(x)
+    w = max(int(round(window_s / dt_s)), 1)
+    num = ndimage.uniform_filter1d(np.where(ok, x, 0.0), w, mode="nearest")
+    den = ndimage.uniform_filter1d(ok.astype(float), w, mode="nearest")
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(ok & (den > 0), x - num / den, np.nan)
+
+
+def event_design(residual_kg_per_s: np.ndarray, events: np.ndarray, dt_s: float
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """(high-passed residual [kg/s], high-passed pulse regressor [1/s]) on the samples within ``NEAR_S``
+    of an event: one filter on both, so the regression of one on the other is unbiased for the mass per
+    event whatever slow residual the shift carries."""
+    n = np.asarray(residual_kg_per_s).size
+    y = high_pass(residual_kg_per_s, dt_s)
+    x = high_pass(pulse_regressor(n, events, dt_s), dt_s)
+    near = np.zeros(n, bool)
+    k = int(round(NEAR_S / dt_s))
+    for e in np.asarray(events, int):
+        near[max(e - k, 0):min(e + k + 1, n)] = True
+    m = near & np.isfinite(y) & np.isfinite(x)
+    return y[m], x[m]
+
+
+def regression_interval(designs: Sequence[tuple[np.ndarray, np.ndarray]], level: float = 0.95
+                        ) -> tuple[float, tuple[float, float]]:
+    """Mass per event [kg] and its interval: least squares of the high-passed residual on the high-passed
+    pulse regressor, Newey–West within each cycle (panel HAC: cycles are not one series)."""
+    designs = [d for d in designs if d[0].size]
+    nan = (float("nan"), (float("nan"), float("nan")))
+    if not designs:
+        return nan
+    y = np.concatenate([d[0] for d in designs])
+    x = np.concatenate([d[1] for d in designs])
+    if y.size < 10 or not np.any(x != 0):
+        return nan
+    groups = np.concatenate([np.full(d[0].size, i) for i, d in enumerate(designs)])
+    fit = hac_ols(y, x[:, None], groups=groups)
+    ci = fit.ci(level)[0]
+    return float(fit.beta[0]), (float(ci[0]), float(ci[1]))
+
+
+def identify(model: Any, cycles: Sequence[Any], overrides: dict[str, Any] | None = None) -> DownshiftId:
+    """The fuel per downshift over ``cycles`` (module docstring) with the model under ``overrides`` (its
+    own downshift fuel set to zero)."""
+    ov = {**(overrides or {}), PARAMETER: 0.0}
+    designs: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    n_ev: dict[str, int] = {}
+    for c in cycles:
+        tr = model.trace(c, ov)
+        ev = tr.measured_downshifts()
+        n_ev[c.key] = int(ev.size)
+        if ev.size:
+            designs[c.key] = event_design(tr.fuel_residual(), ev, tr.dt_s)
+    alone = [c for c in cycles if c.configuration == ENGINE_ALONE]
+    n_alone = sum(n_ev[c.key] for c in alone)
+    use = alone if n_alone >= MIN_EVENTS else list(cycles)
+    note = ("baseline sessions: the engine alone" if use is alone else
+            f"{n_alone} logged downshifts in baseline sessions (< {MIN_EVENTS}): all sessions used, the DDPM "
+            "acts in the same windows")
+    mean, (lo, hi) = regression_interval([designs[c.key] for c in use if c.key in designs])
+    g = 1.0 / units.G
+    return DownshiftId(mean * g, (lo * g, hi * g), sum(n_ev[c.key] for c in use), tuple(c.key for c in use),
+                       tuple(sorted({c.configuration for c in use})), note)
