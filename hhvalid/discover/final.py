@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 
 from hhvalid.contracts import CycleData
-from hhvalid.discover import accumulator_id, roadload_id
+from hhvalid.discover import accumulator_id
 from hhvalid.discover import signatures as sig
 from hhvalid.discover.acceptance import judge_interval
 from hhvalid.discover.fitting import Loco, estimate, event_balance, fit_mechanisms, metric_of
@@ -58,11 +58,12 @@ def _logged_loads(model: CampaignModel, named: list[Mechanism], cycles: list[Cyc
     return out, kept
 
 
-def _road_load_u_rel(logged: dict[str, Logged]) -> float | None:
-    """Relative standard uncertainty of a road load identified from the coasts (the larger of F0's and
-    F2's, from their log-scale 95 % intervals); None when the logs did not identify it."""
+def _road_load_u_rel(logged: dict[str, Logged], parameters: tuple[str, ...]) -> float | None:
+    """Relative standard uncertainty of a road load identified from the coasts (the larger of its
+    ``parameters``' (F0's and F2's), from their log-scale 95 % intervals); None when the logs did not
+    identify it."""
     us = [(np.log(ci[1]) - np.log(ci[0])) / (2 * 1.96) for p, (_v, ci, _m) in logged.items()
-          if p in roadload_id.PARAMETERS and ci[0] > 0]
+          if p in parameters and ci[0] > 0]
     return float(max(us)) if us else None
 
 
@@ -270,7 +271,8 @@ def final_findings(model: CampaignModel, accepted: list[tuple[Mechanism, sig.Scr
     logged, kept_closed_loop = _logged_loads(model, [m for m, _, _ in accepted], cal_cycles)
     final.update({p: v for p, (v, _, _) in logged.items()})
     # a road load decided first from the coast-downs is the model's road load, known to its own interval
-    rl_u = _road_load_u_rel(logged) if any(lc.metric == COAST_METRIC for _, _, lc in accepted) else None
+    decided_first = [m for m, _, lc in accepted if lc.metric == COAST_METRIC]
+    rl_u = _road_load_u_rel(logged, decided_first[0].parameters) if decided_first else None
     findings = []
     for m, s, lc in accepted:
         params = [p for p in m.parameters]

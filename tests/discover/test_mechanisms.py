@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from hhvalid.discover import mechanisms
+from hhvalid.discover import idle_id, mechanisms, roadload_id
 from hhvalid.discover.catalogue import CATALOGUE
 from hhvalid.discover.mechanisms.base import Mechanism
 from hhvalid.discover.mechanisms.registry import REGISTRY, register, where_metric_definitions
@@ -59,6 +59,12 @@ def test_declared_parameters_bounds_and_rig_effect(mid: str) -> None:
         veh = load_vehicle("paper-truck")
         for p, (lo, hi) in zip(m.parameters, m.bounds(veh)):
             assert lo < float(veh.get(p)) < hi  # the bounds hold the stated value
+
+
+def test_the_logged_identifications_name_their_mechanisms_parameters() -> None:
+    # final.py takes the values and intervals by parameter name, the road load's uncertainty too
+    assert roadload_id.PARAMETERS == CATALOGUE["road_load_error"].parameters
+    assert (idle_id.PARAMETER,) == CATALOGUE["idle_fuel_offset"].parameters
 
 
 def test_held_out_metrics_where_the_mechanism_acts_are_all_defined() -> None:
