@@ -22,7 +22,8 @@ the residuals of the current model; a mechanism is *accepted* only if all of the
    natural scale (:mod:`hhvalid.discover.acceptance`); one that does not is rejected and the extended
    model re-fitted without it.
 
-Held-out metrics (one per mechanism; ``findings.json`` ``metrics`` defines every key):
+Held-out metrics (one per mechanism, its module's ``held_out_metric`` or its channel's metric,
+:mod:`hhvalid.discover.mechanisms`; ``findings.json`` ``metrics`` defines every key):
 
 =========================  ===========================================================================
 downshift_fuelling         |fuel-rate excess per logged downshift| (superposed epochs) [kg]
