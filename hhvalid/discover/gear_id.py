@@ -9,7 +9,7 @@ coasts apart) is one observation of the rule that made it:
   and the torque ramp-down that precedes the neutral (``RAMP_DOWN_SHARE`` of the stated shift time, the
   shift window of :mod:`hhvalid.model.gearbox`; 0 for a trace that changes at the decision itself, as
   the model's own gear);
-* its **context** at that time: *braking* (brake switch on), *coasting* (switch off, wheel force
+* its **context** at that time: *braking* (brake switch on, up to the neutral onset), *coasting* (switch off, wheel force
   F = m_eff·a + F_road(v) below zero: the engine's drag decelerates the truck), else *driving*. Without
   a usable brake switch every F < 0 shift counts as braking (coasting is then not identified);
 * the gearbox **input speed** in the old and in the new gear at that time (roller speed × total ratio /
@@ -91,7 +91,7 @@ ALLOWANCE_RAD_PER_S: dict[str, float] = {
     PARAM_UP: 30.9,        # 30.81: independent plant, load-dependent up-shift (0.80–1.15 × stated)
     PARAM_DOWN: 26.1,      # 26.06: independent plant, load-dependent driving down-shift
     PARAM_BRAKE: 1.2,      # 1.12: independent plant
-    PARAM_BRAKE_TO: 2.2,   # 2.16: independent plant, gear_strategy hidden, from hybrid-initial
+    PARAM_BRAKE_TO: 2.4,   # 2.31: independent plant, gear_strategy hidden, from hybrid-initial
 }
 CI_METHOD = ("mean engine speed over the logged shifts of each kind, decision time back-dated by the torque "
              "ramp-down; Student t over cycles (CR1 cluster-robust), 95 % (gear_id)")
@@ -167,9 +167,14 @@ def wheel_force_n(time_s: np.ndarray, speed_m_per_s: np.ndarray, equivalent_mass
     return equivalent_mass_kg * a + road_load_force_n(np.maximum(v, 0.0), f0_n, f1_n_per_m_per_s, f2_n_per_m2_per_s2)
 
 
-def _context(i: int, brake: np.ma.MaskedArray | None, force_n: np.ndarray) -> Context:
-    if brake is not None and not np.ma.getmaskarray(brake)[i] and bool(brake[i]):
-        return "braking"
+def _context(i: int, onset: int, brake: np.ma.MaskedArray | None, force_n: np.ndarray) -> Context:
+    """The shift's context at decision sample ``i``; the brake switch counts up to the neutral ``onset``:
+    a pedal pressed then is what a braking rule reacts to, and the back-dated decision time is uncertain
+    by more than the switch's step (a press that triggers the shift reads on a sample after it)."""
+    if brake is not None:
+        seg = brake[i:max(onset, i + 1)]
+        if bool(np.any(seg.filled(False))):
+            return "braking"
     if np.isfinite(force_n[i]) and force_n[i] < 0.0:
         return "coasting" if brake is not None and not np.ma.getmaskarray(brake)[i] else "braking"
     return "driving"
@@ -203,7 +208,7 @@ def shifts_of(cluster: str, time_s: Any, gear: Any, speed_m_per_s: Any, total_ra
             j = int(np.clip(np.searchsorted(t, td, side="right") - 1, 0, t.size - 1))
             vd = float(np.interp(td, t, v))
             w_from, w_to = vd * ratios[a - 1] / wheel_radius_m, vd * ratios[b - 1] / wheel_radius_m
-            out.append(ShiftEvent(cluster, float(td), up, _context(j, br, f), a, b, w_from, w_to, vd,
+            out.append(ShiftEvent(cluster, float(td), up, _context(j, int(i), br, f), a, b, w_from, w_to, vd,
                                   float(np.nan_to_num(acc[j])), RAMP_DOWN_U_SHARE * shift_time_s,
                                   declutched=bool(w_from < idle_speed_rad_per_s)))
     out.sort(key=lambda e: e.time_s)

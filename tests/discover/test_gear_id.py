@@ -69,6 +69,9 @@ def test_contexts_without_brake_switch_and_declutched_shift():
     # switch logged and off: the engine's drag decelerates the truck, a coasting downshift
     ev = G.shifts_of("c", t, gear, v, ratios, 0.5, 10.0, force, shift_time_s=0.8, brake=np.zeros(t.size))
     assert [e.context for e in ev if not e.up] == ["coasting", "coasting"]
+    # the pedal pressed after the back-dated decision but before the neutral: what the braking rule reacted to
+    ev = G.shifts_of("c", t, gear, v, ratios, 0.5, 10.0, force, shift_time_s=0.8, brake=(t >= 4.9).astype(float))
+    assert [e.context for e in ev if not e.up][0] == "braking"
     # an old-gear speed below idle cannot be clutched in: a pre-selection, counted but not used
     ev = G.shifts_of("c", t, gear, v, ratios, 0.5, 100.0, force, shift_time_s=0.8)
     assert all(e.declutched for e in ev if not e.up)
