@@ -26,8 +26,8 @@ leakage. The independent plant's wall heat transfer is not a single τ (natural 
 stirred by the oil flow) and its unit sits behind an isolation valve (stated in its vehicle file). With
 the valve rule the replay's leak acts only while the unit strokes and for 4 s after, exactly where the
 stirred gas cools faster than a single τ: a clean truck's leakage scale reads 5.5–11 for a truth of
-0.9, τ 310–380 s for 500 s (seeds 0–2; the always-on rule read 2.1–4.5 and 315–415 s), and hidden
-leaks of 8–53 × nominal read ≈ the truth + 5 (bench/bench_leak_isolation.py). Those are model form: what
+0.9, τ 270–380 s for 500 s (seeds 0–4; the always-on rule read 2.1–4.5 and 315–415 s), and hidden
+leaks of 8–53 × nominal read 1–7 above the truth, typically 5 (bench/bench_leak_isolation.py). Those are model form: what
 the model's single-τ gas can express of that truck. Behind a stated valve discovery therefore reads the
 leak where the valve closes (:mod:`hhvalid.discover.valve_leak`), and the replay's leakage scale is a
 nuisance that keeps τ and the pre-charge from absorbing a leak.

@@ -23,8 +23,10 @@ Interval: windows are the clusters (each its own quadratic); the cluster-robust 
 error with G/(G−1), Student t with G−1 degrees of freedom; linear in s (the estimator is linear in it; on
 a clean truck it can read below zero). What it reads is the leak while the unit idles with the valve
 open, mostly at standstill: a law with a speed or pressure-exponent term reads lower there than over
-its strokes (the independent plant: about 0.6 of its whole-open-time equivalent; hhvalid.harness
-``model_leakage_scale``).
+its strokes (the independent plant: 0.89 of its whole-open-time equivalent; hhvalid.harness
+``model_leakage_scale_at_closes``). Measured there (docs/methods.md): the truth plus an offset fixed per
+campaign whatever the leak (−3.4 to +2.3 stated leaks on seeds 0–4), which the statistical interval does
+not hold (it covers the truth in 11 of 20); the model-form allowance of the reported interval does.
 """
 
 from __future__ import annotations

@@ -112,9 +112,10 @@ def test_independent_truck_states_its_valve_and_its_leak_is_read_at_the_closes()
     assert s_idle == pytest.approx(harness.model_leakage_scale(truth, veh, "idle"), rel=0.03)
     # found beyond the stated scale and the model-form allowance (the gate discovery applies) ...
     assert math.log(res.ci[0] / res.stated) > allowance(aid.LEAKAGE)[0], res.ci
-    # ... and within 30 % of that truth: the plant's Δp^1.25 and speed terms are not the model's linear
-    # law, and its gas is not one τ; over seeds 0–4 at 8–53 × the estimate reads 0.70–1.26 × it, on this
-    # seed 1.26 and 1.19 × at 11 and 14 × (bench/bench_leak_isolation.py)
+    # ... and within 30 % of that truth: the plant's gas is not one τ and its leak not the model's linear
+    # law; over seeds 0–4 at 8–53 × the estimate reads the truth plus an offset fixed per seed (−3.4 to
+    # +2.3 stated leaks), on this seed +2.3 at 8, 11, 12 and 14 × (bench/bench_leak_isolation.py): at 30 ×
+    # that is 10 %, so a 30 % miss is not that offset
     assert abs(math.log(res.scale / s_idle)) < math.log(1.3), (res.scale, s_idle)
 
 
