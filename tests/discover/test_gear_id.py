@@ -256,3 +256,18 @@ def test_the_mechanism_names_the_hidden_rule_and_not_the_clean_one(tmp_cache):
         if named:
             assert s.alternative == {"driveline.gear_strategy": "initial"}
             assert all(f["gain"] > 0 for f in s.evidence["folds"])
+
+
+def test_the_papers_first_model_is_corrected_on_the_independent_truck(tmp_cache):
+    # from hybrid-initial (the preset on the hybrid cycles only) the clean truck's shifts reject the initial
+    # braking target; each hybrid cycle held out is judged with the schedule fitted on the baseline session
+    from hhvalid.discover.mechanisms import CATALOGUE
+
+    m = CATALOGUE["gear_strategy"]
+    folder, _truth = harness.campaign(harness.Case("independent", 0, {}))
+    model = CampaignModel(prepare_campaign(folder, cache_dir=tmp_cache / folder.name), "hybrid-initial")
+    s = m.screen(model, {}, model.relevant_for(m), np.random.default_rng(0))
+    assert s.p_value < 0.05 and s.sign_ok, (s.p_value, s.evidence.get("folds"))
+    assert s.alternative == {"driveline.gear_strategy": "realistic"}
+    assert all(f["gain"] > 0 and not set(f["held_out"]) & {"baseline-1#1", "baseline-1#2"}
+               for f in s.evidence["folds"])

@@ -45,13 +45,20 @@ def _reference(model: CampaignModel, overrides: dict[str, Any], cycles: Sequence
     return model.vehicle_for(next((c for c in cycles if c.configuration != "baseline"), cycles[0]), overrides)
 
 
-def _folds(cycles: Sequence[Any]) -> list[tuple[list[Any], list[Any]]]:
-    """(fit, held) pairs: leave one session out, else (one session) leave one cycle out."""
-    sessions = list(dict.fromkeys(c.session_id for c in cycles))
-    if len(sessions) >= 2:
-        return [([c for c in cycles if c.session_id != s], [c for c in cycles if c.session_id == s])
-                for s in sessions]
-    return [([x for x in cycles if x.key != c.key], [c]) for c in cycles] if len(cycles) >= 2 else []
+def _folds(tested: Sequence[Any], pool: Sequence[Any]) -> list[tuple[list[Any], list[Any]]]:
+    """(fit, held) pairs: each session of the ``tested`` cycles held out (each cycle, when they lie in one
+    session), the schedule fitted on the ``pool`` cycles of every other session (the truck's AMT is one for
+    all sessions), or, when no other session has any, on the pool's other cycles."""
+    sessions = list(dict.fromkeys(c.session_id for c in tested))
+    groups = ([[c for c in tested if c.session_id == s] for s in sessions] if len(sessions) >= 2 else
+              [[c] for c in tested])
+    out = []
+    for held in groups:
+        keys, sess = {c.key for c in held}, {c.session_id for c in held}
+        fit = [c for c in pool if c.session_id not in sess] or [c for c in pool if c.key not in keys]
+        if fit:
+            out.append((fit, held))
+    return out
 
 
 class GearStrategy(Mechanism):
@@ -72,7 +79,9 @@ class GearStrategy(Mechanism):
         logged = [c for c in cycles if "gear" in c.frame]
         if not logged:
             return untestable(self, "no logged gear (ETC2 current gear)")
-        sid = _identify(model, overrides, logged)
+        # the shifts of every screened cycle tell of the one AMT; the model under test is the one on ``cycles``
+        pool = [c for c in model.cycles if "gear" in c.frame] or logged
+        sid = _identify(model, overrides, pool, stated_from=logged)
         allow = gear_id.ALLOWANCE_RAD_PER_S
         checks = [c for c in sid.checks() if c.estimate.identified]
         if not checks:
@@ -85,7 +94,7 @@ class GearStrategy(Mechanism):
         fold_gain: list[float] = []
         keys: list[str] = []
         fold_json: list[dict[str, Any]] = []
-        for fit, held in _folds(logged):
+        for fit, held in _folds(logged, pool):
             fsid = _identify(model, overrides, fit, stated_from=held)
             fbad = gear_id.rejected(fsid, allow)
             fov = {**overrides, **gear_id.fitted_overrides(fsid, _reference(model, overrides, held), allow)}
