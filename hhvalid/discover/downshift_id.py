@@ -36,7 +36,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy import ndimage
+from scipy import ndimage, stats
 
 from hhvalid import units
 from hhvalid.discover.stats import hac_ols
@@ -164,3 +164,94 @@ def identify(model: Any, cycles: Sequence[Any], overrides: dict[str, Any] | None
     g = 1.0 / units.G
     return DownshiftId(mean * g, (lo * g, hi * g), sum(n_ev[c.key] for c in use), tuple(c.key for c in use),
                        tuple(sorted({c.configuration for c in use})), note)
+
+
+#: the held-out metric where the mechanism acts (findings.json gain.metric)
+METRIC = ("post_shift_fuel_rms_kg_per_s: RMS of the high-passed fuel residual within ±4 s of each logged "
+          "downshift, the model's per-shift fuel placed at the logged downshifts")
+
+
+def post_shift_rms(model: Any, cycle: Any, fuel_g: float, overrides: dict[str, Any] | None = None) -> float:
+    """The held-out metric on one cycle [kg/s]: RMS of ``y − m·x`` near its logged downshifts, with ``y``
+    the high-passed residual against the model without its own downshift fuel, ``x`` the high-passed
+    unit pulses at the logged downshifts and ``m`` = ``fuel_g`` per downshift (:data:`METRIC`). Placing
+    the per-shift fuel at the truck's own events rather than the model's keeps the metric on the
+    mechanism (the model's shift schedule is another one's). NaN without logged downshifts."""
+    tr = model.trace(cycle, {**(overrides or {}), PARAMETER: 0.0})
+    ev = tr.measured_downshifts()
+    if ev.size == 0:
+        return float("nan")
+    y, x = event_design(tr.fuel_residual(), ev, tr.dt_s)
+    if y.size < 10:
+        return float("nan")
+    e = y - fuel_g * units.G * x
+    return float(np.sqrt(np.mean(e**2)))
+
+
+@dataclass(frozen=True)
+class DownshiftTest:
+    """The signature test: the per-shift fuel's change from the stated value [g] (its HAC interval and
+    p-value) and its placebo p-value (the same regression at matched non-shift times)."""
+
+    change_g: float
+    ci_g: tuple[float, float]
+    p_hac: float
+    p_placebo: float
+    n_events: int
+    placebo_q_g: tuple[float, float, float]
+    cycles: tuple[str, ...]
+    note: str = ""
+
+
+def _coefficient(y: np.ndarray, x: np.ndarray) -> float:
+    sxx = float(np.dot(x, x))
+    return float(np.dot(x, y) / sxx) if sxx > 0 else float("nan")
+
+
+def stated_value_test(model: Any, cycles: Sequence[Any], overrides: dict[str, Any], placebo_draws: Any,
+                n_placebo: int) -> DownshiftTest:
+    """Does the stated per-shift fuel θ₀ (``overrides``' or the vehicle's) explain the fuel at the logged
+    downshifts? The residual against the model without its own downshift fuel, less θ₀ at the logged
+    downshifts, regressed on the pulses there (:func:`identify`'s regression, its configurations): the
+    coefficient is θ̂ − θ₀ with its HAC p-value. ``placebo_draws(trace, events, n)`` gives per cycle an
+    (n, events) array of matched non-shift sample indices; the same regression at those times gives the
+    placebo distribution of the coefficient."""
+    theta0 = float(model.value(PARAMETER, overrides))
+    ident = identify(model, cycles, overrides)
+    use = [c for c in cycles if c.key in ident.cycles]
+    ov = {**overrides, PARAMETER: 0.0}
+    designs, pl = [], []
+    for c in use:
+        tr = model.trace(c, ov)
+        ev = tr.measured_downshifts()
+        if ev.size == 0:
+            continue
+        y, x = event_design(tr.fuel_residual(), ev, tr.dt_s)
+        designs.append((y - theta0 * units.G * x, x))
+        if n_placebo:
+            r0 = tr.fuel_residual() - theta0 * units.G * pulse_regressor(tr.time_s.size, ev, tr.dt_s)
+            pl.append((r0, tr.dt_s, placebo_draws(tr, ev, n_placebo)))
+    c_hat, (lo, hi) = regression_interval(designs)
+    nan3 = (float("nan"),) * 3
+    if not np.isfinite(c_hat):
+        return DownshiftTest(float("nan"), (float("nan"), float("nan")), float("nan"), float("nan"),
+                             ident.n_events, nan3, ident.cycles, "no logged downshift with a full window")
+    se = (hi - lo) / (2 * 1.96)
+    p_hac = float(2 * stats.norm.sf(abs(c_hat) / se)) if se > 0 else float("nan")
+    p_pl, q = float("nan"), nan3
+    if pl:
+        draws = np.empty(n_placebo)
+        for k in range(n_placebo):
+            num = den = 0.0
+            for r0, dt, d in pl:
+                if d.shape[0] <= k:
+                    continue
+                y, x = event_design(r0, d[k], dt)
+                num, den = num + float(np.dot(x, y)), den + float(np.dot(x, x))
+            draws[k] = num / den if den > 0 else np.nan
+        draws = draws[np.isfinite(draws)]
+        if draws.size:
+            p_pl = float((1 + np.sum(np.abs(draws) >= abs(c_hat))) / (1 + draws.size))
+            q = tuple(float(v) / units.G for v in np.quantile(draws, [0.025, 0.5, 0.975]))  # type: ignore[assignment]
+    g = 1.0 / units.G
+    return DownshiftTest(c_hat * g, (lo * g, hi * g), p_hac, p_pl, ident.n_events, q, ident.cycles, ident.note)

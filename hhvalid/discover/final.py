@@ -277,7 +277,7 @@ def final_findings(model: CampaignModel, accepted: list[tuple[Mechanism, sig.Scr
     for m, s, lc in accepted:
         params = [p for p in m.parameters]
         ci = _parameter_ci(m, model, final, cal_cycles, rl_u) if m.kind != "structural" else {}
-        if m.kind == "event":
+        if m.kind == "event" and m.own_interval(model, final, cal_cycles) is None:  # else its own estimator's
             final.update(_two_method_value(m, model, final, cal_cycles))
         if m.id in refined_ci:
             ci = dict(refined_ci[m.id])

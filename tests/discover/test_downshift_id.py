@@ -107,3 +107,31 @@ def test_identify_reads_baseline_sessions_against_the_model_without_its_downshif
     # without baseline sessions the hybrid ones are used, and the note says so
     only = did.identify(model, cycles[1:])
     assert only.configurations == ("hybrid",) and "all sessions" in only.note
+
+
+def _rig_identify(effects: dict, seed: int):
+    from hhvalid.discover.runner import CampaignModel
+    from hhvalid.pipeline import prepare_campaign
+    from hhvalid.rig.testing import cached_campaign
+
+    cdir, truth = cached_campaign(effects=effects, seed=seed, plant="independent")
+    model = CampaignModel(prepare_campaign(cdir))
+    return model, did.identify(model, model.cycles), float(truth["vehicle_truth"][did.PARAMETER])
+
+
+@pytest.mark.slow
+def test_independent_plant_fuel_per_downshift_interval_covers_the_truth():
+    model, res, true_g = _rig_identify({"downshift_fuelling": {"fuel_g": 0.8}}, 3)
+    assert res.usable and res.configurations == ("baseline",)
+    assert res.ci_g[0] <= true_g <= res.ci_g[1], (res, true_g)
+
+
+@pytest.mark.slow
+def test_independent_plant_clean_control_holds_the_stated_fuel_and_the_screen_rejects():
+    from hhvalid.discover.mechanisms.downshift_fuelling import MECHANISM
+
+    model, res, true_g = _rig_identify({}, 2)
+    assert res.ci_g[0] <= true_g <= res.ci_g[1], (res, true_g)
+    s = MECHANISM.screen(model, {}, model.cycles, np.random.default_rng(0))
+    lo, hi = s.amplitude_ci[did.PARAMETER]
+    assert lo <= 0.0 <= hi  # no change from the stated per-shift fuel

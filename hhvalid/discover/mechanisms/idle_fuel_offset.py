@@ -1,8 +1,11 @@
 """Idle fuel offset: an extra load at idle (auxiliaries).
 
 Tested on the fuel-rate residual at settled idle; reported from settled standstill fuel through the
-engine map (discover.idle_id) when the fuel fit knows the CAN zero, else from the trace fit, its interval
-widened for the engine's marginal efficiency and the CAN rate's zero.
+engine map (discover.idle_id): the CAN rate's zero read at overrun fuel cut within the dispensed-fuel
+fit's likelihood, the gain re-fitted without it, the interval carrying that zero, the rate's resolution,
+the marginal efficiency, the map's reading between its nodes and the logger's alternator load. Where the
+logs cannot give the zero (no raw CAN rate, or a zero reading with fewer than three cycles) the trace
+fit is kept, its interval widened for the marginal efficiency and the fit's own offset term.
 """
 
 from __future__ import annotations
