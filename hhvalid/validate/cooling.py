@@ -173,10 +173,11 @@ def standstill_windows(frame: pd.DataFrame, *, min_window_s: float = MIN_WINDOW_
 
 @njit(cache=True)
 def _window_ode(tw: np.ndarray, v0: float, temp0: float, tau: float, t_wall: float, tau_exp: float, v_pre: float,
-                leak_per_mass: float, n_leak: float, p_lp: float) -> np.ndarray:
+                leak_per_mass: float, n_leak: float, p_lp: float, leak_until_s: float = np.inf) -> np.ndarray:
     """p(t) [Pa] of the closed gas relaxing to the wall while the DDPM leaks oil out of the HP side.
 
-    ``leak_per_mass`` = k_leak / m_gas, so dv/dt = k_leak·Δp^n / m (the gas expands as oil leaks out).
+    ``leak_per_mass`` = k_leak / m_gas, so dv/dt = k_leak·Δp^n / m (the gas expands as oil leaks out), up
+    to ``leak_until_s`` (an isolation valve's closing; ∞ without one).
     """
     n = tw.size
     out = np.empty(n)
@@ -187,7 +188,7 @@ def _window_ode(tw: np.ndarray, v0: float, temp0: float, tau: float, t_wall: flo
         for _ in range(4):
             p = gas.pressure_pa_scalar(v, temp)
             dp = p - p_lp
-            dv = leak_per_mass * dp ** n_leak * h if dp > 0.0 else 0.0
+            dv = leak_per_mass * dp ** n_leak * h if dp > 0.0 and tw[k] < leak_until_s else 0.0
             tau_eff = tau * (v_pre / v) ** tau_exp
             temp += (t_wall - temp) / tau_eff * h - temp / gas.cv_scalar(v, temp) * gas.dpdt_v_scalar(v, temp) * dv
             v = min(v + dv, v_pre)
@@ -195,18 +196,31 @@ def _window_ode(tw: np.ndarray, v0: float, temp0: float, tau: float, t_wall: flo
     return out
 
 
-def _leakage(vehicle: Any, frame: pd.DataFrame, mask: np.ndarray) -> tuple[float, float]:
-    """(k_leak·scale [m³/s/Pa^n], n) of the vehicle's stated DDPM leakage in a window; 0 when isolated."""
+def _leakage(vehicle: Any, frame: pd.DataFrame, mask: np.ndarray) -> tuple[float, float, float]:
+    """(k_leak·scale [m³/s/Pa^n], n, leaking until [s]) of the vehicle's stated DDPM leakage in a window;
+    0 when isolated. A stated isolation valve (``ddpm.isolation_valve_close_delay_s``) stops the leak its
+    close delay after the unit last stroked (the logged displacement; else the standstill's start)."""
 
     if not vehicle.ddpm.enabled:
-        return 0.0, 1.0
+        return 0.0, 1.0, np.inf
     c = ddpm.coefficients_for(vehicle)
     ix = ddpm.COEFF_INDEX
     if c[ix["leak_when_idle"]] < 0.5:
-        return 0.0, 1.0
+        return 0.0, 1.0, np.inf
     if "pto_engaged" in frame.columns and not np.nanmean(frame["pto_engaged"].to_numpy(float)[mask]) > 0.5:
-        return 0.0, 1.0
-    return float(c[ix["k_leak"]] * vehicle.ddpm.leakage_scale), float(c[ix["n_leak"]])
+        return 0.0, 1.0, np.inf
+    until = np.inf
+    delay = vehicle.ddpm.isolation_valve_close_delay_s
+    if delay is not None:
+        t = frame.index.to_numpy(float)
+        start = float(t[mask][0])
+        last = start - SETTLE_S
+        if "pm_displacement_fraction" in frame.columns:
+            x = np.abs(np.nan_to_num(frame["pm_displacement_fraction"].to_numpy(float)))
+            stroked = np.flatnonzero((x >= NO_FLOW_FRACTION) & (t < start))
+            last = float(t[stroked[-1]]) if stroked.size else -np.inf
+        until = last + float(delay)
+    return float(c[ix["k_leak"]] * vehicle.ddpm.leakage_scale), float(c[ix["n_leak"]]), until
 
 
 def fit_session_tau(session_id: str, frame: pd.DataFrame, vehicle: Any, *,
@@ -238,7 +252,7 @@ def fit_session_tau(session_id: str, frame: pd.DataFrame, vehicle: Any, *,
     def per_window(tau: float) -> list[tuple[np.ndarray, np.ndarray, float, float, float]]:
         temp = gas_temperature_k(time_s, p_all, tau, t_wall, p_pre, t_pre, tau_pressure_exponent=n_exp)
         res = []
-        for m, (k_leak, n_leak) in zip(masks, leaks):
+        for m, (k_leak, n_leak, leak_until) in zip(masks, leaks):
             tw, pw = time_s[m], p_all[m]
             anchor = tw < tw[0] + ANCHOR_S
             # the reconstructed T follows the pressure noise sample by sample: read the start state as
@@ -249,7 +263,8 @@ def fit_session_tau(session_id: str, frame: pd.DataFrame, vehicle: Any, *,
             v_w = min(float(gas.specific_volume_scalar(p_s, temp_s)), v_pre)
             tau_eff = tau * (v_pre / v_w) ** n_exp
             temp0 = t_wall + (temp_s - t_wall) * float(np.exp((t_anchor - tw[0]) / tau_eff))
-            pred = _window_ode(tw, v_w, temp0, tau, t_wall, n_exp, v_pre, k_leak / gas_mass, n_leak, p_lp)
+            pred = _window_ode(tw, v_w, temp0, tau, t_wall, n_exp, v_pre, k_leak / gas_mass, n_leak, p_lp,
+                               leak_until)
             # the level of each window is a nuisance (eliminated in closed form): anchoring it on a noisy
             # start sample would bias τ; the sag *shape and size* carry τ
             pred += float(np.mean(pw - pred))

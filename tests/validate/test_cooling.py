@@ -79,3 +79,15 @@ def test_stated_leakage_is_not_read_as_cooling():
     assert stated.tau_ci_s[0] < 600.0 < stated.tau_ci_s[1]
     ignored = fit_session_tau("s", frame, _truck(leakage_scale=0.0))
     assert ignored.tau_ci_s[1] < 600.0  # leakage read as cooling: τ biased low
+
+
+def test_a_stated_isolation_valve_stops_the_stated_leak_in_the_window():
+    # a unit behind an isolation valve leaks only until the valve closes after its last stroke: with a
+    # zero close delay the standstill sag is the gas's alone, whatever leak the vehicle states
+    frame = forward(600.0, schedule(), seed=5, leak_m3_per_s_per_pa=0.0)
+    valved = _truck(leakage_scale=4.0).with_overrides({"ddpm.isolation_valve_close_delay_s": 0.0})
+    fit = fit_session_tau("s", frame, valved)
+    assert fit.tau_ci_s[0] < 600.0 < fit.tau_ci_s[1]
+    # control: the same stated leak without the valve is subtracted from a sag it is not in (τ read high)
+    always = fit_session_tau("s", frame, _truck(leakage_scale=4.0))
+    assert always.tau_ci_s[0] > 600.0
