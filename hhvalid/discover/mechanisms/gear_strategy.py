@@ -13,8 +13,10 @@ logged shift gives the engine speed it happened at, every braking downshift its 
   gear must rise on every held-out session (the screen's sign; the gain and its Newey–West p over the
   held-out cycles are in the evidence).
 * **Extension**: a ``gear_strategy`` preset that the logged shifts do not reject is said as the preset;
-  otherwise the rejected values (their braking rule as one) fitted on the screened cycles, the reported
-  values and intervals being the identification on the calibration cycles.
+  otherwise the rejected values (their braking rule as one) fitted on the screened cycles. The values and
+  intervals identified on the calibration cycles are reported for those of the mechanism's parameters
+  (``MECHANISM_PARAMETERS["gear_strategy"]``) that are schedule values; every estimate, check and fold is
+  in the screen's evidence (``evidence.gear_strategy.schedule``).
 """
 
 from __future__ import annotations
