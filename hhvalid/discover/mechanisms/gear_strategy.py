@@ -159,7 +159,6 @@ class GearStrategy(Mechanism):
 
 MECHANISM = GearStrategy(
     "gear_strategy", "structural", MECHANISM_PARAMETERS["gear_strategy"], "gear", 0,
-    "the AMT shifts on another schedule than the model's (up-, down-, coasting and braking down-shift "
-    "speeds, braking down-shift target, lowest braking gear)",
+    "the AMT shifts on another schedule than the model's",
     "logged shifts between forward gears (CAN ETC2 current gear, neutral bridged)", needs=("gear",),
     rig_effect="gear_strategy", interval_method=gear_id.CI_METHOD)
