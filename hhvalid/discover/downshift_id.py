@@ -8,8 +8,8 @@ braking cascade the downshifts come ~2 s apart, so a one-sided window excess (re
 before, as the screen's superposed epochs) counts a neighbour's pulse in its response or its baseline:
 on the independent plant it read 0.55–0.6 × the injected fuel. Here every logged downshift is a
 unit-mass box on the response window, the boxes add where they overlap, and the fuel residual is
-regressed on that pulse train; both are high-passed by one ``HIGH_PASS_S`` moving average first, so the
-slow residual a shift carries (the engine's load through it, the model's own shift seconds away) does not
+regressed on that pulse train; both are high-passed by one ``HIGH_PASS_S`` (8 s, a cascade's length)
+moving average first, so the slow residual a shift carries (the engine's load through it, the model's own shift seconds away) does not
 enter, and the coefficient is the mass per downshift.
 
 The model is run **without its own downshift fuel** (``engine.downshift_fuel_g = 0``): its shifts come
@@ -26,7 +26,9 @@ model's hydraulic controller places them differently (on the independent plant t
 the measurement of the first. Without baseline sessions the hybrid ones are used and that is said.
 
 The interval is the regression's Newey–West (HAC) interval, autocovariances within each cycle (panel
-HAC: cycles are not one series), 95 %.
+HAC: cycles are not one series), 95 %, in quadrature with a method term: the high-pass does not
+separate residual structure on the cascade's own scale from the pulses, so the estimate with a
+half-length high-pass differs; that difference is taken as a rectangular half-width.
 """
 
 from __future__ import annotations
@@ -52,8 +54,10 @@ MIN_EVENTS = 20
 RESPONSE_LEAD_S = 0.25
 RESPONSE_POST_S = 1.0
 #: [s] the high-pass that takes the slow residual (the engine's load through the shift, the model's own
-#: shift elsewhere) from both the residual and the pulse regressor: about three response windows
-HIGH_PASS_S = 4.0
+#: shift elsewhere) from both the residual and the pulse regressor: as long as a braking cascade (three or
+#: four downshifts ~2 s apart), so a cascade's pulses are not read as a slow bump. On the independent
+#: plant's clean campaigns (seeds 0–2) it reads the stated 0.30 g as 0.296–0.302 g; with 4 s, 0.36–0.38 g
+HIGH_PASS_S = 8.0
 #: [s] samples this close to a logged downshift enter the regression
 NEAR_S = 4.0
 #: the configuration where the engine acts alone around a shift (manifest ``configuration``)
@@ -61,7 +65,7 @@ ENGINE_ALONE = "baseline"
 CI_METHOD = ("fuel per logged downshift: the high-passed fuel residual against the model without its own "
              f"downshift fuel, regressed on unit-mass pulses −{RESPONSE_LEAD_S:g}…+{RESPONSE_POST_S:g} s around "
              "each logged neutral onset (a cascade's pulses add), baseline sessions where logged (the engine "
-             "alone); Newey–West interval within cycles (downshift_id)")
+             "alone); Newey–West interval within cycles ⊕ the high-pass length's method term (downshift_id)")
 
 
 @dataclass(frozen=True)
@@ -74,6 +78,7 @@ class DownshiftId:
     cycles: tuple[str, ...]
     configurations: tuple[str, ...]
     note: str = ""
+    u_method_g: float = 0.0
 
     @property
     def usable(self) -> bool:
@@ -82,7 +87,7 @@ class DownshiftId:
     def to_json(self) -> dict[str, Any]:
         return {"fuel_g": self.fuel_g, "ci_g": list(self.ci_g), "n_events": self.n_events,
                 "cycles": list(self.cycles), "configurations": list(self.configurations), "note": self.note,
-                "method": CI_METHOD}
+                "u_method_g": self.u_method_g, "method": CI_METHOD}
 
 
 def pulse_regressor(n: int, events: np.ndarray, dt_s: float, lead_s: float = RESPONSE_LEAD_S,
@@ -108,14 +113,14 @@ def high_pass(x: np.ndarray, dt_s: float, window_s: float = HIGH_PASS_S) -> np.n
         return np.where(ok & (den > 0), x - num / den, np.nan)
 
 
-def event_design(residual_kg_per_s: np.ndarray, events: np.ndarray, dt_s: float
-                 ) -> tuple[np.ndarray, np.ndarray]:
+def event_design(residual_kg_per_s: np.ndarray, events: np.ndarray, dt_s: float,
+                 high_pass_s: float = HIGH_PASS_S) -> tuple[np.ndarray, np.ndarray]:
     """(high-passed residual [kg/s], high-passed pulse regressor [1/s]) on the samples within ``NEAR_S``
     of an event: one filter on both, so the regression of one on the other is unbiased for the mass per
     event whatever slow residual the shift carries."""
     n = np.asarray(residual_kg_per_s).size
-    y = high_pass(residual_kg_per_s, dt_s)
-    x = high_pass(pulse_regressor(n, events, dt_s), dt_s)
+    y = high_pass(residual_kg_per_s, dt_s, high_pass_s)
+    x = high_pass(pulse_regressor(n, events, dt_s), dt_s, high_pass_s)
     near = np.zeros(n, bool)
     k = int(round(NEAR_S / dt_s))
     for e in np.asarray(events, int):
@@ -147,6 +152,7 @@ def identify(model: Any, cycles: Sequence[Any], overrides: dict[str, Any] | None
     own downshift fuel set to zero)."""
     ov = {**(overrides or {}), PARAMETER: 0.0}
     designs: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    short: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     n_ev: dict[str, int] = {}
     for c in cycles:
         tr = model.trace(c, ov)
@@ -154,6 +160,7 @@ def identify(model: Any, cycles: Sequence[Any], overrides: dict[str, Any] | None
         n_ev[c.key] = int(ev.size)
         if ev.size:
             designs[c.key] = event_design(tr.fuel_residual(), ev, tr.dt_s)
+            short[c.key] = event_design(tr.fuel_residual(), ev, tr.dt_s, 0.5 * HIGH_PASS_S)
     alone = [c for c in cycles if c.configuration == ENGINE_ALONE]
     n_alone = sum(n_ev[c.key] for c in alone)
     use = alone if n_alone >= MIN_EVENTS else list(cycles)
@@ -161,9 +168,16 @@ def identify(model: Any, cycles: Sequence[Any], overrides: dict[str, Any] | None
             f"{n_alone} logged downshifts in baseline sessions (< {MIN_EVENTS}): all sessions used, the DDPM "
             "acts in the same windows")
     mean, (lo, hi) = regression_interval([designs[c.key] for c in use if c.key in designs])
+    # the slow residual's separation from the pulses is not unique: the half-length high-pass's estimate
+    # differs by what the residual holds on the cascade's own scale; that difference is a rectangular
+    # half-width of method uncertainty, in quadrature with the regression's
+    alt, _ = regression_interval([short[c.key] for c in use if c.key in short])
+    u_method = abs(alt - mean) / np.sqrt(3.0) if np.isfinite(alt) else 0.0
+    half = float(np.hypot(0.5 * (hi - lo), 1.96 * u_method))
     g = 1.0 / units.G
-    return DownshiftId(mean * g, (lo * g, hi * g), sum(n_ev[c.key] for c in use), tuple(c.key for c in use),
-                       tuple(sorted({c.configuration for c in use})), note)
+    return DownshiftId(mean * g, ((mean - half) * g, (mean + half) * g), sum(n_ev[c.key] for c in use),
+                       tuple(c.key for c in use), tuple(sorted({c.configuration for c in use})), note,
+                       u_method_g=u_method * g)
 
 
 #: the held-out metric where the mechanism acts (findings.json gain.metric)
