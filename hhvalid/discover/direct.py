@@ -13,6 +13,7 @@ from scipy import stats as sps
 from hhvalid.discover import stats
 from hhvalid.discover.runner import CampaignModel
 from hhvalid.discover.screen import Screen, untestable
+from hhvalid.stats.hac import hac_ols
 from hhvalid.validate.cooling import gas_temperature_k
 from hhvalid.validate.energy import precharge_check
 
@@ -138,7 +139,7 @@ def screen_torque_plateau(m: Mechanism, model: CampaignModel, overrides: dict[st
         return Screen(m.id, "stated limit − logged flat top × PTO ratio [N·m]", float(limit0 - est), p,
                       f"{where}; the logged flat top against the stated limit", n=int(pinned.sum()), p_hac=p,
                       note="direct signature (logged torque flat top; the model never demands more)", **common)
-    fit = stats.hac_ols((b - a)[demand], np.ones((int(demand.sum()), 1)), groups=grp[demand])
+    fit = hac_ols((b - a)[demand], np.ones((int(demand.sum()), 1)), groups=grp[demand])
     p = float(fit.p[0]) if plateau else 1.0
     return Screen(m.id, "model − logged |T| above the plateau [N·m]", float(fit.beta[0]), p, where,
                   n=int(demand.sum()), p_hac=float(fit.p[0]),

@@ -69,10 +69,11 @@ from hhvalid.discover.result import DiscoveryResult
 from hhvalid.discover.roadload_first import COAST_METRIC, cycle_fuel_guard, decide_first
 from hhvalid.discover.roadload_first import MECHANISM as DECIDED_FIRST
 from hhvalid.discover.runner import METRIC_NAMES, CampaignModel, channel_metric
-from hhvalid.discover.stats import hac_ols, holm, variance_inflation
+from hhvalid.discover.stats import holm, variance_inflation
 from hhvalid.discover.unexplained import scan
 from hhvalid.errors import HhvalidError
 from hhvalid.pipeline import split_cycles
+from hhvalid.stats.hac import hac_ols
 from hhvalid.validate.uncertainty import fuel_measurement_u_kg
 from hhvalid.vehicle import Vehicle
 

@@ -15,7 +15,7 @@ from scipy import stats as sps
 
 from hhvalid.contracts import ClockOffset, FuelFit, SessionData
 from hhvalid.discover.records import MeasurementEntry, SessionOffset, SessionPower
-from hhvalid.discover.stats import hac_ols
+from hhvalid.stats.hac import hac_ols
 
 Z95 = float(sps.norm.ppf(0.975))
 

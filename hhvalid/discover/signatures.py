@@ -35,6 +35,7 @@ from hhvalid.discover.traces import (
     STANDSTILL_M_PER_S,
     CycleTrace,
 )
+from hhvalid.stats.hac import hac_ols
 
 if TYPE_CHECKING:  # the mechanisms call these screens through their hooks: the type only
     from hhvalid.discover.mechanisms.base import Mechanism
@@ -84,7 +85,7 @@ def screen_downshift(m: Mechanism, traces: Sequence[CycleTrace], rng: np.random.
     kern = [stats.excess_kernel(r, dt, SEA_PRE_S, SEA_POST_S, SEA_LEAD_S) for r in residuals]
     a = np.concatenate([k[e] for k, e in zip(kern, events)])
     a = a[np.isfinite(a)]
-    hac = stats.hac_ols(a, np.ones((a.size, 1)))
+    hac = hac_ols(a, np.ones((a.size, 1)))
     p = float(max(sea.p_value, hac.p[0])) if n_placebo else float(hac.p[0])
     name = m.parameters[0]
     g = 1000.0  # kg → g per shift
@@ -132,7 +133,7 @@ def _split_fit(y: np.ndarray, x: np.ndarray, groups: np.ndarray) -> dict[str, An
     norm = np.linalg.norm(x, axis=0)
     r = float(x[:, 0] @ x[:, 1] / (norm[0] * norm[1])) if np.all(norm > 0) else 1.0
     vif = float(1.0 / max(1.0 - r * r, 1e-12))
-    fit = stats.hac_ols(y, x, groups=groups)
+    fit = hac_ols(y, x, groups=groups)
     ok = bool(np.isfinite(vif) and vif <= COMMON_SCALE_VIF and np.all(fit.p < COMMON_SCALE_ALPHA))
     return {"separable": ok, "vif": vif, "beta": fit.beta.tolist(), "se": fit.se.tolist(),
             "p": fit.p.tolist(),
@@ -259,7 +260,7 @@ def screen_continuous(m: Mechanism, model: CampaignModel, overrides: dict[str, A
         x = x.sum(axis=1, keepdims=True)
         masks = [(r, xm.sum(axis=1, keepdims=True), mk) for r, xm, mk in masks]
         design = {k: (yy, xx.sum(axis=1, keepdims=True)) for k, (yy, xx) in design.items()}
-    fit = stats.hac_ols(y, x, groups=groups)
+    fit = hac_ols(y, x, groups=groups)
     if not np.all(np.isfinite(fit.beta)):
         return untestable(m, "sensitivity regression is singular")
     p_hac = fit.wald_p()
@@ -331,7 +332,7 @@ def screen_structural(m: Mechanism, model: CampaignModel, overrides: dict[str, A
     if not differs:
         return untestable(m, f"{alt} does not change the model on these cycles")
     y = np.concatenate(ys)
-    fit = stats.hac_ols(y, np.ones((y.size, 1)), groups=np.concatenate(gs))
+    fit = hac_ols(y, np.ones((y.size, 1)), groups=np.concatenate(gs))
     stat = float(fit.beta[0])
     name = m.parameters[0]
     p, sign_ok = float(fit.p[0]), stat > 0
@@ -340,7 +341,7 @@ def screen_structural(m: Mechanism, model: CampaignModel, overrides: dict[str, A
         e = np.concatenate(ep_means)
         if e.size < MIN_EPISODES:
             return untestable(m, f"only {e.size} episodes where the two settings disagree")
-        ep = stats.hac_ols(e, np.ones((e.size, 1)), groups=np.concatenate(ep_groups))
+        ep = hac_ols(e, np.ones((e.size, 1)), groups=np.concatenate(ep_groups))
         p, sign_ok = float(ep.p[0]), sign_ok and float(ep.beta[0]) > 0
         evidence.update({"episodes": int(e.size), "episode_mean": float(ep.beta[0]),
                          "episode_se": float(ep.se[0]), "p_episodes": p, "p_moving_time": float(fit.p[0])})

@@ -34,8 +34,9 @@ import numpy as np
 
 from hhvalid.allowance import unexplained_allowance
 from hhvalid.discover.records import Unexplained
-from hhvalid.discover.stats import hac_ols, holm
+from hhvalid.discover.stats import holm
 from hhvalid.discover.traces import CycleTrace
+from hhvalid.stats.hac import hac_ols
 
 ConditionFn = Callable[[CycleTrace], "np.ndarray | None"]
 

@@ -12,7 +12,7 @@ force at the wheels (torque × shaft speed / roller speed: an idling unit that t
 drags). ``F − F1·v`` (F1 as
 stated) is regressed on the stated ``F0`` and ``F2·v²`` columns, so the coefficients are the F0 and F2
 scales; their standard errors are Newey–West with the windows as groups (panel HAC,
-:func:`hhvalid.discover.stats.hac_ols`), the 95 % interval is formed on the log scale.
+:func:`hhvalid.stats.hac.hac_ols`), the 95 % interval is formed on the log scale.
 
 Coasts are searched in the cycles and, where the campaign's sessions hold them, outside the cycle
 windows: the test plan's dyno coast-down (SAE J2263, the WLTP dyno-setting check: from ~80 km/h in
