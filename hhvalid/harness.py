@@ -243,15 +243,16 @@ def model_vehicle_truth(truth: dict[str, Any]) -> dict[str, Any]:
 def truth_in_interval(result: DiscoveryResult, vehicle_truth: dict[str, Any]) -> frozenset[str]:
     """Findings whose every reported parameter interval holds the rig's true value of that parameter
     (``truth.json`` ``vehicle_truth``, in the vehicle file's names); structural findings, which have no
-    interval, count when their value is the true setting."""
+    interval, count when their value is the true setting. A parameter the rig records no truth for (the
+    shift speeds of a plant whose AMT has its own load-dependent schedule) is not judged; a finding with
+    none judged does not count."""
     out = set()
     for f in result.findings:
-        ok = bool(f.parameters)
-        for est in f.parameters:
-            true = vehicle_truth.get(est.name)
-            if true is None:
-                ok = False
-            elif est.ci is None:
+        judged = [est for est in f.parameters if vehicle_truth.get(est.name) is not None]
+        ok = bool(judged)
+        for est in judged:
+            true = vehicle_truth[est.name]
+            if est.ci is None:
                 ok = ok and est.value == true
             else:
                 lo, hi = sorted(float(x) for x in est.ci)

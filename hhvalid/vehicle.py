@@ -10,7 +10,8 @@ The *mechanism parameters* (docs/design.md §5) are frozen names that calibrate,
 catalogue id               parameter                               meaning / "off" value
 =========================  ======================================  =====================================
 downshift_fuelling         engine.downshift_fuel_g                 extra fuel per downshift [g]; 0
-gear_strategy              driveline.gear_strategy                 "initial" | "realistic"
+gear_strategy              driveline.gear_strategy + the schedule  "initial" | "realistic" preset; up-,
+                           (SHIFT_SCHEDULE_PARAMETERS)             down-, coasting, braking speeds [rad/s]
 clutched_motoring          controller.clutched_motoring            true: DDPM motors only clutched in
 accumulator_heat_loss      accumulator.tau_s                       thermal time constant [s]
 road_load_error            road_load.f0_scale, road_load.f2_scale  multipliers on the dyno F0, F2; 1
@@ -49,7 +50,11 @@ SCHEMA_VERSION = 1
 
 MECHANISM_PARAMETERS: dict[str, tuple[str, ...]] = {
     "downshift_fuelling": ("engine.downshift_fuel_g",),
-    "gear_strategy": ("driveline.gear_strategy",),
+    # the preset switch and the continuous schedule it stands for (SHIFT_SCHEDULE_PARAMETERS)
+    "gear_strategy": ("driveline.gear_strategy", "driveline.upshift_engine_speed_rad_per_s",
+                      "driveline.downshift_engine_speed_rad_per_s", "driveline.coasting_downshift_engine_speed_rad_per_s",
+                      "driveline.braking_downshift_engine_speed_rad_per_s",
+                      "driveline.braking_downshift_to_engine_speed_rad_per_s", "driveline.lowest_braking_gear"),
     "clutched_motoring": ("controller.clutched_motoring",),
     "accumulator_heat_loss": ("accumulator.tau_s",),
     "road_load_error": ("road_load.f0_scale", "road_load.f2_scale"),

@@ -206,6 +206,12 @@ def test_truth_in_interval_reads_the_rigs_true_value():
     assert harness.truth_in_interval(_with([_leak_finding((2.0, 5.0))]), truth) == frozenset()   # misses the truth
     assert harness.truth_in_interval(_with([_leak_finding(None)]), truth) == frozenset()          # no interval
     assert harness.truth_in_interval(_with([_leak_finding((12.0, 16.0))]), {}) == frozenset()     # truth unknown
+    # a parameter without a recorded truth is not judged; the others still are
+    two = _leak_finding((12.0, 16.0))
+    extra = ParameterEstimate("driveline.upshift_engine_speed_rad_per_s", 230.0, 200.0, (220.0, 240.0))
+    both = _with([Finding(two.mechanism, two.kind, two.story, two.evidence, (*two.parameters, extra), two.gain)])
+    assert harness.truth_in_interval(both, truth) == {"pump_leakage"}
+    assert harness.truth_in_interval(both, {"ddpm.leakage_scale": 3.0}) == frozenset()
 
 
 def test_the_table_counts_named_alone_with_the_truth_in_its_interval():

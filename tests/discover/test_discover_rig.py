@@ -58,6 +58,9 @@ def test_hidden_mechanism_is_named_alone_with_gain_and_truth_in_ci(mechanism):
         true_value = truth["vehicle_truth"][p["name"]]
         if isinstance(true_value, bool | str):
             assert p["value"] == true_value
+        elif f["kind"] == "structural" and p["ci"] is None:
+            # a preset named as the preset: its schedule values are the preset's, not estimates
+            assert p["value"] == p["from_value"], p
         else:
             lo, hi = p["ci"]
             assert lo <= true_value <= hi, (p, true_value)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from hhvalid.model import apply_variant, simulate
-from hhvalid.vehicle import MECHANISM_PARAMETERS
+from hhvalid.vehicle import MECHANISM_PARAMETERS, SHIFT_SCHEDULE_PARAMETERS
 
 LHV = 43.0e6
 
@@ -23,7 +23,8 @@ def hybrid(truck):  # noqa: ANN001, ANN201
 def test_every_mechanism_parameter_is_covered() -> None:
     covered = {"engine.downshift_fuel_g", "driveline.gear_strategy", "controller.clutched_motoring",
                "accumulator.tau_s", "road_load.f0_scale", "road_load.f2_scale", "ddpm.pto_torque_limit_nm",
-               "accumulator.precharge_pa", "ddpm.leakage_scale", "engine.idle_extra_power_w"}
+               "accumulator.precharge_pa", "ddpm.leakage_scale", "engine.idle_extra_power_w",
+               *SHIFT_SCHEDULE_PARAMETERS}  # the schedule's values: tests/model/test_shift_schedule.py
     assert {p for params in MECHANISM_PARAMETERS.values() for p in params} <= covered
 
 
