@@ -310,12 +310,11 @@ def _residual_samples(ci: CycleInputs) -> np.ndarray:
 
 #: the catalogue mechanisms whose estimate and interval come from this identification
 MECHANISMS = {"precharge_loss": PRECHARGE, "accumulator_heat_loss": TAU, "pump_leakage": LEAKAGE}
-#: the mechanisms whose estimate and reported interval discovery takes from this fit. Leakage is fitted
-#: (it must be, or τ would absorb it) but not reported from here: τ and the leakage scale trade off
-#: against each other (on the shared plant with a 20× leak hidden, τ comes out 341 s for 600 s and the leak
-#: 5 % high, its interval [20.3, 21.8] missing the truth), so pump_leakage keeps the cooling fit's profile,
-#: or behind a stated isolation valve the valve-close estimate (discover.valve_leak).
-REPORTED = ("precharge_loss", "accumulator_heat_loss")
+# Leakage is fitted here (it must be, or τ would absorb it) but its reported estimate comes from elsewhere:
+# τ and the leakage scale trade off against each other (on the shared plant with a 20× leak hidden, τ comes
+# out 341 s for 600 s and the leak 5 % high, its interval [20.3, 21.8] missing the truth), so pump_leakage
+# keeps the cooling fit's profile, or behind a stated isolation valve the valve-close estimate
+# (discover.valve_leak); the mechanisms that report from this fit say so (``accumulator_identified``).
 CI_METHOD = ("logged DDPM flow replayed through the model's accumulator from each hybrid cycle's start; "
              "pre-charge, τ and leakage fitted jointly (AR(1) effective n summed over cycles)")
 

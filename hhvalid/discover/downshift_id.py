@@ -41,7 +41,7 @@ import numpy as np
 from scipy import ndimage, stats
 
 from hhvalid import units
-from hhvalid.discover.stats import hac_ols
+from hhvalid.stats.hac import hac_ols
 
 #: the parameter this module identifies
 PARAMETER = "engine.downshift_fuel_g"

@@ -12,7 +12,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hhvalid.stats.hac import HacFit, hac_ols, newey_west_lags
 from hhvalid.stats.least_squares import effective_n as effective_sample_size
 
 __all__ = [
@@ -21,9 +20,6 @@ __all__ = [
     "superposed_epoch",
     "matched_placebo_draws",
     "holm",
-    "HacFit",
-    "hac_ols",
-    "newey_west_lags",
     "effective_sample_size",
     "variance_inflation",
     "circular_shift_placebo",

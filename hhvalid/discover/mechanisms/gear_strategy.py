@@ -27,11 +27,11 @@ from typing import Any
 import numpy as np
 
 from hhvalid.discover import gear_campaign, gear_id
-from hhvalid.discover import stats as dstats
 from hhvalid.discover.mechanisms.base import Agreement, Logged, Mechanism
 from hhvalid.discover.runner import CampaignModel
 from hhvalid.discover.screen import Screen, untestable
 from hhvalid.discover.traces import CycleTrace
+from hhvalid.stats.hac import hac_ols
 from hhvalid.vehicle import MECHANISM_PARAMETERS
 
 STATISTIC = "gain in agreement with the engaged CAN gear on held-out sessions [share of moving time]"
@@ -115,7 +115,7 @@ class GearStrategy(Mechanism):
         if y.size == 0:
             return untestable(self, "no held-out session or cycle to check the fitted schedule on")
         if np.any(y != 0):
-            fit_m = dstats.hac_ols(y, np.ones((y.size, 1)), groups=np.concatenate(gs))
+            fit_m = hac_ols(y, np.ones((y.size, 1)), groups=np.concatenate(gs))
             stat, se, p_held = float(fit_m.beta[0]), float(fit_m.se[0]), float(fit_m.p[0])
         else:  # no fold changed the model: nothing gained
             stat, se, p_held = 0.0, 0.0, 1.0
