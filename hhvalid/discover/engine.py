@@ -97,6 +97,18 @@ def _ci_excludes_zero(s: sig.Screen) -> bool:
     return any(lo > 0 or hi < 0 for lo, hi in s.amplitude_ci.values())
 
 
+def stability_failure(lc: Loco, full: dict[str, float]) -> str:
+    """Why the fold estimates do not support the change to ``full`` ("" when they do)."""
+    ok, cv = lc.stability(full)
+    if ok:
+        return ""
+    n_est = min((sum(p in f.estimate for f in lc.folds) for p in full), default=0)
+    if n_est < 2:  # too few folds carry an estimate to judge stability at all
+        return (f"estimated in only {n_est} of {len(lc.folds) + len(lc.skipped)} {lc.by} folds (the others' "
+                "training cycles hold no evidence of it): stability cannot be judged")
+    return f"unstable across folds (CV of the change {cv:.2f})"
+
+
 def _judge(m: Mechanism, s: sig.Screen, p_holm: float, model: CampaignModel, overrides: dict[str, Any]
            ) -> tuple[str | None, Loco | None]:
     """None when accepted, else the reason; with the fold results when they were computed."""
@@ -128,9 +140,8 @@ def _judge(m: Mechanism, s: sig.Screen, p_holm: float, model: CampaignModel, ove
         return worse, lc
     if m.kind != "structural":
         full = {p: model.value(p, overrides) + s.amplitude[p] for p in m.parameters}
-        ok, cv = lc.stability(full)
-        if not ok:
-            return f"unstable across folds (CV of the change {cv:.2f})", lc
+        if why := stability_failure(lc, full):
+            return why, lc
     return None, lc
 
 

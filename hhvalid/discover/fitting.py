@@ -57,6 +57,8 @@ class Loco:
     notes: tuple[str, ...] = ()
     values: dict[str, Any] = field(default_factory=dict)
     by: str = "cycle"  # held-out unit: "session" or "cycle"
+    #: held-out units whose training cycles gave no estimate (no evidence of the mechanism in them)
+    skipped: tuple[str, ...] = ()
 
     @property
     def gains(self) -> np.ndarray:
@@ -311,6 +313,7 @@ def loco(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], cycles: 
     by, groups = fold_groups(cycles)
     if len(groups) < 2:
         return Loco(key, (), ("fewer than two cycles: no held-out cycle",), values, by=by)
+    skipped = []
     for held in groups:
         hk = {c.key for c in held}
         train = [x for x in cycles if x.key not in hk]
@@ -323,6 +326,7 @@ def loco(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], cycles: 
         else:
             est = estimate(model, m, overrides, train)
         if est is None:
+            skipped.append(held[0].session_id if by == "session" else held[0].key)
             continue
         after_ov = {**overrides, **est}
         pairs = m.held_out_pairs(model, overrides, est, held)
@@ -334,7 +338,7 @@ def loco(model: CampaignModel, m: Mechanism, overrides: dict[str, Any], cycles: 
             after = _mean([metric_of(model, m, key, c, after_ov, v) for c, v in zip(held, vehs)])
         label = held[0].session_id if by == "session" else held[0].key
         folds.append(Fold(label, before, after, est, _guards(model, held, overrides, after_ov)))
-    return Loco(key, tuple(folds), values=values, by=by)
+    return Loco(key, tuple(folds), values=values, by=by, skipped=tuple(skipped))
 
 
 def _guards(model: CampaignModel, held: Sequence[CycleData], before: dict[str, Any], after: dict[str, Any]

@@ -184,3 +184,19 @@ def test_a_route_with_its_own_measured_allowance_is_judged_on_it(monkeypatch):
     assert v.excludes and v.allowance == 0.004 and "(coast_down)" in v.allowance_source
     # a route without its own measurement falls back on the parameter's general allowance
     assert acceptance.allowance("road_load.f2_scale", "coast_down") == acceptance.allowance("road_load.f2_scale")
+
+
+def test_a_fold_without_evidence_is_reported_as_such_not_as_instability():
+    from hhvalid.discover.engine import stability_failure
+    from hhvalid.discover.fitting import Fold, Loco
+
+    name = "ddpm.pto_torque_limit_nm"
+    start = {f"{name}:start": 500.0}
+    one = Loco("m", (Fold("hybrid-1#1", 10.0, 5.0, {name: 380.0}),), values=start, by="cycle",
+               skipped=("hybrid-1#2",))
+    assert stability_failure(one, {name: 385.0}).startswith("estimated in only 1 of 2 cycle folds")
+    agree = Loco("m", (Fold("a", 10.0, 5.0, {name: 380.0}), Fold("b", 10.0, 5.0, {name: 390.0})), values=start)
+    assert stability_failure(agree, {name: 385.0}) == ""
+    # control: two folds that disagree in sign are unstable, whatever else
+    split = Loco("m", (Fold("a", 10.0, 5.0, {name: 380.0}), Fold("b", 10.0, 5.0, {name: 520.0})), values=start)
+    assert stability_failure(split, {name: 385.0}).startswith("unstable across folds")
