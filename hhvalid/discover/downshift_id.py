@@ -181,8 +181,8 @@ def identify(model: Any, cycles: Sequence[Any], overrides: dict[str, Any] | None
 
 
 #: the held-out metric where the mechanism acts (findings.json gain.metric)
-METRIC = ("post_shift_fuel_rms_kg_per_s: RMS of the high-passed fuel residual within ±4 s of each logged "
-          "downshift, the model's per-shift fuel placed at the logged downshifts")
+METRIC = ("post_shift_fuel_rms_kg_per_s (high-passed fuel residual within ±4 s of each logged downshift, the "
+          "model's per-shift fuel placed at the logged downshifts)")
 
 
 def post_shift_rms(model: Any, cycle: Any, fuel_g: float, overrides: dict[str, Any] | None = None) -> float:

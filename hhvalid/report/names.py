@@ -9,11 +9,11 @@ from __future__ import annotations
 
 import re
 
-from hhvalid.units import BAR, KW, L_PER_H, G
+from hhvalid.units import BAR, KW, L_PER_H, RPM, G
 
 #: key suffix → (engineering unit, factor from SI); longest first
 SUFFIX_UNITS: tuple[tuple[str, str, float], ...] = (
-    ("_m3_per_s", "l/h", 1.0 / L_PER_H), ("_kg_per_s", "g/s", 1.0 / G), ("_rad_per_s", "rad/s", 1.0), ("_m_per_s", "m/s", 1.0),
+    ("_m3_per_s", "l/h", 1.0 / L_PER_H), ("_kg_per_s", "g/s", 1.0 / G), ("_rad_per_s", "rpm", 1.0 / RPM), ("_m_per_s", "m/s", 1.0),
     ("_fraction", "%", 100.0), ("_kg", "g", 1.0 / G), ("_pa", "bar", 1.0 / BAR), ("_bar", "bar", 1.0),
     ("_nm", "N·m", 1.0), ("_n", "N", 1.0), ("_w", "kW", 1.0 / KW), ("_j", "kJ", 1.0e-3), ("_mj", "MJ", 1.0), ("_g", "g", 1.0),
     ("_s", "s", 1.0), ("_m", "m", 1.0), ("_k", "K", 1.0), ("_a", "A", 1.0), ("_v", "V", 1.0), ("_pct", "%", 1.0), ("_scale", "–", 1.0),
@@ -37,6 +37,12 @@ METRIC_WORDS = {
     "hp_pressure_rmse_pa": "accumulator pressure RMS error",
     "pm_torque_rmse_nm": "DDPM torque RMS error",
     "coast_force_rms_n": "coast force residual RMS",
+    "post_shift_fuel_rms_kg_per_s": "post-shift fuel-rate RMS",
+    "close_step_pressure_rms_pa": "pressure step RMS at valve closes",
+    "standstill_pressure_sag_rms_pa": "standstill pressure sag RMS",
+    "standstill_fuel_rate_rms_kg_per_s": "standstill fuel-rate RMS",
+    "cruise_fuel_rate_rms_kg_per_s": "cruise fuel-rate RMS",
+    "pm_torque_flat_top_rms_nm": "DDPM torque RMS on its flat top",
 }
 
 
@@ -62,7 +68,7 @@ def parameter_label(name: str) -> tuple[str, str, float]:
     """``engine.downshift_fuel_g`` → (``engine downshift fuel``, ``g``, 1)."""
     comp, _, leaf = str(name).rpartition(".")
     stem, unit, k = split_unit(leaf)
-    if leaf.endswith("_scale"):
+    if leaf.endswith("_scale") or leaf.endswith("_gear"):  # a multiplier or a gear's number: no unit
         stem, unit, k = leaf, "–", 1.0
     label = words(stem)
     prefix = COMPONENTS.get(comp.split(".")[-1], words(comp)) if comp else ""
@@ -74,6 +80,11 @@ def parameter_label(name: str) -> tuple[str, str, float]:
 def metric_label(metric: str) -> tuple[str, str, float]:
     """A discovery metric (``hp_pressure_rmse_pa``, ``gear_mismatch_fraction (moving)``) in words + unit."""
     m = str(metric)
+    if "; " in m:  # a metric with alternatives ("A (where); on a valved unit: B (where)"): name both
+        alts = [metric_label(part.rpartition(": ")[2] if ": " in part else part) for part in m.split("; ")]
+        names = [re.sub(r"\s*\(.*\)$", "", a[0]) for a in alts]
+        same_unit = all(a[1:] == alts[0][1:] for a in alts)
+        return (" or ".join(names), alts[0][1], alts[0][2]) if same_unit else alts[0]
     qualifier = ""
     q = re.search(r"\(([^)]*)\)\s*$", m)
     if q:

@@ -61,6 +61,14 @@ def test_machine_keys_become_words() -> None:
     assert metric_label("hp_pressure_rmse_pa") == ("accumulator pressure RMS error", "bar", 1e-5)
     assert metric_label("gear_mismatch_fraction (moving)")[:2] == ("gear mismatch while moving", "% of moving time")
     assert metric_label("|fuel excess per logged downshift|_kg (SEA)") == ("fuel excess per downshift", "g", 1e3)
+    # shaft speeds in rpm (an engineer's unit), a gear's number without one
+    label, unit, k = parameter_label("driveline.upshift_engine_speed_rad_per_s")
+    assert (label, unit) == ("driveline upshift engine speed", "rpm") and 2 * math.pi / 60 * k == pytest.approx(1.0)
+    assert parameter_label("driveline.lowest_braking_gear")[:2] == ("driveline lowest braking gear", "–")
+    # a metric with alternatives names both; one with a definition keeps it as the qualifier
+    two = "standstill_pressure_sag_rms_pa (DDPM idle); valved: close_step_pressure_rms_pa (around each close)"
+    assert metric_label(two) == ("standstill pressure sag RMS or pressure step RMS at valve closes", "bar", 1e-5)
+    assert metric_label("post_shift_fuel_rms_kg_per_s (±4 s)")[:2] == ("post-shift fuel-rate RMS (±4 s)", "g/s")
     assert mechanism_name("downshift_fuelling") == "downshift fuelling"
     text = humanize("mean -4.0 % on fuel_rate_rmse_kg_per_s, road_load.f0_scale; file baseline-1.mf4")
     assert text == "mean -4.0 % on fuel rate RMS error [g/s], road load F0 scale; file baseline-1.mf4"
