@@ -285,10 +285,12 @@ def detection_table(results: Iterable[tuple], mechanisms: Sequence[str] | None =
                                    "named_where_hidden": sum(name in n for _, n, _ in hid),
                                    "not_hidden": len(nothid),
                                    "named_where_not_hidden": sum(name in n for n in nothid)}
-            if hid and all(cov is not None for _, _, cov in hid) and name != UNEXPLAINED:
-                # named alone (the fuel-gain report every ECU has aside) and the truth inside its interval
+            alone = [(c, n, cov) for c, n, cov in hid if c.hidden == {m}]
+            if alone and all(cov is not None for _, _, cov in alone) and name != UNEXPLAINED:
+                # hidden alone, named alone (the fuel-gain report every ECU has aside), truth inside its interval
+                row["hidden_alone"] = len(alone)
                 row["named_alone_truth_in_interval"] = sum(
-                    n - (ALWAYS_PRESENT - c.hidden) == {name} and name in (cov or ()) for c, n, cov in hid)
+                    n - (ALWAYS_PRESENT - c.hidden) == {name} and name in (cov or ()) for c, n, cov in alone)
             rows.append(row)
         exact = sum(n - (ALWAYS_PRESENT - c.hidden) == frozenset(EXPECTED_NAME.get(e, e) for e in c.hidden)
                     for c, n, _ in mine)
@@ -333,13 +335,13 @@ def format_table(rows: Sequence[dict[str, Any]]) -> str:
     the rows carry it, | named alone, truth in interval |."""
     cov = any("named_alone_truth_in_interval" in r for r in rows)
     lines = ["| plant | mechanism | named where hidden | named where not hidden |"
-             + (" named alone, truth in interval |" if cov else ""), "|---|---|---|---|" + ("---|" if cov else "")]
+             + (" hidden alone: named alone, truth in interval |" if cov else ""), "|---|---|---|---|" + ("---|" if cov else "")]
     for r in rows:
         nh = "—" if r["mechanism"] == "(exact)" else f"{r['named_where_not_hidden']} of {r['not_hidden']}"
         line = f"| {r['plant']} | {r['mechanism']} | {r['named_where_hidden']} of {r['hidden']} | {nh} |"
         if cov:
             t = r.get("named_alone_truth_in_interval")
-            line += f" {t} of {r['hidden']} |" if t is not None else " — |"
+            line += f" {t} of {r['hidden_alone']} |" if t is not None else " — |"
         lines.append(line)
     return "\n".join(lines)
 

@@ -224,6 +224,11 @@ def test_the_table_counts_named_alone_with_the_truth_in_its_interval():
         (c("shared", 2, leak), {"pump_leakage", "idle_fuel_offset"}, {"pump_leakage"}),     # covered, not alone
         (c("shared", 3, leak), {"pump_leakage", "can_fuel_gain"}, {"pump_leakage"}),        # the ECU's gain aside
     ]
+    # hidden with another: counted where hidden, not among the cases hidden alone
+    pair = (c("shared", 4, {**leak, "idle_fuel_offset": {"power_w": 900.0}}), {"pump_leakage"}, {"pump_leakage"})
+    row = next(r for r in harness.detection_table(results + [pair]) if r["mechanism"] == "pump_leakage")
+    assert (row["named_where_hidden"], row["hidden"], row["hidden_alone"]) == (5, 5, 4)
+    assert row["named_alone_truth_in_interval"] == 2
     row = next(r for r in harness.detection_table(results) if r["mechanism"] == "pump_leakage")
     assert (row["named_where_hidden"], row["named_alone_truth_in_interval"], row["hidden"]) == (4, 2, 4)
     assert "| shared | pump_leakage | 4 of 4 | 0 of 0 | 2 of 4 |" in harness.format_table([row])

@@ -74,7 +74,11 @@ def screen_precharge(m: Mechanism, model: CampaignModel, overrides: dict[str, An
 
 # -- torque plateau: PTO torque limit ------------------------------------------------------------------
 
-PLATEAU_WIDTH = 0.03    # a clipped torque: the top 1 % of |T| lies within 3 % (sensor noise ≈ 1 %)
+#: a clipped torque: the top 1 % of |T| (its 99–99.9 % quantiles) lies within 5 %. Measured on the
+#: detection harness (2 cycles, dyno coast-down): clean and other-mechanism campaigns 6.0–19 % (shared
+#: plant 6.0–8.7 %, independent 11.8–19 %), clipped ones 0.5–0.8 % on the shared plant and 2.2–4.3 % on
+#: the independent one, whose logged torque is the unit's own displacement × Δp estimate (≈ 1.5 % noise)
+PLATEAU_WIDTH = 0.05
 TORQUE_U_REL = 0.01     # Type-B relative standard uncertainty of the logged DDPM torque (1 %)
 #: where the limit acts against where the torque is logged: a unit's logged torque is its own estimate
 #: (displacement × Δp, after the command's slew and lag), which sits up to 3.1 % below the torque limit it
