@@ -2,17 +2,14 @@
 
 import numpy as np
 import pytest
+from scipy import signal
 
 from hhvalid.stats import hac
 
 
 def _ar1(n, rho, sigma, rng):
-    e = rng.normal(0.0, sigma, n)
-    out = np.empty(n)
-    out[0] = e[0]
-    for i in range(1, n):
-        out[i] = rho * out[i - 1] + e[i]
-    return out
+    """AR(1) noise, x[i] = ρ·x[i−1] + e[i] with x[0] = e[0], as a recursive filter of white noise."""
+    return signal.lfilter([1.0], [1.0, -rho], rng.normal(0.0, sigma, n))
 
 
 def test_hac_matches_statsmodels_newey_west():
