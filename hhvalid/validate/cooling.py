@@ -213,13 +213,12 @@ def _leakage(vehicle: Any, frame: pd.DataFrame, mask: np.ndarray) -> tuple[float
     delay = vehicle.ddpm.isolation_valve_close_delay_s
     if delay is not None:
         t = frame.index.to_numpy(float)
-        start = float(t[mask][0])
-        last = start - SETTLE_S
         if "pm_displacement_fraction" in frame.columns:
-            x = np.abs(np.nan_to_num(frame["pm_displacement_fraction"].to_numpy(float)))
-            stroked = np.flatnonzero((x >= NO_FLOW_FRACTION) & (t < start))
-            last = float(t[stroked[-1]]) if stroked.size else -np.inf
-        until = last + float(delay)
+            stroking = np.abs(np.nan_to_num(frame["pm_displacement_fraction"].to_numpy(float))) >= NO_FLOW_FRACTION
+        else:  # no logged displacement: the unit last moved oil when the standstill began
+            stroking = t <= float(t[mask][0]) - SETTLE_S
+        open_ = ddpm.isolation_valve_open(t, stroking, float(delay))[mask]
+        until = float(t[mask][np.argmin(open_)]) if not open_.all() else np.inf
     return float(c[ix["k_leak"]] * vehicle.ddpm.leakage_scale), float(c[ix["n_leak"]]), until
 
 
