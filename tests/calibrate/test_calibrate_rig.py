@@ -81,8 +81,10 @@ ROAD_LOAD_AND_IDLE = ("road_load.f0_scale", "road_load.f2_scale", "engine.idle_e
 
 
 @pytest.mark.slow
-def test_the_dyno_coast_down_sets_the_road_load_and_the_cycles_fit_the_rest(rig_campaign, ingest_cache):
-    folder, truth = rig_campaign(ROAD_LOAD, seed=0, **COAST_DOWN)
+@pytest.mark.parametrize("plant", ["shared", "independent"])
+def test_the_dyno_coast_down_sets_the_road_load_and_the_cycles_fit_the_rest(rig_campaign, ingest_cache, plant):
+    # the shared plant is the rig's default: leaving it unnamed reuses the discovery tests' campaign
+    folder, truth = rig_campaign(ROAD_LOAD, seed=0, **COAST_DOWN, **({} if plant == "shared" else {"plant": plant}))
     prep = prepare_campaign(folder, cache_dir=ingest_cache / folder.name)
     res = calibrate_campaign(prep, {n: None for n in ROAD_LOAD_AND_IDLE}, split={"validation": []})
     assert set(res.measured) == set(coastdown.PARAMETERS)
