@@ -82,18 +82,24 @@ def scale_of(parameter: str) -> Scale:
     return "log" if parameter in LOG_PARAMETERS else "linear"
 
 
-#: identification routes with their own model-form allowance (``<parameter>@<route>`` in the file): the
-#: dyno coast-down measures road load apart from the engine map and the closed loop, so its clean-campaign
+#: the identification route with its own model-form allowance (:func:`route_key` in the file): the dyno
+#: coast-down measures road load apart from the engine map and the closed loop, so its clean-campaign
 #: deviation is far smaller than that of the cycle-fuel route the general allowance is measured on
-ROUTES = ("coast_down",)
+COAST_DOWN_ROUTE = "coast_down"
+
+
+def route_key(parameter: str, route: str) -> str:
+    """The allowance file's key of ``parameter`` identified by ``route``: ``<parameter>@<route>``."""
+    return f"{parameter}@{route}"
 
 
 def allowance(parameter: str, route: str | None = None) -> tuple[float, str]:
-    """(allowance on the natural scale, its source); ``route``: the identification route (:data:`ROUTES`),
-    whose own measured allowance is used where the file has it, else the parameter's general one."""
+    """(allowance on the natural scale, its source); ``route``: the identification route
+    (:data:`COAST_DOWN_ROUTE`), whose own measured allowance is used where the file has it, else the
+    parameter's general one."""
     f = discovery_allowance()
-    if route is not None and f"{parameter}@{route}" in f:
-        return f[f"{parameter}@{route}"], f"hhvalid/data/{ALLOWANCE_FILE} [discovery.parameters] ({route})"
+    if route is not None and route_key(parameter, route) in f:
+        return f[route_key(parameter, route)], f"hhvalid/data/{ALLOWANCE_FILE} [discovery.parameters] ({route})"
     if parameter in f:
         return f[parameter], f"hhvalid/data/{ALLOWANCE_FILE} [discovery.parameters]"
     return MEASURED_ALLOWANCE.get(parameter, 0.0), "clean campaigns of the existing rig plant (acceptance.py)"

@@ -9,7 +9,7 @@ import numpy as np
 from hhvalid.contracts import CycleData
 from hhvalid.discover import accumulator_id
 from hhvalid.discover import signatures as sig
-from hhvalid.discover.acceptance import judge_interval
+from hhvalid.discover.acceptance import COAST_DOWN_ROUTE, judge_interval
 from hhvalid.discover.fitting import Loco, estimate, event_balance, fit_mechanisms, metric_of
 from hhvalid.discover.mechanisms.base import Logged, Mechanism
 from hhvalid.discover.records import (
@@ -22,7 +22,7 @@ from hhvalid.discover.records import (
     MetricChange,
     ParameterEstimate,
 )
-from hhvalid.discover.roadload_first import ALLOWANCE_ROUTE, COAST_METRIC, ROUTE, coast_metric
+from hhvalid.discover.roadload_first import COAST_METRIC, ROUTE, coast_metric
 from hhvalid.discover.runner import METRIC_NAMES, CampaignModel, channel_metric
 from hhvalid.discover.traces import CycleTrace
 from hhvalid.validate.uncertainty import fuel_measurement_shared_u_kg, t_interval
@@ -298,7 +298,7 @@ def final_findings(model: CampaignModel, accepted: list[tuple[Mechanism, sig.Scr
             if m.id in kept_closed_loop:  # the logs could not identify it apart from the engine map: say so
                 ci_method = f"{ci_method or ''} ({kept_closed_loop[m.id]})".strip()
             # the gate's interval is the reported one: the statistical interval ⊕ the model-form allowance
-            route = ALLOWANCE_ROUTE if lc.metric == COAST_METRIC else None  # decided from the coast-downs
+            route = COAST_DOWN_ROUTE if lc.metric == COAST_METRIC else None  # decided from the coast-downs
             verdict = (judge_interval(p, ci.get(p), float(model.value(p, {})), route=route)
                        if m.kind != "structural" else None)
             reported = (verdict.ci if verdict is not None and p in ci else

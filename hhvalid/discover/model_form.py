@@ -33,7 +33,7 @@ from typing import Any
 
 from hhvalid.contracts import PreparedCampaign
 from hhvalid.discover import accumulator_id, idle_id, roadload_id
-from hhvalid.discover.roadload_first import ALLOWANCE_ROUTE
+from hhvalid.discover.acceptance import COAST_DOWN_ROUTE, route_key
 from hhvalid.discover.runner import CampaignModel
 from hhvalid.discover.unexplained import condition_rows, family_key
 from hhvalid.discover.valve_leak import valve_leak
@@ -64,10 +64,10 @@ def clean_deviations(prep: PreparedCampaign) -> dict[str, Any]:
         if math.isfinite(d):
             params[accumulator_id.LEAKAGE] = abs(d)
     rl = roadload_id.identify_campaign(model, cal)
-    if rl.usable and rl.n_coast_downs >= 1:  # the coast-down route has its own allowance (acceptance.ROUTES)
+    if rl.usable and rl.n_coast_downs >= 1:  # the coast-down route has its own allowance
         for name, scale in zip(roadload_id.PARAMETERS, (rl.f0_scale, rl.f2_scale)):
             stated = float(model.value(name, {}))
-            params[f"{name}@{ALLOWANCE_ROUTE}"] = abs(_log_change(float(scale), stated))
+            params[route_key(name, COAST_DOWN_ROUTE)] = abs(_log_change(float(scale), stated))
     v, _ci, res = idle_id.identify_campaign(model, cal)
     if res.usable:
         params[idle_id.PARAMETER] = abs(float(v) - float(model.value(idle_id.PARAMETER, {})))

@@ -29,7 +29,7 @@ from scipy import stats
 
 from hhvalid.contracts import CycleData
 from hhvalid.discover import roadload_id
-from hhvalid.discover.acceptance import judge_interval
+from hhvalid.discover.acceptance import COAST_DOWN_ROUTE, judge_interval
 from hhvalid.discover.catalogue import CATALOGUE
 from hhvalid.discover.fitting import Fold, Loco
 from hhvalid.discover.runner import METRIC_NAMES, CampaignModel, channel_metric
@@ -37,8 +37,6 @@ from hhvalid.discover.screen import Screen
 from hhvalid.validate.uncertainty import fuel_measurement_u_kg
 
 MECHANISM = "road_load_error"
-#: the model-form allowance of the coast-down route (hhvalid.discover.acceptance.ROUTES)
-ALLOWANCE_ROUTE = "coast_down"
 #: the held-out metric key of the direct route (defined in runner.METRIC_NAMES)
 COAST_METRIC = "coast_force"
 ROUTE = "decided from the logged coasts before the closed-loop rounds (logged-input route)"
@@ -98,7 +96,7 @@ def decide_first(model: CampaignModel, cycles: list[CycleData]
     if not lc.folds:
         return {}, None, None
     s = _screen(rl, stated)
-    verdicts = [judge_interval(p, ci, stated[p], route=ALLOWANCE_ROUTE)
+    verdicts = [judge_interval(p, ci, stated[p], route=COAST_DOWN_ROUTE)
                 for p, ci in zip(roadload_id.PARAMETERS, (rl.f0_ci, rl.f2_ci))]
     if not any(v.excludes for v in verdicts):
         parts = "; ".join(v.describe() for v in verdicts)
