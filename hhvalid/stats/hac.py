@@ -1,5 +1,6 @@
 """Least squares with a heteroskedasticity- and autocorrelation-consistent covariance (Newey–West,
-Bartlett kernel), summed within contiguous groups (panel HAC: two cycles are never one series).
+Bartlett kernel), summed within contiguous groups (panel HAC: two cycles are never one series), by
+statsmodels' ``cov_nw_panel``.
 
 A base-layer module: discovery's signature tests, the coast-down road load and calibration all regress
 autocorrelated residuals of logged time series; the truncation lag is at least the residual's own
@@ -12,7 +13,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import statsmodels.api as sm
 from scipy import stats
+from statsmodels.stats.sandwich_covariance import cov_nw_panel
 
 __all__ = ["HacFit", "hac_ols", "newey_west_lags", "decorrelation_samples"]
 
@@ -35,27 +38,6 @@ def decorrelation_samples(e: np.ndarray) -> float:
     rho1 = float(np.dot(e[1:], e[:-1]) / v)
     rho1 = min(max(rho1, 0.0), 0.999)
     return 1.0 if rho1 <= 0.0 else -1.0 / np.log(rho1)
-
-
-def _xcorr(a: np.ndarray, b: np.ndarray, maxlag: int) -> np.ndarray:
-    """``c[l] = Σ_t a[t+l]·b[t]`` for l = 0..maxlag (FFT, zero-padded: no wrap-around)."""
-    n = a.size
-    m = 1 << int(np.ceil(np.log2(2 * n)))
-    c = np.fft.irfft(np.fft.rfft(a, m) * np.conj(np.fft.rfft(b, m)), m)
-    return c[:maxlag + 1]
-
-
-def _bartlett_meat(u: np.ndarray, maxlags: int) -> np.ndarray:
-    """Σ_l w_l (Γ_l + Γ_lᵀ) with Bartlett weights w_l = 1 − l/(L+1), Γ_l = Σ_t u_{t+l} u_tᵀ."""
-    n, k = u.shape
-    L = min(maxlags, n - 1)
-    w = 1.0 - np.arange(L + 1) / (maxlags + 1.0)
-    w[0] = 0.5  # Γ_0 is counted once: 0.5·(Γ_0 + Γ_0ᵀ)
-    meat = np.zeros((k, k))
-    for i in range(k):
-        for j in range(k):
-            meat[i, j] += float(np.dot(w, _xcorr(u[:, i], u[:, j], L)))
-    return meat + meat.T
 
 
 @dataclass(frozen=True)
@@ -105,16 +87,17 @@ def hac_ols(y: np.ndarray, x: np.ndarray, groups: np.ndarray | None = None,
     if n <= k:
         nan = np.full(k, np.nan)
         return HacFit(nan, nan, np.full((k, k), np.nan), nan, nan, n, 0, np.empty(0))
-    beta, *_ = np.linalg.lstsq(x, y, rcond=None)
+    # statsmodels' panel HAC needs each group's samples contiguous; a stable sort keeps time order inside
+    order = np.argsort(g, kind="stable")
+    ols = sm.OLS(y[order], x[order]).fit()
+    beta = np.asarray(ols.params, dtype=float)
     e = y - x @ beta
     if maxlags is None:
         maxlags = newey_west_lags(n, decorrelation_samples(e))
-    xtx_inv = np.linalg.pinv(x.T @ x)
-    meat = np.zeros((k, k))
-    for label in np.unique(g):
-        sel = g == label
-        meat += _bartlett_meat(x[sel] * e[sel, None], maxlags)
-    cov = xtx_inv @ meat @ xtx_inv
+    _, starts = np.unique(g[order], return_index=True)
+    bounds = list(zip(starts.tolist(), [*starts[1:].tolist(), n], strict=True))
+    # no small-sample factor: the intervals are asymptotic (normal), as the p-values below
+    cov = np.asarray(cov_nw_panel(ols, maxlags, bounds, use_correction=False), dtype=float)
     se = np.sqrt(np.maximum(np.diag(cov), 0.0))
     with np.errstate(divide="ignore", invalid="ignore"):
         t = beta / se
