@@ -10,6 +10,8 @@ cycles of :func:`hhvalid.pipeline.split_cycles`, starting from the vehicle file 
   isolation valve the leakage scale is the valve-close estimate's (:mod:`hhvalid.discover.valve_leak`),
   the one discovery reports there (a reading at or below zero, no leak seen, is left out as unidentified);
 * the idle load from settled standstill fuel (:mod:`hhvalid.discover.idle_id`), |estimate − stated| [W];
+* the fuel per downshift from the fuel at the logged downshifts (:mod:`hhvalid.discover.downshift_id`, the
+  estimate and interval discovery's downshift screen and gate use), |estimate − stated| [g];
 * where the sessions end with the dyno coast-down, the F0 and F2 scales it gives
   (:mod:`hhvalid.discover.roadload_id`), |log scale| under ``<parameter>@coast_down``: that route's own
   allowance, apart from the cycle-fuel route's;
@@ -32,7 +34,7 @@ import math
 from typing import Any
 
 from hhvalid.contracts import PreparedCampaign
-from hhvalid.discover import accumulator_id, idle_id, roadload_id
+from hhvalid.discover import accumulator_id, downshift_id, idle_id, roadload_id
 from hhvalid.discover.acceptance import COAST_DOWN_ROUTE, route_key
 from hhvalid.discover.runner import CampaignModel
 from hhvalid.discover.unexplained import condition_rows, family_key
@@ -71,6 +73,9 @@ def clean_deviations(prep: PreparedCampaign) -> dict[str, Any]:
     v, _ci, res = idle_id.identify_campaign(model, cal)
     if res.usable:
         params[idle_id.PARAMETER] = abs(float(v) - float(model.value(idle_id.PARAMETER, {})))
+    ds = downshift_id.identify(model, cal, {})
+    if ds.usable:
+        params[downshift_id.PARAMETER] = abs(ds.fuel_g - float(model.value(downshift_id.PARAMETER, {})))
     idle = float(next(iter(model.base.values())).engine.idle_speed_rad_per_s)
     unexplained: dict[str, float] = {}
     for row in condition_rows(model.traces({}), idle):
