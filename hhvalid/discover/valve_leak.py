@@ -5,12 +5,20 @@ only while the valve is open, and there is no standstill sag to read it from. Af
 stroke the valve stays open, with the unit idle, for the stated close delay, then shuts. Across that
 instant the gas's own cooling is smooth (its temperature is continuous, no oil moves: no stirring by the
 flow either), but the leak stops: the pressure's slope changes at the close by the leak's share. Each
-close is a window from a guard after the last stroke to a few seconds after the close (or a guard
-before the next stroke); in it the logged pressure is regressed on a per-window quadratic in time (the
-cooling, whatever its law) plus s·φ(t), φ the model accumulator's pressure response to the model's
-leakage law at scale 1 while the valve is open (:func:`hhvalid.model.accumulator.simulate_gas`, from
-the window's logged start; it carries the gas stiffness dp/dV). s is the leakage scale, one for all
-windows (pooled least squares after projecting out each window's quadratic).
+close is a window from a guard after the last stroke to up to 40 s after the close (or a guard before
+the next stroke); in it the logged pressure is regressed on the window's own level and cooling plus
+s·φ(t), φ the model accumulator's pressure response to the model's leakage law at scale 1 while the
+valve is open (:func:`hhvalid.model.accumulator.simulate_gas`, from the window's logged start; it
+carries the gas stiffness dp/dV). The cooling is the gas relaxing toward the wall: a slope of the
+window's own (its gas's temperature difference) decaying at a rate 1/τ_eff that all windows share.
+s and τ_eff are fitted jointly (the competing mechanisms on the one subsystem: a gas that cools
+faster than the model's bends the pressure the way a stopping leak does), s by pooled least squares
+after projecting out each window's level and cooling, τ_eff by minimising the pooled residual.
+
+Why the cooling is not a free quadratic per window: the curvature a window's quadratic takes is nearly
+the slope change itself over a few seconds, so it eats most of the signal (a clean campaign's interval
+±3–4 stated leaks with 8 s windows, against ±1.1–1.8 here); the cooling's curvature is one property of the
+gas, shared by the windows, which also lets a window run long after the close and pin the slope there.
 
 Why not the whole-trace replay (:mod:`hhvalid.discover.accumulator_id`) for this: with the valve rule
 the replay's leak acts only while the unit strokes and just after, exactly where a real accumulator's
@@ -19,14 +27,19 @@ gas then reads the extra cooling after a charge as leakage (measured on clean in
 seeds 0–2: leakage scale 5.5–11 with the valve rule, 2.1–4.5 with the always-on one, for a truth of 0.9;
 bench/bench_leak_isolation.py). The close step sees no flow.
 
-Interval: windows are the clusters (each its own quadratic); the cluster-robust (sandwich) standard
-error with G/(G−1), Student t with G−1 degrees of freedom; linear in s (the estimator is linear in it; on
-a clean truck it can read below zero). What it reads is the leak while the unit idles with the valve
-open, mostly at standstill: a law with a speed or pressure-exponent term reads lower there than over
-its strokes (the independent plant: 0.89 of its whole-open-time equivalent; hhvalid.harness
-``model_leakage_scale_at_closes``). Measured there (docs/methods.md): the truth plus an offset fixed per
-campaign whatever the leak (−3.4 to +2.3 stated leaks on seeds 0–4), which the statistical interval does
-not hold (it covers the truth in 11 of 20); the model-form allowance of the reported interval does.
+Interval: windows are the clusters; the cluster-robust (sandwich) covariance of (s, log τ_eff) from
+the fit's linearisation, each window's level and slope projected out, with G/(G−1), Student t with G−2
+degrees of freedom; linear in s (the estimator is linear in it; on a clean truck it can read below
+zero). What it reads is the leak while the unit idles with the valve open, mostly at standstill: a
+law with a speed or pressure-exponent term reads lower there than over its strokes (the independent
+plant: 0.89 of its whole-open-time equivalent; hhvalid.harness ``model_leakage_scale_at_closes``).
+
+What limits it is the pressure transducer's white noise (0.15 bar on the rig, 10 Hz raster): the
+residual is white (lag-1 autocorrelation |r| < 0.03) at 0.15 bar and the windows scatter as that
+noise predicts (Birge ratio² 0.8–1.7), so a clean campaign's interval is ±1.1–1.8 stated leaks for
+a truth of 0.8 and its log deviation from the stated scale is that noise read on a log scale, not model
+form. An offset that a seed keeps at every hidden amplitude is that seed's own sensor noise (the rig
+draws it from the seed), not a property of the truck.
 """
 
 from __future__ import annotations
@@ -37,7 +50,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy import stats
+from scipy import optimize, stats
 
 from hhvalid.model.accumulator import simulate_gas
 from hhvalid.model.ddpm import coefficients_for, isolation_valve_open
@@ -50,16 +63,23 @@ STROKE_X = 0.02
 #: guard after the last stroke and before the next one [s]: the displacement's valve lag (~0.04 s), the
 #: 0.1 s raster and the flow's stirring of the gas die out well within it
 GUARD_S = 0.5
-#: how long after the close a window runs at most [s] (as long as the open part: the two slopes are
-#: estimated about equally well) and at least
-AFTER_MAX_S = 8.0
+#: how long after the close a window runs at most [s]: the open idle part (at most the close delay less
+#: the guard) is what limits the slope change; the part after it pins the window's own cooling slope and,
+#: with every window's, the cooling's shared curvature (τ_eff). Measured on the clean independent
+#: campaigns of seeds 0–6 (bench/bench_leak_isolation.py): 8 / 20 / 40 / 60 s gave a largest |log|
+#: deviation of 1.04 / 0.74 / 0.59 / 0.63, the interval at 40 s about 0.55 of its width at 8 s
+AFTER_MAX_S = 40.0
 AFTER_MIN_S = 2.0
 #: the open idle part a window needs [s]: a slope from fewer seconds of a 0.15 bar-noise sensor is noise
 OPEN_MIN_S = 1.5
 #: windows a pooled estimate needs: the cluster-robust variance has G − 1 degrees of freedom
 MIN_WINDOWS = 5
-METHOD = ("slope change of the logged pressure at each isolation-valve close (per-window quadratic "
-          "cooling, the model's leak response as regressor), windows as clusters, Student t")
+#: bounds of the windows' shared cooling time constant τ_eff [log s]: a bare steel vessel (~5 s) to
+#: a foam-filled one (~1 h, docs/physics.md §2.1); beyond that the cooling is a straight line over a window
+LOG_TAU_EFF_BOUNDS = (math.log(5.0), math.log(5000.0))
+METHOD = ("slope change of the logged pressure at each isolation-valve close (per-window level and cooling "
+          "slope, the cooling's relaxation time shared and fitted jointly, the model's leak response as "
+          "regressor), windows as clusters, Student t")
 
 
 @dataclass(frozen=True)
@@ -84,12 +104,14 @@ class ValveLeak:
     stated: float
     n_windows: int
     cycle_keys: tuple[str, ...]
-    #: each window's own estimate (its quadratic and φ alone), for the spread
+    #: each window's own estimate (its level, cooling and φ alone, at the shared τ_eff), for the spread
     per_window: tuple[float, ...] = field(default_factory=tuple)
     #: each window's weight in the pooled estimate (Σφ̃²): a leak scale s_w in window w is read as
     #: Σ w·s_w / Σ w (how another leakage law maps onto the model's, hhvalid.harness)
     weights: tuple[float, ...] = field(default_factory=tuple)
     windows: tuple[CloseWindow, ...] = field(default_factory=tuple, repr=False)
+    #: the pressure's relaxation time over the windows, fitted with the scale [s]
+    tau_eff_s: float = math.nan
 
     def excludes(self, value: float) -> bool:
         return not self.ci[0] <= value <= self.ci[1]
@@ -97,7 +119,7 @@ class ValveLeak:
     def to_json(self) -> dict[str, Any]:
         return {"parameter": LEAKAGE, "value": self.scale, "ci": list(self.ci), "stated": self.stated,
                 "scale": "linear", "n_windows": self.n_windows, "cycles": list(self.cycle_keys),
-                "per_window": list(self.per_window), "method": METHOD}
+                "per_window": list(self.per_window), "cooling_tau_eff_s": self.tau_eff_s, "method": METHOD}
 
 
 def close_windows(key: str, frame: Any, vehicle: Any) -> list[CloseWindow]:
@@ -143,11 +165,66 @@ def close_windows(key: str, frame: Any, vehicle: Any) -> list[CloseWindow]:
     return out
 
 
-def _residualised(w: CloseWindow) -> tuple[np.ndarray, np.ndarray]:
-    """Pressure and φ with the window's quadratic in time projected out."""
+def cooling_shape(tau_s: np.ndarray, log_tau_eff: float) -> np.ndarray:
+    """The gas's relaxation toward the wall over a window, (1 − e^(−λτ))/λ with λ = 1/τ_eff: a slope
+    that decays at the rate λ (with the window's level and slope its own, this is the cooling's shape)."""
+    lam = math.exp(-log_tau_eff)
+    return -np.expm1(-lam * tau_s) / lam
+
+
+def _residualised(w: CloseWindow, log_tau_eff: float) -> tuple[np.ndarray, np.ndarray]:
+    """Pressure and φ with the window's level and cooling (a slope relaxing with τ_eff) projected out."""
     tau = w.time_s - w.t_close_s
-    q, _ = np.linalg.qr(np.c_[np.ones(tau.size), tau, tau * tau])
+    q, _ = np.linalg.qr(np.c_[np.ones(tau.size), cooling_shape(tau, log_tau_eff)])
     return w.pressure_pa - q @ (q.T @ w.pressure_pa), w.phi_pa - q @ (q.T @ w.phi_pa)
+
+
+def _pooled(wins: Sequence[CloseWindow], log_tau_eff: float
+            ) -> tuple[float, float, list[tuple[np.ndarray, np.ndarray]]]:
+    """(pooled scale, residual sum of squares, per-window residualised (pressure, φ)) at τ_eff."""
+    parts = [_residualised(w, log_tau_eff) for w in wins]
+    sxx = float(sum(fr @ fr for _, fr in parts))
+    s = float(sum(fr @ yr for yr, fr in parts)) / sxx if sxx > 0.0 else math.nan
+    sse = float(sum(float(np.sum((yr - s * fr) ** 2)) for yr, fr in parts)) if sxx > 0.0 else math.inf
+    return s, sse, parts
+
+
+def fit_cooling_rate(wins: Sequence[CloseWindow]) -> float:
+    """log τ_eff [log s] of the cooling shared by the windows, fitted jointly with the pooled leakage
+    scale (each window's level and slope its own): the curvature all windows share."""
+    res = optimize.minimize_scalar(lambda u: _pooled(wins, u)[1], bounds=LOG_TAU_EFF_BOUNDS, method="bounded",
+                                   options={"xatol": 1e-3})
+    return float(res.x)
+
+
+def _cluster_interval(wins: Sequence[CloseWindow], u: float, s: float,
+                      parts: list[tuple[np.ndarray, np.ndarray]]) -> float:
+    """Half-width of the 95 % interval of s, clusters = windows, τ_eff estimated with it: the
+    Gauss–Newton linearisation in (s, log τ_eff) with each window's level and slope projected out,
+    the sandwich variance with G/(G−1), Student t with G − 2 degrees of freedom."""
+    h = 1e-3
+    g = len(wins)
+    a = np.zeros((2, 2))
+    scores = []
+    for w, (yr, fr) in zip(wins, parts):
+        tau = w.time_s - w.t_close_s
+        x = np.c_[np.ones(tau.size), cooling_shape(tau, u)]
+        coef, *_ = np.linalg.lstsq(x, w.pressure_pa - s * w.phi_pa, rcond=None)
+        # the window's cooling slope times the shape's change with log τ_eff, projected like the rest
+        dshape = coef[1] * (cooling_shape(tau, u + h) - cooling_shape(tau, u - h)) / (2.0 * h)
+        q, _ = np.linalg.qr(x)
+        dr = dshape - q @ (q.T @ dshape)
+        z = np.c_[fr, dr]
+        e = yr - s * fr
+        a += z.T @ z
+        scores.append(z.T @ e)
+    meat = sum(np.outer(sc, sc) for sc in scores) * g / (g - 1)
+    try:
+        ainv = np.linalg.inv(a)
+    except np.linalg.LinAlgError:
+        return math.inf
+    var = float((ainv @ meat @ ainv)[0, 0])
+    return float(stats.t.ppf(0.975, g - 2)) * math.sqrt(max(var, 0.0))
 
 
 def valve_leak(cycles: Sequence[tuple[str, Any]], vehicle: Any) -> ValveLeak | None:
@@ -157,27 +234,30 @@ def valve_leak(cycles: Sequence[tuple[str, Any]], vehicle: Any) -> ValveLeak | N
     wins = [w for k, f in cycles for w in close_windows(k, f, vehicle)]
     if len(wins) < MIN_WINDOWS:
         return None
-    parts = [_residualised(w) for w in wins]
-    sxx = float(sum(fr @ fr for _, fr in parts))
-    if not sxx > 0.0:
+    u = fit_cooling_rate(wins)
+    s, _sse, parts = _pooled(wins, u)
+    if not math.isfinite(s):
         return None
-    s = float(sum(fr @ yr for yr, fr in parts)) / sxx
-    g = len(parts)
-    meat = float(sum((fr @ (yr - s * fr)) ** 2 for yr, fr in parts)) * g / (g - 1)
-    half = float(stats.t.ppf(0.975, g - 1)) * math.sqrt(meat) / sxx
+    half = _cluster_interval(wins, u, s, parts)
     own = tuple(float(fr @ yr / (fr @ fr)) if fr @ fr > 0 else float("nan") for yr, fr in parts)
     keys = tuple(dict.fromkeys(w.key for w in wins))
     weights = tuple(float(fr @ fr) for _, fr in parts)
-    return ValveLeak(s, (s - half, s + half), float(vehicle.ddpm.leakage_scale), g, keys, own, weights, tuple(wins))
+    return ValveLeak(s, (s - half, s + half), float(vehicle.ddpm.leakage_scale), len(wins), keys, own, weights,
+                     tuple(wins), math.exp(u))
 
 
 def close_step_rms_pa(key: str, frame: Any, vehicle: Any) -> float:
     """RMS [Pa] of the residual's part along the leak's signature around the cycle's valve closes: in each
-    window the logged pressure less its quadratic and the leak at ``vehicle``'s leakage scale, projected
+    window the logged pressure less its level, its cooling and the leak at ``vehicle``'s leakage scale, projected
     on the leak response φ̃ (what a leak explains; the sensor noise elsewhere would swamp it), pooled over
     the windows' samples. From the logs, the same samples whatever the scale; NaN without a close."""
     wins = close_windows(key, frame, vehicle)
-    parts = [(yr, fr) for yr, fr in map(_residualised, wins) if fr @ fr > 0.0]
+    if not wins:
+        return float("nan")
+    # the cooling rate from these windows' own fit (free scale): the same samples and shape whatever
+    # the scale under test
+    u = fit_cooling_rate(wins)
+    parts = [(yr, fr) for yr, fr in (_residualised(w, u) for w in wins) if fr @ fr > 0.0]
     if not parts:
         return float("nan")
     s = float(vehicle.ddpm.leakage_scale)

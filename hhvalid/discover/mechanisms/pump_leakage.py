@@ -31,7 +31,7 @@ from hhvalid.vehicle import MECHANISM_PARAMETERS
 
 #: held out where it acts: the standstill sag, or behind a stated isolation valve the valve closes
 HELD_OUT_METRIC = (f"{STANDSTILL_SAG_METRIC}; behind a stated isolation valve: close_step_pressure_rms_pa (the "
-                   "logged pressure around each valve close less its quadratic and the leak at the model's scale, "
+                   "logged pressure around each valve close less its level, cooling and the leak at the model's scale, "
                    "its part along the leak's response)")
 GAS_STIFFNESS_EXPONENT = 1.7  # dp/dV of the gas ∝ p^(1 + 1/γ), γ ≈ 1.4 for a quick sag (docs/physics.md §1)
 
