@@ -6,7 +6,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from hhvalid.discover import can_zero as cz
 from hhvalid.discover import idle_id as iid
+from hhvalid.discover import idle_map as imap
 from hhvalid.vehicle import load_vehicle
 
 RATE_HZ = 10.0
@@ -98,43 +100,43 @@ class _Fit:
         self.n = len(self.points)
 
 
-BIT = 832.0 * iid.CAN_RESOLUTION_L_PER_H * 1e-3 / 3600.0  # one J1939 bit of the LFE1 rate [kg/s]
+BIT = 832.0 * cz.CAN_RESOLUTION_L_PER_H * 1e-3 / 3600.0  # one J1939 bit of the LFE1 rate [kg/s]
 
 
 def test_a_read_bit_bounds_the_offset_and_the_fit_places_it_inside():
     # the fit says +3 bits (−b/a), the fuel cut reads 1 bit: the offset stays within that bit
-    z = iid.can_offset(_Fit(-3 * BIT, 2 * BIT), BIT, BIT)
+    z = cz.can_offset(_Fit(-3 * BIT, 2 * BIT), BIT, BIT)
     assert z.known and 0.5 * BIT <= z.mean_kg_per_s <= 1.5 * BIT
     assert z.sd_kg_per_s <= BIT / np.sqrt(12.0) * 1.01  # never wider than the bit's rectangular u
 
 
 def test_a_zero_reading_bounds_the_offset_above_only():
     # a negative offset is sent as 0 at fuel cut: only the fit's likelihood tells how far below it lies
-    z = iid.can_offset(_Fit(2 * BIT, 1 * BIT), 0.0, BIT)
+    z = cz.can_offset(_Fit(2 * BIT, 1 * BIT), 0.0, BIT)
     assert z.known and z.mean_kg_per_s < -BIT and z.sd_kg_per_s > 0.3 * BIT
     # without the fit's likelihood (n < 3) a zero reading leaves the offset unknown
-    assert not iid.can_offset(_Fit(float("nan"), float("nan")), 0.0, BIT).known
+    assert not cz.can_offset(_Fit(float("nan"), float("nan")), 0.0, BIT).known
     # the stated dispensing uncertainty sets the floor of the fit's standard error: 4 equally long cycles of
     # 0.40–0.47 kg leave b nearly collinear with the gain, so 3 g per cycle is an offset of several bits;
     # cycles whose mean rates differ fourfold (idle-heavy against motorway) separate the two
-    se = iid.stated_offset_se(_Fit(0.0, 1e-9), 3e-3)
+    se = cz.stated_offset_se(_Fit(0.0, 1e-9), 3e-3)
     spread = pd.DataFrame({"can_integral_kg": [0.2, 0.9, 0.22, 0.88], "duration_s": [765.0] * 4,
                            "dispensed_kg": [0.2, 0.9, 0.22, 0.88]})
-    assert se > 2 * BIT and iid.stated_offset_se(_Fit(0.0, 1e-9, spread), 3e-3) < 0.2 * se
+    assert se > 2 * BIT and cz.stated_offset_se(_Fit(0.0, 1e-9, spread), 3e-3) < 0.2 * se
     # a residual se far below it (2 dof, by chance) gives way to it
-    assert iid.can_offset(_Fit(0.0, 1e-9), 0.0, BIT, 3e-3).sd_kg_per_s > 0.3 * se
+    assert cz.can_offset(_Fit(0.0, 1e-9), 0.0, BIT, 3e-3).sd_kg_per_s > 0.3 * se
 
 
 def test_the_gain_is_refitted_without_the_offset():
     pts = pd.DataFrame({"can_integral_kg": [0.5, 0.4], "duration_s": [1000.0, 1000.0], "dispensed_kg": [0.49, 0.39]})
     # with the 1e-5 kg/s offset removed each CAN integral loses 0.01 kg, and then it matches the dispensed fuel
-    assert iid.gain_without_offset(_Fit(0.0, 1.0, pts), 1e-5) == pytest.approx(1.0)
+    assert cz.gain_without_offset(_Fit(0.0, 1.0, pts), 1e-5) == pytest.approx(1.0)
 
 
 def test_the_map_reading_bound_is_the_linear_interpolation_bound():
     tg = np.array([-50.0, 0.0, 50.0, 100.0])
     # collinear segments: linear interpolation is exact
-    assert iid.map_interpolation_w(lambda w, t: 1e-4 + 1e-6 * t, tg, 80.0, 12.0) == pytest.approx(0.0, abs=1e-9)  # [W]: rounding
+    assert imap.map_interpolation_w(lambda w, t: 1e-4 + 1e-6 * t, tg, 80.0, 12.0) == pytest.approx(0.0, abs=1e-9)  # [W]: rounding
 
     def kinked(w: float, t: float) -> float:  # fuel cut below 0 N·m, then 4e-6 kg/s per N·m, then 5e-6
         return 0.0 if t < 0 else (8e-5 + 4e-6 * t if t <= 50 else 8e-5 + 2e-4 + 5e-6 * (t - 50))
@@ -142,8 +144,8 @@ def test_the_map_reading_bound_is_the_linear_interpolation_bound():
     # at 12 N·m in [0, 50]: f″ at 0 N·m = (4e-6 − 8e-5/50) / 50 = 4.8e-8 kg/s per (N·m)², larger than at 50;
     # bound ½·12·38·4.8e-8 kg/s over the segment's 4e-6/80 kg/J
     expect = 0.5 * 12.0 * 38.0 * (4e-6 - 8e-5 / 50.0) / 50.0 / (4e-6 / 80.0)
-    assert iid.map_interpolation_w(kinked, tg, 80.0, 12.0) == pytest.approx(expect, rel=1e-9)
-    assert iid.map_interpolation_w(kinked, tg, 80.0, 0.0) == 0.0  # at a node
+    assert imap.map_interpolation_w(kinked, tg, 80.0, 12.0) == pytest.approx(expect, rel=1e-9)
+    assert imap.map_interpolation_w(kinked, tg, 80.0, 0.0) == 0.0  # at a node
 
 
 def _raw_cycle(veh, extra_w: float, offset_kg_per_s: float, gain: float, key: str) -> tuple[_Cycle, float, float]:
@@ -192,3 +194,80 @@ def test_a_fit_without_the_raw_can_rate_gives_no_result():
     cycles = [_standstill_cycle(veh, 1000.0, np.random.default_rng(3), "hybrid-1#1")]
     res = iid.identify_idle(cycles, lambda c: veh, _Fit(0.0, 1e-6), density_kg_per_m3=832.0)
     assert not res.usable and "not logged raw" in res.note
+
+
+def _reference_cycle(veh, extra_w: float, offset_kg_per_s: float, key: str, rolling: bool = True,
+                     seed: int = 5) -> _Cycle:
+    """Stops at idle (the map's fuel at the stated load + extra), declutched rolls at idle (the stated
+    load without the standstill extra, neutral logged) and drives, all read with one rate offset and
+    white noise of 1 % of the idle rate."""
+    fm = iid.map_fuel(veh)
+    w_idle = float(veh.engine.idle_speed_rad_per_s)
+    q_stand = fm(w_idle, (iid.stated_idle_load_w(veh) + extra_w) / w_idle)
+    q_roll = fm(w_idle, iid.stated_idle_load_w(veh, standing=False) / w_idle)
+    n = int(RATE_HZ)
+    v, w, g, q = [], [], [], []
+    for _ in range(4):  # 20 s stop, 10 s drive, 15 s declutched roll at idle
+        v += [0.0] * 20 * n + [8.0] * 10 * n + ([6.0] * 15 * n if rolling else [])
+        w += [w_idle] * 20 * n + [150.0] * 10 * n + ([w_idle] * 15 * n if rolling else [])
+        g += [0.0] * 20 * n + [3.0] * 10 * n + ([0.0] * 15 * n if rolling else [])
+        q += [q_stand] * 20 * n + [8 * q_stand] * 10 * n + ([q_roll] * 15 * n if rolling else [])
+    t = np.arange(len(v)) / RATE_HZ
+    frame = pd.DataFrame({"vehicle_speed_m_per_s": v, "engine_speed_rad_per_s": w, "gear": g,
+                          "fuel_rate_kg_per_s": np.array(q) + offset_kg_per_s
+                          + np.random.default_rng(seed).normal(0.0, 0.01 * q_stand, t.size),
+                          "pm_torque_nm": np.zeros(t.size)},
+                         index=pd.Index(t))
+    return _Cycle(key, frame, veh.auxiliary.logger_power_w)
+
+
+@pytest.mark.parametrize("extra_w", [0.0, 900.0])
+def test_the_rolling_idle_reference_cancels_the_rate_offset(extra_w):
+    veh = load_vehicle("medium-lorry")
+    w_idle = float(veh.engine.idle_speed_rad_per_s)
+    offset = 2 * BIT  # a rate offset worth ~460 W at this idle, which the map alone would take for load
+    res = iid.identify_idle([_reference_cycle(veh, extra_w, offset, f"hybrid-1#{i}", seed=i) for i in (1, 2)],
+                            lambda c: veh)
+    assert res.usable and res.n_reference_windows == 8 and res.method == iid.CI_METHOD
+    # the offset cancels and the map's inverse is exact on its own piecewise-linear map: what is left is the
+    # 1 % noise averaged over 8 windows of ~18 s at 10 Hz each side, a few W (0.01·q/√1400/slope ≈ 2 W)
+    assert res.extra_power_w == pytest.approx(extra_w, abs=20.0)
+    assert res.ci_w[0] <= extra_w <= res.ci_w[1]
+    # without a rolling idle the same logs carry the offset whole into the load
+    alone = iid.identify_idle([_reference_cycle(veh, extra_w, offset, f"hybrid-1#{i}", rolling=False, seed=i)
+                               for i in (1, 2)], lambda c: veh)
+    slope = imap.slope_kg_per_j(iid.map_fuel(veh), w_idle, iid.stated_idle_load_w(veh))
+    assert alone.n_reference_windows == 0 and alone.method == iid.CI_METHOD_FUEL_CUT
+    assert alone.extra_power_w - extra_w == pytest.approx(offset / slope, rel=0.05)  # 5 %: the map's node at 0 N·m
+
+
+def test_rolling_idle_needs_an_open_driveline_near_idle_speed():
+    t = np.arange(100) / RATE_HZ
+    v = np.full(t.size, 6.0)
+    w = np.where(t < 5.0, 80.0, 80.0 * (1 + 2 * iid.IDLE_BAND_SHARE))
+    open_ = t > 1.0
+    m = iid.rolling_idle(t, v, w, 80.0, open_)
+    assert m.any() and t[m].min() >= 1.0 + iid.SETTLE_S and t[m].max() <= 5.0 - iid.SETTLE_S
+
+
+def test_the_chord_slope_bound():
+    tg = np.array([-50.0, 0.0, 50.0, 100.0])
+    assert imap.map_slope_rel_bound(lambda w, t: 1e-4 + 1e-6 * t, tg, 80.0, 5.0, 30.0) == pytest.approx(0.0, abs=1e-12)
+
+    def kinked(w: float, t: float) -> float:  # as above: 0 below 0 N·m, then 4e-6 kg/s per N·m, then 5e-6
+        return 0.0 if t < 0 else (8e-5 + 4e-6 * t if t <= 50 else 8e-5 + 2e-4 + 5e-6 * (t - 50))
+
+    # segment [0, 50]: M = 4.8e-8 (at 0 N·m, see the level bound above), h = 50, chord 4e-6 per N·m
+    inside = 4.8e-8 * 50.0 / (2 * 4e-6)
+    assert imap.map_slope_rel_bound(kinked, tg, 80.0, 5.0, 30.0) == pytest.approx(inside, rel=1e-9)
+    # a load read across the node at 50 N·m takes the larger of the two segments' bounds
+    assert imap.map_slope_rel_bound(kinked, tg, 80.0, 5.0, 70.0) == pytest.approx(inside, rel=1e-9)
+
+
+def test_the_map_inverse_across_nodes():
+    veh = load_vehicle("paper-truck")  # torque nodes every 10 N·m: 2.5 kW at idle crosses three of them
+    fm = iid.map_fuel(veh)
+    w = float(veh.engine.idle_speed_rad_per_s)
+    load = iid.stated_idle_load_w(veh)
+    for extra in (-150.0, 0.0, 2500.0):
+        assert imap.inverse_load_w(fm, w, fm(w, (load + extra) / w), load) == pytest.approx(extra, abs=1e-3 * w)

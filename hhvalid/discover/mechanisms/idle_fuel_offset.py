@@ -1,11 +1,13 @@
 """Idle fuel offset: an extra load at idle (auxiliaries).
 
 Tested on the fuel-rate residual at settled idle; reported from settled standstill fuel through the
-engine map (discover.idle_id): the CAN rate's zero read at overrun fuel cut within the dispensed-fuel
-fit's likelihood, the gain re-fitted without it, the interval carrying that zero, the rate's resolution,
-the marginal efficiency, the map's reading between its nodes and the logger's alternator load. Where the
-logs cannot give the zero (no raw CAN rate, or a zero reading with fewer than three cycles) the trace
-fit is kept, its interval widened for the marginal efficiency and the fit's own offset term.
+engine map (discover.idle_id): against the same engine's settled rolling idle (the dyno coast-down, the
+stated loads without the standstill extra), so the CAN rate's offset and the map's level at idle cancel,
+the difference read through the map's inverse with the marginal fuel's uncertainty bounded by the map's
+curvature between its nodes. Without a rolling idle the CAN rate's zero is read at overrun fuel cut
+(discover.can_zero). Where the logs cannot give the zero (no raw CAN rate, or a zero reading with fewer
+than three cycles) the trace fit is kept, its interval widened for the marginal efficiency and the fit's
+own offset term.
 """
 
 from __future__ import annotations
@@ -38,7 +40,7 @@ class IdleFuelOffset(Mechanism):
         v, ci, res = idle_id.identify_campaign(model, cycles)
         if not res.usable:
             return {}, f"closed-loop estimate kept: {res.note}"
-        return {idle_id.PARAMETER: (v, ci, idle_id.CI_METHOD)}, None
+        return {idle_id.PARAMETER: (v, ci, res.method or idle_id.CI_METHOD)}, None
 
 
 MECHANISM = IdleFuelOffset(
