@@ -82,6 +82,20 @@ def test_valve_close_estimate_reads_a_known_leak(scale):
     assert (rms_true < 0.5 * rms_stated) == (scale > 1.0)
 
 
+@pytest.mark.parametrize("scale", [1.0, 30.0])
+def test_a_gas_that_relaxes_within_a_window_is_fitted_with_the_leak(scale):
+    # τ = 80 s: the gas's cooling bends the pressure visibly over a 40 s window, the way a stopping leak
+    # does; the shared relaxation time is fitted with the scale, so the interval still covers the scale
+    # the frames were made with and the fitted τ_eff is the gas's (within 15 %: at constant volume the
+    # pressure relaxes with the temperature, at the model's τ)
+    veh = load_vehicle("paper-truck").with_overrides({DELAY: 4.0, "accumulator.tau_s": 80.0})
+    frames = [(f"c{i}", _valved_frame(veh, scale, seed=i)) for i in range(3)]
+    res = valve_leak(frames, veh)
+    assert res is not None
+    assert res.ci[0] <= scale <= res.ci[1], (res.scale, res.ci)
+    assert res.tau_eff_s == pytest.approx(80.0, rel=0.15)
+
+
 def test_no_valve_no_close_windows():
     veh = load_vehicle("paper-truck")
     frame = _valved_frame(veh.with_overrides({DELAY: 4.0}), 1.0, seed=0)
@@ -112,11 +126,22 @@ def test_independent_truck_states_its_valve_and_its_leak_is_read_at_the_closes()
     assert s_idle == pytest.approx(harness.model_leakage_scale(truth, veh, "idle"), rel=0.03)
     # found beyond the stated scale and the model-form allowance (the gate discovery applies) ...
     assert math.log(res.ci[0] / res.stated) > allowance(aid.LEAKAGE)[0], res.ci
-    # ... and within 30 % of that truth: the plant's gas is not one τ and its leak not the model's linear
-    # law; over seeds 0–4 at 8–53 × the estimate reads the truth plus an offset fixed per seed (−3.4 to
-    # +2.3 stated leaks), on this seed +2.3 at 8, 11, 12 and 14 × (bench/bench_leak_isolation.py): at 30 ×
-    # that is 10 %, so a 30 % miss is not that offset
+    # ... and within 30 % of that truth: the plant's gas is not one τ and its leak not the model's law;
+    # measured here 22.3 [20.3, 24.3] for 23.7 (the statistical interval, white sensor noise, ±9 %), so a
+    # 30 % miss is a broken estimator, not that noise
     assert abs(math.log(res.scale / s_idle)) < math.log(1.3), (res.scale, s_idle)
+
+
+def test_a_leak_near_the_detectable_limit_is_read_at_the_closes():
+    # pump leakage 10 × the plant's nominal law (near the low end of PHYSICAL_RANGES' 8–60), seed 1: the
+    # statistical interval covers the truth where the estimate reads it and the reported one (widened by
+    # the model-form allowance) still lies above the stated scale
+    veh, cycles, truth = _campaign({"pump_leakage": {"k": 10.0}}, seed=1)
+    res = valve_leak(cycles, veh)
+    assert res is not None
+    s_idle = harness.model_leakage_scale_at_closes(truth, veh, res)
+    assert s_idle is not None and res.ci[0] <= s_idle <= res.ci[1], (res.scale, res.ci, s_idle)
+    assert math.log(res.ci[0] / res.stated) > allowance(aid.LEAKAGE)[0], res.ci
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
