@@ -51,18 +51,18 @@ import numpy as np
 from scipy import ndimage, stats
 
 from hhvalid import units
+from hhvalid.allowance import discovery_allowance
 from hhvalid.discover import can_zero as cz
 from hhvalid.discover.can_zero import CAN_RESOLUTION_L_PER_H, SETTLE_S
 from hhvalid.discover.idle_map import (
     FuelMap,
     inverse_load_w,
     map_fuel,
-    map_interpolation_w,
-    map_slope_rel_bound,
+    map_level_u_w,
+    marginal_u_rel,
     slope_kg_per_j,
 )
 from hhvalid.drivesignals import STANDSTILL_M_PER_S
-from hhvalid.model.engine import EngineMap
 from hhvalid.validate.coastdown import driveline_open, session_spans
 from hhvalid.validate.uncertainty import LOGGER_SHARE_REL_U
 
@@ -304,17 +304,6 @@ def _mean_w(windows: Sequence[IdleWindow]) -> float:
     return float(np.sum(wt * np.array([w.extra_power_w for w in windows])) / np.sum(wt)) if windows else float("nan")
 
 
-def _marginal_u_rel(points: Sequence[tuple[Any, float, float, float]], extra_w: float) -> float:
-    """The marginal fuel's relative standard uncertainty: the Willans slope's 4 % ⊕ the chord's bound over
-    the loads read (stated to stated + extra), rectangular."""
-    r = 0.0
-    for veh, w_idle, load, _log in points:
-        em = EngineMap.for_vehicle(veh)
-        top = load + (extra_w if np.isfinite(extra_w) else 0.0)
-        r = max(r, map_slope_rel_bound(map_fuel(veh), em.torque_grid_nm, w_idle, load / w_idle, top / w_idle))
-    return float(np.hypot(MARGINAL_U_REL, r / np.sqrt(3.0)))
-
-
 def _u_resolution_w(points: Sequence[tuple[Any, float, float, float]], bit_kg_per_s: float, readings: int) -> float:
     """u [W] of the rate's rounding: one reading rectangular over ±½ bit (bit/√12); the difference of two
     bounded by ±1 bit (bit/√3, module docstring)."""
@@ -327,46 +316,34 @@ def _u_resolution_w(points: Sequence[tuple[Any, float, float, float]], bit_kg_pe
     return float(out)
 
 
-def _map_u_w(points: Sequence[tuple[Any, float, float, float]], extra_w: float) -> float:
-    """Standard uncertainty [W] of the map's level at the settled idle points (fuel-cut route): the largest
-    rectangular half-width of :func:`~hhvalid.discover.idle_map.map_interpolation_w` at the stated load and at the load the fuel
-    shows, /√3."""
-    out = 0.0
-    for veh, w_idle, load, _log in points:
-        em, fm = EngineMap.for_vehicle(veh), map_fuel(veh)
-        loads = (load, load + extra_w) if np.isfinite(extra_w) else (load,)
-        out = max(out, max(map_interpolation_w(fm, em.torque_grid_nm, w_idle, p / w_idle) for p in loads) / np.sqrt(3.0))
-    return out
-
-
 def _logger_u_w(points: Sequence[tuple[Any, float, float, float]]) -> float:
     """The logger's load at the crank to 10 %, its alternator efficiency's (``LOGGER_SHARE_REL_U``)."""
     return max((LOGGER_SHARE_REL_U * log for *_rest, log in points), default=0.0)
 
 
-def _route(sources: Sequence[Source], rate_of: Callable[[Any], np.ndarray | None], bit_kg_per_s: float
-           ) -> tuple[IdleId, float]:
+def _route(sources: Sequence[Source], rate_of: Callable[[Any], np.ndarray | None], bit_kg_per_s: float,
+           use_reference: bool = True) -> tuple[IdleId, float]:
     """The estimate by the rolling-idle reference when there is one, else with the map's level as stated
     and the rate's zero as given (the caller's); returns it and its δ [kg/s] (NaN: no reference)."""
-    delta, u_delta, n_ref = reference(sources, rate_of)
+    delta, u_delta, n_ref = reference(sources, rate_of) if use_reference else (float("nan"), float("nan"), 0)
     if np.isfinite(delta):
         windows, points = standstill_windows(sources, rate_of, delta)
         mean = _mean_w(windows)
         slopes = [slope_kg_per_j(map_fuel(v), w, load) for v, w, load, _ in points]
         u_ref = u_delta / min(slopes) if slopes and min(slopes) > 0 else float("nan")
         res = combine(windows, u_reference_w=u_ref, u_resolution_w=_u_resolution_w(points, bit_kg_per_s, 2),
-                      marginal_u_rel=_marginal_u_rel(points, mean))
+                      marginal_u_rel=marginal_u_rel(points, mean, MARGINAL_U_REL))
         return dataclasses.replace(res, n_reference_windows=n_ref, method=CI_METHOD), delta
     windows, points = standstill_windows(sources, rate_of)
     mean = _mean_w(windows)
-    res = combine(windows, u_resolution_w=_u_resolution_w(points, bit_kg_per_s, 1), u_map_w=_map_u_w(points, mean),
+    res = combine(windows, u_resolution_w=_u_resolution_w(points, bit_kg_per_s, 1), u_map_w=map_level_u_w(points, mean),
                   u_logger_w=_logger_u_w(points))
     return dataclasses.replace(res, method=CI_METHOD_FUEL_CUT), float("nan")
 
 
 def identify_idle(cycles: Sequence[Any], vehicle_for: Callable[[Any], Any], fuel_fit: Any = None,
                   density_kg_per_m3: float | None = None, u_dispensed_kg: float | None = None,
-                  spans: Sequence[Any] = ()) -> IdleId:
+                  spans: Sequence[Any] = (), reference: bool = True) -> IdleId:
     """The extra idle load over ``cycles`` (:class:`hhvalid.contracts.CycleData`) from their logs.
 
     ``vehicle_for(cycle)`` is the stated vehicle of a cycle (its map, idle speed and loads); the logger's
@@ -376,7 +353,8 @@ def identify_idle(cycles: Sequence[Any], vehicle_for: Callable[[Any], Any], fuel
     ``density_kg_per_m3`` and the raw CAN rate logged, the rate is re-calibrated (its gain re-fitted at
     the zero read at fuel cut, :mod:`hhvalid.discover.can_zero`); without them the calibrated
     ``fuel_rate_kg_per_s`` is read as it is, which only a synthetic input can justify.
-    ``u_dispensed_kg``: the stated per-cycle standard uncertainty of the dispensed fuel.
+    ``u_dispensed_kg``: the stated per-cycle standard uncertainty of the dispensed fuel; ``reference``
+    false: the fuel-cut route even where a rolling idle is logged (its own allowance's measurement).
     """
     sources = _sources(cycles, vehicle_for, spans)
     raw = (fuel_fit is not None and density_kg_per_m3 is not None and bool(cycles)
@@ -386,7 +364,7 @@ def identify_idle(cycles: Sequence[Any], vehicle_for: Callable[[Any], Any], fuel
                       "the CAN fuel rate is not logged raw: its zero cannot be read")
     if not raw:
         res, _ = _route(sources, lambda f: f["fuel_rate_kg_per_s"].to_numpy(float) if "fuel_rate_kg_per_s" in f
-                        else None, 0.0)
+                        else None, 0.0, reference)
         return res
     rho = float(density_kg_per_m3)  # type: ignore[arg-type]
     q_bit = rho * CAN_RESOLUTION_L_PER_H * units.L_PER_H
@@ -403,7 +381,7 @@ def identify_idle(cycles: Sequence[Any], vehicle_for: Callable[[Any], Any], fuel
             if "can_fuel_rate_m3_per_s" not in f:
                 return None
             return gain * (rho * f["can_fuel_rate_m3_per_s"].to_numpy(float) - offset)
-        res, delta = _route(sources, rate, gain * q_bit)
+        res, delta = _route(sources, rate, gain * q_bit, reference)
         return res, delta, gain
 
     res, delta, gain = at(zero.mean_kg_per_s)
@@ -427,15 +405,24 @@ CI_METHOD = ("settled standstill fuel against settled rolling idle (the dyno coa
              "the stated loads without the standstill extra), the difference through the engine map's inverse at "
              "the logged idle speed; Student t over standstill windows ⊕ the reference's t ⊕ two CAN readings' "
              "resolution ⊕ CAN gain ⊕ the map's marginal fuel (Willans slope, chord bound between nodes) (idle_id)")
+#: the fuel-cut route: its own model-form allowance under ``<parameter>@fuel_cut`` in the allowance file
+#: (the spelling of hhvalid.discover.acceptance.route_key), measured by model_form on clean campaigns
+FUEL_CUT_ROUTE = "fuel_cut"
+#: [W] until measured under its own key: this route's largest clean |estimate − stated| over the 14 clean
+#: campaigns (seeds 0–6, both plants; bench/bench_model_form.py --part discovery), when it was the only route
+#: (hhvalid/data/model_form_allowance.toml at commit 84a3979)
+FUEL_CUT_ALLOWANCE_FALLBACK_W = 296.43057090688694
 CI_METHOD_FUEL_CUT = ("settled standstill fuel (CAN rate with its zero read at fuel cut, gain re-fitted to the "
                       "dispensed fuel) − the engine map at the logged idle speed, / the map's marginal fuel per "
                       "watt; Student t over standstill windows ⊕ CAN zero ⊕ CAN resolution ⊕ marginal efficiency "
                       "⊕ the map's reading between its nodes ⊕ the logger's alternator load (idle_id)")
 
 
-def identify_campaign(model: Any, cycles: Sequence[Any]) -> tuple[float, tuple[float, float], IdleId]:
+def identify_campaign(model: Any, cycles: Sequence[Any], reference: bool = True
+                      ) -> tuple[float, tuple[float, float], IdleId]:
     """(idle extra power [W], its 95 % interval, the identification) over a discovery model's ``cycles``
-    and their sessions' samples outside every cycle: the stated idle extra plus what the logs show above it."""
+    and their sessions' samples outside every cycle: the stated idle extra plus what the logs show above it
+    (``reference``: as :func:`identify_idle`)."""
     unc = model.prep.manifest.uncertainty
     # per cycle: the stated dispensing uncertainty and the scale's resolution (two weighings, rectangular)
     u_d_kg = float(np.hypot(unc.dispensed_g, unc.scale_resolution_g * np.sqrt(2.0 / 12.0))) * units.G
@@ -444,6 +431,17 @@ def identify_campaign(model: Any, cycles: Sequence[Any]) -> tuple[float, tuple[f
         return model.vehicle_for(c, {})
     spans = session_spans(model.prep, cycles, vehicle_for, getattr(model, "ignored_sessions", {}))
     res = identify_idle(cycles, vehicle_for, model.prep.fuel_fit, float(model.prep.manifest.fuel.density_kg_per_m3),
-                        u_d_kg, spans=spans)
+                        u_d_kg, spans=spans, reference=reference)
     stated = float(model.value(PARAMETER, {}))
     return stated + res.extra_power_w, (stated + res.ci_w[0], stated + res.ci_w[1]), res
+
+
+def fuel_cut_allowance_w() -> tuple[float, str]:
+    """The fuel-cut route's own model-form allowance [W] and its source (the file's measured key, else
+    :data:`FUEL_CUT_ALLOWANCE_FALLBACK_W`): its clean deviations are the map's level and the CAN zero, which
+    the rolling-idle route cancels, so the general allowance (measured on that route) does not hold for it."""
+    f = discovery_allowance()
+    key = f"{PARAMETER}@{FUEL_CUT_ROUTE}"
+    if key in f:
+        return f[key], f"hhvalid/data/model_form_allowance.toml [discovery.parameters] ({FUEL_CUT_ROUTE})"
+    return FUEL_CUT_ALLOWANCE_FALLBACK_W, "the route's clean campaigns of both rig plants (idle_id)"

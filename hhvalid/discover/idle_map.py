@@ -10,7 +10,7 @@ neighbouring segments are collinear and largest near a kink (the fuel-cut corner
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -20,6 +20,8 @@ from hhvalid.model.engine import EngineMap, fuel_rate_scalar
 
 #: ``fuel(ω [rad/s], torque [N·m]) → kg/s``
 FuelMap = Callable[[float, float], float]
+#: a settled idle point: (its vehicle, idle speed [rad/s], stated load [W], the logger's share of it [W])
+Point = tuple[Any, float, float, float]
 #: map torque step [N·m] for the local marginal fuel where the map cannot be inverted (fuel cut below)
 DTORQUE_NM = 20.0
 
@@ -101,4 +103,28 @@ def map_slope_rel_bound(fuel_map: FuelMap, torque_grid_nm: np.ndarray, speed_rad
         if not s[j] > 0:
             return float("inf")
         out = max(out, float(max(f2[j], f2[j + 1]) * (tg[j + 1] - tg[j]) / (2.0 * s[j])))
+    return out
+
+
+def marginal_u_rel(points: Sequence[Point], extra_w: float, marginal_u_rel_willans: float) -> float:
+    """The marginal fuel's relative standard uncertainty at the idle ``points`` (vehicle, idle speed, stated
+    load, ...): the Willans slope's ``marginal_u_rel_willans`` ⊕ the chord's bound over the loads read
+    (stated to stated + extra), rectangular."""
+    r = 0.0
+    for veh, w_idle, load, _log in points:
+        em = EngineMap.for_vehicle(veh)
+        top = load + (extra_w if np.isfinite(extra_w) else 0.0)
+        r = max(r, map_slope_rel_bound(map_fuel(veh), em.torque_grid_nm, w_idle, load / w_idle, top / w_idle))
+    return float(np.hypot(marginal_u_rel_willans, r / np.sqrt(3.0)))
+
+
+def map_level_u_w(points: Sequence[Point], extra_w: float) -> float:
+    """Standard uncertainty [W] of the map's level at the settled idle points (fuel-cut route): the largest
+    rectangular half-width of :func:`~hhvalid.discover.idle_map.map_interpolation_w` at the stated load and at the load the fuel
+    shows, /√3."""
+    out = 0.0
+    for veh, w_idle, load, _log in points:
+        em, fm = EngineMap.for_vehicle(veh), map_fuel(veh)
+        loads = (load, load + extra_w) if np.isfinite(extra_w) else (load,)
+        out = max(out, max(map_interpolation_w(fm, em.torque_grid_nm, w_idle, p / w_idle) for p in loads) / np.sqrt(3.0))
     return out

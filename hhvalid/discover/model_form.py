@@ -9,7 +9,9 @@ cycles of :func:`hhvalid.pipeline.split_cycles`, starting from the vehicle file 
   τ and leakage scale, |estimate − stated| on the natural scale (log for all three); behind a stated
   isolation valve the leakage scale is the valve-close estimate's (:mod:`hhvalid.discover.valve_leak`),
   the one discovery reports there (a reading at or below zero, no leak seen, is left out as unidentified);
-* the idle load from settled standstill fuel (:mod:`hhvalid.discover.idle_id`), |estimate − stated| [W];
+* the idle load from settled standstill fuel (:mod:`hhvalid.discover.idle_id`), |estimate − stated| [W],
+  and by its route without the rolling-idle reference (the CAN zero read at fuel cut) under
+  ``<parameter>@fuel_cut``: that route carries the map's level and the zero, which the reference cancels;
 * the fuel per downshift from the fuel at the logged downshifts (:mod:`hhvalid.discover.downshift_id`, the
   estimate and interval discovery's downshift screen and gate use), |estimate − stated| [g];
 * where the sessions end with the dyno coast-down, the F0 and F2 scales it gives
@@ -73,6 +75,9 @@ def clean_deviations(prep: PreparedCampaign) -> dict[str, Any]:
     v, _ci, res = idle_id.identify_campaign(model, cal)
     if res.usable:
         params[idle_id.PARAMETER] = abs(float(v) - float(model.value(idle_id.PARAMETER, {})))
+    v, _ci, res = idle_id.identify_campaign(model, cal, reference=False)  # the route without a rolling idle
+    if res.usable:
+        params[route_key(idle_id.PARAMETER, idle_id.FUEL_CUT_ROUTE)] = abs(float(v) - float(model.value(idle_id.PARAMETER, {})))
     ds = downshift_id.identify(model, cal, {})
     if ds.usable:
         params[downshift_id.PARAMETER] = abs(ds.fuel_g - float(model.value(downshift_id.PARAMETER, {})))

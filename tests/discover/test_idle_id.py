@@ -271,3 +271,13 @@ def test_the_map_inverse_across_nodes():
     load = iid.stated_idle_load_w(veh)
     for extra in (-150.0, 0.0, 2500.0):
         assert imap.inverse_load_w(fm, w, fm(w, (load + extra) / w), load) == pytest.approx(extra, abs=1e-3 * w)
+
+
+def test_the_fuel_cut_route_is_judged_with_its_own_allowance():
+    from hhvalid.allowance import discovery_allowance
+
+    a, src = iid.fuel_cut_allowance_w()
+    # the route carries the map's level and the CAN zero (its clean campaigns read up to 296 W off), which
+    # the rolling-idle reference cancels: the general allowance, measured on that route, is far smaller
+    general = discovery_allowance().get(iid.PARAMETER, 0.0)
+    assert a > general and src

@@ -5,7 +5,8 @@ engine map (discover.idle_id): against the same engine's settled rolling idle (t
 stated loads without the standstill extra), so the CAN rate's offset and the map's level at idle cancel,
 the difference read through the map's inverse with the marginal fuel's uncertainty bounded by the map's
 curvature between its nodes. Without a rolling idle the CAN rate's zero is read at overrun fuel cut
-(discover.can_zero). Where the logs cannot give the zero (no raw CAN rate, or a zero reading with fewer
+(discover.can_zero) and the interval carries that route's own model-form allowance (the map's level and
+the zero, which the rolling idle cancels), since the general one is measured on the rolling-idle route. Where the logs cannot give the zero (no raw CAN rate, or a zero reading with fewer
 than three cycles) the trace fit is kept, its interval widened for the marginal efficiency and the fit's
 own offset term.
 """
@@ -40,6 +41,10 @@ class IdleFuelOffset(Mechanism):
         v, ci, res = idle_id.identify_campaign(model, cycles)
         if not res.usable:
             return {}, f"closed-loop estimate kept: {res.note}"
+        if res.method == idle_id.CI_METHOD_FUEL_CUT:  # its own model form, apart from the general allowance
+            a, src = idle_id.fuel_cut_allowance_w()
+            return {idle_id.PARAMETER: (v, (ci[0] - a, ci[1] + a),
+                                        f"{res.method} ± this route's model-form allowance {a:.0f} W ({src})")}, None
         return {idle_id.PARAMETER: (v, ci, res.method or idle_id.CI_METHOD)}, None
 
 
