@@ -1,8 +1,11 @@
 """PTO torque limit: the DDPM torque is clipped lower than modelled.
 
 A flat top of the logged DDPM torque below the model's limit is the limit's own evidence, whether or not
-the model's controller demands as much (discover.direct.screen_torque_plateau); the held-out metric is the
-logged flat top against the model's limit at the unit's shaft.
+the model's controller demands as much (discover.direct.screen_torque_plateau): the top 1 % of the logged
+torque within 5 %, or, for a limit the truck reaches only now and then (one braking event a cycle), a
+second of torque held on its top with displacement in reserve while the logged motion asked for more
+(discover.direct.held_back). The held-out metric is the logged flat top against the model's limit at the
+unit's shaft.
 """
 
 from __future__ import annotations
