@@ -111,28 +111,56 @@ def test_independent_plant_leakage_is_identified_from_logged_inputs():
     # a truck the model has never seen, its pump leaking 20 × its own nominal law behind the isolation
     # valve its vehicle file states (hhvalid.rig.independent): the leakage-scale interval lies above the
     # stated one by more than the model-form allowance; the pre-charge interval keeps the true value (the
-    # leak is not blamed on the gas). τ: the replay's leak acts only around strokes (the valve rule), where
-    # the plant's flow-stirred gas cools faster than one τ: τ reads 280–380 s for 500 s on seeds 0–4
-    # (bench/bench_leak_isolation.py), model form within τ's measured allowance, not a heat loss
+    # leak is not blamed on the gas). τ is a nuisance here (the replay integrates the logged flow, whose
+    # raster error τ absorbs); discovery reports τ from the standstill sags (tests below)
     res, truth = _identify_campaign({"pump_leakage": {"k": 20.0}}, seed=0, cycles=1)
     assert truth["vehicle_truth"][aid.LEAKAGE] == 20.0
     assert res.ci[aid.LEAKAGE][0] > res.stated[aid.LEAKAGE]
     assert _log_dev(res, aid.LEAKAGE) > allowance(aid.LEAKAGE)[0], res.ci[aid.LEAKAGE]
     lo, hi = res.ci[aid.PRECHARGE]
     assert lo <= truth["vehicle_truth"][aid.PRECHARGE] <= hi, res.ci[aid.PRECHARGE]
-    assert abs(math.log(res.values[aid.TAU] / truth["vehicle_truth"][aid.TAU])) <= allowance(aid.TAU)[0]
 
 
 def test_independent_plant_clean_control_blames_nothing():
     # clean truck, seed 7 (outside the seeds 0–6 the allowance was measured on, so it is a fresh draw): no
     # accumulator parameter's interval lies beyond the stated value by more than its model-form allowance
     res, _ = _identify_campaign({}, seed=7)
-    for name in (aid.PRECHARGE, aid.TAU):
-        assert _log_dev(res, name) <= allowance(name)[0], (name, res.values[name], res.ci[name])
+    assert _log_dev(res, aid.PRECHARGE) <= allowance(aid.PRECHARGE)[0], res.ci[aid.PRECHARGE]
+    # τ as discovery reports it: the standstill sags' cooling fit, its interval widened by the allowance
+    tau, (lo, hi), stated = _cooling_tau_campaign({}, seed=7)
+    assert lo * math.exp(-allowance(aid.TAU)[0]) <= stated <= hi * math.exp(allowance(aid.TAU)[0]), (tau, lo, hi)
     # behind the stated isolation valve the leak is read at the valve closes, not from the replay (whose
     # leak is confounded with the stirred cooling after strokes: module docstring); that one blames nothing
     vl = _valve_leak_campaign({}, seed=7)
     assert vl.ci[0] <= vl.stated * math.exp(allowance(aid.LEAKAGE)[0]), (vl.scale, vl.ci)
+
+
+def _cooling_tau_campaign(effects: dict, seed: int, plant: str = "independent"):
+    """(τ, its 95 % interval, the stated τ) of the campaign's hybrid cycles from validate's cooling fit of
+    the standstill sags, pooled over cycles (what discovery reports for accumulator_heat_loss)."""
+    from hhvalid.discover.runner import start_vehicle
+    from hhvalid.pipeline import prepare_campaign
+    from hhvalid.rig.testing import cached_campaign
+    from hhvalid.validate.cooling import fit_session_tau, pooled_tau
+
+    cdir, _ = cached_campaign(effects=effects, seed=seed, **({} if plant == "shared" else {"plant": plant}))
+    prep = prepare_campaign(cdir)
+    veh = start_vehicle(prep, "hybrid", None)
+    fits = [fit_session_tau(c.key, c.frame, veh) for c in prep.usable_cycles() if c.configuration == "hybrid"]
+    tau, ci = pooled_tau([f for f in fits if f is not None])
+    return tau, ci, float(veh.accumulator.tau_s)
+
+
+@pytest.mark.parametrize("plant", ["independent", "shared"])
+def test_heat_loss_is_read_from_the_standstill_sags_on_both_plants(plant):
+    # the gas cooling with τ = 50 s (an accumulator without foam) on seed 0 of each plant: the reported
+    # interval (statistical, widened by τ's model-form allowance) covers the true τ and excludes the stated
+    # one; on the independent plant the single τ reads short (its wall's hA grows with ΔT^⅓), which the
+    # allowance measured on clean campaigns carries
+    tau, (lo, hi), stated = _cooling_tau_campaign({"accumulator_heat_loss": {"tau_s": 50.0}}, seed=0, plant=plant)
+    a = allowance(aid.TAU)[0]
+    assert lo * math.exp(-a) <= 50.0 <= hi * math.exp(a), (tau, lo, hi)
+    assert hi * math.exp(a) < stated, (tau, lo, hi)
 
 
 def _valve_leak_campaign(effects: dict, seed: int, **kw):

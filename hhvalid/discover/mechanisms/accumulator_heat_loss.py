@@ -1,8 +1,17 @@
 """Accumulator heat loss: the gas cools after a charge with another time constant than the model's.
 
 Tested on the pressure sag within each standstill with the DDPM idle (the sag's dwell-time shape); sized
-by validate's cooling fit of the logged sags, pooled over cycles, and reported from the logged-input
-accumulator identification when it runs (discover.accumulator_id).
+and reported by validate's cooling fit of the logged sags, pooled over cycles (value and interval).
+
+Why the standstill sags and not the logged-input replay (discover.accumulator_id, which fits τ too, as a
+nuisance beside the pre-charge): the replay integrates the logged flow over a whole cycle, and a flow
+read at the 10 Hz raster is good to only about 0.4 % of the ~56 l a cycle moves each way (the logged
+accumulator energy against the rig's), about the oil the stated leak loses; τ absorbs that drift. On
+the 14 clean campaigns (seeds 0–6 of both plants) the replay read τ 0.57–1.23 × the stated, the cooling
+fit 0.92–0.94 × on the shared plant (its own gas law) and 0.75–0.77 × on the independent one (its wall
+heat transfer grows with ΔT^⅓, so a single τ reads short at a stop's ΔT): the model-form allowance of
+τ falls from 0.555 to 0.284 (log), and every hidden heat loss of the detection cases (τ 33–143 s, seeds
+0–4 of both plants, alone and beside a road-load error) lies inside the reported interval.
 """
 
 from __future__ import annotations
@@ -47,4 +56,4 @@ MECHANISM = AccumulatorHeatLoss(
     rig_effect="accumulator_heat_loss",
     held_out_metric=STANDSTILL_SAG_METRIC,
     interval_method="validate's cooling fit of the standstill sags, pooled",
-    windowed=True, direct_estimator=True, accumulator_identified=True)
+    windowed=True, direct_estimator=True)
