@@ -93,10 +93,12 @@ def test_a_limit_near_the_trucks_reach_is_a_flat_top_that_excludes_the_stated_li
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("plant", harness.PLANTS)
-@pytest.mark.parametrize("seed", [7, 8])
-def test_clean_control_has_no_flat_top_nor_held_back_torque(plant, seed):
-    _model, s, _true = _screen(plant, seed, {})
+@pytest.mark.parametrize(("plant", "seed", "effects"), [
+    ("independent", 7, {}), ("independent", 8, {}), ("shared", 7, {}), ("shared", 8, {}),
+    # the demand proxy's largest model form: the AMT in lower gears, the engine's drag taking more braking
+    ("independent", 2, {"gear_strategy": {"strategy": "initial"}})])
+def test_control_without_a_limit_has_no_flat_top_nor_held_back_torque(plant, seed, effects):
+    _model, s, _true = _screen(plant, seed, effects)
     held = s.evidence.get("held_back_s", 0.0) if s.testable else 0.0
     assert not s.testable or not s.sign_ok, s
     assert held < direct.MIN_HELD_S
