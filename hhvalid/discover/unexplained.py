@@ -19,9 +19,22 @@ standard errors (panel: cycles are separate series). A condition is reported whe
   is not the model's) on every clean seed; that is model form, not an unexplained load. A family the
   clean campaigns did not measure takes the metric's largest allowance.
 
-The size is the mean residual inside the condition, in SI (kg/s, Pa). Quantile bands are named by their
-thresholds (``coolant temperature > 90 °C``) and grouped into families by their third
-(``coolant temperature: upper third``), which the allowance is keyed on.
+The size is the mean residual inside the condition, in SI (kg/s, Pa). Its 95 % interval is the union of
+the Newey–West one and a Student-t one clustered by **episode** (each contiguous stretch of the condition,
+stretches closer than ``EPISODE_GAP_S`` merged; t with episodes − 1 degrees of freedom): a slowly drifting
+closed-loop pressure residual inside a condition the cycle visits eight times is eight observations, not
+thousands, and a per-sample HAC with a lag shorter than the drift understates it. The p-value stays the
+Newey–West one (the clustered one is for the interval's width, where the allowance is judged).
+
+Quantile bands are named by their thresholds (``coolant temperature > 90 °C``) and grouped into families
+by their third (``coolant temperature: upper third``), which the allowance is keyed on. A load that a
+thermostatic switch turns on near the top of the coolant's range and off well below it (a viscous fan:
+on at 91 °C, off at 86 °C) is neither a temperature band nor a top tenth: with its hysteresis the fan
+runs at every temperature between the two, but only on the way down from the top. The ``switched``
+family follows the logged coolant temperature through a hysteresis relay, on from where it reaches its
+99th percentile until it falls back to its median (``coolant temperature switched: on ≥ 91 °C, off ≤
+88 °C``); the relay is kept to the coolant, whose switches (fans, shutters) load the engine, while the
+accumulator pressure's own hysteresis is the controller the model already has.
 """
 
 from __future__ import annotations
@@ -31,6 +44,7 @@ from functools import partial
 from typing import Any
 
 import numpy as np
+from scipy import stats
 
 from hhvalid.allowance import unexplained_allowance
 from hhvalid.discover.records import Unexplained
@@ -68,6 +82,47 @@ def _third(k: int, tr: CycleTrace) -> np.ndarray:
 
 
 Z95 = 1.959964  # two-sided 95 % normal quantile (the size interval)
+EPISODE_GAP_S = 10.0  # stretches of a condition closer than this are one episode (a shift's ±2 s windows
+#                       a few seconds apart, a relay flickering at one quantisation step are one event)
+RELAY_ON_QUANTILE = 0.99   # the switched family's on level: the top of the signal's logged range
+RELAY_OFF_QUANTILE = 0.5   # and its off level: the median (a switch's hysteresis spans a few kelvin)
+
+
+def _switched(signal: str, on: float, off: float, tr: CycleTrace) -> np.ndarray | None:
+    """A hysteresis relay on the logged ``signal``: on from a sample at or above ``on`` until one at or
+    below ``off``; off at the start of each cycle (its state before the log is unknown)."""
+    if signal not in tr.meas:
+        return None
+    x = tr.meas[signal]
+    state = np.zeros(x.size, bool)
+    on_now = False
+    for i, v in enumerate(x):
+        if v >= on:
+            on_now = True
+        elif v <= off:
+            on_now = False
+        state[i] = on_now
+    return state
+
+
+def episodes(mask: np.ndarray, gap_samples: int) -> np.ndarray:
+    """Episode label of every sample of ``mask`` (−1 outside): contiguous stretches, those separated by
+    fewer than ``gap_samples`` samples merged."""
+    lab = np.full(mask.size, -1)
+    idx = np.flatnonzero(mask)
+    if idx.size:
+        lab[idx] = np.concatenate([[0], np.cumsum(np.diff(idx) > gap_samples)])
+    return lab
+
+
+def _episode_se(y: np.ndarray, episode: np.ndarray) -> tuple[float, int]:
+    """Cluster-robust standard error of the mean of ``y`` with episodes as clusters (CR1), and their count."""
+    labels, inv = np.unique(episode, return_inverse=True)
+    g = labels.size
+    if g < 2:
+        return float("inf"), g
+    sums = np.bincount(inv, weights=y - y.mean())
+    return float(np.sqrt(g / (g - 1) * np.sum(sums**2)) / y.size), g
 
 
 def family_key(metric: str, family: str) -> str:
@@ -106,6 +161,11 @@ def conditions(traces: Sequence[CycleTrace], idle_rad_per_s: float) -> dict[str,
         # set point stay out), isolates it
         if q9 > q2:
             out[f"{name} > {unit_fmt(q9)} (top tenth)"] = (f"{name}: top tenth", partial(_band_above, sig, q9))
+        if sig == "coolant_temp_k":
+            on, off = np.quantile(vals, [RELAY_ON_QUANTILE, RELAY_OFF_QUANTILE])
+            if on > off:
+                out[f"{name} switched: on ≥ {unit_fmt(on)}, off ≤ {unit_fmt(off)}"] = (
+                    f"{name}: switched", partial(_switched, sig, on, off))
     for k, tag in enumerate(("first", "middle", "last")):
         label = f"time: {tag} third of the cycle"
         out[label] = (label, partial(_third, k))
@@ -118,7 +178,8 @@ def _metrics(tr: CycleTrace) -> dict[str, np.ndarray | None]:
 
 def condition_rows(traces: Sequence[CycleTrace], idle_rad_per_s: float) -> list[dict[str, Any]]:
     """Every metric × condition pair: the mean residual inside the condition, its Newey–West standard
-    error and unadjusted p-value, its share of the squared residual and of the time, the metric's RMS."""
+    error and unadjusted p-value, its episode-clustered standard error with the episodes' count, its
+    share of the squared residual and of the time, the metric's RMS."""
     conds = conditions(traces, idle_rad_per_s)
     rows: list[dict[str, Any]] = []
     for metric in ("fuel_rate_kg_per_s", "hp_pressure_pa"):
@@ -136,26 +197,40 @@ def condition_rows(traces: Sequence[CycleTrace], idle_rad_per_s: float) -> list[
         rms = float(np.sqrt(np.mean(allr**2)))
         ss_total = float(np.sum(allr**2))
         for name, (family, fn) in conds.items():
-            ys, gs = [], []
+            ys, gs, es = [], [], []
+            n_ep = 0
             for g, (tr, r) in enumerate(per):
                 m = fn(tr)
                 if m is None:
                     continue
                 sel = np.asarray(m, bool) & np.isfinite(r)
+                ep = episodes(sel, int(round(EPISODE_GAP_S / tr.dt_s)))
                 ys.append(r[sel])
                 gs.append(np.full(int(sel.sum()), g))
+                es.append(ep[sel] + n_ep)
+                n_ep += int(ep.max()) + 1 if sel.any() else 0
             if not ys:
                 continue
             y = np.concatenate(ys)
             if y.size < 30 or y.size > 0.95 * allr.size:
                 continue
             fit = hac_ols(y, np.ones((y.size, 1)), groups=np.concatenate(gs))
+            se_ep, n_episodes = _episode_se(y, np.concatenate(es))
             share = float(np.sum(y**2) / ss_total) if ss_total > 0 else 0.0
             time_share = y.size / allr.size
             rows.append({"metric": metric, "condition": name, "family": family, "size": float(fit.beta[0]),
-                         "se": float(fit.se[0]), "p": float(fit.p[0]), "share_of_squared_residual": share,
+                         "se": float(fit.se[0]), "p": float(fit.p[0]), "se_episodes": se_ep,
+                         "n_episodes": n_episodes, "share_of_squared_residual": share,
                          "time_share": float(time_share), "rms": rms})
     return rows
+
+
+def half_width(row: dict[str, Any]) -> float:
+    """Half-width of a row's 95 % size interval: the wider of the Newey–West and the episode-clustered
+    Student-t one (module docstring)."""
+    n_ep = int(row["n_episodes"])
+    t = float(stats.t.ppf(0.975, n_ep - 1)) if n_ep >= 2 else float("inf")
+    return max(Z95 * float(row["se"]), t * float(row["se_episodes"]))
 
 
 def allowance_of(metric: str, family: str, table: dict[str, float]) -> float:
@@ -181,12 +256,12 @@ def scan(traces: Sequence[CycleTrace], idle_rad_per_s: float, alpha: float = 0.0
     for row, pa in zip(rows, adj):
         conc = row["share_of_squared_residual"] / max(row["time_share"], 1e-12)
         allowed = allowance_of(row["metric"], row["family"], table)
-        near_edge = abs(row["size"]) - Z95 * row["se"]
+        hw = half_width(row)
+        near_edge = abs(row["size"]) - hw
         if (pa < alpha and conc >= min_concentration and abs(row["size"]) >= min_size * row["rms"]
                 and row["time_share"] >= min_time_share and near_edge > allowed):
             out.append(Unexplained(metric=row["metric"], condition=row["condition"], family=row["family"],
-                                   size=row["size"],
-                                   size_ci=(row["size"] - Z95 * row["se"], row["size"] + Z95 * row["se"]),
+                                   size=row["size"], size_ci=(row["size"] - hw, row["size"] + hw),
                                    allowance=allowed, p_value_holm=float(pa), concentration=float(conc),
                                    time_share=row["time_share"],
                                    statement=f"unexplained residual, concentrated in {row['condition']}"))

@@ -125,8 +125,8 @@ def test_quantile_bands_are_grouped_by_their_third():
         tr.meas["coolant_temp_k"] = np.linspace(350.0, 365.0, tr.time_s.size)
     fams = {name: fam for name, (fam, _fn) in unexplained.conditions(traces, 80.0).items()}
     assert sorted(f for f in fams.values() if f.startswith("coolant")) == [
-        "coolant temperature: lower third", "coolant temperature: middle third", "coolant temperature: top tenth",
-        "coolant temperature: upper third"]
+        "coolant temperature: lower third", "coolant temperature: middle third", "coolant temperature: switched",
+        "coolant temperature: top tenth", "coolant temperature: upper third"]
     assert fams["standstill"] == "standstill"
 
 
