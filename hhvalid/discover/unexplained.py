@@ -33,8 +33,9 @@ on at 91 °C, off at 86 °C) is neither a temperature band nor a top tenth: with
 runs at every temperature between the two, but only on the way down from the top. The ``switched``
 family follows the logged coolant temperature through a hysteresis relay, on from where it reaches its
 99th percentile until it falls back to its median (``coolant temperature switched: on ≥ 91 °C, off ≤
-88 °C``); the relay is kept to the coolant, whose switches (fans, shutters) load the engine, while the
-accumulator pressure's own hysteresis is the controller the model already has.
+88 °C``). The relay is kept to the coolant, whose switches (fans, shutters) load the engine, and is
+scanned on the fuel rate only (``SWITCHED_METRICS``), where such a load acts; the accumulator pressure's
+own hysteresis is the controller the model already has.
 """
 
 from __future__ import annotations
@@ -86,6 +87,8 @@ EPISODE_GAP_S = 10.0  # stretches of a condition closer than this are one episod
 #                       a few seconds apart, a relay flickering at one quantisation step are one event)
 RELAY_ON_QUANTILE = 0.99   # the switched family's on level: the top of the signal's logged range
 RELAY_OFF_QUANTILE = 0.5   # and its off level: the median (a switch's hysteresis spans a few kelvin)
+SWITCHED_FAMILY = "coolant temperature: switched"
+SWITCHED_METRICS = ("fuel_rate_kg_per_s",)  # an engine load switched by the coolant shows in the fuel
 
 
 def _switched(signal: str, on: float, off: float, tr: CycleTrace) -> np.ndarray | None:
@@ -165,7 +168,7 @@ def conditions(traces: Sequence[CycleTrace], idle_rad_per_s: float) -> dict[str,
             on, off = np.quantile(vals, [RELAY_ON_QUANTILE, RELAY_OFF_QUANTILE])
             if on > off:
                 out[f"{name} switched: on ≥ {unit_fmt(on)}, off ≤ {unit_fmt(off)}"] = (
-                    f"{name}: switched", partial(_switched, sig, on, off))
+                    SWITCHED_FAMILY, partial(_switched, sig, on, off))
     for k, tag in enumerate(("first", "middle", "last")):
         label = f"time: {tag} third of the cycle"
         out[label] = (label, partial(_third, k))
@@ -197,6 +200,8 @@ def condition_rows(traces: Sequence[CycleTrace], idle_rad_per_s: float) -> list[
         rms = float(np.sqrt(np.mean(allr**2)))
         ss_total = float(np.sum(allr**2))
         for name, (family, fn) in conds.items():
+            if family == SWITCHED_FAMILY and metric not in SWITCHED_METRICS:
+                continue
             ys, gs, es = [], [], []
             n_ep = 0
             for g, (tr, r) in enumerate(per):

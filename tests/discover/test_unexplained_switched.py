@@ -47,6 +47,7 @@ def test_a_fan_switched_by_coolant_temperature_is_unexplained_in_the_coolant_con
     assert hits, "the switched load was not found"
     assert hits[0].family == "coolant temperature: switched", [h.condition for h in hits]
     assert all(h.family.startswith("coolant temperature") for h in hits), [h.condition for h in hits]
+    assert hits[0].metric == "fuel_rate_kg_per_s"
     # the relay is on from the top (91 °C) down to the median: the first part of the fan's run and the
     # seconds at 91 °C before it, so its mean is the load diluted, well clear of zero
     assert "on ≥ 91 °C" in hits[0].condition
