@@ -5,10 +5,12 @@ and every concentrated residual, is model form (the model's equations against th
 mechanism. :func:`clean_deviations` measures, on the cycles the acceptance gate judges (the calibration
 cycles of :func:`hhvalid.pipeline.split_cycles`, starting from the vehicle file as stated):
 
-* the accumulator identified from its logged inputs (:mod:`hhvalid.discover.accumulator_id`): pre-charge,
-  τ and leakage scale, |estimate − stated| on the natural scale (log for all three); behind a stated
-  isolation valve the leakage scale is the valve-close estimate's (:mod:`hhvalid.discover.valve_leak`),
-  the one discovery reports there (a reading at or below zero, no leak seen, is left out as unidentified);
+* the accumulator as discovery reports it, |estimate − stated| on the log scale: the pre-charge identified
+  from its logged inputs (:mod:`hhvalid.discover.accumulator_id`); τ from the standstill sags' cooling fit
+  (:func:`hhvalid.discover.fitting.cooling_tau`); the leakage scale behind a stated isolation valve from
+  the valve closes (:mod:`hhvalid.discover.valve_leak`; a reading at or below zero, no leak seen, is left
+  out as unidentified), else from the cooling fit with τ held at the stated value
+  (:func:`hhvalid.discover.mechanisms.pump_leakage.leakage_from_cooling`);
 * the idle load from settled standstill fuel (:mod:`hhvalid.discover.idle_id`), |estimate − stated| [W],
   and by its route without the rolling-idle reference (the CAN zero read at fuel cut) under
   ``<parameter>@fuel_cut``: that route carries the map's level and the zero, which the reference cancels;
@@ -38,14 +40,43 @@ from typing import Any
 from hhvalid.contracts import PreparedCampaign
 from hhvalid.discover import accumulator_id, downshift_id, idle_id, roadload_id
 from hhvalid.discover.acceptance import COAST_DOWN_ROUTE, route_key
+from hhvalid.discover.fitting import cooling_tau
+from hhvalid.discover.mechanisms.pump_leakage import MECHANISM as PUMP_LEAKAGE
+from hhvalid.discover.mechanisms.pump_leakage import leakage_from_cooling
 from hhvalid.discover.runner import CampaignModel
 from hhvalid.discover.unexplained import condition_rows, family_key
 from hhvalid.discover.valve_leak import valve_leak
 from hhvalid.pipeline import split_cycles
 
+TAU = "accumulator.tau_s"
+
 
 def _log_change(value: float, stated: float) -> float:
     return math.log(value / stated) if value > 0 and stated > 0 else math.nan
+
+
+def _reported_accumulator(model: CampaignModel, cal: list[Any]) -> dict[str, float]:
+    """τ and leakage scale as discovery reports them: τ from the standstill sags' cooling fit; the leak
+    from the valve closes behind a stated isolation valve, else from the cooling fit with τ held."""
+    out: dict[str, float] = {}
+    tau, _ci = cooling_tau(model, {}, cal)
+    d = _log_change(float(tau), float(model.value(TAU, {})))
+    if math.isfinite(d):
+        out[TAU] = abs(d)
+    hybrid = [c for c in cal if c.configuration != "baseline"]
+    if not hybrid:
+        return out
+    stated_k = float(model.value(accumulator_id.LEAKAGE, {}))
+    if model.vehicle_for(hybrid[0], {}).ddpm.isolation_valve_close_delay_s is not None:
+        vl = valve_leak([(c.key, c.frame) for c in hybrid], model.vehicle_for(hybrid[0], {}))
+        d = _log_change(vl.scale, vl.stated) if vl is not None else math.nan
+    else:
+        ref = model.base.get("hybrid") or next(iter(model.base.values()))
+        k, _kci = leakage_from_cooling(model, {}, cal, stated_k, PUMP_LEAKAGE.bounds(ref)[0])
+        d = _log_change(float(k), stated_k)
+    if math.isfinite(d):
+        out[accumulator_id.LEAKAGE] = abs(d)
+    return out
 
 
 def clean_deviations(prep: PreparedCampaign) -> dict[str, Any]:
@@ -58,15 +89,9 @@ def clean_deviations(prep: PreparedCampaign) -> dict[str, Any]:
     if acc is not None:
         for name, stated in acc.stated.items():
             d = _log_change(float(acc.values[name]), float(stated))
-            if math.isfinite(d) and name not in acc.fit.at_bound:
+            if math.isfinite(d) and name not in acc.fit.at_bound and name not in (TAU, accumulator_id.LEAKAGE):
                 params[name] = abs(d)
-    hybrid = [c for c in cal if c.configuration != "baseline"]
-    if hybrid and model.vehicle_for(hybrid[0], {}).ddpm.isolation_valve_close_delay_s is not None:
-        params.pop(accumulator_id.LEAKAGE, None)
-        vl = valve_leak([(c.key, c.frame) for c in hybrid], model.vehicle_for(hybrid[0], {}))
-        d = _log_change(vl.scale, vl.stated) if vl is not None else math.nan
-        if math.isfinite(d):
-            params[accumulator_id.LEAKAGE] = abs(d)
+    params.update(_reported_accumulator(model, cal))
     rl = roadload_id.identify_campaign(model, cal)
     if rl.usable and rl.n_coast_downs >= 1:  # the coast-down route has its own allowance
         for name, scale in zip(roadload_id.PARAMETERS, (rl.f0_scale, rl.f2_scale)):
