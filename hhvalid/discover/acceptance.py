@@ -38,28 +38,19 @@ LOG_PARAMETERS = frozenset({
 })
 
 #: model-form allowance per parameter (natural scale: log units for LOG_PARAMETERS, else the parameter's
-#: unit): the largest clean-campaign deviation (:func:`allowance_from_clean`: |estimate − stated| of the
-#: screens and of any finding, which on a clean campaign is model form by definition) over clean campaigns
-#: of both rig plants, rounded up. Campaigns: ``hhvalid.rig.testing.cached_campaign(seed=s, **kw)``
-#: (baseline + hybrid session, warm-up + 2 cycles, 50 Hz, 5 ms step), ``discover_campaign(prepare_campaign(
-#: folder))`` from the vehicle file; measured 2026-12:
+#: unit) used where the data file's ``[discovery.parameters]`` has no key: the file's values, measured by
+#: :mod:`hhvalid.discover.model_form` on 14 clean campaigns of both rig plants, replace these. Two keys are
+#: measured nowhere else:
 #:
-#: ====================  ==============================  ==================================
-#: parameter             existing plant (seeds 0, 1, 2)  independent plant (seeds 0, 1)
-#: ====================  ==============================  ==================================
-#: downshift fuel        0.049 g                         0.228 g
-#: idle load             245 W                           387 W
-#: F0, F2 scale (log)    0.0076                          0.054
-#: τ (log)               0.030                           0.203 (τ_eff 408–419 s, stated 500)
-#: leakage scale (log)   0.296                           0.443
-#: pre-charge (log)      0.019                           0.021
-#: ====================  ==============================  ==================================
+#: * the road load's cycle-fuel route (F0, F2 scale, log): 0.055, the first clean-campaign measurement
+#:   (independent plant, seeds 0 and 1, no coast-downs); the coast-down route has its own measured key;
+#: * the PTO limit (log): 0.03. A clean truck shows neither a flat top of the logged DDPM torque nor a
+#:   held-back one (:mod:`hhvalid.discover.direct`: no clean campaign of either plant has a plateau), so no
+#:   clean deviation exists to measure; 3 % is the plateau width the flat-top test first used, below the
+#:   5 % it uses now.
 #:
-#: The PTO limit is never screened on a clean campaign of either plant (the model never demands more
-#: than the logged ceiling): its allowance is the 3 % plateau width below which a logged torque counts as
-#: clipped (discover/direct.py PLATEAU_WIDTH). The independent plant shares no code with the model, so its
-#: deviations are the model's form error on a truck it has never seen; a ``[discovery]`` table in the data
-#: file (below) replaces these values when clean campaigns of more seeds or another plant are measured.
+#: The other values are the first measurement (existing plant seeds 0–2, independent seeds 0–1, before the
+#: logged-input estimators), kept as the fallback for a data file without a ``[discovery]`` table.
 MEASURED_ALLOWANCE: dict[str, float] = {
     "engine.downshift_fuel_g": 0.23,
     "engine.idle_extra_power_w": 400.0,
