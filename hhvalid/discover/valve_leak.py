@@ -9,11 +9,16 @@ close is a window from a guard after the last stroke to up to 40 s after the clo
 the next stroke); in it the logged pressure is regressed on the window's own level and cooling plus
 s·φ(t), φ the model accumulator's pressure response to the model's leakage law at scale 1 while the
 valve is open (:func:`hhvalid.model.accumulator.simulate_gas`, from the window's logged start; it
-carries the gas stiffness dp/dV). The cooling is the gas relaxing toward the wall: a slope of the
-window's own (its gas's temperature difference) decaying at a rate 1/τ_eff that all windows share.
-s and τ_eff are fitted jointly (the competing mechanisms on the one subsystem: a gas that cools
-faster than the model's bends the pressure the way a stopping leak does), s by pooled least squares
-after projecting out each window's level and cooling, τ_eff by minimising the pooled residual.
+carries the gas stiffness dp/dV). The cooling is the gas relaxing toward the wall: two slopes of the
+window's own (its gas's temperature difference) decaying at a fast and a slow rate that all windows
+share. s and the rates are fitted jointly (the competing mechanisms on the one subsystem: a gas that
+cools faster than the model's bends the pressure the way a stopping leak does), s by pooled least
+squares after projecting out each window's level and cooling, the rates by minimising the pooled
+residual. Two rates, not one: a gas whose wall heat transfer grows with its temperature difference
+relaxes faster early than one exponential allows, and with one rate that bend read as a leak that
+stops at the close (the independent plant's heat-loss campaigns, τ 33–63 s and no hidden leak: 4.4–8.1
+stated leaks with one rate, −2.1 … +0.9 with two; docs/methods.md). The fast rate is bounded below by
+twice the close delay, where a relaxation is over within a window's open part and becomes the step.
 
 Why the cooling is not a free quadratic per window: the curvature a window's quadratic takes is nearly
 the slope change itself over a few seconds, so it eats most of the signal (a clean campaign's interval
@@ -27,9 +32,9 @@ gas then reads the extra cooling after a charge as leakage (measured on clean in
 seeds 0–2: leakage scale 5.5–11 with the valve rule, 2.1–4.5 with the always-on one, for a truth of 0.9;
 bench/bench_leak_isolation.py). The close step sees no flow.
 
-Interval: windows are the clusters; the cluster-robust (sandwich) covariance of (s, log τ_eff) from
-the fit's linearisation, each window's level and slope projected out, with G/(G−1), Student t with G−2
-degrees of freedom; linear in s (the estimator is linear in it; on a clean truck it can read below
+Interval: windows are the clusters; the cluster-robust (sandwich) covariance of s and the log rates
+not at a bound, from the fit's linearisation, each window's level and slopes projected out, with
+G/(G−1), Student t with G − 1 − (free rates) degrees of freedom; linear in s (the estimator is linear in it; on a clean truck it can read below
 zero). What it reads is the leak while the unit idles with the valve open, mostly at standstill: a
 law with a speed or pressure-exponent term reads lower there than over its strokes (the independent
 plant: 0.89 of its whole-open-time equivalent; hhvalid.harness ``model_leakage_scale_at_closes``).
@@ -77,9 +82,12 @@ MIN_WINDOWS = 5
 #: bounds of the windows' shared cooling time constant τ_eff [log s]: a bare steel vessel (~5 s) to
 #: a foam-filled one (~1 h, docs/physics.md §2.1); beyond that the cooling is a straight line over a window
 LOG_TAU_EFF_BOUNDS = (math.log(5.0), math.log(5000.0))
-METHOD = ("slope change of the logged pressure at each isolation-valve close (per-window level and cooling "
-          "slope, the cooling's relaxation time shared and fitted jointly, the model's leak response as "
-          "regressor), windows as clusters, Student t")
+#: the fast relaxation's lower bound in close delays: a relaxation over within the open part of a window
+#: (the close delay less the guard) is indistinguishable from the step the close makes
+FAST_MIN_FACTOR = 2.0
+METHOD = ("slope change of the logged pressure at each isolation-valve close (per-window level and two "
+          "cooling slopes, the cooling's fast and slow relaxation times shared and fitted jointly, the model's "
+          "leak response as regressor), windows as clusters, Student t")
 
 
 @dataclass(frozen=True)
@@ -110,8 +118,9 @@ class ValveLeak:
     #: Σ w·s_w / Σ w (how another leakage law maps onto the model's, hhvalid.harness)
     weights: tuple[float, ...] = field(default_factory=tuple)
     windows: tuple[CloseWindow, ...] = field(default_factory=tuple, repr=False)
-    #: the pressure's relaxation time over the windows, fitted with the scale [s]
+    #: the pressure's slow and fast relaxation times over the windows, fitted with the scale [s]
     tau_eff_s: float = math.nan
+    tau_fast_s: float = math.nan
 
     def excludes(self, value: float) -> bool:
         return not self.ci[0] <= value <= self.ci[1]
@@ -119,7 +128,8 @@ class ValveLeak:
     def to_json(self) -> dict[str, Any]:
         return {"parameter": LEAKAGE, "value": self.scale, "ci": list(self.ci), "stated": self.stated,
                 "scale": "linear", "n_windows": self.n_windows, "cycles": list(self.cycle_keys),
-                "per_window": list(self.per_window), "cooling_tau_eff_s": self.tau_eff_s, "method": METHOD}
+                "per_window": list(self.per_window), "cooling_tau_eff_s": self.tau_eff_s,
+                "cooling_tau_fast_s": self.tau_fast_s, "method": METHOD}
 
 
 def close_windows(key: str, frame: Any, vehicle: Any) -> list[CloseWindow]:
@@ -172,59 +182,92 @@ def cooling_shape(tau_s: np.ndarray, log_tau_eff: float) -> np.ndarray:
     return -np.expm1(-lam * tau_s) / lam
 
 
-def _residualised(w: CloseWindow, log_tau_eff: float) -> tuple[np.ndarray, np.ndarray]:
-    """Pressure and φ with the window's level and cooling (a slope relaxing with τ_eff) projected out."""
-    tau = w.time_s - w.t_close_s
-    q, _ = np.linalg.qr(np.c_[np.ones(tau.size), cooling_shape(tau, log_tau_eff)])
+def _basis(tau: np.ndarray, rates: Sequence[float]) -> np.ndarray:
+    """Orthonormal basis of the window's level and one relaxing slope per shared rate (rank-safe: two
+    rates that merge span one slope)."""
+    x = np.c_[np.ones(tau.size), *[cooling_shape(tau, u) for u in rates]]
+    u_, sv, _ = np.linalg.svd(x, full_matrices=False)
+    return u_[:, sv > sv[0] * 1e-9]
+
+
+def _residualised(w: CloseWindow, rates: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+    """Pressure and φ with the window's level and cooling (slopes relaxing at the shared rates) projected out."""
+    q = _basis(w.time_s - w.t_close_s, rates)
     return w.pressure_pa - q @ (q.T @ w.pressure_pa), w.phi_pa - q @ (q.T @ w.phi_pa)
 
 
-def _pooled(wins: Sequence[CloseWindow], log_tau_eff: float
+def _pooled(wins: Sequence[CloseWindow], rates: Sequence[float]
             ) -> tuple[float, float, list[tuple[np.ndarray, np.ndarray]]]:
-    """(pooled scale, residual sum of squares, per-window residualised (pressure, φ)) at τ_eff."""
-    parts = [_residualised(w, log_tau_eff) for w in wins]
+    """(pooled scale, residual sum of squares, per-window residualised (pressure, φ)) at the rates."""
+    parts = [_residualised(w, rates) for w in wins]
     sxx = float(sum(fr @ fr for _, fr in parts))
     s = float(sum(fr @ yr for yr, fr in parts)) / sxx if sxx > 0.0 else math.nan
     sse = float(sum(float(np.sum((yr - s * fr) ** 2)) for yr, fr in parts)) if sxx > 0.0 else math.inf
     return s, sse, parts
 
 
-def fit_cooling_rate(wins: Sequence[CloseWindow]) -> float:
-    """log τ_eff [log s] of the cooling shared by the windows, fitted jointly with the pooled leakage
-    scale (each window's level and slope its own): the curvature all windows share."""
-    res = optimize.minimize_scalar(lambda u: _pooled(wins, u)[1], bounds=LOG_TAU_EFF_BOUNDS, method="bounded",
-                                   options={"xatol": 1e-3})
-    return float(res.x)
+def fit_cooling_rates(wins: Sequence[CloseWindow], fast_min_s: float) -> tuple[float, float]:
+    """(log τ_fast, log τ_slow) [log s] of the cooling the windows share, fitted jointly with the pooled
+    leakage scale (each window's level and two slopes its own). Two rates because a gas whose wall heat
+    transfer grows with its temperature difference relaxes faster early than one exponential allows, and
+    that bend reads as a stopping leak; the fast one is bounded below by ``fast_min_s``, where a
+    relaxation would be over within the open part of a window and become the close step itself."""
+    lo, hi = math.log(max(fast_min_s, math.exp(LOG_TAU_EFF_BOUNDS[0]))), LOG_TAU_EFF_BOUNDS[1]
+
+    def sse(th: np.ndarray) -> float:
+        return _pooled(wins, tuple(np.clip(th, lo, hi)))[1]
+
+    one = optimize.minimize_scalar(lambda u: _pooled(wins, (u,))[1], bounds=LOG_TAU_EFF_BOUNDS,
+                                   method="bounded", options={"xatol": 1e-3})
+    best: tuple[float, np.ndarray] | None = None
+    for start in ((lo + 0.2, float(one.x)), (lo + 1.0, math.log(300.0)), (lo + 0.2, math.log(60.0))):
+        r = optimize.minimize(sse, np.clip(start, lo, hi), method="Nelder-Mead",
+                              options={"xatol": 1e-3, "fatol": 1e-3 * float(one.fun) / max(len(wins), 1),
+                                       "maxiter": 300})
+        if best is None or r.fun < best[0]:
+            best = (float(r.fun), np.clip(r.x, lo, hi))
+    assert best is not None
+    fast, slow = sorted(float(v) for v in best[1])
+    return fast, slow
 
 
-def _cluster_interval(wins: Sequence[CloseWindow], u: float, s: float,
+def _cluster_interval(wins: Sequence[CloseWindow], rates: Sequence[float], free: Sequence[bool], s: float,
                       parts: list[tuple[np.ndarray, np.ndarray]]) -> float:
-    """Half-width of the 95 % interval of s, clusters = windows, τ_eff estimated with it: the
-    Gauss–Newton linearisation in (s, log τ_eff) with each window's level and slope projected out,
-    the sandwich variance with G/(G−1), Student t with G − 2 degrees of freedom."""
+    """Half-width of the 95 % interval of s, clusters = windows, the rates not at a bound estimated with
+    it: the Gauss–Newton linearisation in (s, log rates) with each window's level and slopes projected
+    out, the sandwich variance with G/(G−1), Student t with G − 1 − (free rates) degrees of freedom."""
     h = 1e-3
     g = len(wins)
-    a = np.zeros((2, 2))
+    k = 1 + int(sum(free))
+    a = np.zeros((k, k))
     scores = []
     for w, (yr, fr) in zip(wins, parts):
         tau = w.time_s - w.t_close_s
-        x = np.c_[np.ones(tau.size), cooling_shape(tau, u)]
+        x = np.c_[np.ones(tau.size), *[cooling_shape(tau, u) for u in rates]]
         coef, *_ = np.linalg.lstsq(x, w.pressure_pa - s * w.phi_pa, rcond=None)
-        # the window's cooling slope times the shape's change with log τ_eff, projected like the rest
-        dshape = coef[1] * (cooling_shape(tau, u + h) - cooling_shape(tau, u - h)) / (2.0 * h)
-        q, _ = np.linalg.qr(x)
-        dr = dshape - q @ (q.T @ dshape)
-        z = np.c_[fr, dr]
+        q = _basis(tau, rates)
+        cols = [fr]
+        for j, (u, is_free) in enumerate(zip(rates, free)):
+            if not is_free:
+                continue
+            # the window's slope at this rate times the shape's change with its log rate, projected
+            d = coef[1 + j] * (cooling_shape(tau, u + h) - cooling_shape(tau, u - h)) / (2.0 * h)
+            cols.append(d - q @ (q.T @ d))
+        z = np.column_stack(cols)
         e = yr - s * fr
         a += z.T @ z
         scores.append(z.T @ e)
     meat = sum(np.outer(sc, sc) for sc in scores) * g / (g - 1)
     try:
-        ainv = np.linalg.inv(a)
+        ainv = np.linalg.pinv(a)
     except np.linalg.LinAlgError:
         return math.inf
     var = float((ainv @ meat @ ainv)[0, 0])
-    return float(stats.t.ppf(0.975, g - 2)) * math.sqrt(max(var, 0.0))
+    return float(stats.t.ppf(0.975, max(g - k, 1))) * math.sqrt(max(var, 0.0))
+
+
+def _fast_min_s(vehicle: Any) -> float:
+    return FAST_MIN_FACTOR * float(vehicle.ddpm.isolation_valve_close_delay_s or 0.0)
 
 
 def valve_leak(cycles: Sequence[tuple[str, Any]], vehicle: Any) -> ValveLeak | None:
@@ -234,16 +277,21 @@ def valve_leak(cycles: Sequence[tuple[str, Any]], vehicle: Any) -> ValveLeak | N
     wins = [w for k, f in cycles for w in close_windows(k, f, vehicle)]
     if len(wins) < MIN_WINDOWS:
         return None
-    u = fit_cooling_rate(wins)
-    s, _sse, parts = _pooled(wins, u)
+    fmin = _fast_min_s(vehicle)
+    rates = fit_cooling_rates(wins, fmin)
+    s, _sse, parts = _pooled(wins, rates)
     if not math.isfinite(s):
         return None
-    half = _cluster_interval(wins, u, s, parts)
+    lo = math.log(max(fmin, math.exp(LOG_TAU_EFF_BOUNDS[0])))
+    free = [lo + 1e-3 < u < LOG_TAU_EFF_BOUNDS[1] - 1e-3 for u in rates]
+    if abs(rates[0] - rates[1]) < 1e-3:  # merged: one rate
+        free = [False, free[1]]
+    half = _cluster_interval(wins, rates, free, s, parts)
     own = tuple(float(fr @ yr / (fr @ fr)) if fr @ fr > 0 else float("nan") for yr, fr in parts)
     keys = tuple(dict.fromkeys(w.key for w in wins))
     weights = tuple(float(fr @ fr) for _, fr in parts)
     return ValveLeak(s, (s - half, s + half), float(vehicle.ddpm.leakage_scale), len(wins), keys, own, weights,
-                     tuple(wins), math.exp(u))
+                     tuple(wins), math.exp(rates[1]), math.exp(rates[0]))
 
 
 def close_step_rms_pa(key: str, frame: Any, vehicle: Any) -> float:
@@ -256,8 +304,8 @@ def close_step_rms_pa(key: str, frame: Any, vehicle: Any) -> float:
         return float("nan")
     # the cooling rate from these windows' own fit (free scale): the same samples and shape whatever
     # the scale under test
-    u = fit_cooling_rate(wins)
-    parts = [(yr, fr) for yr, fr in (_residualised(w, u) for w in wins) if fr @ fr > 0.0]
+    rates = fit_cooling_rates(wins, _fast_min_s(vehicle))
+    parts = [(yr, fr) for yr, fr in (_residualised(w, rates) for w in wins) if fr @ fr > 0.0]
     if not parts:
         return float("nan")
     s = float(vehicle.ddpm.leakage_scale)

@@ -85,15 +85,16 @@ def test_valve_close_estimate_reads_a_known_leak(scale):
 @pytest.mark.parametrize("scale", [1.0, 30.0])
 def test_a_gas_that_relaxes_within_a_window_is_fitted_with_the_leak(scale):
     # τ = 80 s: the gas's cooling bends the pressure visibly over a 40 s window, the way a stopping leak
-    # does; the shared relaxation time is fitted with the scale, so the interval still covers the scale
-    # the frames were made with and the fitted τ_eff is the gas's (within 15 %: at constant volume the
-    # pressure relaxes with the temperature, at the model's τ)
+    # does; the shared relaxation times are fitted with the scale, so the interval still covers the scale
+    # the frames were made with, and one of the two rates is the gas's (at constant volume the pressure
+    # relaxes with the temperature, at the model's τ). Within 30 %: beside it the other slope is free,
+    # near-linear (τ at its 5000 s bound) or at the fast bound, and trades with it (measured 101 s and 84 s)
     veh = load_vehicle("paper-truck").with_overrides({DELAY: 4.0, "accumulator.tau_s": 80.0})
     frames = [(f"c{i}", _valved_frame(veh, scale, seed=i)) for i in range(3)]
     res = valve_leak(frames, veh)
     assert res is not None
     assert res.ci[0] <= scale <= res.ci[1], (res.scale, res.ci)
-    assert res.tau_eff_s == pytest.approx(80.0, rel=0.15)
+    assert min(abs(np.log(t / 80.0)) for t in (res.tau_fast_s, res.tau_eff_s)) < np.log(1.3), res
 
 
 def test_no_valve_no_close_windows():
@@ -123,11 +124,13 @@ def test_independent_truck_states_its_valve_and_its_leak_is_read_at_the_closes()
     s_idle = harness.model_leakage_scale_at_closes(truth, veh, res)
     s_open = harness.model_leakage_scale(truth, veh, "open")
     assert s_idle is not None and s_open is not None and s_idle < s_open < 30.0
-    assert s_idle == pytest.approx(harness.model_leakage_scale(truth, veh, "idle"), rel=0.03)
+    # the window weights follow the projection of each window's level and two cooling slopes, so the
+    # weighted truth leans to the long windows: 24.4 against the plain open-idle mean's 23.4
+    assert s_idle == pytest.approx(harness.model_leakage_scale(truth, veh, "idle"), rel=0.05)
     # found beyond the stated scale and the model-form allowance (the gate discovery applies) ...
     assert math.log(res.ci[0] / res.stated) > allowance(aid.LEAKAGE)[0], res.ci
     # ... and within 30 % of that truth: the plant's gas is not one τ and its leak not the model's law;
-    # measured here 22.3 [20.3, 24.3] for 23.7 (the statistical interval, white sensor noise, ±9 %), so a
+    # measured here 23.6 [21.6, 25.6] for 24.4 (the statistical interval, white sensor noise, ±9 %), so a
     # 30 % miss is a broken estimator, not that noise
     assert abs(math.log(res.scale / s_idle)) < math.log(1.3), (res.scale, s_idle)
 
