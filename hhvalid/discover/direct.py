@@ -109,19 +109,16 @@ DEMAND_MARGIN = 0.25
 MIN_HELD_S = 1.0
 
 
-def motion_demand_nm(speed_m_per_s: np.ndarray, dt_s: float, shaft_speed_rad_per_s: np.ndarray, vehicle: Any
-                     ) -> np.ndarray:
+def motion_demand_nm(speed_m_per_s: np.ndarray, accel_m_per_s2: np.ndarray, shaft_speed_rad_per_s: np.ndarray,
+                     vehicle: Any) -> np.ndarray:
     """The torque at the DDPM shaft the logged motion asks for [N·m], signed as the wheel power (+ driving,
-    − braking): (m_eq·a + F_road(v))·v/ω, with m_eq declutched (no engine inertia) and a the 1 s centred
-    slope of the logged speed, as :meth:`hhvalid.discover.traces.CycleTrace.accel`. An upper bound of the
-    unit's share where the unit alone would act: the engine and the brakes take any rest."""
+    − braking): (m_eq·a + F_road(v))·v/ω, with m_eq declutched (no engine inertia) and a the logged
+    speed's slope (:meth:`hhvalid.discover.traces.CycleTrace.accel`). An upper bound of the unit's share
+    where the unit alone would act: the engine and the brakes take any rest."""
     v = np.nan_to_num(np.asarray(speed_m_per_s, float))
-    k = max(int(round(0.5 / dt_s)), 1)
-    a = np.zeros(v.size)
-    if v.size > 2 * k:
-        a[k:-k] = (v[2 * k:] - v[:-2 * k]) / (2 * k * dt_s)
     f0, f1, f2 = coefficients(vehicle)
-    power_w = (float(equivalent_mass_kg(vehicle, 0.0)) * a + road_load_force_n(v, f0, f1, f2)) * v
+    power_w = (float(equivalent_mass_kg(vehicle, 0.0)) * np.asarray(accel_m_per_s2, float)
+               + road_load_force_n(v, f0, f1, f2)) * v
     return power_w / np.maximum(np.abs(np.nan_to_num(np.asarray(shaft_speed_rad_per_s, float))), 1.0)
 
 
@@ -164,7 +161,7 @@ def screen_torque_plateau(m: Mechanism, model: CampaignModel, overrides: dict[st
         gs.append(np.full(tm[-1].size, g))
         dts.append(np.full(tm[-1].size, tr.dt_s))
         if all(k in tr.meas for k in motion):
-            d = motion_demand_nm(tr.speed(), tr.dt_s, tr.meas["pm_shaft_speed_rad_per_s"],
+            d = motion_demand_nm(tr.speed(), tr.accel(), tr.meas["pm_shaft_speed_rad_per_s"],
                                  model.vehicle_for(c, overrides))
             hs.append(held_back(tr.meas["pm_torque_nm"], tr.meas["pm_displacement_fraction"], d))
         else:  # not logged: no held-back evidence

@@ -49,7 +49,7 @@ def inverse_load_w(fuel_map: FuelMap, speed_rad_per_s: float, fuel_rate_kg_per_s
         return float("nan")
     t0 = stated_load_w / w
     f0 = fuel_map(w, t0)
-    slope = (fuel_map(w, t0 + DTORQUE_NM) - f0) / (DTORQUE_NM * w)
+    slope = slope_kg_per_j(fuel_map, w, stated_load_w)
     if not slope > 0:
         return float("nan")
     lo = -0.5 * DTORQUE_NM

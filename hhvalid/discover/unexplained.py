@@ -45,6 +45,7 @@ from functools import partial
 from typing import Any
 
 import numpy as np
+import statsmodels.api as sm
 from scipy import stats
 
 from hhvalid.allowance import unexplained_allowance
@@ -96,16 +97,11 @@ def _switched(signal: str, on: float, off: float, tr: CycleTrace) -> np.ndarray 
     below ``off``; off at the start of each cycle (its state before the log is unknown)."""
     if signal not in tr.meas:
         return None
-    x = tr.meas[signal]
-    state = np.zeros(x.size, bool)
-    on_now = False
-    for i, v in enumerate(x):
-        if v >= on:
-            on_now = True
-        elif v <= off:
-            on_now = False
-        state[i] = on_now
-    return state
+    x = np.asarray(tr.meas[signal], float)
+    event = np.where(x >= on, 1, np.where(x <= off, 0, -1))  # −1: between the levels, the state holds
+    idx = np.arange(x.size)
+    last = np.maximum.accumulate(np.where(event >= 0, idx, -1))
+    return (last >= 0) & (event[np.maximum(last, 0)] == 1)
 
 
 def episodes(mask: np.ndarray, gap_samples: int) -> np.ndarray:
@@ -120,12 +116,11 @@ def episodes(mask: np.ndarray, gap_samples: int) -> np.ndarray:
 
 def _episode_se(y: np.ndarray, episode: np.ndarray) -> tuple[float, int]:
     """Cluster-robust standard error of the mean of ``y`` with episodes as clusters (CR1), and their count."""
-    labels, inv = np.unique(episode, return_inverse=True)
-    g = labels.size
+    g = int(np.unique(episode).size)
     if g < 2:
         return float("inf"), g
-    sums = np.bincount(inv, weights=y - y.mean())
-    return float(np.sqrt(g / (g - 1) * np.sum(sums**2)) / y.size), g
+    fit = sm.OLS(y, np.ones((y.size, 1))).fit(cov_type="cluster", cov_kwds={"groups": episode})
+    return float(fit.bse[0]), g
 
 
 def family_key(metric: str, family: str) -> str:

@@ -212,7 +212,7 @@ def fit_cooling_rates(wins: Sequence[CloseWindow], fast_min_s: float) -> tuple[f
     transfer grows with its temperature difference relaxes faster early than one exponential allows, and
     that bend reads as a stopping leak; the fast one is bounded below by ``fast_min_s``, where a
     relaxation would be over within the open part of a window and become the close step itself."""
-    lo, hi = math.log(max(fast_min_s, math.exp(LOG_TAU_EFF_BOUNDS[0]))), LOG_TAU_EFF_BOUNDS[1]
+    lo, hi = _log_fast_min(fast_min_s), LOG_TAU_EFF_BOUNDS[1]
 
     def sse(th: np.ndarray) -> float:
         return _pooled(wins, tuple(np.clip(th, lo, hi)))[1]
@@ -258,16 +258,18 @@ def _cluster_interval(wins: Sequence[CloseWindow], rates: Sequence[float], free:
         a += z.T @ z
         scores.append(z.T @ e)
     meat = sum(np.outer(sc, sc) for sc in scores) * g / (g - 1)
-    try:
-        ainv = np.linalg.pinv(a)
-    except np.linalg.LinAlgError:
-        return math.inf
+    ainv = np.linalg.pinv(a)
     var = float((ainv @ meat @ ainv)[0, 0])
     return float(stats.t.ppf(0.975, max(g - k, 1))) * math.sqrt(max(var, 0.0))
 
 
 def _fast_min_s(vehicle: Any) -> float:
     return FAST_MIN_FACTOR * float(vehicle.ddpm.isolation_valve_close_delay_s or 0.0)
+
+
+def _log_fast_min(fast_min_s: float) -> float:
+    """The fast rate's lower bound [log s]: ``fast_min_s``, never below the shared rates' own bound."""
+    return max(math.log(max(fast_min_s, 1e-9)), LOG_TAU_EFF_BOUNDS[0])
 
 
 def valve_leak(cycles: Sequence[tuple[str, Any]], vehicle: Any) -> ValveLeak | None:
@@ -282,7 +284,7 @@ def valve_leak(cycles: Sequence[tuple[str, Any]], vehicle: Any) -> ValveLeak | N
     s, _sse, parts = _pooled(wins, rates)
     if not math.isfinite(s):
         return None
-    lo = math.log(max(fmin, math.exp(LOG_TAU_EFF_BOUNDS[0])))
+    lo = _log_fast_min(fmin)
     free = [lo + 1e-3 < u < LOG_TAU_EFF_BOUNDS[1] - 1e-3 for u in rates]
     if abs(rates[0] - rates[1]) < 1e-3:  # merged: one rate
         free = [False, free[1]]

@@ -60,7 +60,7 @@ def test_motion_demand_is_the_wheel_power_over_the_shaft_speed():
     dt = 0.1
     v = 15.0 - 1.0 * np.arange(100) * dt   # 1 m/s² braking
     w = np.full(v.size, 150.0)
-    d = direct.motion_demand_nm(v, dt, w, veh)
+    d = direct.motion_demand_nm(v, np.full(v.size, -1.0), w, veh)
     m = float(equivalent_mass_kg(veh, 0.0))
     f0, f1, f2 = coefficients(veh)
     k = 50
