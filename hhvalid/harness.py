@@ -23,14 +23,12 @@ import tempfile
 import tomllib
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
-from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import tomli_w
 
-import hhvalid
 from hhvalid.discover.model_form import clean_deviations
 from hhvalid.discover.result import DiscoveryResult
 from hhvalid.discover.valve_leak import ValveLeak
@@ -39,7 +37,7 @@ from hhvalid.model.ddpm import COEFF_INDEX, coefficients_for
 from hhvalid.pipeline import prepare_campaign
 from hhvalid.rig import effects as fx
 from hhvalid.rig.campaign import synth_campaign
-from hhvalid.rig.testing import TEST_DEFAULTS, build_once
+from hhvalid.rig.testing import TEST_DEFAULTS, build_once, source_hash
 from hhvalid.validate.campaign import validate_campaign
 from hhvalid.vehicle import Vehicle, load_vehicle
 
@@ -144,24 +142,6 @@ def harness_root(root: str | Path | None = None) -> Path:
         raise HhvalidError("the harness never caches campaigns under ./reports", field="root",
                            hint="give a temporary folder or set HHVALID_HARNESS_CACHE")
     return p
-
-
-#: sources that make no campaign: a new allowance or a harness edit keeps the cached campaigns
-NOT_CAMPAIGN_SOURCES = ("harness.py", "data/model_form_allowance.toml")
-
-
-@lru_cache(maxsize=1)
-def source_hash() -> str:
-    """SHA-256 over what makes a campaign: the rig, the model, the built-in data, cycles and vehicle."""
-    root = Path(hhvalid.__file__).parent
-    h = hashlib.sha256()
-    for sub, pattern in (("rig", "*.py"), ("model", "*.py"), ("data", "*"), (".", "cycles.py"), (".", "vehicle.py")):
-        for p in sorted((root / sub).rglob(pattern) if sub != "." else (root / pattern,)):
-            rel = p.relative_to(root).as_posix()
-            if p.is_file() and "__pycache__" not in p.parts and rel not in NOT_CAMPAIGN_SOURCES:
-                h.update(rel.encode())
-                h.update(p.read_bytes())
-    return h.hexdigest()
 
 
 def campaign(case: Case, root: str | Path | None = None) -> tuple[Path, dict[str, Any]]:

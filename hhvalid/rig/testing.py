@@ -31,16 +31,27 @@ def cache_root() -> Path:
     return Path(env) if env else Path.home() / ".cache" / "hhvalid-tests"
 
 
+#: what makes no campaign: the discovery allowances and the data's documentation (sources, licences), so
+#: their edits keep the cached campaigns
+NOT_CAMPAIGN_SOURCES = ("data/model_form_allowance.toml",)
+
+
+def _makes_campaigns(rel: str) -> bool:
+    return rel not in NOT_CAMPAIGN_SOURCES and not rel.endswith(".md") and not rel.startswith("data/licences/")
+
+
 @lru_cache(maxsize=1)
 def source_hash() -> str:
-    """SHA-256 over the rig's and the model's sources and the built-in data they read."""
+    """SHA-256 over what makes a campaign: the rig's and the model's sources and the built-in data they read
+    (cycles, vehicles, engine maps)."""
     root = Path(hhvalid.__file__).parent
     h = hashlib.sha256()
     for sub, pattern in (("rig", "*.py"), ("model", "*.py"), ("data", "*"), (".", "cycles.py"),
                          (".", "vehicle.py")):
         for p in sorted((root / sub).rglob(pattern) if sub != "." else (root / pattern,)):
-            if p.is_file() and "__pycache__" not in p.parts:
-                h.update(str(p.relative_to(root)).encode())
+            rel = p.relative_to(root).as_posix()
+            if p.is_file() and "__pycache__" not in p.parts and _makes_campaigns(rel):
+                h.update(rel.encode())
                 h.update(p.read_bytes())
     return h.hexdigest()
 
