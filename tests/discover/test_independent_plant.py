@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 from functools import cache
 
+from hhvalid import harness
 from hhvalid.discover import discover_campaign
 from hhvalid.discover.catalogue import CATALOGUE
 from hhvalid.discover.result import DiscoveryResult
@@ -41,3 +42,15 @@ def test_pto_limit_is_named_from_the_logged_flat_top_where_the_model_never_deman
     assert p.ci is not None and p.ci[0] <= true_nm <= p.ci[1], (true_nm, p.ci)
     assert p.interval is not None and p.interval.excludes
     assert f.gain.before is not None and f.gain.after is not None and f.gain.after < f.gain.before, f.gain
+
+
+def test_out_of_catalogue_fan_is_unexplained_in_the_coolant_condition():
+    # a 2.3 kW engine load a thermostatic switch turns on at 91 °C and off at 86 °C (hhvalid.rig.effects
+    # CoolantFan, outside the catalogue), the detection harness's campaign with the dyno coast-down
+    folder, _truth = harness.campaign(harness.Case("independent", 1, {"coolant_fan": {"power_w": 2305.0}},
+                                                   {"cycles": 2, "coast_down": True}))
+    res = discover_campaign(prepare_campaign(folder))
+    assert not [m for m in res.mechanisms if m in CATALOGUE], res.findings
+    assert res.unexplained, res.rejected
+    top = res.unexplained[0]
+    assert top.metric == "fuel_rate_kg_per_s" and top.condition.startswith("coolant temperature"), top
