@@ -50,6 +50,8 @@ draws it from the seed), not a property of the truck.
 from __future__ import annotations
 
 import math
+import weakref
+from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -296,18 +298,39 @@ def valve_leak(cycles: Sequence[tuple[str, Any]], vehicle: Any) -> ValveLeak | N
                      tuple(wins), math.exp(rates[1]), math.exp(rates[0]))
 
 
+#: the last cycles' windows and cooling rates, by (cycle key, frame, vehicle without its leakage scale):
+#: neither depends on the scale (φ is the response at scale 1, the rates are fitted with the scale free),
+#: and the calibration and held-out loops ask the same cycle at many scales
+_STEP_CACHE: OrderedDict[tuple[str, int, str], tuple[weakref.ref, list[tuple[np.ndarray, np.ndarray]]]] = OrderedDict()
+_STEP_CACHE_SIZE = 32
+
+
+def _close_parts(key: str, frame: Any, vehicle: Any) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Each window's residualised (pressure, φ) at the windows' own cooling rates (cached, see above)."""
+    ck = (key, id(frame), vehicle.with_overrides({LEAKAGE: 1.0}).model_dump_json())
+    hit = _STEP_CACHE.get(ck)
+    if hit is not None and hit[0]() is frame:
+        _STEP_CACHE.move_to_end(ck)
+        return hit[1]
+    wins = close_windows(key, frame, vehicle)
+    parts: list[tuple[np.ndarray, np.ndarray]] = []
+    if wins:
+        rates = fit_cooling_rates(wins, _fast_min_s(vehicle))
+        parts = [(yr, fr) for yr, fr in (_residualised(w, rates) for w in wins) if fr @ fr > 0.0]
+    _STEP_CACHE[ck] = (weakref.ref(frame), parts)
+    while len(_STEP_CACHE) > _STEP_CACHE_SIZE:
+        _STEP_CACHE.popitem(last=False)
+    return parts
+
+
 def close_step_rms_pa(key: str, frame: Any, vehicle: Any) -> float:
     """RMS [Pa] of the residual's part along the leak's signature around the cycle's valve closes: in each
     window the logged pressure less its level, its cooling and the leak at ``vehicle``'s leakage scale, projected
     on the leak response φ̃ (what a leak explains; the sensor noise elsewhere would swamp it), pooled over
-    the windows' samples. From the logs, the same samples whatever the scale; NaN without a close."""
-    wins = close_windows(key, frame, vehicle)
-    if not wins:
-        return float("nan")
-    # the cooling rate from these windows' own fit (free scale): the same samples and shape whatever
-    # the scale under test
-    rates = fit_cooling_rates(wins, _fast_min_s(vehicle))
-    parts = [(yr, fr) for yr, fr in (_residualised(w, rates) for w in wins) if fr @ fr > 0.0]
+    the windows' samples. From the logs, the same samples whatever the scale; NaN without a close.
+    The cooling rates are the windows' own fit with the scale free: the same samples and shape whatever
+    the scale under test."""
+    parts = _close_parts(key, frame, vehicle)
     if not parts:
         return float("nan")
     s = float(vehicle.ddpm.leakage_scale)

@@ -97,6 +97,25 @@ def test_a_gas_that_relaxes_within_a_window_is_fitted_with_the_leak(scale):
     assert min(abs(np.log(t / 80.0)) for t in (res.tau_fast_s, res.tau_eff_s)) < np.log(1.3), res
 
 
+def test_close_step_metric_is_cached_per_frame_and_vehicle_not_per_scale():
+    # the held-out loop asks one cycle at many scales: the windows and cooling rates are reused, and the
+    # metric is the one computed afresh; another frame or another gas is never served the cached windows
+    from hhvalid.discover import valve_leak as vl
+
+    veh = load_vehicle("paper-truck").with_overrides({DELAY: 4.0})
+    frame = _valved_frame(veh, 10.0, seed=0)
+    scales = (1.0, 5.0, 10.0)
+    warm = [close_step_rms_pa("c", frame, veh.with_overrides({vl.LEAKAGE: s})) for s in scales]
+    vl._STEP_CACHE.clear()
+    cold = [close_step_rms_pa("c", frame, veh.with_overrides({vl.LEAKAGE: s})) for s in scales]
+    assert warm == cold and len(vl._STEP_CACHE) == 1
+    other = frame.assign(hp_pressure_pa=frame["hp_pressure_pa"] + np.linspace(0.0, 2e5, len(frame)))
+    assert close_step_rms_pa("c", other, veh) != warm[0]
+    hot = veh.with_overrides({"accumulator.tau_s": 80.0})
+    assert close_step_rms_pa("c", frame, hot) != warm[0]
+    assert len(vl._STEP_CACHE) == 3
+
+
 def test_no_valve_no_close_windows():
     veh = load_vehicle("paper-truck")
     frame = _valved_frame(veh.with_overrides({DELAY: 4.0}), 1.0, seed=0)
