@@ -298,7 +298,8 @@ def final_findings(model: CampaignModel, accepted: list[tuple[Mechanism, sig.Scr
             if m.id in kept_closed_loop:  # the logs could not identify it apart from the engine map: say so
                 ci_method = f"{ci_method or ''} ({kept_closed_loop[m.id]})".strip()
             # the gate's interval is the reported one: the statistical interval ⊕ the model-form allowance
-            route = COAST_DOWN_ROUTE if lc.metric == COAST_METRIC else None  # decided from the coast-downs
+            # decided from the coast-downs, or read by another route with its own allowance
+            route = COAST_DOWN_ROUTE if lc.metric == COAST_METRIC else m.interval_route(model, cal_cycles)
             verdict = (judge_interval(p, ci.get(p), float(model.value(p, {})), route=route)
                        if m.kind != "structural" else None)
             reported = (verdict.ci if verdict is not None and p in ci else

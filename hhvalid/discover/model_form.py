@@ -10,7 +10,8 @@ cycles of :func:`hhvalid.pipeline.split_cycles`, starting from the vehicle file 
   (:func:`hhvalid.discover.fitting.cooling_tau`); the leakage scale behind a stated isolation valve from
   the valve closes (:mod:`hhvalid.discover.valve_leak`; a reading at or below zero, no leak seen, is left
   out as unidentified), else from the cooling fit with τ held at the stated value
-  (:func:`hhvalid.discover.mechanisms.pump_leakage.leakage_from_cooling`);
+  (:func:`hhvalid.discover.mechanisms.pump_leakage.leakage_from_cooling`); the valve-close route's under
+  ``<parameter>@valve_close``, its own allowance;
 * the idle load from settled standstill fuel (:mod:`hhvalid.discover.idle_id`), |estimate − stated| [W],
   and by its route without the rolling-idle reference (the CAN zero read at fuel cut) under
   ``<parameter>@fuel_cut``: that route carries the map's level and the zero, which the reference cancels;
@@ -42,7 +43,7 @@ from hhvalid.discover import accumulator_id, downshift_id, idle_id, roadload_id
 from hhvalid.discover.acceptance import COAST_DOWN_ROUTE, route_key
 from hhvalid.discover.fitting import cooling_tau
 from hhvalid.discover.mechanisms.pump_leakage import MECHANISM as PUMP_LEAKAGE
-from hhvalid.discover.mechanisms.pump_leakage import leakage_from_cooling
+from hhvalid.discover.mechanisms.pump_leakage import VALVE_CLOSE_ROUTE, leakage_from_cooling
 from hhvalid.discover.runner import CampaignModel
 from hhvalid.discover.unexplained import condition_rows, family_key
 from hhvalid.discover.valve_leak import valve_leak
@@ -67,15 +68,17 @@ def _reported_accumulator(model: CampaignModel, cal: list[Any]) -> dict[str, flo
     if not hybrid:
         return out
     stated_k = float(model.value(accumulator_id.LEAKAGE, {}))
+    key = accumulator_id.LEAKAGE
     if model.vehicle_for(hybrid[0], {}).ddpm.isolation_valve_close_delay_s is not None:
         vl = valve_leak([(c.key, c.frame) for c in hybrid], model.vehicle_for(hybrid[0], {}))
         d = _log_change(vl.scale, vl.stated) if vl is not None else math.nan
+        key = route_key(key, VALVE_CLOSE_ROUTE)  # the closes' own allowance, apart from the cooling fit's
     else:
         ref = model.base.get("hybrid") or next(iter(model.base.values()))
         k, _kci = leakage_from_cooling(model, {}, cal, stated_k, PUMP_LEAKAGE.bounds(ref)[0])
         d = _log_change(float(k), stated_k)
     if math.isfinite(d):
-        out[accumulator_id.LEAKAGE] = abs(d)
+        out[key] = abs(d)
     return out
 
 

@@ -73,6 +73,20 @@ def test_allowance_file_overrides_the_measured_default(monkeypatch):
     assert not acceptance.judge_interval("ddpm.leakage_scale", (2.0, 3.0), 1.0).excludes  # log 2 = 0.69
 
 
+def test_the_valve_close_route_is_judged_with_its_own_allowance(monkeypatch):
+    # the valve closes and the sags' cooling fit read the leak by different routes: each its own allowance
+    from hhvalid.discover.mechanisms.pump_leakage import VALVE_CLOSE_ROUTE
+
+    monkeypatch.setattr(acceptance, "discovery_allowance",
+                        lambda: {"ddpm.leakage_scale": 0.3, f"ddpm.leakage_scale@{VALVE_CLOSE_ROUTE}": 1.1})
+    assert acceptance.allowance("ddpm.leakage_scale")[0] == 0.3
+    a, src = acceptance.allowance("ddpm.leakage_scale", VALVE_CLOSE_ROUTE)
+    assert a == 1.1 and VALVE_CLOSE_ROUTE in src
+    ci = (2.0, 3.0)  # log 2 = 0.69: clears 0.3, not 1.1
+    assert acceptance.judge_interval("ddpm.leakage_scale", ci, 1.0).excludes
+    assert not acceptance.judge_interval("ddpm.leakage_scale", ci, 1.0, route=VALVE_CLOSE_ROUTE).excludes
+
+
 def _finding(kind, parameters):
     gain = FindingGain("fuel", "fuel", 1.0, 0.5, 1.0, "", (), LocoSummary(0.5, 1.0, "cycle", ()))
     return Finding("road_load_error", kind, "", FindingEvidence("t", 3.0, 0.001, 0.01, 0.001, "cruise", 10),

@@ -176,6 +176,11 @@ class Mechanism:
         """The 95 % interval from the mechanism's own estimator (None: discovery's generic interval)."""
         return None
 
+    def interval_route(self, model: CampaignModel, cycles: Sequence[Any]) -> str | None:
+        """The identification route whose own model-form allowance judges the reported interval
+        (:func:`hhvalid.discover.acceptance.route_key`), or None: the parameter's general allowance."""
+        return None
+
     def logged_identification(self, model: CampaignModel, cycles: Sequence[Any]
                               ) -> tuple[dict[str, Logged], str | None]:
         """Parameters identified from the logs alone, apart from the closed loop, and (when the logs could

@@ -33,6 +33,9 @@ from hhvalid.vehicle import MECHANISM_PARAMETERS
 HELD_OUT_METRIC = (f"{STANDSTILL_SAG_METRIC}; behind a stated isolation valve: close_step_pressure_rms_pa (the "
                    "logged pressure around each valve close less its level, cooling and the leak at the model's scale, "
                    "its part along the leak's response)")
+#: the valve-close route: its own model-form allowance under ``ddpm.leakage_scale@valve_close`` in the
+#: allowance file (hhvalid.discover.acceptance.route_key), apart from the cooling fit's general one
+VALVE_CLOSE_ROUTE = "valve_close"
 GAS_STIFFNESS_EXPONENT = 1.7  # dp/dV of the gas ∝ p^(1 + 1/γ), γ ≈ 1.4 for a quick sag (docs/physics.md §1)
 
 
@@ -157,6 +160,10 @@ class PumpLeakage(Mechanism):
         if np.isfinite(k) and np.all(np.isfinite(kci)):
             return {name: k}, {name: kci}
         return est, {}
+
+    def interval_route(self, model: CampaignModel, cycles: Sequence[Any]) -> str | None:
+        # the valve closes read the leak apart from the sags' cooling fit: their own allowance
+        return VALVE_CLOSE_ROUTE if stated_valve(model, {}, cycles) else None
 
     def logged_identification(self, model: CampaignModel, cycles: Sequence[Any]
                               ) -> tuple[dict[str, Logged], str | None]:
