@@ -53,7 +53,7 @@ import math
 import weakref
 from collections import OrderedDict
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -277,7 +277,13 @@ def _log_fast_min(fast_min_s: float) -> float:
 def valve_leak(cycles: Sequence[tuple[str, Any]], vehicle: Any) -> ValveLeak | None:
     """The leakage scale from the valve closes of ``cycles`` ((key, frame) pairs) under the stated
     ``vehicle`` (its valve's close delay, leakage law and gas), or None: no stated valve, too few
-    windows, or none with a leak response."""
+    windows, or none with a leak response. Computed once per cycles and what it reads of the vehicle."""
+    key = (tuple(k for k, _ in cycles), tuple(id(f) for _, f in cycles), _reads(vehicle))
+    res = _cached(_LEAK_CACHE, key, [f for _, f in cycles], lambda: _valve_leak(cycles, vehicle))
+    return None if res is None else replace(res, stated=float(vehicle.ddpm.leakage_scale))
+
+
+def _valve_leak(cycles: Sequence[tuple[str, Any]], vehicle: Any) -> ValveLeak | None:
     wins = [w for k, f in cycles for w in close_windows(k, f, vehicle)]
     if len(wins) < MIN_WINDOWS:
         return None
@@ -298,29 +304,42 @@ def valve_leak(cycles: Sequence[tuple[str, Any]], vehicle: Any) -> ValveLeak | N
                      tuple(wins), math.exp(rates[1]), math.exp(rates[0]))
 
 
-#: the last cycles' windows and cooling rates, by (cycle key, frame, vehicle without its leakage scale):
-#: neither depends on the scale (φ is the response at scale 1, the rates are fitted with the scale free),
-#: and the calibration and held-out loops ask the same cycle at many scales
-_STEP_CACHE: OrderedDict[tuple[str, int, str], tuple[weakref.ref, list[tuple[np.ndarray, np.ndarray]]]] = OrderedDict()
-_STEP_CACHE_SIZE = 32
+#: cached close-step results: by the cycles (key and frame) and what the estimator reads of the vehicle
+#: (:func:`_reads`); the discovery rounds and the held-out loop ask the same cycles under many overrides
+#: that leave those alone (another mechanism's parameters, the leakage scale under test)
+_CACHE_SIZE = 32
+_STEP_CACHE: OrderedDict[tuple, tuple[tuple[weakref.ref, ...], Any]] = OrderedDict()
+_LEAK_CACHE: OrderedDict[tuple, tuple[tuple[weakref.ref, ...], Any]] = OrderedDict()
+
+
+def _reads(vehicle: Any) -> str:
+    """What the close-step estimator reads of a vehicle: its pump/motor but the leakage scale (the windows'
+    φ is the response at scale 1) and its accumulator (the gas the response and the temperature come from)."""
+    return vehicle.ddpm.model_dump_json(exclude={"leakage_scale"}) + vehicle.accumulator.model_dump_json()
+
+
+def _cached(cache: OrderedDict, key: tuple, frames: Sequence[Any], make: Any) -> Any:
+    """``make()`` once per key while every frame of the key is alive and the same object (by identity)."""
+    hit = cache.get(key)
+    if hit is not None and len(hit[0]) == len(frames) and all(r() is f for r, f in zip(hit[0], frames)):
+        cache.move_to_end(key)
+        return hit[1]
+    value = make()
+    cache[key] = (tuple(weakref.ref(f) for f in frames), value)
+    while len(cache) > _CACHE_SIZE:
+        cache.popitem(last=False)
+    return value
 
 
 def _close_parts(key: str, frame: Any, vehicle: Any) -> list[tuple[np.ndarray, np.ndarray]]:
     """Each window's residualised (pressure, φ) at the windows' own cooling rates (cached, see above)."""
-    ck = (key, id(frame), vehicle.with_overrides({LEAKAGE: 1.0}).model_dump_json())
-    hit = _STEP_CACHE.get(ck)
-    if hit is not None and hit[0]() is frame:
-        _STEP_CACHE.move_to_end(ck)
-        return hit[1]
-    wins = close_windows(key, frame, vehicle)
-    parts: list[tuple[np.ndarray, np.ndarray]] = []
-    if wins:
+    def make() -> list[tuple[np.ndarray, np.ndarray]]:
+        wins = close_windows(key, frame, vehicle)
+        if not wins:
+            return []
         rates = fit_cooling_rates(wins, _fast_min_s(vehicle))
-        parts = [(yr, fr) for yr, fr in (_residualised(w, rates) for w in wins) if fr @ fr > 0.0]
-    _STEP_CACHE[ck] = (weakref.ref(frame), parts)
-    while len(_STEP_CACHE) > _STEP_CACHE_SIZE:
-        _STEP_CACHE.popitem(last=False)
-    return parts
+        return [(yr, fr) for yr, fr in (_residualised(w, rates) for w in wins) if fr @ fr > 0.0]
+    return _cached(_STEP_CACHE, (key, id(frame), _reads(vehicle)), [frame], make)
 
 
 def close_step_rms_pa(key: str, frame: Any, vehicle: Any) -> float:

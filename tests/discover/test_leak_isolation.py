@@ -97,7 +97,7 @@ def test_a_gas_that_relaxes_within_a_window_is_fitted_with_the_leak(scale):
     assert min(abs(np.log(t / 80.0)) for t in (res.tau_fast_s, res.tau_eff_s)) < np.log(1.3), res
 
 
-def test_close_step_metric_is_cached_per_frame_and_vehicle_not_per_scale():
+def test_close_step_results_are_cached_per_frame_and_what_they_read_of_the_vehicle():
     # the held-out loop asks one cycle at many scales: the windows and cooling rates are reused, and the
     # metric is the one computed afresh; another frame or another gas is never served the cached windows
     from hhvalid.discover import valve_leak as vl
@@ -114,6 +114,18 @@ def test_close_step_metric_is_cached_per_frame_and_vehicle_not_per_scale():
     hot = veh.with_overrides({"accumulator.tau_s": 80.0})
     assert close_step_rms_pa("c", frame, hot) != warm[0]
     assert len(vl._STEP_CACHE) == 3
+    # the pooled estimate: another mechanism's override (the road load) reads the same; the gas does not
+    cycles = [("c", frame)]
+    first = valve_leak(cycles, veh)
+    n = len(vl._LEAK_CACHE)
+    other_mech = valve_leak(cycles, veh.with_overrides({"road_load.f0_scale": 1.1, vl.LEAKAGE: 5.0}))
+    assert other_mech is not None and len(vl._LEAK_CACHE) == n  # served from the cache
+    assert (other_mech.scale, other_mech.ci, other_mech.stated) == (first.scale, first.ci, 5.0)
+    vl._LEAK_CACHE.clear()
+    again = valve_leak(cycles, veh)
+    assert again is not first and (again.scale, again.ci) == (first.scale, first.ci)
+    warm_gas = valve_leak(cycles, hot)
+    assert warm_gas is not None and warm_gas.scale != first.scale
 
 
 def test_no_valve_no_close_windows():
