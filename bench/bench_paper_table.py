@@ -1,0 +1,170 @@
+"""Can causes from the rig's catalogue give the paper's validation table on the paper-truck?
+
+    python bench/bench_paper_table.py [--step 0.1] [--structural] [--seed 0] [--maxiter 60]
+
+The paper's improved model is 1.6 % optimistic on the diesel's fuel economy, 2.1 % on the hybrid's and
+10 % (of the model value) on the accumulator energy delivered, its improvement 0.8 points above the
+test's (issue 16's bars: ±0.4, ±0.4, ±2.5, ±0.4). Which hidden causes could make a truck differ from that
+model so? The true truck is the stated one with the catalogue's causes at amplitudes within their
+physical ranges (hhvalid.harness PHYSICAL_RANGES, widened to the stated value and, where a truck can be
+so, below it: a dyno set below the coefficients, less synchronisation fuel than stated). Each is run over
+JE05 midtown, charge-sustaining, baseline and hybrid-improved, and the four errors are read against the
+stated model: E = 100·(km/l_stated/km/l_true − 1) (% of the test value, validate's sign), the
+accumulator's 100·(A_stated − A_true)/A_stated, the improvement's points. The shared rig plant's own
+model-form difference is added as measured on the clean sample (no hidden cause): diesel −0.07 %, hybrid
++0.34 %, accumulator +3.05 % (docs/paper-comparison.md).
+
+First the response of the four errors to each cause alone (at half and all of its range, to show how
+linear it is; "hybrid − 1.24·diesel" is what a cause adds to the hybrid beyond the share a fixed amount of
+fuel adds on the hybrid's 24 % smaller fuel). Then a global search over all causes at once (scipy
+differential evolution over the model itself) for the table nearest the paper's: the Chebyshev distance
+in units of each bar's half-width, ≤ 1 meeting every bar. The paper's own findings (realistic gear
+strategy, motoring only clutched in) are held unless ``--structural`` lets the truck differ there too.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy import optimize
+
+from hhvalid.cycles import load_cycle
+from hhvalid.model import apply_variant, simulate_charge_sustaining
+from hhvalid.vehicle import load_vehicle
+
+#: the paper's table (doi 10.1177/09544070211026196, "Model validation") and issue 16's bars
+TARGET = np.array([1.6, 2.1, 10.0, 0.8])
+HALF = np.array([0.4, 0.4, 2.5, 0.4])
+NAMES = ("diesel E [%]", "hybrid E [%]", "accumulator [% of model]", "improvement [points]")
+#: the shared plant's difference from the model with no hidden cause (the clean sample's validate)
+INHERENT = np.array([-0.07, 0.34, 3.05, 0.0])
+
+
+@dataclass(frozen=True)
+class Cause:
+    id: str
+    parameter: str
+    stated: float
+    lo: float
+    hi: float
+    note: str
+
+
+def causes(veh: Any) -> list[Cause]:
+    """Each continuous catalogue cause, its dotted parameter and its physical range (hhvalid.harness
+    PHYSICAL_RANGES, widened to the stated value and below it where a truck can be so)."""
+    e, a, d = veh.engine, veh.accumulator, veh.ddpm
+    return [
+        Cause("road_load_error (F0)", "road_load.f0_scale", 1.0, 0.90, 1.15, "dyno set below/above the coefficients"),
+        Cause("road_load_error (F2)", "road_load.f2_scale", 1.0, 0.90, 1.20, "dyno set below/above the coefficients"),
+        Cause("idle_fuel_offset", "engine.idle_extra_power_w", e.idle_extra_power_w, 0.0, 2500.0, "auxiliaries at standstill [W]"),
+        Cause("downshift_fuelling", "engine.downshift_fuel_g", e.downshift_fuel_g, 0.0, e.downshift_fuel_g + 1.5,
+              "synchronisation fuel per downshift [g], less than stated too"),
+        Cause("pump_leakage", "ddpm.leakage_scale", d.leakage_scale, d.leakage_scale, 60.0 * d.leakage_scale, "× the loss model"),
+        Cause("accumulator_heat_loss", "accumulator.tau_s", a.tau_s, 30.0, a.tau_s, "τ [s]"),
+        Cause("precharge_loss", "accumulator.precharge_pa", a.precharge_pa, 0.8 * a.precharge_pa, a.precharge_pa, "[Pa]"),
+        Cause("pto_torque_limit", "ddpm.pto_torque_limit_nm", d.pto_torque_limit_nm, 0.55 * d.pto_torque_limit_nm,
+              d.pto_torque_limit_nm, "[N·m]"),
+    ]
+
+
+STRUCTURAL = {"gear_strategy (initial)": {"driveline.gear_strategy": "initial"},
+              "clutched_motoring (declutched)": {"controller.clutched_motoring": False}}
+
+
+class Table:
+    """The four errors of the stated model against a true truck (module docstring)."""
+
+    def __init__(self, step_s: float) -> None:
+        self.veh = load_vehicle("paper-truck")
+        cyc = load_cycle("je05-midtown")
+        t = np.arange(cyc.time_s[0], cyc.time_s[-1] + 1e-9, step_s)
+        self.t, self.v = t, np.interp(t, cyc.time_s, cyc.speed_m_per_s)
+        self.n_runs = 0
+        self.stated = self.run({})
+
+    def run(self, overrides: dict[str, Any]) -> tuple[float, float, float]:
+        veh = self.veh.with_overrides(overrides)
+        out = []
+        for variant in ("baseline", "hybrid-improved"):
+            s = simulate_charge_sustaining(apply_variant(veh, variant), self.t, self.v, with_series=False).summary
+            out.append(s)
+            self.n_runs += 1
+        return out[0].km_per_l, out[1].km_per_l, out[1].acc_delivered_j
+
+    def errors(self, overrides: dict[str, Any]) -> np.ndarray:
+        kd, kh, acc = self.run(overrides)
+        sd, sh, sa = self.stated
+        imp_model, imp_true = 100.0 * (sh / sd - 1.0), 100.0 * (kh / kd - 1.0)
+        return np.array([100.0 * (sd / kd - 1.0), 100.0 * (sh / kh - 1.0), 100.0 * (sa - acc) / sa,
+                         imp_model - imp_true])
+
+
+def distance(e: np.ndarray) -> float:
+    """Chebyshev distance of a table from the paper's, in units of each bar's half-width (≤ 1: every bar met)."""
+    return float(np.max(np.abs(e - TARGET) / HALF))
+
+
+def nearest(tab: Table, cs: list[Cause], structural: dict[str, Any], seed: int, maxiter: int
+            ) -> tuple[float, dict[str, Any], np.ndarray]:
+    """The amplitudes (each cause within its range) whose true truck gives the table nearest the paper's,
+    by a global search over the model itself (scipy differential evolution, Chebyshev distance)."""
+    def table(x: np.ndarray) -> np.ndarray:
+        return INHERENT + tab.errors({**structural, **{c.parameter: float(v) for c, v in zip(cs, x)}})
+
+    res = optimize.differential_evolution(lambda x: distance(table(x)), [(c.lo, c.hi) for c in cs], seed=seed,
+                                          maxiter=maxiter, popsize=12, tol=1e-4, polish=True)
+    ov = {**structural, **{c.parameter: float(v) for c, v in zip(cs, res.x)}}
+    return float(res.fun), ov, table(res.x)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--step", type=float, default=0.1, help="model raster [s]")
+    ap.add_argument("--structural", action="store_true",
+                    help="also let the truck differ in the paper's own findings (gear strategy, declutched motoring)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the global search")
+    ap.add_argument("--maxiter", type=int, default=60, help="generations of the global search")
+    a = ap.parse_args()
+    t0 = time.perf_counter()
+    tab = Table(a.step)
+    sd, sh, sa = tab.stated
+    print(f"stated improved model, JE05 midtown stand-in: diesel {sd:.3f} km/l, hybrid {sh:.3f} km/l "
+          f"(+{100 * (sh / sd - 1):.1f} %), accumulator {sa / 1e6:.3f} MJ")
+    print("response of the four errors to each cause (inherent shared-plant difference not included):")
+    print(f"{'cause':34s} {'amplitude':>22s} " + " ".join(f"{n:>26s}" for n in NAMES) + "  hybrid−1.24·diesel")
+    for c in causes(tab.veh):
+        # the range's far end from the stated value: the response per full range (and at half, for linearity)
+        far = c.hi if abs(c.hi - c.stated) >= abs(c.lo - c.stated) else c.lo
+        for end in sorted({c.lo, c.hi} - {c.stated}, key=lambda x: x != far):
+            e_half = tab.errors({c.parameter: c.stated + 0.5 * (end - c.stated)})
+            e_full = tab.errors({c.parameter: end})
+            for label, e, amp in (("half", e_half, c.stated + 0.5 * (end - c.stated)), ("full", e_full, end)):
+                print(f"{c.id:34s} {label:>4s} {amp:17.4g} " + " ".join(f"{x:26.3f}" for x in e)
+                      + f"  {e[1] - 1.24 * e[0]:+.3f}")
+    for name, ov in STRUCTURAL.items():
+        e = tab.errors(ov)
+        print(f"{name:34s} {'on':>22s} " + " ".join(f"{x:26.3f}" for x in e) + f"  {e[1] - 1.24 * e[0]:+.3f}")
+    cs = causes(tab.veh)
+    combos = [()] if not a.structural else [(), *[(n,) for n in STRUCTURAL], tuple(STRUCTURAL)]
+    for combo in combos:
+        ov_s: dict[str, Any] = {}
+        for n in combo:
+            ov_s.update(STRUCTURAL[n])
+        z, ov, e = nearest(tab, cs, ov_s, a.seed, a.maxiter)
+        what = " + ".join(combo) or "the paper's findings held (realistic strategy, motoring clutched in)"
+        print(f"\nnearest table with {what}: distance {z:.2f} bar half-widths (≤ 1 meets every bar)")
+        print("  table: " + ", ".join(f"{n} {x:+.2f} (bar {t:g} ± {h:g})" for n, x, t, h in zip(NAMES, e, TARGET, HALF)))
+        for c in cs:
+            v = ov[c.parameter]
+            if abs(v - c.stated) > 1e-3 * max(abs(c.stated), 1.0):
+                print(f"  {c.id}: {c.parameter} = {v:.4g} (stated {c.stated:.4g}; range {c.lo:.4g}–{c.hi:.4g})")
+    print(f"\n{tab.n_runs} charge-sustaining runs in {time.perf_counter() - t0:.1f} s")
+
+
+if __name__ == "__main__":
+    main()
