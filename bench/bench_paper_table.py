@@ -1,18 +1,21 @@
 """Can causes from the rig's catalogue give the paper's validation table on the paper-truck?
 
-    python bench/bench_paper_table.py [--step 0.1] [--structural] [--seed 0] [--maxiter 60]
+    python bench/bench_paper_table.py [--step 0.1] [--structural] [--seed 0] [--maxiter 40]
 
 The paper's improved model is 1.6 % optimistic on the diesel's fuel economy, 2.1 % on the hybrid's and
 10 % (of the model value) on the accumulator energy delivered, its improvement 0.8 points above the
 test's (issue 16's bars: ±0.4, ±0.4, ±2.5, ±0.4). Which hidden causes could make a truck differ from that
 model so? The true truck is the stated one with the catalogue's causes at amplitudes within their
 physical ranges (hhvalid.harness PHYSICAL_RANGES, widened to the stated value and, where a truck can be
-so, below it: a dyno set below the coefficients, less synchronisation fuel than stated). Each is run over
-JE05 midtown, charge-sustaining, baseline and hybrid-improved, and the four errors are read against the
-stated model: E = 100·(km/l_stated/km/l_true − 1) (% of the test value, validate's sign), the
-accumulator's 100·(A_stated − A_true)/A_stated, the improvement's points. The shared rig plant's own
-model-form difference is added as measured on the clean sample (no hidden cause): diesel −0.07 %, hybrid
-+0.34 %, accumulator +3.05 % (docs/paper-comparison.md).
+so, below it: a dyno set below the coefficients, less synchronisation fuel than stated). Baseline and
+hybrid-improved each run a warm-up and three back-to-back JE05-midtown cycles from p_min, as the rig's
+sessions do; each cycle's fuel is corrected to zero change in stored energy (validate's correction), and
+the four errors are read against the stated model run the same way: E = 100·(km/l_stated/km/l_true − 1)
+(% of the test value, validate's sign), the accumulator's 100·(A_stated − A_true)/A_stated, the
+improvement's points. The shared rig plant's own model-form difference is added as measured on the clean
+sample (no hidden cause): diesel −0.07 %, hybrid +0.34 %, accumulator +3.05 % (docs/paper-comparison.md).
+The truck here is the model itself with the causes in it; the rig's sessions (standstills between cycles,
+a whole session's thermal history) make heat loss cost more than this does (docs/paper-comparison.md).
 
 First the response of the four errors to each cause alone (at half and all of its range, to show how
 linear it is; "hybrid − 1.24·diesel" is what a cause adds to the hybrid beyond the share a fixed amount of
@@ -33,7 +36,9 @@ import numpy as np
 from scipy import optimize
 
 from hhvalid.cycles import load_cycle
-from hhvalid.model import apply_variant, simulate_charge_sustaining
+from hhvalid.model import apply_variant, simulate, stored_energy_j
+from hhvalid.validate.energy import corrected_fuel_kg
+from hhvalid.validate.uncertainty import km_per_l
 from hhvalid.vehicle import load_vehicle
 
 #: the paper's table (doi 10.1177/09544070211026196, "Model validation") and issue 16's bars
@@ -77,24 +82,56 @@ STRUCTURAL = {"gear_strategy (initial)": {"driveline.gear_strategy": "initial"},
 
 
 class Table:
-    """The four errors of the stated model against a true truck (module docstring)."""
+    """The four errors of the stated model against a true truck (module docstring): both run a warm-up and
+    three back-to-back JE05-midtown cycles from p_min, as the rig's sessions do, and each cycle's fuel is
+    corrected to zero change in stored energy (validate's SAE J2711-style correction, its own vehicle's)."""
 
-    def __init__(self, step_s: float) -> None:
+    def __init__(self, step_s: float, cycles: int = 3) -> None:
         self.veh = load_vehicle("paper-truck")
         cyc = load_cycle("je05-midtown")
-        t = np.arange(cyc.time_s[0], cyc.time_s[-1] + 1e-9, step_s)
-        self.t, self.v = t, np.interp(t, cyc.time_s, cyc.speed_m_per_s)
+        t1 = np.arange(cyc.time_s[0], cyc.time_s[-1] + 1e-9, step_s)
+        v1 = np.interp(t1, cyc.time_s, cyc.speed_m_per_s)
+        self.period_s = float(t1[-1] - t1[0] + step_s)
+        n = cycles + 1  # the first is the warm-up
+        self.t = np.concatenate([t1 - t1[0] + k * self.period_s for k in range(n)])
+        self.v = np.tile(v1, n)
+        self.cycles = cycles
         self.n_runs = 0
         self.stated = self.run({})
 
+    def _cycles(self, veh: Any) -> tuple[float, float]:
+        """(mean km/l, mean delivered energy [J]) over the cycles after the warm-up."""
+        r = simulate(veh, self.t, self.v)
+        self.n_runs += 1
+        ser = r.series
+        assert ser is not None
+        t = ser.index.to_numpy(float)
+        dt = np.diff(t, append=t[-1])
+        fuel = ser["fuel_rate_kg_per_s"].to_numpy(float) * dt
+        dist = ser["vehicle_speed_m_per_s"].to_numpy(float) * dt
+        mode = ser["mode"].to_numpy(int)
+        q = ser["pm_flow_m3_per_s"].to_numpy(float)
+        p = ser["hp_pressure_pa"].to_numpy(float)
+        temp = ser["gas_temp_k"].to_numpy(float)
+        out_w = np.where(mode == 2, np.maximum(p - veh.ddpm.lp_pressure_pa, 0.0) * q, 0.0) * dt
+        kml, acc = [], []
+        for k in range(1, self.cycles + 1):
+            i0, i1 = np.searchsorted(t, [k * self.period_s, (k + 1) * self.period_s])
+            m = slice(i0, i1)
+            f = float(np.sum(fuel[m]))
+            if veh.ddpm.enabled:
+                e0 = float(stored_energy_j(veh, p[i0], temp[i0]))
+                e1 = float(stored_energy_j(veh, p[min(i1, t.size - 1)], temp[min(i1, t.size - 1)]))
+                f = corrected_fuel_kg(f, e0, e1, veh)
+            kml.append(float(km_per_l(float(np.sum(dist[m])), f, veh.engine.fuel_density_kg_per_m3)))
+            acc.append(float(np.sum(out_w[m])))
+        return float(np.mean(kml)), float(np.mean(acc))
+
     def run(self, overrides: dict[str, Any]) -> tuple[float, float, float]:
         veh = self.veh.with_overrides(overrides)
-        out = []
-        for variant in ("baseline", "hybrid-improved"):
-            s = simulate_charge_sustaining(apply_variant(veh, variant), self.t, self.v, with_series=False).summary
-            out.append(s)
-            self.n_runs += 1
-        return out[0].km_per_l, out[1].km_per_l, out[1].acc_delivered_j
+        kd, _ = self._cycles(apply_variant(veh, "baseline"))
+        kh, acc = self._cycles(apply_variant(veh, "hybrid-improved"))
+        return kd, kh, acc
 
     def errors(self, overrides: dict[str, Any]) -> np.ndarray:
         kd, kh, acc = self.run(overrides)
@@ -128,7 +165,7 @@ def main() -> None:
     ap.add_argument("--structural", action="store_true",
                     help="also let the truck differ in the paper's own findings (gear strategy, declutched motoring)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the global search")
-    ap.add_argument("--maxiter", type=int, default=60, help="generations of the global search")
+    ap.add_argument("--maxiter", type=int, default=40, help="generations of the global search")
     a = ap.parse_args()
     t0 = time.perf_counter()
     tab = Table(a.step)
@@ -163,7 +200,7 @@ def main() -> None:
             v = ov[c.parameter]
             if abs(v - c.stated) > 1e-3 * max(abs(c.stated), 1.0):
                 print(f"  {c.id}: {c.parameter} = {v:.4g} (stated {c.stated:.4g}; range {c.lo:.4g}–{c.hi:.4g})")
-    print(f"\n{tab.n_runs} charge-sustaining runs in {time.perf_counter() - t0:.1f} s")
+    print(f"\n{tab.n_runs} runs of warm-up + {tab.cycles} cycles in {time.perf_counter() - t0:.1f} s")
 
 
 if __name__ == "__main__":
