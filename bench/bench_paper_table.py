@@ -36,7 +36,9 @@ import numpy as np
 from scipy import optimize
 
 from hhvalid.cycles import load_cycle
+from hhvalid.harness import PHYSICAL_RANGES
 from hhvalid.model import apply_variant, simulate, stored_energy_j
+from hhvalid.model.decompose import port_energies_j
 from hhvalid.validate.energy import corrected_fuel_kg
 from hhvalid.validate.uncertainty import km_per_l
 from hhvalid.vehicle import load_vehicle
@@ -59,21 +61,34 @@ class Cause:
     note: str
 
 
+def _severe(mechanism: str, parameter: str) -> float:
+    """The severe end of a catalogue cause's physical range (hhvalid.harness PHYSICAL_RANGES: mild, severe)."""
+    return float(PHYSICAL_RANGES[mechanism][parameter][1])
+
+
 def causes(veh: Any) -> list[Cause]:
-    """Each continuous catalogue cause, its dotted parameter and its physical range (hhvalid.harness
-    PHYSICAL_RANGES, widened to the stated value and below it where a truck can be so)."""
+    """Each continuous catalogue cause, its dotted parameter and its physical range: from the stated value
+    to the severe end of hhvalid.harness PHYSICAL_RANGES, and below the stated value where a truck can be so
+    (a dyno set 10 % below the coefficients, no synchronisation fuel at all)."""
     e, a, d = veh.engine, veh.accumulator, veh.ddpm
     return [
-        Cause("road_load_error (F0)", "road_load.f0_scale", 1.0, 0.90, 1.15, "dyno set below/above the coefficients"),
-        Cause("road_load_error (F2)", "road_load.f2_scale", 1.0, 0.90, 1.20, "dyno set below/above the coefficients"),
-        Cause("idle_fuel_offset", "engine.idle_extra_power_w", e.idle_extra_power_w, 0.0, 2500.0, "auxiliaries at standstill [W]"),
-        Cause("downshift_fuelling", "engine.downshift_fuel_g", e.downshift_fuel_g, 0.0, e.downshift_fuel_g + 1.5,
+        Cause("road_load_error (F0)", "road_load.f0_scale", 1.0, 0.90, _severe("road_load_error", "f0_scale"),
+              "dyno set below/above the coefficients"),
+        Cause("road_load_error (F2)", "road_load.f2_scale", 1.0, 0.90, _severe("road_load_error", "f2_scale"),
+              "dyno set below/above the coefficients"),
+        Cause("idle_fuel_offset", "engine.idle_extra_power_w", e.idle_extra_power_w, e.idle_extra_power_w,
+              e.idle_extra_power_w + _severe("idle_fuel_offset", "power_w"), "auxiliaries at standstill [W]"),
+        Cause("downshift_fuelling", "engine.downshift_fuel_g", e.downshift_fuel_g, 0.0,
+              e.downshift_fuel_g + _severe("downshift_fuelling", "fuel_g"),
               "synchronisation fuel per downshift [g], less than stated too"),
-        Cause("pump_leakage", "ddpm.leakage_scale", d.leakage_scale, d.leakage_scale, 60.0 * d.leakage_scale, "× the loss model"),
-        Cause("accumulator_heat_loss", "accumulator.tau_s", a.tau_s, 30.0, a.tau_s, "τ [s]"),
-        Cause("precharge_loss", "accumulator.precharge_pa", a.precharge_pa, 0.8 * a.precharge_pa, a.precharge_pa, "[Pa]"),
-        Cause("pto_torque_limit", "ddpm.pto_torque_limit_nm", d.pto_torque_limit_nm, 0.55 * d.pto_torque_limit_nm,
-              d.pto_torque_limit_nm, "[N·m]"),
+        Cause("pump_leakage", "ddpm.leakage_scale", d.leakage_scale, d.leakage_scale,
+              _severe("pump_leakage", "k") * d.leakage_scale, "× the loss model"),
+        Cause("accumulator_heat_loss", "accumulator.tau_s", a.tau_s, _severe("accumulator_heat_loss", "tau_s"),
+              a.tau_s, "τ [s]"),
+        Cause("precharge_loss", "accumulator.precharge_pa", a.precharge_pa,
+              (1.0 - _severe("precharge_loss", "fraction")) * a.precharge_pa, a.precharge_pa, "[Pa]"),
+        Cause("pto_torque_limit", "ddpm.pto_torque_limit_nm", d.pto_torque_limit_nm,
+              _severe("pto_torque_limit", "scale") * d.pto_torque_limit_nm, d.pto_torque_limit_nm, "[N·m]"),
     ]
 
 
@@ -109,11 +124,9 @@ class Table:
         dt = np.diff(t, append=t[-1])
         fuel = ser["fuel_rate_kg_per_s"].to_numpy(float) * dt
         dist = ser["vehicle_speed_m_per_s"].to_numpy(float) * dt
-        mode = ser["mode"].to_numpy(int)
-        q = ser["pm_flow_m3_per_s"].to_numpy(float)
         p = ser["hp_pressure_pa"].to_numpy(float)
         temp = ser["gas_temp_k"].to_numpy(float)
-        out_w = np.where(mode == 2, np.maximum(p - veh.ddpm.lp_pressure_pa, 0.0) * q, 0.0) * dt
+        _, delivered = port_energies_j(veh, ser)   # per interval, as the core counts it
         kml, acc = [], []
         for k in range(1, self.cycles + 1):
             i0, i1 = np.searchsorted(t, [k * self.period_s, (k + 1) * self.period_s])
@@ -124,7 +137,7 @@ class Table:
                 e1 = float(stored_energy_j(veh, p[min(i1, t.size - 1)], temp[min(i1, t.size - 1)]))
                 f = corrected_fuel_kg(f, e0, e1, veh)
             kml.append(float(km_per_l(float(np.sum(dist[m])), f, veh.engine.fuel_density_kg_per_m3)))
-            acc.append(float(np.sum(out_w[m])))
+            acc.append(float(np.sum(delivered[m])))
         return float(np.mean(kml)), float(np.mean(acc))
 
     def run(self, overrides: dict[str, Any]) -> tuple[float, float, float]:

@@ -84,6 +84,9 @@ class CampaignModel:
         self.n_simulations = 0
         #: validate's cooling fits by (cycle, accumulator and DDPM sections): see fitting.cooling_tau
         self.cooling_fits: dict[tuple[str, str, str], Any] = {}
+        #: the isolation-valve close-step estimates by (cycles, what they read of the vehicle): see
+        #: mechanisms.pump_leakage (the pooled estimate, and each cycle's windows for the held-out metric)
+        self.valve_fits: dict[tuple, Any] = {}
 
     def for_configuration(self, configuration: str, overrides: dict[str, Any]) -> dict[str, Any]:
         """The overrides that apply to cycles of ``configuration``."""

@@ -50,10 +50,8 @@ draws it from the seed), not a property of the truck.
 from __future__ import annotations
 
 import math
-import weakref
-from collections import OrderedDict
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -277,13 +275,8 @@ def _log_fast_min(fast_min_s: float) -> float:
 def valve_leak(cycles: Sequence[tuple[str, Any]], vehicle: Any) -> ValveLeak | None:
     """The leakage scale from the valve closes of ``cycles`` ((key, frame) pairs) under the stated
     ``vehicle`` (its valve's close delay, leakage law and gas), or None: no stated valve, too few
-    windows, or none with a leak response. Computed once per cycles and what it reads of the vehicle."""
-    key = (tuple(k for k, _ in cycles), tuple(id(f) for _, f in cycles), _reads(vehicle))
-    res = _cached(_LEAK_CACHE, key, [f for _, f in cycles], lambda: _valve_leak(cycles, vehicle))
-    return None if res is None else replace(res, stated=float(vehicle.ddpm.leakage_scale))
-
-
-def _valve_leak(cycles: Sequence[tuple[str, Any]], vehicle: Any) -> ValveLeak | None:
+    windows, or none with a leak response. It reads of the vehicle only :func:`reads_key`'s parts and the
+    stated leakage scale (``stated``), so a caller may reuse it across other parameters' overrides."""
     wins = [w for k, f in cycles for w in close_windows(k, f, vehicle)]
     if len(wins) < MIN_WINDOWS:
         return None
@@ -304,54 +297,36 @@ def _valve_leak(cycles: Sequence[tuple[str, Any]], vehicle: Any) -> ValveLeak | 
                      tuple(wins), math.exp(rates[1]), math.exp(rates[0]))
 
 
-#: cached close-step results: by the cycles (key and frame) and what the estimator reads of the vehicle
-#: (:func:`_reads`); the discovery rounds and the held-out loop ask the same cycles under many overrides
-#: that leave those alone (another mechanism's parameters, the leakage scale under test)
-_CACHE_SIZE = 32
-_STEP_CACHE: OrderedDict[tuple, tuple[tuple[weakref.ref, ...], Any]] = OrderedDict()
-_LEAK_CACHE: OrderedDict[tuple, tuple[tuple[weakref.ref, ...], Any]] = OrderedDict()
-
-
-def _reads(vehicle: Any) -> str:
-    """What the close-step estimator reads of a vehicle: its pump/motor but the leakage scale (the windows'
-    φ is the response at scale 1) and its accumulator (the gas the response and the temperature come from)."""
+def reads_key(vehicle: Any) -> str:
+    """What the close-step estimators read of a vehicle: its pump/motor but the leakage scale (the windows'
+    φ is the response at scale 1) and its accumulator (the gas the response and the temperature come from).
+    The key under which a caller may reuse :func:`valve_leak` and :func:`close_step_parts`."""
     return vehicle.ddpm.model_dump_json(exclude={"leakage_scale"}) + vehicle.accumulator.model_dump_json()
 
 
-def _cached(cache: OrderedDict, key: tuple, frames: Sequence[Any], make: Any) -> Any:
-    """``make()`` once per key while every frame of the key is alive and the same object (by identity)."""
-    hit = cache.get(key)
-    if hit is not None and len(hit[0]) == len(frames) and all(r() is f for r, f in zip(hit[0], frames)):
-        cache.move_to_end(key)
-        return hit[1]
-    value = make()
-    cache[key] = (tuple(weakref.ref(f) for f in frames), value)
-    while len(cache) > _CACHE_SIZE:
-        cache.popitem(last=False)
-    return value
+def close_step_parts(key: str, frame: Any, vehicle: Any) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Each of the cycle's close windows: the logged pressure and φ with the window's level and cooling
+    projected out, at the windows' own cooling rates (fitted with the scale free): the same samples and
+    shape whatever the leakage scale under test."""
+    wins = close_windows(key, frame, vehicle)
+    if not wins:
+        return []
+    rates = fit_cooling_rates(wins, _fast_min_s(vehicle))
+    return [(yr, fr) for yr, fr in (_residualised(w, rates) for w in wins) if fr @ fr > 0.0]
 
 
-def _close_parts(key: str, frame: Any, vehicle: Any) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Each window's residualised (pressure, φ) at the windows' own cooling rates (cached, see above)."""
-    def make() -> list[tuple[np.ndarray, np.ndarray]]:
-        wins = close_windows(key, frame, vehicle)
-        if not wins:
-            return []
-        rates = fit_cooling_rates(wins, _fast_min_s(vehicle))
-        return [(yr, fr) for yr, fr in (_residualised(w, rates) for w in wins) if fr @ fr > 0.0]
-    return _cached(_STEP_CACHE, (key, id(frame), _reads(vehicle)), [frame], make)
+def rms_along_pa(parts: Sequence[tuple[np.ndarray, np.ndarray]], leakage_scale: float) -> float:
+    """RMS [Pa] of the windows' residual, less the leak at ``leakage_scale``, projected on the leak response
+    (:func:`close_step_rms_pa`), from :func:`close_step_parts`; NaN without a window."""
+    if not parts:
+        return float("nan")
+    along = sum(float(fr @ (yr - leakage_scale * fr)) ** 2 / float(fr @ fr) for yr, fr in parts)
+    return math.sqrt(along / sum(fr.size for _, fr in parts))
 
 
 def close_step_rms_pa(key: str, frame: Any, vehicle: Any) -> float:
     """RMS [Pa] of the residual's part along the leak's signature around the cycle's valve closes: in each
     window the logged pressure less its level, its cooling and the leak at ``vehicle``'s leakage scale, projected
     on the leak response φ̃ (what a leak explains; the sensor noise elsewhere would swamp it), pooled over
-    the windows' samples. From the logs, the same samples whatever the scale; NaN without a close.
-    The cooling rates are the windows' own fit with the scale free: the same samples and shape whatever
-    the scale under test."""
-    parts = _close_parts(key, frame, vehicle)
-    if not parts:
-        return float("nan")
-    s = float(vehicle.ddpm.leakage_scale)
-    along = sum(float(fr @ (yr - s * fr)) ** 2 / float(fr @ fr) for yr, fr in parts)
-    return math.sqrt(along / sum(fr.size for _, fr in parts))
+    the windows' samples. From the logs, the same samples whatever the scale; NaN without a close."""
+    return rms_along_pa(close_step_parts(key, frame, vehicle), float(vehicle.ddpm.leakage_scale))

@@ -111,6 +111,17 @@ def engine_off(series: pd.DataFrame) -> dict[str, float]:
             "distance_m": float((v_mid * dt).sum())}
 
 
+def port_energies_j(vehicle: Vehicle, series: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+    """Per interval of a run's series, the port energy [J] into the accumulator (regenerating) and out of
+    it (motoring): Δp·Q as the core counts it, at the pressure of the interval's start."""
+    t = series.index.to_numpy(float)
+    p = series["hp_pressure_pa"].to_numpy(float)
+    mode = series["mode"].to_numpy(int)[:-1]
+    q = series["pm_flow_m3_per_s"].to_numpy(float)[:-1]
+    e = np.maximum(p[:-1] - vehicle.ddpm.lp_pressure_pa, 0.0) * q * np.diff(t)
+    return np.where(mode == 1, e, 0.0), np.where(mode == 2, e, 0.0)
+
+
 def accumulator_energy(vehicle: Vehicle, series: pd.DataFrame) -> dict[str, float]:
     """Port energy in/out [J] (Δp·Q as the core counts it), leakage loss, p·dV work into the gas, stored
     change and the thermal loss; ``closure_j`` = in − out − leakage − (port work into the gas), float noise."""
@@ -120,10 +131,8 @@ def accumulator_energy(vehicle: Vehicle, series: pd.DataFrame) -> dict[str, floa
     p = series["hp_pressure_pa"].to_numpy(float)
     temp = series["gas_temp_k"].to_numpy(float)
     mode = series["mode"].to_numpy(int)[:-1]
-    q = series["pm_flow_m3_per_s"].to_numpy(float)[:-1]
     dp = np.maximum(p[:-1] - pm.lp_pressure_pa, 0.0)   # the core uses the pressure at the interval start
-    e_in = float(np.sum((dp * q * dt)[mode == 1]))
-    e_out = float(np.sum((dp * q * dt)[mode == 2]))
+    e_in, e_out = (float(np.sum(e)) for e in port_energies_j(vehicle, series))
     coeffs = ddpm.coefficients_for(vehicle)
     delay = pm.isolation_valve_close_delay_s
     if delay is None:
@@ -206,10 +215,7 @@ def braking_energies_j(vehicle: Vehicle, series: pd.DataFrame) -> list[dict[str,
     dt = np.diff(t)
     v_mid = 0.5 * (v[:-1] + v[1:])
     f = wheel_demand_n(vehicle, t, v)
-    p = series["hp_pressure_pa"].to_numpy(float)[:-1]
-    mode = series["mode"].to_numpy(int)[:-1]
-    q = series["pm_flow_m3_per_s"].to_numpy(float)[:-1]
-    absorbed = np.where(mode == 1, np.maximum(p - vehicle.ddpm.lp_pressure_pa, 0.0) * q * dt, 0.0)
+    absorbed, _ = port_energies_j(vehicle, series)
     fb = series["friction_brake_force_n"].to_numpy(float)[:-1] * v_mid * dt
     return [{"wheel_j": float(-np.sum((f * v_mid * dt)[a:b])), "absorbed_j": float(absorbed[a:b].sum()),
              "friction_j": float(fb[a:b].sum())} for a, b in _brakings_to_stop(vehicle, series)]

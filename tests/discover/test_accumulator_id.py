@@ -10,6 +10,7 @@ import pytest
 
 from hhvalid.discover import accumulator_id as aid
 from hhvalid.discover.acceptance import allowance
+from hhvalid.discover.mechanisms.pump_leakage import VALVE_CLOSE_ROUTE
 from hhvalid.model.accumulator import simulate_gas
 from hhvalid.model.ddpm import coefficients_for
 from hhvalid.vehicle import load_vehicle
@@ -132,7 +133,7 @@ def test_independent_plant_clean_control_blames_nothing():
     # behind the stated isolation valve the leak is read at the valve closes, not from the replay (whose
     # leak is confounded with the stirred cooling after strokes: module docstring); that one blames nothing
     vl = _valve_leak_campaign({}, seed=7)
-    assert vl.ci[0] <= vl.stated * math.exp(allowance(aid.LEAKAGE)[0]), (vl.scale, vl.ci)
+    assert vl.ci[0] <= vl.stated * math.exp(allowance(aid.LEAKAGE, VALVE_CLOSE_ROUTE)[0]), (vl.scale, vl.ci)
 
 
 def _cooling_tau_campaign(effects: dict, seed: int, plant: str = "independent"):

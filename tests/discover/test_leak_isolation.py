@@ -12,6 +12,7 @@ import pytest
 from hhvalid import harness
 from hhvalid.discover import accumulator_id as aid
 from hhvalid.discover.acceptance import allowance
+from hhvalid.discover.mechanisms.pump_leakage import VALVE_CLOSE_ROUTE
 from hhvalid.discover.runner import start_vehicle
 from hhvalid.discover.valve_leak import close_step_rms_pa, close_windows, valve_leak
 from hhvalid.model.accumulator import simulate_gas
@@ -97,35 +98,34 @@ def test_a_gas_that_relaxes_within_a_window_is_fitted_with_the_leak(scale):
     assert min(abs(np.log(t / 80.0)) for t in (res.tau_fast_s, res.tau_eff_s)) < np.log(1.3), res
 
 
-def test_close_step_results_are_cached_per_frame_and_what_they_read_of_the_vehicle():
-    # the held-out loop asks one cycle at many scales: the windows and cooling rates are reused, and the
-    # metric is the one computed afresh; another frame or another gas is never served the cached windows
+def test_close_step_windows_do_not_depend_on_the_scale_under_test():
+    # the held-out loop asks one cycle at many scales: its windows (level, cooling and φ) are the same at
+    # every scale, and what the estimators read of the vehicle leaves out the scale and other sections
     from hhvalid.discover import valve_leak as vl
 
     veh = load_vehicle("paper-truck").with_overrides({DELAY: 4.0})
     frame = _valved_frame(veh, 10.0, seed=0)
-    scales = (1.0, 5.0, 10.0)
-    warm = [close_step_rms_pa("c", frame, veh.with_overrides({vl.LEAKAGE: s})) for s in scales]
-    vl._STEP_CACHE.clear()
-    cold = [close_step_rms_pa("c", frame, veh.with_overrides({vl.LEAKAGE: s})) for s in scales]
-    assert warm == cold and len(vl._STEP_CACHE) == 1
-    other = frame.assign(hp_pressure_pa=frame["hp_pressure_pa"] + np.linspace(0.0, 2e5, len(frame)))
-    assert close_step_rms_pa("c", other, veh) != warm[0]
-    hot = veh.with_overrides({"accumulator.tau_s": 80.0})
-    assert close_step_rms_pa("c", frame, hot) != warm[0]
-    assert len(vl._STEP_CACHE) == 3
-    # the pooled estimate: another mechanism's override (the road load) reads the same; the gas does not
-    cycles = [("c", frame)]
-    first = valve_leak(cycles, veh)
-    n = len(vl._LEAK_CACHE)
-    other_mech = valve_leak(cycles, veh.with_overrides({"road_load.f0_scale": 1.1, vl.LEAKAGE: 5.0}))
-    assert other_mech is not None and len(vl._LEAK_CACHE) == n  # served from the cache
-    assert (other_mech.scale, other_mech.ci, other_mech.stated) == (first.scale, first.ci, 5.0)
-    vl._LEAK_CACHE.clear()
-    again = valve_leak(cycles, veh)
-    assert again is not first and (again.scale, again.ci) == (first.scale, first.ci)
-    warm_gas = valve_leak(cycles, hot)
-    assert warm_gas is not None and warm_gas.scale != first.scale
+    parts = vl.close_step_parts("c", frame, veh)
+    for s in (1.0, 5.0, 10.0):
+        assert vl.rms_along_pa(parts, s) == close_step_rms_pa("c", frame, veh.with_overrides({vl.LEAKAGE: s}))
+    assert vl.reads_key(veh.with_overrides({vl.LEAKAGE: 5.0, "road_load.f0_scale": 1.1})) == vl.reads_key(veh)
+    assert vl.reads_key(veh.with_overrides({"accumulator.tau_s": 80.0})) != vl.reads_key(veh)
+
+
+def test_discovery_reuses_the_close_step_estimate_across_other_overrides():
+    # the pooled estimate is computed once per cycles and gas: another mechanism's override and the scale
+    # under test are served from the campaign model, with the stated scale the one under test
+    from hhvalid.discover.mechanisms.pump_leakage import valve_close_estimate
+    from hhvalid.discover.runner import CampaignModel
+
+    cdir, _ = cached_campaign(effects={}, seed=0, plant="independent")
+    model = CampaignModel(prepare_campaign(cdir))
+    first = valve_close_estimate(model, {}, model.cycles)
+    other = valve_close_estimate(model, {"road_load.f0_scale": 1.1, "ddpm.leakage_scale": 5.0}, model.cycles)
+    assert first is not None and other is not None and len(model.valve_fits) == 1
+    assert (other.scale, other.ci, other.stated) == (first.scale, first.ci, 5.0)
+    hot = valve_close_estimate(model, {"accumulator.tau_s": 80.0}, model.cycles)
+    assert hot is not None and len(model.valve_fits) == 2 and hot.scale != first.scale
 
 
 def test_no_valve_no_close_windows():
@@ -159,7 +159,7 @@ def test_independent_truck_states_its_valve_and_its_leak_is_read_at_the_closes()
     # weighted truth leans to the long windows: 24.4 against the plain open-idle mean's 23.4
     assert s_idle == pytest.approx(harness.model_leakage_scale(truth, veh, "idle"), rel=0.05)
     # found beyond the stated scale and the model-form allowance (the gate discovery applies) ...
-    assert math.log(res.ci[0] / res.stated) > allowance(aid.LEAKAGE)[0], res.ci
+    assert math.log(res.ci[0] / res.stated) > allowance(aid.LEAKAGE, VALVE_CLOSE_ROUTE)[0], res.ci
     # ... and within 30 % of that truth: the plant's gas is not one τ and its leak not the model's law;
     # measured here 23.6 [21.6, 25.6] for 24.4 (the statistical interval, white sensor noise, ±9 %), so a
     # 30 % miss is a broken estimator, not that noise
@@ -175,7 +175,7 @@ def test_a_leak_near_the_detectable_limit_is_read_at_the_closes():
     assert res is not None
     s_idle = harness.model_leakage_scale_at_closes(truth, veh, res)
     assert s_idle is not None and res.ci[0] <= s_idle <= res.ci[1], (res.scale, res.ci, s_idle)
-    assert math.log(res.ci[0] / res.stated) > allowance(aid.LEAKAGE)[0], res.ci
+    assert math.log(res.ci[0] / res.stated) > allowance(aid.LEAKAGE, VALVE_CLOSE_ROUTE)[0], res.ci
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -184,7 +184,7 @@ def test_clean_independent_truck_blames_no_leak(seed):
     veh, cycles, _ = _campaign({}, seed=seed)
     res = valve_leak(cycles, veh)
     assert res is not None and res.n_windows >= 20
-    assert res.ci[0] <= res.stated * math.exp(allowance(aid.LEAKAGE)[0]), (res.scale, res.ci)
+    assert res.ci[0] <= res.stated * math.exp(allowance(aid.LEAKAGE, VALVE_CLOSE_ROUTE)[0]), (res.scale, res.ci)
 
 
 def test_clean_shared_truck_has_no_valve_and_keeps_its_rule():

@@ -13,6 +13,7 @@ which gives the screen, the estimate and its interval; a mis-modelled controller
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -25,7 +26,14 @@ from hhvalid.discover.screen import Screen, untestable
 from hhvalid.discover.signatures import STANDSTILL_SAG_METRIC, standstill_pm_idle
 from hhvalid.discover.traces import CycleTrace
 from hhvalid.discover.valve_leak import METHOD as VALVE_METHOD
-from hhvalid.discover.valve_leak import MIN_WINDOWS, ValveLeak, close_step_rms_pa, valve_leak
+from hhvalid.discover.valve_leak import (
+    MIN_WINDOWS,
+    ValveLeak,
+    close_step_parts,
+    reads_key,
+    rms_along_pa,
+    valve_leak,
+)
 from hhvalid.model.ddpm import coefficients_for
 from hhvalid.vehicle import MECHANISM_PARAMETERS
 
@@ -102,7 +110,23 @@ def valve_close_estimate(model: CampaignModel, overrides: dict[str, Any], cycles
     veh = model.vehicle_for(hybrid[0], overrides)
     if veh.ddpm.isolation_valve_close_delay_s is None:
         return None
-    return valve_leak([(c.key, c.frame) for c in hybrid], veh)
+    # the estimate reads the logs and reads_key's part of the vehicle only: the rounds and folds that
+    # change other parameters reuse it (its stated scale is the one under test)
+    key = ("pooled", tuple(c.key for c in hybrid), reads_key(veh))
+    if key not in model.valve_fits:
+        model.valve_fits[key] = valve_leak([(c.key, c.frame) for c in hybrid], veh)
+    vl = model.valve_fits[key]
+    return None if vl is None else replace(vl, stated=float(veh.ddpm.leakage_scale))
+
+
+def close_step_metric_pa(model: CampaignModel, cycle: Any, overrides: dict[str, Any]) -> float:
+    """The held-out close-step RMS of ``cycle`` at the leakage scale under test (valve_leak.close_step_rms_pa),
+    the cycle's windows computed once per what they read of the vehicle."""
+    veh = model.vehicle_for(cycle, overrides)
+    key = ("windows", cycle.key, reads_key(veh))
+    if key not in model.valve_fits:
+        model.valve_fits[key] = close_step_parts(cycle.key, cycle.frame, veh)
+    return rms_along_pa(model.valve_fits[key], float(veh.ddpm.leakage_scale))
 
 
 def stated_valve(model: CampaignModel, overrides: dict[str, Any], cycles: Sequence[Any]) -> bool:
@@ -137,7 +161,7 @@ class PumpLeakage(Mechanism):
     def where_metric(self, model: CampaignModel, tr: CycleTrace, cycle: Any, overrides: dict[str, Any],
                      vehicle: Any) -> float:
         if stated_valve(model, overrides, [cycle]):  # the closes, from the logs, at the scale under test
-            return close_step_rms_pa(cycle.key, cycle.frame, model.vehicle_for(cycle, overrides))
+            return close_step_metric_pa(model, cycle, overrides)
         return super().where_metric(model, tr, cycle, overrides, vehicle)
 
     def screen(self, model: CampaignModel, overrides: dict[str, Any], cycles: Sequence[Any],
