@@ -12,8 +12,11 @@ hybrid-improved each run a warm-up and three back-to-back JE05-midtown cycles fr
 sessions do; each cycle's fuel is corrected to zero change in stored energy (validate's correction), and
 the four errors are read against the stated model run the same way: E = 100·(km/l_stated/km/l_true − 1)
 (% of the test value, validate's sign), the accumulator's 100·(A_stated − A_true)/A_stated, the
-improvement's points. The shared rig plant's own model-form difference is added as measured on the clean
-sample (no hidden cause): diesel −0.07 %, hybrid +0.34 %, accumulator +3.05 % (docs/paper-comparison.md).
+improvement's points. The shared rig plant's own model-form difference (``INHERENT_BY_SEED``: validate on
+the sample's design with no hidden cause, eight seeds) is composed with each cause's: the test's km/l is
+the true truck's divided by the plant's (1 + E), its accumulator energy the true truck's times (1 − E),
+and the improvement follows from those km/l, as validate computes it (``compose``). ``--inherent-seeds``
+measures the plant's difference afresh (each seed a campaign driven and validated, ~35 s).
 The truck here is the model itself with the causes in it; the rig's sessions (standstills between cycles,
 a whole session's thermal history) make heat loss cost more than this does (docs/paper-comparison.md).
 
@@ -47,8 +50,57 @@ from hhvalid.vehicle import load_vehicle
 TARGET = np.array([1.6, 2.1, 10.0, 0.8])
 HALF = np.array([0.4, 0.4, 2.5, 0.4])
 NAMES = ("diesel E [%]", "hybrid E [%]", "accumulator [% of model]", "improvement [points]")
-#: the shared plant's difference from the model with no hidden cause (the clean sample's validate)
-INHERENT = np.array([-0.07, 0.34, 3.05, 0.0])
+#: the shared plant's difference from the model with no hidden cause: validate's diesel E, hybrid E [% of the
+#: test value] and accumulator error [% of the model value] on the sample's design (scripts/
+#: make_sample_campaign.py) without its causes, per rig seed; measured by ``--inherent-seeds 2021,...,2028``
+INHERENT_BY_SEED = {
+    2021: (-0.949, 0.902, 3.700), 2022: (-0.614, 0.910, 3.609), 2023: (-1.113, -0.170, 3.189),
+    2024: (-0.814, 0.728, 3.046), 2025: (-0.527, 0.133, 3.665), 2026: (-0.396, 0.868, 4.092),
+    2027: (-0.612, 0.722, 3.649), 2028: (-0.842, 0.336, 3.489),
+}
+INHERENT = np.mean(np.array(list(INHERENT_BY_SEED.values())), axis=0)
+
+
+def compose(cause: np.ndarray, plant: np.ndarray, gain_model_pct: float) -> np.ndarray:
+    """The four errors of a test made on the rig plant of a true truck with the causes in it: ``cause`` the
+    model's own four errors against that truck (diesel E, hybrid E, accumulator, improvement), ``plant`` the
+    plant's three (diesel E, hybrid E, accumulator) with no cause, ``gain_model_pct`` the stated model's
+    improvement. km/l errors compound as ratios; the improvement is recomputed from the composed km/l."""
+    ed, eh = [(1.0 + cause[i] / 100.0) * (1.0 + plant[i] / 100.0) - 1.0 for i in (0, 1)]
+    acc = 1.0 - (1.0 - cause[2] / 100.0) * (1.0 - plant[2] / 100.0)
+    ratio_model = 1.0 + gain_model_pct / 100.0          # km/l_h / km/l_d of the stated model
+    gain_test_pct = 100.0 * (ratio_model * (1.0 + ed) / (1.0 + eh) - 1.0)
+    return np.array([100.0 * ed, 100.0 * eh, 100.0 * acc, gain_model_pct - gain_test_pct])
+
+
+def measure_inherent(seeds: list[int]) -> np.ndarray:
+    """The plant's own three errors per seed: the sample's design without its causes, driven and validated."""
+    import importlib.util
+    import tempfile
+    from pathlib import Path
+
+    from hhvalid.pipeline import prepare_campaign
+    from hhvalid.rig import synth_campaign
+    from hhvalid.validate.campaign import validate_campaign
+
+    root = Path(__file__).resolve().parent.parent
+    spec = importlib.util.spec_from_file_location("make_sample", root / "scripts" / "make_sample_campaign.py")
+    assert spec is not None and spec.loader is not None
+    sample = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(sample)
+    rows = []
+    for seed in seeds:
+        with tempfile.TemporaryDirectory() as d:
+            out = Path(d) / "clean"
+            synth_campaign(out, seed=seed, effects={}, rate_hz=sample.RATE_HZ, can_format="blf",
+                           sessions=("baseline", "hybrid"), cycles=3, cycle="je05-midtown",
+                           truth_path=Path(d) / "truth.json", step_s=0.002, vehicle="paper-truck",
+                           test_date="2026-06-01", dyno=sample.DYNO, coast_down=True)
+            j = validate_campaign(prepare_campaign(out, cache_dir=Path(d) / "cache")).to_json()
+        c = j["configurations"]
+        rows.append((c["baseline"]["error_pct"], c["hybrid"]["error_pct"], j["accumulator_energy"]["error_pct"]))
+        print(f"  seed {seed}: " + ", ".join(f"{x:+.3f}" for x in rows[-1]), flush=True)
+    return np.array(rows)
 
 
 @dataclass(frozen=True)
@@ -89,10 +141,15 @@ def causes(veh: Any) -> list[Cause]:
               (1.0 - _severe("precharge_loss", "fraction")) * a.precharge_pa, a.precharge_pa, "[Pa]"),
         Cause("pto_torque_limit", "ddpm.pto_torque_limit_nm", d.pto_torque_limit_nm,
               _severe("pto_torque_limit", "scale") * d.pto_torque_limit_nm, d.pto_torque_limit_nm, "[N·m]"),
+        # not a catalogue name but a calibratable parameter (docs/design.md), and issue 16's own example
+        # ("pump/motor losses above the loss model"): up to 1.5 ×; 0.9 × below, the precision of the
+        # efficiency anchors the defaults already meet (97 % at x = 1, docs/physics.md §3.2)
+        Cause("ddpm loss scale", "ddpm.loss_scale", d.loss_scale, 0.9 * d.loss_scale, 1.5 * d.loss_scale,
+              "× the loss model"),
     ]
 
 
-STRUCTURAL = {"gear_strategy (initial)": {"driveline.gear_strategy": "initial"},
+STRUCTURAL: dict[str, dict[str, Any]] = {"gear_strategy (initial)": {"driveline.gear_strategy": "initial"},
               "clutched_motoring (declutched)": {"controller.clutched_motoring": False}}
 
 
@@ -113,6 +170,7 @@ class Table:
         self.cycles = cycles
         self.n_runs = 0
         self.stated = self.run({})
+        self.gain_model_pct = 100.0 * (self.stated[1] / self.stated[0] - 1.0)
 
     def _cycles(self, veh: Any) -> tuple[float, float]:
         """(mean km/l, mean delivered energy [J]) over the cycles after the warm-up."""
@@ -159,12 +217,13 @@ def distance(e: np.ndarray) -> float:
     return float(np.max(np.abs(e - TARGET) / HALF))
 
 
-def nearest(tab: Table, cs: list[Cause], structural: dict[str, Any], seed: int, maxiter: int
-            ) -> tuple[float, dict[str, Any], np.ndarray]:
+def nearest(tab: Table, cs: list[Cause], structural: dict[str, Any], seed: int, maxiter: int,
+            plant: np.ndarray) -> tuple[float, dict[str, Any], np.ndarray]:
     """The amplitudes (each cause within its range) whose true truck gives the table nearest the paper's,
     by a global search over the model itself (scipy differential evolution, Chebyshev distance)."""
     def table(x: np.ndarray) -> np.ndarray:
-        return INHERENT + tab.errors({**structural, **{c.parameter: float(v) for c, v in zip(cs, x)}})
+        return compose(tab.errors({**structural, **{c.parameter: float(v) for c, v in zip(cs, x)}}), plant,
+                       tab.gain_model_pct)
 
     res = optimize.differential_evolution(lambda x: distance(table(x)), [(c.lo, c.hi) for c in cs], seed=seed,
                                           maxiter=maxiter, popsize=12, tol=1e-4, polish=True)
@@ -179,12 +238,26 @@ def main() -> None:
                     help="also let the truck differ in the paper's own findings (gear strategy, declutched motoring)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the global search")
     ap.add_argument("--maxiter", type=int, default=40, help="generations of the global search")
+    ap.add_argument("--inherent-seeds", default="",
+                    help="measure the shared plant's own difference on these rig seeds (comma-separated) "
+                         "instead of the committed INHERENT_BY_SEED")
     a = ap.parse_args()
     t0 = time.perf_counter()
+    if a.inherent_seeds:
+        print("the shared plant's own difference (sample design, no hidden cause):")
+        by_seed = measure_inherent([int(x) for x in a.inherent_seeds.split(",")])
+    else:
+        by_seed = np.array(list(INHERENT_BY_SEED.values()))
+    plant = by_seed.mean(axis=0)
     tab = Table(a.step)
     sd, sh, sa = tab.stated
     print(f"stated improved model, JE05 midtown stand-in: diesel {sd:.3f} km/l, hybrid {sh:.3f} km/l "
-          f"(+{100 * (sh / sd - 1):.1f} %), accumulator {sa / 1e6:.3f} MJ")
+          f"(+{tab.gain_model_pct:.1f} %), accumulator {sa / 1e6:.3f} MJ")
+    spread = by_seed.std(axis=0, ddof=1) if len(by_seed) > 1 else np.zeros(3)
+    alone = compose(np.zeros(4), plant, tab.gain_model_pct)
+    print(f"shared plant with no cause, mean of {len(by_seed)} seeds (± 1 sd): "
+          + ", ".join(f"{n} {m:+.2f} ± {u:.2f}" for n, m, u in zip(NAMES, plant, spread))
+          + f", so {NAMES[3]} {alone[3]:+.2f}")
     print("response of the four errors to each cause (inherent shared-plant difference not included):")
     print(f"{'cause':34s} {'amplitude':>22s} " + " ".join(f"{n:>26s}" for n in NAMES) + "  hybrid−1.24·diesel")
     for c in causes(tab.veh):
@@ -205,9 +278,13 @@ def main() -> None:
         ov_s: dict[str, Any] = {}
         for n in combo:
             ov_s.update(STRUCTURAL[n])
-        z, ov, e = nearest(tab, cs, ov_s, a.seed, a.maxiter)
+        z, ov, e = nearest(tab, cs, ov_s, a.seed, a.maxiter, plant)
         what = " + ".join(combo) or "the paper's findings held (realistic strategy, motoring clutched in)"
         print(f"\nnearest table with {what}: distance {z:.2f} bar half-widths (≤ 1 meets every bar)")
+        # the same mix on each seed's plant: how much the plant's own scatter moves the distance
+        e_cause = tab.errors(ov)
+        zs = [distance(compose(e_cause, row, tab.gain_model_pct)) for row in by_seed]
+        print(f"  the same mix on each seed's plant: distance {min(zs):.2f}–{max(zs):.2f}")
         print("  table: " + ", ".join(f"{n} {x:+.2f} (bar {t:g} ± {h:g})" for n, x, t, h in zip(NAMES, e, TARGET, HALF)))
         for c in cs:
             v = ov[c.parameter]
