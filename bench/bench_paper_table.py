@@ -58,7 +58,6 @@ INHERENT_BY_SEED = {
     2024: (-0.814, 0.728, 3.046), 2025: (-0.527, 0.133, 3.665), 2026: (-0.396, 0.868, 4.092),
     2027: (-0.612, 0.722, 3.649), 2028: (-0.842, 0.336, 3.489),
 }
-INHERENT = np.mean(np.array(list(INHERENT_BY_SEED.values())), axis=0)
 
 
 def compose(cause: np.ndarray, plant: np.ndarray, gain_model_pct: float) -> np.ndarray:
