@@ -44,10 +44,14 @@ LOG_PARAMETERS = frozenset({
 #:
 #: * the road load's cycle-fuel route (F0, F2 scale, log): 0.055, the first clean-campaign measurement
 #:   (independent plant, seeds 0 and 1, no coast-downs); the coast-down route has its own measured key;
-#: * the PTO limit (log): 0.03. A clean truck shows neither a flat top of the logged DDPM torque nor a
+#: * the PTO limit (log): 0.034. A clean truck shows neither a flat top of the logged DDPM torque nor a
 #:   held-back one (:mod:`hhvalid.discover.direct`: no clean campaign of either plant has a plateau), so no
-#:   clean deviation exists to measure; 3 % is the plateau width the flat-top test first used, below the
-#:   5 % it uses now.
+#:   clean deviation exists to measure. The route's error is measured instead where the true limit is known:
+#:   the largest |log(estimate / truth)| of the flat top over the harness's campaigns with a hidden limit
+#:   (``python bench/bench_model_form.py --part pto --seeds 0,1,2,3,4``: 15 of 20 campaigns read, both
+#:   plants, random and near-limit amplitudes; rms 0.023). The independent plant logs its controller's
+#:   torque estimate x·D·Δp/2π, which leaves out the unit's losses: its flat tops sit 2.1–3.4 % above a
+#:   limit met motoring (the shaft gives less than the estimate) and 2.6–2.7 % below one met pumping.
 #:
 #: The other values are the first measurement (existing plant seeds 0–2, independent seeds 0–1, before the
 #: logged-input estimators), kept as the fallback for a data file without a ``[discovery]`` table.
@@ -59,7 +63,7 @@ MEASURED_ALLOWANCE: dict[str, float] = {
     "accumulator.tau_s": 0.21,
     "ddpm.leakage_scale": 0.45,
     "accumulator.precharge_pa": 0.022,
-    "ddpm.pto_torque_limit_nm": 0.03,
+    "ddpm.pto_torque_limit_nm": 0.034,
 }
 ALLOWANCE_FILE = "model_form_allowance.toml"
 
