@@ -1,6 +1,7 @@
 """Can causes from the rig's catalogue give the paper's validation table on the paper-truck?
 
     python bench/bench_paper_table.py [--step 0.1] [--structural] [--seed 0] [--maxiter 40]
+                                      [--inherent-seeds 2021,...,2028]
 
 The paper's improved model is 1.6 % optimistic on the diesel's fuel economy, 2.1 % on the hybrid's and
 10 % (of the model value) on the accumulator energy delivered, its improvement 0.8 points above the
