@@ -80,7 +80,6 @@ def measure_inherent(seeds: list[int]) -> np.ndarray:
     from pathlib import Path
 
     from hhvalid.pipeline import prepare_campaign
-    from hhvalid.rig import synth_campaign
     from hhvalid.validate.campaign import validate_campaign
 
     root = Path(__file__).resolve().parent.parent
@@ -92,10 +91,7 @@ def measure_inherent(seeds: list[int]) -> np.ndarray:
     for seed in seeds:
         with tempfile.TemporaryDirectory() as d:
             out = Path(d) / "clean"
-            synth_campaign(out, seed=seed, effects={}, rate_hz=sample.RATE_HZ, can_format="blf",
-                           sessions=("baseline", "hybrid"), cycles=3, cycle="je05-midtown",
-                           truth_path=Path(d) / "truth.json", step_s=0.002, vehicle="paper-truck",
-                           test_date="2026-06-01", dyno=sample.DYNO, coast_down=True)
+            sample.synth_sample(out, Path(d) / "truth.json", seed=seed, effects={})
             j = validate_campaign(prepare_campaign(out, cache_dir=Path(d) / "cache")).to_json()
         c = j["configurations"]
         rows.append((c["baseline"]["error_pct"], c["hybrid"]["error_pct"], j["accumulator_energy"]["error_pct"]))

@@ -67,6 +67,17 @@ def summary(truth: dict) -> dict[str, float]:
             "acc delivered MJ": sum(c["acc_delivered_j"] for c in h) / len(h) / 1e6}
 
 
+def synth_sample(out: Path, truth_path: Path, *, seed: int = SEED, effects: dict | None = None) -> None:
+    """The sample's campaign design (two sessions of warm-up + three JE05-midtown cycles, each ending with the
+    dyno coast-down) with ``effects`` hidden (default: the sample's ``HIDDEN``; ``{}``: none), into ``out``."""
+    # coast_down: the road-load check a test team runs after the cycles; discovery's road-load interval
+    # comes from it (hhvalid.discover.roadload_id)
+    synth_campaign(out, seed=seed, effects=HIDDEN if effects is None else effects, rate_hz=RATE_HZ,
+                   can_format="blf", sessions=("baseline", "hybrid"), cycles=3, cycle="je05-midtown",
+                   truth_path=truth_path, step_s=0.002, vehicle="paper-truck", test_date="2026-06-01", dyno=DYNO,
+                   coast_down=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=ROOT / "raw_logs" / NAME)
@@ -74,11 +85,7 @@ def main() -> None:
     args = ap.parse_args()
     if args.out.exists():
         shutil.rmtree(args.out)
-    # coast_down: the road-load check a test team runs after the cycles; discovery's road-load interval
-    # comes from it (hhvalid.discover.roadload_id)
-    synth_campaign(args.out, seed=SEED, effects=HIDDEN, rate_hz=RATE_HZ, can_format="blf",
-                   sessions=("baseline", "hybrid"), cycles=3, cycle="je05-midtown", truth_path=args.truth,
-                   step_s=0.002, vehicle="paper-truck", test_date="2026-06-01", dyno=DYNO, coast_down=True)
+    synth_sample(args.out, args.truth)
     truth = json.loads(args.truth.read_text(encoding="utf-8"))
     size = sum(p.stat().st_size for p in args.out.iterdir())
     print(f"{args.out}: {size / 1e6:.1f} MB")

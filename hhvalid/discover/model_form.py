@@ -43,10 +43,9 @@ from hhvalid.discover import accumulator_id, downshift_id, idle_id, roadload_id
 from hhvalid.discover.acceptance import COAST_DOWN_ROUTE, route_key
 from hhvalid.discover.fitting import cooling_tau
 from hhvalid.discover.mechanisms.pump_leakage import MECHANISM as PUMP_LEAKAGE
-from hhvalid.discover.mechanisms.pump_leakage import VALVE_CLOSE_ROUTE, leakage_from_cooling
+from hhvalid.discover.mechanisms.pump_leakage import leakage_from_cooling, valve_close_estimate
 from hhvalid.discover.runner import CampaignModel
 from hhvalid.discover.unexplained import condition_rows, family_key
-from hhvalid.discover.valve_leak import valve_leak
 from hhvalid.pipeline import split_cycles
 
 TAU = "accumulator.tau_s"
@@ -68,11 +67,12 @@ def _reported_accumulator(model: CampaignModel, cal: list[Any]) -> dict[str, flo
     if not hybrid:
         return out
     stated_k = float(model.value(accumulator_id.LEAKAGE, {}))
-    key = accumulator_id.LEAKAGE
-    if model.vehicle_for(hybrid[0], {}).ddpm.isolation_valve_close_delay_s is not None:
-        vl = valve_leak([(c.key, c.frame) for c in hybrid], model.vehicle_for(hybrid[0], {}))
+    # the route the gate judges the leak by (discover.final): the closes have their own allowance
+    route = PUMP_LEAKAGE.interval_route(model, hybrid)
+    key = accumulator_id.LEAKAGE if route is None else route_key(accumulator_id.LEAKAGE, route)
+    if route is not None:
+        vl = valve_close_estimate(model, {}, hybrid)
         d = _log_change(vl.scale, vl.stated) if vl is not None else math.nan
-        key = route_key(key, VALVE_CLOSE_ROUTE)  # the closes' own allowance, apart from the cooling fit's
     else:
         ref = model.base.get("hybrid") or next(iter(model.base.values()))
         k, _kci = leakage_from_cooling(model, {}, cal, stated_k, PUMP_LEAKAGE.bounds(ref)[0])
