@@ -105,6 +105,8 @@ class SimSummary:
     trace_miss: TraceMiss
     friction_brake_energy_j: float
     engine_on_time_s: float
+    pm_shaft_delivered_j: float     # ∫T·ω over motoring at the DDPM shaft (after its losses)
+    pm_shaft_absorbed_j: float      # ∫−T·ω over pumping at the DDPM shaft (before its losses)
     fuel_kg_uncorrected: float | None = None
     charge_sustaining: ChargeSustaining | None = None
 
@@ -262,9 +264,12 @@ def _summary(vehicle: Vehicle, t, dt, v_mid, out, state, tot, p0: float) -> SimS
     e_start = float(accumulator.stored_energy_j(vehicle, state[0, 0], state[1, 0])) if hybrid else 0.0
     e_end = float(accumulator.stored_energy_j(vehicle, state[0, -1], state[1, -1])) if hybrid else 0.0
     fuel_l, km_per_l = fuel_economy(vehicle, fuel_kg, distance)
+    p_shaft_w = out[6] * out[7] * dt
     return SimSummary(
         distance_m=distance, duration_s=float(t[-1] - t[0]), fuel_kg=fuel_kg, fuel_l=fuel_l, km_per_l=km_per_l,
         acc_delivered_j=float(tot[1]), acc_absorbed_j=float(tot[2]),
+        pm_shaft_delivered_j=float(np.sum(np.maximum(p_shaft_w, 0.0))),
+        pm_shaft_absorbed_j=float(np.sum(np.maximum(-p_shaft_w, 0.0))),
         stored_energy_start_j=e_start, stored_energy_end_j=e_end,
         n_downshifts=int(tot[3]), n_restarts=int(tot[4]),
         downshift_fuel_kg=float(tot[5]), rev_match_fuel_kg=float(tot[6]),

@@ -27,6 +27,7 @@ from hhvalid.validate.energy import (
     accumulator_energy,
     closure_pct,
     corrected_fuel_kg,
+    model_energy,
 )
 from hhvalid.validate.records import CycleAccumulator, CycleCorrected, CycleRecord
 from hhvalid.validate.simulation import cumulative_fuel_kg, simulate_cycle
@@ -133,17 +134,19 @@ def _hybrid_part(prep: PreparedCampaign, cycle: CycleData, veh: Vehicle, sim: Si
         e_test = None
     if e_test is None:
         return corrected, None
+    # the model read on the test's basis: shaft energy against shaft energy where only torque is logged
+    e_model = model_energy(s, e_test.method)
     u_in = u_num = 0.0
     if sens:
-        u_in = math.hypot(sens["mass"].acc_delivered_j - s.acc_delivered_j,
-                          sens["road_load"].acc_delivered_j - s.acc_delivered_j)
-        u_num = abs(sens["half_step"].acc_delivered_j - s.acc_delivered_j)
-    delivered = VV20(s=s.acc_delivered_j, d=e_test.delivered_j, u_num=u_num, u_input=u_in,
+        u_in = math.hypot(model_energy(sens["mass"], e_test.method).delivered_j - e_model.delivered_j,
+                          model_energy(sens["road_load"], e_test.method).delivered_j - e_model.delivered_j)
+        u_num = abs(model_energy(sens["half_step"], e_test.method).delivered_j - e_model.delivered_j)
+    delivered = VV20(s=e_model.delivered_j, d=e_test.delivered_j, u_num=u_num, u_input=u_in,
                      u_d=FLOW_ENERGY_REL_U * e_test.delivered_j)
     return corrected, CycleAccumulator(
         method=e_test.method, delivered=delivered, test_absorbed_j=e_test.absorbed_j,
-        model_absorbed_j=s.acc_absorbed_j, test_closure_pct=closure_pct(e_test, e_t0, e_t1),
-        model_closure_pct=closure_pct(AccumulatorEnergy(s.acc_delivered_j, s.acc_absorbed_j, "model"), e_m0, e_m1))
+        model_absorbed_j=e_model.absorbed_j, test_closure_pct=closure_pct(e_test, e_t0, e_t1),
+        model_closure_pct=closure_pct(e_model, e_m0, e_m1))
 
 
 def _trace(cycle: CycleData, sim: SimResult) -> pd.DataFrame:

@@ -6,7 +6,9 @@ shaft speed). ``delivered`` integrates P > 0 (motoring: energy taken from the ac
 ``absorbed`` integrates −P for P < 0 (regeneration). The commanded flow ignores leakage (a DD machine
 loses a few per cent volumetrically), which the uncertainty states. Where only the DDPM shaft torque is
 logged, the shaft energy ∫T·ω is used instead and the result says so (``method``): it contains the
-DDPM losses, so it is smaller than the hydraulic energy when motoring and larger when pumping.
+DDPM losses, so it is smaller than the hydraulic energy when motoring and larger when pumping. The model
+is then read at its shaft too (:func:`model_energy`): the two bases differ by the DDPM's efficiency,
+about 12 % of the delivered energy over JE05 midtown, which would otherwise read as a model error.
 
 Stored-energy correction (SAE J2711 style): a cycle that ends with less stored energy than it began
 with borrowed that energy; its fuel is charged with the fuel the engine would have burnt to put it back,
@@ -25,6 +27,7 @@ import pandas as pd
 from hhvalid import units as u
 from hhvalid.errors import HhvalidError
 from hhvalid.model import gas
+from hhvalid.model.simulate import SimSummary
 from hhvalid.validate.uncertainty import t_interval
 from hhvalid.vehicle import Vehicle
 
@@ -38,11 +41,15 @@ MIN_EVENT_S = 2.0
 MIN_EVENT_OIL_M3 = 1.0e-3
 
 
+HYDRAULIC = "hydraulic ∫Δp·Q"
+SHAFT = "shaft ∫T·ω (only torque logged)"
+
+
 @dataclass(frozen=True)
 class AccumulatorEnergy:
     delivered_j: float
     absorbed_j: float
-    method: str   # "hydraulic ∫Δp·Q" or "shaft ∫T·ω (only torque logged)"
+    method: str   # HYDRAULIC or SHAFT (a model's own energies: "model")
 
     @property
     def net_out_j(self) -> float:
@@ -76,13 +83,20 @@ def accumulator_energy(frame: pd.DataFrame, vehicle: Vehicle) -> AccumulatorEner
     power = hydraulic_power_w(frame, vehicle)
     if power is not None:
         d, a = _trapz_pos_neg(t, power.to_numpy(float))
-        return AccumulatorEnergy(d, a, "hydraulic ∫Δp·Q")
+        return AccumulatorEnergy(d, a, HYDRAULIC)
     if "pm_torque_nm" in frame.columns and "pm_shaft_speed_rad_per_s" in frame.columns:
         d, a = _trapz_pos_neg(t, (frame["pm_torque_nm"] * frame["pm_shaft_speed_rad_per_s"]).to_numpy(float))
-        return AccumulatorEnergy(d, a, "shaft ∫T·ω (only torque logged)")
+        return AccumulatorEnergy(d, a, SHAFT)
     raise HhvalidError("accumulator energy needs HP pressure, DDPM displacement and shaft speed "
                        "(or DDPM torque and shaft speed)", field="pm_displacement_fraction",
                        hint="map these signals in the manifest")
+
+
+def model_energy(summary: SimSummary, method: str) -> AccumulatorEnergy:
+    """The model's delivered and absorbed energy on the basis ``method`` the test's was measured on."""
+    if method == SHAFT:
+        return AccumulatorEnergy(summary.pm_shaft_delivered_j, summary.pm_shaft_absorbed_j, method)
+    return AccumulatorEnergy(summary.acc_delivered_j, summary.acc_absorbed_j, method)
 
 
 def fuel_equivalent_kg(delta_stored_j: float, vehicle: Vehicle) -> float:

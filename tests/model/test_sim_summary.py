@@ -17,6 +17,8 @@ FORMER_KEYS = ["distance_m", "duration_s", "fuel_kg", "fuel_l", "km_per_l", "acc
                "stored_energy_start_j", "stored_energy_end_j", "n_downshifts", "n_restarts", "downshift_fuel_kg",
                "rev_match_fuel_kg", "initial_pressure_pa", "final_pressure_pa", "final_gas_temp_k", "trace_miss",
                "friction_brake_energy_j", "engine_on_time_s"]
+#: appended since: the DDPM's shaft energies, the model's side of a test that logs only the DDPM torque
+SHAFT_KEYS = ["pm_shaft_delivered_j", "pm_shaft_absorbed_j"]
 FORMER_TRACE_MISS_KEYS = ["n_samples", "duration_s", "max_shortfall_n", "times_s", "episodes"]
 FORMER_CHARGE_KEYS = ["method", "runs", "converged", "initial_pressure_pa", "delta_stored_energy_j",
                       "fuel_correction_kg"]
@@ -37,7 +39,7 @@ def test_plain_run_json_is_the_former_schema_and_round_trips(truck) -> None:  # 
     t = np.arange(0.0, 40.0, 0.1)
     s = simulate(apply_variant(truck, "baseline"), t, np.minimum(2.5 * t, 25.0)).summary
     j = s.to_json()
-    assert list(j) == FORMER_KEYS
+    assert list(j) == FORMER_KEYS + SHAFT_KEYS
     assert list(j["trace_miss"]) == FORMER_TRACE_MISS_KEYS and j["trace_miss"]["episodes"]
     assert list(j["trace_miss"]["episodes"][0]) == ["t_start_s", "t_end_s", "max_shortfall_n"]
     assert j["trace_miss"]["times_s"] == [ep["t_start_s"] for ep in j["trace_miss"]["episodes"]]
@@ -52,7 +54,7 @@ def test_charge_sustaining_json_appends_its_blocks_as_before(truck) -> None:  # 
     s = simulate_charge_sustaining(apply_variant(truck, "hybrid-improved"), t, np.clip(11.0 - 0.5 * t, 0.0, None),
                                    with_series=False).summary
     j = s.to_json()
-    assert list(j) == FORMER_KEYS + ["fuel_kg_uncorrected", "charge_sustaining"]
+    assert list(j) == FORMER_KEYS + SHAFT_KEYS + ["fuel_kg_uncorrected", "charge_sustaining"]
     assert list(j["charge_sustaining"]) == FORMER_CHARGE_KEYS and j["charge_sustaining"]["method"] == "equivalent_fuel"
     assert j["fuel_kg"] == s.fuel_kg_uncorrected + s.charge_sustaining.fuel_correction_kg  # type: ignore[union-attr, operator]
     assert SimSummary.from_json(json.loads(json.dumps(j))) == s

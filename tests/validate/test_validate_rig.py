@@ -108,3 +108,31 @@ def test_validate_command_writes_documented_json(rig_clean, clean_prep, shared_c
         assert k in written["accumulator_energy"]
     for k in ("tau_s", "tau_ci_s", "sessions"):
         assert k in written["cooling"]
+
+
+def test_a_truck_logging_only_the_ddpm_torque_is_read_at_the_shaft_on_both_sides(rig_clean, clean_validation,
+                                                                                   ingest_cache, tmp_path):
+    # without the displacement fraction the test's energy is ∫T·ω at the DDPM shaft; the model must be read
+    # there too, or its hydraulic energy, larger by the DDPM's losses (7–12 % of the delivered energy over
+    # JE05 midtown: 7 % on this campaign), reads as a model error on a clean truck
+    import shutil
+    import tomllib
+
+    import tomli_w
+
+    folder, _ = rig_clean
+    torque_only = tmp_path / folder.name
+    shutil.copytree(folder, torque_only)
+    man = tomllib.loads((torque_only / "campaign.toml").read_text(encoding="utf-8"))
+    del man["channels"]["pm_displacement_fraction"]
+    (torque_only / "campaign.toml").write_text(tomli_w.dumps(man), encoding="utf-8")
+    shaft = validate_campaign(prepare_campaign(torque_only, cache_dir=tmp_path / "cache")).to_json()
+    hydraulic = clean_validation[0].to_json()
+    a_s, a_h = shaft["accumulator_energy"], hydraulic["accumulator_energy"]
+    assert a_s["method"].startswith("shaft") and a_h["method"].startswith("hydraulic")
+    # the two bases differ by the DDPM's motoring efficiency on each side ...
+    assert a_s["model_mj"] < 0.95 * a_h["model_mj"] and a_s["test_mj"] < 0.95 * a_h["test_mj"]
+    # ... and a clean truck's error is the same on either: the same logs, read through the loss model the
+    # plant shares, so within one validation uncertainty (0.4 points here; the hydraulic model against the
+    # shaft test would read 7 points more)
+    assert abs(a_s["error_pct"] - a_h["error_pct"]) < min(a_s["u_val_pct"], a_h["u_val_pct"]), (a_s, a_h)
