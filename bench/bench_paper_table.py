@@ -1,7 +1,7 @@
 """Can causes from the rig's catalogue give the paper's validation table on the paper-truck?
 
     python bench/bench_paper_table.py [--step 0.1] [--structural] [--seed 0] [--maxiter 40]
-                                      [--inherent-seeds 2021,...,2028]
+                                      [--inherent-seeds 2021,...,2028] [--shift-resume]
 
 The paper's improved model is 1.6 % optimistic on the diesel's fuel economy, 2.1 % on the hybrid's and
 10 % (of the model value) on the accumulator energy delivered, its improvement 0.8 points above the
@@ -17,7 +17,9 @@ improvement's points. The shared rig plant's own model-form difference (``INHERE
 the sample's design with no hidden cause, eight seeds) is composed with each cause's: the test's km/l is
 the true truck's divided by the plant's (1 + E), its accumulator energy the true truck's times (1 − E),
 and the improvement follows from those km/l, as validate computes it (``compose``). ``--inherent-seeds``
-measures the plant's difference afresh (each seed a campaign driven and validated, ~35 s).
+measures the plant's difference afresh (each seed a campaign driven and validated, ~35 s);
+``--shift-resume`` uses (or measures) the plant whose controller resumes its mode after a shift's neutral
+phase, as the model's law keeps it (``INHERENT_RESUME_BY_SEED``).
 The truck here is the model itself with the causes in it; the rig's sessions (standstills between cycles,
 a whole session's thermal history) make heat loss cost more than this does (docs/paper-comparison.md).
 
@@ -73,7 +75,16 @@ def compose(cause: np.ndarray, plant: np.ndarray, gain_model_pct: float) -> np.n
     return np.array([100.0 * ed, 100.0 * eh, 100.0 * acc, gain_model_pct - gain_test_pct])
 
 
-def measure_inherent(seeds: list[int]) -> np.ndarray:
+#: the same with the plant's controller resuming its mode after a shift's neutral phase, as the model's law
+#: keeps its state (``--shift-resume``; ``--inherent-seeds 2021,...,2028 --shift-resume`` measures it)
+INHERENT_RESUME_BY_SEED = {
+    2021: (-0.949, 0.257, 1.004), 2022: (-0.614, 0.264, 1.124), 2023: (-1.113, -0.708, 1.009),
+    2024: (-0.814, 0.188, 0.918), 2025: (-0.527, -0.619, 0.733), 2026: (-0.396, 0.114, 0.996),
+    2027: (-0.612, -0.028, 1.087), 2028: (-0.842, -0.311, 0.921),
+}
+
+
+def measure_inherent(seeds: list[int], shift_resume: bool = False) -> np.ndarray:
     """The plant's own three errors per seed: the sample's design without its causes, driven and validated."""
     import importlib.util
     import tempfile
@@ -91,7 +102,7 @@ def measure_inherent(seeds: list[int]) -> np.ndarray:
     for seed in seeds:
         with tempfile.TemporaryDirectory() as d:
             out = Path(d) / "clean"
-            sample.synth_sample(out, Path(d) / "truth.json", seed=seed, effects={})
+            sample.synth_sample(out, Path(d) / "truth.json", seed=seed, effects={}, shift_resume=shift_resume)
             j = validate_campaign(prepare_campaign(out, cache_dir=Path(d) / "cache")).to_json()
         c = j["configurations"]
         rows.append((c["baseline"]["error_pct"], c["hybrid"]["error_pct"], j["accumulator_energy"]["error_pct"]))
@@ -237,13 +248,15 @@ def main() -> None:
     ap.add_argument("--inherent-seeds", default="",
                     help="measure the shared plant's own difference on these rig seeds (comma-separated) "
                          "instead of the committed INHERENT_BY_SEED")
+    ap.add_argument("--shift-resume", action="store_true",
+                    help="the plant's controller resumes its mode after a shift (INHERENT_RESUME_BY_SEED)")
     a = ap.parse_args()
     t0 = time.perf_counter()
     if a.inherent_seeds:
         print("the shared plant's own difference (sample design, no hidden cause):")
-        by_seed = measure_inherent([int(x) for x in a.inherent_seeds.split(",")])
+        by_seed = measure_inherent([int(x) for x in a.inherent_seeds.split(",")], a.shift_resume)
     else:
-        by_seed = np.array(list(INHERENT_BY_SEED.values()))
+        by_seed = np.array(list((INHERENT_RESUME_BY_SEED if a.shift_resume else INHERENT_BY_SEED).values()))
     plant = by_seed.mean(axis=0)
     tab = Table(a.step)
     sd, sh, sa = tab.stated

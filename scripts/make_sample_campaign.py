@@ -67,15 +67,17 @@ def summary(truth: dict) -> dict[str, float]:
             "acc delivered MJ": sum(c["acc_delivered_j"] for c in h) / len(h) / 1e6}
 
 
-def synth_sample(out: Path, truth_path: Path, *, seed: int = SEED, effects: dict | None = None) -> None:
+def synth_sample(out: Path, truth_path: Path, *, seed: int = SEED, effects: dict | None = None,
+                 shift_resume: bool = False) -> None:
     """The sample's campaign design (two sessions of warm-up + three JE05-midtown cycles, each ending with the
-    dyno coast-down) with ``effects`` hidden (default: the sample's ``HIDDEN``; ``{}``: none), into ``out``."""
+    dyno coast-down) with ``effects`` hidden (default: the sample's ``HIDDEN``; ``{}``: none), into ``out``;
+    ``shift_resume``: the truck's controller resumes its mode after a shift (hhvalid.rig.truck.build_truck)."""
     # coast_down: the road-load check a test team runs after the cycles; discovery's road-load interval
     # comes from it (hhvalid.discover.roadload_id)
     synth_campaign(out, seed=seed, effects=HIDDEN if effects is None else effects, rate_hz=RATE_HZ,
                    can_format="blf", sessions=("baseline", "hybrid"), cycles=3, cycle="je05-midtown",
                    truth_path=truth_path, step_s=0.002, vehicle="paper-truck", test_date="2026-06-01", dyno=DYNO,
-                   coast_down=True)
+                   coast_down=True, shift_resume=shift_resume)
 
 
 def main() -> None:

@@ -160,7 +160,7 @@ def synth_campaign(out_dir: str | Path, seed: int = 0, effects: dict[str, dict] 
                    logger_stated_w: float = LOGGER_STATED_W, dyno: dict[str, float] | None = None,
                    warmup: bool = True, logger_format: str = "mf4", plant: str = "shared",
                    pto_position: str | None = None, clutch_switch: bool = True,
-                   coast_down: bool = False) -> Path:
+                   coast_down: bool = False, shift_resume: bool = False) -> Path:
     """Write a campaign folder made by the rig and its truth JSON; returns the campaign folder.
 
     ``effects``: ``{id: {param: value}}`` of :data:`hhvalid.rig.EFFECTS` (default: a clean truck).
@@ -176,9 +176,14 @@ def synth_campaign(out_dir: str | Path, seed: int = 0, effects: dict[str, dict] 
     ``coast_down``: each session ends with the test plan's dyno coast-down (:mod:`hhvalid.rig.coastdown`:
     to 80 km/h, neutral, no brake, down to 10 km/h); its window goes to the truth as
     ``sessions.<id>.coast_down``. Off by default (the campaigns without it are unchanged).
+    ``shift_resume`` (shared plant only): the truck's DDPM controller resumes its mode after a shift's
+    neutral phase (:func:`hhvalid.rig.truck.build_truck`); off by default, as the campaigns were made.
     """
     if plant not in PLANTS:
         raise HhvalidError(f"unknown plant {plant!r}", field="plant", hint=f"use one of {', '.join(PLANTS)}")
+    if plant != "shared" and shift_resume:
+        raise HhvalidError("shift_resume is a setting of the shared plant's controller", field="shift_resume",
+                           hint="the independent plant has its own controller; leave shift_resume off")
     if plant == "shared" and (pto_position is not None or not clutch_switch):
         raise HhvalidError("the shared plant has its PTO on the gearbox input and logs no clutch switch",
                            field="plant", hint="use plant='independent' for pto_position or clutch_switch")
@@ -234,7 +239,8 @@ def synth_campaign(out_dir: str | Path, seed: int = 0, effects: dict[str, dict] 
         veh_stated = _session_vehicle(nominal, conf)
         veh_true = fx.true_vehicle(veh_stated, eff)
         tr = T.build_truck(veh_true, conf, logger_power_w=logger_true_w,
-                           controller_p_min_pa=veh_stated.accumulator.p_min_factor * veh_stated.accumulator.precharge_pa)
+                           controller_p_min_pa=veh_stated.accumulator.p_min_factor * veh_stated.accumulator.precharge_pa,
+                           shift_resume=shift_resume)
         run = session.run_session(tr, drive_cycle, cycles, step_s, rng, warmup=warmup, coast_down=coast_down)
         truths = _session_truths(run, conf, logger_true_w, rng)
         start = _start_time(test_date, k)
@@ -280,12 +286,13 @@ def synth_campaign(out_dir: str | Path, seed: int = 0, effects: dict[str, dict] 
     man = _manifest(records.campaign_id(out_dir), manifest_cycle, test_date, nominal, logger_stated_w,
                     manifest_sessions, can_format)
     (out_dir / "campaign.toml").write_text(tomli_w.dumps(man), encoding="utf-8")
+    rig: dict[str, Any] = {"step_s": step_s, "rate_hz": rate_hz, "can_format": can_format, "cycle": drive_cycle.id,
+                           "cycles": cycles, "vehicle": vehicle, "test_date": test_date}
+    if shift_resume:
+        rig["shift_resume"] = True
     truth = {
         "seed": seed, "effects": fx.effect_params(eff), "vehicle_truth": vehicle_truth,
-        "measurement": chain.truth(),
-        "rig": {"step_s": step_s, "rate_hz": rate_hz, "can_format": can_format, "cycle": drive_cycle.id,
-                "cycles": cycles, "vehicle": vehicle, "test_date": test_date},
-        "sessions": truth_sessions,
+        "measurement": chain.truth(), "rig": rig, "sessions": truth_sessions,
     }
     truth_path.parent.mkdir(parents=True, exist_ok=True)
     truth_path.write_text(json.dumps(truth, indent=1, sort_keys=True, default=_json_default) + "\n",

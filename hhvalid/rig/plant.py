@@ -200,6 +200,8 @@ def run(p: np.ndarray, ratios: np.ndarray, sg: np.ndarray, tg: np.ndarray, fg: n
     integ = 0.0
     mode = MODE_IDLE
     mode_time = 0.0
+    held = MODE_IDLE  # the mode a resuming controller left for a shift's neutral phase
+    resume = p[T.P_SHIFT_RESUME] > 0.5
     shift_phase = 0
     shift_time = 0.0
     since_shift = 10.0
@@ -294,7 +296,16 @@ def run(p: np.ndarray, ratios: np.ndarray, sg: np.ndarray, tg: np.ndarray, fg: n
         # the PTO sits behind the clutch: with a gear engaged the wheels turn the DDPM, clutched in or not
         can_regen = (pto_on and in_gear_drive and v > p[T.P_REGEN_MIN_V]
                      and w_pm > 5.0 and w_pm < p[T.P_PM_MAX_W])
-        mode, mode_time = _next_mode(p, mode, mode_time, can_regen, can_motor, t_req_in, p_hp)
+        if resume and shift_phase == 2:
+            # the shift was predicted: the DDPM idles through the neutral phase and the mode is kept
+            if mode != MODE_IDLE:
+                held = mode
+            mode = MODE_IDLE
+        else:
+            if held != MODE_IDLE:
+                mode = held  # resumed as it was left, so the re-entry hysteresis does not apply
+                held = MODE_IDLE
+            mode, mode_time = _next_mode(p, mode, mode_time, can_regen, can_motor, t_req_in, p_hp)
         # DDPM shaft torque (+ motoring) and displacement
         e_drag_in = (t_mot - t_load) if clutch == CLUTCH_LOCKED else 0.0
         if mode == MODE_MOTOR:

@@ -26,8 +26,9 @@ from hhvalid.vehicle import Vehicle
  P_LOGGER_MECH_W, P_HYBRID, P_DISP, P_PTO_RATIO, P_PTO_LIMIT, P_PTO_ETA, P_PM_MAX_W, P_LOSS_SCALE,
  P_LEAK_SCALE, P_P_LP, P_V0, P_GAS_MASS, P_P_MIN, P_P_MAX, P_TAU, P_TAU_EXP, P_RHO_PRE, P_T_WALL,
  P_BAND_NM, P_P_BAND, P_MIN_MODE_S, P_REGEN_MIN_V, P_CLUTCHED_MOTORING, P_DRIVER_KP, P_DRIVER_KI,
- P_REACTION_S, P_DRIVER_GAIN, P_LOGGER_ELEC_W, P_ALT_ETA, P_BELT_ETA, P_SHIFT_ASSIST) = range(53)
-N_PARAMS = 53
+ P_REACTION_S, P_DRIVER_GAIN, P_LOGGER_ELEC_W, P_ALT_ETA, P_BELT_ETA, P_SHIFT_ASSIST,
+ P_SHIFT_RESUME) = range(54)
+N_PARAMS = 54
 
 @dataclass(frozen=True, eq=False)
 class Truck:
@@ -42,11 +43,15 @@ class Truck:
 
 def build_truck(vehicle: Vehicle, configuration: str, *, logger_power_w: float,
                 driver_kp: float = 0.9, driver_ki: float = 0.08, reaction_s: float = 0.3,
-                driver_gain: float = 1.0, controller_p_min_pa: float | None = None) -> Truck:
+                driver_gain: float = 1.0, controller_p_min_pa: float | None = None,
+                shift_resume: bool = False) -> Truck:
     """Pack ``vehicle`` (the *true* truck) for the plant; ``configuration`` is "baseline" or "hybrid".
 
     ``controller_p_min_pa``: the hybrid controller's lower pressure threshold, calibrated from the
-    *stated* pre-charge (default: from ``vehicle``) — a truck that lost pre-charge keeps its settings."""
+    *stated* pre-charge (default: from ``vehicle``) — a truck that lost pre-charge keeps its settings.
+    ``shift_resume``: the controller predicts a shift and resumes the mode it left for the shift's neutral
+    phase once the clutch closes (the paper's DDPM controller, which adjusts its valve timing ahead of
+    predicted gear shifts); otherwise it leaves the mode and re-enters it past the pressure hysteresis."""
     v = vehicle
     if v.ddpm.pto_position != "gearbox_input":
 
@@ -115,6 +120,7 @@ def build_truck(vehicle: Vehicle, configuration: str, *, logger_power_w: float,
     p[P_DRIVER_KI] = driver_ki
     p[P_REACTION_S] = reaction_s
     p[P_DRIVER_GAIN] = driver_gain
+    p[P_SHIFT_RESUME] = 1.0 if shift_resume else 0.0
     return Truck(p, np.asarray(v.driveline.gear_ratios, float), EngineMap.for_vehicle(v),
                  ddpm.KIND_CODES[v.ddpm.kind], ddpm.coefficients_for(v))
 
