@@ -22,6 +22,7 @@ from hhvalid.ingest.cache import check_cache_dir
 from hhvalid.ingest.session import ingest_session
 from hhvalid.ingest.worker import DEFAULT_TIMEOUT_S
 from hhvalid.manifest import Manifest, load_manifest, resolve_path
+from hhvalid.model.engine import EngineMap
 from hhvalid.vehicle import Vehicle, load_vehicle
 
 Progress = Callable[[str, int, int], None]
@@ -86,8 +87,12 @@ def prepare_with_details(campaign_dir: Path, cache_dir: Path | None, raster_s: f
     quarantine.extend(Quarantine(what=w, reason=r, file=str(sheet_path)) for w, r in sheet.problems)
     cycles = _cut_all(manifest, sessions, cycle, sheet, bad_rows, quarantine, info)
     tick("fuel", n + 1, n + 2)
+    emap = EngineMap.for_vehicle(vehicle)
+    # the J1939 actual torque's resolution is 1 % of the reference torque (EEC1, SPN 513)
     cycles, fit = apply_fuel(sessions, cycles, sheet, manifest=manifest,
-                             willans_slope=vehicle.engine.willans_slope)
+                             willans_slope=vehicle.engine.willans_slope,
+                             motoring_curve=(emap.speed_grid_rad_per_s, emap.motoring_torque_nm),
+                             torque_resolution_nm=0.01 * vehicle.engine.reference_torque_nm)
     qkeys = {c.key for c in cycles if c.quarantined}
     quarantine = [q for q in quarantine if q.what not in qkeys]  # the cycle entry below carries the reason
     quarantine.extend(Quarantine(what=c.key, reason=c.quarantined) for c in cycles if c.quarantined)

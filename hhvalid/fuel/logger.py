@@ -35,9 +35,18 @@ def mean_logged_power_w(frame: pd.DataFrame, flags: pd.DataFrame | None = None) 
     return float(p[ok].mean())
 
 
-def engine_running_s(frame: pd.DataFrame, raster_s: float) -> float:
-    """Time the engine runs *fuelled* [s]: engine speed above cranking and, where the CAN fuel rate is
-    logged, not in overrun fuel cut-off. The whole span when neither is logged."""
+def engine_running_s(frame: pd.DataFrame, raster_s: float, *,
+                     motoring_curve: tuple[np.ndarray, np.ndarray] | None = None,
+                     torque_resolution_nm: float = 0.0) -> float:
+    """Time the engine runs *fuelled* [s]: engine speed above cranking and not in overrun fuel cut-off, as
+    the CAN fuel rate and the engine torque show it where they are logged (a sample either calls cut is
+    cut; one neither knows counts as fuelled). The whole span when none is logged.
+
+    The torque marks a cut where it is at the engine's motoring curve ``motoring_curve`` (engine speed
+    [rad/s], motoring torque [N·m], < 0), within one bit of its CAN resolution ``torque_resolution_nm``.
+    EEC1 comes every 10–50 ms unfiltered, so it shows the short cuts of shifts and tip-outs in which the
+    ECU's filtered fuel rate (LFE1, 100 ms) does not fall below FUEL_CUT_M3_PER_S; a log whose torque
+    never reaches the motoring curve (an ECU that reports 0 % in a cut) leaves the fuel rate to decide."""
     span = float(frame.index[-1] - frame.index[0]) if len(frame) > 1 else 0.0
     on = np.ones(len(frame), dtype=bool)
     known = False
@@ -48,6 +57,12 @@ def engine_running_s(frame: pd.DataFrame, raster_s: float) -> float:
     if "can_fuel_rate_m3_per_s" in frame and np.isfinite(frame["can_fuel_rate_m3_per_s"].to_numpy(float)).any():
         q = frame["can_fuel_rate_m3_per_s"].to_numpy(float)
         on &= ~(np.nan_to_num(q, nan=np.inf) <= FUEL_CUT_M3_PER_S)   # unknown samples count as fuelled
+        known = True
+    if motoring_curve is not None and "engine_torque_nm" in frame and "engine_speed_rad_per_s" in frame \
+            and np.isfinite(frame["engine_torque_nm"].to_numpy(float)).any():
+        tq = np.nan_to_num(frame["engine_torque_nm"].to_numpy(float), nan=np.inf)
+        t_mot = np.interp(np.nan_to_num(frame["engine_speed_rad_per_s"].to_numpy(float)), *motoring_curve)
+        on &= ~(tq <= t_mot + torque_resolution_nm)
         known = True
     return float(np.count_nonzero(on) * raster_s) if known else span
 

@@ -39,8 +39,12 @@ def fuel_points(sessions: dict[str, SessionData], cycles: list[CycleData], sheet
 
 
 def apply_fuel(sessions: dict[str, SessionData], cycles: list[CycleData], sheet: FuelSheet, *, manifest: Any,
-               willans_slope: float) -> tuple[list[CycleData], FuelFit | None]:
-    """Fit on the usable cycles, then fill every cycle's fuel fields (new objects; inputs untouched)."""
+               willans_slope: float, motoring_curve: tuple[np.ndarray, np.ndarray] | None = None,
+               torque_resolution_nm: float = 0.0) -> tuple[list[CycleData], FuelFit | None]:
+    """Fit on the usable cycles, then fill every cycle's fuel fields (new objects; inputs untouched).
+
+    ``motoring_curve`` and ``torque_resolution_nm``: the engine's, for the fuel cuts the logged torque shows
+    (:func:`hhvalid.fuel.logger.engine_running_s`)."""
     rho = manifest.fuel.density_kg_per_m3
     pts = fuel_points(sessions, cycles, sheet, rho)
     fit = fit_fuel(pts[pts["usable"]].drop(columns=["usable"])) if len(pts) else None
@@ -58,7 +62,9 @@ def apply_fuel(sessions: dict[str, SessionData], cycles: list[CycleData], sheet:
         fr, fl = _window(s, e.start_s, e.end_s)
         p = mean_logged_power_w(fr, fl)
         power = p if p is not None else manifest.logger.nominal_power_w
-        lg = logger_fuel_kg(power, engine_running_s(fr, s.raster_s),
+        running_s = engine_running_s(fr, s.raster_s, motoring_curve=motoring_curve,
+                                     torque_resolution_nm=torque_resolution_nm)
+        lg = logger_fuel_kg(power, running_s,
                             alternator_efficiency=manifest.logger.alternator_efficiency,
                             belt_efficiency=manifest.logger.belt_efficiency, willans_slope=willans_slope,
                             lhv_j_per_kg=manifest.fuel.lhv_j_per_kg)

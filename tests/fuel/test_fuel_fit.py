@@ -87,3 +87,20 @@ def test_logged_power_and_fuelled_time() -> None:
     assert mean_logged_power_w(fr) == pytest.approx(276.0)
     assert engine_running_s(fr, 0.1) == pytest.approx(100 - 10.1 - 20, abs=0.15)
     assert mean_logged_power_w(fr.drop(columns=["logger_current_a"])) is None
+
+
+def test_fuel_cuts_the_filtered_fuel_rate_misses_are_read_from_the_torque() -> None:
+    # an ECU's filtered fuel rate stays above 0.2 l/h through a short cut; EEC1's torque sits on the
+    # motoring curve then (here −40 N·m at any speed; 1 % of a 430 N·m reference is one bit)
+    idx = pd.Index(np.arange(0, 100, 0.1), name="time_s")
+    fr = pd.DataFrame({"engine_speed_rad_per_s": 150.0, "can_fuel_rate_m3_per_s": 1.0e-3 / 3600,
+                       "engine_torque_nm": 120.0}, index=idx)
+    fr.loc[20:24.95, "engine_torque_nm"] = -40.0 + 2.0    # cut, read within the bit's rounding
+    fr.loc[60:61.95, "engine_torque_nm"] = -40.0          # a 2 s cut in a shift
+    fr.loc[80:, "engine_torque_nm"] = np.nan              # torque not available: the fuel rate decides
+    curve = (np.array([50.0, 250.0]), np.array([-40.0, -40.0]))
+    assert engine_running_s(fr, 0.1) == pytest.approx(100.0, abs=0.15)
+    assert engine_running_s(fr, 0.1, motoring_curve=curve, torque_resolution_nm=4.3) == pytest.approx(93.0, abs=0.15)
+    # an ECU that reports 0 % in a cut never reaches the curve: the torque then marks nothing
+    fr.loc[20:24.95, "engine_torque_nm"] = 0.0
+    assert engine_running_s(fr, 0.1, motoring_curve=curve, torque_resolution_nm=4.3) == pytest.approx(98.0, abs=0.15)
