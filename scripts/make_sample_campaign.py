@@ -10,7 +10,7 @@ the hybrid-improved vehicle, i.e. with the three causes the paper found relative
 paper's truck, the rig's truck differs from that improved model in ways the paper left open, two hidden
 causes from the rig's catalogue (``HIDDEN``):
 
-* ``road_load_error``: the dyno applies a road load 8.5 % above the coefficients the vehicle file and the
+* ``road_load_error``: the dyno applies a road load 7.5 % above the coefficients the vehicle file and the
   manifest state (F0 = 505 N, F2 = 2.18 N/(m/s)², the JE05 convention for 6.6 t): a set-up from the
   laden box body's own coast-down, whose tyres and drag exceed the convention's. Both configurations
   burn more than the model says, and the session's coast-down measures it.
@@ -19,15 +19,15 @@ causes from the rig's catalogue (``HIDDEN``):
 
 With the stated (vehicle-file) coefficients the improved model gives the paper's improved model, 6.14
 and 7.63 km/l (+24.3 %). The amplitudes were chosen with validate and the rig's truth: the road load
-puts the diesel test on the paper's 6.05 km/l (the rig truth 6.045 km/l; validate: the model 1.58 %
+puts the diesel test on the paper's 6.05 km/l (the rig truth 6.058 km/l; validate: the model 1.63 %
 optimistic, the paper 1.6 %), the leak puts the accumulator energy the paper's ≈10 % below the model's
-(the rig truth 1.43 MJ against the model's 1.56 MJ; validate: 8.05 % of the model value). The
-coast-down lengthens each session, so the session's later noise draws (logger, fuel sheet) differ from
-the campaign without it; at the former × 1.08 validate's diesel read +0.80 %, off the paper's, and the
-road load was re-chosen on the same seed (× 1.085, 1.09, 1.10, 1.11: +1.58, +1.51, +1.41, +2.07 %; at
-× 1.085 validate's test side is within 0.2 % of the rig truth in both configurations). On this truck
+(the rig truth 1.43 MJ against the model's 1.56 MJ; validate: 8.0 % of the model value). The
+coast-down lengthens each session, so a road load that changes its length changes the session's later
+noise draws (logger, fuel sheet): on this seed × 1.065, 1.07, 1.075 and 1.08 read diesel +0.78, +1.82,
++1.63 and +1.28 %, validate's test side within 0.55 % of the rig truth in each (≤ 1.1 u_D). × 1.075 reads
+nearest the paper's, its test side 0.25 % (diesel) and 0.45 % (hybrid) below the truth. On this truck
 every MJ the accumulator does not return costs about 2.3 MJ of fuel, so the same leak takes the hybrid
-test to 7.30 km/l, not the paper's 7.47 (docs/paper-comparison.md, "The validation table from the
+test to 7.32 km/l, not the paper's 7.47 (docs/paper-comparison.md, "The validation table from the
 sample"). The script prints the truth beside the paper's values and the hidden causes with their
 amplitudes. The truth goes to ``tests/data/sample-je05-midtown.truth.json`` (outside raw_logs/: the
 pipeline never reads it). Same script, same bytes.
@@ -50,7 +50,7 @@ RATE_HZ = 200        # fast analog group; dyno group 100 Hz, slow group 10 Hz
 # the laden test mass (the dyno's true load is road_load_error's scale times this)
 DYNO = {"f0_n": 505.0, "f1_n_per_m_per_s": 0.0, "f2_n_per_m2_per_s2": 2.18, "test_mass_kg": 6600.0}
 # the hidden causes (hhvalid.rig.EFFECTS) and their amplitudes, the physical story in the docstring
-HIDDEN = {"road_load_error": {"f0_scale": 1.085, "f2_scale": 1.085}, "pump_leakage": {"k": 14.0}}
+HIDDEN = {"road_load_error": {"f0_scale": 1.075, "f2_scale": 1.075}, "pump_leakage": {"k": 14.0}}
 # the paper's test (doi 10.1177/09544070211026196, validation of the improved model)
 PAPER = {"baseline km/l": 6.05, "hybrid km/l": 7.47, "improvement %": 23.5, "acc delivered MJ": 1.292}
 

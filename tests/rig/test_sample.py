@@ -21,7 +21,7 @@ SAMPLE = ROOT / "raw_logs" / "sample-je05-midtown"
 TRUTH = ROOT / "tests" / "data" / "sample-je05-midtown.truth.json"
 SCRIPT = ROOT / "scripts" / "make_sample_campaign.py"
 # the hidden causes of the sample (scripts/make_sample_campaign.py, its docstring gives the physics)
-HIDDEN = {"road_load_error": {"f0_scale": 1.085, "f2_scale": 1.085}, "pump_leakage": {"k": 14.0}}
+HIDDEN = {"road_load_error": {"f0_scale": 1.075, "f2_scale": 1.075}, "pump_leakage": {"k": 14.0}}
 
 
 def _script():
@@ -60,7 +60,7 @@ def test_the_committed_truth_is_the_scripts():
 def test_the_hidden_causes_are_hidden(truth):
     # the truck the rig drove: the effects applied to the vehicle file's values
     vt = truth["vehicle_truth"]
-    assert vt["road_load.f0_scale"] == vt["road_load.f2_scale"] == 1.085
+    assert vt["road_load.f0_scale"] == vt["road_load.f2_scale"] == 1.075
     assert vt["ddpm.leakage_scale"] == 14.0
     # what the test team states: the campaign's vehicle file and manifest carry the nominal values
     stated = load_vehicle(SAMPLE / "vehicle.toml")
@@ -119,6 +119,6 @@ def test_each_session_ends_with_the_dyno_coast_down(truth):
                                         cd["speed_start_m_per_s"], cd["speed_end_m_per_s"])
         stated_s = coastdown.coast_time_s(m_eff, f0, 0.0, f2, cd["speed_start_m_per_s"], cd["speed_end_m_per_s"])
         # 1 s: the speed noise at the end (0.02 km/h at 0.3 km/h per s) and one logger sample; the true and
-        # the stated load differ by 8.5 % (≈ 12 s)
+        # the stated load differ by 7.5 % (≈ 11 s)
         assert logged_s == pytest.approx(true_s, abs=1.0), (sid, logged_s, true_s, stated_s)
         assert abs(logged_s - stated_s) > 10.0

@@ -6,7 +6,7 @@ the improvement; the improved model is optimistic by small amounts: test 6.05 / 
 model's 6.14 / 7.63 km/l (1.6 % diesel, 2.1 % hybrid), accumulator energy 1.292 against 1.435 MJ
 (10 % of the model value), improvement 23.5 against 24.3 % (0.8 points).
 
-The sample's truck (scripts/make_sample_campaign.py) has the road load 8.5 % above the stated
+The sample's truck (scripts/make_sample_campaign.py) has the road load 7.5 % above the stated
 coefficients and the DDPM leaking 14 times its loss model; each session ends with the dyno coast-down. validate's ``error_pct`` is
 100·(S/D − 1), % of the test value, positive when the model is optimistic (the paper's sign); the
 paper's percentages are of the model value, 100·(S − D)/S.
@@ -79,7 +79,7 @@ def test_improved_model_is_optimistic_as_the_papers(sample):
         assert c["n_cycles"] == 3
         assert c["u_val_pct"] > 0
         assert c["resolved"]  # |E| > 2·u_val: the hidden causes are seen, as the paper's gaps were
-    # diesel: the paper 1.6 %, its bar ± 0.4 % (issue 16); the road load 8.5 % above the stated gives it
+    # diesel: the paper 1.6 %, its bar ± 0.4 % (issue 16); the road load 7.5 % above the stated gives it
     assert 1.2 <= b["error_pct"] <= 2.0, b["error_pct"]
     assert 1.2 <= of_model_pct(b["test_km_per_l"], b["model_km_per_l"]) <= 2.0
     # accumulator energy: the paper 10 % of the model value, its bar ± 2.5 %; the leak gives it
@@ -89,7 +89,7 @@ def test_improved_model_is_optimistic_as_the_papers(sample):
     # the hybrid is the more optimistic and the improvement over-predicted, as in the paper (2.1 % against
     # 1.6 %; 0.8 points), here by more: the road load weighs more on the hybrid's smaller fuel and the
     # leak's lost accumulator energy costs the hybrid ≈ 1.3 % of its fuel (docs/paper-comparison.md).
-    # The rig's truth says by how much (model against the truth file's km/l: 2.9 points on this sample);
+    # The rig's truth says by how much (model against the truth file's km/l: 2.8 points on this sample);
     # validate's difference within 2·u of it, u = √(u_D,b² + u_D,h²) (the two test sides' uncertainties)
     truth_gap = 100 * (h["model_km_per_l"] / _truth_mean("hybrid", "km_per_l")
                        - b["model_km_per_l"] / _truth_mean("baseline", "km_per_l"))
