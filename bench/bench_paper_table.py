@@ -1,7 +1,7 @@
 """Can causes from the rig's catalogue give the paper's validation table on the paper-truck?
 
     python bench/bench_paper_table.py [--step 0.1] [--structural] [--seed 0] [--maxiter 40]
-                                      [--inherent-seeds 2021,...,2028] [--shift-resume]
+                                      [--inherent-seeds 2021,...,2028] [--shift-resume] [--fuel-bars-only]
 
 The paper's improved model is 1.6 % optimistic on the diesel's fuel economy, 2.1 % on the hybrid's and
 10 % (of the model value) on the accumulator energy delivered, its improvement 0.8 points above the
@@ -29,6 +29,8 @@ fuel adds on the hybrid's 24 % smaller fuel). Then a global search over all caus
 differential evolution over the model itself) for the table nearest the paper's: the Chebyshev distance
 in units of each bar's half-width, ≤ 1 meeting every bar. The paper's own findings (realistic gear
 strategy, motoring only clutched in) are held unless ``--structural`` lets the truck differ there too.
+``--fuel-bars-only`` leaves the accumulator bar out of the distance: the table a truck can reach if the
+paper's 10 % accumulator gap is a difference in the basis its test and model were read on, not the truck's.
 """
 
 from __future__ import annotations
@@ -219,20 +221,24 @@ class Table:
                          imp_model - imp_true])
 
 
-def distance(e: np.ndarray) -> float:
-    """Chebyshev distance of a table from the paper's, in units of each bar's half-width (≤ 1: every bar met)."""
-    return float(np.max(np.abs(e - TARGET) / HALF))
+ALL_BARS = np.ones(4, dtype=bool)
+
+
+def distance(e: np.ndarray, bars: np.ndarray = ALL_BARS) -> float:
+    """Chebyshev distance of a table from the paper's over the bars ``bars``, in units of each bar's
+    half-width (≤ 1: every bar met)."""
+    return float(np.max((np.abs(e - TARGET) / HALF)[bars]))
 
 
 def nearest(tab: Table, cs: list[Cause], structural: dict[str, Any], seed: int, maxiter: int,
-            plant: np.ndarray) -> tuple[float, dict[str, Any], np.ndarray]:
+            plant: np.ndarray, bars: np.ndarray = ALL_BARS) -> tuple[float, dict[str, Any], np.ndarray]:
     """The amplitudes (each cause within its range) whose true truck gives the table nearest the paper's,
     by a global search over the model itself (scipy differential evolution, Chebyshev distance)."""
     def table(x: np.ndarray) -> np.ndarray:
         return compose(tab.errors({**structural, **{c.parameter: float(v) for c, v in zip(cs, x)}}), plant,
                        tab.gain_model_pct)
 
-    res = optimize.differential_evolution(lambda x: distance(table(x)), [(c.lo, c.hi) for c in cs], seed=seed,
+    res = optimize.differential_evolution(lambda x: distance(table(x), bars), [(c.lo, c.hi) for c in cs], seed=seed,
                                           maxiter=maxiter, popsize=12, tol=1e-4, polish=True)
     ov = {**structural, **{c.parameter: float(v) for c, v in zip(cs, res.x)}}
     return float(res.fun), ov, table(res.x)
@@ -248,6 +254,9 @@ def main() -> None:
     ap.add_argument("--inherent-seeds", default="",
                     help="measure the shared plant's own difference on these rig seeds (comma-separated) "
                          "instead of the committed INHERENT_BY_SEED")
+    ap.add_argument("--fuel-bars-only", action="store_true",
+                    help="the distance over the fuel-economy bars only (the accumulator row read as a difference "
+                         "of basis, docs/paper-comparison.md)")
     ap.add_argument("--shift-resume", action="store_true",
                     help="the plant's controller resumes its mode after a shift (INHERENT_RESUME_BY_SEED)")
     a = ap.parse_args()
@@ -282,17 +291,19 @@ def main() -> None:
         e = tab.errors(ov)
         print(f"{name:34s} {'on':>22s} " + " ".join(f"{x:26.3f}" for x in e) + f"  {e[1] - 1.24 * e[0]:+.3f}")
     cs = causes(tab.veh)
+    bars = np.array([True, True, False, True]) if a.fuel_bars_only else ALL_BARS
     combos = [()] if not a.structural else [(), *[(n,) for n in STRUCTURAL], tuple(STRUCTURAL)]
     for combo in combos:
         ov_s: dict[str, Any] = {}
         for n in combo:
             ov_s.update(STRUCTURAL[n])
-        z, ov, e = nearest(tab, cs, ov_s, a.seed, a.maxiter, plant)
+        z, ov, e = nearest(tab, cs, ov_s, a.seed, a.maxiter, plant, bars)
         what = " + ".join(combo) or "the paper's findings held (realistic strategy, motoring clutched in)"
-        print(f"\nnearest table with {what}: distance {z:.2f} bar half-widths (≤ 1 meets every bar)")
+        over = "the fuel-economy bars" if a.fuel_bars_only else "every bar"
+        print(f"\nnearest table with {what}: distance {z:.2f} bar half-widths (≤ 1 meets {over})")
         # the same mix on each seed's plant: how much the plant's own scatter moves the distance
         e_cause = tab.errors(ov)
-        zs = [distance(compose(e_cause, row, tab.gain_model_pct)) for row in by_seed]
+        zs = [distance(compose(e_cause, row, tab.gain_model_pct), bars) for row in by_seed]
         print(f"  the same mix on each seed's plant: distance {min(zs):.2f}–{max(zs):.2f}")
         print("  table: " + ", ".join(f"{n} {x:+.2f} (bar {t:g} ± {h:g})" for n, x, t, h in zip(NAMES, e, TARGET, HALF)))
         for c in cs:
