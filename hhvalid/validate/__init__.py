@@ -33,7 +33,8 @@ u_val = √(u_num² + u_input² + u_D²); "resolved" means |E| > 2·u_val; all t
   ``corrected.{test_pct, model_pct, error_points, error_rel_pct}``.
 - ``accumulator_energy``: energy delivered by the accumulator (motoring), mean per hybrid cycle:
   ``test_mj``, ``model_mj``, ``error_pct``, ``u_val_pct``, ``resolved``, ``method`` ("hydraulic ∫Δp·Q",
-  or "shaft ∫T·ω (only torque logged)"), ``absorbed.{test_mj, model_mj, error_pct}`` (regeneration),
+  or "shaft ∫T·ω (only torque logged)", the model then read at its DDPM shaft too),
+  ``absorbed.{test_mj, model_mj, error_pct}`` (regeneration),
   ``closure.{test_pct, model_pct}`` ((absorbed − delivered − Δstored)/absorbed).
 - ``cooling``: ``tau_s``, ``tau_ci_s`` (pooled over the hybrid sessions), ``model_tau_s``, ``method``,
   ``sessions[]`` (``session``, ``tau_s``, ``tau_ci_s``, ``wall_temp_k``, ``n_windows``,
