@@ -250,6 +250,9 @@ def model_values(runs: dict[str, Any]) -> tuple[dict[str, float], dict[str, str]
         "wltp_ss_gain_pct": wltp_ss_pre,
         "swashplate_gain_reduction_pct": f"gain DDPM {g_ddpm:.1f} %, swashplate {g_swash:.1f} %",
         "spec_je05_gain_pct": f"baseline {b_full:.3f} km/l over the whole JE05 stand-in",
+        # which side of the DDPM the paper booked its accumulator energy on is not stated
+        "improved_je05_midtown_accumulator_mj": f"{_mj(runs['improved_mid'].pm_shaft_delivered_j):.3f} MJ at "
+                                                "the DDPM shaft (after its motoring losses)",
     }
     return values, notes
 

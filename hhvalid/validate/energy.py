@@ -8,7 +8,7 @@ loses a few per cent volumetrically), which the uncertainty states. Where only t
 logged, the shaft energy ∫T·ω is used instead and the result says so (``method``): it contains the
 DDPM losses, so it is smaller than the hydraulic energy when motoring and larger when pumping. The model
 is then read at its shaft too (:func:`model_energy`): the two bases differ by the DDPM's efficiency,
-about 12 % of the delivered energy over JE05 midtown, which would otherwise read as a model error.
+about 7 % of the delivered energy over JE05 midtown, which would otherwise read as a model error.
 
 Stored-energy correction (SAE J2711 style): a cycle that ends with less stored energy than it began
 with borrowed that energy; its fuel is charged with the fuel the engine would have burnt to put it back,

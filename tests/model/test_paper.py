@@ -166,3 +166,12 @@ def test_stand_in_rows_say_how_the_trace_was_built(table):
         if r["stand_in"]:
             assert "published statistics" in r["notes"] and "--cycle FILE" in r["notes"]
     assert "--cycle FILE" in table["cycle_note"]
+
+
+def test_accumulator_row_gives_the_energy_on_both_sides_of_the_ddpm(table):
+    # the paper's "total energy from the accumulator" does not say which side of the DDPM it was booked on:
+    # the row is the hydraulic energy, its notes the shaft energy, smaller by the motoring losses (a DD
+    # machine's 85–95 % motoring efficiency, docs/physics.md §3.2)
+    row = next(r for r in table["rows"] if r["id"] == "improved_je05_midtown_accumulator_mj")
+    shaft_mj = float(row["notes"].split(" MJ at the DDPM shaft")[0].split("; ")[-1])
+    assert 0.80 * row["model"] < shaft_mj < 0.95 * row["model"]

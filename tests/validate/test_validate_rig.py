@@ -113,8 +113,8 @@ def test_validate_command_writes_documented_json(rig_clean, clean_prep, shared_c
 def test_a_truck_logging_only_the_ddpm_torque_is_read_at_the_shaft_on_both_sides(rig_clean, clean_validation,
                                                                                    ingest_cache, tmp_path):
     # without the displacement fraction the test's energy is ∫T·ω at the DDPM shaft; the model must be read
-    # there too, or its hydraulic energy, larger by the DDPM's losses (7–12 % of the delivered energy over
-    # JE05 midtown: 7 % on this campaign), reads as a model error on a clean truck
+    # there too, or its hydraulic energy, larger by the DDPM's losses (about 7 % of the delivered energy
+    # over JE05 midtown, on this campaign too), reads as a model error on a clean truck
     import shutil
     import tomllib
 
