@@ -63,6 +63,10 @@ class ChannelRef(_Strict):
     name: str = Field(min_length=1)
     unit: str | None = None
     scale: float = 1.0
+    #: ``pm_torque_nm`` only: what the logged DDPM torque is. "shaft" (the default): the torque at the shaft,
+    #: the unit's losses in it; "ideal": the controller's own estimate x·D·Δp/2π, losses left out, so
+    #: ∫T·ω is the hydraulic energy (hhvalid.validate.energy)
+    basis: Literal["shaft", "ideal"] | None = None
 
 
 class CsvFormat(_Strict):
@@ -132,6 +136,8 @@ class Manifest(_Strict):
                                  (f"; did you mean {', '.join(close)}?" if close else ""))
             if ref.source == "can" and "." not in ref.name:
                 raise ValueError(f"{name}: a CAN channel is written 'Message.Signal', got {ref.name!r}")
+            if ref.basis is not None and name != "pm_torque_nm":
+                raise ValueError(f"{name}: 'basis' says what a logged DDPM torque is; only pm_torque_nm has one")
         return v
 
     @field_validator("sessions")

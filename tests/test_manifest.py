@@ -62,8 +62,12 @@ def test_missing_manifest(tmp_path):
         ('fuel_sheet = "fuel_sheet.csv"', 'fuel_sheet = "/etc/passwd"', "fuel_sheet.*absolute"),
         ("engine_speed_rad_per_s =", "engine_sped_rad_per_s =", "did you mean engine_speed_rad_per_s"),
         ("test_mass_kg = 6600.0", 'test_mass_kg = "heavy"', r"dyno\.test_mass_kg"),
+        ('name = "EEC1.EngSpeed" }', 'name = "EEC1.EngSpeed", basis = "ideal" }', "only pm_torque_nm has one"),
+        ('name = "EEC1.EngSpeed" }', 'name = "EEC1.EngSpeed" }\npm_torque_nm = { source = "logger", name = "T", '
+         'basis = "estimated" }', r"channels\.pm_torque_nm\.basis"),
     ],
-    ids=["path-outside-campaign", "absolute-path", "misspelt-signal-suggests", "wrong-type-names-field"],
+    ids=["path-outside-campaign", "absolute-path", "misspelt-signal-suggests", "wrong-type-names-field",
+         "basis-on-another-signal", "unknown-torque-basis"],
 )
 def test_bad_manifest_names_the_field(tmp_path, old, new, match):
     assert old in GOOD  # the edit must apply, or the test would check the good manifest

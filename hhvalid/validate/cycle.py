@@ -129,7 +129,9 @@ def _hybrid_part(prep: PreparedCampaign, cycle: CycleData, veh: Vehicle, sim: Si
     corrected = CycleCorrected(test_km_per_l=fe_tc, model_km_per_l=fe_mc, test_stored_change_j=e_t1 - e_t0,
                                model_stored_change_j=e_m1 - e_m0, test_fuel_kg=d_corr, model_fuel_kg=s_corr)
     try:
-        e_test: AccumulatorEnergy | None = accumulator_energy(cycle.frame, veh)
+        torque = prep.manifest.channels.get("pm_torque_nm")
+        basis = torque.basis if torque is not None and torque.basis is not None else "shaft"
+        e_test: AccumulatorEnergy | None = accumulator_energy(cycle.frame, veh, basis)
     except HhvalidError:
         e_test = None
     if e_test is None:

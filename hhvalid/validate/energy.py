@@ -8,7 +8,9 @@ loses a few per cent volumetrically), which the uncertainty states. Where only t
 logged, the shaft energy ∫T·ω is used instead and the result says so (``method``): it contains the
 DDPM losses, so it is smaller than the hydraulic energy when motoring and larger when pumping. The model
 is then read at its shaft too (:func:`model_energy`): the two bases differ by the DDPM's efficiency,
-about 7 % of the delivered energy over JE05 midtown, which would otherwise read as a model error.
+about 7 % of the delivered energy over JE05 midtown, which would otherwise read as a model error. A
+torque the manifest marks ``basis = "ideal"`` (the controller's estimate x·D·Δp/2π, no losses) gives the
+hydraulic energy, and the model is read hydraulically.
 
 Stored-energy correction (SAE J2711 style): a cycle that ends with less stored energy than it began
 with borrowed that energy; its fuel is charged with the fuel the engine would have burnt to put it back,
@@ -43,13 +45,14 @@ MIN_EVENT_OIL_M3 = 1.0e-3
 
 HYDRAULIC = "hydraulic ∫Δp·Q"
 SHAFT = "shaft ∫T·ω (only torque logged)"
+IDEAL_TORQUE = "hydraulic ∫T·ω (only the controller's lossless torque estimate logged)"
 
 
 @dataclass(frozen=True)
 class AccumulatorEnergy:
     delivered_j: float
     absorbed_j: float
-    method: str   # HYDRAULIC or SHAFT (a model's own energies: "model")
+    method: str   # HYDRAULIC, SHAFT or IDEAL_TORQUE
 
     @property
     def net_out_j(self) -> float:
@@ -77,8 +80,9 @@ def hydraulic_power_w(frame: pd.DataFrame, vehicle: Vehicle) -> pd.Series | None
     return dp * q
 
 
-def accumulator_energy(frame: pd.DataFrame, vehicle: Vehicle) -> AccumulatorEnergy:
-    """Energy delivered (motoring) and absorbed (regeneration) over a frame [J] (module docstring)."""
+def accumulator_energy(frame: pd.DataFrame, vehicle: Vehicle, torque_basis: str = "shaft") -> AccumulatorEnergy:
+    """Energy delivered (motoring) and absorbed (regeneration) over a frame [J] (module docstring);
+    ``torque_basis``: what a logged ``pm_torque_nm`` is (the manifest channel's ``basis``)."""
     t = frame.index.to_numpy(dtype=float)
     power = hydraulic_power_w(frame, vehicle)
     if power is not None:
@@ -86,7 +90,7 @@ def accumulator_energy(frame: pd.DataFrame, vehicle: Vehicle) -> AccumulatorEner
         return AccumulatorEnergy(d, a, HYDRAULIC)
     if "pm_torque_nm" in frame.columns and "pm_shaft_speed_rad_per_s" in frame.columns:
         d, a = _trapz_pos_neg(t, (frame["pm_torque_nm"] * frame["pm_shaft_speed_rad_per_s"]).to_numpy(float))
-        return AccumulatorEnergy(d, a, SHAFT)
+        return AccumulatorEnergy(d, a, IDEAL_TORQUE if torque_basis == "ideal" else SHAFT)
     raise HhvalidError("accumulator energy needs HP pressure, DDPM displacement and shaft speed "
                        "(or DDPM torque and shaft speed)", field="pm_displacement_fraction",
                        hint="map these signals in the manifest")

@@ -110,29 +110,42 @@ def test_validate_command_writes_documented_json(rig_clean, clean_prep, shared_c
         assert k in written["cooling"]
 
 
-def test_a_truck_logging_only_the_ddpm_torque_is_read_at_the_shaft_on_both_sides(rig_clean, clean_validation,
-                                                                                   ingest_cache, tmp_path):
-    # without the displacement fraction the test's energy is ∫T·ω at the DDPM shaft; the model must be read
-    # there too, or its hydraulic energy, larger by the DDPM's losses (about 7 % of the delivered energy
-    # over JE05 midtown, on this campaign too), reads as a model error on a clean truck
+def _without_displacement(folder, tmp_path):
     import shutil
     import tomllib
 
     import tomli_w
 
-    folder, _ = rig_clean
     torque_only = tmp_path / folder.name
     shutil.copytree(folder, torque_only)
     man = tomllib.loads((torque_only / "campaign.toml").read_text(encoding="utf-8"))
     del man["channels"]["pm_displacement_fraction"]
     (torque_only / "campaign.toml").write_text(tomli_w.dumps(man), encoding="utf-8")
-    shaft = validate_campaign(prepare_campaign(torque_only, cache_dir=tmp_path / "cache")).to_json()
-    hydraulic = clean_validation[0].to_json()
-    a_s, a_h = shaft["accumulator_energy"], hydraulic["accumulator_energy"]
-    assert a_s["method"].startswith("shaft") and a_h["method"].startswith("hydraulic")
-    # the two bases differ by the DDPM's motoring efficiency on each side ...
-    assert a_s["model_mj"] < 0.95 * a_h["model_mj"] and a_s["test_mj"] < 0.95 * a_h["test_mj"]
-    # ... and a clean truck's error is the same on either: the same logs, read through the loss model the
-    # plant shares, so within one validation uncertainty (0.4 points here; the hydraulic model against the
-    # shaft test would read 7 points more)
-    assert abs(a_s["error_pct"] - a_h["error_pct"]) < min(a_s["u_val_pct"], a_h["u_val_pct"]), (a_s, a_h)
+    return torque_only
+
+
+@pytest.mark.parametrize("plant", ["shared", "independent"])
+def test_a_truck_logging_only_the_ddpm_torque_is_read_on_the_torques_own_basis(plant, rig_campaign, ingest_cache,
+                                                                                tmp_path):
+    # without the displacement fraction the test's energy is ∫T·ω. The shared plant logs the shaft torque
+    # (the manifest's default basis): the model is read at its shaft too, or its hydraulic energy, larger by
+    # the DDPM's losses (about 7 % of the delivered energy over JE05 midtown), reads as a model error. The
+    # independent plant logs its controller's lossless estimate x·D·Δp/2π (basis "ideal"): ∫T·ω is then the
+    # hydraulic energy, and the model is read hydraulically (read at the shaft it would be 7 points low)
+    kw = {"plant": "independent", "cycles": 1} if plant == "independent" else {}
+    folder, _ = rig_campaign(**kw)
+    hydraulic = validate_campaign(prepare_campaign(folder, cache_dir=ingest_cache / folder.name)).to_json()
+    torque_only = _without_displacement(folder, tmp_path)
+    torque = validate_campaign(prepare_campaign(torque_only, cache_dir=tmp_path / "cache")).to_json()
+    a_t, a_h = torque["accumulator_energy"], hydraulic["accumulator_energy"]
+    assert a_h["method"].startswith("hydraulic ∫Δp·Q")
+    if plant == "shared":
+        assert a_t["method"].startswith("shaft")
+        # the two bases differ by the DDPM's motoring efficiency on each side ...
+        assert a_t["model_mj"] < 0.95 * a_h["model_mj"] and a_t["test_mj"] < 0.95 * a_h["test_mj"]
+    else:
+        assert a_t["method"].startswith("hydraulic ∫T·ω")
+        assert a_t["model_mj"] == pytest.approx(a_h["model_mj"], rel=1e-9)
+    # ... and a clean truck's error is the same on either basis: the same logs, so within one validation
+    # uncertainty (0.1–0.4 points here; a model read on the other basis would be 7 points off)
+    assert abs(a_t["error_pct"] - a_h["error_pct"]) < min(a_t["u_val_pct"], a_h["u_val_pct"]), (a_t, a_h)

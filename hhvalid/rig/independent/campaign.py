@@ -98,6 +98,7 @@ def _manifest(campaign: str, cycle: str, test_date: str, nominal: Vehicle, logge
     ch: dict[str, Any] = {s.canonical: {"source": "logger", "name": s.name} for s in logger.SENSORS}
     for canon, (name, unit) in j1939.can_channels().items():
         ch[canon] = {"source": "can", "name": name, **({"unit": unit} if unit else {})}
+    ch["pm_torque_nm"]["basis"] = "ideal"  # the controller's estimate while the valve is open (_logger_truths)
     return {
         "schema_version": 1, "campaign": campaign,
         "description": f"rolling-road campaign of {nominal.vehicle.id}, baseline and hybrid sessions "
