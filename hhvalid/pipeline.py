@@ -16,7 +16,8 @@ from hhvalid.align.cut import cut_session
 from hhvalid.contracts import CycleData, PreparedCampaign, Quarantine, SessionData
 from hhvalid.cycles import load_cycle
 from hhvalid.errors import HhvalidError, IngestError
-from hhvalid.fuel.stage import apply_fuel
+from hhvalid.fuel.logger import logger_fuel_rate_kg_per_s as logger_rate
+from hhvalid.fuel.stage import apply_fuel, logger_chain
 from hhvalid.fuelsheet import FuelSheet, read_fuel_sheet
 from hhvalid.ingest.cache import check_cache_dir
 from hhvalid.ingest.session import ingest_session
@@ -35,6 +36,26 @@ def on_the_dyno(vehicle: Vehicle, manifest: Manifest) -> Vehicle:
     return vehicle.with_overrides({"road_load.f0_n": d.f0_n, "road_load.f1_n_per_m_per_s": d.f1_n_per_m_per_s,
                                    "road_load.f2_n_per_m2_per_s2": d.f2_n_per_m2_per_s2,
                                    "mass.test_mass_kg": d.test_mass_kg, "auxiliary.logger_power_w": 0.0})
+
+
+def fuel_cut_reference(vehicle: Vehicle) -> dict[str, Any]:
+    """What marks the engine's overrun fuel cuts in a log (:func:`hhvalid.fuel.logger.fuelled_mask`): its
+    motoring curve, and one bit of the J1939 actual torque (EEC1, SPN 513: 1 % of the reference torque)."""
+    emap = EngineMap.for_vehicle(vehicle)
+    return {"motoring_curve": (emap.speed_grid_rad_per_s, emap.motoring_torque_nm),
+            "torque_resolution_nm": 0.01 * vehicle.engine.reference_torque_nm}
+
+
+def logger_reference(vehicle: Vehicle) -> dict[str, Any]:
+    """The engine data the logger's fuel share is read with: its fuel map and Willans slope, and its
+    fuel cuts (:func:`fuel_cut_reference`)."""
+    return {"fuel_map": EngineMap.for_vehicle(vehicle).fuel_rate_kg_per_s,
+            "willans_slope": vehicle.engine.willans_slope, **fuel_cut_reference(vehicle)}
+
+
+def logger_fuel_rate_kg_per_s(frame: Any, power_w: float, manifest: Manifest, vehicle: Vehicle) -> Any:
+    """The logger's fuel rate at each sample of ``frame`` [kg/s], as the fuel stage books it."""
+    return logger_rate(frame, power_w, **logger_chain(manifest), **logger_reference(vehicle))
 
 
 def campaign_vehicle(manifest: Manifest, campaign_dir: Path) -> Vehicle:
@@ -87,12 +108,7 @@ def prepare_with_details(campaign_dir: Path, cache_dir: Path | None, raster_s: f
     quarantine.extend(Quarantine(what=w, reason=r, file=str(sheet_path)) for w, r in sheet.problems)
     cycles = _cut_all(manifest, sessions, cycle, sheet, bad_rows, quarantine, info)
     tick("fuel", n + 1, n + 2)
-    emap = EngineMap.for_vehicle(vehicle)
-    # the J1939 actual torque's resolution is 1 % of the reference torque (EEC1, SPN 513)
-    cycles, fit = apply_fuel(sessions, cycles, sheet, manifest=manifest,
-                             willans_slope=vehicle.engine.willans_slope,
-                             motoring_curve=(emap.speed_grid_rad_per_s, emap.motoring_torque_nm),
-                             torque_resolution_nm=0.01 * vehicle.engine.reference_torque_nm)
+    cycles, fit = apply_fuel(sessions, cycles, sheet, manifest=manifest, **logger_reference(vehicle))
     qkeys = {c.key for c in cycles if c.quarantined}
     quarantine = [q for q in quarantine if q.what not in qkeys]  # the cycle entry below carries the reason
     quarantine.extend(Quarantine(what=c.key, reason=c.quarantined) for c in cycles if c.quarantined)

@@ -27,6 +27,7 @@ from hhvalid.discover.traces import (
     motoring_declutched_simulated,
 )
 from hhvalid.fuel.logger import electrical_j_per_kg_fuel
+from hhvalid.pipeline import logger_fuel_rate_kg_per_s
 from hhvalid.validate.simulation import HYDRAULIC_SECTIONS, campaign_vehicle, cycle_vehicle, simulate_cycle
 from hhvalid.vehicle import Vehicle
 
@@ -127,7 +128,11 @@ class CampaignModel:
         if cycle.key not in self._meas:
             t = cycle.frame.index.to_numpy(float)
             veh = self.vehicle_for(cycle, {})
-            self._meas[cycle.key] = measured_signals(cycle, float(np.median(np.diff(t))), logger_efficiency(veh))
+            rate = None
+            if cycle.logger_power_w:
+                rate = logger_fuel_rate_kg_per_s(cycle.frame, cycle.logger_power_w, self.prep.manifest, veh)
+            self._meas[cycle.key] = measured_signals(cycle, float(np.median(np.diff(t))), logger_efficiency(veh),
+                                                     rate)
         return self._meas[cycle.key]
 
     def traces(self, overrides: dict[str, Any], cycles: Sequence[CycleData] | None = None) -> list[CycleTrace]:

@@ -17,6 +17,7 @@ import numpy as np
 import pandas as pd
 
 from hhvalid.drivesignals import clutch_engaged, engaged_gear, gearbox_input_speed_rad_per_s, shift_events
+from hhvalid.fuel.logger import fuelled_mask
 from hhvalid.model.simulate import SimResult, SimSummary
 
 #: model series columns held (zero-order) rather than interpolated when resampled
@@ -205,25 +206,34 @@ def make_trace(cycle: Any, sim_result: Any, dt_s: float | None = None,
                       measured_fuel_kg=cycle.measured_fuel_kg, sim_summary=summary)
 
 
-def measured_signals(cycle: Any, dt_s: float, logger_efficiency: float | None) -> dict[str, np.ndarray]:
-    """The cycle's numeric canonical signals as float arrays, fuel rate logger-corrected."""
+def measured_signals(cycle: Any, dt_s: float, logger_efficiency: float | None,
+                     logger_rate_kg_per_s: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """The cycle's numeric canonical signals as float arrays, fuel rate logger-corrected.
+
+    ``logger_rate_kg_per_s``: the logger's fuel at each sample as the fuel stage books it
+    (:func:`hhvalid.pipeline.logger_fuel_rate_kg_per_s`); without it, ``P_logger / logger_efficiency``
+    wherever the CAN fuel rate shows the engine fuelled."""
     frame = cycle.frame
     meas = {c: frame[c].to_numpy(float) for c in frame.columns if np.issubdtype(frame[c].dtype, np.number)
             or frame[c].dtype == bool}
     if "fuel_rate_kg_per_s" in meas:
-        meas["fuel_rate_kg_per_s"] = _logger_corrected(meas, cycle, dt_s, logger_efficiency)
+        meas["fuel_rate_kg_per_s"] = _logger_corrected(meas, cycle, dt_s, logger_efficiency, logger_rate_kg_per_s)
     return meas
 
 
-def _logger_corrected(meas: dict[str, np.ndarray], cycle: Any, dt: float,
-                      logger_efficiency: float | None) -> np.ndarray:
+def _logger_corrected(meas: dict[str, np.ndarray], cycle: Any, dt: float, logger_efficiency: float | None,
+                      logger_rate: np.ndarray | None) -> np.ndarray:
     q = meas["fuel_rate_kg_per_s"]
     p_w = getattr(cycle, "logger_power_w", None)
     disp, corr = getattr(cycle, "dispensed_fuel_kg", None), getattr(cycle, "measured_fuel_kg", None)
-    if not p_w or not logger_efficiency or disp is None or corr is None or disp <= corr:
+    if not p_w or (not logger_efficiency and logger_rate is None) or disp is None or corr is None or disp <= corr:
         return q
     total = float(np.nansum(q) * dt)
     if abs(total - disp) >= abs(total - corr):
         return q  # already logger-corrected upstream
-    on = meas["engine_speed_rad_per_s"] > 1.0 if "engine_speed_rad_per_s" in meas else np.ones(q.size, bool)
-    return q - np.where(on, p_w / logger_efficiency, 0.0)
+    if logger_rate is None or logger_rate.size != q.size:
+        # in an overrun fuel cut the vehicle's kinetic energy carries the alternator: no fuel to remove
+        on = fuelled_mask(cycle.frame)
+        on = np.ones(q.size, bool) if on is None else on
+        logger_rate = np.where(on, p_w / float(logger_efficiency or np.inf), 0.0)
+    return q - logger_rate

@@ -1,16 +1,24 @@
 """The datalogger's share of the fuel: its electrical power through alternator, belt and engine.
 
-``ṁ_logger = P_logger / (η_alternator · η_belt · e_Willans · LHV)`` (docs/physics.md §4.5: the *marginal*
-engine efficiency, because the logger is a small extra load on a running engine). ``P_logger`` is the
-mean logged supply voltage × current where both are logged, else the manifest's nominal power.
+The logger is a small extra torque ``T_log = P_logger / (η_alternator · η_belt · ω)`` on a running engine, so
+it costs the engine's *marginal* fuel (docs/physics.md §4.5). Where the engine's speed and torque are logged
+and its fuel map is known, that is the map's own ``ṁ(ω, T) − ṁ(ω, T − T_log)`` at each fuelled sample;
+elsewhere the Willans line's ``P_logger / (η_alternator · η_belt · e_Willans · LHV)``. Nothing in an overrun
+fuel cut. ``P_logger`` is the mean logged supply voltage × current where both are logged, else the
+manifest's nominal power.
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
 
 import numpy as np
 import pandas as pd
 
 from hhvalid import units as u
+
+#: an engine's fuel map: (engine speed [rad/s], engine torque [N·m]) → fuel rate [kg/s], over arrays
+FuelMap = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 #: engine speed above which the engine (and so the alternator) is taken to be running [rad/s] (~290 rpm,
 #: below any idle speed and above cranking noise)
@@ -35,19 +43,17 @@ def mean_logged_power_w(frame: pd.DataFrame, flags: pd.DataFrame | None = None) 
     return float(p[ok].mean())
 
 
-def engine_running_s(frame: pd.DataFrame, raster_s: float, *,
-                     motoring_curve: tuple[np.ndarray, np.ndarray] | None = None,
-                     torque_resolution_nm: float = 0.0) -> float:
-    """Time the engine runs *fuelled* [s]: engine speed above cranking and not in overrun fuel cut-off, as
-    the CAN fuel rate and the engine torque show it where they are logged (a sample either calls cut is
-    cut; one neither knows counts as fuelled). The whole span when none is logged.
+def fuelled_mask(frame: pd.DataFrame, *, motoring_curve: tuple[np.ndarray, np.ndarray] | None = None,
+                 torque_resolution_nm: float = 0.0) -> np.ndarray | None:
+    """Samples in which the engine runs *fuelled*: engine speed above cranking and not in overrun fuel
+    cut-off, as the CAN fuel rate and the engine torque show it where they are logged (a sample either
+    calls cut is cut; one neither knows counts as fuelled). None when none of them is logged.
 
     The torque marks a cut where it is at the engine's motoring curve ``motoring_curve`` (engine speed
     [rad/s], motoring torque [N·m], < 0), within one bit of its CAN resolution ``torque_resolution_nm``.
     EEC1 comes every 10–50 ms unfiltered, so it shows the short cuts of shifts and tip-outs in which the
     ECU's filtered fuel rate (LFE1, 100 ms) does not fall below FUEL_CUT_M3_PER_S; a log whose torque
     never reaches the motoring curve (an ECU that reports 0 % in a cut) leaves the fuel rate to decide."""
-    span = float(frame.index[-1] - frame.index[0]) if len(frame) > 1 else 0.0
     on = np.ones(len(frame), dtype=bool)
     known = False
     if "engine_speed_rad_per_s" in frame and np.isfinite(frame["engine_speed_rad_per_s"].to_numpy(float)).any():
@@ -64,7 +70,17 @@ def engine_running_s(frame: pd.DataFrame, raster_s: float, *,
         t_mot = np.interp(np.nan_to_num(frame["engine_speed_rad_per_s"].to_numpy(float)), *motoring_curve)
         on &= ~(tq <= t_mot + torque_resolution_nm)
         known = True
-    return float(np.count_nonzero(on) * raster_s) if known else span
+    return on if known else None
+
+
+def engine_running_s(frame: pd.DataFrame, raster_s: float, *,
+                     motoring_curve: tuple[np.ndarray, np.ndarray] | None = None,
+                     torque_resolution_nm: float = 0.0) -> float:
+    """Time the engine runs fuelled [s] (:func:`fuelled_mask`); the whole span when nothing shows it."""
+    on = fuelled_mask(frame, motoring_curve=motoring_curve, torque_resolution_nm=torque_resolution_nm)
+    if on is None:
+        return float(frame.index[-1] - frame.index[0]) if len(frame) > 1 else 0.0
+    return float(np.count_nonzero(on) * raster_s)
 
 
 def electrical_j_per_kg_fuel(*, alternator_efficiency: float, belt_efficiency: float, willans_slope: float,
@@ -79,3 +95,26 @@ def logger_fuel_kg(power_w: float, running_s: float, *, alternator_efficiency: f
     return power_w * running_s / electrical_j_per_kg_fuel(
         alternator_efficiency=alternator_efficiency, belt_efficiency=belt_efficiency,
         willans_slope=willans_slope, lhv_j_per_kg=lhv_j_per_kg)
+
+
+def logger_fuel_rate_kg_per_s(frame: pd.DataFrame, power_w: float, *, alternator_efficiency: float,
+                              belt_efficiency: float, willans_slope: float, lhv_j_per_kg: float,
+                              fuel_map: FuelMap | None = None,
+                              motoring_curve: tuple[np.ndarray, np.ndarray] | None = None,
+                              torque_resolution_nm: float = 0.0) -> np.ndarray:
+    """The logger's share of the fuel rate at each sample [kg/s] (module docstring): 0 where the engine is
+    not fuelled (:func:`fuelled_mask`); the map's marginal where ``fuel_map`` is given and the engine speed
+    and torque are logged; the Willans slope's elsewhere."""
+    n = len(frame)
+    on = fuelled_mask(frame, motoring_curve=motoring_curve, torque_resolution_nm=torque_resolution_nm)
+    on = np.ones(n, dtype=bool) if on is None else on
+    mech_w = power_w / (alternator_efficiency * belt_efficiency)
+    rate = np.full(n, mech_w / (willans_slope * lhv_j_per_kg))
+    if fuel_map is not None and "engine_speed_rad_per_s" in frame and "engine_torque_nm" in frame:
+        w = frame["engine_speed_rad_per_s"].to_numpy(float)
+        tq = frame["engine_torque_nm"].to_numpy(float)
+        ok = on & np.isfinite(w) & np.isfinite(tq) & (np.nan_to_num(w) > ENGINE_RUNNING_RAD_PER_S)
+        if ok.any():
+            w_ok, t_ok = w[ok], tq[ok]
+            rate[ok] = np.maximum(fuel_map(w_ok, t_ok) - fuel_map(w_ok, t_ok - mech_w / w_ok), 0.0)
+    return np.where(on, rate, 0.0)

@@ -10,7 +10,7 @@ import pandas as pd
 
 from hhvalid.contracts import CycleData, FuelFit, SessionData
 from hhvalid.fuel.fit import calibrated_rate_kg_per_s, fit_fuel, integral
-from hhvalid.fuel.logger import engine_running_s, logger_fuel_kg, mean_logged_power_w
+from hhvalid.fuel.logger import FuelMap, logger_fuel_rate_kg_per_s, mean_logged_power_w
 from hhvalid.fuelsheet import FuelSheet
 
 
@@ -39,12 +39,13 @@ def fuel_points(sessions: dict[str, SessionData], cycles: list[CycleData], sheet
 
 
 def apply_fuel(sessions: dict[str, SessionData], cycles: list[CycleData], sheet: FuelSheet, *, manifest: Any,
-               willans_slope: float, motoring_curve: tuple[np.ndarray, np.ndarray] | None = None,
+               willans_slope: float, fuel_map: FuelMap | None = None,
+               motoring_curve: tuple[np.ndarray, np.ndarray] | None = None,
                torque_resolution_nm: float = 0.0) -> tuple[list[CycleData], FuelFit | None]:
     """Fit on the usable cycles, then fill every cycle's fuel fields (new objects; inputs untouched).
 
-    ``motoring_curve`` and ``torque_resolution_nm``: the engine's, for the fuel cuts the logged torque shows
-    (:func:`hhvalid.fuel.logger.engine_running_s`)."""
+    ``fuel_map``, ``motoring_curve`` and ``torque_resolution_nm``: the engine's, for the logger's marginal
+    fuel and the fuel cuts the logged torque shows (:func:`hhvalid.fuel.logger.logger_fuel_rate_kg_per_s`)."""
     rho = manifest.fuel.density_kg_per_m3
     pts = fuel_points(sessions, cycles, sheet, rho)
     fit = fit_fuel(pts[pts["usable"]].drop(columns=["usable"])) if len(pts) else None
@@ -62,15 +63,19 @@ def apply_fuel(sessions: dict[str, SessionData], cycles: list[CycleData], sheet:
         fr, fl = _window(s, e.start_s, e.end_s)
         p = mean_logged_power_w(fr, fl)
         power = p if p is not None else manifest.logger.nominal_power_w
-        running_s = engine_running_s(fr, s.raster_s, motoring_curve=motoring_curve,
-                                     torque_resolution_nm=torque_resolution_nm)
-        lg = logger_fuel_kg(power, running_s,
-                            alternator_efficiency=manifest.logger.alternator_efficiency,
-                            belt_efficiency=manifest.logger.belt_efficiency, willans_slope=willans_slope,
-                            lhv_j_per_kg=manifest.fuel.lhv_j_per_kg)
+        rate = logger_fuel_rate_kg_per_s(fr, float(power), fuel_map=fuel_map, motoring_curve=motoring_curve,
+                                         torque_resolution_nm=torque_resolution_nm, willans_slope=willans_slope,
+                                         **logger_chain(manifest))
+        lg = float(rate.sum() * s.raster_s)
         out.append(dataclasses.replace(c, frame=frame, dispensed_fuel_kg=e.dispensed_kg, logger_fuel_kg=lg,
                                        measured_fuel_kg=e.dispensed_kg - lg, logger_power_w=float(power)))
     return out, fit
+
+
+def logger_chain(manifest: Any) -> dict[str, Any]:
+    """The manifest's logger supply chain and fuel: what turns the logger's watts into fuel."""
+    return {"alternator_efficiency": manifest.logger.alternator_efficiency,
+            "belt_efficiency": manifest.logger.belt_efficiency, "lhv_j_per_kg": manifest.fuel.lhv_j_per_kg}
 
 
 def session_logger_power_w(session: SessionData) -> float | None:

@@ -7,7 +7,12 @@ import pandas as pd
 import pytest
 
 from hhvalid.fuel.fit import calibrated_rate_kg_per_s, fit_fuel, integral
-from hhvalid.fuel.logger import engine_running_s, logger_fuel_kg, mean_logged_power_w
+from hhvalid.fuel.logger import (
+    engine_running_s,
+    logger_fuel_kg,
+    logger_fuel_rate_kg_per_s,
+    mean_logged_power_w,
+)
 
 
 def _points(a: float, b: float, n: int, noise_kg: float, seed: int) -> pd.DataFrame:
@@ -104,3 +109,34 @@ def test_fuel_cuts_the_filtered_fuel_rate_misses_are_read_from_the_torque() -> N
     # an ECU that reports 0 % in a cut never reaches the curve: the torque then marks nothing
     fr.loc[20:24.95, "engine_torque_nm"] = 0.0
     assert engine_running_s(fr, 0.1, motoring_curve=curve, torque_resolution_nm=4.3) == pytest.approx(98.0, abs=0.15)
+
+
+def _willans_map(e: float, lhv: float, friction_w: float):
+    """A Willans engine: fuel affine in the indicated power, ṁ = (T·ω + P_f) / (e·H_l)."""
+    return lambda w, t: np.maximum(np.asarray(t) * np.asarray(w) + friction_w, 0.0) / (e * lhv)
+
+
+def test_the_loggers_fuel_is_the_engines_marginal_at_each_sample() -> None:
+    idx = pd.Index(np.arange(0, 100, 0.1), name="time_s")
+    fr = pd.DataFrame({"engine_speed_rad_per_s": 150.0, "can_fuel_rate_m3_per_s": 2.0e-3 / 3600,
+                       "engine_torque_nm": 120.0}, index=idx)
+    fr.loc[20:24.95, "engine_torque_nm"] = -40.0          # fuel cut on the motoring curve: nothing
+    fr.loc[80:, "engine_torque_nm"] = np.nan              # torque not available: the Willans line
+    curve = (np.array([50.0, 250.0]), np.array([-40.0, -40.0]))
+    chain = dict(alternator_efficiency=0.55, belt_efficiency=0.98, lhv_j_per_kg=42.8e6)
+    willans = 300.0 / (0.55 * 0.98 * 0.42 * 42.8e6)       # physics.md §4.5 with 300 W
+    # an engine whose map is the Willans line of the stated slope costs exactly the Willans share
+    r = logger_fuel_rate_kg_per_s(fr, 300.0, willans_slope=0.42, fuel_map=_willans_map(0.42, 42.8e6, 6e3),
+                                  motoring_curve=curve, torque_resolution_nm=4.3, **chain)
+    assert np.all(r[(idx >= 20) & (idx < 25)] == 0.0)
+    assert r[(idx < 20) | (idx >= 25)] == pytest.approx(willans, rel=1e-12)
+    # a more efficient engine (e = 0.48 at its operating points) costs less where its torque is logged
+    r = logger_fuel_rate_kg_per_s(fr, 300.0, willans_slope=0.42, fuel_map=_willans_map(0.48, 42.8e6, 6e3),
+                                  motoring_curve=curve, torque_resolution_nm=4.3, **chain)
+    assert r[idx < 20] == pytest.approx(willans * 0.42 / 0.48, rel=1e-12)
+    assert r[idx >= 80] == pytest.approx(willans, rel=1e-12)
+    # a map curved in torque is read at the logged torque: ṁ(T) − ṁ(T − T_log)
+    t_log = 300.0 / (0.55 * 0.98) / 150.0
+    curved = lambda w, t: 1e-3 + 1e-7 * np.asarray(t) ** 2  # noqa: E731
+    r = logger_fuel_rate_kg_per_s(fr, 300.0, willans_slope=0.42, fuel_map=curved, **chain)
+    assert r[0] == pytest.approx(1e-7 * (120.0**2 - (120.0 - t_log) ** 2), rel=1e-12)

@@ -2,7 +2,9 @@
 
 Used by the ingest/align/fuel tests: the truth (clock offset, CAN fuel gain, logger power, per-cycle fuel)
 is returned so tests can check what the pipeline recovers. Physics is deliberately simple (a Willans-like
-fuel rate on the dyno road load); the pipeline only has to recover what was put in.
+fuel rate on the dyno road load); the pipeline only has to recover what was put in. Its EEC1 frames carry
+a placeholder torque that this engine does not burn fuel by, so the manifest maps no engine torque and the
+fuel stage books the logger's share on the Willans line, as the truth does.
 """
 
 from __future__ import annotations
@@ -211,7 +213,6 @@ logger_current_a = {{ source = "logger", name = "LoggerCurrent" }}
 hp_pressure_pa = {{ source = "logger", name = "HP_Pressure" }}
 wheel_speed_can_m_per_s = {{ source = "can", name = "CCVS1.WheelBasedVehicleSpeed" }}
 engine_speed_rad_per_s = {{ source = "can", name = "EEC1.EngSpeed" }}
-engine_torque_nm = {{ source = "can", name = "EEC1.ActualEngPercentTorque" }}
 can_fuel_rate_m3_per_s = {{ source = "can", name = "LFE1.EngFuelRate" }}
 
 """
