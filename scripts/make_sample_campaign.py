@@ -19,13 +19,13 @@ causes from the rig's catalogue (``HIDDEN``):
 
 With the stated (vehicle-file) coefficients the improved model gives the paper's improved model, 6.14
 and 7.63 km/l (+24.3 %). The amplitudes were chosen with validate and the rig's truth: the road load
-puts the diesel test on the paper's 6.05 km/l (the rig truth 6.058 km/l; validate: the model 1.63 %
+puts the diesel test on the paper's 6.05 km/l (the rig truth 6.058 km/l; validate: the model 1.53 %
 optimistic, the paper 1.6 %), the leak puts the accumulator energy the paper's ≈10 % below the model's
 (the rig truth 1.43 MJ against the model's 1.56 MJ; validate: 8.0 % of the model value). The
 coast-down lengthens each session, so a road load that changes its length changes the session's later
-noise draws (logger, fuel sheet): on this seed × 1.065, 1.07, 1.075 and 1.08 read diesel +0.78, +1.82,
-+1.63 and +1.28 %, validate's test side within 0.55 % of the rig truth in each (≤ 1.1 u_D). × 1.075 reads
-nearest the paper's, its test side 0.25 % (diesel) and 0.45 % (hybrid) below the truth. On this truck
+noise draws (logger, fuel sheet): on this seed × 1.065, 1.07, 1.075 and 1.08 read diesel +0.68, +1.72,
++1.53 and +1.18 %, validate's test side within 0.47 % of the rig truth in each (≤ 1.0 u_D). × 1.075 reads
+nearest the paper's, its test side 0.15 % (diesel) and 0.36 % (hybrid) below the truth. On this truck
 every MJ the accumulator does not return costs about 2.3 MJ of fuel, so the same leak takes the hybrid
 test to 7.32 km/l, not the paper's 7.47 (docs/paper-comparison.md, "The validation table from the
 sample"). The script prints the truth beside the paper's values and the hidden causes with their
