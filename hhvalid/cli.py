@@ -366,15 +366,20 @@ def paper(
     for col in cols:
         table.add_column(col, overflow="fold")
     for row in result.get("rows", []):
-        table.add_row(*(_fmt(row.get(c, "")) for c in cols))
+        table.add_row(*(_fmt(row.get(c, "")) for c in cols[:-1]), _paper_note(row))
     out.print(table)
     for lim in result.get("limits", []):
         out.print(f"limit: {lim['description']}: {lim['model']:.1f} {lim['unit']} (row {lim['row']}), "
                   f"accumulator {lim['acc_delivered_mj']:.2f} MJ delivered, {lim['friction_brake_mj']:.2f} MJ "
                   "still braked by friction", markup=False, soft_wrap=True)
-    for key in ("cycle_note", "assumed"):
-        if result.get(key):
-            out.print(f"{key.replace('_', ' ')}: {result[key]}", markup=False, soft_wrap=True)
+    if result.get("cycle_note"):
+        out.print(f"cycle note: {result['cycle_note']}", markup=False, soft_wrap=True)
+    assumed = result.get("assumed") or []
+    if assumed:
+        out.print("assumed (not stated by the paper):", markup=False)
+    for a in assumed:
+        line = f"{a.get('what')} = {a.get('value')}: {a.get('why')}" if isinstance(a, dict) else str(a)
+        out.print(f"  - {line}", markup=False, soft_wrap=True)
     for ex in result.get("explain", []):
         m = ex["model"]
         phases = ", ".join(f"{k} {v:.1f}" for k, v in m["fuel_by_phase_g"].items())
@@ -382,6 +387,18 @@ def paper(
                   f"= {phases}", markup=False, soft_wrap=True)
         for line in ex["reading"]:
             out.print(f"  - {line}", markup=False, soft_wrap=True)
+
+
+def _paper_note(row: dict[str, Any]) -> str:
+    """A row's notes for the terminal table: the stand-in caveat, which the JSON repeats in full on every
+    JE05 row, shortened to a pointer at the cycle note printed below the table."""
+    from hhvalid.model.paper import STAND_IN_NOTE
+
+    notes = str(row.get("notes", ""))
+    if row.get("stand_in") and notes.startswith(STAND_IN_NOTE):
+        own = notes[len(STAND_IN_NOTE):].lstrip("; ")
+        return "STAND-IN JE05 trace (cycle note below)" + (f"; {own}" if own else "")
+    return notes
 
 
 @app.command()

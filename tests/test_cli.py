@@ -180,3 +180,22 @@ def test_sweep_variant_and_best_per_displacement(tmp_path: Path) -> None:
     bad = runner.invoke(cli.app, ["sweep", "--precharge-bar", "200", "--volume-l", "35", "--displacement-cc", "60",
                                   "--variant", "no-such"])
     assert bad.exit_code == 2 and "variant" in bad.output
+
+
+def test_paper_table_points_stand_in_rows_at_the_cycle_note(monkeypatch: pytest.MonkeyPatch) -> None:
+    from hhvalid.model.paper import STAND_IN_NOTE
+
+    rows = [{"id": "spec_je05_gain_pct", "paper": 28.0, "model": 9.0, "gap": -19.0, "unit": "%", "stand_in": True,
+             "notes": f"{STAND_IN_NOTE}; hybrid-initial: the paper's first model"},
+            {"id": "wltp_gain_pct", "paper": 24.0, "model": 19.6, "gap": 0.0, "unit": "%", "stand_in": False,
+             "notes": "WLTC class 3b without extra-high"}]
+    assumed = [{"what": "engine.idle_speed_rad_per_s", "value": "73.3", "why": "assumed: 700 rpm"}]
+    _patch_stage(monkeypatch, "paper_command",
+                 lambda *a: {"rows": rows, "cycle_note": "JE05 rows use a STAND-IN", "assumed": assumed})
+    res = runner.invoke(cli.app, ["paper"], env={"COLUMNS": "200"})
+    assert res.exit_code == 0, res.output
+    assert "STAND-IN JE05 trace (cycle note below); hybrid-initial: the paper's first model" in res.stdout
+    assert "WLTC class 3b without extra-high" in res.stdout
+    assert STAND_IN_NOTE[:60] not in res.stdout          # the caveat once, in the cycle note, not per row
+    assert "cycle note: JE05 rows use a STAND-IN" in res.stdout
+    assert "  - engine.idle_speed_rad_per_s = 73.3: assumed: 700 rpm" in res.stdout   # one line each, not a repr
