@@ -392,7 +392,7 @@ def paper(
 def _paper_note(row: dict[str, Any]) -> str:
     """A row's notes for the terminal table: the stand-in caveat, which the JSON repeats in full on every
     JE05 row, shortened to a pointer at the cycle note printed below the table."""
-    from hhvalid.model.paper import STAND_IN_NOTE
+    from hhvalid.model.paper import STAND_IN_NOTE  # late: the CLI starts without the model (numba)
 
     notes = str(row.get("notes", ""))
     if row.get("stand_in") and notes.startswith(STAND_IN_NOTE):

@@ -192,7 +192,8 @@ def test_paper_table_points_stand_in_rows_at_the_cycle_note(monkeypatch: pytest.
     assumed = [{"what": "engine.idle_speed_rad_per_s", "value": "73.3", "why": "assumed: 700 rpm"}]
     _patch_stage(monkeypatch, "paper_command",
                  lambda *a: {"rows": rows, "cycle_note": "JE05 rows use a STAND-IN", "assumed": assumed})
-    res = runner.invoke(cli.app, ["paper"], env={"COLUMNS": "200"})
+    monkeypatch.setattr(cli.out, "width", 200)             # a wide terminal: the table's cells unwrapped
+    res = runner.invoke(cli.app, ["paper"])
     assert res.exit_code == 0, res.output
     assert "STAND-IN JE05 trace (cycle note below); hybrid-initial: the paper's first model" in res.stdout
     assert "WLTC class 3b without extra-high" in res.stdout

@@ -26,6 +26,9 @@ ENGINE_RUNNING_RAD_PER_S = 30.0
 #: CAN fuel rate below which the engine is in overrun fuel cut-off [m³/s] (0.2 l/h; idle is ≈ 1 l/h):
 #: the alternator load is then carried by the vehicle's kinetic energy and costs no fuel
 FUEL_CUT_M3_PER_S = 0.2 * u.LITRE / u.S_PER_H  # 0.2 l/h (written so, not 0.2 * L_PER_H, to keep the bits)
+#: fewest samples the CAN fuel rate must show in a cut before the ECU's torque level in a cut is read from
+#: them (2 s at the 10 Hz raster)
+MIN_CUT_SAMPLES = 20
 
 
 def mean_logged_power_w(frame: pd.DataFrame, flags: pd.DataFrame | None = None) -> float | None:
@@ -68,9 +71,28 @@ def fuelled_mask(frame: pd.DataFrame, *, motoring_curve: tuple[np.ndarray, np.nd
             and np.isfinite(frame["engine_torque_nm"].to_numpy(float)).any():
         tq = np.nan_to_num(frame["engine_torque_nm"].to_numpy(float), nan=np.inf)
         t_mot = np.interp(np.nan_to_num(frame["engine_speed_rad_per_s"].to_numpy(float)), *motoring_curve)
-        on &= ~(tq <= t_mot + torque_resolution_nm)
+        on &= ~(tq <= t_mot + reported_cut_offset_nm(frame, t_mot) + torque_resolution_nm)
         known = True
     return on if known else None
+
+
+def reported_cut_offset_nm(frame: pd.DataFrame, motoring_nm: np.ndarray) -> float:
+    """Where the ECU's torque sits in a fuel cut, against the stated motoring curve ``motoring_nm`` (at each
+    sample's speed) [N·m]: the median of logged torque − motoring over the samples the CAN fuel rate shows
+    in a cut, 0 with fewer than MIN_CUT_SAMPLES of them. An ECU's actual-torque estimate carries its own
+    gain and offset (and some report 0 % in a cut), so a cut is read at the level the ECU reports in the
+    cuts its fuel rate confirms; the median because the filtered rate stays low a little past a cut's end,
+    when the torque has already risen."""
+    if "can_fuel_rate_m3_per_s" not in frame:
+        return 0.0
+    q = frame["can_fuel_rate_m3_per_s"].to_numpy(float)
+    w = frame["engine_speed_rad_per_s"].to_numpy(float)
+    tq = frame["engine_torque_nm"].to_numpy(float)
+    sure = np.isfinite(q) & np.isfinite(tq) & np.isfinite(w) & (np.nan_to_num(q, nan=np.inf) <= FUEL_CUT_M3_PER_S) \
+        & (np.nan_to_num(w) > ENGINE_RUNNING_RAD_PER_S)
+    if np.count_nonzero(sure) < MIN_CUT_SAMPLES:
+        return 0.0
+    return float(np.median(tq[sure] - motoring_nm[sure]))
 
 
 def engine_running_s(frame: pd.DataFrame, raster_s: float, *,

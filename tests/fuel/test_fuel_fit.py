@@ -12,6 +12,7 @@ from hhvalid.fuel.logger import (
     logger_fuel_kg,
     logger_fuel_rate_kg_per_s,
     mean_logged_power_w,
+    reported_cut_offset_nm,
 )
 
 
@@ -140,3 +141,21 @@ def test_the_loggers_fuel_is_the_engines_marginal_at_each_sample() -> None:
     curved = lambda w, t: 1e-3 + 1e-7 * np.asarray(t) ** 2  # noqa: E731
     r = logger_fuel_rate_kg_per_s(fr, 300.0, willans_slope=0.42, fuel_map=curved, **chain)
     assert r[0] == pytest.approx(1e-7 * (120.0**2 - (120.0 - t_log) ** 2), rel=1e-12)
+
+
+def test_a_cut_is_read_at_the_level_the_ecu_reports_in_the_cuts_its_fuel_rate_confirms() -> None:
+    # an ECU whose torque estimate sits 6 N·m above the stated motoring curve in a cut (its own offset
+    # and gain, as real ECUs' do): one bit (4.3 N·m) above the stated curve would miss every cut; the
+    # level is read from the long cut the filtered fuel rate shows (10 s), and then marks the short one
+    idx = pd.Index(np.arange(0, 100, 0.1), name="time_s")
+    fr = pd.DataFrame({"engine_speed_rad_per_s": 150.0, "can_fuel_rate_m3_per_s": 1.0e-3 / 3600,
+                       "engine_torque_nm": 120.0}, index=idx)
+    fr.loc[10:19.95, ["engine_torque_nm", "can_fuel_rate_m3_per_s"]] = (-40.0 + 6.0, 0.0)   # long cut
+    fr.loc[60:61.95, "engine_torque_nm"] = -40.0 + 6.0                                     # 2 s cut in a shift
+    curve = (np.array([50.0, 250.0]), np.array([-40.0, -40.0]))
+    assert reported_cut_offset_nm(fr, np.full(len(fr), -40.0)) == pytest.approx(6.0)
+    assert engine_running_s(fr, 0.1, motoring_curve=curve, torque_resolution_nm=4.3) == pytest.approx(88.0, abs=0.15)
+    # fewer than MIN_CUT_SAMPLES confirmed by the fuel rate: the stated curve decides (nothing marked here)
+    fr.loc[10:19.95, "can_fuel_rate_m3_per_s"] = 1.0e-3 / 3600
+    fr.loc[10:10.05, "can_fuel_rate_m3_per_s"] = 0.0
+    assert engine_running_s(fr, 0.1, motoring_curve=curve, torque_resolution_nm=4.3) == pytest.approx(99.8, abs=0.15)

@@ -12,10 +12,12 @@ import pytest
 
 from hhvalid.pipeline import prepare_campaign
 
-#: measured over seeds 0 and 1: shared 0.5–2.4 %, independent 3.9–5.4 % (the fuelled samples within one
-#: 1 % torque bit of the motoring curve, booked as cut, and the map's two readings); the Willans line the
-#: booking replaces was 2.3–3.7 % low on the shared plant and 13–15 % high on the independent one
-TOLERANCE = {"shared": 0.03, "independent": 0.07}
+#: measured over seeds 0 and 1: shared 0.5–2.4 % (the fuelled samples within one 1 % torque bit of the
+#: motoring curve, booked as cut), independent 0.4–3.5 % (its ECU's torque estimate, 0.98 × the truth
+#: + 1 %, read into the map, and the map's two readings). The Willans line was 2.3–3.7 % low on the shared
+#: plant and 13–15 % high on the independent one; the map read with cuts at one bit above the stated
+#: motoring curve, which that ECU's offset hides, 3.9–5.4 % high
+TOLERANCE = {"shared": 0.03, "independent": 0.05}
 
 
 @pytest.mark.parametrize("plant", ["shared", "independent"])
