@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from hhvalid import paths
 from hhvalid.align.cut import cut_session
@@ -25,6 +25,10 @@ from hhvalid.ingest.worker import DEFAULT_TIMEOUT_S
 from hhvalid.manifest import Manifest, load_manifest, resolve_path
 from hhvalid.model.engine import EngineMap
 from hhvalid.vehicle import Vehicle, load_vehicle
+
+if TYPE_CHECKING:
+    import numpy as np
+    import pandas as pd
 
 Progress = Callable[[str, int, int], None]
 
@@ -53,7 +57,8 @@ def logger_reference(vehicle: Vehicle) -> dict[str, Any]:
             "willans_slope": vehicle.engine.willans_slope, **fuel_cut_reference(vehicle)}
 
 
-def logger_fuel_rate_kg_per_s(frame: Any, power_w: float, manifest: Manifest, vehicle: Vehicle) -> Any:
+def logger_fuel_rate_kg_per_s(frame: pd.DataFrame, power_w: float, manifest: Manifest,
+                              vehicle: Vehicle) -> np.ndarray:
     """The logger's fuel rate at each sample of ``frame`` [kg/s], as the fuel stage books it."""
     return logger_rate(frame, power_w, **logger_chain(manifest), **logger_reference(vehicle))
 

@@ -52,11 +52,13 @@ def fuelled_mask(frame: pd.DataFrame, *, motoring_curve: tuple[np.ndarray, np.nd
     cut-off, as the CAN fuel rate and the engine torque show it where they are logged (a sample either
     calls cut is cut; one neither knows counts as fuelled). None when none of them is logged.
 
-    The torque marks a cut where it is at the engine's motoring curve ``motoring_curve`` (engine speed
-    [rad/s], motoring torque [N·m], < 0), within one bit of its CAN resolution ``torque_resolution_nm``.
-    EEC1 comes every 10–50 ms unfiltered, so it shows the short cuts of shifts and tip-outs in which the
-    ECU's filtered fuel rate (LFE1, 100 ms) does not fall below FUEL_CUT_M3_PER_S; a log whose torque
-    never reaches the motoring curve (an ECU that reports 0 % in a cut) leaves the fuel rate to decide."""
+    The torque marks a cut where it is at the level the ECU reports in a cut, within one bit of its CAN
+    resolution ``torque_resolution_nm``: the engine's motoring curve ``motoring_curve`` (engine speed
+    [rad/s], motoring torque [N·m], < 0) plus :func:`reported_cut_offset_nm`. EEC1 comes every 10–50 ms
+    unfiltered, so it shows the short cuts of shifts and tip-outs in which the ECU's filtered fuel rate
+    (LFE1, 100 ms) does not fall below FUEL_CUT_M3_PER_S. Where the fuel rate confirms too few cuts to read
+    that level, the stated curve is the level; a torque that never reaches it (an ECU reporting 0 % in a
+    cut, with no cut confirmed) then marks nothing and the fuel rate decides."""
     on = np.ones(len(frame), dtype=bool)
     known = False
     if "engine_speed_rad_per_s" in frame and np.isfinite(frame["engine_speed_rad_per_s"].to_numpy(float)).any():
