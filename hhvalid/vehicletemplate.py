@@ -62,7 +62,8 @@ MEANINGS: dict[str, tuple[str, str]] = {
     "engine.max_speed_rad_per_s": ("rad/s", "governor speed"),
     "engine.inertia_kg_m2": ("kg·m²", "crank, flywheel and clutch"),
     "engine.reference_torque_nm": ("N·m", "J1939 engine reference torque (CAN % → N·m)"),
-    "engine.willans_slope": ("-", "marginal efficiency of the Willans line (rev-match fuel)"),
+    "engine.willans_slope": ("-", "marginal efficiency of the Willans line (rev-match fuel; the logger's fuel where "
+                                  "the engine torque is not logged)"),
     "engine.lhv_j_per_kg": ("J/kg", "fuel lower heating value"),
     "engine.fuel_density_kg_per_m3": ("kg/m³", "fuel density (litres ↔ kg)"),
     "engine.downshift_fuel_g": ("g", "extra fuel the ECU injects per down-shift"),
