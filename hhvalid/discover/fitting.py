@@ -20,7 +20,7 @@ import numpy as np
 
 from hhvalid.calibrate.fit import FitResult, fit_parameters
 from hhvalid.contracts import CycleData
-from hhvalid.discover.runner import CampaignModel, channel_metric, channel_residual, logger_efficiency
+from hhvalid.discover.runner import CampaignModel, channel_metric, channel_residual
 from hhvalid.discover.signatures import MIN_WINDOW_S, sensitivity, within_windows
 from hhvalid.discover.traces import make_trace
 from hhvalid.validate.cooling import fit_session_tau, pooled_tau
@@ -144,7 +144,6 @@ def fit_mechanisms(model: CampaignModel, mechs: Sequence[Mechanism], overrides: 
     if not params or not cycles:
         return None
     masks = _masks(model, mechs, overrides, cycles)
-    eff = {cfg: logger_efficiency(v) for cfg, v in veh0.items()}
     scales: dict[tuple[str, str], float] = {}
     for c in cycles:
         tr = model.trace(c, overrides)
@@ -158,8 +157,7 @@ def fit_mechanisms(model: CampaignModel, mechs: Sequence[Mechanism], overrides: 
     fit_cycles = [c for c in cycles if any(k == c.key for k, _ in scales)]
 
     def residual_fn(cycle: CycleData, sim: Any, prep: Any) -> list[np.ndarray]:
-        tr = make_trace(cycle, sim, logger_efficiency=eff.get(cycle.configuration),
-                        meas=model.measured(cycle))
+        tr = make_trace(cycle, sim, model.measured(cycle))
         out = []
         for (key, ch), (mk, win) in masks.items():
             if key == cycle.key and (key, ch) in scales:

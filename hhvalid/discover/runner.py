@@ -26,7 +26,6 @@ from hhvalid.discover.traces import (
     motoring_declutched_measured,
     motoring_declutched_simulated,
 )
-from hhvalid.fuel.logger import electrical_j_per_kg_fuel
 from hhvalid.pipeline import logger_fuel_rate_kg_per_s
 from hhvalid.validate.simulation import HYDRAULIC_SECTIONS, campaign_vehicle, cycle_vehicle, simulate_cycle
 from hhvalid.vehicle import Vehicle
@@ -115,8 +114,7 @@ class CampaignModel:
             self._cache.move_to_end(key)
             return tr
         veh = self.vehicle_for(cycle, ov)
-        tr = make_trace(cycle, simulate_cycle(veh, cycle), logger_efficiency=logger_efficiency(veh),
-                        meas=self.measured(cycle))
+        tr = make_trace(cycle, simulate_cycle(veh, cycle), self.measured(cycle))
         self.n_simulations += 1
         self._cache[key] = tr
         while len(self._cache) > MAX_CACHED:
@@ -131,8 +129,7 @@ class CampaignModel:
             rate = None
             if cycle.logger_power_w:
                 rate = logger_fuel_rate_kg_per_s(cycle.frame, cycle.logger_power_w, self.prep.manifest, veh)
-            self._meas[cycle.key] = measured_signals(cycle, float(np.median(np.diff(t))), logger_efficiency(veh),
-                                                     rate)
+            self._meas[cycle.key] = measured_signals(cycle, float(np.median(np.diff(t))), rate)
         return self._meas[cycle.key]
 
     def traces(self, overrides: dict[str, Any], cycles: Sequence[CycleData] | None = None) -> list[CycleTrace]:
@@ -150,15 +147,6 @@ class CampaignModel:
         """Usable cycles of the given configurations that log every needed signal."""
         return [c for c in self.cycles if c.configuration in configurations
                 and all(n in c.frame.columns and c.frame[n].notna().mean() > 0.5 for n in needs)]
-
-
-def logger_efficiency(vehicle: Vehicle) -> float:
-    """The vehicle's logger chain: electrical J per kg of fuel (hhvalid.fuel.logger)."""
-    a = vehicle.auxiliary
-    return float(electrical_j_per_kg_fuel(alternator_efficiency=a.alternator_efficiency,
-                                          belt_efficiency=a.belt_efficiency,
-                                          willans_slope=vehicle.engine.willans_slope,
-                                          lhv_j_per_kg=vehicle.engine.lhv_j_per_kg))
 
 
 # -- residual channels and metrics -------------------------------------------------------------------

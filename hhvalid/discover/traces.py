@@ -17,7 +17,6 @@ import numpy as np
 import pandas as pd
 
 from hhvalid.drivesignals import clutch_engaged, engaged_gear, gearbox_input_speed_rad_per_s, shift_events
-from hhvalid.fuel.logger import fuelled_mask
 from hhvalid.model.simulate import SimResult, SimSummary
 
 #: model series columns held (zero-order) rather than interpolated when resampled
@@ -180,20 +179,16 @@ def series_of(result: Any) -> pd.DataFrame:
     return s
 
 
-def make_trace(cycle: Any, sim_result: Any, dt_s: float | None = None,
-               logger_efficiency: float | None = None, meas: dict[str, np.ndarray] | None = None) -> CycleTrace:
+def make_trace(cycle: Any, sim_result: Any, meas: dict[str, np.ndarray], dt_s: float | None = None) -> CycleTrace:
     """Pair a :class:`~hhvalid.contracts.CycleData` with its simulation on the cycle's raster.
 
-    The model runs without the datalogger's load (its fuel is logger-corrected). When the cycle's
-    calibrated fuel rate still contains the logger's share (its integral matches the dispensed fuel
-    rather than the logger-corrected one), that share — ``P_logger / (η_alt·η_belt·e·H_l)`` while the
-    engine runs — is removed here, so the fuel residual compares like with like.
+    ``meas``: the cycle's measured signals (:func:`measured_signals`), the fuel rate with the datalogger's
+    share removed as the fuel stage booked it: the model runs without the logger's load, so the fuel
+    residual compares like with like.
     """
     frame = cycle.frame
     t = frame.index.to_numpy(float)
     dt = float(dt_s if dt_s is not None else np.median(np.diff(t)))
-    if meas is None:
-        meas = measured_signals(cycle, dt, logger_efficiency)
     series = series_of(sim_result)
     if cycle.configuration == "baseline":
         # with the PTO disengaged the accumulator rests outside the model: its state columns hold the
@@ -206,34 +201,24 @@ def make_trace(cycle: Any, sim_result: Any, dt_s: float | None = None,
                       measured_fuel_kg=cycle.measured_fuel_kg, sim_summary=summary)
 
 
-def measured_signals(cycle: Any, dt_s: float, logger_efficiency: float | None,
-                     logger_rate_kg_per_s: np.ndarray | None = None) -> dict[str, np.ndarray]:
+def measured_signals(cycle: Any, dt_s: float, logger_rate_kg_per_s: np.ndarray | None) -> dict[str, np.ndarray]:
     """The cycle's numeric canonical signals as float arrays, fuel rate logger-corrected.
 
     ``logger_rate_kg_per_s``: the logger's fuel at each sample as the fuel stage books it
-    (:func:`hhvalid.pipeline.logger_fuel_rate_kg_per_s`); without it, ``P_logger / logger_efficiency``
-    wherever the CAN fuel rate shows the engine fuelled."""
+    (:func:`hhvalid.pipeline.logger_fuel_rate_kg_per_s`); None where the cycle has no logger share."""
     frame = cycle.frame
     meas = {c: frame[c].to_numpy(float) for c in frame.columns if np.issubdtype(frame[c].dtype, np.number)
             or frame[c].dtype == bool}
     if "fuel_rate_kg_per_s" in meas:
-        meas["fuel_rate_kg_per_s"] = _logger_corrected(meas, cycle, dt_s, logger_efficiency, logger_rate_kg_per_s)
+        meas["fuel_rate_kg_per_s"] = _logger_corrected(meas["fuel_rate_kg_per_s"], cycle, dt_s, logger_rate_kg_per_s)
     return meas
 
 
-def _logger_corrected(meas: dict[str, np.ndarray], cycle: Any, dt: float, logger_efficiency: float | None,
-                      logger_rate: np.ndarray | None) -> np.ndarray:
-    q = meas["fuel_rate_kg_per_s"]
-    p_w = getattr(cycle, "logger_power_w", None)
+def _logger_corrected(q: np.ndarray, cycle: Any, dt: float, logger_rate: np.ndarray | None) -> np.ndarray:
     disp, corr = getattr(cycle, "dispensed_fuel_kg", None), getattr(cycle, "measured_fuel_kg", None)
-    if not p_w or (not logger_efficiency and logger_rate is None) or disp is None or corr is None or disp <= corr:
+    if logger_rate is None or logger_rate.size != q.size or disp is None or corr is None or disp <= corr:
         return q
     total = float(np.nansum(q) * dt)
     if abs(total - disp) >= abs(total - corr):
         return q  # already logger-corrected upstream
-    if logger_rate is None or logger_rate.size != q.size:
-        # in an overrun fuel cut the vehicle's kinetic energy carries the alternator: no fuel to remove
-        on = fuelled_mask(cycle.frame)
-        on = np.ones(q.size, bool) if on is None else on
-        logger_rate = np.where(on, p_w / float(logger_efficiency or np.inf), 0.0)
     return q - logger_rate

@@ -97,28 +97,10 @@ def reported_cut_offset_nm(frame: pd.DataFrame, motoring_nm: np.ndarray) -> floa
     return float(np.median(tq[sure] - motoring_nm[sure]))
 
 
-def engine_running_s(frame: pd.DataFrame, raster_s: float, *,
-                     motoring_curve: tuple[np.ndarray, np.ndarray] | None = None,
-                     torque_resolution_nm: float = 0.0) -> float:
-    """Time the engine runs fuelled [s] (:func:`fuelled_mask`); the whole span when nothing shows it."""
-    on = fuelled_mask(frame, motoring_curve=motoring_curve, torque_resolution_nm=torque_resolution_nm)
-    if on is None:
-        return float(frame.index[-1] - frame.index[0]) if len(frame) > 1 else 0.0
-    return float(np.count_nonzero(on) * raster_s)
-
-
 def electrical_j_per_kg_fuel(*, alternator_efficiency: float, belt_efficiency: float, willans_slope: float,
                              lhv_j_per_kg: float) -> float:
     """Electrical energy the alternator delivers per kg of extra fuel [J/kg]: η_alt · η_belt · e · LHV."""
     return alternator_efficiency * belt_efficiency * willans_slope * lhv_j_per_kg
-
-
-def logger_fuel_kg(power_w: float, running_s: float, *, alternator_efficiency: float, belt_efficiency: float,
-                   willans_slope: float, lhv_j_per_kg: float) -> float:
-    """Fuel the logger costs over ``running_s`` seconds of engine running [kg]."""
-    return power_w * running_s / electrical_j_per_kg_fuel(
-        alternator_efficiency=alternator_efficiency, belt_efficiency=belt_efficiency,
-        willans_slope=willans_slope, lhv_j_per_kg=lhv_j_per_kg)
 
 
 def logger_fuel_rate_kg_per_s(frame: pd.DataFrame, power_w: float, *, alternator_efficiency: float,
@@ -133,7 +115,9 @@ def logger_fuel_rate_kg_per_s(frame: pd.DataFrame, power_w: float, *, alternator
     on = fuelled_mask(frame, motoring_curve=motoring_curve, torque_resolution_nm=torque_resolution_nm)
     on = np.ones(n, dtype=bool) if on is None else on
     mech_w = power_w / (alternator_efficiency * belt_efficiency)
-    rate = np.full(n, mech_w / (willans_slope * lhv_j_per_kg))
+    rate = np.full(n, power_w / electrical_j_per_kg_fuel(alternator_efficiency=alternator_efficiency,
+                                                         belt_efficiency=belt_efficiency,
+                                                         willans_slope=willans_slope, lhv_j_per_kg=lhv_j_per_kg))
     if fuel_map is not None and "engine_speed_rad_per_s" in frame and "engine_torque_nm" in frame:
         w = frame["engine_speed_rad_per_s"].to_numpy(float)
         tq = frame["engine_torque_nm"].to_numpy(float)

@@ -93,7 +93,7 @@ def test_resting_accumulator_of_baseline_cycles_is_not_a_pressure_residual():
                             "hp_pressure_pa": np.full(n, 220e5)}, index=tr.time_s)
         cycle = SimpleNamespace(frame=pd.DataFrame(index=tr.time_s), key=tr.key, session_id=tr.session_id,
                                 configuration=configuration, index=tr.index, measured_fuel_kg=None)
-        return make_trace(cycle, sim, tr.dt_s, meas=meas)
+        return make_trace(cycle, sim, meas, tr.dt_s)
 
     base = [with_pressure(_trace(rng), "baseline") for _ in range(2)]
     assert all(tr.pressure_residual() is None for tr in base)

@@ -2,18 +2,25 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pandas as pd
 import pytest
 
 from hhvalid.fuel.fit import calibrated_rate_kg_per_s, fit_fuel, integral
 from hhvalid.fuel.logger import (
-    engine_running_s,
-    logger_fuel_kg,
+    fuelled_mask,
     logger_fuel_rate_kg_per_s,
     mean_logged_power_w,
     reported_cut_offset_nm,
 )
+
+
+def engine_running_s(frame: pd.DataFrame, raster_s: float, **cuts: Any) -> float:
+    """Fuelled time [s] the mask gives (the whole span when nothing shows it)."""
+    on = fuelled_mask(frame, **cuts)
+    return float(frame.index[-1] - frame.index[0]) if on is None else float(on.sum() * raster_s)
 
 
 def _points(a: float, b: float, n: int, noise_kg: float, seed: int) -> pd.DataFrame:
@@ -79,9 +86,10 @@ def test_calibrated_rate_and_integral() -> None:
 
 def test_logger_fuel_matches_physics_reference() -> None:
     # physics.md §4.5: 500 W with η_alt 0.55, η_belt 0.98, e 0.42, H_l 42.8 MJ/kg costs ≈ 0.052 g/s
-    kg = logger_fuel_kg(500.0, 1.0, alternator_efficiency=0.55, belt_efficiency=0.98, willans_slope=0.42,
-                        lhv_j_per_kg=42.8e6)
-    assert kg * 1e3 == pytest.approx(0.052, abs=0.001)
+    nothing_logged = pd.DataFrame(index=pd.Index([0.0], name="time_s"))
+    kg_per_s = logger_fuel_rate_kg_per_s(nothing_logged, 500.0, alternator_efficiency=0.55, belt_efficiency=0.98,
+                                         willans_slope=0.42, lhv_j_per_kg=42.8e6)[0]
+    assert kg_per_s * 1e3 == pytest.approx(0.052, abs=0.001)
 
 
 def test_logged_power_and_fuelled_time() -> None:
